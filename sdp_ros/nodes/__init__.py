@@ -1,0 +1,1 @@
+"""rclpy nodes. Thin: parameters, message conversion, a core call, publishing."""
