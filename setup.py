@@ -6,17 +6,12 @@ from setuptools import find_packages, setup
 
 PACKAGE = 'sdp_ros'
 
-# Node executables: `ros2 run sdp_ros <name>` finds them in lib/sdp_ros.
-NODES = {
-    'passthrough_node': 'sdp_ros.nodes.passthrough_node:main',
-}
-
-# Command-line tools (also in lib/sdp_ros; the README's setup puts them on PATH).
-TOOLS = {
-    'sdp-make-bags': 'sdp_ros.bag_gen:main',
-    'sdp-replay': 'sdp_ros.replay:main',
-    'sdp-benchmark': 'sdp_ros.benchmark:main',
-}
+# Executables: `ros2 run sdp_ros <name>` finds them in lib/sdp_ros (see setup.cfg).
+_ENTRY = {}
+with open(os.path.join(os.path.dirname(os.path.abspath(__file__)), PACKAGE,
+                       'entry_points.py'), encoding='utf-8') as f:
+    exec(f.read(), _ENTRY)
+NODES, TOOLS = _ENTRY['NODES'], _ENTRY['TOOLS']
 
 setup(
     name=PACKAGE,

@@ -1,0 +1,343 @@
+"""Common base of the sdp_ros RGB-D nodes.
+
+Every algorithm node in sdp_ros is an :class:`RgbdNodeBase`: it declares its parameters from a
+list of :class:`ParamSpec` (with descriptors and ranges), subscribes to colour + depth (or a
+stereo_msgs/DisparityImage) with sensor-data QoS, pairs them with the approximate-time
+synchronizer of :mod:`sdp_ros.sync`, converts each pair **once** with :mod:`sdp_ros.image_io`
+and hands the result to :meth:`RgbdNodeBase.process`.
+
+Threading model: subscription callbacks only feed the synchronizer; each synchronized pair goes
+into a one-slot mailbox (:class:`sdp_ros.sync.LatestSlot`) that a worker thread drains. When the
+node is slower than the camera the newest pair replaces the unprocessed one (counted as
+``dropped_stale``) so latency never builds up.
+
+Subscribed topics (relative, remappable):
+
+- ``color/image`` (sensor_msgs/Image)
+- ``depth/image`` (sensor_msgs/Image, 32FC1 m / 16UC1 / mono16 mm) when ``depth_mode`` is
+  ``'depth'``; ``disparity`` (stereo_msgs/DisparityImage) when it is ``'disparity'``
+- ``color/camera_info`` (sensor_msgs/CameraInfo, optional; the newest one is used)
+"""
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass
+import threading
+import time
+from typing import Any, Callable, Sequence
+
+import numpy as np
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+    SetParametersResult,
+)
+import rclpy
+import rclpy.executors
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, qos_profile_sensor_data
+from sensor_msgs.msg import CameraInfo, Image
+from std_msgs.msg import Header
+from stereo_msgs.msg import DisparityImage
+
+from sdp_ros import image_io
+from sdp_ros.sync import ApproximateTimeSynchronizer, LatestSlot, LatestValue, ThrottledWarner
+
+_PTYPE = {
+    bool: ParameterType.PARAMETER_BOOL,
+    int: ParameterType.PARAMETER_INTEGER,
+    float: ParameterType.PARAMETER_DOUBLE,
+    str: ParameterType.PARAMETER_STRING,
+}
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One ROS parameter: name (with its unit, e.g. ``max_depth_m``), default and limits."""
+
+    name: str
+    default: bool | int | float | str
+    description: str
+    min: float | None = None
+    max: float | None = None
+    choices: tuple[str, ...] | None = None
+    read_only: bool = False
+
+    def descriptor(self) -> ParameterDescriptor:
+        ptype = _PTYPE[type(self.default)]
+        d = ParameterDescriptor(
+            name=self.name, type=ptype, description=self.description, read_only=self.read_only
+        )
+        if self.choices:
+            d.additional_constraints = 'one of: ' + ', '.join(self.choices)
+        if ptype == ParameterType.PARAMETER_INTEGER and (self.min is not None):
+            d.integer_range = [
+                IntegerRange(from_value=int(self.min), to_value=int(self.max), step=1)
+            ]
+        elif ptype == ParameterType.PARAMETER_DOUBLE and (self.min is not None):
+            d.floating_point_range = [
+                FloatingPointRange(from_value=float(self.min), to_value=float(self.max), step=0.0)
+            ]
+        return d
+
+    def check(self, value: Any) -> str | None:
+        """Return a reason string if ``value`` is not acceptable, else None."""
+        want = type(self.default)
+        if want is float and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
+        if not isinstance(value, want) or (want is int and isinstance(value, bool)):
+            return f'{self.name}: expected {want.__name__}, got {type(value).__name__}'
+        if want in (int, float):
+            if not np.isfinite(value):
+                return f'{self.name}: must be finite'
+            if self.min is not None and value < self.min:
+                return f'{self.name}: {value} < minimum {self.min}'
+            if self.max is not None and value > self.max:
+                return f'{self.name}: {value} > maximum {self.max}'
+        if self.choices is not None and value not in self.choices:
+            return f'{self.name}: {value!r} not one of {self.choices}'
+        return None
+
+
+#: Parameters every RGB-D node has (synchronisation and input handling).
+COMMON_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec('depth_mode', 'depth', "input kind: 'depth' (depth/image) or 'disparity' "
+              '(stereo_msgs/DisparityImage on disparity)', choices=('depth', 'disparity'),
+              read_only=True),
+    ParamSpec('queue_size', 10, 'synchronizer queue length per stream (messages)', 1, 1000,
+              read_only=True),
+    ParamSpec('slop_s', 0.05, 'largest stamp difference of a colour/depth pair, seconds',
+              0.0, 10.0),
+    ParamSpec('exact_sync', False, 'pair only messages with identical stamps', read_only=True),
+    ParamSpec('require_same_frame_id', True,
+              'drop pairs whose colour and depth header.frame_id differ'),
+)
+
+
+@dataclass
+class RgbdFrame:
+    """One synchronized, converted RGB-D pair handed to :meth:`RgbdNodeBase.process`.
+
+    Attributes
+    ----------
+    header : std_msgs/Header
+        The colour image's header; every output copies it (never restamped).
+    color_bgr : ndarray, shape (H, W, 3), uint8
+    depth_m : ndarray, shape (H, W), float32, metres, NaN invalid
+    intrinsics : image_io.Intrinsics or None
+        From the newest colour CameraInfo, or from the DisparityImage's focal length.
+    camera_info : sensor_msgs/CameraInfo or None
+    color_msg : sensor_msgs/Image
+    received_ns : int
+        Monotonic time at which the pair was formed (for latency statistics).
+    """
+
+    header: Header
+    color_bgr: np.ndarray
+    depth_m: np.ndarray
+    intrinsics: image_io.Intrinsics | None
+    camera_info: CameraInfo | None
+    color_msg: Image
+    received_ns: int
+
+
+def stamp_ns(header: Header) -> int:
+    """Header stamp in integer nanoseconds."""
+    return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
+
+
+class RgbdNodeBase(Node):
+    """Base node: parameters, RGB-D subscriptions, synchronisation, a worker thread.
+
+    Subclasses set :attr:`PARAMS` and implement :meth:`make_config` and :meth:`process`.
+    """
+
+    PARAMS: Sequence[ParamSpec] = ()
+
+    def __init__(self, node_name: str, **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        self._specs = {s.name: s for s in (*COMMON_PARAMS, *self.PARAMS)}
+        for spec in self._specs.values():
+            self.declare_parameter(spec.name, spec.default, spec.descriptor())
+        values = {n: self.get_parameter(n).value for n in self._specs}
+        for name, value in values.items():
+            reason = self._specs[name].check(value)
+            if reason:
+                raise ValueError(f'invalid parameter {reason}')
+        self.config = self.make_config(values)
+        self._values = values
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+        self.stats: Counter[str] = Counter()
+        self._warner = ThrottledWarner(period_s=5.0)
+        self._latency_ms: list[float] = []
+        self._camera_info = LatestValue()
+        self._slot = LatestSlot()
+        self._sync = ApproximateTimeSynchronizer(
+            2,
+            queue_size=int(values['queue_size']),
+            slop_s=float(values['slop_s']),
+            exact_sync=bool(values['exact_sync']),
+            callback=self._on_pair,
+        )
+        self._sync_lock = threading.Lock()
+        qos = qos_profile_sensor_data
+        self.create_subscription(Image, 'color/image', self._on_color, qos)
+        if values['depth_mode'] == 'disparity':
+            self.create_subscription(DisparityImage, 'disparity', self._on_depth, qos)
+        else:
+            self.create_subscription(Image, 'depth/image', self._on_depth, qos)
+        self.create_subscription(CameraInfo, 'color/camera_info', self._camera_info.set, qos)
+
+        self._running = True
+        self._worker = threading.Thread(target=self._work, name=f'{node_name}_worker',
+                                        daemon=True)
+        self._worker.start()
+
+    # ----------------------------------------------------------------- subclass API
+    def make_config(self, values: dict[str, Any]) -> Any:
+        """Build the algorithm config from parameter values; raise ValueError to reject."""
+        return values
+
+    def process(self, frame: RgbdFrame) -> None:
+        """Process one frame (called on the worker thread)."""
+        raise NotImplementedError
+
+    def output_publisher(self, msg_type: Any, topic: str, depth: int = 5) -> Any:
+        """A publisher for an output topic (sensor-data-like, keep-last ``depth``, reliable).
+
+        Reliable so that a consumer collecting all crops/masks of a frame gets all of them;
+        best-effort subscribers (sensor-data QoS) still match.
+        """
+        return self.create_publisher(msg_type, topic, QoSProfile(depth=depth))
+
+    @staticmethod
+    def wanted(publisher: Any) -> bool:
+        """True if someone subscribes (debug outputs are built only then)."""
+        return publisher.get_subscription_count() > 0
+
+    def warn_throttled(self, key: str, message: str) -> None:
+        """Log a warning at most every 5 s per ``key`` (counts suppressed repeats)."""
+        self._warner.warn(key, message, self.get_logger().warning)
+
+    def drop(self, reason: str, message: str) -> None:
+        """Count a dropped frame under ``reason`` and warn (throttled)."""
+        self.stats[f'dropped_{reason}'] += 1
+        self.warn_throttled(reason, f'dropping frame: {message}')
+
+    # ----------------------------------------------------------------- parameters
+    def _on_set_parameters(self, params: list[Any]) -> SetParametersResult:
+        candidate = dict(self._values)
+        for p in params:
+            spec = self._specs.get(p.name)
+            if spec is None:
+                continue
+            reason = spec.check(p.value)
+            if reason:
+                return SetParametersResult(successful=False, reason=reason)
+            candidate[p.name] = p.value
+        try:
+            config = self.make_config(candidate)
+        except ValueError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        self._values = candidate
+        self.config = config  # taken by the next frame
+        with self._sync_lock:
+            self._sync.slop_s = float(candidate['slop_s'])
+        return SetParametersResult(successful=True)
+
+    # ----------------------------------------------------------------- inputs
+    def _on_color(self, msg: Image) -> None:
+        self.stats['received_color'] += 1
+        with self._sync_lock:
+            self._sync.add(0, stamp_ns(msg.header), msg)
+
+    def _on_depth(self, msg: Any) -> None:
+        self.stats['received_depth'] += 1
+        with self._sync_lock:
+            self._sync.add(1, stamp_ns(msg.header), msg)
+
+    def _on_pair(self, items: tuple[Any, ...]) -> None:
+        self.stats['pairs'] += 1
+        self._slot.put((items[0], items[1], time.monotonic_ns()))
+
+    def _convert(self, color_msg: Image, depth_msg: Any, received_ns: int) -> RgbdFrame | None:
+        values = self._values
+        depth_header = depth_msg.header
+        if values['require_same_frame_id'] and color_msg.header.frame_id != depth_header.frame_id:
+            self.drop('frame_id_mismatch', f'colour frame_id {color_msg.header.frame_id!r} != '
+                      f'depth frame_id {depth_header.frame_id!r}')
+            return None
+        info = self._camera_info.get()
+        try:
+            color = image_io.image_to_bgr(color_msg)
+            if isinstance(depth_msg, DisparityImage):
+                depth = image_io.disparity_to_depth_m(depth_msg)
+            else:
+                depth = image_io.image_to_depth_m(depth_msg)
+            intrinsics = None
+            if info is not None:
+                intrinsics = image_io.camera_info_to_intrinsics(info)
+            elif isinstance(depth_msg, DisparityImage):
+                h, w = depth.shape
+                f = float(depth_msg.f)
+                intrinsics = image_io.Intrinsics(f, f, (w - 1) / 2.0, (h - 1) / 2.0, w, h,
+                                                 depth_header.frame_id)
+        except image_io.ImageConversionError as exc:
+            self.drop('bad_input', str(exc))
+            return None
+        if color.shape[:2] != depth.shape:
+            self.drop('size_mismatch', f'colour {color.shape[1]}x{color.shape[0]} vs depth '
+                      f'{depth.shape[1]}x{depth.shape[0]}')
+            return None
+        if intrinsics is not None and (intrinsics.width, intrinsics.height) not in (
+                (0, 0), (color.shape[1], color.shape[0])):
+            intrinsics = intrinsics.scaled(color.shape[1] / intrinsics.width,
+                                           color.shape[0] / intrinsics.height)
+        return RgbdFrame(color_msg.header, color, depth, intrinsics, info, color_msg, received_ns)
+
+    # ----------------------------------------------------------------- worker
+    def _work(self) -> None:
+        while self._running:
+            item = self._slot.get(timeout=0.1)
+            if item is None:
+                continue
+            color_msg, depth_msg, received_ns = item
+            try:
+                frame = self._convert(color_msg, depth_msg, received_ns)
+                if frame is None:
+                    continue
+                self.process(frame)
+                self.stats['processed'] += 1
+                self._latency_ms.append((time.monotonic_ns() - received_ns) / 1e6)
+                if len(self._latency_ms) > 1000:
+                    del self._latency_ms[:500]
+            except Exception as exc:  # a bad frame must never kill the node
+                self.stats['dropped_processing_error'] += 1
+                self.warn_throttled('processing_error',
+                                    f'processing failed: {type(exc).__name__}: {exc}')
+
+    def destroy_node(self) -> None:
+        self._running = False
+        self._slot.close()
+        if self._worker.is_alive() and threading.current_thread() is not self._worker:
+            self._worker.join(timeout=2.0)
+        super().destroy_node()
+
+
+def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> None:
+    """``main()`` body shared by all nodes: init, spin, clean shutdown on SIGINT/SIGTERM."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = factory()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
