@@ -14,4 +14,5 @@ TOOLS = {
     'sdp-replay': 'sdp_ros.replay:main',
     'sdp-benchmark': 'sdp_ros.benchmark:main',
     'sdp-demo': 'sdp_ros.demo:main',
+    'sdp-evaluate': 'sdp_ros.evaluate:main',
 }

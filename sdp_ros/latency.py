@@ -9,8 +9,8 @@ from __future__ import annotations
 import statistics
 import threading
 import time
-import uuid
 from typing import Any
+import uuid
 
 import numpy as np
 

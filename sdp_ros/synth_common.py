@@ -47,7 +47,8 @@ class SynthObject:
     instance_id : int
         Value of this object in :attr:`SynthFrame.instance_mask` (>= 1).
     category : str
-        ``'person'``, ``'book'``, ``'cup'``, ``'box'``, ``'bottle'``, ``'notebook'``, ``'clutter'``...
+        ``'person'``, ``'book'``, ``'cup'``, ``'box'``, ``'bottle'``, ``'notebook'``,
+        ``'clutter'``...
     bbox_xywh : tuple of int
         Box of the *full* (amodal) object extent clipped to the image, pixels, x/y of top-left.
         For people this is the annotation a human labeller would draw around the visible person.

@@ -21,10 +21,11 @@ Subscribed topics (relative, remappable):
 from __future__ import annotations
 
 from collections import Counter
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 import threading
 import time
-from typing import Any, Callable, Sequence
+from typing import Any
 
 import numpy as np
 from rcl_interfaces.msg import (
