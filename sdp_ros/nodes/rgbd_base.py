@@ -28,6 +28,7 @@ import time
 from typing import Any
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import (
     FloatingPointRange,
     IntegerRange,
@@ -114,6 +115,8 @@ COMMON_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('exact_sync', False, 'pair only messages with identical stamps', read_only=True),
     ParamSpec('require_same_frame_id', True,
               'drop pairs whose colour and depth header.frame_id differ'),
+    ParamSpec('diagnostics_period_s', 1.0, 'period of the /diagnostics status, s', 0.1, 60.0,
+              read_only=True),
 )
 
 
@@ -191,6 +194,10 @@ class RgbdNodeBase(Node):
         else:
             self.create_subscription(Image, 'depth/image', self._on_depth, qos)
         self.create_subscription(CameraInfo, 'color/camera_info', self._camera_info.set, qos)
+
+        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self._diag_last = (time.monotonic(), 0)
+        self.create_timer(float(values['diagnostics_period_s']), self._publish_diagnostics)
 
         self._running = True
         self._worker = threading.Thread(target=self._work, name=f'{node_name}_worker',
@@ -298,6 +305,41 @@ class RgbdNodeBase(Node):
             intrinsics = intrinsics.scaled(color.shape[1] / intrinsics.width,
                                            color.shape[0] / intrinsics.height)
         return RgbdFrame(color_msg.header, color, depth, intrinsics, info, color_msg, received_ns)
+
+    # ----------------------------------------------------------------- diagnostics
+    def diagnostic_values(self) -> dict[str, str]:
+        """Key/values of the node's DiagnosticStatus (input rate, latency, drops by reason)."""
+        now = time.monotonic()
+        t_last, n_last = self._diag_last
+        n_color = self.stats['received_color']
+        rate = (n_color - n_last) / max(now - t_last, 1e-9)
+        self._diag_last = (now, n_color)
+        lat = sorted(self._latency_ms[-200:])
+        values = {'input_rate_hz': f'{rate:.2f}',
+                  'latency_median_ms': f'{lat[len(lat) // 2]:.2f}' if lat else 'nan',
+                  'latency_p90_ms': f'{lat[int(0.9 * (len(lat) - 1))]:.2f}' if lat else 'nan'}
+        counts = Counter(self.stats)
+        counts['dropped_stale'] = self._slot.stats.get('dropped_stale', 0)
+        for key, val in self._sync.stats.items():
+            if key.startswith('dropped_') or key == 'time_resets':
+                counts[f'sync_{key}'] = val
+        for key in sorted(counts):
+            values[key] = str(counts[key])
+        return values
+
+    def _publish_diagnostics(self) -> None:
+        values = self.diagnostic_values()
+        drops = sum(int(v) for k, v in values.items()
+                    if 'dropped' in k and k != 'sync_dropped_unmatched')
+        level = DiagnosticStatus.OK if drops == 0 else DiagnosticStatus.WARN
+        status = DiagnosticStatus(
+            level=level, name=f'{self.get_name()}: rgbd processing',
+            message='ok' if level == DiagnosticStatus.OK else f'{drops} frames dropped',
+            hardware_id=self.get_fully_qualified_name(),
+            values=[KeyValue(key=k, value=v) for k, v in values.items()])
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self._diag_pub.publish(msg)
 
     # ----------------------------------------------------------------- worker
     def _work(self) -> None:
