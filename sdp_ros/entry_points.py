@@ -6,6 +6,7 @@ Pure module: plain data, no imports, so ``setup.py`` can load it without the dep
 #: ``ros2 run sdp_ros <name>`` -> ``module:function``.
 NODES = {
     'passthrough_node': 'sdp_ros.nodes.passthrough_node:main',
+    'saliency_node': 'sdp_ros.nodes.saliency_node:main',
 }
 
 #: Command-line tools; the README's setup also puts them on ``PATH``.
