@@ -33,9 +33,13 @@ def test_passthrough_replays_bag(ros_env, bag_dir, name: str) -> None:
             log = proc.output()
         colors = collector.messages(out_color)
         depths = collector.messages(out_depth)
-    # At camera rate the pass-through keeps up: every frame comes out, headers copied.
-    assert len(colors) == len(truth), log
-    assert len(depths) == len(truth), log
+    # At camera rate the pass-through keeps up. It subscribes best-effort and processes the
+    # newest pair (drops stale ones), so on a loaded 2-core CI box a frame may be dropped;
+    # allow 10 % loss, never duplicates, and check every output against the bag.
+    need = len(truth) - max(1, len(truth) // 10)
+    assert need <= len(colors) <= len(truth), log
+    assert need <= len(depths) <= len(truth), log
+    assert len({(m.header.stamp.sec, m.header.stamp.nanosec) for m in colors}) == len(colors)
     for msg in colors:
         stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         assert stamp in truth

@@ -1,0 +1,84 @@
+"""Shared pytest fixtures for sdp_ros (see :mod:`sdp_ros.testing`).
+
+* ``ros_env`` (module): isolated local ROS 2 environment in ``os.environ`` -- localhost
+  discovery, a random ``ROS_DOMAIN_ID`` per test module, the repo Fast DDS profile, the
+  colcon install on ``AMENT_PREFIX_PATH`` if present. Returns the dict of variables set.
+* ``ros_context``: a :class:`sdp_ros.testing.RosTestContext` (private rclpy context, node
+  ``ros_context.node``, executor) for one test; depends on ``ros_env``.
+* ``bag_dir``: ``bag_dir('zed_corridor')`` -> committed bag path, or a small generated one
+  (tmp) when the committed bag is missing.
+* ``real_stereo_bag`` (session): the Middlebury motorcycle DisparityImage bag, generated into
+  a tmp dir (skips if the stereo generator is unavailable).
+"""
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import pytest
+
+from sdp_ros import testing
+
+
+@pytest.fixture(scope='module')
+def ros_env() -> Iterator[dict[str, str]]:
+    values = testing.ros_environment()
+    with testing.patched_environ(values):
+        yield values
+
+
+@pytest.fixture
+def ros_context(ros_env: dict[str, str]) -> Iterator[testing.RosTestContext]:
+    with testing.RosTestContext() as rt:
+        yield rt
+
+
+_SMALL = {
+    # name -> (style, generator kwargs) used when the committed bag is missing
+    'zed_corridor': ('zed', 'corridor'),
+    'zed_outdoor': ('zed', 'outdoor'),
+    'bumblebee_desk': ('bumblebee', 'desk'),
+}
+
+
+def _generate_small(name: str, root: Path) -> Path:
+    from sdp_ros import bag_gen
+    out = root / name
+    if out.is_dir():
+        return out
+    if name not in _SMALL:
+        raise KeyError(f'unknown bag {name!r}; known: {sorted(_SMALL)}')
+    style, scene = _SMALL[name]
+    if style == 'zed' and testing.synth_available('synth_zed'):
+        return bag_gen.make_zed_bag(out, scene, n_frames=4, width=320, height=180,
+                                    progress=False)
+    if style == 'bumblebee' and testing.synth_available('synth_desk'):
+        return bag_gen.make_desk_bag(out, n_frames=2, width=256, height=192, progress=False)
+    return testing.make_tiny_bag(out, style=style, n_frames=4, width=64, height=48)
+
+
+@pytest.fixture(scope='session')
+def _small_bag_root(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return tmp_path_factory.mktemp('small_bags')
+
+
+@pytest.fixture
+def bag_dir(_small_bag_root: Path) -> Callable[[str], Path]:
+    def get(name: str) -> Path:
+        committed = testing.BAGS_DIR / name
+        if (committed / 'metadata.yaml').is_file():
+            return committed
+        return _generate_small(name, _small_bag_root)
+    return get
+
+
+@pytest.fixture(scope='session')
+def real_stereo_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    if not testing.synth_available('synth_desk'):
+        pytest.skip('sdp_ros.synth_desk (motorcycle stereo) not available')
+    from sdp_ros import bag_gen
+    out = tmp_path_factory.mktemp('real_stereo') / 'bumblebee_motorcycle'
+    try:
+        return bag_gen.make_real_stereo_bag(out, n_frames=3, progress=False)
+    except Exception as exc:  # noqa: BLE001 - e.g. skimage data not downloadable offline
+        pytest.skip(f'cannot build the motorcycle stereo bag: {exc}')
