@@ -1,0 +1,240 @@
+"""``sdp_node``: Salient Depth Partitioning (Chan, Taylor & Riek, IROS 2017) as a ROS 2 node.
+
+Runs :func:`sdp_ros.sdp.sdp_debug` (Sec. III: gamma downscale, Sobel depth edges, Eq. 1 patch
+filter, Eq. 2 ROI, Algorithm 1 plane-sweep subpartitioning) on the depth of every synchronized
+colour + depth pair (or colour + stereo_msgs/DisparityImage) and publishes, per frame and in
+this order, every message with the **colour image's header** (never restamped):
+
+1. ``~/rois`` (sensor_msgs/PointCloud2 table, :mod:`sdp_ros.tables`): one row per region of
+   interest, columns :data:`ROI_COLUMNS` (all uint32): ``index`` (0..N-1), ``count`` (N, in
+   every row), ``x_offset``, ``y_offset``, ``width``, ``height`` (full-resolution pixels,
+   x/y of the top-left corner). Published with zero rows when SDP finds nothing, so a
+   consumer knows the frame has no crops.
+2. For each ROI k = 0..N-1 in table order: ``~/crops/image`` (sensor_msgs/Image ``bgr8``, the
+   colour pixels of the ROI), then ``~/crops/camera_info`` (sensor_msgs/CameraInfo of the
+   full camera with ``roi`` = the crop, image_proc ``crop_decimate`` convention, see
+   :func:`sdp_ros.image_io.crop_camera_info`), then, when ``publish_depth_crops`` is true,
+   ``~/crops/depth`` (sensor_msgs/Image ``32FC1``, metres, NaN invalid).
+   Completeness rule: a frame's crops are complete when N crop images with that stamp have
+   arrived whose CameraInfo ``roi`` values match the N table rows.
+3. ``~/roi_mask`` (sensor_msgs/Image ``mono8``, full resolution, 255 inside the ROIs).
+4. ``~/debug/overlay`` (sensor_msgs/Image ``bgr8``, built only while subscribed): the colour
+   image with the Eq. 1-filtered edge map tinted red (``debug_overlay_edges``) and the ROIs
+   drawn in green with their index.
+
+Output publishers are reliable keep-last (``~/crops/*``: depth :data:`CROP_QUEUE_DEPTH`).
+
+Parameters: :data:`PARAMS` (the :class:`~sdp_ros.sdp.SdpConfig` fields with its defaults, the
+paper's values; ``gamma = 0`` means :func:`~sdp_ros.sdp.auto_gamma`) plus
+``publish_depth_crops`` and ``debug_overlay_edges``, and the common RGB-D ones of
+:mod:`sdp_ros.nodes.rgbd_base`. All of :data:`PARAMS` can be changed at runtime (taken by the
+next frame); a value outside its range or refused by :class:`SdpConfig` (e.g.
+``min_depth_m >= max_depth_m``, ``rho >= patch_size ** 2``) is rejected with the reason.
+"""
+from __future__ import annotations
+
+from dataclasses import fields
+from typing import Any
+
+import cv2
+import numpy as np
+from sensor_msgs.msg import CameraInfo, Image, PointCloud2
+
+from sdp_ros import image_io, tables
+from sdp_ros.demo import DemoNode
+from sdp_ros.nodes.rgbd_base import ParamSpec, RgbdFrame, RgbdNodeBase, run_node
+from sdp_ros.sdp import Rect, SdpConfig, SdpDebug, rois_to_mask, sdp_debug
+
+_D = SdpConfig()
+
+#: SDP parameters (names = SdpConfig fields, defaults = SdpConfig defaults, ranges, units).
+PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec('gamma', 0, 'downscale factor gamma of the depth map (Sec. III-A); 0 = auto: '
+              'round(width / 320), i.e. 4 at 1280x720 (the paper), 2 at 640x480', 0, 64),
+    ParamSpec('edge_threshold_m', _D.edge_threshold_m, 'depth-edge threshold, metres of '
+              'depth change per downscaled pixel at 1 m range (scaled with depth per '
+              'edge_mode), > 0', 1e-6, 100.0),
+    ParamSpec('edge_mode', _D.edge_mode, "edge measure: 'inverse' (Sobel on 1/Z, threshold "
+              "grows ~Z^2 like stereo noise), 'log' (ln Z, ~Z) or 'metric' (Z, constant)",
+              choices=('inverse', 'log', 'metric')),
+    ParamSpec('nan_policy', _D.nan_policy, "unknown depth (NaN / <= 0): 'hybrid' (large "
+              "holes far, small holes inpainted), 'inpaint' or 'far'",
+              choices=('hybrid', 'inpaint', 'far')),
+    ParamSpec('far_hole_size', _D.far_hole_size, "'hybrid': side of the square (downscaled "
+              'px) an unknown region must contain to count as far', 1, 1000),
+    ParamSpec('patch_size', _D.patch_size, 'side of the Eq. 1 patches, downscaled pixels',
+              1, 64),
+    ParamSpec('rho', _D.rho, 'Eq. 1 edge sensitivity: patches with <= rho edge pixels are '
+              'erased; must be < patch_size^2', 0, 4095),
+    ParamSpec('min_height_px', _D.min_height_px, "detector's minimum object height T, "
+              'full-resolution pixels (Algorithm 1 row gap and minimum ROI height)', 1, 100000),
+    ParamSpec('min_width_px', _D.min_width_px, "detector's minimum object width, "
+              'full-resolution pixels (Algorithm 1 column gap and minimum ROI width)', 1,
+              100000),
+    ParamSpec('margin_px', _D.margin_px, 'context added around each partition inside its '
+              'cell, full-resolution pixels (ROIs never overlap)', 0, 100000),
+    ParamSpec('max_depth_m', _D.max_depth_m, 'far limit: beyond it (and +inf) depth is '
+              "'far', metres; must be > min_depth_m", 1e-3, 1e6),
+    ParamSpec('min_depth_m', _D.min_depth_m, "near limit: below it (and -inf) depth is "
+              "'near', metres, > 0", 1e-6, 1e6),
+    ParamSpec('recursive_split', _D.recursive_split, 'Algorithm 1: alternate column/row '
+              'sweeps until stable (true) or one column + one row sweep (false)'),
+    ParamSpec('eq1_shifted_grid', _D.eq1_shifted_grid, 'not in the paper: also run Eq. 1 on '
+              'a half-patch-shifted grid'),
+    ParamSpec('publish_depth_crops', False, 'also publish ~/crops/depth (32FC1 metres) for '
+              'every ROI'),
+    ParamSpec('debug_overlay_edges', True, 'tint the Eq. 1-filtered edge map in '
+              '~/debug/overlay'),
+)
+
+#: SdpConfig fields set from the parameters of the same name.
+CONFIG_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(SdpConfig))
+
+#: Columns of the ``~/rois`` table, in order (all uint32).
+ROI_COLUMNS: tuple[str, ...] = ('index', 'count', 'x_offset', 'y_offset', 'width', 'height')
+
+#: Keep-last depth of the reliable ``~/crops/*`` publishers (several crops per frame).
+CROP_QUEUE_DEPTH = 32
+
+#: What ``make demo`` runs (see :mod:`sdp_ros.demo`).
+DEMO = DemoNode('sdp_node', ('zed', 'bumblebee'), ('roi_mask', 'debug/overlay'))
+
+
+def make_sdp_config(values: dict[str, Any]) -> SdpConfig:
+    """:class:`SdpConfig` from parameter values (``gamma = 0`` -> auto; ``ValueError`` if
+    :class:`SdpConfig` refuses a combination)."""
+    kw = {name: values[name] for name in CONFIG_FIELDS if name in values}
+    if kw.get('gamma', 0) == 0:
+        kw['gamma'] = None
+    for name in ('edge_threshold_m', 'max_depth_m', 'min_depth_m'):
+        if name in kw:
+            kw[name] = float(kw[name])
+    return SdpConfig(**kw)
+
+
+def roi_columns(rois: list[Rect]) -> dict[str, np.ndarray]:
+    """Columns of the ``~/rois`` table for ``(x, y, w, h)`` rectangles (:data:`ROI_COLUMNS`)."""
+    n = len(rois)
+    arr = np.asarray(rois, dtype=np.uint32).reshape(n, 4)
+    return {'index': np.arange(n, dtype=np.uint32), 'count': np.full(n, n, np.uint32),
+            'x_offset': arr[:, 0].copy(), 'y_offset': arr[:, 1].copy(),
+            'width': arr[:, 2].copy(), 'height': arr[:, 3].copy()}
+
+
+def table_rois(msg: PointCloud2) -> list[Rect]:
+    """Decode a ``~/rois`` table back to ``(x, y, w, h)`` rectangles, in index order."""
+    cols = tables.decode_table(msg)
+    order = np.argsort(cols['index'], kind='stable')
+    return [(int(cols['x_offset'][i]), int(cols['y_offset'][i]), int(cols['width'][i]),
+             int(cols['height'][i])) for i in order]
+
+
+def draw_overlay(bgr: np.ndarray, dbg: SdpDebug, edges: bool = True) -> np.ndarray:
+    """Debug view: ROIs in green with their index, filtered edge map P (Eq. 1) tinted red.
+
+    Parameters
+    ----------
+    bgr : (H, W, 3) uint8
+        Colour image (not modified).
+    dbg : SdpDebug
+        Result of :func:`sdp_debug` on the frame's depth.
+    edges : bool
+        Tint the filtered edge pixels (upscaled by gamma).
+    """
+    out = bgr.copy()
+    h, w = out.shape[:2]
+    thick = max(2, int(round(min(h, w) / 240)))
+    scale = max(0.5, min(h, w) / 600.0)
+    for x, y, rw, rh in dbg.rois:
+        cv2.rectangle(out, (x, y), (x + rw - 1, y + rh - 1), (0, 255, 0), thick)
+    if edges and dbg.filtered.any():  # after the boxes: edges on a box border stay visible
+        g = dbg.gamma
+        f = dbg.filtered.astype(np.uint8)
+        big = cv2.resize(f, (f.shape[1] * g, f.shape[0] * g), interpolation=cv2.INTER_NEAREST)
+        bh, bw = min(h, big.shape[0]), min(w, big.shape[1])
+        region = out[:bh, :bw]
+        # edge pixels -> colour / 4 + (0, 0, 191): 3/4 red, a trace of the scene
+        tint = cv2.add(cv2.convertScaleAbs(region, alpha=0.25), (0.0, 0.0, 191.0, 0.0))
+        cv2.copyTo(tint, big[:bh, :bw], region)
+    for k, (x, y, _, _) in enumerate(dbg.rois):
+        org = (x + thick + 2, y + int(28 * scale) + thick)
+        cv2.putText(out, str(k), org, cv2.FONT_HERSHEY_SIMPLEX, scale, (0, 0, 0),
+                    thick + 3, cv2.LINE_AA)
+        cv2.putText(out, str(k), org, cv2.FONT_HERSHEY_SIMPLEX, scale, (0, 255, 0), thick,
+                    cv2.LINE_AA)
+    return out
+
+
+class SdpNode(RgbdNodeBase):
+    """Salient Depth Partitioning: ROI table, colour crops, ROI mask (module docstring)."""
+
+    PARAMS = PARAMS
+
+    def __init__(self) -> None:
+        super().__init__('sdp_node')
+        self._pub_rois = self.output_publisher(PointCloud2, '~/rois')
+        self._pub_crop = self.output_publisher(Image, '~/crops/image', depth=CROP_QUEUE_DEPTH)
+        self._pub_crop_info = self.output_publisher(CameraInfo, '~/crops/camera_info',
+                                                    depth=CROP_QUEUE_DEPTH)
+        self._pub_crop_depth = self.output_publisher(Image, '~/crops/depth',
+                                                     depth=CROP_QUEUE_DEPTH)
+        self._pub_mask = self.output_publisher(Image, '~/roi_mask')
+        self._pub_overlay = self.output_publisher(Image, '~/debug/overlay')
+
+    def make_config(self, values: dict[str, Any]) -> SdpConfig:
+        return make_sdp_config(values)
+
+    def _calibration(self, frame: RgbdFrame) -> CameraInfo | image_io.Intrinsics:
+        """Full-camera calibration for the crop CameraInfos (colour CameraInfo preferred)."""
+        h, w = frame.color_bgr.shape[:2]
+        info = frame.camera_info
+        if info is not None and (int(info.width), int(info.height)) in ((w, h), (0, 0)):
+            return info
+        if frame.intrinsics is not None:
+            return frame.intrinsics
+        self.warn_throttled('no_camera_info', 'no colour CameraInfo / intrinsics: crop '
+                            'CameraInfo carries an identity K')
+        return image_io.Intrinsics(1.0, 1.0, 0.0, 0.0, w, h, frame.header.frame_id)
+
+    def process(self, frame: RgbdFrame) -> None:
+        cfg: SdpConfig = self.config
+        values = self._values
+        header = frame.header
+        color = frame.color_bgr
+        h, w = color.shape[:2]
+        dbg = sdp_debug(frame.depth_m, cfg)
+        rois = dbg.rois
+        self._pub_rois.publish(tables.encode_table(header, roi_columns(rois)))
+        self.stats['rois'] += len(rois)
+        if not rois:
+            self.stats['frames_without_rois'] += 1
+        else:
+            calib = self._calibration(frame)
+            with_depth = bool(values['publish_depth_crops'])
+            for x, y, rw, rh in rois:
+                self._pub_crop.publish(
+                    image_io.bgr_to_image(color[y:y + rh, x:x + rw], header))
+                self._pub_crop_info.publish(
+                    image_io.crop_camera_info(calib, header, x, y, rw, rh, w, h))
+                if with_depth:
+                    self._pub_crop_depth.publish(
+                        image_io.float32_to_image(frame.depth_m[y:y + rh, x:x + rw], header))
+        self._pub_mask.publish(image_io.mono8_to_image(rois_to_mask(rois, (h, w)), header))
+        if self.wanted(self._pub_overlay):
+            self._pub_overlay.publish(image_io.bgr_to_image(
+                draw_overlay(color, dbg, bool(values['debug_overlay_edges'])), header))
+            self.stats['overlay_published'] += 1
+
+    def destroy_node(self) -> None:
+        logger = self.get_logger()
+        super().destroy_node()  # stops the worker first, so the counts are final
+        stats = ' '.join(f'{k}={v}' for k, v in sorted(self.stats.items()))
+        logger.info(f'sdp_node stats: {stats}')
+
+
+def main(args: list[str] | None = None) -> None:
+    run_node(SdpNode, args)
+
+
+if __name__ == '__main__':
+    main()
