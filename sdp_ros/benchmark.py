@@ -100,7 +100,10 @@ def bench_cores(resolutions: list[str], repeats: int) -> dict[str, dict[str, Any
             w, h = RESOLUTIONS[res]
             frame = synthetic_frame(w, h)
             fn = factory(w, h)
-            stats = time_call(lambda fn=fn, frame=frame: fn(frame), repeats)
+
+            def call(fn: Callable[[Any], Any] = fn, frame: Any = frame) -> Any:
+                return fn(frame)
+            stats: dict[str, Any] = dict(time_call(call, repeats))
             stats['fps'] = 1e3 / stats['median_ms'] if stats['median_ms'] > 0 else float('inf')
             results[name][res] = stats
     return results
