@@ -8,6 +8,7 @@ NODES = {
     'passthrough_node': 'sdp_ros.nodes.passthrough_node:main',
     'saliency_node': 'sdp_ros.nodes.saliency_node:main',
     'sdp_node': 'sdp_ros.nodes.sdp_node:main',
+    'discovery_node': 'sdp_ros.nodes.discovery_node:main',
 }
 
 #: Command-line tools; the README's setup also puts them on ``PATH``.

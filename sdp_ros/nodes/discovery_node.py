@@ -1,0 +1,362 @@
+"""``discovery_node``: saliency-based object discovery on RGB-D frames with late fusion.
+
+Runs :func:`sdp_ros.discovery.discover_objects` (ICRA 2015 paper, Sec. III: VOCUS2 saliency,
+salient blobs, segmentations M1-M4, candidates, ranking R1-R3) on every synchronized colour +
+depth pair (or colour + stereo_msgs/DisparityImage) and publishes, all with the **colour
+image's header** (never restamped):
+
+``~/candidates`` (sensor_msgs/PointCloud2 table, :mod:`sdp_ros.tables`)
+    One row per candidate, best first, columns :data:`CANDIDATE_COLUMNS`: ``rank`` uint32
+    (1 = best), ``score`` float32 (ranking score, higher = better: R1 saliency x sqrt(area),
+    R2 ``-kappa`` in metres (``-inf`` without 3D points), R3 SVM object probability),
+    ``x``, ``y``, ``width``, ``height`` uint32 (bounding box of the mask, pixels, x/y
+    top-left, inclusive pixel bounds), ``area_px`` uint32 (mask pixels), ``source`` uint8
+    (segmentation that produced it, :data:`SOURCE_CODES`: 1 = M1 colour, 2 = M2 depth,
+    3 = M3 RGB-D) and ``mask_index`` uint32 (block of ``~/candidate_masks`` holding the mask;
+    equal to ``rank - 1``). **The table is the authority** on the number of candidates N.
+``~/candidate_masks`` (sensor_msgs/Image ``mono8``, built only while subscribed)
+    The N masks, lossless, stacked vertically in rank order: an ``(N * H) x W`` image whose
+    rows ``[i * H, (i + 1) * H)`` are the mask of table row ``mask_index == i`` (255 inside,
+    0 outside); ``H = height / N``. With N = 0 it is still published (so every frame has one
+    message per topic) with ``height = 0``, ``width = W``, empty ``data``: decode it with
+    :func:`decode_candidate_masks`, not with a generic converter. Bandwidth is
+    ``N * H * W`` bytes per frame (20 VGA masks: 6.1 MB), hence "only while subscribed".
+``~/saliency`` (sensor_msgs/Image ``mono8``)
+    VOCUS2 saliency map ``round(255 * sal)``, ``sal`` in [0, 1].
+``~/debug/overlay`` (sensor_msgs/Image ``bgr8``, built only while subscribed)
+    Colour image with the contours of the best ``overlay_max_candidates`` candidates
+    (colour by source: M1 orange, M2 cyan, M3 magenta; rank 1 red and thicker) and their rank
+    numbers.
+
+Intrinsics: from ``color/camera_info`` or the DisparityImage's focal length (see
+:mod:`sdp_ros.nodes.rgbd_base`); without either the node warns (throttled), counts
+``intrinsics_fallback`` and uses ``fx = fy = fallback_focal_factor * W``,
+``cx = (W - 1) / 2``, ``cy = (H - 1) / 2``.
+
+Parameters: :data:`PARAMS` (the :class:`~sdp_ros.discovery.DiscoveryConfig` fields with its
+defaults except ``top_n`` = 20 instead of 50, mask bandwidth) and the common RGB-D ones. All
+of :data:`PARAMS` can be changed at runtime (taken by the next frame); a value outside its
+range, or one :class:`DiscoveryConfig` refuses, or an R3 model file that cannot be loaded, is
+rejected with the reason.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+from sensor_msgs.msg import Image, PointCloud2
+
+from sdp_ros import image_io, tables
+from sdp_ros.demo import DemoNode
+from sdp_ros.discovery import METHODS, RANKINGS, Candidate, DiscoveryConfig, discover_objects
+from sdp_ros.discovery_svm import SvmModel
+from sdp_ros.eval_discovery import resolve_svm_model_path
+from sdp_ros.nodes.rgbd_base import ParamSpec, RgbdFrame, RgbdNodeBase, run_node
+from sdp_ros.segmentation3d import SurfaceClusterConfig
+from sdp_ros.vocus2 import Vocus2Config
+
+_D = DiscoveryConfig()
+_V = Vocus2Config.cluttered_indoor()
+_S = SurfaceClusterConfig()
+
+#: Node default number of candidates (DiscoveryConfig: 50; see ``~/candidate_masks`` size).
+DEFAULT_TOP_N = 20
+
+#: Model parameters (names, defaults, ranges, units).
+PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec('method', _D.method, "segmentation: 'M1' colour (Felzenszwalb), 'M2' depth "
+              "(surface patches), 'M3' RGB-D supervoxels, 'M4' late fusion of M1 and M2",
+              choices=METHODS),
+    ParamSpec('ranking', _D.ranking, "ranking: 'R1' saliency x sqrt(area), 'R2' 3D convexity "
+              "(Eqs. 1-2), 'R3' SVM object probability (needs svm_model_path)",
+              choices=RANKINGS),
+    ParamSpec('top_n', DEFAULT_TOP_N, 'candidates published per frame (best first)', 1, 1000),
+    ParamSpec('thresholds', ','.join(f'{t:g}' for t in _D.thresholds),
+              'comma-separated region-growing fractions t of the seed saliency, each in '
+              '(0, 1) (paper: 0.6,0.7)'),
+    ParamSpec('overlap', _D.overlap, 'minimum fraction of a segment inside a salient region '
+              'for it to join the candidate, (0, 1] (paper: 0.3)', 0.0, 1.0),
+    ParamSpec('felz_k', _D.felz_k, 'M1 Felzenszwalb threshold k, > 0 (paper: 200)', 0.0,
+              1.0e6),
+    ParamSpec('felz_sigma', _D.felz_sigma, 'M1 Gaussian pre-smoothing, pixels of the '
+              'segmentation resolution', 0.0, 20.0),
+    ParamSpec('felz_min_size', _D.felz_min_size, 'M1 minimum segment size, pixels of the '
+              'segmentation resolution', 1, 1000000),
+    ParamSpec('felz_scale', _D.felz_scale, 'M1 segmentation resolution relative to the '
+              'input, (0, 1]', 0.0, 1.0),
+    ParamSpec('work_scale', _D.work_scale, 'resolution of salient blobs and candidate masks '
+              'relative to the input, (0, 1] (output masks are up-sampled)', 0.0, 1.0),
+    ParamSpec('dedup_iou', _D.dedup_iou, 'a candidate whose mask IoU with a better one '
+              'exceeds this is dropped, (0, 1] (1 = keep all)', 0.0, 1.0),
+    ParamSpec('min_seed_saliency', _D.min_seed_saliency, 'minimum saliency of a local '
+              'maximum to seed a region, [0, 1)', 0.0, 1.0),
+    ParamSpec('max_seeds', _D.max_seeds, 'at most this many (most salient) maxima are grown',
+              1, 100000),
+    ParamSpec('min_candidate_frac', _D.min_candidate_frac, 'minimum candidate area, fraction '
+              'of the image, [0, 1)', 0.0, 1.0),
+    ParamSpec('vocus2_center_sigma', _V.center_sigma, 'VOCUS2 centre smoothing, pixels of '
+              'each octave (cluttered-indoor preset: 2)', 0.0, 100.0),
+    ParamSpec('vocus2_surround_sigma', _V.surround_sigma, 'VOCUS2 surround smoothing, pixels, '
+              '> vocus2_center_sigma (preset: 6)', 0.0, 1000.0),
+    ParamSpec('surface_max_angle_deg', _S.max_angle_deg, 'M2 max angle between a point normal '
+              'and its patch plane, degrees, (0, 90)', 0.0, 90.0),
+    ParamSpec('surface_dist_a_m', _S.dist_a_m, 'M2 point-to-plane tolerance a + b Z^2: '
+              'constant a, metres, > 0', 0.0, 1.0),
+    ParamSpec('surface_dist_b_per_m', _S.dist_b_per_m, 'M2 point-to-plane tolerance: '
+              'quadratic b, 1/metres', 0.0, 1.0),
+    ParamSpec('svm_model_path', '', "R3 model JSON; '' = <share>/sdp_ros/config/"
+              'discovery_svm.json of the installed package, else the source tree'),
+    ParamSpec('fallback_focal_factor', 0.8, 'without CameraInfo / disparity f: fx = fy = '
+              'factor * image width, pixels', 0.05, 10.0),
+    ParamSpec('overlay_max_candidates', 10, 'candidates drawn on ~/debug/overlay', 0, 1000),
+)
+
+#: Columns of the ``~/candidates`` table, in order, with their dtypes.
+CANDIDATE_COLUMNS: tuple[tuple[str, Any], ...] = (
+    ('rank', np.uint32), ('score', np.float32), ('x', np.uint32), ('y', np.uint32),
+    ('width', np.uint32), ('height', np.uint32), ('area_px', np.uint32),
+    ('source', np.uint8), ('mask_index', np.uint32),
+)
+
+#: ``source`` column values.
+SOURCE_CODES: dict[str, int] = {'M1': 1, 'M2': 2, 'M3': 3}
+
+#: Overlay contour colours (BGR) per source.
+_SOURCE_BGR = {'M1': (0, 165, 255), 'M2': (255, 255, 0), 'M3': (255, 0, 255)}
+
+#: What ``make demo`` runs (see :mod:`sdp_ros.demo`).
+DEMO = DemoNode('discovery_node', ('zed', 'bumblebee'), ('saliency', 'debug/overlay'))
+
+
+def parse_thresholds(text: str) -> tuple[float, ...]:
+    """``'0.6,0.7'`` -> ``(0.6, 0.7)``; ``ValueError`` naming ``thresholds`` otherwise."""
+    try:
+        values = tuple(float(t) for t in str(text).replace(' ', '').split(',') if t)
+    except ValueError:
+        raise ValueError(f'thresholds: cannot parse {text!r} (expected e.g. "0.6,0.7")') \
+            from None
+    if not values or not all(0.0 < t < 1.0 for t in values):
+        raise ValueError(f'thresholds must be non-empty, each in (0, 1): {text!r}')
+    return values
+
+
+def make_discovery_config(values: dict[str, Any]) -> DiscoveryConfig:
+    """:class:`DiscoveryConfig` from parameter values (``ValueError`` for a refused value).
+
+    For R3 the model file is resolved (:func:`resolve_svm_model_path`) and loaded once, so a
+    missing or corrupt model is refused here rather than on every frame.
+    """
+    path = resolve_svm_model_path(str(values['svm_model_path']))
+    if values['ranking'] == 'R3':
+        if not path or not Path(path).is_file():
+            raise ValueError(f'svm_model_path: R3 needs the SVM model JSON, not found '
+                             f'({path or "config/discovery_svm.json"})')
+        try:
+            SvmModel.load(path)
+        except Exception as exc:  # noqa: BLE001 - any load failure is a refused value
+            raise ValueError(f'svm_model_path: cannot load {path}: {exc}') from None
+    vocus = Vocus2Config.cluttered_indoor(center_sigma=float(values['vocus2_center_sigma']),
+                                          surround_sigma=float(values['vocus2_surround_sigma']))
+    surface = SurfaceClusterConfig(max_angle_deg=float(values['surface_max_angle_deg']),
+                                   dist_a_m=float(values['surface_dist_a_m']),
+                                   dist_b_per_m=float(values['surface_dist_b_per_m']))
+    return DiscoveryConfig(
+        method=str(values['method']), ranking=str(values['ranking']),
+        top_n=int(values['top_n']), thresholds=parse_thresholds(values['thresholds']),
+        overlap=float(values['overlap']), felz_k=float(values['felz_k']),
+        felz_sigma=float(values['felz_sigma']), felz_min_size=int(values['felz_min_size']),
+        felz_scale=float(values['felz_scale']), work_scale=float(values['work_scale']),
+        dedup_iou=float(values['dedup_iou']),
+        min_seed_saliency=float(values['min_seed_saliency']),
+        max_seeds=int(values['max_seeds']),
+        min_candidate_frac=float(values['min_candidate_frac']), vocus2=vocus, surface=surface,
+        svm_model_path=path or None)
+
+
+def fallback_intrinsics(width: int, height: int,
+                        factor: float) -> tuple[float, float, float, float]:
+    """``(fx, fy, cx, cy)`` used without camera intrinsics: ``fx = fy = factor * width``."""
+    f = float(factor) * float(width)
+    return (f, f, (width - 1) / 2.0, (height - 1) / 2.0)
+
+
+def candidate_columns(cands: list[Candidate]) -> dict[str, np.ndarray]:
+    """Columns of the ``~/candidates`` table (see :data:`CANDIDATE_COLUMNS`)."""
+    values: dict[str, list[Any]] = {
+        'rank': [c.rank for c in cands],
+        'score': [c.score for c in cands],
+        'x': [c.bbox_xywh[0] for c in cands],
+        'y': [c.bbox_xywh[1] for c in cands],
+        'width': [c.bbox_xywh[2] for c in cands],
+        'height': [c.bbox_xywh[3] for c in cands],
+        'area_px': [int(np.count_nonzero(c.mask)) for c in cands],
+        'source': [SOURCE_CODES.get(c.source, 0) for c in cands],
+        'mask_index': list(range(len(cands))),
+    }
+    return {name: np.asarray(values[name], dtype) for name, dtype in CANDIDATE_COLUMNS}
+
+
+def stack_masks(cands: list[Candidate], shape: tuple[int, int]) -> np.ndarray:
+    """``(N * H, W) uint8`` image of the masks in list order, 255 inside (N may be 0)."""
+    h, w = shape
+    out = np.zeros((len(cands) * h, w), np.uint8)
+    for i, c in enumerate(cands):
+        out[i * h:(i + 1) * h][np.asarray(c.mask, dtype=bool)] = 255
+    return out
+
+
+def masks_to_image(stacked: np.ndarray, width: int, header: Any) -> Image:
+    """mono8 Image of a stacked mask array; a ``height = 0`` image when there are none."""
+    if stacked.shape[0] == 0:
+        return Image(header=image_io.copy_header(header), height=0, width=int(width),
+                     encoding='mono8', is_bigendian=0, step=int(width), data=b'')
+    return image_io.mono8_to_image(stacked, header)
+
+
+def decode_candidate_masks(table: PointCloud2, masks: Image) -> list[tuple[int, float,
+                                                                         np.ndarray]]:
+    """Consumer side: ``[(rank, score, mask (H, W) bool), ...]`` in table order.
+
+    ``table`` and ``masks`` must be the ``~/candidates`` and ``~/candidate_masks`` messages of
+    the same frame (same ``header.stamp``). Raises ``ValueError`` if they do not fit together.
+    """
+    cols = tables.decode_table(table)
+    n = len(cols['rank'])
+    if masks.header.stamp != table.header.stamp:
+        raise ValueError('candidate table and masks are from different frames')
+    if n == 0:
+        if int(masks.height) != 0:
+            raise ValueError(f'table has no rows but the mask image has height {masks.height}')
+        return []
+    if masks.encoding != 'mono8' or int(masks.height) % n:
+        raise ValueError(f'mask image {masks.encoding} {masks.width}x{masks.height} does not '
+                         f'hold {n} stacked masks')
+    stacked = image_io.image_to_array(masks)
+    h = stacked.shape[0] // n
+    out = []
+    for i in range(n):
+        k = int(cols['mask_index'][i])
+        if not 0 <= k < n:
+            raise ValueError(f'mask_index {k} out of range for {n} masks')
+        out.append((int(cols['rank'][i]), float(cols['score'][i]),
+                    stacked[k * h:(k + 1) * h] > 127))
+    return out
+
+
+def _label_anchor(mask: np.ndarray, bbox: tuple[int, int, int, int]) -> tuple[int, int]:
+    """Interior point of a mask farthest from its border (x, y), for the rank label."""
+    x, y, bw, bh = bbox
+    crop = np.zeros((bh + 2, bw + 2), np.uint8)
+    crop[1:-1, 1:-1] = mask[y:y + bh, x:x + bw]
+    dist = cv2.distanceTransform(crop, cv2.DIST_L2, 3)
+    r, c = np.unravel_index(int(np.argmax(dist)), dist.shape)
+    return (x + int(c) - 1, y + int(r) - 1)
+
+
+def draw_overlay(bgr: np.ndarray, cands: list[Candidate], max_candidates: int = 10
+                 ) -> np.ndarray:
+    """Debug view: contours of the best ``max_candidates`` and their rank numbers.
+
+    Contours are coloured by source (:data:`_SOURCE_BGR`), rank 1 red and thicker; worse
+    candidates are drawn first so better ones stay on top. The rank is written in red with a
+    white outline at the interior point of the mask farthest from its border, moved down
+    when it would cover the label of a better candidate.
+    """
+    out = np.ascontiguousarray(bgr).copy()
+    h, w = out.shape[:2]
+    thick = max(1, int(round(min(h, w) / 320)))
+    scale = max(0.35, min(h, w) / 640.0)
+    shown = [c for c in cands if c.rank <= max_candidates and c.bbox_xywh[2] > 0
+             and c.bbox_xywh[3] > 0]
+    for c in sorted(shown, key=lambda c: -c.rank):
+        x, y, bw, bh = c.bbox_xywh
+        m = np.ascontiguousarray(c.mask[y:y + bh, x:x + bw], dtype=np.uint8)
+        contours, _ = cv2.findContours(m, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE,
+                                       offset=(x, y))
+        colour = (0, 0, 255) if c.rank == 1 else _SOURCE_BGR.get(c.source, (0, 255, 0))
+        cv2.drawContours(out, contours, -1, colour, thick * (2 if c.rank == 1 else 1),
+                         cv2.LINE_AA)
+    placed: list[tuple[int, int, int, int]] = []
+    for c in sorted(shown, key=lambda c: c.rank):
+        text = str(c.rank)
+        (tw, th), _ = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, thick)
+        ax, ay = _label_anchor(c.mask, c.bbox_xywh)
+        x0, y0 = ax - tw // 2, ay - th // 2
+        for _ in range(8):  # step below labels already placed
+            if not any(x0 < px1 and px0 < x0 + tw and y0 < py1 and py0 < y0 + th
+                       for px0, py0, px1, py1 in placed):
+                break
+            y0 += th + 4
+        x0 = int(min(max(x0, 0), max(w - tw, 0)))
+        y0 = int(min(max(y0, 0), max(h - th - 1, 0)))
+        placed.append((x0, y0, x0 + tw, y0 + th))
+        org = (x0, y0 + th)
+        cv2.putText(out, text, org, cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255),
+                    thick + 2, cv2.LINE_AA)
+        cv2.putText(out, text, org, cv2.FONT_HERSHEY_SIMPLEX, scale, (0, 0, 255), thick,
+                    cv2.LINE_AA)
+    return out
+
+
+class DiscoveryNode(RgbdNodeBase):
+    """Object candidates from RGB-D frames (see module docstring)."""
+
+    PARAMS = PARAMS
+
+    def __init__(self) -> None:
+        super().__init__('discovery_node')
+        self._pub_candidates = self.output_publisher(PointCloud2, '~/candidates')
+        self._pub_masks = self.output_publisher(Image, '~/candidate_masks')
+        self._pub_saliency = self.output_publisher(Image, '~/saliency')
+        self._pub_overlay = self.output_publisher(Image, '~/debug/overlay')
+
+    def make_config(self, values: dict[str, Any]) -> DiscoveryConfig:
+        return make_discovery_config(values)
+
+    def _intrinsics(self, frame: RgbdFrame) -> tuple[float, float, float, float]:
+        if frame.intrinsics is not None:
+            i = frame.intrinsics
+            return (i.fx, i.fy, i.cx, i.cy)
+        h, w = frame.depth_m.shape
+        factor = float(self._values['fallback_focal_factor'])
+        self.stats['intrinsics_fallback'] += 1
+        self.warn_throttled('no_intrinsics', 'no CameraInfo / disparity focal length: using '
+                            f'fx = fy = {factor:g} * width = {factor * w:.1f} px')
+        return fallback_intrinsics(w, h, factor)
+
+    def process(self, frame: RgbdFrame) -> None:
+        cfg: DiscoveryConfig = self.config
+        header = frame.header
+        res = discover_objects(frame.color_bgr, frame.depth_m, self._intrinsics(frame), cfg)
+        h, w = frame.color_bgr.shape[:2]
+        cands = res.candidates
+        if self.wanted(self._pub_masks):
+            self._pub_masks.publish(masks_to_image(stack_masks(cands, (h, w)), w, header))
+            self.stats['masks_published'] += 1
+        sal = np.clip(res.saliency, 0.0, 1.0)
+        self._pub_saliency.publish(
+            image_io.mono8_to_image(np.rint(sal * 255.0).astype(np.uint8), header))
+        if self.wanted(self._pub_overlay):
+            self._pub_overlay.publish(image_io.bgr_to_image(
+                draw_overlay(frame.color_bgr, cands,
+                             int(self._values['overlay_max_candidates'])), header))
+            self.stats['overlay_published'] += 1
+        # the table last: when it arrives, the frame's other outputs have been sent
+        self._pub_candidates.publish(tables.encode_table(header, candidate_columns(cands)))
+        self.stats['candidates_total'] += len(cands)
+
+    def destroy_node(self) -> None:
+        logger = self.get_logger()
+        super().destroy_node()  # stops the worker first, so the counts are final
+        stats = ' '.join(f'{k}={v}' for k, v in sorted(self.stats.items()))
+        logger.info(f'discovery_node stats: {stats}')
+
+
+def main(args: list[str] | None = None) -> None:
+    run_node(DiscoveryNode, args)
+
+
+if __name__ == '__main__':
+    main()
