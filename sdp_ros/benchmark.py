@@ -126,6 +126,9 @@ def bench_nodes(resolutions: list[str], n_frames: int, rate_hz: float) -> dict[s
             med = stats.get('median_ms')
             stats['ratio_to_passthrough'] = (med / base) if (med and base) else None
         results[res] = per_node
+    import rclpy
+    if rclpy.ok():
+        rclpy.shutdown()  # joins DDS threads; avoids 'terminate called' at interpreter exit
     return results
 
 

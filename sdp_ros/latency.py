@@ -113,7 +113,8 @@ def measure_node_latency(bench: Any, frame: Any, n_frames: int = 60, rate_hz: fl
                         break
                 time.sleep(0.05)
     finally:
-        executor.shutdown()
+        executor.shutdown(timeout_sec=2.0)
+        spin.join(timeout=2.0)
         node.destroy_node()
     with lock:
         lat = sorted(latencies)
