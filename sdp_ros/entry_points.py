@@ -7,8 +7,9 @@ Pure module: plain data, no imports, so ``setup.py`` can load it without the dep
 NODES = {
     'passthrough_node': 'sdp_ros.nodes.passthrough_node:main',
     'saliency_node': 'sdp_ros.nodes.saliency_node:main',
-    'sdp_node': 'sdp_ros.nodes.sdp_node:main',
     'discovery_node': 'sdp_ros.nodes.discovery_node:main',
+    'sdp_node': 'sdp_ros.nodes.sdp_node:main',
+    'people_detector': 'sdp_ros.nodes.people_detector:main',
 }
 
 #: Command-line tools; the README's setup also puts them on ``PATH``.
