@@ -29,10 +29,15 @@ class DemoNode:
     styles: tuple[str, ...]
     image_outputs: tuple[str, ...]  # relative to the node, e.g. 'debug/overlay'
     params: tuple[tuple[str, str], ...] = ()
+    #: Per camera style, ``--ros-args`` replacing the RGB-D remaps (for non-RGB-D nodes).
+    ros_args: tuple[tuple[str, tuple[str, ...]], ...] = ()
 
 
 DEMO_NODES: list[DemoNode] = [
     DemoNode('passthrough_node', ('zed', 'bumblebee'), ('color', 'depth')),
+    # The detector on full ZED frames (its crops mode needs sdp_node's outputs; see README).
+    DemoNode('people_detector', ('zed',), ('debug/overlay',),
+             ros_args=(('zed', ('-r', 'image:=/zed/zed_node/rgb/color/rect/image')),)),
 ]
 
 
@@ -95,7 +100,10 @@ def run_demo(out_dir: Path, bags_dir: Path, rate: float | None, save_every: int)
                 if gt.style not in demo.styles:
                     continue
                 ns = f'/demo_{bag.name}'
-                args = topics.camera_ros_args(gt.style) + ['-r', f'__ns:={ns}']
+                custom = dict(demo.ros_args)
+                args = list(custom[gt.style]) if gt.style in custom else \
+                    topics.camera_ros_args(gt.style)
+                args += ['-r', f'__ns:={ns}']
                 for k, v in demo.params:
                     args += ['-p', f'{k}:={v}']
                 outputs = {f'{ns}/{demo.exe}/{t}': Image for t in demo.image_outputs}
@@ -103,11 +111,15 @@ def run_demo(out_dir: Path, bags_dir: Path, rate: float | None, save_every: int)
                 t0 = time.monotonic()
                 with NodeProcess('sdp_ros/' + demo.exe, args=args, namespace=ns,
                                  graph_node=rt.node) as proc:
-                    stats = replay_bag(rt.node, bag, rate=rate,
-                                       topics=list(topics.STYLE_TOPICS[gt.style].values()))
+                    wanted = list(topics.STYLE_TOPICS[gt.style].values())
+                    if gt.style in custom:  # replay only what the custom remaps subscribe
+                        wanted = [a.split(':=', 1)[1] for a in custom[gt.style]
+                                  if ':=' in a and a.split(':=', 1)[1] in wanted]
+                    stats = replay_bag(rt.node, bag, rate=rate, topics=wanted)
                     rt.spin_until(lambda: False, timeout=2.0)
                     log_tail = proc.output()[-2000:]
                 entry: dict[str, Any] = {
+                    'frames': len(gt.stamps),
                     'published': dict(stats.published),
                     'seconds': round(time.monotonic() - t0, 2), 'outputs': {}}
                 node_dir = out_dir / bag.name / demo.exe
@@ -126,11 +138,14 @@ def run_demo(out_dir: Path, bags_dir: Path, rate: float | None, save_every: int)
                 summary['bags'][bag.name][demo.exe] = entry
                 print(f'[demo] {bag.name:18s} {demo.exe:18s} {entry["outputs"]}')
     (out_dir / 'summary.json').write_text(json.dumps(summary, indent=2, sort_keys=True))
-    lines = ['# sdp_ros demo summary', '', '| bag | node | outputs received |', '|---|---|---|']
+    lines = ['# sdp_ros demo summary', '',
+             'Outputs received per topic while each bag was replayed at real time; fewer '
+             'outputs than frames means the node dropped stale frames (it processes the newest).',
+             '', '| bag | frames | node | outputs received |', '|---|---|---|---|']
     for bag_name, per_node in summary['bags'].items():
         for exe, entry in per_node.items():
             outs = ', '.join(f'{k}: {v}' for k, v in entry['outputs'].items())
-            lines.append(f'| {bag_name} | {exe} | {outs} |')
+            lines.append(f"| {bag_name} | {entry['frames']} | {exe} | {outs} |")
     (out_dir / 'summary.md').write_text('\n'.join(lines) + '\n')
     return summary
 
