@@ -39,11 +39,9 @@ from __future__ import annotations
 import argparse
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
-import json
 import math
 from pathlib import Path
 import re
-import sys
 import time
 from typing import Any
 
@@ -57,6 +55,8 @@ from sdp_ros.discovery import (
     discover_objects,
 )
 from sdp_ros.discovery_eval import box_iou_matrix, mask_iou_matrix
+from sdp_ros.eval_common import output_dir, pyplot, save_figure, write_json
+from sdp_ros.eval_common import progress as progress_line
 from sdp_ros.frames import EvalFrame, FramesError
 
 __all__ = [
@@ -297,8 +297,8 @@ def evaluate_frames(frames: Iterable[EvalFrame], methods: Sequence[str] = METHOD
                 hit = int((box[:10] > IOU).any(axis=0).sum()) if box.size else 0
                 line.append(f'{_label(acc.cfg)} {hit}/{len(ids)}')
         if progress:
-            print(f'[discovery] {n_frames:3d} {frame.name}: recall@10 ' + ', '.join(line),
-                  file=sys.stderr, flush=True)
+            progress_line('discovery',
+                          f'{n_frames:3d} {frame.name}: recall@10 ' + ', '.join(line))
     if n_frames == 0:
         raise FramesError('no frames with ground-truth object instances to evaluate')
 
@@ -359,9 +359,7 @@ def _curves(result: dict[str, Any]) -> dict[str, Any]:
 
 def plot_results(result: dict[str, Any], path: str | Path, title: str = '') -> Path:
     """Recall / precision vs number of candidates (paper Figs. 6, 8, 9) as one PNG."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     panels = 4 if 'over_time' in result else 3
     fig, axes = plt.subplots(1, panels, figsize=(4.1 * panels, 3.6), dpi=80)
@@ -397,14 +395,7 @@ def plot_results(result: dict[str, Any], path: str | Path, title: str = '') -> P
         ax.set_title(f"over time (top {ot['candidates_per_frame']}/frame)", fontsize=9)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc='lower right')
-    if title:
-        fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, title)
 
 
 def run(args: argparse.Namespace, frames: Iterable[EvalFrame]) -> dict[str, Any]:
@@ -433,12 +424,10 @@ def run(args: argparse.Namespace, frames: Iterable[EvalFrame]) -> dict[str, Any]
     src = bag if bag is not None else frames_dir
     result['split'] = split
     result['source'] = str(src) if src is not None else None
-    out_dir = getattr(args, 'out', None)
+    out_dir = output_dir(args)
     if out_dir is not None:
-        out_dir = Path(out_dir)
-        out_dir.mkdir(parents=True, exist_ok=True)
-        (out_dir / 'discovery_curves.json').write_text(json.dumps(
-            {'source': result['source'], 'frames': result['frames'], **_curves(result)}))
+        write_json(out_dir / 'discovery_curves.json',
+                   {'source': result['source'], 'frames': result['frames'], **_curves(result)})
         plot_results(result, out_dir / 'discovery_recall.png',
                      f'{Path(str(src)).name}: {result["frames"]} frames ({split}), '
                      f'{result["objects"]} objects')

@@ -49,10 +49,8 @@ from __future__ import annotations
 import argparse
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
-import json
 import math
 from pathlib import Path
-import sys
 import time
 from typing import Any
 
@@ -60,8 +58,10 @@ import numpy as np
 
 from sdp_ros import saliency_baselines as baselines
 from sdp_ros.bd_saliency import BdConfig, BdResult, compute_saliency
+from sdp_ros.eval_common import output_dir, pyplot, save_figure, write_json
+from sdp_ros.eval_common import progress as progress_line
 from sdp_ros.frames import EvalFrame, FramesError
-from sdp_ros.saliency_metrics import ImageScores, evaluate_image, f_measure
+from sdp_ros.saliency_metrics import ZETA2, ImageScores, aggregate_scores, evaluate_image
 
 __all__ = [
     'BD_METHODS',
@@ -101,27 +101,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 # --------------------------------------------------------------------------- aggregation
 
 
-def aggregate(scores: Sequence[ImageScores], zeta2: float = 0.3) -> dict[str, Any]:
+def aggregate(scores: Sequence[ImageScores], zeta2: float = ZETA2) -> dict[str, Any]:
     """Dataset averages of per-image scores, exactly as
     :func:`sdp_ros.saliency_metrics.evaluate_dataset` computes them (maps need not be kept).
     """
-    if not scores:
-        raise ValueError('no images to evaluate')
-    prec = np.mean([s.precision for s in scores], axis=0)
-    rec = np.mean([s.recall for s in scores], axis=0)
-    pa = float(np.mean([s.p_adaptive for s in scores]))
-    ra = float(np.mean([s.r_adaptive for s in scores]))
-    return {
-        'precision': prec,
-        'recall': rec,
-        'f_max': float(f_measure(prec, rec, zeta2).max()),
-        'p_adaptive': pa,
-        'r_adaptive': ra,
-        'f_adaptive': float(f_measure(pa, ra, zeta2)),
-        'f_adaptive_per_image': float(np.mean([s.f_adaptive for s in scores])),
-        'mae': float(np.mean([s.mae for s in scores])),
-        'n_images': len(scores),
-    }
+    return aggregate_scores(scores, zeta2)
 
 
 # --------------------------------------------------------------------------- robot analysis
@@ -323,8 +307,7 @@ def evaluate_frames(frames: Iterable[EvalFrame], methods: Sequence[str] = METHOD
                     scores=sc))
         if progress:
             f_full = acc[methods[0]].scores[-1].f_adaptive
-            print(f'[saliency] {n:4d} {frame.name}: F({methods[0]})={f_full:.3f}',
-                  file=sys.stderr, flush=True)
+            progress_line('saliency', f'{n:4d} {frame.name}: F({methods[0]})={f_full:.3f}')
     if n == 0:
         raise FramesError('no frames with a salient ground-truth mask to evaluate')
     out: dict[str, Any] = {'frames': n, 'frames_without_gt': skipped, 'methods': {}}
@@ -357,9 +340,7 @@ def _round(obj: Any) -> Any:
 
 def plot_results(result: dict[str, Any], path: str | Path, title: str = '') -> Path:
     """PR curves, adaptive P/R/F bars and MAE bars (paper Figs. 15-17) as one PNG."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     methods = list(result['methods'])
     fig, axes = plt.subplots(1, 3, figsize=(13.5, 4.0), dpi=90,
@@ -394,14 +375,7 @@ def plot_results(result: dict[str, Any], path: str | Path, title: str = '') -> P
     ax.set_xticks(x, methods, fontsize=8, rotation=30)
     ax.grid(axis='y', alpha=0.3)
     ax.set_title('MAE')
-    if title:
-        fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, title)
 
 
 def run(args: argparse.Namespace, frames: Iterable[EvalFrame]) -> dict[str, Any]:
@@ -409,16 +383,14 @@ def run(args: argparse.Namespace, frames: Iterable[EvalFrame]) -> dict[str, Any]
     methods = list(getattr(args, 'methods', None) or METHODS)
     result = evaluate_frames(frames, methods, getattr(args, 'robot', None), progress=True)
     src = getattr(args, 'bag', None) or getattr(args, 'frames', None)
-    out_dir = getattr(args, 'out', None)
+    out_dir = output_dir(args)
     if out_dir is not None:
-        out_dir = Path(out_dir)
-        out_dir.mkdir(parents=True, exist_ok=True)
         curves = {m: {'precision': [round(float(v), 6) for v in d['precision']],
                       'recall': [round(float(v), 6) for v in d['recall']],
                       'thresholds': list(range(256))}
                   for m, d in result['methods'].items()}
-        (out_dir / 'saliency_pr_curves.json').write_text(json.dumps(
-            {'source': str(src), 'frames': result['frames'], 'methods': curves}))
+        write_json(out_dir / 'saliency_pr_curves.json',
+                   {'source': str(src), 'frames': result['frames'], 'methods': curves})
         plot_results(result, out_dir / 'saliency_pr.png',
                      f'{Path(str(src)).name}: {result["frames"]} frames')
     scalars = _round(_scalars(result))

@@ -75,6 +75,7 @@ from sdp_ros.det_metrics import (
     filter_by_depth,
 )
 from sdp_ros.detectors import Detector, detect_in_rois, make_detector
+from sdp_ros.eval_common import pyplot, save_figure
 from sdp_ros.frames import EvalFrame
 from sdp_ros.sdp import SdpConfig, rois_to_mask, salient_depth_partitioning
 
@@ -470,9 +471,7 @@ def plot_results(result: dict[str, Any], out_dir: str | Path, title: str | None 
     ``title`` prefixes every panel title (default: the input's name, ``result['input']``).
     Returns the written paths (``sdp_fig2_time.png``, ``sdp_fig3_accuracy.png``).
     """
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -501,11 +500,7 @@ def plot_results(result: dict[str, Any], out_dir: str | Path, title: str | None 
         ax.set_ylim(bottom=0)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
-    fig.tight_layout()
-    p = out / 'sdp_fig2_time.png'
-    fig.savefig(p, dpi=dpi)
-    plt.close(fig)
-    paths.append(p)
+    paths.append(save_figure(fig, out / 'sdp_fig2_time.png', dpi=dpi))
     # Fig. 3: ACC vs IoU threshold.
     deltas = result['deltas']
     fig, axes = plt.subplots(len(names), len(margins), figsize=(3.6 * len(margins),
@@ -527,9 +522,5 @@ def plot_results(result: dict[str, Any], out_dir: str | Path, title: str | None 
                                * 1.1))
             ax.grid(alpha=0.3)
             ax.legend(fontsize=6)
-    fig.tight_layout()
-    p = out / 'sdp_fig3_accuracy.png'
-    fig.savefig(p, dpi=max(30, dpi - 10))
-    plt.close(fig)
-    paths.append(p)
+    paths.append(save_figure(fig, out / 'sdp_fig3_accuracy.png', dpi=max(30, dpi - 10)))
     return paths

@@ -21,7 +21,7 @@ recall (as Achanta 2009 / Cheng 2011 report it); the mean of per-image F is also
 """
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -169,7 +169,14 @@ def evaluate_dataset(pairs: Iterable[tuple[np.ndarray, np.ndarray]],
         adaptive P and R); ``f_adaptive_per_image`` (mean per-image F); ``mae`` (mean);
         ``n_images``.
     """
-    scores = [evaluate_image(s, g, zeta2) for s, g in pairs]
+    return aggregate_scores([evaluate_image(s, g, zeta2) for s, g in pairs], zeta2)
+
+
+def aggregate_scores(scores: Sequence[ImageScores], zeta2: float = ZETA2) -> dict[str, Any]:
+    """Dataset averages of per-image :class:`ImageScores` (the maps need not be kept).
+
+    Returns the dict of :func:`evaluate_dataset`; ValueError if ``scores`` is empty.
+    """
     if not scores:
         raise ValueError('no images to evaluate')
     prec = np.mean([s.precision for s in scores], axis=0)

@@ -461,6 +461,90 @@ class OutputCollector:
         self._subs = []
 
 
+# --------------------------------------------------------------------------- live-node helpers
+
+
+def stamp_of(msg: Any) -> int:
+    """``msg.header.stamp`` in integer nanoseconds."""
+    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+
+
+def call_service(rt: RosTestContext, srv_type: Any, name: str, request: Any,
+                 timeout: float = 10.0) -> Any:
+    """Call service ``name`` from ``rt``'s node and return the response (asserts it comes)."""
+    cli = rt.node.create_client(srv_type, name)
+    try:
+        assert cli.wait_for_service(timeout_sec=timeout), f'service {name} not available'
+        fut = cli.call_async(request)
+        assert rt.spin_until(fut.done, timeout=timeout), f'no response from {name}'
+        return fut.result()
+    finally:
+        rt.node.destroy_client(cli)
+
+
+def set_parameters(rt: RosTestContext, node_fqn: str, values: dict[str, Any],
+                   timeout: float = 10.0) -> list[Any]:
+    """Set ``values`` on the running node ``node_fqn`` (one SetParameters call).
+
+    Returns the rcl_interfaces/SetParametersResult of each parameter, in ``values`` order.
+    """
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+    req = SetParameters.Request(
+        parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()])
+    return list(call_service(rt, SetParameters, f'{node_fqn}/set_parameters', req,
+                             timeout).results)
+
+
+def get_parameters(rt: RosTestContext, node_fqn: str, names: list[str],
+                   timeout: float = 10.0) -> list[Any]:
+    """Current values (as Python objects) of parameters ``names`` of the node ``node_fqn``."""
+    from rcl_interfaces.srv import GetParameters
+    from rclpy.parameter import parameter_value_to_python
+    res = call_service(rt, GetParameters, f'{node_fqn}/get_parameters',
+                       GetParameters.Request(names=list(names)), timeout)
+    return [parameter_value_to_python(v) for v in res.values]
+
+
+def replay_into_node(rt: RosTestContext, bag: str | Path, outputs: dict[str, Any],
+                     in_topics: dict[str, str], rate: float = 1.0,
+                     settle_s: float = 0.5) -> tuple[OutputCollector, int]:
+    """Subscribe the node's ``outputs`` ({topic: type}), replay ``bag``'s ``in_topics``.
+
+    Waits for the node's publishers (and ``settle_s`` for its graph to see the subscriptions)
+    before replaying at ``rate``; asserts the replay found subscribers. Returns the collector
+    (still collecting; wait on it for the outputs) and the number of colour frames published.
+    """
+    from sdp_ros.replay import replay_bag
+    col = OutputCollector(rt.node, outputs, spin=rt.spin_once)
+    assert col.wait_for_publishers(timeout=10.0, executor=rt.executor)
+    time.sleep(settle_s)  # let the node's graph see the (new) subscriptions
+    stats = replay_bag(rt.node, bag, rate=rate, topics=list(in_topics.values()))
+    assert stats.subscribers_ready
+    return col, int(stats.published[in_topics['color/image']])
+
+
+def stats_from_log(log: str, node_name: str) -> dict[str, int]:
+    """The last ``<node_name> stats: key=value ...`` line a node logged on shutdown."""
+    import re
+    m = re.findall(rf'{re.escape(node_name)} stats: (.*)', log)
+    assert m, log[-3000:]
+    return {k: int(v) for k, v in (kv.split('=') for kv in m[-1].split())}
+
+
+def check_param_file(path: str | Path, node_name: str, common: Any, params: Any) -> None:
+    """Assert a ``config/*.yaml`` lists every one of ``params`` (ParamSpecs) and only known
+    parameters (``common`` + ``params``), each with the code's default value and type."""
+    import yaml
+    doc = yaml.safe_load(Path(path).read_text())
+    values = doc[node_name]['ros__parameters']
+    specs = {s.name: s for s in (*common, *params)}
+    assert {s.name for s in params} <= set(values)
+    for name, value in values.items():
+        assert name in specs, name
+        assert value == specs[name].default and type(value) is type(specs[name].default), name
+
+
 # --------------------------------------------------------------------------- tiny scenes
 
 

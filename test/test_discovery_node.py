@@ -2,24 +2,20 @@
 from __future__ import annotations
 
 from pathlib import Path
-import re
 import time
 from typing import Any
 
 import numpy as np
 import pytest
-from rcl_interfaces.srv import GetParameters, SetParameters
-from rclpy.parameter import Parameter, parameter_value_to_python
 from sensor_msgs.msg import Image, PointCloud2
 from std_msgs.msg import Header
-import yaml
 
 from sdp_ros import bags, image_io, tables, testing, topics
 from sdp_ros.discovery import Candidate, DiscoveryConfig, discover_objects
 from sdp_ros.discovery_eval import precision_recall_at
 from sdp_ros.nodes import discovery_node as dn
 from sdp_ros.nodes.rgbd_base import COMMON_PARAMS
-from sdp_ros.replay import replay_bag
+from sdp_ros.testing import stamp_of
 
 REPO = Path(__file__).resolve().parents[1]
 NS = '/d'
@@ -30,10 +26,6 @@ NODE = f'{NS}/discovery_node'
 MIN_RECALL_AT_10 = {'small': 0.40, 'committed': 0.28}
 
 
-def stamp_of(msg: Any) -> int:
-    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-
-
 def _defaults() -> dict[str, Any]:
     return {s.name: s.default for s in dn.PARAMS}
 
@@ -42,13 +34,8 @@ def _defaults() -> dict[str, Any]:
 
 
 def test_yaml_defaults_equal_param_specs() -> None:
-    doc = yaml.safe_load((REPO / 'config' / 'discovery.yaml').read_text())
-    params = doc['discovery_node']['ros__parameters']
-    specs = {s.name: s for s in (*COMMON_PARAMS, *dn.PARAMS)}
-    assert {p.name for p in dn.PARAMS} <= set(params)
-    for name, value in params.items():
-        assert name in specs, name
-        assert value == specs[name].default and type(value) is type(specs[name].default), name
+    testing.check_param_file(REPO / 'config' / 'discovery.yaml', 'discovery_node', COMMON_PARAMS,
+                             dn.PARAMS)
 
 
 def test_param_defaults_are_config_defaults() -> None:
@@ -186,13 +173,8 @@ class _Probe:
         topics_ = dict(self.main)
         if with_overlay:
             topics_[f'{NODE}/debug/overlay'] = Image
-        col = testing.OutputCollector(self.rt.node, topics_, spin=self.rt.spin_once)
-        assert col.wait_for_publishers(timeout=10.0, executor=self.rt.executor)
-        time.sleep(0.5)  # let the node's graph see the subscriptions
-        stats = replay_bag(self.rt.node, bag, rate=rate,
-                           topics=list(topics.STYLE_TOPICS[style].values()))
-        assert stats.subscribers_ready
-        n = stats.published[topics.STYLE_TOPICS[style]['color/image']]
+        col, n = testing.replay_into_node(self.rt, bag, topics_, topics.STYLE_TOPICS[style],
+                                          rate=rate)
         # until every frame's outputs arrived, or nothing new came for 5 s (a dropped frame)
         last = [time.monotonic(), col.count()]
 
@@ -207,22 +189,10 @@ class _Probe:
         return col, n
 
     def set_params(self, **values: Any) -> Any:
-        cli = self.rt.node.create_client(SetParameters, f'{NODE}/set_parameters')
-        assert cli.wait_for_service(timeout_sec=10.0)
-        req = SetParameters.Request(
-            parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()])
-        fut = cli.call_async(req)
-        assert self.rt.spin_until(fut.done, timeout=10.0)
-        self.rt.node.destroy_client(cli)
-        return fut.result().results
+        return testing.set_parameters(self.rt, NODE, values)
 
     def get_params(self, *names: str) -> list[Any]:
-        cli = self.rt.node.create_client(GetParameters, f'{NODE}/get_parameters')
-        assert cli.wait_for_service(timeout_sec=10.0)
-        fut = cli.call_async(GetParameters.Request(names=list(names)))
-        assert self.rt.spin_until(fut.done, timeout=10.0)
-        self.rt.node.destroy_client(cli)
-        return [parameter_value_to_python(v) for v in fut.result().values]
+        return testing.get_parameters(self.rt, NODE, list(names))
 
 
 def _decode_frames(col: testing.OutputCollector, frame_id: str, size: tuple[int, int]
@@ -264,9 +234,7 @@ def _decode_frames(col: testing.OutputCollector, frame_id: str, size: tuple[int,
 
 
 def _stats_from_log(log: str) -> dict[str, int]:
-    m = re.findall(r'discovery_node stats: (.*)', log)
-    assert m, log[-3000:]
-    return {k: int(v) for k, v in (kv.split('=') for kv in m[-1].split())}
+    return testing.stats_from_log(log, 'discovery_node')
 
 
 def _replay_rate(bag: Path) -> float:

@@ -22,13 +22,10 @@ from sdp_ros.nodes.people_detector import (
 )
 from sdp_ros.replay import replay_bag
 from sdp_ros.sdp import SdpConfig, salient_depth_partitioning
+from sdp_ros.testing import stamp_of
 
 REPO = Path(__file__).resolve().parents[1]
 ZED_IMAGE = topics.ZED_TOPICS['color/image']
-
-
-def _stamp(msg) -> int:
-    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
 
 
 def _boxes(msg: PointCloud2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -94,7 +91,7 @@ def test_crop_assembler_groups_by_stamp_and_drops_incomplete() -> None:
     assert len(done) == 1
     f = done[0]
     assert isinstance(f, CropFrame) and (f.width, f.height) == (80, 60)
-    assert f.rois == rois and _stamp(f) == 1_000 and f.header.frame_id == 'cam'
+    assert f.rois == rois and stamp_of(f) == 1_000 and f.header.frame_id == 'cam'
     canvas = paste_crops(f)
     for x, y, w, h in rois:
         np.testing.assert_array_equal(canvas[y:y + h, x:x + w], bgr[y:y + h, x:x + w])
@@ -147,7 +144,7 @@ def test_detections_table_columns() -> None:
     assert list(t) == ['x', 'y', 'width', 'height', 'score', 'detector']
     assert t['x'].dtype == np.int32 and t['score'].dtype == np.float32
     assert t['detector'].dtype == np.uint8 and t['detector'].tolist() == [1, 1]
-    assert msg.header.frame_id == 'f' and _stamp(msg) == 7
+    assert msg.header.frame_id == 'f' and stamp_of(msg) == 7
     empty = tables.decode_table(detections_table(_header(7), np.zeros((0, 4)), np.zeros(0), 'hog'))
     assert all(v.shape == (0,) for v in empty.values())
 
@@ -192,11 +189,11 @@ def test_full_mode_detects_people_on_zed_bag(ros_env, bag_dir) -> None:
     assert len(msgs) == len(truth), log
     hits = total = 0
     for msg in msgs:
-        assert _stamp(msg) in truth
+        assert stamp_of(msg) in truth
         assert msg.header.frame_id == gt.camera.frame_id
         boxes, scores, det = _boxes(msg)
         assert (det == 0).all() and np.all(np.diff(scores) <= 1e-6)
-        frame = truth[_stamp(msg)]
+        frame = truth[stamp_of(msg)]
         H, W = frame.color_bgr.shape[:2]
         assert ((boxes[:, 0] >= 0) & (boxes[:, 1] >= 0) & (boxes[:, 0] + boxes[:, 2] <= W)
                 & (boxes[:, 1] + boxes[:, 3] <= H)).all()
@@ -219,18 +216,8 @@ def _publish_contract(node, frames, cfg: SdpConfig, ns: str):
 
 def _set_param(rt, node_path: str, name: str, value) -> tuple[bool, str]:
     """Set one parameter of a running node through its set_parameters service."""
-    from rcl_interfaces.srv import SetParameters
-    from rclpy.parameter import Parameter
-    cli = rt.node.create_client(SetParameters, f'{node_path}/set_parameters')
-    try:
-        assert rt.spin_until(cli.service_is_ready, 10.0)
-        req = SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()])
-        fut = cli.call_async(req)
-        assert rt.spin_until(fut.done, 10.0)
-        res = fut.result().results[0]
-        return bool(res.successful), str(res.reason)
-    finally:
-        rt.node.destroy_client(cli)
+    res = testing.set_parameters(rt, node_path, {name: value})[0]
+    return bool(res.successful), str(res.reason)
 
 
 @pytest.mark.ros
@@ -294,7 +281,7 @@ def test_crops_mode_matches_detect_in_rois(ros_env, bag_dir) -> None:
             ok, why = _set_param(rt, node_path, 'detector', 'yolo')
             assert not ok and 'not one of' in why
             assert _set_param(rt, node_path, 'detector', 'haar')[0]
-        msgs = {_stamp(m): m for m in col.messages(out)}
+        msgs = {stamp_of(m): m for m in col.messages(out)}
     assert set(msgs) == set(sent) | {empty_stamp}, log
     assert _boxes(msgs[empty_stamp])[0].shape == (0, 4)
     n_boxes = 0
@@ -349,8 +336,8 @@ def test_sdp_node_and_people_detector_end_to_end(ros_env, bag_dir) -> None:
                 return n > 0 and c.count(out) >= n and time.monotonic() - last[1] > 2.0
             col.wait_for(settled, timeout=60.0)
             log = p_sdp.output()[-2000:] + p_pd.output()[-2000:]
-        msgs = {_stamp(m): m for m in col.messages(out)}
-        tables_in = {_stamp(m): m for m in col.messages(rois_topic)}
+        msgs = {stamp_of(m): m for m in col.messages(out)}
+        tables_in = {stamp_of(m): m for m in col.messages(rois_topic)}
     assert len(tables_in) >= len(truth) // 2, log
     assert set(msgs) == set(tables_in), log
     det_cfg = make_config(DEFAULTS)

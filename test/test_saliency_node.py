@@ -2,24 +2,20 @@
 from __future__ import annotations
 
 from pathlib import Path
-import re
 import time
 from typing import Any
 
 import numpy as np
 import pytest
-from rcl_interfaces.srv import GetParameters, SetParameters
-from rclpy.parameter import Parameter, parameter_value_to_python
 from sensor_msgs.msg import Image, PointCloud2
 from std_msgs.msg import Header
-import yaml
 
 from sdp_ros import bags, image_io, tables, testing, topics
 from sdp_ros.bd_saliency import BdConfig, BdResult, Focus, compute_saliency
 from sdp_ros.nodes import saliency_node as sn
 from sdp_ros.nodes.rgbd_base import COMMON_PARAMS
-from sdp_ros.replay import replay_bag
 from sdp_ros.saliency_metrics import evaluate_dataset
+from sdp_ros.testing import stamp_of
 
 REPO = Path(__file__).resolve().parents[1]
 NS = '/x'
@@ -30,21 +26,12 @@ MIN_FIRST_FOCUS_ON_GT = 0.75
 MIN_F_ADAPTIVE = 0.6
 
 
-def stamp_of(msg: Any) -> int:
-    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-
-
 # --------------------------------------------------------------------------- pure parts
 
 
 def test_yaml_defaults_equal_param_specs() -> None:
-    doc = yaml.safe_load((REPO / 'config' / 'saliency.yaml').read_text())
-    params = doc['saliency_node']['ros__parameters']
-    specs = {s.name: s for s in (*COMMON_PARAMS, *sn.PARAMS)}
-    assert set(p.name for p in sn.PARAMS) <= set(params)
-    for name, value in params.items():
-        assert name in specs, name
-        assert value == specs[name].default and type(value) is type(specs[name].default), name
+    testing.check_param_file(REPO / 'config' / 'saliency.yaml', 'saliency_node', COMMON_PARAMS,
+                             sn.PARAMS)
 
 
 def test_param_defaults_are_bdconfig_defaults_and_ranges_accept_them() -> None:
@@ -143,17 +130,12 @@ class _Probe:
         topics_ = dict(self.main)
         if with_overlay:
             topics_[f'{NODE}/debug/overlay'] = Image
-        col = testing.OutputCollector(self.rt.node, topics_, spin=self.rt.spin_once)
-        assert col.wait_for_publishers(timeout=10.0, executor=self.rt.executor)
-        time.sleep(0.5)  # let the node's graph see the (new) subscriptions
         # Slower than the camera so that a loaded machine processes every frame: 5 Hz for
         # small frames, 2.5 Hz for the 1024x768 committed bag.
         width = bags.read_ground_truth(bag).camera.width
         rate = 0.5 if width <= 640 else 0.25
-        stats = replay_bag(self.rt.node, bag, rate=rate,
-                           topics=list(topics.STYLE_TOPICS[style].values()))
-        assert stats.subscribers_ready
-        n = stats.published[topics.STYLE_TOPICS[style]['color/image']]
+        col, n = testing.replay_into_node(self.rt, bag, topics_, topics.STYLE_TOPICS[style],
+                                          rate=rate)
         # all outputs, or quiet for 5 s (frames the node skipped as stale never come)
         deadline = time.monotonic() + 60.0
         while time.monotonic() < deadline and any(col.count(t) < n for t in topics_):
@@ -164,22 +146,10 @@ class _Probe:
         return col, n
 
     def set_params(self, **values: Any) -> Any:
-        cli = self.rt.node.create_client(SetParameters, f'{NODE}/set_parameters')
-        assert cli.wait_for_service(timeout_sec=10.0)
-        req = SetParameters.Request(
-            parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()])
-        fut = cli.call_async(req)
-        assert self.rt.spin_until(fut.done, timeout=10.0)
-        self.rt.node.destroy_client(cli)
-        return fut.result().results
+        return testing.set_parameters(self.rt, NODE, values)
 
     def get_params(self, *names: str) -> list[Any]:
-        cli = self.rt.node.create_client(GetParameters, f'{NODE}/get_parameters')
-        assert cli.wait_for_service(timeout_sec=10.0)
-        fut = cli.call_async(GetParameters.Request(names=list(names)))
-        assert self.rt.spin_until(fut.done, timeout=10.0)
-        self.rt.node.destroy_client(cli)
-        return [parameter_value_to_python(v) for v in fut.result().values]
+        return testing.get_parameters(self.rt, NODE, list(names))
 
 
 def _by_stamp(msgs: list[Any]) -> dict[int, Any]:
@@ -230,9 +200,7 @@ def _check_frame_outputs(col: testing.OutputCollector, frame_id: str,
 
 
 def _stats_from_log(log: str) -> dict[str, int]:
-    m = re.findall(r'saliency_node stats: (.*)', log)
-    assert m, log[-3000:]
-    return {k: int(v) for k, v in (kv.split('=') for kv in m[-1].split())}
+    return testing.stats_from_log(log, 'saliency_node')
 
 
 @pytest.mark.ros

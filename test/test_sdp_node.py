@@ -4,24 +4,21 @@ from __future__ import annotations
 from collections import defaultdict
 from dataclasses import fields
 from pathlib import Path
-import re
 import time
 from typing import Any
 
 import numpy as np
 import pytest
-from rcl_interfaces.srv import GetParameters, SetParameters
-from rclpy.parameter import Parameter, parameter_value_to_python
 from sensor_msgs.msg import CameraInfo, Image, PointCloud2
 from std_msgs.msg import Header
 from stereo_msgs.msg import DisparityImage
-import yaml
 
 from sdp_ros import bag_gen, bags, image_io, tables, testing, topics
 from sdp_ros.nodes import sdp_node as sn
 from sdp_ros.nodes.rgbd_base import COMMON_PARAMS
 from sdp_ros.replay import replay_bag
 from sdp_ros.sdp import SdpConfig, rois_to_mask, salient_depth_partitioning, sdp_debug
+from sdp_ros.testing import stamp_of
 
 REPO = Path(__file__).resolve().parents[1]
 NS = '/x'
@@ -50,21 +47,12 @@ MIN_FRAME_SHARE = 0.25
 QUIET_S = 1.5
 
 
-def stamp_of(msg: Any) -> int:
-    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-
-
 # --------------------------------------------------------------------------- pure parts
 
 
 def test_yaml_defaults_equal_param_specs_equal_sdpconfig() -> None:
-    doc = yaml.safe_load((REPO / 'config' / 'sdp.yaml').read_text())
-    params = doc['sdp_node']['ros__parameters']
+    testing.check_param_file(REPO / 'config' / 'sdp.yaml', 'sdp_node', COMMON_PARAMS, sn.PARAMS)
     specs = {s.name: s for s in (*COMMON_PARAMS, *sn.PARAMS)}
-    assert set(s.name for s in sn.PARAMS) <= set(params)
-    for name, value in params.items():
-        assert name in specs, name
-        assert value == specs[name].default and type(value) is type(specs[name].default), name
     d = SdpConfig()
     for f in fields(SdpConfig):
         spec = specs[f.name]  # every SdpConfig field is a parameter
@@ -187,22 +175,10 @@ class _Probe:
         return col, depth, n
 
     def set_params(self, **values: Any) -> Any:
-        cli = self.rt.node.create_client(SetParameters, f'{NODE}/set_parameters')
-        assert cli.wait_for_service(timeout_sec=10.0)
-        req = SetParameters.Request(
-            parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()])
-        fut = cli.call_async(req)
-        assert self.rt.spin_until(fut.done, timeout=10.0)
-        self.rt.node.destroy_client(cli)
-        return fut.result().results
+        return testing.set_parameters(self.rt, NODE, values)
 
     def get_params(self, *names: str) -> list[Any]:
-        cli = self.rt.node.create_client(GetParameters, f'{NODE}/get_parameters')
-        assert cli.wait_for_service(timeout_sec=10.0)
-        fut = cli.call_async(GetParameters.Request(names=list(names)))
-        assert self.rt.spin_until(fut.done, timeout=10.0)
-        self.rt.node.destroy_client(cli)
-        return [parameter_value_to_python(v) for v in fut.result().values]
+        return testing.get_parameters(self.rt, NODE, list(names))
 
 
 def _last_receive(col: testing.OutputCollector) -> float:
@@ -305,9 +281,7 @@ def _people_shares(truth: dict[int, bags.BagFrame],
 
 
 def _stats_from_log(log: str) -> dict[str, int]:
-    m = re.findall(r'sdp_node stats: (.*)', log)
-    assert m, log[-3000:]
-    return {k: int(v) for k, v in (kv.split('=') for kv in m[-1].split())}
+    return testing.stats_from_log(log, 'sdp_node')
 
 
 @pytest.mark.ros

@@ -57,10 +57,7 @@ import time
 from typing import Any
 
 import cv2
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 import numpy as np
-from rcl_interfaces.msg import SetParametersResult
-from rclpy.node import Node
 from rclpy.qos import QoSProfile, qos_profile_sensor_data
 from sensor_msgs.msg import CameraInfo, Image, PointCloud2
 from std_msgs.msg import Header
@@ -68,8 +65,8 @@ from std_msgs.msg import Header
 from sdp_ros import image_io, tables
 from sdp_ros.detectors import Detector, detect_in_rois, make_detector
 from sdp_ros.eval_sdp import DETECTOR_IDS, to_person_boxes
-from sdp_ros.nodes.rgbd_base import ParamSpec, run_node, stamp_ns
-from sdp_ros.sync import ThrottledWarner
+from sdp_ros.nodes.param_node import DIAGNOSTICS_PARAMS, ParamNode, ParamSpec
+from sdp_ros.nodes.rgbd_base import run_node, stamp_ns
 
 PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('detector', 'hog', "detector: 'hog' (OpenCV HOG + linear SVM) or 'haar' "
@@ -98,11 +95,10 @@ PARAMS: tuple[ParamSpec, ...] = (
               0.01, 60.0),
     ParamSpec('max_pending_frames', 8, 'crops mode: incomplete frames buffered at most', 1, 1000,
               read_only=True),
-    ParamSpec('diagnostics_period_s', 1.0, 'period of the /diagnostics status, s', 0.1, 60.0,
-              read_only=True),
 )
 
-DEFAULTS: dict[str, Any] = {s.name: s.default for s in PARAMS}
+#: Every parameter's default (:data:`PARAMS` + ``diagnostics_period_s`` from ParamNode).
+DEFAULTS: dict[str, Any] = {s.name: s.default for s in (*PARAMS, *DIAGNOSTICS_PARAMS)}
 
 _ROI_COLUMNS = ('x_offset', 'y_offset', 'width', 'height')
 
@@ -412,67 +408,12 @@ class _Fifo:
 # --------------------------------------------------------------------------------------------
 # Node
 # --------------------------------------------------------------------------------------------
-class ParamNode(Node):
-    """Small base for non-RGB-D nodes: ParamSpec parameters, validated updates, diagnostics.
-
-    Same pattern as :class:`sdp_ros.nodes.rgbd_base.RgbdNodeBase` (which subscribes colour +
-    depth, which this node must not). Subclasses set ``PARAMS`` and override
-    :meth:`make_config`.
-    """
-
-    PARAMS: tuple[ParamSpec, ...] = ()
-
-    def __init__(self, node_name: str, **kwargs: Any) -> None:
-        super().__init__(node_name, **kwargs)
-        self._specs = {s.name: s for s in self.PARAMS}
-        for spec in self._specs.values():
-            self.declare_parameter(spec.name, spec.default, spec.descriptor())
-        values = {n: self.get_parameter(n).value for n in self._specs}
-        for value_name, value in values.items():
-            reason = self._specs[value_name].check(value)
-            if reason:
-                raise ValueError(f'invalid parameter {reason}')
-        self.values = values
-        self.config = self.make_config(values)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
-        self.stats: Counter[str] = Counter()
-        self._warner = ThrottledWarner(period_s=5.0)
-
-    def make_config(self, values: dict[str, Any]) -> Any:
-        return values
-
-    def on_config_changed(self, values: dict[str, Any]) -> None:
-        """Hook called after a successful parameter update."""
-
-    def warn_throttled(self, key: str, message: str) -> None:
-        self._warner.warn(key, message, self.get_logger().warning)
-
-    def _on_set_parameters(self, params: list[Any]) -> SetParametersResult:
-        candidate = dict(self.values)
-        for p in params:
-            spec = self._specs.get(p.name)
-            if spec is None:
-                continue
-            if spec.read_only:
-                return SetParametersResult(successful=False, reason=f'{p.name} is read-only')
-            reason = spec.check(p.value)
-            if reason:
-                return SetParametersResult(successful=False, reason=reason)
-            candidate[p.name] = p.value
-        try:
-            config = self.make_config(candidate)
-        except ValueError as exc:
-            return SetParametersResult(successful=False, reason=str(exc))
-        self.values = candidate
-        self.config = config  # taken by the next frame
-        self.on_config_changed(candidate)
-        return SetParametersResult(successful=True)
-
-
 class PeopleDetectorNode(ParamNode):
     """People detection on full frames or on SDP crops (module docstring)."""
 
     PARAMS = PARAMS
+    DIAGNOSTIC_NAME = 'people detection'
+    DIAGNOSTIC_DROPS_MESSAGE = '{drops} drops'
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('people_detector', **kwargs)
@@ -493,9 +434,6 @@ class PeopleDetectorNode(ParamNode):
             self.create_subscription(CameraInfo, 'crops/camera_info', self._on_crop_info,
                                      QoSProfile(depth=100))
             self.create_timer(0.1, self._expire)
-        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self._diag_last = (time.monotonic(), 0)
-        self.create_timer(float(v['diagnostics_period_s']), self._publish_diagnostics)
         self._running = True
         self._worker = threading.Thread(target=self._work, name='people_detector_worker',
                                         daemon=True)
@@ -597,20 +535,13 @@ class PeopleDetectorNode(ParamNode):
                 self.stats['processed'] += 1
                 self._proc_ms.append(1e3 * (time.perf_counter() - t0))
             except image_io.ImageConversionError as exc:
-                self.stats['dropped_bad_input'] += 1
-                self.warn_throttled('bad_input', f'dropping frame: {exc}')
+                self.drop('bad_input', str(exc))
             except Exception as exc:  # a bad frame must never kill the node
-                self.stats['dropped_processing_error'] += 1
-                self.warn_throttled('processing_error',
-                                    f'processing failed: {type(exc).__name__}: {exc}')
+                self.processing_failed(exc)
 
     # ---------------------------------------------------------------- diagnostics
     def diagnostic_values(self) -> dict[str, str]:
-        now = time.monotonic()
-        t_last, n_last = self._diag_last
-        n = self.stats['received']
-        rate = (n - n_last) / max(now - t_last, 1e-9)
-        self._diag_last = (now, n)
+        rate = self.input_rate_hz('received')
         ms = sorted(self._proc_ms)
         values = {'input_mode': self.mode, 'detector': self.config.name,
                   'input_rate_hz': f'{rate:.2f}',
@@ -623,19 +554,6 @@ class PeopleDetectorNode(ParamNode):
         for key in sorted(counts):
             values[key] = str(counts[key])
         return values
-
-    def _publish_diagnostics(self) -> None:
-        values = self.diagnostic_values()
-        drops = sum(int(v) for k, v in values.items() if k.startswith('dropped'))
-        level = DiagnosticStatus.OK if drops == 0 else DiagnosticStatus.WARN
-        status = DiagnosticStatus(
-            level=level, name=f'{self.get_name()}: people detection',
-            message='ok' if level == DiagnosticStatus.OK else f'{drops} drops',
-            hardware_id=self.get_fully_qualified_name(),
-            values=[KeyValue(key=k, value=v) for k, v in values.items()])
-        msg = DiagnosticArray(status=[status])
-        msg.header.stamp = self.get_clock().now().to_msg()
-        self._diag_pub.publish(msg)
 
     def destroy_node(self) -> None:
         self._running = False

@@ -21,21 +21,13 @@ Subscribed topics (relative, remappable):
 from __future__ import annotations
 
 from collections import Counter
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass
 import threading
 import time
 from typing import Any
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 import numpy as np
-from rcl_interfaces.msg import (
-    FloatingPointRange,
-    IntegerRange,
-    ParameterDescriptor,
-    ParameterType,
-    SetParametersResult,
-)
 import rclpy
 import rclpy.executors
 from rclpy.node import Node
@@ -45,63 +37,10 @@ from std_msgs.msg import Header
 from stereo_msgs.msg import DisparityImage
 
 from sdp_ros import image_io
-from sdp_ros.sync import ApproximateTimeSynchronizer, LatestSlot, LatestValue, ThrottledWarner
+from sdp_ros.nodes.param_node import DIAGNOSTICS_PARAMS, ParamNode, ParamSpec
+from sdp_ros.sync import ApproximateTimeSynchronizer, LatestSlot, LatestValue
 
-_PTYPE = {
-    bool: ParameterType.PARAMETER_BOOL,
-    int: ParameterType.PARAMETER_INTEGER,
-    float: ParameterType.PARAMETER_DOUBLE,
-    str: ParameterType.PARAMETER_STRING,
-}
-
-
-@dataclass(frozen=True)
-class ParamSpec:
-    """One ROS parameter: name (with its unit, e.g. ``max_depth_m``), default and limits."""
-
-    name: str
-    default: bool | int | float | str
-    description: str
-    min: float | None = None
-    max: float | None = None
-    choices: tuple[str, ...] | None = None
-    read_only: bool = False
-
-    def descriptor(self) -> ParameterDescriptor:
-        ptype = _PTYPE[type(self.default)]
-        d = ParameterDescriptor(
-            name=self.name, type=ptype, description=self.description, read_only=self.read_only
-        )
-        if self.choices:
-            d.additional_constraints = 'one of: ' + ', '.join(self.choices)
-        if ptype == ParameterType.PARAMETER_INTEGER and (self.min is not None):
-            d.integer_range = [
-                IntegerRange(from_value=int(self.min), to_value=int(self.max), step=1)
-            ]
-        elif ptype == ParameterType.PARAMETER_DOUBLE and (self.min is not None):
-            d.floating_point_range = [
-                FloatingPointRange(from_value=float(self.min), to_value=float(self.max), step=0.0)
-            ]
-        return d
-
-    def check(self, value: Any) -> str | None:
-        """Return a reason string if ``value`` is not acceptable, else None."""
-        want = type(self.default)
-        if want is float and isinstance(value, int) and not isinstance(value, bool):
-            value = float(value)
-        if not isinstance(value, want) or (want is int and isinstance(value, bool)):
-            return f'{self.name}: expected {want.__name__}, got {type(value).__name__}'
-        if want in (int, float):
-            if not np.isfinite(value):
-                return f'{self.name}: must be finite'
-            if self.min is not None and value < self.min:
-                return f'{self.name}: {value} < minimum {self.min}'
-            if self.max is not None and value > self.max:
-                return f'{self.name}: {value} > maximum {self.max}'
-        if self.choices is not None and value not in self.choices:
-            return f'{self.name}: {value!r} not one of {self.choices}'
-        return None
-
+__all__ = ['COMMON_PARAMS', 'ParamSpec', 'RgbdFrame', 'RgbdNodeBase', 'run_node', 'stamp_ns']
 
 #: Parameters every RGB-D node has (synchronisation and input handling).
 COMMON_PARAMS: tuple[ParamSpec, ...] = (
@@ -115,8 +54,7 @@ COMMON_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('exact_sync', False, 'pair only messages with identical stamps', read_only=True),
     ParamSpec('require_same_frame_id', True,
               'drop pairs whose colour and depth header.frame_id differ'),
-    ParamSpec('diagnostics_period_s', 1.0, 'period of the /diagnostics status, s', 0.1, 60.0,
-              read_only=True),
+    *DIAGNOSTICS_PARAMS,
 )
 
 
@@ -152,30 +90,20 @@ def stamp_ns(header: Header) -> int:
     return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
 
 
-class RgbdNodeBase(Node):
+class RgbdNodeBase(ParamNode):
     """Base node: parameters, RGB-D subscriptions, synchronisation, a worker thread.
 
     Subclasses set :attr:`PARAMS` and implement :meth:`make_config` and :meth:`process`.
+    Parameters, validated updates, drop counters and ``/diagnostics`` come from
+    :class:`sdp_ros.nodes.param_node.ParamNode`.
     """
 
-    PARAMS: Sequence[ParamSpec] = ()
+    COMMON = COMMON_PARAMS
+    DIAGNOSTIC_NAME = 'rgbd processing'
 
     def __init__(self, node_name: str, **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
-        self._specs = {s.name: s for s in (*COMMON_PARAMS, *self.PARAMS)}
-        for spec in self._specs.values():
-            self.declare_parameter(spec.name, spec.default, spec.descriptor())
-        values = {n: self.get_parameter(n).value for n in self._specs}
-        for name, value in values.items():
-            reason = self._specs[name].check(value)
-            if reason:
-                raise ValueError(f'invalid parameter {reason}')
-        self.config = self.make_config(values)
-        self._values = values
-        self.add_on_set_parameters_callback(self._on_set_parameters)
-
-        self.stats: Counter[str] = Counter()
-        self._warner = ThrottledWarner(period_s=5.0)
+        values = self._values
         self._latency_ms: list[float] = []
         self._camera_info = LatestValue()
         self._slot = LatestSlot()
@@ -195,20 +123,12 @@ class RgbdNodeBase(Node):
             self.create_subscription(Image, 'depth/image', self._on_depth, qos)
         self.create_subscription(CameraInfo, 'color/camera_info', self._camera_info.set, qos)
 
-        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self._diag_last = (time.monotonic(), 0)
-        self.create_timer(float(values['diagnostics_period_s']), self._publish_diagnostics)
-
         self._running = True
         self._worker = threading.Thread(target=self._work, name=f'{node_name}_worker',
                                         daemon=True)
         self._worker.start()
 
     # ----------------------------------------------------------------- subclass API
-    def make_config(self, values: dict[str, Any]) -> Any:
-        """Build the algorithm config from parameter values; raise ValueError to reject."""
-        return values
-
     def process(self, frame: RgbdFrame) -> None:
         """Process one frame (called on the worker thread)."""
         raise NotImplementedError
@@ -226,35 +146,10 @@ class RgbdNodeBase(Node):
         """True if someone subscribes (debug outputs are built only then)."""
         return publisher.get_subscription_count() > 0
 
-    def warn_throttled(self, key: str, message: str) -> None:
-        """Log a warning at most every 5 s per ``key`` (counts suppressed repeats)."""
-        self._warner.warn(key, message, self.get_logger().warning)
-
-    def drop(self, reason: str, message: str) -> None:
-        """Count a dropped frame under ``reason`` and warn (throttled)."""
-        self.stats[f'dropped_{reason}'] += 1
-        self.warn_throttled(reason, f'dropping frame: {message}')
-
     # ----------------------------------------------------------------- parameters
-    def _on_set_parameters(self, params: list[Any]) -> SetParametersResult:
-        candidate = dict(self._values)
-        for p in params:
-            spec = self._specs.get(p.name)
-            if spec is None:
-                continue
-            reason = spec.check(p.value)
-            if reason:
-                return SetParametersResult(successful=False, reason=reason)
-            candidate[p.name] = p.value
-        try:
-            config = self.make_config(candidate)
-        except ValueError as exc:
-            return SetParametersResult(successful=False, reason=str(exc))
-        self._values = candidate
-        self.config = config  # taken by the next frame
+    def on_config_changed(self, values: dict[str, Any]) -> None:
         with self._sync_lock:
-            self._sync.slop_s = float(candidate['slop_s'])
-        return SetParametersResult(successful=True)
+            self._sync.slop_s = float(values['slop_s'])
 
     # ----------------------------------------------------------------- inputs
     def _on_color(self, msg: Image) -> None:
@@ -309,11 +204,7 @@ class RgbdNodeBase(Node):
     # ----------------------------------------------------------------- diagnostics
     def diagnostic_values(self) -> dict[str, str]:
         """Key/values of the node's DiagnosticStatus (input rate, latency, drops by reason)."""
-        now = time.monotonic()
-        t_last, n_last = self._diag_last
-        n_color = self.stats['received_color']
-        rate = (n_color - n_last) / max(now - t_last, 1e-9)
-        self._diag_last = (now, n_color)
+        rate = self.input_rate_hz('received_color')
         lat = sorted(self._latency_ms[-200:])
         values = {'input_rate_hz': f'{rate:.2f}',
                   'latency_median_ms': f'{lat[len(lat) // 2]:.2f}' if lat else 'nan',
@@ -327,19 +218,9 @@ class RgbdNodeBase(Node):
             values[key] = str(counts[key])
         return values
 
-    def _publish_diagnostics(self) -> None:
-        values = self.diagnostic_values()
-        drops = sum(int(v) for k, v in values.items()
-                    if 'dropped' in k and k != 'sync_dropped_unmatched')
-        level = DiagnosticStatus.OK if drops == 0 else DiagnosticStatus.WARN
-        status = DiagnosticStatus(
-            level=level, name=f'{self.get_name()}: rgbd processing',
-            message='ok' if level == DiagnosticStatus.OK else f'{drops} frames dropped',
-            hardware_id=self.get_fully_qualified_name(),
-            values=[KeyValue(key=k, value=v) for k, v in values.items()])
-        msg = DiagnosticArray(status=[status])
-        msg.header.stamp = self.get_clock().now().to_msg()
-        self._diag_pub.publish(msg)
+    def diagnostic_drops(self, values: dict[str, str]) -> int:
+        return sum(int(v) for k, v in values.items()
+                   if 'dropped' in k and k != 'sync_dropped_unmatched')
 
     # ----------------------------------------------------------------- worker
     def _work(self) -> None:
@@ -358,9 +239,7 @@ class RgbdNodeBase(Node):
                 if len(self._latency_ms) > 1000:
                     del self._latency_ms[:500]
             except Exception as exc:  # a bad frame must never kill the node
-                self.stats['dropped_processing_error'] += 1
-                self.warn_throttled('processing_error',
-                                    f'processing failed: {type(exc).__name__}: {exc}')
+                self.processing_failed(exc)
 
     def destroy_node(self) -> None:
         self._running = False
