@@ -556,6 +556,12 @@ class BagInfo:
         return max(0, self.end_ns - self.start_ns) / 1e9
 
 
+def _one_line(exc: BaseException) -> str:
+    """First line of an exception's message (YAML / MCAP errors span several lines)."""
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
+
+
 def _open_reader(bag_path: str | Path) -> Reader:
     path = Path(bag_path)
     if not path.exists():
@@ -568,7 +574,7 @@ def _open_reader(bag_path: str | Path) -> Reader:
     try:
         reader.open()
     except Exception as exc:  # rosbags raises ReaderError, struct.error, OSError...
-        raise BagError(f'cannot open bag {path}: {exc}') from None
+        raise BagError(f'cannot open bag {path}: {_one_line(exc)}') from None
     return reader
 
 
@@ -616,7 +622,7 @@ def read_messages(
         except BagError:
             raise
         except Exception as exc:
-            raise BagError(f'corrupt or truncated bag {bag_path}: {exc}') from None
+            raise BagError(f'corrupt or truncated bag {bag_path}: {_one_line(exc)}') from None
     finally:
         reader.close()
 
@@ -626,7 +632,7 @@ def deserialize(data: bytes, msgtype: str) -> Any:
     try:
         return TYPESTORE.deserialize_cdr(data, msgtype)
     except Exception as exc:
-        raise BagError(f'cannot decode {msgtype}: {exc}') from None
+        raise BagError(f'cannot decode {msgtype}: {_one_line(exc)}') from None
 
 
 def read_ground_truth(bag_path: str | Path) -> GroundTruth:
@@ -650,7 +656,7 @@ def read_ground_truth(bag_path: str | Path) -> GroundTruth:
     except BagError:
         raise
     except (ValueError, KeyError, TypeError) as exc:
-        raise BagError(f'malformed {gt_path}: {exc}') from None
+        raise BagError(f'malformed {gt_path}: {_one_line(exc)}') from None
 
 
 def _detect_topics(topics: dict[str, str]) -> tuple[str, dict[str, str]]:

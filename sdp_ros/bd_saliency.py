@@ -51,11 +51,13 @@ Implementation choices where the paper is silent (parameters in :class:`BdConfig
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+import math
 import warnings
 
 import cv2
 import numpy as np
 from scipy import ndimage as ndi
+from scipy.spatial.distance import cdist
 from skimage.segmentation import felzenszwalb
 
 __all__ = [
@@ -143,6 +145,10 @@ class BdConfig:
     use_bd: bool = True
 
     def __post_init__(self) -> None:
+        for name in ('phi', 'alpha', 'beta', 'gamma', 'seg_k', 'seg_sigma', 'depth_weight',
+                     'depth_sigma', 'min_region_area_frac', 'min_saliency'):
+            if not math.isfinite(getattr(self, name)):
+                raise ValueError(f'{name} must be finite, got {getattr(self, name)}')
         if not 2 <= self.n_bins <= 64:
             raise ValueError(f'n_bins must be in [2, 64], got {self.n_bins}')
         if not 0.0 < self.phi <= 1.0:
@@ -569,17 +575,22 @@ def color_distance_matrix(deleg: ColorDelegation, n_regions: int) -> np.ndarray:
     (R, R) float64
         Symmetric, zero diagonal not enforced (the diagonal is unused by Eq. 1).
     """
-    c = deleg.color
-    f = deleg.freq
-    diff = c[:, None, :] - c[None, :, :]
-    dist = np.sqrt(np.einsum('ijk,ijk->ij', diff, diff))
-    wd = dist * f[:, None] * f[None, :]
-    # Sum over the delegated colours of each region (rows, then columns).
-    starts = np.flatnonzero(np.r_[True, deleg.region[1:] != deleg.region[:-1]])
-    present = deleg.region[starts]
-    part = np.add.reduceat(np.add.reduceat(wd, starts, axis=0), starts, axis=1)
+    c, f, reg = deleg.color, deleg.freq, deleg.region
     out = np.zeros((n_regions, n_regions), np.float64)
-    out[np.ix_(present, present)] = part
+    if len(reg) == 0:
+        return out
+    new = np.r_[True, reg[1:] != reg[:-1]]
+    starts = np.flatnonzero(new)
+    group = np.cumsum(new) - 1  # region group of each delegated colour
+    part = np.zeros((len(starts), len(starts)), np.float64)
+    # Rows in chunks: memory O(chunk * K) instead of the (K, K, 3) difference array (K = all
+    # delegated colours; a textured 160x120 frame has K ~ 11000, i.e. 3 GB and 40 s).
+    chunk = 512
+    for a in range(0, len(c), chunk):
+        b = min(len(c), a + chunk)
+        wd = cdist(c[a:b], c) * f[a:b, None] * f[None, :]
+        np.add.at(part, group[a:b], np.add.reduceat(wd, starts, axis=1))
+    out[np.ix_(reg[starts], reg[starts])] = part
     return out
 
 

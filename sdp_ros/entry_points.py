@@ -19,4 +19,5 @@ TOOLS = {
     'sdp-benchmark': 'sdp_ros.benchmark:main',
     'sdp-demo': 'sdp_ros.demo:main',
     'sdp-evaluate': 'sdp_ros.evaluate:main',
+    'sdp-soak': 'sdp_ros.soak:main',
 }

@@ -209,8 +209,8 @@ class SdpConfig:
             raise ValueError(f'edge_threshold_m must be > 0, got {self.edge_threshold_m!r}')
         if self.edge_mode not in _EDGE_MODES:
             raise ValueError(f'edge_mode must be one of {_EDGE_MODES}, got {self.edge_mode!r}')
-        if not _is_int(self.patch_size) or self.patch_size < 1:
-            raise ValueError(f'patch_size must be an int >= 1, got {self.patch_size!r}')
+        if not _is_int(self.patch_size) or not 1 <= self.patch_size <= 1024:
+            raise ValueError(f'patch_size must be an int in [1, 1024], got {self.patch_size!r}')
         if not _is_int(self.rho) or not 0 <= self.rho < self.patch_size ** 2:
             raise ValueError(
                 f'rho must be an int in [0, patch_size**2), got {self.rho!r}')
@@ -225,8 +225,9 @@ class SdpConfig:
         if not (np.isfinite(self.max_depth_m) and self.max_depth_m > self.min_depth_m):
             raise ValueError(
                 f'max_depth_m must be finite and > min_depth_m, got {self.max_depth_m!r}')
-        if not _is_int(self.far_hole_size) or self.far_hole_size < 1:
-            raise ValueError(f'far_hole_size must be an int >= 1, got {self.far_hole_size!r}')
+        if not _is_int(self.far_hole_size) or not 1 <= self.far_hole_size <= 1024:
+            raise ValueError(
+                f'far_hole_size must be an int in [1, 1024], got {self.far_hole_size!r}')
         if self.nan_policy not in _NAN_POLICIES:
             raise ValueError(
                 f'nan_policy must be one of {_NAN_POLICIES}, got {self.nan_policy!r}')
@@ -522,11 +523,12 @@ def filter_patches(edges: np.ndarray, patch: int = 5, rho: int = 5,
 
 def _patch_keep(e: np.ndarray, patch: int, rho: int) -> np.ndarray:
     """Per-pixel bool: does the pixel's grid patch hold more than ``rho`` edges (Eq. 1)."""
-    keep = (patch_counts(e, patch) > rho).view(np.uint8)
+    keep = patch_counts(e, patch) > rho
     h, w = e.shape
-    big = cv2.resize(keep, (keep.shape[1] * patch, keep.shape[0] * patch),
-                     interpolation=cv2.INTER_NEAREST)[:h, :w]
-    return np.ascontiguousarray(big).view(bool)
+    # Index the patch grid directly: O(H * W), however large the patch (a patch wider than
+    # the image must not allocate (ceil(W / patch) * patch)^2 pixels).
+    return np.ascontiguousarray(keep[(np.arange(h) // patch)[:, None],
+                                     (np.arange(w) // patch)[None, :]])
 
 
 # --------------------------------------------------------------------------------------------

@@ -5,7 +5,7 @@ import sys
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 # Modules that are ROS-side by design (they talk to a live graph).
-ROS_SIDE = {'replay', 'testing', 'demo', 'benchmark', 'latency'}
+ROS_SIDE = {'replay', 'testing', 'demo', 'benchmark', 'latency', 'soak'}
 
 bad = []
 for path in sorted((ROOT / 'sdp_ros').glob('*.py')):

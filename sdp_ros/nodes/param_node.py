@@ -14,6 +14,7 @@ from __future__ import annotations
 from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass
+import re
 import time
 from typing import Any
 
@@ -29,6 +30,11 @@ from rcl_interfaces.msg import (
 from rclpy.node import Node
 
 from sdp_ros.sync import ThrottledWarner
+
+#: Numbers in a drop message; removing them gives the message's kind (throttling key).
+_NUMBERS = re.compile(r'[0-9]+')
+#: At most this many drop-message kinds are throttled separately (bounded memory).
+MAX_DROP_KINDS = 64
 
 _PTYPE = {
     bool: ParameterType.PARAMETER_BOOL,
@@ -126,6 +132,7 @@ class ParamNode(Node):
 
         self.stats: Counter[str] = Counter()
         self._warner = ThrottledWarner(period_s=5.0)
+        self._drop_kinds: set[str] = set()
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self._diag_last = (time.monotonic(), 0)
         self.create_timer(float(values['diagnostics_period_s']), self._publish_diagnostics)
@@ -150,7 +157,15 @@ class ParamNode(Node):
     def drop(self, reason: str, message: str) -> None:
         """Count a dropped frame under ``reason`` and warn (throttled)."""
         self.stats[f'dropped_{reason}'] += 1
-        self.warn_throttled(reason, f'dropping frame: {message}')
+        # Throttle per kind of problem (the message without its numbers), so that a second,
+        # different problem with the same reason is still reported; at most MAX_DROP_KINDS.
+        kind = _NUMBERS.sub('#', message)
+        if kind not in self._drop_kinds:
+            if len(self._drop_kinds) < MAX_DROP_KINDS:
+                self._drop_kinds.add(kind)
+            else:
+                kind = ''
+        self.warn_throttled(f'{reason}:{kind}', f'dropping frame: {message}')
 
     def processing_failed(self, exc: Exception) -> None:
         """Count a frame whose processing raised ``exc`` and warn (throttled)."""

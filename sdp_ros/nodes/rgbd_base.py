@@ -154,13 +154,29 @@ class RgbdNodeBase(ParamNode):
     # ----------------------------------------------------------------- inputs
     def _on_color(self, msg: Image) -> None:
         self.stats['received_color'] += 1
-        with self._sync_lock:
-            self._sync.add(0, stamp_ns(msg.header), msg)
+        self._add(0, msg)
 
     def _on_depth(self, msg: Any) -> None:
         self.stats['received_depth'] += 1
+        self._add(1, msg)
+
+    def _add(self, stream: int, msg: Any) -> None:
+        """Feed the synchronizer; warn (throttled) about late messages and time jumps."""
+        stamp = stamp_ns(msg.header)
         with self._sync_lock:
-            self._sync.add(1, stamp_ns(msg.header), msg)
+            stats = self._sync.stats
+            late, resets = stats['dropped_out_of_order'], stats['time_resets']
+            self._sync.add(stream, stamp, msg)
+            late, resets = stats['dropped_out_of_order'] - late, stats['time_resets'] - resets
+        name = 'colour' if stream == 0 else 'depth'
+        if resets:
+            self.warn_throttled('time_reset', f'time jumped back by more than 1 s ({name} '
+                                f'stamp {stamp / 1e9:.3f} s): synchronizer reset (clock jump '
+                                'or bag loop)')
+        if late:
+            self.warn_throttled(f'out_of_order_{name}', f'dropping {name} message stamped '
+                                f'{stamp / 1e9:.3f} s: out of order (not newer than the last '
+                                f'paired {name} message; timestamps going backwards?)')
 
     def _on_pair(self, items: tuple[Any, ...]) -> None:
         self.stats['pairs'] += 1
@@ -239,6 +255,8 @@ class RgbdNodeBase(ParamNode):
                 if len(self._latency_ms) > 1000:
                     del self._latency_ms[:500]
             except Exception as exc:  # a bad frame must never kill the node
+                if not self._running or not self.context.ok():
+                    return  # shutting down (SIGINT / SIGTERM shut the context down first)
                 self.processing_failed(exc)
 
     def destroy_node(self) -> None:
@@ -258,6 +276,12 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> None
         rclpy.spin(node)
     except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
         pass
+    except Exception:
+        # SIGINT / SIGTERM shut the context down from the signal handler; an executor taking a
+        # message at that moment raises from rclpy (RuntimeError "Unable to convert call
+        # argument '0' to Python object"). That is the shutdown, not a node error.
+        if rclpy.ok():
+            raise
     finally:
         if node is not None:
             node.destroy_node()
