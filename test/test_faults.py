@@ -291,6 +291,26 @@ def check_load_burst(ln: LiveNode) -> None:
     assert last <= 3.0 * one + 0.5, (last, singles)
 
 
+def signal_and_check(ln: LiveNode, sig: int,
+                     forbidden: tuple[str, ...] = ('Traceback',)) -> None:
+    """Send ``sig`` to the node; it must exit cleanly within 2 s with none of ``forbidden``
+    in its log."""
+    try:
+        proc = ln.proc.proc  # type: ignore[union-attr]
+        assert proc is not None
+        t0 = time.monotonic()
+        proc.send_signal(sig)
+        code = proc.wait(timeout=10.0)
+        took = time.monotonic() - t0
+    finally:
+        ln.stop()
+    log = ln.log()
+    assert took < 2.0, (took, log[-2000:])
+    assert code in (0, -sig, 128 + sig), (code, log[-6000:])
+    for bad in forbidden:
+        assert bad not in log, log[-3000:]
+
+
 @pytest.mark.timeout(300)
 @pytest.mark.parametrize('node', RGBD_NODES)
 def test_live_faults_then_sigint(ros_env, node: str) -> None:
@@ -306,18 +326,10 @@ def test_live_faults_then_sigint(ros_env, node: str) -> None:
             # SIGINT while frames are arriving.
             for _ in range(3):
                 ln.good_pair()
-            proc = ln.proc.proc
-            assert proc is not None
-            t0 = time.monotonic()
-            proc.send_signal(signal.SIGINT)
-            code = proc.wait(timeout=10.0)
-            took = time.monotonic() - t0
-        finally:
+        except BaseException:
             ln.stop()
-        log = ln.log()
-    assert took < 2.0, (took, log[-2000:])
-    assert code in (0, -signal.SIGINT, 128 + signal.SIGINT), (code, log[-6000:])
-    assert 'Traceback' not in log, log
+            raise
+        signal_and_check(ln, signal.SIGINT)
 
 
 @pytest.mark.timeout(120)
@@ -329,18 +341,10 @@ def test_sigterm_shuts_down_cleanly(ros_env, node: str) -> None:
         try:
             ln.warm_up()
             ln.good_pair()
-            proc = ln.proc.proc  # type: ignore[union-attr]
-            assert proc is not None
-            t0 = time.monotonic()
-            proc.send_signal(signal.SIGTERM)
-            code = proc.wait(timeout=10.0)
-            took = time.monotonic() - t0
-        finally:
+        except BaseException:
             ln.stop()
-        log = ln.log()
-    assert took < 2.0, (took, log[-2000:])
-    assert code in (0, -signal.SIGTERM, 128 + signal.SIGTERM), (code, log[-2000:])
-    assert 'Traceback' not in log, log
+            raise
+        signal_and_check(ln, signal.SIGTERM)
 
 
 @pytest.mark.timeout(120)
@@ -362,19 +366,11 @@ def test_sigint_while_processing_is_quiet(ros_env, node: str) -> None:
             ln.publish(image_io.bgr_to_image(f.color_bgr, header(s)),
                        image_io.float32_to_image(f.depth_m, header(s)))
             ln.wait_counters(lambda c: c.get('pairs', 0) > c0['pairs'], timeout=30)
-            proc = ln.proc.proc  # type: ignore[union-attr]
-            assert proc is not None
-            t0 = time.monotonic()
-            proc.send_signal(signal.SIGINT)
-            code = proc.wait(timeout=10.0)
-            took = time.monotonic() - t0
-        finally:
+        except BaseException:
             ln.stop()
-        log = ln.log()
-    assert took < 2.0, (took, log[-3000:])
-    assert code in (0, -signal.SIGINT, 128 + signal.SIGINT), (code, log[-6000:])
-    for bad in ('Traceback', 'processing failed', 'context is invalid', 'dropped_processing'):
-        assert bad not in log, log[-3000:]
+            raise
+        signal_and_check(ln, signal.SIGINT, ('Traceback', 'processing failed',
+                                             'context is invalid', 'dropped_processing'))
 
 
 @pytest.mark.timeout(120)
