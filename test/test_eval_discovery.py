@@ -91,7 +91,7 @@ def test_command_on_generated_bag_returns_contract(desk_result) -> None:
 def test_late_fusion_recalls_at_least_m1_and_m2_on_desk(desk_result) -> None:
     """Measured on this 6-frame bag (box IoU): recall@50 M1 0.57, M2 0.00, M4 0.57; mask IoU
     the same. (On the committed 24-frame 1024x768 desk bag it does NOT hold: M4 0.85 vs
-    M1 0.87, see docs/nodes/discovery_node.md.)"""
+    M1 0.87, see README.md, discovery_node.)"""
     _, res, _ = desk_result
     m = res['methods']
     for crit in ('box', 'mask'):
@@ -103,6 +103,24 @@ def test_late_fusion_recalls_at_least_m1_and_m2_on_desk(desk_result) -> None:
     assert m['M4']['auc'] >= 0.4
     # R3 ranks better than R1 on these scenes (AUC 0.51 vs 0.44 measured)
     assert res['rankings']['R3']['auc'] > res['rankings']['R1']['auc']
+
+
+def test_late_fusion_pool_recalls_at_least_m1_and_m2(desk_bag: Path,
+                                                    tmp_path_factory: pytest.TempPathFactory
+                                                    ) -> None:
+    """With every candidate kept (no top-n budget), late fusion M4 pools M1's and M2's
+    candidates, so it must recall at least as much as either (near-duplicates removed keep a
+    better-ranked twin). Measured on the committed desk bag: M4 0.954, M1 0.927, M2 0.576;
+    on mOSD odd frames: M4 1.00, M1 1.00, M2 0.93 (README, discovery_node)."""
+    out = tmp_path_factory.mktemp('eval_disc_pool')
+    rc, res = _run(['discovery', '--bag', str(desk_bag), '--methods', 'M1', 'M2', 'M4',
+                    '--rankings', '--max-n', '400', '--json', '--out', str(out)])
+    assert rc == 0
+    curves = json.loads((out / 'discovery_curves.json').read_text())['methods']
+    pool = {m: curves[m]['recall'][-1] for m in ('M1', 'M2', 'M4')}
+    assert max(res['methods'][m]['mean_candidates'] for m in pool) < 400  # nothing cut off
+    assert pool['M4'] >= pool['M1'] and pool['M4'] >= pool['M2'], pool
+    assert pool['M4'] > 0.5, pool
 
 
 # --------------------------------------------------------------------------- pieces
@@ -197,7 +215,7 @@ def test_mosd_dev_odd_frames() -> None:
     # held-out split: the shipped SVM was trained on the even frames
     assert res['split'] == 'odd' and res['frames'] == 22 and 'over_time' not in res
     m = res['methods']
-    # measured (docs/nodes/discovery_node.md), box IoU recall@50: M1 1.00, M2 0.93, M4 1.00;
+    # measured (README.md, discovery_node), box IoU recall@50: M1 1.00, M2 0.93, M4 1.00;
     # mask IoU: M1 0.89, M2 0.82, M4 0.95; AUC M4 0.90
     for crit in ('box', 'mask'):
         get = (lambda d: d['recall_at']['50']) if crit == 'box' else \
