@@ -23,6 +23,7 @@ from __future__ import annotations
 from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
+import signal
 import threading
 import time
 from typing import Any
@@ -32,6 +33,7 @@ import rclpy
 import rclpy.executors
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, qos_profile_sensor_data
+from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import CameraInfo, Image
 from std_msgs.msg import Header
 from stereo_msgs.msg import DisparityImage
@@ -268,22 +270,34 @@ class RgbdNodeBase(ParamNode):
 
 
 def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> None:
-    """``main()`` body shared by all nodes: init, spin, clean shutdown on SIGINT/SIGTERM."""
-    rclpy.init(args=args)
+    """``main()`` body shared by all nodes: init, spin, clean shutdown on SIGINT/SIGTERM.
+
+    SIGINT and SIGTERM only set a flag (rclpy's own handlers are off); the executor spins in
+    0.1 s slices and stops at the flag, then the node is destroyed (its worker joined) and the
+    context shut down. Shutting the context down while the executor is still taking a message
+    (rclpy's default signal handling) made rclpy raise from ``take_message`` now and then and
+    the process exit 1.
+    """
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+
+    def on_signal(signum: int, frame: Any) -> None:
+        stop.set()
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, on_signal)
+    executor = rclpy.executors.SingleThreadedExecutor()
     node = None
     try:
         node = factory()
-        rclpy.spin(node)
+        executor.add_node(node)
+        while not stop.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
         pass
-    except Exception:
-        # SIGINT / SIGTERM shut the context down from the signal handler; an executor taking a
-        # message at that moment raises from rclpy (RuntimeError "Unable to convert call
-        # argument '0' to Python object"). That is the shutdown, not a node error.
-        if rclpy.ok():
-            raise
     finally:
         if node is not None:
+            executor.remove_node(node)
             node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+        executor.shutdown(timeout_sec=1.0)
+        rclpy.try_shutdown()
