@@ -30,7 +30,8 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-psutil</exec_depend>
-  <exec_depend>python3-rosbags-pip</exec_depend>
+  <!-- rosbags / rosbags-image (bag and evaluation tools only, not the nodes) have no rosdep
+       key: pip install rosbags rosbags-image (see README). -->
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
