@@ -63,6 +63,7 @@ from typing import Any
 
 import numpy as np
 
+from sdp_ros import image_io
 from sdp_ros.synth_common import SynthCamera, SynthObject
 
 try:  # pragma: no cover - import guard
@@ -246,36 +247,22 @@ def clock_msg(stamp_ns: int) -> Any:
 def image_to_array(msg: Any) -> np.ndarray:
     """Decode a (rosbags or rclpy) ``sensor_msgs/Image`` into an array in its own encoding.
 
-    Returns ``(H, W)`` for one-channel encodings, ``(H, W, C)`` otherwise (no copy-free
-    guarantee; the result is writeable).
+    Returns ``(H, W)`` for one-channel encodings, ``(H, W, C)`` otherwise, native byte order,
+    writeable. The decoding is :func:`sdp_ros.image_io.image_to_array` (the one converter);
+    its errors become :class:`BagError`.
     """
-    enc = msg.encoding
-    if enc not in _ENCODINGS:
-        raise BagError(f'unsupported image encoding {enc!r}')
-    dtype_name, channels = _ENCODINGS[enc]
-    dtype = np.dtype(dtype_name).newbyteorder('>' if msg.is_bigendian else '<')
-    h, w, step = int(msg.height), int(msg.width), int(msg.step)
-    raw = np.frombuffer(bytes(msg.data), dtype=np.uint8)
-    row = w * channels * dtype.itemsize
-    if step < row or raw.size < step * h:
-        raise BagError(f'image data too short: {raw.size} bytes for {w}x{h} {enc} step {step}')
-    rows = raw[: step * h].reshape(h, step)[:, :row]
-    shape = (h, w) if channels == 1 else (h, w, channels)
-    arr = np.ascontiguousarray(rows).view(dtype).reshape(shape)
-    return arr.astype(np.dtype(dtype_name))
+    try:
+        return image_io.image_to_array(msg).copy()
+    except image_io.ImageConversionError as exc:
+        raise BagError(str(exc)) from None
 
 
 def color_to_bgr(msg: Any) -> np.ndarray:
-    """Colour image message -> ``(H, W, 3) uint8`` BGR."""
-    arr = image_to_array(msg)
-    enc = msg.encoding
-    if enc in ('bgra8', 'bgr8'):
-        return np.ascontiguousarray(arr[:, :, :3])
-    if enc in ('rgba8', 'rgb8'):
-        return np.ascontiguousarray(arr[:, :, 2::-1])
-    if arr.ndim == 2 and arr.dtype == np.uint8:
-        return np.repeat(arr[:, :, None], 3, axis=2)
-    raise BagError(f'{enc!r} is not a colour encoding')
+    """Colour image message -> ``(H, W, 3) uint8`` BGR (via :func:`image_io.image_to_bgr`)."""
+    try:
+        return image_io.image_to_bgr(msg)
+    except image_io.ImageConversionError as exc:
+        raise BagError(str(exc)) from None
 
 
 def disparity_to_depth(
