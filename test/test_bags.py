@@ -323,6 +323,11 @@ def test_committed_bag_matches_generator(name: str) -> None:
     want = next(iter(frames))
     got = next(bags.iter_frames(path))
     assert got.stamp_ns == want.stamp_ns
-    np.testing.assert_array_equal(got.color_bgr, want.color_bgr)
+    # Colour may differ by one grey level on a few pixels between CPUs: OpenCV and numpy pick
+    # SIMD kernels per CPU (seen: 21 of 2.4 M values, AMD EPYC vs the Intel machine that wrote
+    # the bag). A stale bag differs far more than that.
+    diff = np.abs(got.color_bgr.astype(np.int16) - want.color_bgr.astype(np.int16))
+    assert diff.max() <= 1 and np.count_nonzero(diff) <= 1e-4 * diff.size, \
+        f'{np.count_nonzero(diff)} colour values differ, max {diff.max()}: regenerate the bags'
     np.testing.assert_array_equal(got.instance_mask, want.instance_mask)
     assert [o.to_json() for o in got.objects] == [o.to_json() for o in want.objects]
