@@ -330,4 +330,7 @@ def test_committed_bag_matches_generator(name: str) -> None:
     assert diff.max() <= 1 and np.count_nonzero(diff) <= 1e-4 * diff.size, \
         f'{np.count_nonzero(diff)} colour values differ, max {diff.max()}: regenerate the bags'
     np.testing.assert_array_equal(got.instance_mask, want.instance_mask)
-    assert [o.to_json() for o in got.objects] == [o.to_json() for o in want.objects]
+    # Float fields agree to rounding (1e-15 m between CPUs), everything else exactly.
+    assert [o.to_json() for o in got.objects] == [
+        {k: pytest.approx(v, rel=1e-9) if isinstance(v, float) else v
+         for k, v in o.to_json().items()} for o in want.objects]
