@@ -1,6 +1,7 @@
 # The README's two commands: `make test` and `make demo`. Both install what they need.
 SHELL := /bin/bash
-PURE_MODULES := $(shell ls sdp_ros/*.py)
+# mypy checks every layer but the rclpy nodes (rclpy ships no type stubs).
+TYPED_MODULES := $(shell find sdp_ros -name '*.py' -not -path 'sdp_ros/nodes/*' | sort)
 PYTEST_ARGS ?=
 
 .PHONY: setup test lint demo bags benchmark clean
@@ -9,15 +10,15 @@ setup:
 	bash tools/setup.sh
 
 lint: setup
-	source tools/env.sh && ruff check sdp_ros test && \
-	  mypy --ignore-missing-imports --follow-imports=silent $(PURE_MODULES)
-	source tools/env.sh && python tools/check_pure.py
+	source tools/env.sh && ruff check sdp_ros test tools && \
+	  mypy --ignore-missing-imports --follow-imports=silent $(TYPED_MODULES)
+	source tools/env.sh && python tools/check_layers.py
 
 test: lint
 	source tools/env.sh && python -m pytest test -p no:cacheprovider $(PYTEST_ARGS)
 
 demo: setup
-	source tools/env.sh && python -m sdp_ros.demo --out out/demo
+	source tools/env.sh && python -m sdp_ros.tools.demo --out out/demo
 
 bags: setup
 	source tools/env.sh && sdp-make-bags --out bags

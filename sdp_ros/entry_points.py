@@ -14,10 +14,10 @@ NODES = {
 
 #: Command-line tools; the README's setup also puts them on ``PATH``.
 TOOLS = {
-    'sdp-make-bags': 'sdp_ros.bag_gen:main',
-    'sdp-replay': 'sdp_ros.replay:main',
-    'sdp-benchmark': 'sdp_ros.benchmark:main',
-    'sdp-demo': 'sdp_ros.demo:main',
-    'sdp-evaluate': 'sdp_ros.evaluate:main',
-    'sdp-soak': 'sdp_ros.soak:main',
+    'sdp-make-bags': 'sdp_ros.data.bag_gen:main',
+    'sdp-replay': 'sdp_ros.tools.replay:main',
+    'sdp-benchmark': 'sdp_ros.tools.benchmark:main',
+    'sdp-demo': 'sdp_ros.tools.demo:main',
+    'sdp-evaluate': 'sdp_ros.evaluation.cli:main',
+    'sdp-soak': 'sdp_ros.tools.soak:main',
 }

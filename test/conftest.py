@@ -1,9 +1,9 @@
-"""Shared pytest fixtures for sdp_ros (see :mod:`sdp_ros.testing`).
+"""Shared pytest fixtures for sdp_ros (see :mod:`sdp_ros.tools.testing`).
 
 * ``ros_env`` (module): isolated local ROS 2 environment in ``os.environ`` -- localhost
   discovery, a random ``ROS_DOMAIN_ID`` per test module, the repo Fast DDS profile, the
   colcon install on ``AMENT_PREFIX_PATH`` if present. Returns the dict of variables set.
-* ``ros_context``: a :class:`sdp_ros.testing.RosTestContext` (private rclpy context, node
+* ``ros_context``: a :class:`sdp_ros.tools.testing.RosTestContext` (private rclpy context, node
   ``ros_context.node``, executor) for one test; depends on ``ros_env``.
 * ``bag_dir``: ``bag_dir('zed_corridor')`` -> committed bag path, or a small generated one
   (tmp) when the committed bag is missing.
@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pytest
 
-from sdp_ros import testing
+from sdp_ros.tools import testing
 
 
 @pytest.fixture(scope='module')
@@ -42,7 +42,7 @@ _SMALL = {
 
 
 def _generate_small(name: str, root: Path) -> Path:
-    from sdp_ros import bag_gen
+    from sdp_ros.data import bag_gen
     out = root / name
     if out.is_dir():
         return out
@@ -75,8 +75,8 @@ def bag_dir(_small_bag_root: Path) -> Callable[[str], Path]:
 @pytest.fixture(scope='session')
 def real_stereo_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
     if not testing.synth_available('synth_desk'):
-        pytest.skip('sdp_ros.synth_desk (motorcycle stereo) not available')
-    from sdp_ros import bag_gen
+        pytest.skip('sdp_ros.data.synth_desk (motorcycle stereo) not available')
+    from sdp_ros.data import bag_gen
     out = tmp_path_factory.mktemp('real_stereo') / 'bumblebee_motorcycle'
     try:
         return bag_gen.make_real_stereo_bag(out, n_frames=3, progress=False)

@@ -13,7 +13,8 @@ import json
 import cv2
 import numpy as np
 
-from sdp_ros import det_metrics, synth_zed
+from sdp_ros.data import synth_zed
+from sdp_ros.evaluation import det_metrics
 
 
 def main() -> None:

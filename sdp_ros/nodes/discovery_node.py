@@ -1,11 +1,11 @@
 """``discovery_node``: saliency-based object discovery on RGB-D frames with late fusion.
 
-Runs :func:`sdp_ros.discovery.discover_objects` (ICRA 2015 paper, Sec. III: VOCUS2 saliency,
-salient blobs, segmentations M1-M4, candidates, ranking R1-R3) on every synchronized colour +
-depth pair (or colour + stereo_msgs/DisparityImage) and publishes, all with the **colour
+Runs :func:`sdp_ros.algorithms.discovery.discover_objects` (ICRA 2015 paper, Sec. III: VOCUS2
+saliency, salient blobs, segmentations M1-M4, candidates, ranking R1-R3) on every synchronized
+colour + depth pair (or colour + stereo_msgs/DisparityImage) and publishes, all with the **colour
 image's header** (never restamped):
 
-``~/candidates`` (sensor_msgs/PointCloud2 table, :mod:`sdp_ros.tables`)
+``~/candidates`` (sensor_msgs/PointCloud2 table, :mod:`sdp_ros.messages.tables`)
     One row per candidate, best first, columns :data:`CANDIDATE_COLUMNS`: ``rank`` uint32
     (1 = best), ``score`` float32 (ranking score, higher = better: R1 saliency x sqrt(area),
     R2 ``-kappa`` in metres (``-inf`` without 3D points), R3 SVM object probability),
@@ -33,8 +33,8 @@ Intrinsics: from ``color/camera_info`` or the DisparityImage's focal length (see
 ``intrinsics_fallback`` and uses ``fx = fy = fallback_focal_factor * W``,
 ``cx = (W - 1) / 2``, ``cy = (H - 1) / 2``.
 
-Parameters: :data:`PARAMS` (the :class:`~sdp_ros.discovery.DiscoveryConfig` fields with its
-defaults except ``top_n`` = 20 instead of 50, mask bandwidth) and the common RGB-D ones. All
+Parameters: :data:`PARAMS` (the :class:`~sdp_ros.algorithms.discovery.DiscoveryConfig` fields with
+its defaults except ``top_n`` = 20 instead of 50, mask bandwidth) and the common RGB-D ones. All
 of :data:`PARAMS` can be changed at runtime (taken by the next frame); a value outside its
 range, or one :class:`DiscoveryConfig` refuses, or an R3 model file that cannot be loaded, is
 rejected with the reason.
@@ -48,14 +48,18 @@ import cv2
 import numpy as np
 from sensor_msgs.msg import Image, PointCloud2
 
-from sdp_ros import image_io, tables
-from sdp_ros.demo import DemoNode
-from sdp_ros.discovery import METHODS, RANKINGS, Candidate, DiscoveryConfig, discover_objects
-from sdp_ros.discovery_svm import SvmModel
-from sdp_ros.eval_discovery import resolve_svm_model_path
+from sdp_ros.algorithms.discovery import (
+    METHODS,
+    RANKINGS,
+    Candidate,
+    DiscoveryConfig,
+    discover_objects,
+)
+from sdp_ros.algorithms.discovery_ranking import SvmModel, resolve_svm_model_path
+from sdp_ros.algorithms.segmentation3d import SurfaceClusterConfig
+from sdp_ros.algorithms.vocus2 import Vocus2Config
+from sdp_ros.messages import image_io, tables
 from sdp_ros.nodes.rgbd_base import ParamSpec, RgbdFrame, RgbdNodeBase, run_node
-from sdp_ros.segmentation3d import SurfaceClusterConfig
-from sdp_ros.vocus2 import Vocus2Config
 
 _D = DiscoveryConfig()
 _V = Vocus2Config.cluttered_indoor()
@@ -125,9 +129,6 @@ SOURCE_CODES: dict[str, int] = {'M1': 1, 'M2': 2, 'M3': 3}
 
 #: Overlay contour colours (BGR) per source.
 _SOURCE_BGR = {'M1': (0, 165, 255), 'M2': (255, 255, 0), 'M3': (255, 0, 255)}
-
-#: What ``make demo`` runs (see :mod:`sdp_ros.demo`).
-DEMO = DemoNode('discovery_node', ('zed', 'bumblebee'), ('saliency', 'debug/overlay'))
 
 
 def parse_thresholds(text: str) -> tuple[float, ...]:

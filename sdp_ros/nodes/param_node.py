@@ -29,7 +29,7 @@ from rcl_interfaces.msg import (
 )
 from rclpy.node import Node
 
-from sdp_ros.sync import ThrottledWarner
+from sdp_ros.messages.sync import ThrottledWarner
 
 #: Numbers in a drop message; removing them gives the message's kind (throttling key).
 _NUMBERS = re.compile(r'[0-9]+')

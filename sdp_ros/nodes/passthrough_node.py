@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from sensor_msgs.msg import Image
 
-from sdp_ros import image_io
+from sdp_ros.messages import image_io
 from sdp_ros.nodes.rgbd_base import RgbdFrame, RgbdNodeBase, run_node
 
 

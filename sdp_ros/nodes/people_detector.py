@@ -22,19 +22,19 @@ Input modes (parameter ``input_mode``, read-only):
     at least one crop completes (each topic delivers in order, so the older frame's missing
     crops are lost), or when more than ``max_pending_frames`` are pending. Each complete frame's
     crops are pasted at their roi offsets into a black canvas of the full camera size and the
-    detector runs on each ROI of it with :func:`sdp_ros.detectors.detect_in_rois` (so the
-    result is exactly that of ``detect_in_rois`` on the original frame for ROIs at least the
+    detector runs on each ROI of it with :func:`sdp_ros.algorithms.detectors.detect_in_rois` (so
+    the result is exactly that of ``detect_in_rois`` on the original frame for ROIs at least the
     detector's window); boxes are mapped to full-resolution pixels and merged across crops by
     NMS.
 
 Every frame: scores below ``min_score`` are dropped, NMS at ``nms_iou`` (both modes), boxes
 converted to person boxes (``box_mode = 'person'``: the person inside the detector window,
-:data:`sdp_ros.eval_sdp.PERSON_IN_WINDOW`; ``'window'``: raw detector windows).
+:data:`sdp_ros.algorithms.detectors.PERSON_IN_WINDOW`; ``'window'``: raw detector windows).
 
 Published topics:
 
-``~/detections`` (sensor_msgs/PointCloud2 table, :mod:`sdp_ros.tables`; header copied from the
-frame: the colour image in ``full`` mode, the ROI table in ``crops`` mode)
+``~/detections`` (sensor_msgs/PointCloud2 table, :mod:`sdp_ros.messages.tables`; header copied from
+the frame: the colour image in ``full`` mode, the ROI table in ``crops`` mode)
     one row per detection, by decreasing score: ``x``, ``y``, ``width``, ``height`` (int32,
     full-resolution pixels, top-left corner), ``score`` (float32, the detector's confidence:
     HOG SVM margin, Haar final-stage weight), ``detector`` (uint8: 0 = hog, 1 = haar).
@@ -62,9 +62,14 @@ from rclpy.qos import QoSProfile, qos_profile_sensor_data
 from sensor_msgs.msg import CameraInfo, Image, PointCloud2
 from std_msgs.msg import Header
 
-from sdp_ros import image_io, tables
-from sdp_ros.detectors import Detector, detect_in_rois, make_detector
-from sdp_ros.eval_sdp import DETECTOR_IDS, to_person_boxes
+from sdp_ros.algorithms.detectors import (
+    DETECTOR_IDS,
+    Detector,
+    detect_in_rois,
+    make_detector,
+    to_person_boxes,
+)
+from sdp_ros.messages import image_io, tables
 from sdp_ros.nodes.param_node import DIAGNOSTICS_PARAMS, ParamNode, ParamSpec
 from sdp_ros.nodes.rgbd_base import run_node, stamp_ns
 

@@ -3,12 +3,12 @@
 Every algorithm node in sdp_ros is an :class:`RgbdNodeBase`: it declares its parameters from a
 list of :class:`ParamSpec` (with descriptors and ranges), subscribes to colour + depth (or a
 stereo_msgs/DisparityImage) with sensor-data QoS, pairs them with the approximate-time
-synchronizer of :mod:`sdp_ros.sync`, converts each pair **once** with :mod:`sdp_ros.image_io`
-and hands the result to :meth:`RgbdNodeBase.process`.
+synchronizer of :mod:`sdp_ros.messages.sync`, converts each pair **once** with
+:mod:`sdp_ros.messages.image_io` and hands the result to :meth:`RgbdNodeBase.process`.
 
 Threading model: subscription callbacks only feed the synchronizer; each synchronized pair goes
-into a one-slot mailbox (:class:`sdp_ros.sync.LatestSlot`) that a worker thread drains. When the
-node is slower than the camera the newest pair replaces the unprocessed one (counted as
+into a one-slot mailbox (:class:`sdp_ros.messages.sync.LatestSlot`) that a worker thread drains.
+When the node is slower than the camera the newest pair replaces the unprocessed one (counted as
 ``dropped_stale``) so latency never builds up.
 
 Subscribed topics (relative, remappable):
@@ -38,9 +38,9 @@ from sensor_msgs.msg import CameraInfo, Image
 from std_msgs.msg import Header
 from stereo_msgs.msg import DisparityImage
 
-from sdp_ros import image_io
+from sdp_ros.messages import image_io
+from sdp_ros.messages.sync import ApproximateTimeSynchronizer, LatestSlot, LatestValue
 from sdp_ros.nodes.param_node import DIAGNOSTICS_PARAMS, ParamNode, ParamSpec
-from sdp_ros.sync import ApproximateTimeSynchronizer, LatestSlot, LatestValue
 
 __all__ = ['COMMON_PARAMS', 'ParamSpec', 'RgbdFrame', 'RgbdNodeBase', 'run_node', 'stamp_ns']
 

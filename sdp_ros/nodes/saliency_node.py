@@ -1,6 +1,6 @@
 """``saliency_node``: salient regions and the attention-shift order of RGB-D frames.
 
-Runs :func:`sdp_ros.bd_saliency.compute_saliency` (primary saliency RS, background
+Runs :func:`sdp_ros.algorithms.bd_saliency.compute_saliency` (primary saliency RS, background
 distribution BD, Sal = RS * exp(-gamma * BD), PLOS ONE 2017 Eqs. 1-8) on every synchronized
 colour + depth pair (or colour + stereo_msgs/DisparityImage with holes, the paper's
 Bumblebee-2) and publishes, all with the **colour image's header** (never restamped):
@@ -9,7 +9,7 @@ Bumblebee-2) and publishes, all with the **colour image's header** (never restam
     Saliency ``round(255 * S)``, S in [0, 1].
 ``~/saliency_raw`` (sensor_msgs/Image ``32FC1``)
     The map S itself, in [0, 1].
-``~/attention`` (sensor_msgs/PointCloud2 table, :mod:`sdp_ros.tables`)
+``~/attention`` (sensor_msgs/PointCloud2 table, :mod:`sdp_ros.messages.tables`)
     One row per focus of attention, most salient first (the attention-shift sequence), columns
     :data:`ATTENTION_COLUMNS`: ``rank`` uint32 (1 = first focus), ``label`` uint32 (value of
     the focus's region in ``~/regions``), ``centroid_x``, ``centroid_y`` float64 (pixels),
@@ -25,8 +25,8 @@ Bumblebee-2) and publishes, all with the **colour image's header** (never restam
     Colour image dimmed by the saliency, focus contours and the red attention-shift numbers,
     like the paper's Fig. 22E.
 
-Parameters: :data:`PARAMS` (the :class:`~sdp_ros.bd_saliency.BdConfig` fields with the paper's
-defaults, plus ``variant``) and the common RGB-D ones of :mod:`sdp_ros.nodes.rgbd_base`.
+Parameters: :data:`PARAMS` (the :class:`~sdp_ros.algorithms.bd_saliency.BdConfig` fields with the
+paper's defaults, plus ``variant``) and the common RGB-D ones of :mod:`sdp_ros.nodes.rgbd_base`.
 All of :data:`PARAMS` can be changed at runtime (taken by the next frame); a value outside its
 range or that :class:`BdConfig` refuses is rejected with the reason.
 """
@@ -38,9 +38,8 @@ import cv2
 import numpy as np
 from sensor_msgs.msg import Image, PointCloud2
 
-from sdp_ros import image_io, tables
-from sdp_ros.bd_saliency import BdConfig, BdResult, Focus, compute_saliency
-from sdp_ros.demo import DemoNode
+from sdp_ros.algorithms.bd_saliency import BdConfig, BdResult, Focus, compute_saliency
+from sdp_ros.messages import image_io, tables
 from sdp_ros.nodes.rgbd_base import ParamSpec, RgbdFrame, RgbdNodeBase, run_node
 
 _D = BdConfig()
@@ -92,9 +91,6 @@ ATTENTION_COLUMNS: tuple[tuple[str, Any], ...] = (
 
 #: ``~/regions`` value of the non-focus regions when there are more than 65535 regions.
 OTHER_REGION = 65535
-
-#: What ``make demo`` runs (see :mod:`sdp_ros.demo`).
-DEMO = DemoNode('saliency_node', ('zed', 'bumblebee'), ('saliency', 'debug/overlay'))
 
 
 def make_bd_config(values: dict[str, Any]) -> BdConfig:

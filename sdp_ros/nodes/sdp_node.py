@@ -1,19 +1,19 @@
 """``sdp_node``: Salient Depth Partitioning (Chan, Taylor & Riek, IROS 2017) as a ROS 2 node.
 
-Runs :func:`sdp_ros.sdp.sdp_debug` (Sec. III: gamma downscale, Sobel depth edges, Eq. 1 patch
-filter, Eq. 2 ROI, Algorithm 1 plane-sweep subpartitioning) on the depth of every synchronized
-colour + depth pair (or colour + stereo_msgs/DisparityImage) and publishes, per frame and in
-this order, every message with the **colour image's header** (never restamped):
+Runs :func:`sdp_ros.algorithms.sdp.sdp_debug` (Sec. III: gamma downscale, Sobel depth edges, Eq. 1
+patch filter, Eq. 2 ROI, Algorithm 1 plane-sweep subpartitioning) on the depth of every
+synchronized colour + depth pair (or colour + stereo_msgs/DisparityImage) and publishes, per frame
+and in this order, every message with the **colour image's header** (never restamped):
 
-1. ``~/rois`` (sensor_msgs/PointCloud2 table, :mod:`sdp_ros.tables`): one row per region of
-   interest, columns :data:`ROI_COLUMNS` (all uint32): ``index`` (0..N-1), ``count`` (N, in
+1. ``~/rois`` (sensor_msgs/PointCloud2 table, :mod:`sdp_ros.messages.tables`): one row per region
+   of interest, columns :data:`ROI_COLUMNS` (all uint32): ``index`` (0..N-1), ``count`` (N, in
    every row), ``x_offset``, ``y_offset``, ``width``, ``height`` (full-resolution pixels,
    x/y of the top-left corner). Published with zero rows when SDP finds nothing, so a
    consumer knows the frame has no crops.
 2. For each ROI k = 0..N-1 in table order: ``~/crops/image`` (sensor_msgs/Image ``bgr8``, the
    colour pixels of the ROI), then ``~/crops/camera_info`` (sensor_msgs/CameraInfo of the
    full camera with ``roi`` = the crop, image_proc ``crop_decimate`` convention, see
-   :func:`sdp_ros.image_io.crop_camera_info`), then, when ``publish_depth_crops`` is true,
+   :func:`sdp_ros.messages.image_io.crop_camera_info`), then, when ``publish_depth_crops`` is true,
    ``~/crops/depth`` (sensor_msgs/Image ``32FC1``, metres, NaN invalid).
    Completeness rule: a frame's crops are complete when N crop images with that stamp have
    arrived whose CameraInfo ``roi`` values match the N table rows.
@@ -24,8 +24,8 @@ this order, every message with the **colour image's header** (never restamped):
 
 Output publishers are reliable keep-last (``~/crops/*``: depth :data:`CROP_QUEUE_DEPTH`).
 
-Parameters: :data:`PARAMS` (the :class:`~sdp_ros.sdp.SdpConfig` fields with its defaults, the
-paper's values; ``gamma = 0`` means :func:`~sdp_ros.sdp.auto_gamma`) plus
+Parameters: :data:`PARAMS` (the :class:`~sdp_ros.algorithms.sdp.SdpConfig` fields with its
+defaults, the paper's values; ``gamma = 0`` means :func:`~sdp_ros.algorithms.sdp.auto_gamma`) plus
 ``publish_depth_crops`` and ``debug_overlay_edges``, and the common RGB-D ones of
 :mod:`sdp_ros.nodes.rgbd_base`. All of :data:`PARAMS` can be changed at runtime (taken by the
 next frame); a value outside its range or refused by :class:`SdpConfig` (e.g.
@@ -40,10 +40,9 @@ import cv2
 import numpy as np
 from sensor_msgs.msg import CameraInfo, Image, PointCloud2
 
-from sdp_ros import image_io, tables
-from sdp_ros.demo import DemoNode
+from sdp_ros.algorithms.sdp import Rect, SdpConfig, SdpDebug, rois_to_mask, sdp_debug
+from sdp_ros.messages import image_io, tables
 from sdp_ros.nodes.rgbd_base import ParamSpec, RgbdFrame, RgbdNodeBase, run_node
-from sdp_ros.sdp import Rect, SdpConfig, SdpDebug, rois_to_mask, sdp_debug
 
 _D = SdpConfig()
 
@@ -95,9 +94,6 @@ ROI_COLUMNS: tuple[str, ...] = ('index', 'count', 'x_offset', 'y_offset', 'width
 
 #: Keep-last depth of the reliable ``~/crops/*`` publishers (several crops per frame).
 CROP_QUEUE_DEPTH = 32
-
-#: What ``make demo`` runs (see :mod:`sdp_ros.demo`).
-DEMO = DemoNode('sdp_node', ('zed', 'bumblebee'), ('roi_mask', 'debug/overlay'))
 
 
 def make_sdp_config(values: dict[str, Any]) -> SdpConfig:

@@ -1,0 +1,112 @@
+"""Shared containers for the deterministic synthetic RGB-D generators.
+
+Pure module (no rclpy). The scene renderers (:mod:`sdp_ros.data.synth_zed`,
+:mod:`sdp_ros.data.synth_desk`) yield :class:`SynthFrame` objects; :mod:`sdp_ros.data.bag_gen`
+writes them to rosbag2 bags with :mod:`sdp_ros.data.bags`.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class SynthCamera:
+    """Pinhole camera of a synthetic sequence.
+
+    Attributes
+    ----------
+    width, height : int
+        Image size in pixels.
+    fx, fy, cx, cy : float
+        Intrinsics in pixels (rectified, no distortion).
+    frame_id : str
+        Optical frame id written into every header.
+    baseline_m : float
+        Stereo baseline T in metres (used for disparity, ``d = fx * T / Z``).
+    """
+
+    width: int
+    height: int
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    frame_id: str
+    baseline_m: float = 0.12
+
+
+@dataclass
+class SynthObject:
+    """Ground truth of one object instance in one frame.
+
+    Attributes
+    ----------
+    instance_id : int
+        Value of this object in :attr:`SynthFrame.instance_mask` (>= 1).
+    category : str
+        ``'person'``, ``'book'``, ``'cup'``, ``'box'``, ``'bottle'``, ``'notebook'``,
+        ``'clutter'``...
+    bbox_xywh : tuple of int
+        Box of the *full* (amodal) object extent clipped to the image, pixels, x/y of top-left.
+        For people this is the annotation a human labeller would draw around the visible person.
+    distance_m : float
+        Distance of the object from the camera along the optical axis, metres.
+    visible_fraction : float
+        Share of the object's pixels not occluded and inside the image, in [0, 1].
+    salient : bool
+        Whether the object is part of the salient-object mask (desk scenes).
+    """
+
+    instance_id: int
+    category: str
+    bbox_xywh: tuple[int, int, int, int]
+    distance_m: float
+    visible_fraction: float
+    salient: bool = False
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            'instance_id': int(self.instance_id),
+            'category': self.category,
+            'bbox_xywh': [int(v) for v in self.bbox_xywh],
+            'distance_m': float(self.distance_m),
+            'visible_fraction': float(self.visible_fraction),
+            'salient': bool(self.salient),
+        }
+
+
+@dataclass
+class SynthFrame:
+    """One rendered RGB-D frame with ground truth.
+
+    Attributes
+    ----------
+    stamp_ns : int
+        Capture time in nanoseconds (header stamp of every message of this frame).
+    color_bgr : ndarray, shape (H, W, 3), uint8
+        Colour image, BGR channel order.
+    depth_m : ndarray, shape (H, W), float32 or None
+        Metric depth along the optical axis, metres; NaN where the sensor has no value.
+    disparity_px : ndarray, shape (H, W), float32 or None
+        Disparity in pixels for stereo-style sequences; values <= 0 or non-finite are holes.
+    instance_mask : ndarray, shape (H, W), uint16
+        0 = background, k = visible pixels of the object with ``instance_id == k``.
+    salient_mask : ndarray, shape (H, W), bool or None
+        Salient-object ground truth (desk scenes), else None.
+    objects : list of SynthObject
+        Ground truth per instance present in the frame.
+    meta : dict
+        Free-form per-frame tags, e.g. ``{'sequence': 'viewpoint', 'illumination': 'dim'}``.
+    """
+
+    stamp_ns: int
+    color_bgr: np.ndarray
+    depth_m: np.ndarray | None
+    disparity_px: np.ndarray | None
+    instance_mask: np.ndarray
+    salient_mask: np.ndarray | None = None
+    objects: list[SynthObject] = field(default_factory=list)
+    meta: dict[str, Any] = field(default_factory=dict)

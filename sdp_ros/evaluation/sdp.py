@@ -1,0 +1,496 @@
+"""SDP evaluation: ROI recall / pixels kept and the paper's detector experiment (Figs. 2-3).
+
+Pure module (numpy + OpenCV + scipy, no rclpy); the ``sdp`` subcommand of ``sdp-evaluate``
+(:mod:`sdp_ros.evaluation.cli`)::
+
+    sdp-evaluate sdp --bag bags/zed_corridor --json                       # full experiment
+    sdp-evaluate sdp --bag bags/zed_corridor --margins 0 32 64 --out out/  # + sdp.json, PNGs
+    sdp-evaluate sdp --frames ../shared/data/mosd_dev --no-detectors --json
+
+Region statistics (every input)
+    ``object_recall``
+        share of the ground-truth boxes lying *fully* inside one SDP ROI (for bags: the
+        people within ``--max-depth-m`` = 13 m that are at least ``--min-visible`` visible;
+        for frames folders: the object boxes, labels >= 2);
+    ``object_coverage``
+        mean share of a ground-truth box's area inside the union of the ROIs (a person whose
+        feet are cut off by a few pixels counts 0 in ``object_recall`` but ~0.95 here);
+    ``pixels_kept``
+        share of the image pixels inside the ROIs (mean over frames);
+    ``frames``, ``gt_objects``, ``rois_per_frame``, ``sdp_ms_median``.
+
+    These top-level values use ``rho = --sdp-rho`` (5) and the first ``--margins`` value; the
+    ``regions`` list has them for every ``(rho, margin_px)`` pair evaluated.
+
+Detector experiment (paper Sec. V-A/B; inputs with metric depth and ground truth; skipped with
+``--no-detectors``)
+    For every detector in ``--detectors`` (``hog``: OpenCV HOG + linear SVM, the paper's "HOG and
+    SVM"; ``haar``: OpenCV's full-body cascade) the *baseline* (detector on the full frame) and
+    *SDP* (SDP on the depth map, then the detector on each ROI crop,
+    :func:`sdp_ros.algorithms.detectors.detect_in_rois` with ``context_px = --context-px``, boxes
+    mapped back and merged by NMS at ``--nms-iou``) are run side by side on every frame, for every
+    ``rho`` in ``--rhos`` and ``margin_px`` in ``--margins``:
+
+    * time: per frame the median of ``--repeats`` runs (``cv2.setNumThreads(1)``, the
+      configurations interleaved within each repeat so load changes hit all of them alike);
+      ``cumulative_time_s`` sums the per-frame medians over the sequence (Fig. 2; for SDP it
+      includes the SDP computation itself, ``detector_time_s`` excludes it);
+      ``median_time_ms`` is the median per-frame time; ``speed_ratio`` = SDP cumulative time /
+      baseline cumulative time (< 1 is faster);
+    * accuracy: detections are converted to person boxes (``--box-mode person``: the person
+      inside the detector's window, :data:`PERSON_IN_WINDOW`; ground-truth boxes are tight
+      labeller boxes), then Sec. V-B is applied: ground truth and predictions beyond
+      ``--max-depth-m`` (a prediction's depth =
+      :func:`sdp_ros.evaluation.det_metrics.box_median_depth` on the measured depth map; no valid
+      depth = beyond range) are removed, predictions and ground truth are paired by
+      Jonker-Volgenant assignment and Eq. 4 ``ACC = (TP + TN) / (TP + TN + FP + FN)`` (TN: a frame
+      with no ground truth and no prediction) is reported at ``delta = 0.5`` (``acc``) and for
+      every ``--deltas`` value (``acc_vs_iou``, Fig. 3); ``acc_diff_points`` = 100 * (ACC_SDP -
+      ACC_baseline) at 0.5.
+
+    ``paper_check`` answers, for HOG at ``rho = 5`` and every margin: is the SDP time
+    <= 0.6 x the full-frame time, and is ACC within 1 point of the full frame?
+
+With ``--out DIR``: ``sdp.json`` (by the dispatcher), ``sdp_fig2_time.png`` (cumulative
+detector time vs rho, baseline in red) and ``sdp_fig3_accuracy.png`` (ACC vs IoU threshold per
+rho, baseline in red; one column per margin).
+"""
+from __future__ import annotations
+
+import argparse
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field, replace
+import math
+from pathlib import Path
+import sys
+import time
+from typing import Any
+
+import cv2
+import numpy as np
+
+from sdp_ros.algorithms.detectors import (
+    DETECTOR_IDS,
+    PERSON_IN_WINDOW,
+    Detector,
+    detect_in_rois,
+    make_detector,
+    to_person_boxes,
+)
+from sdp_ros.algorithms.sdp import SdpConfig, rois_to_mask, salient_depth_partitioning
+from sdp_ros.data.frames import EvalFrame
+from sdp_ros.evaluation.common import pyplot, save_figure
+from sdp_ros.evaluation.det_metrics import (
+    accuracy,
+    box_median_depth,
+    counts_vs_iou,
+    filter_by_depth,
+)
+
+__all__ = [
+    'DETECTOR_IDS',
+    'PERSON_IN_WINDOW',
+    'add_arguments',
+    'box_coverage',
+    'boxes_inside',
+    'frame_ground_truth',
+    'plot_results',
+    'run',
+    'to_person_boxes',
+]
+
+DEFAULT_DELTAS = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9)
+
+
+
+
+def boxes_inside(boxes: np.ndarray, rois: Sequence[Sequence[int]]) -> np.ndarray:
+    """Bool per box: lies fully inside at least one ROI (all ``(x, y, w, h)``)."""
+    b = np.asarray(boxes, dtype=np.int64).reshape(-1, 4)
+    r = np.asarray(rois, dtype=np.int64).reshape(-1, 4)
+    if b.shape[0] == 0 or r.shape[0] == 0:
+        return np.zeros(b.shape[0], dtype=bool)
+    inside = ((b[:, None, 0] >= r[None, :, 0]) & (b[:, None, 1] >= r[None, :, 1])
+              & (b[:, None, 0] + b[:, None, 2] <= r[None, :, 0] + r[None, :, 2])
+              & (b[:, None, 1] + b[:, None, 3] <= r[None, :, 1] + r[None, :, 3]))
+    return np.asarray(inside.any(axis=1))
+
+
+def box_coverage(boxes: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """Share of each box's (image-clipped) area where ``mask`` is non-zero."""
+    b = np.asarray(boxes, dtype=np.int64).reshape(-1, 4)
+    H, W = mask.shape[:2]
+    ii = cv2.integral((mask > 0).astype(np.uint8))
+    out = np.zeros(b.shape[0], dtype=np.float64)
+    for k, (x, y, w, h) in enumerate(b):
+        x0, y0, x1, y1 = max(x, 0), max(y, 0), min(x + w, W), min(y + h, H)
+        if x1 <= x0 or y1 <= y0:
+            continue
+        s = ii[y1, x1] - ii[y0, x1] - ii[y1, x0] + ii[y0, x0]
+        out[k] = s / float((x1 - x0) * (y1 - y0))
+    return out
+
+
+def frame_ground_truth(frame: EvalFrame, max_depth_m: float | None, min_visible: float
+                       ) -> np.ndarray:
+    """Evaluation ground truth of one frame, ``(G, 4)`` int boxes.
+
+    Bag frames (``meta['objects']`` present): the ``'person'`` objects at distance
+    <= ``max_depth_m`` with ``visible_fraction >= min_visible`` (clutter is never ground
+    truth). Frames folders: ``frame.boxes_xywh`` (with ``box_depths_m`` <= ``max_depth_m`` when
+    the depth is metric and known).
+    """
+    objs = frame.meta.get('objects')
+    boxes: list[tuple[int, int, int, int]] = []
+    if objs is not None:
+        for o in objs:
+            if o.category != 'person' or o.visible_fraction < min_visible:
+                continue
+            if max_depth_m is not None and not o.distance_m <= max_depth_m:
+                continue
+            boxes.append(tuple(int(v) for v in o.bbox_xywh))  # type: ignore[arg-type]
+    else:
+        depths = list(frame.box_depths_m) + [math.nan] * len(frame.boxes_xywh)
+        for box, z in zip(frame.boxes_xywh, depths, strict=False):
+            if (max_depth_m is not None and frame.metric_depth and math.isfinite(z)
+                    and z > max_depth_m):
+                continue
+            boxes.append(tuple(int(v) for v in box))  # type: ignore[arg-type]
+    return np.asarray(boxes, dtype=np.int64).reshape(-1, 4)
+
+
+# --------------------------------------------------------------------------------------------
+# CLI
+# --------------------------------------------------------------------------------------------
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``sdp-evaluate sdp`` (see the module docstring)."""
+    parser.add_argument('--detectors', nargs='+', choices=sorted(DETECTOR_IDS),
+                        default=['hog', 'haar'], help='detectors of the experiment')
+    parser.add_argument('--rhos', nargs='+', type=int, default=[1, 3, 5, 7, 9],
+                        help='Eq. 1 edge-sensitivity thresholds (paper Figs. 2-3)')
+    parser.add_argument('--margins', nargs='+', type=int, default=[0],
+                        help='SDP margin_px values (context around each partition, px)')
+    parser.add_argument('--deltas', nargs='+', type=float, default=list(DEFAULT_DELTAS),
+                        help='IoU thresholds of the ACC curve (Fig. 3)')
+    parser.add_argument('--max-depth-m', type=float, default=13.0,
+                        help='remove ground truth and predictions beyond this range (Sec. V-B)')
+    parser.add_argument('--min-visible', type=float, default=0.5,
+                        help='bag ground truth: people at least this visible (share of their '
+                             'projected area)')
+    parser.add_argument('--sdp-rho', type=int, default=5,
+                        help='rho of the top-level object_recall / pixels_kept')
+    parser.add_argument('--min-size', nargs=2, type=int, metavar=('W', 'H'), default=[64, 128],
+                        help="SDP's minimum partition size (detector window), px")
+    parser.add_argument('--edge-threshold-m', type=float, default=SdpConfig().edge_threshold_m,
+                        help='SDP edge threshold (SdpConfig.edge_threshold_m)')
+    parser.add_argument('--context-px', type=int, default=0,
+                        help='extra image context around each crop (detect_in_rois; 0 = the '
+                             'crops exactly as sdp_node publishes them)')
+    parser.add_argument('--nms-iou', type=float, default=0.45,
+                        help='NMS IoU merging detections (baseline and SDP alike)')
+    parser.add_argument('--min-score', type=float, default=0.0,
+                        help='drop detections scoring below this (as people_detector does)')
+    parser.add_argument('--box-mode', choices=('person', 'window'), default='person',
+                        help='compare person boxes inside the detector windows (default) or the '
+                             'raw windows with the ground truth')
+    parser.add_argument('--repeats', type=int, default=3,
+                        help='timing runs per frame and configuration (median)')
+    parser.add_argument('--no-detectors', action='store_true',
+                        help='region statistics only (quick)')
+
+
+@dataclass
+class _RunAcc:
+    """Per-configuration accumulators of the detector experiment."""
+
+    times_s: list[float] = field(default_factory=list)
+    det_times_s: list[float] = field(default_factory=list)
+    preds: list[np.ndarray] = field(default_factory=list)
+
+
+@dataclass
+class _RegionAcc:
+    inside: int = 0
+    gt: int = 0
+    coverage: list[float] = field(default_factory=list)
+    kept: list[float] = field(default_factory=list)
+    n_rois: list[int] = field(default_factory=list)
+    sdp_ms: list[float] = field(default_factory=list)
+
+
+def _r(v: float, nd: int = 6) -> float | None:
+    """JSON-safe rounded float (NaN -> None)."""
+    v = float(v)
+    return None if not math.isfinite(v) else round(v, nd)
+
+
+def _median(values: Sequence[float]) -> float:
+    return float(np.median(values)) if len(values) else float('nan')
+
+
+def _timed(fn: Any, *a: Any, **k: Any) -> tuple[Any, float]:
+    t0 = time.perf_counter()
+    out = fn(*a, **k)
+    return out, time.perf_counter() - t0
+
+
+def _predictions(boxes: np.ndarray, scores: np.ndarray, min_score: float, name: str, mode: str,
+                 depth_m: np.ndarray | None, max_depth_m: float | None) -> np.ndarray:
+    person = to_person_boxes(np.asarray(boxes).reshape(-1, 4)[scores >= min_score], name, mode)
+    if depth_m is None or max_depth_m is None or person.shape[0] == 0:
+        return person.astype(np.int64)
+    z = np.array([box_median_depth(depth_m, b) for b in person], dtype=np.float64)
+    kept, _ = filter_by_depth(person, z, max_depth_m)
+    return np.asarray(kept, dtype=np.int64).reshape(-1, 4)
+
+
+def _validate(args: argparse.Namespace) -> None:
+    if any(not 0 <= r < 25 for r in args.rhos) or not 0 <= args.sdp_rho < 25:
+        raise ValueError('rho values must be in [0, 25) (patch 5 x 5)')
+    if any(m < 0 for m in args.margins):
+        raise ValueError('margins must be >= 0')
+    if any(not 0.0 <= d <= 1.0 for d in args.deltas):
+        raise ValueError('deltas must be in [0, 1]')
+    if args.repeats < 1:
+        raise ValueError('--repeats must be >= 1')
+
+
+def run(args: argparse.Namespace, frames: Iterable[EvalFrame]) -> dict[str, Any]:
+    """Evaluate SDP on ``frames`` (see the module docstring); returns a JSON-able dict."""
+    _validate(args)
+    cv2.setNumThreads(1)
+    margins = list(dict.fromkeys(int(m) for m in args.margins))
+    rhos = list(dict.fromkeys(int(r) for r in args.rhos))
+    region_rhos = list(dict.fromkeys([int(args.sdp_rho)] + rhos))
+    base_cfg = SdpConfig(min_width_px=int(args.min_size[0]), min_height_px=int(args.min_size[1]),
+                         edge_threshold_m=float(args.edge_threshold_m),
+                         max_depth_m=max(SdpConfig().max_depth_m, float(args.max_depth_m)))
+    cfgs = {(r, m): replace(base_cfg, rho=r, margin_px=m) for r in region_rhos for m in margins}
+    run_keys = [(r, m) for m in margins for r in rhos]
+    want_det = not args.no_detectors
+    detectors: dict[str, Detector] = {}
+    if want_det:
+        detectors = {name: make_detector(name) for name in dict.fromkeys(args.detectors)}
+    deltas = [float(d) for d in args.deltas]
+    regions = {k: _RegionAcc() for k in cfgs}
+    base_acc = {n: _RunAcc() for n in detectors}
+    sdp_acc = {(n, k): _RunAcc() for n in detectors for k in run_keys}
+    gts: list[np.ndarray] = []
+    gts_det: list[np.ndarray] = []  # ground truth of the frames the detectors ran on
+    n_frames = 0
+    metric = True
+    det_skipped = ''
+    for frame in frames:
+        n_frames += 1
+        metric = metric and frame.metric_depth
+        H, W = frame.depth_m.shape
+        max_d = float(args.max_depth_m) if frame.metric_depth else None
+        gt = frame_ground_truth(frame, max_d, float(args.min_visible))
+        gts.append(gt)
+        rois: dict[tuple[int, int], list[tuple[int, int, int, int]]] = {}
+        for key, cfg in cfgs.items():
+            times = []
+            for _ in range(args.repeats if want_det else 1):
+                out, dt = _timed(salient_depth_partitioning, frame.depth_m, cfg)
+                times.append(dt)
+            rois[key] = out
+            acc = regions[key]
+            acc.sdp_ms.append(1e3 * _median(times))
+            mask = rois_to_mask(out, (H, W))
+            acc.kept.append(float(np.count_nonzero(mask)) / (H * W))
+            acc.n_rois.append(len(out))
+            acc.gt += gt.shape[0]
+            acc.inside += int(boxes_inside(gt, out).sum())
+            acc.coverage.extend(box_coverage(gt, mask).tolist())
+        if not want_det:
+            continue
+        if not frame.metric_depth:
+            det_skipped = 'relative depth: the detector experiment needs metric depth'
+            continue
+        gts_det.append(gt)
+        sdp_s = {k: 1e-3 * regions[k].sdp_ms[-1] for k in run_keys}
+        for name, det in detectors.items():
+            runs: dict[Any, list[float]] = {'base': []}
+            runs.update({k: [] for k in run_keys})
+            results: dict[Any, tuple[np.ndarray, np.ndarray]] = {}
+            for rep in range(args.repeats):
+                order: list[Any] = ['base', *run_keys]
+                shift = (n_frames + rep) % len(order)  # rotate the order between repeats
+                for key in order[shift:] + order[:shift]:
+                    if key == 'base':
+                        (b, _s), dt = _timed(detect_in_rois, det, frame.color_bgr,
+                                             [(0, 0, W, H)], (1, 1), args.nms_iou)
+                    else:
+                        (b, _s), dt = _timed(detect_in_rois, det, frame.color_bgr, rois[key],
+                                             tuple(getattr(det, 'window', (1, 1))),
+                                             args.nms_iou,
+                                             int(args.context_px))
+                    runs[key].append(dt)
+                    if key not in results:
+                        results[key] = (b, _s)
+            base_acc[name].times_s.append(_median(runs['base']))
+            base_acc[name].det_times_s.append(_median(runs['base']))
+            base_acc[name].preds.append(
+                _predictions(*results['base'], args.min_score, name, args.box_mode,
+                             frame.depth_m, max_d))
+            for k in run_keys:
+                a = sdp_acc[(name, k)]
+                a.det_times_s.append(_median(runs[k]))
+                a.times_s.append(_median(runs[k]) + sdp_s[k])
+                a.preds.append(_predictions(*results[k], args.min_score, name, args.box_mode,
+                                            frame.depth_m, max_d))
+        print(f'[sdp-evaluate] frame {n_frames} done', file=sys.stderr)
+    if n_frames == 0:
+        raise ValueError('no frames to evaluate')
+
+    def region_row(key: tuple[int, int]) -> dict[str, Any]:
+        a = regions[key]
+        return {'rho': key[0], 'margin_px': key[1],
+                'object_recall': _r(a.inside / a.gt) if a.gt else None,
+                'object_coverage': _r(float(np.mean(a.coverage))) if a.coverage else None,
+                'pixels_kept': _r(float(np.mean(a.kept))),
+                'rois_per_frame': _r(float(np.mean(a.n_rois)), 3),
+                'sdp_ms_median': _r(_median(a.sdp_ms), 4)}
+
+    top = region_row((int(args.sdp_rho), margins[0]))
+    source = getattr(args, 'bag', None) or getattr(args, 'frames', None)
+    result: dict[str, Any] = {
+        'input': str(source) if source is not None else None,
+        'frames': n_frames,
+        'gt_objects': int(sum(g.shape[0] for g in gts)),
+        'object_recall': top['object_recall'],
+        'object_coverage': top['object_coverage'],
+        'pixels_kept': top['pixels_kept'],
+        'rois_per_frame': top['rois_per_frame'],
+        'sdp_ms_median': top['sdp_ms_median'],
+        'rho': int(args.sdp_rho),
+        'margin_px': margins[0],
+        'max_depth_m': float(args.max_depth_m) if metric else None,
+        'min_visible': float(args.min_visible),
+        'sdp_config': {k: (v if not isinstance(v, float) else _r(v))
+                       for k, v in vars(base_cfg).items() if k not in ('rho', 'margin_px')},
+        'regions': [region_row(k) for k in sorted(cfgs)],
+    }
+    if not want_det:
+        return result
+    if not gts_det:
+        result['detectors_skipped'] = det_skipped or 'no frames'
+        return result
+    result.update({'deltas': deltas, 'box_mode': args.box_mode, 'nms_iou': args.nms_iou,
+                   'context_px': int(args.context_px), 'repeats': int(args.repeats),
+                   'min_score': float(args.min_score),
+                   'cv2_threads': int(cv2.getNumThreads())})
+    gt_eval = gts_det
+    dets: dict[str, Any] = {}
+    for name in detectors:
+        b = base_acc[name]
+        b_row = _acc_row(b, gt_eval, deltas)
+        sdp_rows = []
+        for k in run_keys:
+            row = _acc_row(sdp_acc[(name, k)], gt_eval, deltas)
+            row = {'rho': k[0], 'margin_px': k[1], **row}
+            row['speed_ratio'] = _r(row['cumulative_time_s'] / b_row['cumulative_time_s'], 4) \
+                if b_row['cumulative_time_s'] else None
+            row['detector_speed_ratio'] = _r(
+                row['detector_time_s'] / b_row['detector_time_s'], 4) \
+                if b_row['detector_time_s'] else None
+            row['acc_diff_points'] = _r(100.0 * (row['acc'] - b_row['acc']), 3) \
+                if row['acc'] is not None and b_row['acc'] is not None else None
+            sdp_rows.append(row)
+        dets[name] = {'baseline': b_row, 'sdp': sdp_rows}
+    result['detectors'] = dets
+    if 'hog' in dets:
+        checks = []
+        for row in dets['hog']['sdp']:
+            if row['rho'] != 5:
+                continue
+            checks.append({
+                'detector': 'hog', 'rho': 5, 'margin_px': row['margin_px'],
+                'speed_ratio': row['speed_ratio'], 'acc_diff_points': row['acc_diff_points'],
+                'time_le_0_6': bool(row['speed_ratio'] is not None
+                                    and row['speed_ratio'] <= 0.6),
+                'acc_within_1_point': bool(row['acc_diff_points'] is not None
+                                           and abs(row['acc_diff_points']) <= 1.0)})
+        result['paper_check'] = checks
+    out_dir = getattr(args, 'out', None)
+    if out_dir is not None:
+        result['figures'] = [str(p) for p in plot_results(result, out_dir)]
+    return result
+
+
+def _acc_row(a: _RunAcc, gts: list[np.ndarray], deltas: list[float]) -> dict[str, Any]:
+    c05 = counts_vs_iou(a.preds, gts, [0.5])[0]
+    curve = [accuracy(c) for c in counts_vs_iou(a.preds, gts, deltas)]
+    return {
+        'cumulative_time_s': _r(float(np.sum(a.times_s)), 4),
+        'detector_time_s': _r(float(np.sum(a.det_times_s)), 4),
+        'median_time_ms': _r(1e3 * _median(a.times_s), 3),
+        'acc': _r(accuracy(c05)),
+        'counts': {'tp': c05.tp, 'fp': c05.fp, 'fn': c05.fn, 'tn': c05.tn},
+        'acc_vs_iou': [_r(v) for v in curve],
+    }
+
+
+# --------------------------------------------------------------------------------------------
+# Figures
+# --------------------------------------------------------------------------------------------
+def plot_results(result: dict[str, Any], out_dir: str | Path, title: str | None = None,
+                 dpi: int = 90) -> list[Path]:
+    """Write the Fig. 2 / Fig. 3 analogues for ``result`` (needs a ``detectors`` section).
+
+    ``title`` prefixes every panel title (default: the input's name, ``result['input']``).
+    Returns the written paths (``sdp_fig2_time.png``, ``sdp_fig3_accuracy.png``).
+    """
+    plt = pyplot()
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    dets = result.get('detectors') or {}
+    if not dets:
+        return []
+    names = list(dets)
+    if title is None:
+        title = Path(str(result.get('input', ''))).name
+    pre = f'{title}: ' if title else ''
+    margins = sorted({row['margin_px'] for n in names for row in dets[n]['sdp']})
+    paths = []
+    # Fig. 2: cumulative time vs rho.
+    fig, axes = plt.subplots(1, len(names), figsize=(4.2 * len(names), 3.4), squeeze=False)
+    for ax, name in zip(axes[0], names, strict=True):
+        d = dets[name]
+        ax.axhline(d['baseline']['cumulative_time_s'], color='red', lw=2,
+                   label='baseline (full frame)')
+        for m in margins:
+            rows = sorted((r for r in d['sdp'] if r['margin_px'] == m), key=lambda r: r['rho'])
+            ax.plot([r['rho'] for r in rows], [r['cumulative_time_s'] for r in rows], 'o-',
+                    label=f'SDP, margin {m} px')
+        ax.set_xlabel('rho')
+        ax.set_ylabel('cumulative time (s)')
+        ax.set_title(f'{pre}{name.upper()}, {result["frames"]} frames', fontsize=10)
+        ax.set_ylim(bottom=0)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    paths.append(save_figure(fig, out / 'sdp_fig2_time.png', dpi=dpi))
+    # Fig. 3: ACC vs IoU threshold.
+    deltas = result['deltas']
+    fig, axes = plt.subplots(len(names), len(margins), figsize=(3.6 * len(margins),
+                                                                3.0 * len(names)),
+                             squeeze=False)
+    for i, name in enumerate(names):
+        d = dets[name]
+        for j, m in enumerate(margins):
+            ax = axes[i][j]
+            ax.plot(deltas, d['baseline']['acc_vs_iou'], color='red', lw=2.5, label='baseline')
+            rows = sorted((r for r in d['sdp'] if r['margin_px'] == m), key=lambda r: r['rho'])
+            for r in rows:
+                ax.plot(deltas, r['acc_vs_iou'], '.-', lw=1, label=f'rho={r["rho"]}')
+            ax.set_title(f'{pre}{name.upper()}, margin {m} px', fontsize=9)
+            ax.set_xlabel('IoU threshold delta')
+            ax.set_ylabel('ACC')
+            ax.set_ylim(0, max(0.05, max(max(v or 0 for v in d['baseline']['acc_vs_iou']),
+                                         *(max(v or 0 for v in r['acc_vs_iou']) for r in rows))
+                               * 1.1))
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=6)
+    paths.append(save_figure(fig, out / 'sdp_fig3_accuracy.png', dpi=max(30, dpi - 10)))
+    return paths

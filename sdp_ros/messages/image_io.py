@@ -1,0 +1,545 @@
+"""Conversion between ROS image messages and numpy arrays (the only place that does it).
+
+Pure module: imports message *types* from sensor_msgs / stereo_msgs / std_msgs, never rclpy.
+
+Reading
+-------
+:func:`image_to_array` validates the declared geometry of a ``sensor_msgs/Image`` *before*
+touching or allocating anything, then returns a zero-copy, read-only view of ``msg.data``
+(``np.frombuffer`` + an explicit-stride view that honours ``step`` padding). Multi-byte data
+whose ``is_bigendian`` differs from the host is byte-swapped (this is the only case that copies).
+
+Validation rules (all raise :class:`ImageConversionError`):
+
+* ``encoding`` must be one of :data:`ENCODINGS`;
+* ``height``, ``width``, ``step`` are non-negative ints; ``height == 0`` or ``width == 0`` is an
+  error (zero-size image);
+* ``step >= width * bytes_per_pixel``;
+* ``len(data) >= step * height``. Bytes beyond ``step * height`` are ignored (only the first
+  ``step * height`` bytes are ever read), so a buffer with trailing slack is accepted but an
+  absurd declared size (e.g. ``height = width = 10**9`` with 10 bytes of data) is rejected by
+  integer arithmetic alone, without allocating.
+
+The colour / depth helpers build on it and always return *owned*, writable, C-contiguous arrays
+(``(H, W, 3) uint8`` BGR; ``(H, W) float32`` metres with NaN invalid), so callers may modify
+them without corrupting the message.
+
+Writing
+-------
+:func:`array_to_image` and the typed wrappers build messages with ``data=arr.tobytes()`` and a
+*copy* of the given header (never restamped).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+import sys
+from typing import Any
+
+import cv2
+import numpy as np
+from sensor_msgs.msg import CameraInfo, Image
+from std_msgs.msg import Header
+
+__all__ = [
+    'ENCODINGS',
+    'ImageConversionError',
+    'Intrinsics',
+    'array_to_image',
+    'bgr_to_image',
+    'camera_info_to_intrinsics',
+    'copy_header',
+    'crop_camera_info',
+    'disparity_to_depth_m',
+    'float32_to_image',
+    'image_to_array',
+    'image_to_bgr',
+    'image_to_depth_m',
+    'mono16_to_image',
+    'mono8_to_image',
+]
+
+
+class ImageConversionError(ValueError):
+    """A message cannot be converted (bad geometry, unknown encoding, bad calibration...)."""
+
+
+#: Supported encodings: name -> (numpy base dtype, channels).
+ENCODINGS: dict[str, tuple[str, int]] = {
+    'rgb8': ('u1', 3),
+    'bgr8': ('u1', 3),
+    'rgba8': ('u1', 4),
+    'bgra8': ('u1', 4),
+    'mono8': ('u1', 1),
+    'mono16': ('u2', 1),
+    'bayer_rggb8': ('u1', 1),
+    'bayer_bggr8': ('u1', 1),
+    'bayer_gbrg8': ('u1', 1),
+    'bayer_grbg8': ('u1', 1),
+    '8UC1': ('u1', 1),
+    '8UC3': ('u1', 3),
+    '8UC4': ('u1', 4),
+    '16UC1': ('u2', 1),
+    '32FC1': ('f4', 1),
+}
+
+# OpenCV names Bayer patterns by the 2x2 block starting at the *second* row / column, so the
+# ROS pattern (named from the top-left pixel) maps to the "shifted" OpenCV code:
+# ROS bayer_rggb8 == OpenCV BayerBG (cv_bridge uses the same table). Verified in
+# test/messages/test_image_io.py by mosaicking a known colour image and demosaicking it.
+_BAYER_TO_BGR = {
+    'bayer_rggb8': cv2.COLOR_BayerBG2BGR,
+    'bayer_bggr8': cv2.COLOR_BayerRG2BGR,
+    'bayer_gbrg8': cv2.COLOR_BayerGR2BGR,
+    'bayer_grbg8': cv2.COLOR_BayerGB2BGR,
+}
+
+_HOST_BIG_ENDIAN = sys.byteorder == 'big'
+
+
+def _as_int(name: str, value: Any, encoding: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise ImageConversionError(
+            f'{encoding!r} image: {name} must be an integer, got {type(value).__name__}')
+    value = int(value)
+    if value < 0:
+        raise ImageConversionError(f'{encoding!r} image: {name} must be >= 0, got {value}')
+    return value
+
+
+def _byte_buffer(data: Any, encoding: str) -> np.ndarray:
+    """``data`` as a flat uint8 array without copying (bytes, array.array, memoryview, ndarray)."""
+    if isinstance(data, np.ndarray):
+        if data.dtype != np.uint8 or data.ndim != 1:
+            raise ImageConversionError(
+                f'{encoding!r} image: data array must be 1-D uint8, got {data.dtype} '
+                f'{data.shape}')
+        return data
+    if isinstance(data, (list, tuple)):  # unusual (hand-built messages); small by necessity
+        return np.asarray(data, dtype=np.uint8)
+    try:
+        return np.frombuffer(data, dtype=np.uint8)
+    except (TypeError, ValueError) as exc:
+        raise ImageConversionError(
+            f'{encoding!r} image: data of type {type(data).__name__} is not a byte buffer'
+        ) from exc
+
+
+def image_to_array(msg: Image) -> np.ndarray:
+    """Zero-copy, read-only raw view of a ``sensor_msgs/Image``.
+
+    Parameters
+    ----------
+    msg : sensor_msgs.msg.Image
+        Any message with ``height, width, encoding, is_bigendian, step, data``.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(H, W)`` for one-channel encodings, ``(H, W, C)`` otherwise, native byte order, dtype
+        from :data:`ENCODINGS`. A view into ``msg.data`` (rows may be strided by ``step``) unless
+        a byte swap was needed. Read-only: copy before modifying.
+
+    Raises
+    ------
+    ImageConversionError
+        Unknown encoding, zero size, ``step`` too small, or data shorter than ``step * height``.
+        Checked before any allocation.
+    """
+    encoding = str(msg.encoding)
+    spec = ENCODINGS.get(encoding)
+    if spec is None:
+        raise ImageConversionError(
+            f'unsupported encoding {encoding!r} (supported: {", ".join(ENCODINGS)})')
+    base, channels = spec
+    height = _as_int('height', msg.height, encoding)
+    width = _as_int('width', msg.width, encoding)
+    step = _as_int('step', msg.step, encoding)
+    if height == 0 or width == 0:
+        raise ImageConversionError(f'{encoding!r} image has zero size {width}x{height}')
+    dtype = np.dtype(base)
+    itemsize = dtype.itemsize
+    pixel_bytes = itemsize * channels
+    row_bytes = width * pixel_bytes
+    if step < row_bytes:
+        raise ImageConversionError(
+            f'{encoding!r} image {width}x{height}: step {step} < width * {pixel_bytes} bytes '
+            f'per pixel = {row_bytes}')
+    needed = step * height
+    buf = _byte_buffer(msg.data, encoding)
+    if buf.size < needed:
+        raise ImageConversionError(
+            f'{encoding!r} image {width}x{height} step {step}: expected {needed} bytes of data, '
+            f'got {buf.size}')
+    big = bool(msg.is_bigendian)
+    if itemsize > 1:
+        dtype = dtype.newbyteorder('>' if big else '<')
+    shape: tuple[int, ...]
+    strides: tuple[int, ...]
+    if channels == 1:
+        shape, strides = (height, width), (step, itemsize)
+    else:
+        shape, strides = (height, width, channels), (step, pixel_bytes, itemsize)
+    view = np.ndarray(shape=shape, dtype=dtype, buffer=buf, offset=0, strides=strides)
+    if itemsize > 1 and big != _HOST_BIG_ENDIAN:
+        view = view.astype(dtype.newbyteorder('='))
+    view.flags.writeable = False
+    return view
+
+
+def image_to_bgr(msg: Image) -> np.ndarray:
+    """Colour image message -> ``(H, W, 3) uint8`` BGR (owned, writable, C-contiguous).
+
+    Supports rgb8, bgr8 (and 8UC3, taken as BGR), rgba8, bgra8 (ZED default; 8UC4 taken as
+    BGRA), mono8 / 8UC1 (grey replicated), mono16 (scaled ``>> 8``) and the 8-bit Bayer mosaics
+    ``bayer_{rggb,bggr,gbrg,grbg}8`` (demosaicked with OpenCV's bilinear ``cvtColor``).
+
+    Raises
+    ------
+    ImageConversionError
+        As :func:`image_to_array`, or for a non-colour encoding (16UC1, 32FC1).
+    """
+    encoding = str(msg.encoding)
+    if encoding in ('16UC1', '32FC1'):
+        raise ImageConversionError(f'encoding {encoding!r} is depth, not colour')
+    raw = image_to_array(msg)
+    if encoding in ('bgr8', '8UC3'):
+        return np.array(raw, dtype=np.uint8, order='C')  # owned copy (~0.2 ms at 720p)
+    if encoding == 'rgb8':
+        return cv2.cvtColor(raw, cv2.COLOR_RGB2BGR)
+    if encoding in ('bgra8', '8UC4'):
+        return cv2.cvtColor(raw, cv2.COLOR_BGRA2BGR)
+    if encoding == 'rgba8':
+        return cv2.cvtColor(raw, cv2.COLOR_RGBA2BGR)
+    if encoding in ('mono8', '8UC1'):
+        return cv2.cvtColor(raw, cv2.COLOR_GRAY2BGR)
+    if encoding == 'mono16':
+        return cv2.cvtColor((raw >> 8).astype(np.uint8), cv2.COLOR_GRAY2BGR)
+    code = _BAYER_TO_BGR.get(encoding)
+    if code is not None:
+        if msg.height < 2 or msg.width < 2:
+            raise ImageConversionError(
+                f'{encoding!r} image {msg.width}x{msg.height} is too small to demosaic')
+        return cv2.cvtColor(np.ascontiguousarray(raw), code)
+    raise ImageConversionError(f'encoding {encoding!r} has no colour conversion')
+
+
+def _check_max_depth(max_depth_m: float | None) -> None:
+    if max_depth_m is not None and not (math.isfinite(max_depth_m) and max_depth_m > 0):
+        raise ImageConversionError(f'max_depth_m must be finite and > 0, got {max_depth_m}')
+
+
+def image_to_depth_m(msg: Image, *, max_depth_m: float | None = None) -> np.ndarray:
+    """Depth image message -> ``(H, W) float32`` metres, NaN invalid (REP 118).
+
+    * ``16UC1`` / ``mono16``: millimetres, 0 invalid.
+    * ``32FC1``: metres; NaN, +-Inf and values <= 0 invalid.
+
+    Parameters
+    ----------
+    msg : sensor_msgs.msg.Image
+        Depth image.
+    max_depth_m : float, optional
+        Depths beyond this (metres) become NaN.
+
+    Returns
+    -------
+    numpy.ndarray
+        Owned ``(H, W) float32`` array.
+    """
+    _check_max_depth(max_depth_m)
+    encoding = str(msg.encoding)
+    if encoding not in ('16UC1', 'mono16', '32FC1'):
+        raise ImageConversionError(
+            f'encoding {encoding!r} is not a depth encoding (16UC1, mono16, 32FC1)')
+    raw = image_to_array(msg)
+    if raw.dtype == np.uint16:
+        depth = raw.astype(np.float32)
+        depth[raw == 0] = np.nan
+        depth *= np.float32(0.001)
+    else:
+        depth = np.array(raw, dtype=np.float32, order='C')
+        with np.errstate(invalid='ignore'):
+            depth[~(depth > 0) | ~np.isfinite(depth)] = np.nan
+    if max_depth_m is not None:
+        with np.errstate(invalid='ignore'):
+            depth[depth > max_depth_m] = np.nan
+    return depth
+
+
+def disparity_to_depth_m(msg: Any, *, max_depth_m: float | None = None) -> np.ndarray:
+    """``stereo_msgs/DisparityImage`` -> ``(H, W) float32`` depth in metres, NaN invalid.
+
+    ``Z = f * |T| / d`` (message definition). Some drivers publish the baseline ``t`` with a
+    negative sign (right-camera convention), so its absolute value is used. A disparity is
+    invalid (NaN) where it is non-finite, ``d <= 0``, or ``d < min_disparity`` (the message
+    definition: "any disparity less than min_disparity is invalid"; stereo_image_proc writes
+    ``min_disparity - 1`` into holes).
+
+    Raises
+    ------
+    ImageConversionError
+        Image not 32FC1 / bad geometry, or ``f <= 0``, ``|T| == 0`` or non-finite ``f``/``T``.
+    """
+    _check_max_depth(max_depth_m)
+    f = float(msg.f)
+    t = float(msg.t)
+    if not (math.isfinite(f) and f > 0):
+        raise ImageConversionError(f'disparity image: focal length f must be > 0, got {f}')
+    if not (math.isfinite(t) and t != 0):
+        raise ImageConversionError(f'disparity image: baseline T must be non-zero, got {t}')
+    image = msg.image
+    if str(image.encoding) != '32FC1':
+        raise ImageConversionError(
+            f'disparity image encoding must be 32FC1, got {str(image.encoding)!r}')
+    d = image_to_array(image)
+    min_d = float(msg.min_disparity)
+    fz = np.float32(f * abs(t))
+    with np.errstate(invalid='ignore', divide='ignore'):
+        valid = np.isfinite(d) & (d > 0)
+        if math.isfinite(min_d):
+            valid &= d >= np.float32(min_d)
+        depth = np.full(d.shape, np.nan, dtype=np.float32)
+        np.divide(fz, d, out=depth, where=valid)
+        if max_depth_m is not None:
+            depth[depth > max_depth_m] = np.nan
+    return depth
+
+
+# --------------------------------------------------------------------------- intrinsics
+
+
+@dataclass(frozen=True)
+class Intrinsics:
+    """Pinhole intrinsics of an image (pixels).
+
+    Attributes
+    ----------
+    fx, fy : float
+        Focal lengths in pixels (> 0).
+    cx, cy : float
+        Principal point in pixels.
+    width, height : int
+        Image size the intrinsics refer to; ``0, 0`` means unknown.
+    frame_id : str
+        Optical frame id.
+    """
+
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    width: int
+    height: int
+    frame_id: str = ''
+
+    def __post_init__(self) -> None:
+        for name in ('fx', 'fy'):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ImageConversionError(f'intrinsics: {name} must be finite and > 0, got {v}')
+        for name in ('cx', 'cy'):
+            if not math.isfinite(getattr(self, name)):
+                raise ImageConversionError(f'intrinsics: {name} must be finite')
+        if self.width < 0 or self.height < 0:
+            raise ImageConversionError(
+                f'intrinsics: size must be >= 0, got {self.width}x{self.height}')
+
+    def scaled(self, sx: float, sy: float) -> Intrinsics:
+        """Intrinsics of the image resized by ``sx`` horizontally and ``sy`` vertically.
+
+        Follows image_proc's resize convention: ``fx, cx`` times ``sx``; ``fy, cy`` times ``sy``;
+        size rounded to the nearest pixel.
+        """
+        if not (math.isfinite(sx) and sx > 0 and math.isfinite(sy) and sy > 0):
+            raise ImageConversionError(f'intrinsics: scale must be > 0, got {sx}, {sy}')
+        return Intrinsics(self.fx * sx, self.fy * sy, self.cx * sx, self.cy * sy,
+                          int(round(self.width * sx)), int(round(self.height * sy)),
+                          self.frame_id)
+
+    def k_matrix(self) -> np.ndarray:
+        """The 3x3 camera matrix ``K`` (float64)."""
+        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
+
+
+def camera_info_to_intrinsics(msg: CameraInfo) -> Intrinsics:
+    """``sensor_msgs/CameraInfo`` -> :class:`Intrinsics` from ``K`` (row-major 3x3).
+
+    Width / height are copied (0 = unknown, as some drivers send). ROI and binning are not
+    applied: the result describes the full-resolution image that ``K`` refers to.
+
+    Raises
+    ------
+    ImageConversionError
+        ``K`` does not have 9 entries, or ``fx`` / ``fy`` not finite and > 0.
+    """
+    k = [float(v) for v in msg.k]
+    if len(k) != 9:
+        raise ImageConversionError(f'camera_info: K must have 9 entries, got {len(k)}')
+    return Intrinsics(k[0], k[4], k[2], k[5], int(msg.width), int(msg.height),
+                      str(msg.header.frame_id))
+
+
+# --------------------------------------------------------------------------- writing
+
+
+def copy_header(header: Header | None) -> Header:
+    """An independent copy of ``header`` (same stamp and frame_id); empty header if None."""
+    if header is None:
+        return Header()
+    stamp = header.stamp
+    return Header(stamp=type(stamp)(sec=int(stamp.sec), nanosec=int(stamp.nanosec)),
+                  frame_id=str(header.frame_id))
+
+
+def array_to_image(arr: np.ndarray, encoding: str, header: Header | None) -> Image:
+    """Array -> ``sensor_msgs/Image`` of ``encoding`` (no conversion, dtype must match).
+
+    Parameters
+    ----------
+    arr : numpy.ndarray
+        ``(H, W)`` for one-channel encodings (``(H, W, 1)`` accepted), ``(H, W, C)`` otherwise,
+        dtype exactly as in :data:`ENCODINGS` (any byte order; written in host order).
+    encoding : str
+        One of :data:`ENCODINGS`.
+    header : std_msgs.msg.Header or None
+        Copied into the message (not restamped).
+    """
+    spec = ENCODINGS.get(encoding)
+    if spec is None:
+        raise ImageConversionError(f'unsupported encoding {encoding!r}')
+    base, channels = spec
+    arr = np.asarray(arr)
+    if channels == 1 and arr.ndim == 3 and arr.shape[2] == 1:
+        arr = arr[:, :, 0]
+    expected_ndim = 2 if channels == 1 else 3
+    if arr.ndim != expected_ndim or (channels > 1 and arr.shape[2] != channels):
+        want = '(H, W)' if channels == 1 else f'(H, W, {channels})'
+        raise ImageConversionError(
+            f'{encoding!r}: expected array of shape {want}, got {arr.shape}')
+    if arr.dtype.kind != np.dtype(base).kind or arr.dtype.itemsize != np.dtype(base).itemsize:
+        raise ImageConversionError(
+            f'{encoding!r}: expected dtype {np.dtype(base)}, got {arr.dtype}')
+    height, width = int(arr.shape[0]), int(arr.shape[1])
+    if height == 0 or width == 0:
+        raise ImageConversionError(f'{encoding!r}: zero-size array {arr.shape}')
+    arr = np.ascontiguousarray(arr, dtype=np.dtype(base).newbyteorder('='))
+    return Image(header=copy_header(header), height=height, width=width, encoding=encoding,
+                 is_bigendian=int(_HOST_BIG_ENDIAN), step=width * arr.dtype.itemsize * channels,
+                 data=arr.tobytes())
+
+
+_FROM_BGR = {
+    'bgr8': None,
+    'rgb8': cv2.COLOR_BGR2RGB,
+    'bgra8': cv2.COLOR_BGR2BGRA,
+    'rgba8': cv2.COLOR_BGR2RGBA,
+    'mono8': cv2.COLOR_BGR2GRAY,
+}
+
+
+def bgr_to_image(arr: np.ndarray, header: Header | None, encoding: str = 'bgr8') -> Image:
+    """``(H, W, 3) uint8`` BGR -> Image in ``encoding`` (bgr8, rgb8, bgra8, rgba8 or mono8)."""
+    if encoding not in _FROM_BGR:
+        raise ImageConversionError(
+            f'bgr_to_image: unsupported encoding {encoding!r} (use {", ".join(_FROM_BGR)})')
+    arr = np.asarray(arr)
+    if arr.ndim != 3 or arr.shape[2] != 3 or arr.dtype != np.uint8:
+        raise ImageConversionError(
+            f'bgr_to_image: expected (H, W, 3) uint8, got {arr.shape} {arr.dtype}')
+    code = _FROM_BGR[encoding]
+    if code is not None and arr.size:
+        arr = cv2.cvtColor(np.ascontiguousarray(arr), code)
+    return array_to_image(arr, encoding, header)
+
+
+def mono8_to_image(arr: np.ndarray, header: Header | None) -> Image:
+    """``(H, W) uint8`` -> mono8 Image."""
+    return array_to_image(arr, 'mono8', header)
+
+
+def mono16_to_image(arr: np.ndarray, header: Header | None) -> Image:
+    """``(H, W) uint16`` -> mono16 Image."""
+    return array_to_image(arr, 'mono16', header)
+
+
+def float32_to_image(arr: np.ndarray, header: Header | None) -> Image:
+    """``(H, W)`` float array (e.g. depth in metres, NaN invalid) -> 32FC1 Image.
+
+    Any floating dtype is cast to float32; other dtypes are rejected.
+    """
+    arr = np.asarray(arr)
+    if arr.dtype.kind != 'f':
+        raise ImageConversionError(f'float32_to_image: expected a float array, got {arr.dtype}')
+    return array_to_image(arr.astype(np.float32, copy=False), '32FC1', header)
+
+
+def crop_camera_info(info_or_intrinsics: CameraInfo | Intrinsics, header: Header | None,
+                     x: int, y: int, w: int, h: int, full_width: int,
+                     full_height: int) -> CameraInfo:
+    """CameraInfo describing a crop, following image_proc's ``crop_decimate`` convention.
+
+    The result is the CameraInfo of the *full* camera (``width = full_width``, ``height =
+    full_height``; ``K, D, R, P``, distortion model copied from ``info`` if one is given) whose
+    ``roi`` holds the crop: as image_proc does, ``binning = max(binning_in, 1)`` (decimation 1),
+    ``roi.x_offset += x * binning_x``, ``roi.y_offset += y * binning_y``,
+    ``roi.width = w * binning_x``, ``roi.height = h * binning_y`` and ``roi.do_rectify = True``
+    when the crop is smaller than the full image. From :class:`Intrinsics`, ``D`` is five zeros
+    (plumb_bob, rectified), ``R`` identity and ``P = [K | 0]``.
+
+    Parameters
+    ----------
+    info_or_intrinsics : sensor_msgs.msg.CameraInfo or Intrinsics
+        Calibration of the full image.
+    header : std_msgs.msg.Header or None
+        Header of the crop (copied, not restamped).
+    x, y, w, h : int
+        Crop rectangle, pixels of the full image, x/y of the top-left corner.
+    full_width, full_height : int
+        Size of the full image.
+    """
+    vals = [x, y, w, h, full_width, full_height]
+    if any(isinstance(v, bool) or not isinstance(v, (int, np.integer)) for v in vals):
+        raise ImageConversionError(f'crop_camera_info: integer arguments required, got {vals}')
+    x, y, w, h, full_width, full_height = (int(v) for v in vals)
+    if full_width <= 0 or full_height <= 0:
+        raise ImageConversionError(
+            f'crop_camera_info: full size must be > 0, got {full_width}x{full_height}')
+    if x < 0 or y < 0 or w <= 0 or h <= 0 or x + w > full_width or y + h > full_height:
+        raise ImageConversionError(
+            f'crop_camera_info: crop (x={x}, y={y}, w={w}, h={h}) is not inside the '
+            f'{full_width}x{full_height} image')
+    out = CameraInfo()
+    out.header = copy_header(header)
+    out.width = full_width
+    out.height = full_height
+    src = info_or_intrinsics
+    if isinstance(src, Intrinsics):
+        k = [src.fx, 0.0, src.cx, 0.0, src.fy, src.cy, 0.0, 0.0, 1.0]
+        out.k = k
+        out.d = [0.0] * 5
+        out.distortion_model = 'plumb_bob'
+        out.r = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+        out.p = [src.fx, 0.0, src.cx, 0.0, 0.0, src.fy, src.cy, 0.0, 0.0, 0.0, 1.0, 0.0]
+        bx = by = 1
+        x0 = y0 = 0
+        do_rectify = False
+    else:
+        out.k = [float(v) for v in src.k]
+        out.d = [float(v) for v in src.d]
+        out.distortion_model = str(src.distortion_model)
+        out.r = [float(v) for v in src.r]
+        out.p = [float(v) for v in src.p]
+        bx = max(int(src.binning_x), 1)
+        by = max(int(src.binning_y), 1)
+        x0 = int(src.roi.x_offset)
+        y0 = int(src.roi.y_offset)
+        do_rectify = bool(src.roi.do_rectify)
+    out.binning_x = bx
+    out.binning_y = by
+    out.roi.x_offset = x0 + x * bx
+    out.roi.y_offset = y0 + y * by
+    out.roi.width = w * bx
+    out.roi.height = h * by
+    out.roi.do_rectify = do_rectify or (w != full_width or h != full_height)
+    return out

@@ -1,0 +1,40 @@
+"""Benchmarks of Salient Depth Partitioning for ``sdp-benchmark``.
+
+Pure module (no rclpy). :func:`register` is called by
+:func:`sdp_ros.tools.benchmark._register_known`:
+
+* core ``sdp_core``: :func:`sdp_ros.algorithms.sdp.salient_depth_partitioning` with the paper's
+  parameters (``SdpConfig()``, gamma = 4 at 1280x720) on the frame's metric depth;
+* node ``sdp_node``: end-to-end latency (input stamp -> received) of its ``~/rois`` table, the
+  first message the node publishes for a frame.
+"""
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+from sdp_ros.algorithms.sdp import SdpConfig, salient_depth_partitioning
+
+CORE_NAME = 'sdp_core'
+NODE_EXE = 'sdp_node'
+
+
+def core_factory(width: int, height: int) -> Callable[[Any], Any]:
+    """``fn(frame)`` running SDP with the default (paper) config on ``frame.depth_m``."""
+    cfg = SdpConfig()
+
+    def run(frame: Any) -> Any:
+        return salient_depth_partitioning(frame.depth_m, cfg)
+
+    return run
+
+
+def register(core: dict[str, Callable[[int, int], Callable[[Any], Any]]],
+             nodes: list[Any]) -> None:
+    """Add the core benchmark and the node benchmark (idempotent)."""
+    from sdp_ros.tools.benchmark import NodeBench
+
+    core[CORE_NAME] = core_factory
+    if all(n.exe != NODE_EXE for n in nodes):
+        # output_topic is relative to the benchmark's namespace (see sdp_ros.tools.latency)
+        nodes.append(NodeBench(NODE_EXE, f'/{NODE_EXE}/rois', 'sensor_msgs/msg/PointCloud2'))

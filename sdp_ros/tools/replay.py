@@ -1,0 +1,344 @@
+"""Bag replay into a live ROS 2 graph: :func:`replay_bag` and the ``sdp-replay`` CLI.
+
+Publishes the raw CDR bytes stored in the bag (no decode / re-encode) with each message's
+original type, on its original topic (or remapped), at the original log-time spacing divided
+by ``rate`` (``rate=None``: as fast as the subscribers acknowledge, see ``ack_window``).
+Header stamps are the bag's, untouched.
+
+QoS
+---
+Replay publishers are **RELIABLE, KEEP_LAST(depth=:data:`REPLAY_DEPTH`), VOLATILE**
+(:data:`REPLAY_QOS`) so that a reliable subscriber loses nothing and a best-effort
+(sensor-data) subscriber still matches. Before publishing, replay waits (up to
+``wait_for_subscribers_s``) until every image-type topic has at least one subscriber; before
+returning it calls ``Publisher.wait_for_all_acked`` so the tail of the bag is not lost when
+the process exits. With ``rate=None`` it additionally waits for acknowledgement after every
+``ack_window`` frames (a frame = all messages sharing a log time; default ``depth // 2``),
+which gives back-pressure instead of overwriting unacknowledged samples.
+A subscriber that processes slower than the replay rate can still drop messages from its
+*own* queue (its QoS depth); with ``rate=1.0`` a reader lagging more than ``REPLAY_DEPTH``
+frames loses the oldest.
+
+For 720p frames over Fast DDS use the repository's profile::
+
+    export FASTRTPS_DEFAULT_PROFILES_FILE=<repo>/config/fastdds_localhost_shm.xml
+"""
+from __future__ import annotations
+
+import argparse
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+import importlib
+import sys
+import threading
+import time
+from typing import Any
+
+import rclpy
+from rclpy.duration import Duration
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from sdp_ros.data.bags import BagError, bag_info, read_messages
+
+REPLAY_DEPTH = 30
+REPLAY_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=REPLAY_DEPTH,
+    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
+)
+# Default replay publisher QoS (see module docstring).
+
+CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                       reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE)
+
+GT_PREFIX = '/ground_truth/'
+IMAGE_TYPES = frozenset({'sensor_msgs/msg/Image', 'sensor_msgs/msg/CompressedImage',
+                         'stereo_msgs/msg/DisparityImage'})
+
+
+@dataclass
+class ReplayStats:
+    """What :func:`replay_bag` did."""
+
+    published: dict[str, int] = field(default_factory=dict)
+    clock_published: int = 0
+    duration_s: float = 0.0
+    subscribers_ready: bool = True
+    all_acked: bool = True
+    loops: int = 0
+
+    @property
+    def total(self) -> int:
+        return sum(self.published.values())
+
+
+def message_class(msgtype: str) -> Any:
+    """``'sensor_msgs/msg/Image'`` -> the rclpy message class (raises :class:`BagError`)."""
+    parts = msgtype.split('/')
+    if len(parts) != 3:
+        raise BagError(f'bad message type name {msgtype!r}')
+    pkg, sub, name = parts
+    try:
+        return getattr(importlib.import_module(f'{pkg}.{sub}'), name)
+    except (ImportError, AttributeError):
+        raise BagError(f'message type {msgtype} is not installed in this ROS environment') \
+            from None
+
+
+def _sleep_until(deadline: float, stop: threading.Event | None) -> bool:
+    """Sleep until ``time.monotonic() >= deadline``; False if ``stop`` was set."""
+    while True:
+        remaining = deadline - time.monotonic()
+        if stop is not None and stop.is_set():
+            return False
+        if remaining <= 0:
+            return True
+        if stop is not None:
+            stop.wait(min(remaining, 0.05))
+        else:
+            time.sleep(min(remaining, 0.05))
+
+
+def replay_bag(
+    node: Node,
+    bag_path: Any,
+    rate: float | None = 1.0,
+    topics: Iterable[str] | None = None,
+    remap: Mapping[str, str] | None = None,
+    wait_for_subscribers_s: float = 10.0,
+    publish_clock: bool = False,
+    qos: QoSProfile = REPLAY_QOS,
+    loop: int = 1,
+    wait_topics: Iterable[str] | None = None,
+    ack_timeout_s: float = 10.0,
+    stop: threading.Event | None = None,
+    ack_window: int | None = None,
+    settle_s: float = 0.3,
+) -> ReplayStats:
+    """Publish the messages of ``bag_path`` through ``node``.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+        Node that owns the publishers (need not be spinning).
+    bag_path : path-like
+        rosbag2 directory.
+    rate : float or None
+        Playback speed factor (2.0 = twice as fast); ``None`` = as fast as the subscribers
+        acknowledge (per-frame ``wait_for_all_acked``).
+    topics : iterable of str, optional
+        Bag topics to replay (default all; ``/clock`` from the bag is skipped when
+        ``publish_clock``).
+    remap : mapping, optional
+        Bag topic -> published topic.
+    wait_for_subscribers_s : float
+        Wait up to this long until each topic in ``wait_topics`` has a subscriber; then
+        start anyway (with a warning, ``stats.subscribers_ready = False``).
+    wait_topics : iterable of str, optional
+        Bag topics to wait for. Default: the replayed image-type topics (Image,
+        DisparityImage) except ``/ground_truth/*`` -- e.g. colour + depth of a ZED bag,
+        colour + disparity of a Bumblebee bag.
+    publish_clock : bool
+        Publish ``rosgraph_msgs/Clock`` on ``/clock`` with each new log time.
+    qos : QoSProfile
+        Publisher QoS; default :data:`REPLAY_QOS`.
+    loop : int
+        Replay the bag this many times (stamps are *not* shifted between loops).
+    ack_timeout_s : float
+        Timeout of each ``wait_for_all_acked``.
+    settle_s : float
+        Extra wait after the subscribers matched: the publisher sees a match before the
+        subscriber side has finished matching, and a best-effort reader would otherwise miss
+        the first frames.
+    ack_window : int, optional
+        ``rate=None`` only: publish this many frames back to back, then wait until they are
+        acknowledged (default ``depth // 2`` of ``qos``, so a reliable KEEP_LAST writer never
+        overwrites unacknowledged samples). Between processes an acknowledgement can take up
+        to one Fast DDS heartbeat period (3 s by default), hence windows and not per frame.
+    stop : threading.Event, optional
+        Set to abort early.
+
+    Raises
+    ------
+    BagError
+        Missing / corrupt / truncated bag, unknown topics or message types.
+    """
+    if rate is not None and not rate > 0:
+        raise ValueError(f'rate must be > 0 or None, got {rate}')
+    if loop < 1:
+        raise ValueError(f'loop must be >= 1, got {loop}')
+    if ack_window is None:
+        ack_window = max(1, int(qos.depth) // 2) if qos.history == HistoryPolicy.KEEP_LAST \
+            else 1000
+    if ack_window < 1:
+        raise ValueError(f'ack_window must be >= 1, got {ack_window}')
+    info = bag_info(bag_path)
+    selected = list(info.topics) if topics is None else list(topics)
+    unknown = [t for t in selected if t not in info.topics]
+    if unknown:
+        raise BagError(f'{bag_path}: no topic(s) {unknown}; bag has {sorted(info.topics)}')
+    if publish_clock:
+        selected = [t for t in selected if t != '/clock']
+    remap = dict(remap or {})
+    log = node.get_logger()
+
+    pubs = {}
+    for t in selected:
+        cls = message_class(info.topics[t])
+        pubs[t] = node.create_publisher(cls, remap.get(t, t), qos)
+    clock_pub = None
+    if publish_clock:
+        clock_cls = message_class('rosgraph_msgs/msg/Clock')
+        clock_pub = node.create_publisher(clock_cls, remap.get('/clock', '/clock'), CLOCK_QOS)
+
+    stats = ReplayStats(published={remap.get(t, t): 0 for t in selected})
+    if wait_topics is None:
+        wait_list = [t for t in selected if info.topics[t] in IMAGE_TYPES
+                     and not t.startswith(GT_PREFIX)]
+        wait_list = wait_list or [t for t in selected if info.topics[t] in IMAGE_TYPES] \
+            or selected
+    else:
+        wait_list = list(wait_topics)
+        missing = [t for t in wait_list if t not in pubs]
+        if missing:
+            raise BagError(f'wait_topics {missing} are not replayed')
+    deadline = time.monotonic() + wait_for_subscribers_s
+    while any(pubs[t].get_subscription_count() < 1 for t in wait_list):
+        if time.monotonic() > deadline or (stop is not None and stop.is_set()):
+            waiting = [remap.get(t, t) for t in wait_list if pubs[t].get_subscription_count() < 1]
+            log.warning(f'no subscriber on {waiting} after {wait_for_subscribers_s:.1f} s; '
+                        'replaying anyway')
+            stats.subscribers_ready = False
+            break
+        time.sleep(0.02)
+    if stats.subscribers_ready and wait_for_subscribers_s > 0 and settle_s > 0:
+        _sleep_until(time.monotonic() + settle_s, stop)
+
+    ack = Duration(seconds=ack_timeout_s)
+    t_start = time.monotonic()
+    aborted = False
+    frame_pubs: set[str] = set()
+    frames_unacked = 0
+    for _ in range(loop):
+        wall0 = time.monotonic()
+        bag0: int | None = None
+        last_t: int | None = None
+        for topic, _msgtype, t_ns, data in read_messages(bag_path, topics=selected):
+            if bag0 is None:
+                bag0 = t_ns
+            if t_ns != last_t:
+                if rate is None and frame_pubs:
+                    frames_unacked += 1
+                    if frames_unacked >= ack_window:
+                        for ft in frame_pubs:
+                            pubs[ft].wait_for_all_acked(ack)
+                        frame_pubs.clear()
+                        frames_unacked = 0
+                if rate is not None and not _sleep_until(wall0 + (t_ns - bag0) / 1e9 / rate,
+                                                         stop):
+                    aborted = True
+                    break
+                if stop is not None and stop.is_set():
+                    aborted = True
+                    break
+                if clock_pub is not None:
+                    clock_pub.publish(_clock(t_ns))
+                    stats.clock_published += 1
+                last_t = t_ns
+            pubs[topic].publish(data)
+            stats.published[remap.get(topic, topic)] += 1
+            frame_pubs.add(topic)
+        stats.loops += 1
+        if aborted:
+            break
+    for pub in list(pubs.values()) + ([clock_pub] if clock_pub is not None else []):
+        if not pub.wait_for_all_acked(ack):
+            stats.all_acked = False
+    if not stats.all_acked:
+        log.warning(f'not all messages acknowledged within {ack_timeout_s:.1f} s')
+    stats.duration_s = time.monotonic() - t_start
+    return stats
+
+
+def _clock(t_ns: int) -> Any:
+    from builtin_interfaces.msg import Time
+    from rosgraph_msgs.msg import Clock
+    return Clock(clock=Time(sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000))
+
+
+# --------------------------------------------------------------------------- CLI
+
+
+def _parse_remap(items: list[str]) -> dict[str, str]:
+    out = {}
+    for item in items:
+        src, sep, dst = item.partition(':=')
+        if not sep or not src or not dst:
+            raise ValueError(f'--remap expects FROM:=TO, got {item!r}')
+        out[src] = dst
+    return out
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog='sdp-replay',
+                                description='Replay an sdp_ros rosbag2 (MCAP) bag.')
+    p.add_argument('bag', help='bag directory')
+    g = p.add_mutually_exclusive_group()
+    g.add_argument('--rate', type=float, default=1.0, help='speed factor (default 1.0)')
+    g.add_argument('--fast', action='store_true',
+                   help='as fast as the subscribers acknowledge')
+    p.add_argument('--clock', action='store_true', help='publish /clock')
+    p.add_argument('--loop', type=int, default=1, metavar='N', help='replay N times')
+    p.add_argument('--remap', action='append', default=[], metavar='FROM:=TO')
+    p.add_argument('--topics', nargs='+', default=None, help='replay only these topics')
+    p.add_argument('--wait', type=float, default=10.0, metavar='S',
+                   help='wait up to S seconds for subscribers (default 10)')
+    p.add_argument('--wait-topics', nargs='+', default=None, metavar='TOPIC',
+                   help='bag topics that need a subscriber before replay starts (default: '
+                        'the image topics except /ground_truth/*)')
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    ros_args: list[str] = []
+    if '--ros-args' in argv:
+        i = argv.index('--ros-args')
+        argv, ros_args = argv[:i], argv[i:]
+    args = build_parser().parse_args(argv)
+    try:
+        if args.rate is not None and not args.rate > 0:
+            raise ValueError('--rate must be > 0')
+        if args.loop < 1:
+            raise ValueError('--loop must be >= 1')
+        remap = _parse_remap(args.remap)
+        info = bag_info(args.bag)  # fail fast, before touching DDS
+    except (BagError, ValueError) as exc:
+        print(f'sdp-replay: error: {exc}', file=sys.stderr)
+        return 2
+    rclpy.init(args=['sdp-replay'] + ros_args)
+    node = rclpy.create_node('sdp_replay')
+    code = 0
+    try:
+        stats = replay_bag(node, args.bag, rate=None if args.fast else args.rate,
+                           topics=args.topics, remap=remap, wait_for_subscribers_s=args.wait,
+                           publish_clock=args.clock, loop=args.loop,
+                           wait_topics=args.wait_topics)
+        print(f'sdp-replay: {stats.total} messages on {len(stats.published)} topics '
+              f'({info.duration_s:.2f} s of bag) in {stats.duration_s:.2f} s'
+              + ('' if stats.all_acked else '; some not acknowledged'))
+    except (BagError, ValueError) as exc:
+        print(f'sdp-replay: error: {exc}', file=sys.stderr)
+        code = 2
+    except KeyboardInterrupt:
+        code = 130
+    finally:
+        node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())

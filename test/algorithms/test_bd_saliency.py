@@ -1,0 +1,418 @@
+"""Tests of sdp_ros.algorithms.bd_saliency (background-distribution RGB-D saliency, PLOS ONE
+2017)."""
+from __future__ import annotations
+
+import itertools
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sdp_ros.algorithms import bd_saliency as bd
+from sdp_ros.algorithms.bd_saliency import BdConfig, compute_saliency
+from sdp_ros.evaluation.saliency_metrics import adaptive_prf, evaluate_dataset, mae
+
+DEV = Path(__file__).resolve().parents[3] / 'shared' / 'data' / 'rgbd_sod_dev'
+
+
+def _disc(h: int, w: int, cy: float, cx: float, r: float) -> np.ndarray:
+    yy, xx = np.mgrid[:h, :w]
+    return (yy - cy) ** 2 + (xx - cx) ** 2 <= r * r
+
+
+def make_scene(seed: int = 0, h: int = 240, w: int = 320,
+               holes: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Compact red disc on a textured banded background with a distinctive border strip.
+
+    The yellow strip along the top border has a colour unlike everything else (so the primary
+    saliency alone finds it salient) but is elongated and touches the border (so the background
+    distribution suppresses it), like the floor in the paper's Fig. 2.
+    """
+    rng = np.random.default_rng(seed)
+    img = np.zeros((h, w, 3), np.uint8)
+    pal = np.array([[90, 100, 110], [120, 110, 100], [80, 95, 80], [110, 120, 135]], np.int16)
+    y = 0
+    while y < h:
+        bh = int(rng.integers(20, 50))
+        img[y:y + bh] = pal[rng.integers(len(pal))]
+        y += bh
+    tex = rng.integers(-12, 13, (-(-h // 4), -(-w // 4), 1)).repeat(4, 0).repeat(4, 1)[:h, :w]
+    img = np.clip(img.astype(np.int16) + tex, 0, 255).astype(np.uint8)
+    depth = np.full((h, w), 3.0, np.float32) + rng.normal(0, 0.01, (h, w)).astype(np.float32)
+    img[:int(0.1 * h), :int(0.6 * w)] = (0, 220, 230)
+    depth[:int(0.1 * h), :int(0.6 * w)] = 2.5
+    obj = _disc(h, w, int(0.55 * h), int(0.55 * w), int(0.12 * h))
+    img[obj] = (30, 30, 220)
+    depth[obj] = 1.0
+    if holes:
+        cy = int(0.55 * h)
+        depth[cy - 6:cy + 6, :] = np.nan
+        depth[:8, :] = np.nan
+    return img, depth, obj
+
+
+# ------------------------------------------------------------------------------- config
+
+
+def test_config_defaults_are_paper_values() -> None:
+    c = BdConfig()
+    assert (c.n_bins, c.phi, c.alpha, c.beta, c.gamma) == (8, 0.75, 3.0, 1.5, 2.5)
+    assert c.use_rs and c.use_bd
+
+
+@pytest.mark.parametrize('kw', [
+    {'n_bins': 1}, {'phi': 0.0}, {'phi': 1.5}, {'alpha': -1.0}, {'gamma': -0.1},
+    {'depth_sigma': -1.0}, {'seg_k': 0.0}, {'seg_min_size': 0}, {'work_width': 4},
+    {'min_saliency': 1.5},
+    {'min_region_area_frac': 1.0}, {'use_rs': False, 'use_bd': False}, {'max_foci': -1},
+])
+def test_config_validation(kw: dict[str, object]) -> None:
+    with pytest.raises(ValueError):
+        BdConfig(**kw)  # type: ignore[arg-type]
+
+
+def test_variants() -> None:
+    assert BdConfig.variant('rs_only').use_bd is False
+    assert BdConfig.variant('bd_only').use_rs is False
+    full = BdConfig.variant('full', seg_k=99.0)
+    assert full.use_rs and full.use_bd and full.seg_k == 99.0
+    with pytest.raises(ValueError):
+        BdConfig.variant('nope')
+
+
+# ------------------------------------------------------------------------------- geometry
+
+
+@pytest.mark.parametrize('r', [8.0, 15.0, 30.0, 60.0])
+def test_disc_roundness_close_to_one(r: float) -> None:
+    lab = _disc(150, 160, 75.3, 79.6, r).astype(np.int32)
+    st = bd.region_stats(lab)
+    assert abs(bd.roundness(st.area, st.perimeter)[1] - 1.0) < 0.1
+    assert st.perimeter[1] == pytest.approx(2 * np.pi * r, rel=0.05)
+
+
+def test_thin_strip_roundness_much_lower() -> None:
+    lab = np.zeros((100, 120), np.int32)
+    lab[50:53, 10:110] = 1
+    lab[20:60, 20:40] = np.where(lab[20:60, 20:40] == 1, 1, 0)
+    st = bd.region_stats(lab)
+    rd = bd.roundness(st.area, st.perimeter)
+    disc = _disc(100, 120, 50, 60, 20).astype(np.int32)
+    sd = bd.region_stats(disc)
+    assert rd[1] < 0.15
+    assert rd[1] < 0.2 * bd.roundness(sd.area, sd.perimeter)[1]
+
+
+def test_perimeter_square_and_image_border_counted() -> None:
+    lab = np.zeros((60, 60), np.int32)
+    lab[10:30, 20:40] = 1
+    per = bd.region_perimeters(lab)
+    # Crofton with 4 directions underestimates axis-aligned squares by ~5 %.
+    assert per[1] == pytest.approx(80.0, rel=0.08)
+    # Background: image border (240) + hole (80), the image border counts as contour.
+    assert per[0] == pytest.approx(320.0, rel=0.08)
+
+
+def test_boundary_connectivity_border_strip_vs_central_blob() -> None:
+    lab = np.zeros((120, 160), np.int32)
+    lab[:10, :] = 1  # strip along the top border
+    lab[_disc(120, 160, 60, 80, 15)] = 2
+    st = bd.region_stats(lab)
+    bc = bd.boundary_connectivity(st.boundary_px, st.area)
+    assert st.boundary_px[1] == 160 + 2 * 9
+    assert bc[1] == pytest.approx((160 + 18) / np.sqrt(1600))
+    assert bc[2] == 0.0
+    assert bc[1] > 4.0
+
+
+def test_center_distance() -> None:
+    lab = np.zeros((120, 160), np.int32)
+    lab[_disc(120, 160, 59.5, 79.5, 20)] = 1
+    lab[:20, :20] = 2
+    dc = bd.center_distance(bd.region_stats(lab).centroid)
+    assert dc[1] < 0.01
+    assert dc[2] == pytest.approx(np.hypot(0.5 - 10 / 160, 0.5 - 10 / 120), abs=1e-9)
+
+
+def test_background_distribution_ranks_border_strip_above_central_disc() -> None:
+    lab = np.zeros((120, 160), np.int32)
+    lab[:10, :] = 1
+    lab[_disc(120, 160, 60, 80, 15)] = 2
+    st = bd.region_stats(lab)
+    bdist = bd.background_distribution(st, beta=1.5)
+    assert bdist[2] < 0.05  # central compact: omega_BD ~ 0
+    assert bdist[1] > 5 * bdist[2] and bdist[1] > 0.4
+    # Eq. (6) with delta = max: the most border-connected + farthest region has omega <= 0.865.
+    assert np.all(bdist <= 1.0 - np.exp(-2.0) + 1e-12)
+
+
+# ------------------------------------------------------------------------------- colours
+
+
+def _region_with_hist(counts: list[int], colors: list[tuple[int, int, int]]) -> np.ndarray:
+    px = np.concatenate([np.tile(np.array(c, np.float64), (n, 1))
+                         for n, c in zip(counts, colors, strict=True)])
+    return px.reshape(1, -1, 3) / 255.0
+
+
+@pytest.mark.parametrize(('counts', 'n_kept'), [
+    ([40, 30, 20, 10], 3),  # 0.40 + 0.30 < 0.75 <= 0.90
+    ([50, 25, 15, 10], 2),  # exactly 0.75 covered by two bins
+    ([80, 10, 5, 5], 1),
+    ([25, 25, 25, 25], 3),
+])
+def test_color_delegation_keeps_bins_covering_phi(counts: list[int], n_kept: int) -> None:
+    colors = [(20, 20, 20), (240, 20, 20), (20, 240, 20), (20, 20, 240)]
+    rgb = _region_with_hist(counts, colors)
+    labels = np.zeros(rgb.shape[:2], np.int64)
+    d = bd.color_delegation(rgb, labels, n_bins=8, phi=0.75)
+    assert d.freq.size == n_kept
+    assert np.all(d.region == 0)
+    assert d.freq == pytest.approx(np.array(counts[:n_kept]) / sum(counts))
+    if len(set(counts[:n_kept + 1])) == n_kept + 1:  # no ties: kept colours are known
+        np.testing.assert_allclose(d.color, np.array(colors[:n_kept]) / 255.0, atol=1e-12)
+    else:  # ties are broken by bin index; kept colours are still actual region colours
+        kept = {tuple(np.rint(c * 255).astype(int)) for c in d.color}
+        assert len(kept) == n_kept and kept <= set(colors)
+    assert d.freq.sum() >= 0.75
+    assert d.freq[:-1].sum() < 0.75
+
+
+def test_color_delegation_mean_of_bin_and_two_regions() -> None:
+    # Region 0: two shades in the same 8-level bin (32-wide) -> one colour, their mean.
+    # Region 1: a single colour.
+    rgb = np.zeros((2, 4, 3), np.float64)
+    rgb[0, :2] = np.array([64, 64, 64]) / 255.0
+    rgb[0, 2:] = np.array([90, 70, 80]) / 255.0
+    rgb[1] = np.array([250, 0, 0]) / 255.0
+    labels = np.array([[0, 0, 0, 0], [1, 1, 1, 1]])
+    d = bd.color_delegation(rgb, labels, n_bins=8, phi=0.75)
+    assert list(d.region) == [0, 1]
+    np.testing.assert_allclose(d.color[0], np.array([77, 67, 72]) / 255.0)
+    assert d.bin[1] == (7 * 8 + 0) * 8 + 0
+
+
+def test_color_distance_matrix_matches_eq2_brute_force() -> None:
+    rng = np.random.default_rng(3)
+    rgb = rng.random((12, 15, 3))
+    labels = rng.integers(0, 4, (12, 15))
+    d = bd.color_delegation(rgb, labels, n_bins=4, phi=0.75)
+    got = bd.color_distance_matrix(d, 4)
+    for i, j in itertools.product(range(4), repeat=2):
+        pi, pj = np.flatnonzero(d.region == i), np.flatnonzero(d.region == j)
+        ref = sum(d.freq[p] * d.freq[q] * np.linalg.norm(d.color[p] - d.color[q])
+                  for p in pi for q in pj)
+        assert got[i, j] == pytest.approx(ref)
+
+
+def test_primary_saliency_matches_eq1_eq3_brute_force() -> None:
+    rng = np.random.default_rng(4)
+    r = 5
+    dc = rng.random((r, r))
+    ar = rng.random(r)
+    cen = rng.random((r, 2))
+    got = bd.primary_saliency(dc, ar, cen, alpha=3.0)
+    for i in range(r):
+        ref = sum(ar[j] * np.exp(-3.0 * np.linalg.norm(cen[i] - cen[j])) * dc[i, j]
+                  for j in range(r) if j != i)
+        assert got[i] == pytest.approx(ref)
+
+
+def test_rs_highest_for_region_with_unlike_colour() -> None:
+    # 2 x 3 grid of equal regions: five greys and one red.
+    h, w = 60, 90
+    rgb = np.zeros((h, w, 3))
+    labels = np.zeros((h, w), np.int64)
+    greys = [0.4, 0.45, 0.5, 0.55, 0.6]
+    k = 0
+    for gy in range(2):
+        for gx in range(3):
+            labels[gy * 30:(gy + 1) * 30, gx * 30:(gx + 1) * 30] = k
+            rgb[gy * 30:(gy + 1) * 30, gx * 30:(gx + 1) * 30] = (
+                (0.9, 0.1, 0.1) if k == 4 else (greys[min(k, 4)],) * 3)
+            k += 1
+    st = bd.region_stats(labels)
+    d = bd.color_delegation(rgb, labels, 8, 0.75)
+    rs = bd.primary_saliency(bd.color_distance_matrix(d, 6), st.area / labels.size,
+                             st.centroid, 3.0)
+    assert int(np.argmax(rs)) == 4
+    assert rs[4] > 2 * np.max(np.delete(rs, 4))
+
+
+# ------------------------------------------------------------------------------- depth
+
+
+def test_normalise_depth_units_and_invalid() -> None:
+    d = np.array([[1.0, 2.0, np.nan], [0.0, -1.0, 3.0]], np.float32)
+    dn, valid = bd.normalise_depth(d)
+    assert valid.tolist() == [[True, True, False], [False, False, True]]
+    dn_mm, _ = bd.normalise_depth(d * 1000.0)
+    np.testing.assert_allclose(dn, dn_mm, atol=1e-6)
+    assert dn[0, 0] == 0.0 and dn[1, 2] == 1.0 and dn[0, 2] == 0.0
+
+
+def test_fill_depth_holes_nearest() -> None:
+    dn = np.zeros((5, 8), np.float32)
+    dn[:, 4:] = 1.0
+    valid = np.ones((5, 8), bool)
+    valid[2, :] = False
+    f = bd.fill_depth_holes(np.where(valid, dn, 123.0).astype(np.float32), valid)
+    np.testing.assert_array_equal(f, dn)
+    assert np.all(bd.fill_depth_holes(dn, np.zeros_like(valid)) == 0.0)
+
+
+def test_depth_separates_equal_colours() -> None:
+    rng = np.random.default_rng(0)
+    img = np.clip(120 + rng.normal(0, 2, (60, 80, 3)), 0, 255).astype(np.uint8)
+    depth = np.full((60, 80), 2.0, np.float32)
+    depth[:, 40:] = 4.0
+    cfg = BdConfig(work_width=80)
+    lab_d = bd.segment_rgbd(img, depth, cfg)
+    lab_c = bd.segment_rgbd(img, None, cfg)
+    assert lab_c.max() == 0  # colour-only: one region
+    assert set(np.unique(lab_d[:, :39])).isdisjoint(np.unique(lab_d[:, 41:]))
+
+
+def test_depth_holes_do_not_split_uniform_region() -> None:
+    img = np.full((60, 80, 3), 100, np.uint8)
+    img[:, 40:] = (20, 20, 200)
+    depth = np.full((60, 80), 2.0, np.float32)
+    depth[:, 40:] = 2.2
+    depth[20:40, 10:30] = np.nan  # hole inside the left half
+    depth[25:35, 35:45] = np.nan  # hole straddling the colour edge
+    labels = bd.segment_rgbd(img, depth, BdConfig(work_width=80))
+    assert np.unique(labels[:, :38]).size == 1
+    assert np.unique(labels[:, 42:]).size == 1
+    assert labels[0, 0] != labels[0, 79]
+
+
+# ------------------------------------------------------------------------------- full model
+
+
+@pytest.mark.parametrize('shape', [(240, 320), (233, 347)])
+def test_compute_saliency_outputs(shape: tuple[int, int]) -> None:
+    img, depth, _ = make_scene(0, *shape)
+    res = compute_saliency(img, depth)
+    h, w = img.shape[:2]
+    assert res.saliency.shape == (h, w) and res.saliency.dtype == np.float32
+    assert res.labels.shape == (h, w) and res.labels.dtype == np.int32
+    assert 0.0 <= res.saliency.min() and res.saliency.max() == pytest.approx(1.0)
+    r = res.region_scores.size
+    assert np.array_equal(np.unique(res.labels), np.arange(r))
+    np.testing.assert_array_equal(res.saliency, res.region_scores[res.labels])
+    scores = [f.score for f in res.attention]
+    assert scores == sorted(scores, reverse=True)
+    assert [f.rank for f in res.attention] == list(range(1, len(scores) + 1))
+    cfg = BdConfig()
+    for f in res.attention:
+        assert f.area_px >= cfg.min_region_area_frac * h * w and f.score >= cfg.min_saliency
+        assert f.area_px == int(np.count_nonzero(res.labels == f.label))
+        x, y, bw, bh = f.bbox_xywh
+        assert x <= f.centroid_xy[0] <= x + bw and y <= f.centroid_xy[1] <= y + bh
+        ys, xs = np.nonzero(res.labels == f.label)
+        assert f.centroid_xy == pytest.approx((xs.mean(), ys.mean()))
+        assert (x, y, bw, bh) == (xs.min(), ys.min(), xs.max() - xs.min() + 1,
+                                  ys.max() - ys.min() + 1)
+
+
+@pytest.mark.parametrize('seed', [0, 1, 2])
+def test_full_model_ranks_object_first_and_beats_rs_only(seed: int) -> None:
+    img, depth, obj = make_scene(seed)
+    full = compute_saliency(img, depth, BdConfig.variant('full'))
+    rs = compute_saliency(img, depth, BdConfig.variant('rs_only'))
+    first = full.attention[0]
+    assert np.mean(obj[full.labels == first.label]) > 0.95
+    assert first.area_px > 0.7 * obj.sum()
+    assert np.hypot(first.centroid_xy[0] - 0.55 * 320, first.centroid_xy[1] - 0.55 * 240) < 5
+    assert mae(full.saliency, obj) < mae(rs.saliency, obj) - 0.05
+    assert adaptive_prf(full.saliency, obj)[2] > adaptive_prf(rs.saliency, obj)[2] + 0.05
+    # The distinctive border strip is suppressed by the background distribution.
+    strip = np.zeros_like(obj)
+    strip[:24, :192] = True
+    assert full.saliency[strip].mean() < 0.5 * rs.saliency[strip].mean()
+
+
+def test_ablation_maps() -> None:
+    img, depth, _ = make_scene(1)
+    full = compute_saliency(img, depth)
+    rs = compute_saliency(img, depth, BdConfig.variant('rs_only'))
+    bo = compute_saliency(img, depth, BdConfig.variant('bd_only'))
+    assert full.rs is not None and full.bd is not None
+    np.testing.assert_array_equal(rs.labels, full.labels)
+    np.testing.assert_allclose(rs.region_scores, full.rs, atol=1e-6)
+    comb = full.rs * np.exp(-2.5 * full.bd)
+    comb = (comb - comb.min()) / (comb.max() - comb.min())
+    np.testing.assert_allclose(full.region_scores, comb, atol=1e-5)
+    e = np.exp(-2.5 * full.bd)
+    np.testing.assert_allclose(bo.region_scores, (e - e.min()) / (e.max() - e.min()), atol=1e-5)
+
+
+@pytest.mark.parametrize('seed', [0, 1])
+def test_depth_holes_handled(seed: int) -> None:
+    img, depth, obj = make_scene(seed, holes=True)
+    assert np.isnan(depth).any()
+    res = compute_saliency(img, depth)
+    assert np.isfinite(res.saliency).all()
+    assert np.mean(obj[res.labels == res.attention[0].label]) > 0.95
+    assert res.attention[0].area_px > 0.7 * obj.sum()
+    all_nan = compute_saliency(img, np.full(depth.shape, np.nan, np.float32))
+    no_depth = compute_saliency(img, None)
+    np.testing.assert_array_equal(all_nan.labels, no_depth.labels)
+    assert np.isfinite(all_nan.saliency).all()
+
+
+def test_depth_unit_and_orientation_invariance() -> None:
+    img, depth, _ = make_scene(2)
+    a = compute_saliency(img, depth)
+    b = compute_saliency(img, depth * 1000.0)  # millimetres
+    np.testing.assert_array_equal(a.labels, b.labels)
+    # 8-bit relative depth (smaller = nearer), as the RGB-D SOD sets: still finds the object.
+    d8 = np.clip((depth - 1.0) / 2.0 * 254.0, 0, 254).astype(np.uint8).astype(np.float32) + 1.0
+    c = compute_saliency(img, d8)
+    assert c.attention and c.attention[0].area_px > 1500
+
+
+def test_full_resolution_without_working_downsample() -> None:
+    img, depth, obj = make_scene(0, h=90, w=120)
+    res = compute_saliency(img, depth, BdConfig(work_width=120, seg_min_size=10))
+    assert res.saliency.shape == (90, 120)
+    assert np.mean(obj[res.labels == res.attention[0].label]) > 0.9
+
+
+def test_input_validation() -> None:
+    img, depth, _ = make_scene(0, h=60, w=80)
+    with pytest.raises(ValueError):
+        compute_saliency(img.astype(np.float32), depth)
+    with pytest.raises(ValueError):
+        compute_saliency(img, depth[:10])
+
+
+def test_speed_640x480_loose() -> None:
+    import time
+    img, depth, _ = make_scene(0, h=480, w=640)
+    compute_saliency(img, depth)
+    ts = []
+    for _ in range(3):
+        t0 = time.perf_counter()
+        compute_saliency(img, depth)
+        ts.append(time.perf_counter() - t0)
+    assert np.median(ts) < 0.5  # target is <= 50 ms; loose bound for slow CI machines
+
+
+@pytest.mark.skipif(not DEV.is_dir(), reason='rgbd_sod_dev not available')
+def test_dev_set_full_beats_rs_only() -> None:
+    import cv2
+    pairs: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {'full': [], 'rs_only': []}
+    for p in sorted(DEV.glob('*_rgb.png')):
+        name = p.name[:-len('_rgb.png')]
+        bgr = cv2.imread(str(p))
+        d8 = cv2.imread(str(DEV / f'{name}_depth.png'), cv2.IMREAD_GRAYSCALE)
+        gt = cv2.imread(str(DEV / f'{name}_gt.png'), cv2.IMREAD_GRAYSCALE)
+        assert bgr is not None and d8 is not None and gt is not None
+        depth = d8.astype(np.float32) + 1.0
+        for v in pairs:
+            pairs[v].append((compute_saliency(bgr, depth, BdConfig.variant(v)).saliency, gt))
+    full = evaluate_dataset(pairs['full'])
+    rs = evaluate_dataset(pairs['rs_only'])
+    assert full['mae'] < rs['mae']
+    assert full['f_adaptive'] > rs['f_adaptive']

@@ -1,0 +1,337 @@
+"""Tests of sdp_ros.data.bags (rosbag2 MCAP read/write, ground truth) and sdp_ros.data.bag_gen."""
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from sdp_ros.data import bag_gen, bags
+from sdp_ros.data.synth_common import SynthCamera
+from sdp_ros.tools import testing
+
+CAM = SynthCamera(32, 24, 30.0, 31.0, 15.5, 11.5, 'cam_optical', 0.12)
+T0 = 1_700_000_000_123_456_789
+
+
+def _sha_tree(path: Path) -> dict[str, str]:
+    return {p.name: hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(path.iterdir()) if p.is_file()}
+
+
+def _msgs(path: Path) -> dict[str, list]:
+    out: dict[str, list] = {}
+    for topic, msgtype, t, data in bags.read_messages(path):
+        out.setdefault(topic, []).append((t, bags.deserialize(data, msgtype)))
+    return out
+
+
+@pytest.mark.timeout(60)
+def test_round_trip_every_message_type(tmp_path: Path) -> None:
+    rng = np.random.default_rng(0)
+    bgra = rng.integers(0, 256, (24, 32, 4), dtype=np.uint8)
+    rgb = rng.integers(0, 256, (24, 32, 3), dtype=np.uint8)
+    depth = rng.uniform(0.3, 9.0, (24, 32)).astype(np.float32)
+    depth[3, 4] = np.nan
+    mono16 = rng.integers(0, 65535, (24, 32), dtype=np.uint16)
+    mono8 = rng.integers(0, 256, (24, 32), dtype=np.uint8)
+    disp = rng.uniform(1.0, 40.0, (24, 32)).astype(np.float32)
+    disp[0, :5] = 0.0
+    with bags.BagWriter(tmp_path / 'b') as w:
+        w.write_image('/bgra', bgra, 'bgra8', T0, 'f1')
+        w.write_image('/rgb', rgb, 'rgb8', T0, 'f1')
+        w.write_image('/depth', depth, '32FC1', T0 + 1, 'f2')
+        w.write_image('/m16', mono16, 'mono16', T0 + 2, 'f3')
+        w.write_image('/m8', mono8, 'mono8', T0 + 2, 'f3')
+        w.write_camera_info('/info', CAM, T0 + 3)
+        w.write_disparity('/disp', disp, CAM, T0 + 4, min_disparity=0.5, max_disparity=64.0,
+                          delta_d=1 / 16, valid_window=(1, 2, 30, 20))
+        w.write_clock(T0 + 5)
+    m = _msgs(tmp_path / 'b')
+    assert sorted(m) == sorted(['/bgra', '/rgb', '/depth', '/m16', '/m8', '/info', '/disp',
+                                '/clock'])
+    t, img = m['/bgra'][0]
+    assert t == T0 and bags.stamp_to_ns(img.header.stamp) == T0 and img.header.frame_id == 'f1'
+    assert img.encoding == 'bgra8' and img.step == 32 * 4
+    np.testing.assert_array_equal(bags.image_to_array(img), bgra)
+    np.testing.assert_array_equal(bags.color_to_bgr(img), bgra[:, :, :3])
+    np.testing.assert_array_equal(bags.color_to_bgr(m['/rgb'][0][1]), rgb[:, :, ::-1])
+    np.testing.assert_array_equal(bags.image_to_array(m['/depth'][0][1]), depth)  # NaN equal
+    np.testing.assert_array_equal(bags.image_to_array(m['/m16'][0][1]), mono16)
+    np.testing.assert_array_equal(bags.image_to_array(m['/m8'][0][1]), mono8)
+    info = m['/info'][0][1]
+    assert (info.width, info.height) == (32, 24) and info.header.frame_id == 'cam_optical'
+    np.testing.assert_allclose(info.k, [30.0, 0, 15.5, 0, 31.0, 11.5, 0, 0, 1])
+    assert info.p[0] == 30.0 and info.p[5] == 31.0 and info.p[10] == 1.0
+    d = m['/disp'][0][1]
+    # DisparityImage fields are float32
+    assert (d.f, d.min_disparity, d.max_disparity, d.delta_d) == (30.0, 0.5, 64.0, 1 / 16)
+    assert d.t == pytest.approx(0.12, rel=1e-6)
+    assert (d.valid_window.x_offset, d.valid_window.y_offset, d.valid_window.width,
+            d.valid_window.height) == (1, 2, 30, 20)
+    assert d.image.encoding == '32FC1'
+    np.testing.assert_array_equal(bags.image_to_array(d.image), disp)
+    assert bags.stamp_to_ns(m['/clock'][0][1].clock) == T0 + 5
+    info2 = bags.bag_info(tmp_path / 'b')
+    assert info2.message_count == 8 and info2.start_ns == T0
+    assert info2.topics['/disp'] == 'stereo_msgs/msg/DisparityImage'
+    # storage is MCAP with zstd chunks, rosbag2 version 9
+    meta = (tmp_path / 'b' / 'metadata.yaml').read_text()
+    assert 'storage_identifier: mcap' in meta and 'version: 9' in meta
+    mcap = (tmp_path / 'b' / 'b.mcap').read_bytes()
+    assert mcap.startswith(b'\x89MCAP0\r\n') and b'zstd' in mcap
+
+
+def test_image_msg_validation() -> None:
+    with pytest.raises(ValueError, match='dtype'):
+        bags.image_msg(np.zeros((2, 2), np.float64), '32FC1', 0, 'f')
+    with pytest.raises(ValueError, match='channel'):
+        bags.image_msg(np.zeros((2, 2, 3), np.uint8), 'bgra8', 0, 'f')
+    with pytest.raises(ValueError, match='encoding'):
+        bags.image_msg(np.zeros((2, 2), np.uint8), 'yuv422', 0, 'f')
+
+
+def test_disparity_to_depth() -> None:
+    d = np.array([[0.0, -1.0, np.nan, np.inf], [0.5, 1.0, 8.4, 84.0]], np.float32)
+    z = bags.disparity_to_depth(d, 700.0, 0.12, min_disparity=0.5)
+    assert np.isnan(z[0]).all() and np.isnan(z[1, 0])  # holes and d <= min_disparity
+    np.testing.assert_allclose(z[1, 1:], [84.0, 10.0, 1.0], rtol=1e-6)
+
+
+def test_ground_truth_sidecar_round_trip(tmp_path: Path) -> None:
+    path = testing.make_tiny_bag(tmp_path / 'tiny_desk', style='bumblebee', n_frames=3)
+    gt = bags.read_ground_truth(path)
+    raw = json.loads((path / bags.GT_FILENAME).read_text())
+    assert raw['format'] == bags.GT_FORMAT and gt.style == 'bumblebee'
+    assert gt.topics['salient_mask'] == bags.GT_SALIENT_TOPIC
+    cam, frames = testing.tiny_scene(3, 0, 64, 48, 15.0, 1_000_000_000, 'bumblebee')
+    assert gt.camera.fx == cam.fx and gt.camera.width == 64
+    expected = list(frames)
+    assert gt.stamps == [f.stamp_ns for f in expected]
+    for f in expected:
+        ft = gt.frames[f.stamp_ns]
+        assert [o.to_json() for o in ft.objects] == [o.to_json() for o in f.objects]
+        assert ft.meta == f.meta
+    # iter_frames joins bag messages and sidecar, converts disparity to depth
+    got = list(bags.iter_frames(path))
+    assert [g.stamp_ns for g in got] == [f.stamp_ns for f in expected]
+    for g, f in zip(got, expected, strict=True):
+        np.testing.assert_array_equal(g.color_bgr, f.color_bgr)
+        np.testing.assert_array_equal(g.instance_mask, f.instance_mask)
+        np.testing.assert_array_equal(g.salient_mask, f.salient_mask)
+        np.testing.assert_array_equal(g.disparity_px, f.disparity_px)
+        valid = f.disparity_px > 0
+        np.testing.assert_allclose(g.depth_m[valid], cam.fx * 0.12 / f.disparity_px[valid],
+                                   rtol=1e-6)
+        assert np.isnan(g.depth_m[~valid]).all()
+        assert g.intrinsics.fx == cam.fx and g.intrinsics.baseline_m == 0.12
+        assert [o.instance_id for o in g.objects] == [o.instance_id for o in f.objects]
+
+
+def test_zed_style_iter_frames(tmp_path: Path) -> None:
+    path = testing.make_tiny_bag(tmp_path / 'tiny_zed', style='zed', n_frames=2)
+    info = bags.bag_info(path)
+    assert info.topics[bags.ZED_TOPICS['color']] == 'sensor_msgs/msg/Image'
+    assert bags.GT_SALIENT_TOPIC not in info.topics
+    assert 'salient_mask' not in bags.read_ground_truth(path).topics
+    _, frames = testing.tiny_scene(2, 0, 64, 48, 15.0, 1_000_000_000, 'zed')
+    for g, f in zip(bags.iter_frames(path), frames, strict=True):
+        np.testing.assert_array_equal(g.color_bgr, f.color_bgr)
+        np.testing.assert_array_equal(g.depth_m, f.depth_m)
+        assert g.salient_mask is None and g.disparity_px is None
+    m = _msgs(path)
+    img = m[bags.ZED_TOPICS['color']][0][1]
+    assert img.encoding == 'bgra8' and img.header.frame_id == 'tiny_optical'
+    assert bags.image_to_array(img)[:, :, 3].min() == 255
+    assert m[bags.ZED_TOPICS['depth']][0][1].encoding == '32FC1'
+    assert m[bags.GT_INSTANCE_TOPIC][0][1].encoding == 'mono16'
+    # every topic of a frame carries the same header stamp
+    for topic in (bags.ZED_TOPICS['depth_info'], bags.GT_INSTANCE_TOPIC):
+        assert [bags.stamp_to_ns(x.header.stamp) for _, x in m[topic]] == \
+            [bags.stamp_to_ns(x.header.stamp) for _, x in m[bags.ZED_TOPICS['color']]]
+
+
+def test_regeneration_is_bit_identical(tmp_path: Path) -> None:
+    a = testing.make_tiny_bag(tmp_path / 'x' / 'same', style='bumblebee', n_frames=3)
+    b = testing.make_tiny_bag(tmp_path / 'y' / 'same', style='bumblebee', n_frames=3)
+    ha, hb = _sha_tree(a), _sha_tree(b)
+    assert sorted(ha) == ['ground_truth.json', 'metadata.yaml', 'same.mcap']
+    assert ha == hb
+    # replacing an existing bag works and stays identical; the .partial dir is cleaned up
+    testing.make_tiny_bag(a, style='bumblebee', n_frames=3)
+    assert _sha_tree(a) == ha and not (tmp_path / 'x' / 'same.partial').exists()
+    # different content -> different bytes (the hash check can fail)
+    c = testing.make_tiny_bag(tmp_path / 'z' / 'same', style='bumblebee', n_frames=3, seed=1)
+    assert _sha_tree(c)['same.mcap'] != ha['same.mcap']
+
+
+def test_write_sequence_refuses_non_bag(tmp_path: Path) -> None:
+    (tmp_path / 'precious').mkdir()
+    (tmp_path / 'precious' / 'file.txt').write_text('keep')
+    with pytest.raises(bags.BagError, match='not a bag'):
+        testing.make_tiny_bag(tmp_path / 'precious')
+    assert (tmp_path / 'precious' / 'file.txt').read_text() == 'keep'
+
+
+@pytest.mark.parametrize('damage', ['truncate', 'empty', 'no_metadata', 'missing', 'garbage'])
+def test_bad_bags_raise_bag_error(tmp_path: Path, damage: str) -> None:
+    path = testing.make_tiny_bag(tmp_path / 'bad', n_frames=2)
+    mcap = path / 'bad.mcap'
+    if damage == 'truncate':
+        data = mcap.read_bytes()
+        mcap.write_bytes(data[: len(data) // 2])
+    elif damage == 'empty':
+        mcap.write_bytes(b'')
+    elif damage == 'no_metadata':
+        (path / 'metadata.yaml').unlink()
+    elif damage == 'missing':
+        path = tmp_path / 'nope'
+    else:
+        mcap.write_bytes(b'\x89MCAP0\r\n' + bytes(range(256)) * 10)
+    with pytest.raises(bags.BagError):
+        list(bags.iter_frames(path))
+    with pytest.raises(bags.BagError):
+        bags.bag_info(path)
+
+
+def test_malformed_ground_truth(tmp_path: Path) -> None:
+    path = testing.make_tiny_bag(tmp_path / 'g', n_frames=1)
+    (path / bags.GT_FILENAME).write_text('{"format": "sdp_ros.ground_truth/1"}')
+    with pytest.raises(bags.BagError, match='malformed'):
+        bags.read_ground_truth(path)
+    (path / bags.GT_FILENAME).unlink()
+    with pytest.raises(bags.BagError, match='no ground_truth'):
+        bags.read_ground_truth(path)
+    assert [f.objects for f in bags.iter_frames(path)] == [[]]  # still iterable without GT
+
+
+def test_make_bags_cli_errors_without_traceback(tmp_path: Path) -> None:
+    (tmp_path / 'precious').mkdir()
+    (tmp_path / 'precious' / 'f').write_text('x')
+    r = subprocess.run([sys.executable, '-m', 'sdp_ros.data.bag_gen', '--scene', 'corridor',
+                        '--frames', '1', '--out', str(tmp_path), '--name', 'precious'],
+                       capture_output=True, text=True, timeout=60, cwd=testing.REPO_ROOT)
+    assert r.returncode == 2 and 'not a bag' in r.stderr and 'Traceback' not in r.stderr
+    r = subprocess.run([sys.executable, '-m', 'sdp_ros.data.bag_gen', '--frames', '3'],
+                       capture_output=True, text=True, timeout=60, cwd=testing.REPO_ROOT)
+    assert r.returncode == 2 and '--scene' in r.stderr and 'Traceback' not in r.stderr
+
+
+@pytest.mark.timeout(60)
+@pytest.mark.skipif(not testing.synth_available('synth_zed'), reason='synth_zed not landed')
+def test_make_bags_cli_small_zed(tmp_path: Path) -> None:
+    r = subprocess.run([sys.executable, '-m', 'sdp_ros.data.bag_gen', '--scene', 'outdoor',
+                        '--frames', '2', '--width', '160', '--height', '96', '--out',
+                        str(tmp_path), '--no-progress'],
+                       capture_output=True, text=True, timeout=60, cwd=testing.REPO_ROOT)
+    assert r.returncode == 0, r.stderr
+    path = tmp_path / 'zed_outdoor_2f_160x96'
+    frames = list(bags.iter_frames(path))
+    assert len(frames) == 2 and frames[0].color_bgr.shape == (96, 160, 3)
+    assert frames[0].intrinsics.frame_id == bags.ZED_FRAME_ID
+    assert frames[1].stamp_ns - frames[0].stamp_ns == round(1e9 / 15)
+    assert any(o.category == 'person' for f in frames for o in f.objects)
+    assert frames[0].instance_mask.dtype == np.uint16
+    assert np.isnan(frames[0].depth_m).any() and np.nanmin(frames[0].depth_m) > 0
+
+
+COMMITTED_BUDGET_BYTES = 40_000_000  # 40 MB (decimal, the stricter reading)
+
+
+def test_committed_bags_size_budget_and_validity() -> None:
+    present = [bag_gen.COMMITTED[i] for i in range(len(bag_gen.COMMITTED))
+               if (testing.BAGS_DIR / bag_gen.COMMITTED[i] / 'metadata.yaml').is_file()]
+    if not present:
+        pytest.skip('committed bags not generated yet (sdp-make-bags --out bags/)')
+    total = sum(f.stat().st_size for f in testing.BAGS_DIR.rglob('*') if f.is_file())
+    assert total <= COMMITTED_BUDGET_BYTES, f'bags/ holds {total / 1e6:.1f} MB > 40 MB'
+    for name in present:
+        path = testing.BAGS_DIR / name
+        info = bags.bag_info(path)
+        gt = bags.read_ground_truth(path)
+        color = gt.topics['color']
+        assert info.counts[color] == len(gt.frames) > 0
+        assert info.counts[bags.GT_INSTANCE_TOPIC] == len(gt.frames)
+
+
+def test_committed_desk_bag_has_all_sequences() -> None:
+    path = testing.BAGS_DIR / 'bumblebee_desk'
+    if not (path / 'metadata.yaml').is_file():
+        pytest.skip('bags/bumblebee_desk not generated yet')
+    gt = bags.read_ground_truth(path)
+    seqs = [gt.frames[s].meta.get('sequence') for s in gt.stamps]
+    assert set(seqs) == set(bag_gen.DESK_SEQUENCES)
+    assert gt.topics['salient_mask'] == bags.GT_SALIENT_TOPIC
+    assert bags.bag_info(path).counts[bags.GT_SALIENT_TOPIC] == len(gt.frames)
+
+
+def test_real_stereo_bag(real_stereo_bag: Path) -> None:
+    frames = list(bags.iter_frames(real_stereo_bag))
+    assert frames
+    f = frames[0]
+    assert f.disparity_px is not None and f.depth_m is not None
+    valid = np.isfinite(f.depth_m)
+    assert 0.2 < valid.mean() <= 1.0  # SGBM leaves holes, but most pixels are matched
+    np.testing.assert_allclose(f.depth_m[valid] * f.disparity_px[valid],
+                               f.intrinsics.fx * f.intrinsics.baseline_m, rtol=1e-5)
+    msg = next(bags.deserialize(d, t) for top, t, _, d in bags.read_messages(real_stereo_bag)
+               if top == bags.BUMBLEBEE_TOPICS['disparity'])
+    assert msg.delta_d == pytest.approx(1 / 16) and msg.t > 0 and msg.f > 0
+    assert msg.max_disparity > msg.min_disparity
+
+
+@pytest.mark.timeout(60)
+@pytest.mark.skipif(not (testing.synth_available('synth_zed')
+                         and testing.synth_available('synth_desk')),
+                    reason='synthetic generators not landed')
+def test_synth_bags_bit_identical(tmp_path: Path) -> None:
+    """The real generators + committed zstd level reproduce byte for byte (small sizes)."""
+    hashes = []
+    for run in ('a', 'b'):
+        z = bag_gen.make_zed_bag(tmp_path / run / 'z', 'corridor', n_frames=2, width=160,
+                                 height=96, progress=False, level=bag_gen.COMMITTED_LEVEL)
+        d = bag_gen.make_desk_bag(tmp_path / run / 'd', n_frames=1, width=128, height=96,
+                                  progress=False, level=bag_gen.COMMITTED_LEVEL)
+        hashes.append((_sha_tree(z), _sha_tree(d)))
+    assert hashes[0] == hashes[1]
+    gt = bags.read_ground_truth(tmp_path / 'a' / 'd')
+    assert [gt.frames[s].meta['sequence'] for s in gt.stamps] == list(bag_gen.DESK_SEQUENCES)
+
+
+@pytest.mark.timeout(60)
+@pytest.mark.parametrize('name', bag_gen.COMMITTED)
+def test_committed_bag_matches_generator(name: str) -> None:
+    """First frame of each committed bag == what the generator renders now (stale-bag check:
+    if this fails after a synth_* change, run ``sdp-make-bags --out bags/``)."""
+    path = testing.BAGS_DIR / name
+    if not (path / 'metadata.yaml').is_file():
+        pytest.skip(f'bags/{name} not generated yet')
+    if name.startswith('zed_'):
+        from sdp_ros.data import synth_zed
+        scene = name.split('_', 1)[1]
+        _, frames = synth_zed.generate(scene=scene, n_frames=bag_gen.ZED_FRAMES,
+                                       seed=bag_gen.SEEDS[name], fps=bag_gen.ZED_FPS,
+                                       start_ns=bag_gen.START_NS[name])
+    else:
+        from sdp_ros.data import synth_desk
+        _, frames = synth_desk.generate(sequence=bag_gen.DESK_SEQUENCES[0],
+                                        n_frames=bag_gen.DESK_FRAMES, seed=bag_gen.SEEDS[name],
+                                        fps=bag_gen.DESK_FPS, start_ns=bag_gen.START_NS[name])
+    want = next(iter(frames))
+    got = next(bags.iter_frames(path))
+    assert got.stamp_ns == want.stamp_ns
+    # Colour may differ by one grey level on a few pixels between CPUs: OpenCV and numpy pick
+    # SIMD kernels per CPU (seen: 21 of 2.4 M values, AMD EPYC vs the Intel machine that wrote
+    # the bag). A stale bag differs far more than that.
+    diff = np.abs(got.color_bgr.astype(np.int16) - want.color_bgr.astype(np.int16))
+    assert diff.max() <= 1 and np.count_nonzero(diff) <= 1e-4 * diff.size, \
+        f'{np.count_nonzero(diff)} colour values differ, max {diff.max()}: regenerate the bags'
+    np.testing.assert_array_equal(got.instance_mask, want.instance_mask)
+    # Float fields agree to rounding (1e-15 m between CPUs), everything else exactly.
+    assert [o.to_json() for o in got.objects] == [
+        {k: pytest.approx(v, rel=1e-9) if isinstance(v, float) else v
+         for k, v in o.to_json().items()} for o in want.objects]

@@ -1,0 +1,203 @@
+"""``sdp-evaluate sdp`` (sdp_ros.evaluation.sdp): region statistics and the detector experiment."""
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+import subprocess
+import sys
+
+import cv2
+import numpy as np
+import pytest
+
+from sdp_ros.algorithms.sdp import SdpConfig, rois_to_mask, salient_depth_partitioning
+from sdp_ros.data.frames import EvalFrame, load_frames
+from sdp_ros.data.synth_common import SynthObject
+from sdp_ros.evaluation import cli as evaluate
+from sdp_ros.evaluation import sdp as eval_sdp
+
+REPO = Path(__file__).resolve().parents[2]
+MOSD = REPO.parent / 'shared' / 'data' / 'mosd_dev'
+
+
+def _run(argv: list[str], capsys) -> dict:
+    assert evaluate.main(argv) == 0
+    out = capsys.readouterr().out.strip().splitlines()
+    assert len(out) == 1  # --json: exactly one JSON object on stdout
+    return json.loads(out[0])
+
+
+def _in01(v) -> bool:
+    return v is not None and 0.0 <= v <= 1.0
+
+
+# ------------------------------------------------------------------------------ helpers
+def test_boxes_inside_and_coverage() -> None:
+    rois = [(10, 10, 50, 50), (100, 0, 20, 20)]
+    boxes = np.array([[10, 10, 50, 50], [20, 20, 5, 5], [55, 20, 10, 10], [100, 0, 21, 5]])
+    assert eval_sdp.boxes_inside(boxes, rois).tolist() == [True, True, False, False]
+    assert eval_sdp.boxes_inside(boxes, []).tolist() == [False] * 4
+    mask = rois_to_mask(rois, (80, 200))
+    cov = eval_sdp.box_coverage(boxes, mask)
+    np.testing.assert_allclose(cov, [1.0, 1.0, 0.5, 20 / 21])
+
+
+def test_to_person_boxes() -> None:
+    win = np.array([[100, 200, 64, 128]])
+    assert eval_sdp.to_person_boxes(win, 'hog').tolist() == [[113, 216, 38, 96]]
+    assert eval_sdp.to_person_boxes(win, 'hog', 'window').tolist() == win.tolist()
+    with pytest.raises(ValueError):
+        eval_sdp.to_person_boxes(win, 'hog', 'bogus')
+
+
+def test_frame_ground_truth_bag_people_only_visible_and_in_range() -> None:
+    objs = [SynthObject(1, 'person', (0, 0, 10, 20), 5.0, 1.0),
+            SynthObject(2, 'person', (5, 5, 10, 20), 14.0, 1.0),   # beyond 13 m
+            SynthObject(3, 'person', (9, 9, 10, 20), 4.0, 0.2),    # mostly occluded
+            SynthObject(4, 'clutter', (1, 1, 5, 5), 3.0, 1.0)]     # not a person
+    f = EvalFrame('x', np.zeros((30, 30, 3), np.uint8), np.ones((30, 30), np.float32), None,
+                  None, None, [o.bbox_xywh for o in objs[:3]], [5.0, 14.0, 4.0], True,
+                  {'objects': objs})
+    assert eval_sdp.frame_ground_truth(f, 13.0, 0.5).tolist() == [[0, 0, 10, 20]]
+    assert len(eval_sdp.frame_ground_truth(f, None, 0.0)) == 3
+
+
+# ------------------------------------------------------------------------------ frames folder
+def _write_folder(root: Path) -> None:
+    """Three 320x240 frames: a red box at 2 m before a 5 m wall; the wall alone; a red box at
+    15 m (beyond the 13 m range) before a 20 m wall."""
+    root.mkdir(parents=True, exist_ok=True)
+    (root / 'intrinsics.json').write_text(json.dumps(
+        {'width': 320, 'height': 240, 'fx': 250.0, 'fy': 250.0, 'cx': 159.5, 'cy': 119.5,
+         'depth_scale_m_per_unit': 0.001}))
+    rng = np.random.default_rng(3)
+    for name, obj_z, wall_z in (('f0', 2.0, 5.0), ('f1', None, 5.0), ('f2', 15.0, 19.0)):
+        rgb = (np.full((240, 320, 3), 120) + rng.integers(-5, 5, (240, 320, 3))).astype(np.uint8)
+        depth = np.full((240, 320), wall_z * 1000, np.uint16)
+        lab = np.ones((240, 320), np.uint8)
+        if obj_z is not None:
+            rgb[62:182, 122:182] = (0, 0, 255)  # edges not on the 5 px patch grid
+            depth[62:182, 122:182] = int(obj_z * 1000)
+            lab[62:182, 122:182] = 2
+        cv2.imwrite(str(root / f'{name}_rgb.png'), rgb)
+        cv2.imwrite(str(root / f'{name}_depth_mm.png'), depth)
+        cv2.imwrite(str(root / f'{name}_label_objects.png'), lab)
+
+
+class RedBoxDetector:
+    """Stub detector: the bounding boxes of pure-red connected regions."""
+
+    window = (16, 16)
+
+    def detect(self, bgr: np.ndarray):
+        m = ((bgr[:, :, 2] > 200) & (bgr[:, :, 1] < 50) & (bgr[:, :, 0] < 50)).astype(np.uint8)
+        n, _, st, _ = cv2.connectedComponentsWithStats(m)
+        boxes = np.array([st[i, :4] for i in range(1, n) if st[i, 4] >= 50],
+                         dtype=np.int32).reshape(-1, 4)
+        return boxes, np.ones(boxes.shape[0])
+
+
+def test_frames_folder_recall_pixels_and_acc(tmp_path, capsys, monkeypatch) -> None:
+    root = tmp_path / 'frames'
+    _write_folder(root)
+    monkeypatch.setattr(eval_sdp, 'make_detector', lambda name: RedBoxDetector())
+    res = _run(['sdp', '--frames', str(root), '--json', '--detectors', 'hog', '--rhos', '5',
+                '--margins', '8', '--min-size', '16', '16', '--box-mode', 'window',
+                '--repeats', '1', '--out', str(tmp_path / 'out')], capsys)
+    assert res['frames'] == 3
+    assert res['gt_objects'] == 1  # the 15 m box is beyond the 13 m range
+    assert res['object_recall'] == 1.0
+    # pixels_kept = mean share of ROI pixels, recomputed independently
+    cfg = SdpConfig(min_width_px=16, min_height_px=16, margin_px=8)
+    kept = [rois_to_mask(salient_depth_partitioning(f.depth_m, cfg), f.depth_m.shape).mean()
+            / 255 for f in load_frames(frames=root)]
+    assert kept[1] == 0.0 and 0 < kept[0] < 0.5
+    assert res['pixels_kept'] == pytest.approx(np.mean(kept), abs=1e-6)
+    hog = res['detectors']['hog']
+    # f0: 1 TP; f1: no GT, no prediction -> TN; f2: GT and prediction beyond 13 m -> TN.
+    assert hog['baseline']['counts'] == {'tp': 1, 'fp': 0, 'fn': 0, 'tn': 2}
+    assert hog['baseline']['acc'] == 1.0
+    (row,) = hog['sdp']
+    assert (row['rho'], row['margin_px']) == (5, 8)
+    assert row['counts'] == {'tp': 1, 'fp': 0, 'fn': 0, 'tn': 2}
+    assert row['acc_diff_points'] == 0.0
+    assert len(row['acc_vs_iou']) == len(res['deltas']) == 9
+    assert row['speed_ratio'] > 0
+    for name in ('sdp_fig2_time.png', 'sdp_fig3_accuracy.png'):
+        assert (tmp_path / 'out' / name).stat().st_size > 1000
+    assert json.loads((tmp_path / 'out' / 'sdp.json').read_text())['frames'] == 3
+
+
+def test_frames_folder_flat_depth_keeps_nothing(tmp_path, capsys) -> None:
+    root = tmp_path / 'flat'
+    root.mkdir()
+    cv2.imwrite(str(root / 'a_rgb.png'), np.full((120, 160, 3), 100, np.uint8))
+    cv2.imwrite(str(root / 'a_depth_mm.png'), np.full((120, 160), 3000, np.uint16))
+    lab = np.ones((120, 160), np.uint8)
+    lab[10:30, 10:30] = 2  # an "object" without any depth edge
+    cv2.imwrite(str(root / 'a_label_objects.png'), lab)
+    res = _run(['sdp', '--frames', str(root), '--json', '--no-detectors'], capsys)
+    assert res['frames'] == 1 and res['gt_objects'] == 1
+    assert res['object_recall'] == 0.0 and res['pixels_kept'] == 0.0
+    assert 'detectors' not in res
+
+
+# ------------------------------------------------------------------------------ bags
+@pytest.mark.timeout(120)
+def test_bag_quick_and_detector_sections(bag_dir, capsys) -> None:
+    bag = bag_dir('zed_corridor')
+    quick = _run(['sdp', '--bag', str(bag), '--json', '--no-detectors', '--limit', '2',
+                  '--rhos', '1', '5', '--margins', '0', '64'], capsys)
+    for key in ('object_recall', 'pixels_kept', 'object_coverage'):
+        assert _in01(quick[key]), key
+    assert quick['frames'] == 2 and 'detectors' not in quick
+    assert {(r['rho'], r['margin_px']) for r in quick['regions']} == {
+        (1, 0), (1, 64), (5, 0), (5, 64)}
+    by = {(r['rho'], r['margin_px']): r for r in quick['regions']}
+    # A margin only adds context: more pixels, recall never lower.
+    assert by[(5, 64)]['pixels_kept'] >= by[(5, 0)]['pixels_kept']
+    if by[(5, 0)]['object_recall'] is not None:
+        assert by[(5, 64)]['object_recall'] >= by[(5, 0)]['object_recall']
+    res = _run(['sdp', '--bag', str(bag), '--json', '--detectors', 'hog', '--rhos', '5',
+                '--limit', '2', '--repeats', '1'], capsys)
+    assert res['frames'] == 2
+    assert set(res['detectors']) == {'hog'}
+    hog = res['detectors']['hog']
+    base = hog['baseline']
+    assert base['cumulative_time_s'] > 0 and base['median_time_ms'] > 0
+    assert len(base['acc_vs_iou']) == 9 and all(_in01(v) for v in base['acc_vs_iou'])
+    (row,) = hog['sdp']
+    assert row['rho'] == 5 and row['margin_px'] == 0
+    for key in ('cumulative_time_s', 'detector_time_s', 'median_time_ms', 'speed_ratio',
+                'acc', 'acc_diff_points', 'acc_vs_iou', 'counts'):
+        assert key in row, key
+    assert _in01(row['acc']) and _in01(base['acc'])
+    assert row['acc_diff_points'] == pytest.approx(100 * (row['acc'] - base['acc']), abs=1e-3)
+    assert row['cumulative_time_s'] >= row['detector_time_s']
+    assert res['paper_check'][0]['rho'] == 5
+
+
+def test_cli_subprocess_prints_one_json(bag_dir) -> None:
+    bag = bag_dir('zed_outdoor')
+    out = subprocess.run([sys.executable, '-m', 'sdp_ros.evaluation.cli', 'sdp', '--bag', str(bag),
+                          '--json', '--no-detectors', '--limit', '1'], capture_output=True,
+                         text=True, cwd=str(REPO), timeout=120, check=True)
+    res = json.loads(out.stdout)
+    assert res['frames'] == 1 and _in01(res['pixels_kept'])
+
+
+def test_bad_arguments_rejected(tmp_path) -> None:
+    args = argparse.Namespace(rhos=[30], sdp_rho=5, margins=[0], deltas=[0.5], repeats=1)
+    with pytest.raises(ValueError):
+        eval_sdp.run(args, iter(()))
+
+
+@pytest.mark.skipif(not MOSD.is_dir(), reason='../shared/data/mosd_dev not available')
+@pytest.mark.timeout(120)
+def test_mosd_dev_region_statistics(capsys) -> None:
+    res = _run(['sdp', '--frames', str(MOSD), '--json', '--no-detectors', '--limit', '10'],
+               capsys)
+    assert res['frames'] == 10 and res['gt_objects'] > 0
+    assert _in01(res['object_recall']) and _in01(res['pixels_kept'])
+    assert res['pixels_kept'] > 0  # the table edge against the removed floor is salient

@@ -1,0 +1,409 @@
+"""Tests of sdp_ros.messages.image_io: every encoding, padding, byte order, validation, writing."""
+from __future__ import annotations
+
+import math
+import time
+
+from builtin_interfaces.msg import Time
+import cv2
+import numpy as np
+import pytest
+from rosbags.image import message_to_cvimage
+from sensor_msgs.msg import CameraInfo, Image
+from std_msgs.msg import Header
+from stereo_msgs.msg import DisparityImage
+
+from sdp_ros.messages import image_io
+from sdp_ros.messages.image_io import ImageConversionError, Intrinsics
+
+RNG_SEED = 1234
+
+
+def header(frame_id: str = 'cam') -> Header:
+    return Header(stamp=Time(sec=12, nanosec=345), frame_id=frame_id)
+
+
+def make_image(arr: np.ndarray, encoding: str, pad: int = 0, big_endian: bool = False) -> Image:
+    """Build an Image from ``arr`` with ``pad`` junk bytes per row and chosen byte order."""
+    arr = np.asarray(arr)
+    h, w = arr.shape[:2]
+    dt = arr.dtype.newbyteorder('>' if big_endian else '<')
+    rows = np.ascontiguousarray(arr, dtype=dt).reshape(h, -1).view(np.uint8)
+    junk = np.full((h, pad), 0xAB, dtype=np.uint8)
+    data = np.hstack([rows, junk]).tobytes()
+    return Image(header=header(), height=h, width=w, encoding=encoding,
+                 is_bigendian=int(big_endian), step=rows.shape[1] + pad, data=data)
+
+
+def colour_image(h: int = 6, w: int = 8) -> np.ndarray:
+    rng = np.random.default_rng(RNG_SEED)
+    return rng.integers(0, 256, size=(h, w, 3), dtype=np.uint8)
+
+
+# ------------------------------------------------------------------ colour encodings
+
+
+@pytest.mark.parametrize('pad', [0, 5])
+def test_bgr8_rgb8_rgba8_bgra8(pad: int) -> None:
+    bgr = colour_image()
+    rgb = bgr[:, :, ::-1]
+    alpha = np.full(bgr.shape[:2] + (1,), 77, np.uint8)
+    cases = {
+        'bgr8': bgr,
+        'rgb8': rgb,
+        'bgra8': np.concatenate([bgr, alpha], axis=2),
+        'rgba8': np.concatenate([rgb, alpha], axis=2),
+    }
+    for enc, arr in cases.items():
+        out = image_io.image_to_bgr(make_image(arr, enc, pad=pad))
+        assert out.shape == bgr.shape and out.dtype == np.uint8, enc
+        np.testing.assert_array_equal(out, bgr, err_msg=enc)
+        assert out.flags.c_contiguous and out.flags.writeable, enc
+
+
+def test_bgr8_result_is_owned_not_a_view_of_the_message() -> None:
+    bgr = colour_image()
+    msg = make_image(bgr, 'bgr8')
+    assert msg.data.typecode == 'B'  # rclpy's writable array.array
+    out = image_io.image_to_bgr(msg)
+    out[:] = 0
+    np.testing.assert_array_equal(image_io.image_to_bgr(msg), bgr)
+
+
+def test_mono8_replicated_and_mono16_scaled() -> None:
+    grey = np.arange(48, dtype=np.uint8).reshape(6, 8) * 5
+    out = image_io.image_to_bgr(make_image(grey, 'mono8', pad=3))
+    for c in range(3):
+        np.testing.assert_array_equal(out[:, :, c], grey)
+    g16 = (np.arange(48, dtype=np.uint16).reshape(6, 8) * 1365).astype(np.uint16)
+    out16 = image_io.image_to_bgr(make_image(g16, 'mono16', pad=2, big_endian=True))
+    np.testing.assert_array_equal(out16[:, :, 1], (g16 >> 8).astype(np.uint8))
+    np.testing.assert_array_equal(out16[:, :, 0], out16[:, :, 2])
+
+
+def _mosaic(bgr: np.ndarray, pattern: str) -> np.ndarray:
+    """ROS Bayer mosaic: ``pattern`` names the colours of the 2x2 block at the top-left."""
+    index = {'r': 2, 'g': 1, 'b': 0}
+    out = np.zeros(bgr.shape[:2], np.uint8)
+    for k, ch in enumerate(pattern):
+        dy, dx = divmod(k, 2)
+        out[dy::2, dx::2] = bgr[dy::2, dx::2, index[ch]]
+    return out
+
+
+@pytest.mark.parametrize('pattern', ['rggb', 'bggr', 'gbrg', 'grbg'])
+def test_bayer_round_trip_recovers_colour(pattern: str) -> None:
+    # Smooth colour image (distinct R, G, B): bilinear demosaicking must reproduce it in the
+    # interior. A wrong OpenCV code swaps R/B or samples G where R/B is, failing by >> 10.
+    h, w = 32, 40
+    yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
+    bgr = np.stack([40 + 2 * xx, 200 - 3 * yy, 90 + xx + yy], axis=2).astype(np.uint8)
+    msg = make_image(_mosaic(bgr, pattern), f'bayer_{pattern}8', pad=4)
+    out = image_io.image_to_bgr(msg)
+    inner = (slice(2, -2), slice(2, -2))
+    err = np.abs(out[inner].astype(int) - bgr[inner].astype(int))
+    assert err.max() <= 3, (pattern, err.max())
+    # And every wrong code is clearly wrong (the test discriminates).
+    for other in ['rggb', 'bggr', 'gbrg', 'grbg']:
+        if other != pattern:
+            wrong = cv2.cvtColor(_mosaic(bgr, pattern), image_io._BAYER_TO_BGR[f'bayer_{other}8'])
+            assert np.abs(wrong[inner].astype(int) - bgr[inner].astype(int)).max() > 20
+
+
+def test_matches_rosbags_image_for_unpadded_messages() -> None:
+    bgr = colour_image(10, 12)
+    alpha = np.full((10, 12, 1), 255, np.uint8)
+    for enc, arr in {'bgra8': np.concatenate([bgr, alpha], 2), 'rgb8': bgr[:, :, ::-1],
+                     'bayer_rggb8': _mosaic(bgr, 'rggb')}.items():
+        msg = make_image(arr, enc)
+        ref = message_to_cvimage(msg, 'bgr8')
+        np.testing.assert_array_equal(image_io.image_to_bgr(msg), ref, err_msg=enc)
+
+
+def test_image_to_array_is_zero_copy_and_read_only() -> None:
+    bgr = colour_image()
+    alpha = np.zeros((6, 8, 1), np.uint8)
+    msg = make_image(np.concatenate([bgr, alpha], 2), 'bgra8', pad=8)
+    buf = msg.data  # rclpy keeps uint8[] as a writable array.array('B')
+    view = image_io.image_to_array(msg)
+    assert view.shape == (6, 8, 4)
+    assert np.shares_memory(view, np.frombuffer(buf, np.uint8))
+    assert not view.flags.writeable
+    buf[0] = 201  # the view sees the message's bytes
+    assert view[0, 0, 0] == 201
+
+
+# ------------------------------------------------------------------ depth
+
+
+@pytest.mark.parametrize('enc', ['16UC1', 'mono16'])
+@pytest.mark.parametrize('big', [False, True])
+def test_depth_millimetres(enc: str, big: bool) -> None:
+    mm = np.array([[0, 1000, 1500], [65535, 250, 0]], dtype=np.uint16)
+    d = image_io.image_to_depth_m(make_image(mm, enc, pad=2, big_endian=big))
+    assert d.dtype == np.float32 and d.shape == (2, 3)
+    assert np.isnan(d[0, 0]) and np.isnan(d[1, 2])
+    np.testing.assert_allclose(d[0, 1:], [1.0, 1.5], rtol=1e-6)
+    np.testing.assert_allclose(d[1, :2], [65.535, 0.25], rtol=1e-6)
+    capped = image_io.image_to_depth_m(make_image(mm, enc, big_endian=big), max_depth_m=10.0)
+    assert np.isnan(capped[1, 0]) and capped[0, 2] == pytest.approx(1.5)
+
+
+@pytest.mark.parametrize('big', [False, True])
+def test_depth_32fc1_invalid_values(big: bool) -> None:
+    m = np.array([[1.25, np.nan, np.inf, -np.inf], [0.0, -2.0, 3.5, 7.0]], dtype=np.float32)
+    d = image_io.image_to_depth_m(make_image(m, '32FC1', pad=4, big_endian=big))
+    assert d.flags.writeable and d.dtype == np.float32
+    np.testing.assert_array_equal(np.isnan(d), [[False, True, True, True],
+                                                [True, True, False, False]])
+    assert d[0, 0] == np.float32(1.25) and d[1, 3] == np.float32(7.0)
+    d2 = image_io.image_to_depth_m(make_image(m, '32FC1', big_endian=big), max_depth_m=5.0)
+    assert np.isnan(d2[1, 3]) and d2[1, 2] == np.float32(3.5)
+
+
+def test_depth_rejects_colour_and_bad_cap() -> None:
+    with pytest.raises(ImageConversionError, match='not a depth encoding'):
+        image_io.image_to_depth_m(make_image(colour_image(), 'bgr8'))
+    mm = np.ones((2, 2), np.uint16)
+    with pytest.raises(ImageConversionError, match='max_depth_m'):
+        image_io.image_to_depth_m(make_image(mm, '16UC1'), max_depth_m=0.0)
+    with pytest.raises(ImageConversionError, match='depth, not colour'):
+        image_io.image_to_bgr(make_image(mm, '16UC1'))
+
+
+def make_disparity(d: np.ndarray, f: float = 500.0, t: float = 0.12,
+                   min_d: float = 0.0) -> DisparityImage:
+    return DisparityImage(header=header(), image=make_image(d.astype(np.float32), '32FC1', pad=4),
+                          f=f, t=t, min_disparity=min_d, max_disparity=128.0, delta_d=1 / 16)
+
+
+def test_disparity_to_depth_with_holes() -> None:
+    d = np.array([[60.0, 30.0, 0.0, -1.0], [np.nan, np.inf, 4.0, 2.5]], dtype=np.float32)
+    z = image_io.disparity_to_depth_m(make_disparity(d, min_d=3.0))
+    assert z.dtype == np.float32 and z.shape == d.shape
+    np.testing.assert_allclose(z[0, :2], [1.0, 2.0], rtol=1e-6)  # 500 * 0.12 / d
+    assert z[1, 2] == pytest.approx(15.0)
+    # 0, negative, NaN, Inf and below-min_disparity (2.5 < 3) are holes.
+    np.testing.assert_array_equal(np.isnan(z), [[False, False, True, True],
+                                                [True, True, False, True]])
+    # A negative baseline (right-camera convention) gives the same depth.
+    z_neg = image_io.disparity_to_depth_m(make_disparity(d, t=-0.12, min_d=3.0))
+    np.testing.assert_array_equal(z_neg, z)
+    z_cap = image_io.disparity_to_depth_m(make_disparity(d, min_d=3.0), max_depth_m=10.0)
+    assert np.isnan(z_cap[1, 2]) and z_cap[0, 0] == pytest.approx(1.0)
+
+
+def test_disparity_rejects_bad_geometry() -> None:
+    d = np.ones((2, 2), np.float32)
+    for f, t in [(0.0, 0.1), (-5.0, 0.1), (500.0, 0.0), (math.nan, 0.1), (500.0, math.inf)]:
+        with pytest.raises(ImageConversionError):
+            image_io.disparity_to_depth_m(make_disparity(d, f=f, t=t))
+    msg = make_disparity(d)
+    msg.image = make_image(np.ones((2, 2), np.uint16), '16UC1')
+    with pytest.raises(ImageConversionError, match='32FC1'):
+        image_io.disparity_to_depth_m(msg)
+
+
+# ------------------------------------------------------------------ validation
+
+
+def test_truncated_data_rejected_with_sizes_in_message() -> None:
+    msg = make_image(colour_image(), 'bgr8', pad=2)
+    msg.data = bytes(msg.data)[:-1]
+    with pytest.raises(ImageConversionError, match=r"'bgr8'.*expected 156 bytes.*got 155"):
+        image_io.image_to_bgr(msg)
+
+
+def test_trailing_bytes_beyond_step_times_height_are_ignored() -> None:
+    bgr = colour_image()
+    msg = make_image(bgr, 'bgr8')
+    msg.data = bytes(msg.data) + b'\x00' * 7
+    np.testing.assert_array_equal(image_io.image_to_bgr(msg), bgr)
+
+
+def test_absurd_declared_size_rejected_quickly_without_allocating() -> None:
+    msg = Image(height=10**9, width=10**9, encoding='bgra8', step=4 * 10**9, data=b'0123456789')
+    t0 = time.perf_counter()
+    with pytest.raises(ImageConversionError, match='expected 4000000000000000000 bytes'):
+        image_io.image_to_bgr(msg)
+    assert time.perf_counter() - t0 < 0.05
+    msg = Image(height=2**31, width=2**31, encoding='32FC1', step=2**33, data=bytes(10))
+    with pytest.raises(ImageConversionError):
+        image_io.image_to_depth_m(msg)
+
+
+def test_step_too_small_zero_size_and_unknown_encoding() -> None:
+    msg = make_image(colour_image(), 'bgr8')
+    msg.step = 8 * 3 - 1
+    with pytest.raises(ImageConversionError, match='step 23 < width'):
+        image_io.image_to_bgr(msg)
+    empty = Image(height=0, width=8, encoding='bgr8', step=24, data=b'')
+    with pytest.raises(ImageConversionError, match='zero size'):
+        image_io.image_to_bgr(empty)
+    with pytest.raises(ImageConversionError, match='unsupported encoding'):
+        image_io.image_to_array(Image(height=1, width=1, encoding='yuv422', step=2, data=b'ab'))
+    with pytest.raises(ImageConversionError, match='too small to demosaic'):
+        image_io.image_to_bgr(make_image(np.zeros((1, 4), np.uint8), 'bayer_rggb8'))
+
+
+def test_non_integer_sizes_rejected() -> None:
+    class Fake:
+        height, width, step, encoding, is_bigendian, data = 2, -1, 6, 'mono8', 0, bytes(12)
+    with pytest.raises(ImageConversionError, match='width must be >= 0'):
+        image_io.image_to_array(Fake())  # type: ignore[arg-type]
+    Fake.width = 2.0  # type: ignore[assignment]
+    with pytest.raises(ImageConversionError, match='width must be an integer'):
+        image_io.image_to_array(Fake())  # type: ignore[arg-type]
+
+
+# ------------------------------------------------------------------ intrinsics
+
+
+def make_info(fx: float = 500.0, fy: float = 510.0, w: int = 640, h: int = 480) -> CameraInfo:
+    info = CameraInfo(header=header('cam_optical'), width=w, height=h)
+    info.k = [fx, 0.0, 320.5, 0.0, fy, 240.5, 0.0, 0.0, 1.0]
+    info.p = [fx, 0.0, 320.5, 0.0, 0.0, fy, 240.5, 0.0, 0.0, 0.0, 1.0, 0.0]
+    info.d = [0.1, -0.2, 0.0, 0.0, 0.05]
+    info.distortion_model = 'plumb_bob'
+    return info
+
+
+def test_camera_info_to_intrinsics_and_scaled() -> None:
+    intr = image_io.camera_info_to_intrinsics(make_info())
+    assert intr == Intrinsics(500.0, 510.0, 320.5, 240.5, 640, 480, 'cam_optical')
+    half = intr.scaled(0.5, 0.5)
+    assert (half.fx, half.fy, half.cx, half.cy) == (250.0, 255.0, 160.25, 120.25)
+    assert (half.width, half.height) == (320, 240) and half.frame_id == 'cam_optical'
+    np.testing.assert_array_equal(intr.k_matrix()[0], [500.0, 0.0, 320.5])
+    with pytest.raises(ImageConversionError):
+        intr.scaled(0.0, 1.0)
+
+
+@pytest.mark.parametrize('fx, fy', [(0.0, 500.0), (500.0, -1.0), (math.nan, 500.0),
+                                    (500.0, math.inf)])
+def test_camera_info_bad_focal_rejected(fx: float, fy: float) -> None:
+    with pytest.raises(ImageConversionError, match='must be finite and > 0'):
+        image_io.camera_info_to_intrinsics(make_info(fx=fx, fy=fy))
+
+
+def test_crop_camera_info_from_info_follows_image_proc() -> None:
+    info = make_info()
+    crop_header = header('cam_optical')
+    out = image_io.crop_camera_info(info, crop_header, 100, 50, 200, 120, 640, 480)
+    assert (out.width, out.height) == (640, 480)  # full sensor size kept
+    assert (out.roi.x_offset, out.roi.y_offset, out.roi.width, out.roi.height) == (
+        100, 50, 200, 120)
+    assert out.roi.do_rectify and (out.binning_x, out.binning_y) == (1, 1)
+    np.testing.assert_array_equal(out.k, info.k)
+    np.testing.assert_array_equal(out.p, info.p)
+    assert list(out.d) == list(info.d) and out.distortion_model == 'plumb_bob'
+    assert out.header == crop_header and out.header is not crop_header
+    full = image_io.crop_camera_info(info, crop_header, 0, 0, 640, 480, 640, 480)
+    assert not full.roi.do_rectify
+    with pytest.raises(ImageConversionError, match='not inside'):
+        image_io.crop_camera_info(info, crop_header, 600, 0, 50, 10, 640, 480)
+    with pytest.raises(ImageConversionError, match='not inside'):
+        image_io.crop_camera_info(info, crop_header, 0, 0, 0, 10, 640, 480)
+
+
+def test_crop_camera_info_from_intrinsics() -> None:
+    intr = Intrinsics(400.0, 400.0, 319.5, 239.5, 640, 480, 'cam')
+    out = image_io.crop_camera_info(intr, header(), 10, 20, 30, 40, 640, 480)
+    assert list(out.k) == [400.0, 0.0, 319.5, 0.0, 400.0, 239.5, 0.0, 0.0, 1.0]
+    assert list(out.p)[:4] == [400.0, 0.0, 319.5, 0.0] and list(out.d) == [0.0] * 5
+    assert (out.roi.x_offset, out.roi.y_offset, out.roi.width, out.roi.height) == (
+        10, 20, 30, 40)
+    # The crop intrinsics derived from it map a crop pixel back to the same ray.
+    assert image_io.camera_info_to_intrinsics(out).cx - out.roi.x_offset == pytest.approx(309.5)
+
+
+# ------------------------------------------------------------------ writing
+
+
+@pytest.mark.parametrize('enc', ['bgr8', 'rgb8', 'bgra8', 'rgba8'])
+def test_bgr_to_image_round_trip(enc: str) -> None:
+    bgr = colour_image()
+    h = header()
+    msg = image_io.bgr_to_image(bgr, h, encoding=enc)
+    assert msg.encoding == enc and isinstance(msg.header, Header)
+    assert msg.header == h and msg.header is not h  # copied, not restamped
+    assert msg.step == 8 * (4 if enc.endswith('a8') else 3)
+    assert len(msg.data) == msg.step * msg.height
+    np.testing.assert_array_equal(image_io.image_to_bgr(msg), bgr)
+
+
+def test_bgr_to_mono8_and_rejects_wrong_input() -> None:
+    bgr = colour_image()
+    msg = image_io.bgr_to_image(bgr, header(), encoding='mono8')
+    np.testing.assert_array_equal(image_io.image_to_array(msg),
+                                  cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY))
+    with pytest.raises(ImageConversionError, match='uint8'):
+        image_io.bgr_to_image(bgr.astype(np.float32), header())
+    with pytest.raises(ImageConversionError, match='unsupported encoding'):
+        image_io.bgr_to_image(bgr, header(), encoding='bayer_rggb8')
+
+
+def test_mono_float_and_generic_writers_round_trip() -> None:
+    g8 = np.arange(12, dtype=np.uint8).reshape(3, 4)
+    np.testing.assert_array_equal(image_io.image_to_array(image_io.mono8_to_image(g8, None)), g8)
+    g16 = (np.arange(12, dtype=np.uint16).reshape(3, 4) * 5000).astype(np.uint16)
+    m16 = image_io.mono16_to_image(g16, header())
+    assert m16.step == 8
+    np.testing.assert_array_equal(image_io.image_to_array(m16), g16)
+    depth = np.array([[1.5, np.nan], [0.25, 3.0]], dtype=np.float64)
+    mf = image_io.float32_to_image(depth, header())
+    assert mf.encoding == '32FC1' and mf.step == 8
+    out = image_io.image_to_depth_m(mf)
+    np.testing.assert_array_equal(np.isnan(out), np.isnan(depth))
+    np.testing.assert_allclose(out[~np.isnan(out)], [1.5, 0.25, 3.0])
+    # Big-endian input arrays are written in host order with matching is_bigendian.
+    be = g16.astype('>u2')
+    np.testing.assert_array_equal(
+        image_io.image_to_array(image_io.array_to_image(be, '16UC1', None)), g16)
+    with pytest.raises(ImageConversionError, match='expected dtype uint16'):
+        image_io.mono16_to_image(g16.astype(np.int32), None)
+    with pytest.raises(ImageConversionError, match='shape'):
+        image_io.array_to_image(np.zeros((2, 2, 3), np.uint8), 'bgra8', None)
+    with pytest.raises(ImageConversionError, match='zero-size'):
+        image_io.mono8_to_image(np.zeros((0, 3), np.uint8), None)
+    with pytest.raises(ImageConversionError, match='float'):
+        image_io.float32_to_image(g16, None)
+
+
+def test_writer_data_is_bytes_not_array_copy_semantics() -> None:
+    g8 = np.arange(6, dtype=np.uint8).reshape(2, 3)
+    msg = image_io.mono8_to_image(g8, None)
+    g8[:] = 0  # the message does not alias the caller's array
+    np.testing.assert_array_equal(image_io.image_to_array(msg).ravel(), np.arange(6))
+
+
+# ------------------------------------------------------------------ performance
+
+
+def test_720p_bgra8_conversion_is_fast() -> None:
+    rng = np.random.default_rng(RNG_SEED)
+    bgra = rng.integers(0, 256, size=(720, 1280, 4), dtype=np.uint8)
+    msg = make_image(bgra, 'bgra8')
+    image_io.image_to_bgr(msg)
+    n = 20
+    t0 = time.perf_counter()
+    for _ in range(n):
+        out = image_io.image_to_bgr(msg)
+    per_frame = (time.perf_counter() - t0) / n
+    np.testing.assert_array_equal(out, bgra[:, :, :3])
+    assert per_frame < 0.02, per_frame  # ~1 ms typical; generous bound for loaded CI machines
+
+
+def test_accepts_rosbags_messages_with_ndarray_data() -> None:
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    RbImage = store.types['sensor_msgs/msg/Image']
+    RbHeader = store.types['std_msgs/msg/Header']
+    RbTime = store.types['builtin_interfaces/msg/Time']
+    bgr = colour_image()
+    padded = np.zeros((6, 8 * 3 + 4), np.uint8)
+    padded[:, :24] = bgr.reshape(6, 24)
+    msg = RbImage(header=RbHeader(stamp=RbTime(sec=1, nanosec=2), frame_id='cam'), height=6,
+                  width=8, encoding='bgr8', is_bigendian=0, step=28, data=padded.ravel())
+    np.testing.assert_array_equal(image_io.image_to_bgr(msg), bgr)

@@ -1,0 +1,346 @@
+"""discovery_node: parameters, table / stacked-mask encoding, overlay, live runs on the bags."""
+from __future__ import annotations
+
+from pathlib import Path
+import time
+from typing import Any
+
+import numpy as np
+import pytest
+from sensor_msgs.msg import Image, PointCloud2
+from std_msgs.msg import Header
+
+from sdp_ros.algorithms.discovery import Candidate, DiscoveryConfig, discover_objects
+from sdp_ros.data import bags
+from sdp_ros.evaluation.discovery_metrics import precision_recall_at
+from sdp_ros.messages import image_io, tables, topics
+from sdp_ros.nodes import discovery_node as dn
+from sdp_ros.nodes.rgbd_base import COMMON_PARAMS
+from sdp_ros.tools import testing
+from sdp_ros.tools.testing import stamp_of
+
+REPO = Path(__file__).resolve().parents[2]
+NS = '/d'
+NODE = f'{NS}/discovery_node'
+# recall@10 (box IoU > 0.5, all GT instances) of the live node (M4 + R3), measured
+# (docs/nodes/discovery_node.md): 0.51 on the 6-frame 256x192 desk bag the fixture generates,
+# 0.36 on the committed 24-frame 1024x768 bumblebee_desk. Asserted with margin.
+MIN_RECALL_AT_10 = {'small': 0.40, 'committed': 0.28}
+
+
+def _defaults() -> dict[str, Any]:
+    return {s.name: s.default for s in dn.PARAMS}
+
+
+# --------------------------------------------------------------------------- pure parts
+
+
+def test_yaml_defaults_equal_param_specs() -> None:
+    testing.check_param_file(REPO / 'config' / 'discovery.yaml', 'discovery_node', COMMON_PARAMS,
+                             dn.PARAMS)
+
+
+def test_param_defaults_are_config_defaults() -> None:
+    d = DiscoveryConfig()
+    for spec in dn.PARAMS:
+        assert spec.check(spec.default) is None, spec.name
+        assert spec.description
+        if hasattr(d, spec.name) and spec.name not in ('top_n', 'thresholds',
+                                                       'svm_model_path'):
+            assert getattr(d, spec.name) == spec.default, spec.name
+    cfg = dn.make_discovery_config(_defaults())
+    path = dn.resolve_svm_model_path('')
+    assert Path(path).name == 'discovery_svm.json' and Path(path).is_file()
+    # only top_n (mask bandwidth) and the resolved model path differ from the core defaults
+    assert cfg == DiscoveryConfig(top_n=dn.DEFAULT_TOP_N, svm_model_path=path)
+    assert dn.parse_thresholds('0.6, 0.7') == (0.6, 0.7)
+
+
+def test_svm_path_prefers_installed_share(ros_env) -> None:
+    """A colcon install's share dir is found through the ament index (not sys.prefix)."""
+    share = testing.INSTALL_PREFIX / 'share' / 'sdp_ros' / 'config' / 'discovery_svm.json'
+    if not share.is_file():
+        pytest.skip('no colcon install (tools/setup.sh)')
+    assert Path(dn.resolve_svm_model_path('')).resolve() == share.resolve()
+    assert dn.resolve_svm_model_path('/x/y.json') == '/x/y.json'
+
+
+def test_svm_path_without_ament_environment(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv('AMENT_PREFIX_PATH', raising=False)
+    path = Path(dn.resolve_svm_model_path(''))
+    assert path == REPO / 'config' / 'discovery_svm.json'  # the source tree's
+
+
+@pytest.mark.parametrize('change, word', [
+    ({'thresholds': '0.6,1.5'}, 'thresholds'),
+    ({'thresholds': 'a,b'}, 'thresholds'),
+    ({'overlap': 0.0}, 'overlap'),
+    ({'felz_k': 0.0}, 'felz_k'),
+    ({'vocus2_surround_sigma': 1.0}, 'surround_sigma'),
+    ({'surface_dist_a_m': 0.0}, 'dist_a_m'),
+    ({'svm_model_path': '/nonexistent/model.json'}, 'svm_model_path'),
+])
+def test_make_config_refuses(change: dict[str, Any], word: str) -> None:
+    with pytest.raises(ValueError, match=word):
+        dn.make_discovery_config({**_defaults(), **change})
+
+
+def test_missing_model_is_fine_without_r3(tmp_path: Path) -> None:
+    bad = tmp_path / 'broken.json'
+    bad.write_text('{"not": "a model"}')
+    with pytest.raises(ValueError, match='cannot load'):
+        dn.make_discovery_config({**_defaults(), 'svm_model_path': str(bad)})
+    cfg = dn.make_discovery_config({**_defaults(), 'ranking': 'R1',
+                                    'svm_model_path': '/nonexistent/model.json'})
+    assert cfg.ranking == 'R1'
+
+
+def test_fallback_intrinsics() -> None:
+    assert dn.fallback_intrinsics(640, 480, 0.8) == (512.0, 512.0, 319.5, 239.5)
+
+
+def _toy() -> tuple[np.ndarray, list[Candidate]]:
+    rng = np.random.default_rng(1)
+    h, w = 96, 128
+    img = np.full((h, w, 3), 110, np.uint8) + rng.integers(0, 10, (h, w, 3), np.uint8)
+    depth = np.full((h, w), 1.5, np.float32)
+    img[20:50, 15:45] = (30, 40, 210)
+    depth[20:50, 15:45] = 1.0
+    img[55:85, 70:115] = (200, 140, 20)
+    depth[55:85, 70:115] = 1.1
+    res = discover_objects(img, depth, (100.0, 100.0, 63.5, 47.5),
+                           DiscoveryConfig(top_n=8, ranking='R1'))
+    return img, res.candidates
+
+
+def test_table_and_stacked_masks_round_trip() -> None:
+    img, cands = _toy()
+    assert len(cands) >= 2
+    h, w = img.shape[:2]
+    header = Header(frame_id='cam')
+    header.stamp.sec, header.stamp.nanosec = 12, 345
+    table = tables.encode_table(header, dn.candidate_columns(cands))
+    masks = dn.masks_to_image(dn.stack_masks(cands, (h, w)), w, header)
+    assert (masks.encoding, masks.width, masks.height) == ('mono8', w, len(cands) * h)
+    assert set(np.unique(image_io.image_to_array(masks))) <= {0, 255}
+    cols = tables.decode_table(table)
+    assert list(cols) == [name for name, _ in dn.CANDIDATE_COLUMNS]
+    for name, dtype in dn.CANDIDATE_COLUMNS:
+        assert cols[name].dtype == np.dtype(dtype), name
+    decoded = dn.decode_candidate_masks(table, masks)
+    assert len(decoded) == len(cands)
+    for (rank, score, mask), c, i in zip(decoded, cands, range(len(cands)), strict=True):
+        assert rank == c.rank == i + 1 and score == np.float32(c.score)
+        np.testing.assert_array_equal(mask, c.mask)  # lossless
+        assert tuple(int(cols[k][i]) for k in ('x', 'y', 'width', 'height')) == c.bbox_xywh
+        assert cols['area_px'][i] == c.mask.sum()
+        assert cols['source'][i] == dn.SOURCE_CODES[c.source]
+    # no candidates: an empty table and a zero-height mask image that still decode
+    t0 = tables.encode_table(header, dn.candidate_columns([]))
+    m0 = dn.masks_to_image(dn.stack_masks([], (h, w)), w, header)
+    assert (m0.height, m0.width, len(m0.data)) == (0, w, 0)
+    assert dn.decode_candidate_masks(t0, m0) == []
+    # mismatched frames are refused
+    other = Header(frame_id='cam')
+    other.stamp.sec = 13
+    with pytest.raises(ValueError, match='different frames'):
+        dn.decode_candidate_masks(table, dn.masks_to_image(dn.stack_masks(cands, (h, w)), w,
+                                                           other))
+
+
+def test_overlay_draws_ranked_contours() -> None:
+    img, cands = _toy()
+    out = dn.draw_overlay(img, cands, max_candidates=3)
+    assert out.shape == img.shape and out.dtype == np.uint8
+    assert not np.array_equal(out, img)
+    red = (out[..., 2] > 200) & (out[..., 1] < 60) & (out[..., 0] < 60)
+    c1 = cands[0].mask
+    ring = c1 ^ (np.pad(c1, 1)[2:, 1:-1] & np.pad(c1, 1)[:-2, 1:-1]
+                 & np.pad(c1, 1)[1:-1, 2:] & np.pad(c1, 1)[1:-1, :-2])
+    assert red[ring].mean() > 0.3  # rank 1 contour in red
+    assert np.array_equal(dn.draw_overlay(img, cands, max_candidates=0), img)
+
+
+# --------------------------------------------------------------------------- live node
+
+
+class _Probe:
+    def __init__(self, rt: testing.RosTestContext) -> None:
+        self.rt = rt
+        self.main = {f'{NODE}/candidates': PointCloud2, f'{NODE}/candidate_masks': Image,
+                     f'{NODE}/saliency': Image}
+
+    def collect(self, bag: Path, style: str, with_overlay: bool, rate: float
+                ) -> tuple[testing.OutputCollector, int]:
+        topics_ = dict(self.main)
+        if with_overlay:
+            topics_[f'{NODE}/debug/overlay'] = Image
+        col, n = testing.replay_into_node(self.rt, bag, topics_, topics.STYLE_TOPICS[style],
+                                          rate=rate)
+        # until every frame's outputs arrived, or nothing new came for 5 s (a dropped frame)
+        last = [time.monotonic(), col.count()]
+
+        def done(c: testing.OutputCollector) -> bool:
+            if all(c.count(t) >= n for t in topics_):
+                return True
+            if c.count() != last[1]:
+                last[:] = [time.monotonic(), c.count()]
+            return time.monotonic() - last[0] > 5.0
+        col.wait_for(done, timeout=30.0)
+        self.rt.spin_until(lambda: False, timeout=0.3)
+        return col, n
+
+    def set_params(self, **values: Any) -> Any:
+        return testing.set_parameters(self.rt, NODE, values)
+
+    def get_params(self, *names: str) -> list[Any]:
+        return testing.get_parameters(self.rt, NODE, list(names))
+
+
+def _decode_frames(col: testing.OutputCollector, frame_id: str, size: tuple[int, int]
+                   ) -> dict[int, list[tuple[int, float, np.ndarray]]]:
+    """Per stamp: headers copied, one message per topic, masks lossless and == table rows."""
+    w, h = size
+    per = {t: {stamp_of(m): m for m in col.messages(f'{NODE}/{t}')}
+           for t in ('candidates', 'candidate_masks', 'saliency')}
+    stamps = set(per['candidates'])
+    assert stamps, 'no outputs'
+    for t in per:
+        assert set(per[t]) == stamps, t
+        assert len(col.messages(f'{NODE}/{t}')) == len(stamps), t  # one per frame
+    out = {}
+    for s in sorted(stamps):
+        table, masks, sal = (per[t][s] for t in ('candidates', 'candidate_masks', 'saliency'))
+        for m in (table, masks, sal):
+            assert m.header.frame_id == frame_id
+        assert (sal.encoding, sal.width, sal.height) == ('mono8', w, h)
+        cols = tables.decode_table(table)
+        assert list(cols) == [name for name, _ in dn.CANDIDATE_COLUMNS]
+        n = len(cols['rank'])
+        assert (masks.width, masks.height) == (w, n * h)
+        np.testing.assert_array_equal(cols['rank'], np.arange(1, n + 1))
+        np.testing.assert_array_equal(cols['mask_index'], np.arange(n))
+        assert (np.diff(cols['score']) <= 0).all()
+        assert set(cols['source'].tolist()) <= {1, 2, 3}
+        decoded = dn.decode_candidate_masks(table, masks)
+        assert len(decoded) == n
+        if n:
+            assert set(np.unique(image_io.image_to_array(masks)).tolist()) <= {0, 255}
+        for i, (_, _, mask) in enumerate(decoded):
+            ys, xs = np.nonzero(mask)
+            assert mask.sum() == cols['area_px'][i]
+            assert (xs.min(), ys.min(), xs.max() - xs.min() + 1, ys.max() - ys.min() + 1) == \
+                tuple(int(cols[k][i]) for k in ('x', 'y', 'width', 'height'))
+        out[s] = decoded
+    return out
+
+
+def _stats_from_log(log: str) -> dict[str, int]:
+    return testing.stats_from_log(log, 'discovery_node')
+
+
+def _replay_rate(bag: Path) -> float:
+    """Slower than the node on a loaded machine: ~0.45 s per small frame, ~1.3 s per
+    committed (1024x768 / 1280x720) frame."""
+    gt = bags.read_ground_truth(bag)
+    fps = 1e9 / np.median(np.diff(gt.stamps)) if len(gt.stamps) > 1 else 10.0
+    period = 0.45 if gt.camera.width <= 640 else 1.3
+    return float(1.0 / (fps * period))
+
+
+@pytest.mark.ros
+@pytest.mark.timeout(110)
+def test_discovery_node_on_bumblebee_desk_bag(ros_env, bag_dir) -> None:
+    bag = bag_dir('bumblebee_desk')
+    cam = bags.read_ground_truth(bag).camera
+    truth = {f.stamp_ns: f for f in bags.iter_frames(bag)}
+    args = topics.camera_ros_args('bumblebee') + ['-r', f'__ns:={NS}']
+    with testing.RosTestContext('disc_probe') as rt:
+        probe = _Probe(rt)
+        with testing.NodeProcess('sdp_ros/discovery_node', args=args, namespace=NS,
+                                 graph_node=rt.node) as proc:
+            col, n = probe.collect(bag, 'bumblebee', with_overlay=False,
+                                   rate=_replay_rate(bag))
+            bad_range = probe.set_params(top_n=0)
+            bad_cfg = probe.set_params(overlap=0.0)
+            bad_choice = probe.set_params(method='M9')
+            bad_model = probe.set_params(svm_model_path='/nonexistent/svm.json')
+            bad_pair = probe.set_params(vocus2_center_sigma=9.0)  # > surround 6
+            after_bad = probe.get_params('top_n', 'overlap', 'method', 'svm_model_path',
+                                         'vocus2_center_sigma')
+            good = probe.set_params(ranking='R1', svm_model_path='/nonexistent/svm.json',
+                                    top_n=7)
+            after_good = probe.get_params('ranking', 'top_n')
+        log = proc.output()
+        out = _decode_frames(col, cam.frame_id, (cam.width, cam.height))
+        col.destroy()
+
+    committed = (testing.BAGS_DIR / 'bumblebee_desk') == bag
+    # every processed frame belongs to the bag; small bag: every frame processed
+    assert set(out) <= set(truth)
+    assert len(out) >= (len(truth) if not committed else (len(truth) + 1) // 2), log[-3000:]
+    assert n == len(truth)
+    stats = _stats_from_log(log)
+    assert stats['processed'] == len(out) and stats.get('overlay_published', 0) == 0
+    assert stats.get('dropped_processing_error', 0) == 0
+    assert stats.get('intrinsics_fallback', 0) == 0  # CameraInfo used
+    assert all(len(c) <= dn.DEFAULT_TOP_N for c in out.values())
+    assert any(len(c) >= 10 for c in out.values())
+    # GT objects among the top 10 (box IoU > 0.5, as the paper)
+    stamps = sorted(out)
+    gts = [[truth[s].instance_mask == k for k in np.unique(truth[s].instance_mask) if k > 0]
+           for s in stamps]
+    recall10 = precision_recall_at([[m for _, _, m in out[s]] for s in stamps], gts,
+                                   ks=(10,))[10][1]
+    print(f'recall@10 {recall10:.3f} over {len(out)} of {len(truth)} frames')
+    assert recall10 >= MIN_RECALL_AT_10['committed' if committed else 'small'], recall10
+
+    # parameter updates: refused with the reason, nothing changed; a valid one accepted
+    assert not bad_range[0].successful and 'top_n' in bad_range[0].reason
+    assert not bad_cfg[0].successful and 'overlap' in bad_cfg[0].reason
+    assert not bad_choice[0].successful and 'method' in bad_choice[0].reason
+    assert not bad_model[0].successful and 'svm_model_path' in bad_model[0].reason
+    assert not bad_pair[0].successful and 'sigma' in bad_pair[0].reason
+    assert after_bad == [dn.DEFAULT_TOP_N, 0.3, 'M4', '', 2.0]
+    assert all(r.successful for r in good), [r.reason for r in good]
+    assert after_good == ['R1', 7]
+
+
+@pytest.mark.ros
+@pytest.mark.timeout(110)
+def test_discovery_node_on_zed_bag_overlay_update_fallback(ros_env, bag_dir) -> None:
+    """ZED bag without CameraInfo (fallback intrinsics), overlay subscribed, runtime update."""
+    bag = bag_dir('zed_corridor')
+    cam = bags.read_ground_truth(bag).camera
+    truth = {f.stamp_ns for f in bags.iter_frames(bag)}
+    # the camera's topics except its CameraInfo (the first matching remap rule wins)
+    args = ['-r', 'color/camera_info:=/no_camera_info', '-r', f'__ns:={NS}']
+    args += topics.camera_ros_args('zed')
+    with testing.RosTestContext('disc_probe_zed') as rt:
+        probe = _Probe(rt)
+        with testing.NodeProcess('sdp_ros/discovery_node', args=args, namespace=NS,
+                                 graph_node=rt.node) as proc:
+            good = probe.set_params(method='M1', top_n=5)
+            col, n = probe.collect(bag, 'zed', with_overlay=True, rate=_replay_rate(bag))
+        log = proc.output()
+        out = _decode_frames(col, cam.frame_id, (cam.width, cam.height))
+        tables_ = {stamp_of(m): tables.decode_table(m)
+                   for m in col.messages(f'{NODE}/candidates')}
+        overlays = col.messages(f'{NODE}/debug/overlay')
+    assert all(r.successful for r in good), [r.reason for r in good]
+    committed = (testing.BAGS_DIR / 'zed_corridor') == bag
+    assert set(out) <= truth and n == len(truth)
+    assert len(out) >= (len(truth) if not committed else (len(truth) + 1) // 2), log[-3000:]
+    stats = _stats_from_log(log)
+    assert stats['processed'] == len(out) == stats['overlay_published'] == len(overlays)
+    assert stats['intrinsics_fallback'] == len(out)
+    assert 'no CameraInfo' in log
+    assert stats.get('dropped_processing_error', 0) == 0
+    for cols in tables_.values():  # the update took effect: <= 5 candidates, all from M1
+        assert len(cols['rank']) <= 5 and set(cols['source'].tolist()) <= {1}
+    assert any(len(c['rank']) > 0 for c in tables_.values())
+    for m in overlays:
+        assert stamp_of(m) in out and m.header.frame_id == cam.frame_id
+        assert m.encoding == 'bgr8' and (m.width, m.height) == (cam.width, cam.height)
+        ov = image_io.image_to_bgr(m).astype(int)
+        assert ((ov[..., 2] > 200) & (ov[..., 1] < 60) & (ov[..., 0] < 60)).any()

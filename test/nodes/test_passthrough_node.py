@@ -1,0 +1,58 @@
+"""Replay each bundled bag into a live pass-through node process and check its outputs."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from sensor_msgs.msg import Image
+
+from sdp_ros.data import bags
+from sdp_ros.messages import image_io, topics
+from sdp_ros.tools import testing
+from sdp_ros.tools.replay import replay_bag
+
+BAGS = ['zed_corridor', 'zed_outdoor', 'bumblebee_desk']
+
+
+@pytest.mark.ros
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize('name', BAGS)
+def test_passthrough_replays_bag(ros_env, bag_dir, name: str) -> None:
+    bag = bag_dir(name)
+    gt = bags.read_ground_truth(bag)
+    truth = {f.stamp_ns: f for f in bags.iter_frames(bag)}
+    ns = f'/pt_{name}'
+    args = topics.camera_ros_args(gt.style) + ['-r', f'__ns:={ns}']
+    with testing.RosTestContext('pt_probe') as rt:
+        out_color, out_depth = f'{ns}/passthrough_node/color', f'{ns}/passthrough_node/depth'
+        collector = testing.OutputCollector(rt.node, {out_color: Image, out_depth: Image},
+                                            spin=rt.spin_once)
+        with testing.NodeProcess('sdp_ros/passthrough_node', args=args, namespace=ns,
+                                 graph_node=rt.node) as proc:
+            stats = replay_bag(rt.node, bag, rate=0.5,
+                               topics=list(topics.STYLE_TOPICS[gt.style].values()))
+            assert stats.subscribers_ready
+            collector.wait_for({out_color: len(truth), out_depth: len(truth)}, timeout=10.0)
+            log = proc.output()
+        colors = collector.messages(out_color)
+        depths = collector.messages(out_depth)
+    # At half camera rate the pass-through keeps up on an idle machine. It subscribes
+    # best-effort and processes the newest pair (drops stale ones), so on a loaded 2-core box
+    # frames may be dropped: require most of them, no duplicates, and every output exact.
+    need = (len(truth) * 3) // 4
+    assert need <= len(colors) <= len(truth), log
+    assert need <= len(depths) <= len(truth), log
+    assert len({(m.header.stamp.sec, m.header.stamp.nanosec) for m in colors}) == len(colors)
+    for msg in colors:
+        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        assert stamp in truth
+        assert msg.header.frame_id == gt.camera.frame_id
+        frame = truth[stamp]
+        np.testing.assert_array_equal(image_io.image_to_bgr(msg), frame.color_bgr)
+    for msg in depths:
+        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        got = image_io.image_to_depth_m(msg)
+        want = truth[stamp].depth_m
+        assert got.shape == want.shape
+        np.testing.assert_array_equal(np.isnan(got), np.isnan(want))
+        ok = ~np.isnan(want)
+        np.testing.assert_allclose(got[ok], want[ok], rtol=1e-5)

@@ -1,0 +1,361 @@
+"""people_detector: config file, crop reassembly, live full / crops modes, sdp_node end to end."""
+from __future__ import annotations
+
+from pathlib import Path
+import time
+
+import numpy as np
+import pytest
+from sensor_msgs.msg import CameraInfo, Image, PointCloud2
+import yaml
+
+from sdp_ros.algorithms.sdp import SdpConfig, salient_depth_partitioning
+from sdp_ros.data import bags
+from sdp_ros.evaluation.det_metrics import iou_matrix
+from sdp_ros.messages import image_io, tables, topics
+from sdp_ros.nodes.people_detector import (
+    DEFAULTS,
+    CropAssembler,
+    CropFrame,
+    detect_frame,
+    detections_table,
+    make_config,
+    paste_crops,
+)
+from sdp_ros.tools import testing
+from sdp_ros.tools.replay import replay_bag
+from sdp_ros.tools.testing import stamp_of
+
+REPO = Path(__file__).resolve().parents[2]
+ZED_IMAGE = topics.ZED_TOPICS['color/image']
+
+
+def _boxes(msg: PointCloud2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    t = tables.decode_table(msg)
+    b = np.stack([t['x'], t['y'], t['width'], t['height']], axis=1).astype(np.int64)
+    return b.reshape(-1, 4), t['score'], t['detector']
+
+
+# ------------------------------------------------------------------------------ pure parts
+def test_config_yaml_has_the_code_defaults() -> None:
+    data = yaml.safe_load((REPO / 'config' / 'people_detector.yaml').read_text())
+    params = data['people_detector']['ros__parameters']
+    assert params == DEFAULTS
+    for name, value in params.items():
+        assert type(value) is type(DEFAULTS[name]), name
+
+
+def _header(stamp_ns: int, frame_id: str = 'cam'):
+    return bags_header(stamp_ns, frame_id)
+
+
+def bags_header(stamp_ns: int, frame_id: str):
+    """A std_msgs/Header with ``stamp_ns`` nanoseconds."""
+    from builtin_interfaces.msg import Time
+    from std_msgs.msg import Header
+    return Header(stamp=Time(sec=stamp_ns // 10**9, nanosec=stamp_ns % 10**9),
+                  frame_id=frame_id)
+
+
+def roi_table(header, rois) -> PointCloud2:
+    r = np.asarray(rois, dtype=np.uint32).reshape(-1, 4)
+    n = r.shape[0]
+    return tables.encode_table(header, {
+        'index': np.arange(n, dtype=np.uint32), 'count': np.full(n, n, dtype=np.uint32),
+        'x_offset': r[:, 0], 'y_offset': r[:, 1], 'width': r[:, 2], 'height': r[:, 3]})
+
+
+def crop_msgs(header, bgr: np.ndarray, rois, intr: image_io.Intrinsics):
+    H, W = bgr.shape[:2]
+    out = []
+    for x, y, w, h in rois:
+        img = image_io.bgr_to_image(np.ascontiguousarray(bgr[y:y + h, x:x + w]), header)
+        info = image_io.crop_camera_info(intr, header, int(x), int(y), int(w), int(h), W, H)
+        out.append((img, info))
+    return out
+
+
+def test_crop_assembler_groups_by_stamp_and_drops_incomplete() -> None:
+    rng = np.random.default_rng(0)
+    bgr = rng.integers(0, 255, (60, 80, 3), dtype=np.uint8)
+    intr = image_io.Intrinsics(50.0, 50.0, 40.0, 30.0, 80, 60, 'cam')
+    rois = [(0, 0, 20, 30), (30, 10, 40, 50)]
+    now = [0.0]
+    asm = CropAssembler(timeout_s=1.0, max_pending=3, clock=lambda: now[0])
+    # Frame 1: crops before the table, infos before images.
+    h1 = _header(1_000)
+    msgs = crop_msgs(h1, bgr, rois, intr)
+    for _, info in msgs:
+        assert asm.add_info(info) == []
+    assert asm.add_image(msgs[1][0]) == []
+    assert asm.add_image(msgs[0][0]) == []
+    done = asm.add_table(roi_table(h1, rois))
+    assert len(done) == 1
+    f = done[0]
+    assert isinstance(f, CropFrame) and (f.width, f.height) == (80, 60)
+    assert f.rois == rois and stamp_of(f) == 1_000 and f.header.frame_id == 'cam'
+    canvas = paste_crops(f)
+    for x, y, w, h in rois:
+        np.testing.assert_array_equal(canvas[y:y + h, x:x + w], bgr[y:y + h, x:x + w])
+    assert canvas[0:10, 21:29].sum() == 0  # between the crops: black
+    # Late duplicate of a finished frame is ignored.
+    assert asm.add_image(msgs[0][0]) == [] and asm.stats['late_messages'] == 1
+    # Zero-row table: complete at once.
+    z = asm.add_table(roi_table(_header(2_000), []))
+    assert len(z) == 1 and z[0].rois == [] and z[0].crops == []
+    # Frame 3 incomplete (one crop missing), frame 4 completes -> 3 dropped as superseded.
+    h3, h4 = _header(3_000), _header(4_000)
+    asm.add_table(roi_table(h3, rois))
+    m3 = crop_msgs(h3, bgr, rois, intr)
+    asm.add_image(m3[0][0])
+    asm.add_info(m3[0][1])
+    # A zero-row table may overtake frame 3's crops (other topic): it completes, 3 stays.
+    assert len(asm.add_table(roi_table(_header(3_500), []))) == 1
+    assert asm.pending() == 1
+    asm.add_table(roi_table(h4, rois[:1]))
+    m4 = crop_msgs(h4, bgr, rois[:1], intr)
+    asm.add_image(m4[0][0])
+    assert len(asm.add_info(m4[0][1])) == 1
+    assert asm.stats['dropped_incomplete_superseded'] == 1 and asm.pending() == 0
+    # Frame 5 never completes -> dropped by the timeout.
+    asm.add_table(roi_table(_header(5_000), rois))
+    now[0] = 0.5
+    assert asm.expire() == 0
+    now[0] = 2.0
+    assert asm.expire() == 1 and asm.stats['dropped_incomplete_timeout'] == 1
+    # Overflow: more than max_pending incomplete frames -> the oldest goes.
+    for k in range(5):
+        asm.add_table(roi_table(_header(10_000 + k), rois))
+    assert asm.pending() == 3 and asm.stats['dropped_incomplete_overflow'] == 2
+    # Crops that do not match the table rows -> dropped as a mismatch.
+    h9 = _header(9_000_000)
+    asm2 = CropAssembler()
+    asm2.add_table(roi_table(h9, rois[:1]))
+    other = crop_msgs(h9, bgr, rois[1:], intr)[0]
+    asm2.add_image(other[0])
+    asm2.add_info(other[1])
+    asm2.add_info(crop_msgs(h9, bgr, rois[:1], intr)[0][1])
+    assert asm2.stats['dropped_mismatch'] == 1 and asm2.pending() == 0
+    assert asm.stats['complete'] == 4
+
+
+def test_detections_table_columns() -> None:
+    boxes = np.array([[1, 2, 30, 40], [5, 6, 7, 8]])
+    msg = detections_table(_header(7, 'f'), boxes, np.array([0.5, 0.25]), 'haar')
+    t = tables.decode_table(msg)
+    assert list(t) == ['x', 'y', 'width', 'height', 'score', 'detector']
+    assert t['x'].dtype == np.int32 and t['score'].dtype == np.float32
+    assert t['detector'].dtype == np.uint8 and t['detector'].tolist() == [1, 1]
+    assert msg.header.frame_id == 'f' and stamp_of(msg) == 7
+    empty = tables.decode_table(detections_table(_header(7), np.zeros((0, 4)), np.zeros(0), 'hog'))
+    assert all(v.shape == (0,) for v in empty.values())
+
+
+# ------------------------------------------------------------------------------ live nodes
+def _large_people(frame: bags.BagFrame, W: int, H: int) -> np.ndarray:
+    """GT people a full-frame HOG should find: >= 200 px tall, >= 90 % visible, <= 13 m,
+    not touching the image border."""
+    out = []
+    for o in frame.objects:
+        x, y, w, h = o.bbox_xywh
+        if (o.category == 'person' and h >= 200 and o.visible_fraction >= 0.9
+                and o.distance_m <= 13.0 and x > 0 and y > 0 and x + w < W and y + h < H):
+            out.append(o.bbox_xywh)
+    return np.asarray(out, dtype=np.int64).reshape(-1, 4)
+
+
+# On the committed 1280x720 zed_corridor bag, default HOG finds 0.59 of these people
+# (measured: 13 of 22 person-frames = 0.59, IoU >= 0.5 on person boxes; 27 of 30 on
+# zed_outdoor); asserted with margin.
+MIN_LARGE_PERSON_HIT_RATE = 0.35
+
+
+@pytest.mark.ros
+@pytest.mark.timeout(120)
+def test_full_mode_detects_people_on_zed_bag(ros_env, bag_dir) -> None:
+    bag = bag_dir('zed_corridor')
+    gt = bags.read_ground_truth(bag)
+    truth = {f.stamp_ns: f for f in bags.iter_frames(bag)}
+    ns = '/pd_full'
+    args = ['-r', f'image:={ZED_IMAGE}', '-r', f'__ns:={ns}', '-p', 'queue_size:=100']
+    out = f'{ns}/people_detector/detections'
+    with testing.RosTestContext('pd_probe') as rt:
+        col = testing.OutputCollector(rt.node, {out: PointCloud2}, spin=rt.spin_once)
+        with testing.NodeProcess('sdp_ros/people_detector', args=args, namespace=ns,
+                                 graph_node=rt.node) as proc:
+            stats = replay_bag(rt.node, bag, rate=1.0, topics=[ZED_IMAGE])
+            assert stats.subscribers_ready
+            col.wait_for({out: len(truth)}, timeout=90.0)
+            log = proc.output()
+        msgs = col.messages(out)
+    assert len(msgs) == len(truth), log
+    hits = total = 0
+    for msg in msgs:
+        assert stamp_of(msg) in truth
+        assert msg.header.frame_id == gt.camera.frame_id
+        boxes, scores, det = _boxes(msg)
+        assert (det == 0).all() and np.all(np.diff(scores) <= 1e-6)
+        frame = truth[stamp_of(msg)]
+        H, W = frame.color_bgr.shape[:2]
+        assert ((boxes[:, 0] >= 0) & (boxes[:, 1] >= 0) & (boxes[:, 0] + boxes[:, 2] <= W)
+                & (boxes[:, 1] + boxes[:, 3] <= H)).all()
+        large = _large_people(frame, W, H)
+        if large.shape[0] and boxes.shape[0]:
+            hits += int((iou_matrix(boxes, large).max(axis=0) >= 0.5).sum())
+        total += large.shape[0]
+    if gt.camera.width >= 1280 and total:
+        assert hits / total >= MIN_LARGE_PERSON_HIT_RATE, (hits, total)
+
+
+def _publish_contract(node, frames, cfg: SdpConfig, ns: str):
+    """Publish sdp_node's output contract for ``frames`` (reliable, like sdp_node)."""
+    from rclpy.qos import QoSProfile
+    pub_t = node.create_publisher(PointCloud2, f'{ns}/rois', QoSProfile(depth=20))
+    pub_i = node.create_publisher(Image, f'{ns}/crops/image', QoSProfile(depth=100))
+    pub_c = node.create_publisher(CameraInfo, f'{ns}/crops/camera_info', QoSProfile(depth=100))
+    return pub_t, pub_i, pub_c
+
+
+def _set_param(rt, node_path: str, name: str, value) -> tuple[bool, str]:
+    """Set one parameter of a running node through its set_parameters service."""
+    res = testing.set_parameters(rt, node_path, {name: value})[0]
+    return bool(res.successful), str(res.reason)
+
+
+@pytest.mark.ros
+@pytest.mark.timeout(120)
+def test_crops_mode_matches_detect_in_rois(ros_env, bag_dir) -> None:
+    bag = bag_dir('zed_corridor')
+    frames = [f for _, f in zip(range(3), bags.iter_frames(bag), strict=False)]
+    cfg = SdpConfig(margin_px=64)
+    ns = '/pd_crops'
+    src = '/fake_sdp'
+    args = ['-r', f'__ns:={ns}', '-p', 'input_mode:=crops', '-p', 'queue_size:=100',
+            '-r', f'rois:={src}/rois', '-r', f'crops/image:={src}/crops/image',
+            '-r', f'crops/camera_info:={src}/crops/camera_info']
+    out = f'{ns}/people_detector/detections'
+    det_cfg = make_config(DEFAULTS)
+    expected = {}
+    with testing.RosTestContext('pd_crops_probe') as rt:
+        col = testing.OutputCollector(rt.node, {out: PointCloud2}, spin=rt.spin_once)
+        pub_t, pub_i, pub_c = _publish_contract(rt.node, frames, cfg, src)
+        with testing.NodeProcess('sdp_ros/people_detector', args=args, namespace=ns,
+                                 graph_node=rt.node) as proc:
+            assert rt.spin_until(lambda: pub_t.get_subscription_count() > 0
+                                 and pub_i.get_subscription_count() > 0
+                                 and pub_c.get_subscription_count() > 0, 20.0)
+            cam = frames[0].intrinsics
+            intr = image_io.Intrinsics(cam.fx, cam.fy, cam.cx, cam.cy, cam.width, cam.height,
+                                       cam.frame_id)
+            sent = []
+            for k, f in enumerate(frames):
+                rois = salient_depth_partitioning(f.depth_m, cfg)
+                assert rois, 'SDP found no ROI on a ZED frame'
+                header = bags_header(f.stamp_ns, cam.frame_id)
+                msgs = crop_msgs(header, f.color_bgr, rois, intr)
+                expected[f.stamp_ns] = detect_frame(det_cfg, f.color_bgr, rois)
+                if k == 1:  # crops before the table, reversed order
+                    for img, info in reversed(msgs):
+                        pub_i.publish(img)
+                        pub_c.publish(info)
+                    pub_t.publish(roi_table(header, rois))
+                else:
+                    pub_t.publish(roi_table(header, rois))
+                    for img, info in msgs:
+                        pub_i.publish(img)
+                        pub_c.publish(info)
+                sent.append(f.stamp_ns)
+                rt.spin_once(0.01)
+            # a frame without ROIs: empty detections, same header
+            empty_stamp = frames[-1].stamp_ns + 1000
+            pub_t.publish(roi_table(bags_header(empty_stamp, cam.frame_id), []))
+            col.wait_for({out: len(frames) + 1}, timeout=60.0)
+            log = proc.output()
+            # runtime parameter validation: ranges, detector-specific rules, read-only
+            node_path = f'{ns}/people_detector'
+            assert _set_param(rt, node_path, 'hog_scale', 1.2) == (True, '')
+            ok, why = _set_param(rt, node_path, 'hog_scale', 0.5)
+            assert not ok and ('minimum' in why or 'out of range' in why)
+            ok, why = _set_param(rt, node_path, 'hog_win_stride_px', 12)
+            assert not ok and 'multiple of 8' in why
+            ok, _ = _set_param(rt, node_path, 'input_mode', 'full')
+            assert not ok
+            ok, why = _set_param(rt, node_path, 'detector', 'yolo')
+            assert not ok and 'not one of' in why
+            assert _set_param(rt, node_path, 'detector', 'haar')[0]
+        msgs = {stamp_of(m): m for m in col.messages(out)}
+    assert set(msgs) == set(sent) | {empty_stamp}, log
+    assert _boxes(msgs[empty_stamp])[0].shape == (0, 4)
+    n_boxes = 0
+    for stamp in sent:
+        boxes, scores, _ = _boxes(msgs[stamp])
+        want_b, want_s = expected[stamp]
+        np.testing.assert_array_equal(boxes, want_b)
+        np.testing.assert_allclose(scores, want_s.astype(np.float32), rtol=1e-6)
+        assert msgs[stamp].header.frame_id == frames[0].intrinsics.frame_id
+        n_boxes += boxes.shape[0]
+    if frames[0].color_bgr.shape[1] >= 1280:
+        assert n_boxes > 0  # the comparison is not vacuous on the committed bag
+
+
+@pytest.mark.ros
+@pytest.mark.timeout(120)
+@pytest.mark.skipif(not (REPO / 'sdp_ros' / 'nodes' / 'sdp_node.py').is_file(),
+                    reason='sdp_node not available')
+def test_sdp_node_and_people_detector_end_to_end(ros_env, bag_dir) -> None:
+    bag = bag_dir('zed_corridor')
+    truth = {f.stamp_ns: f for f in bags.iter_frames(bag)}
+    margin = 64
+    ns = '/pd_e2e'
+    sdp_args = topics.camera_ros_args('zed') + ['-r', f'__ns:={ns}', '-p',
+                                                f'margin_px:={margin}']
+    sdp = f'{ns}/sdp_node'
+    pd_args = ['-r', f'__ns:={ns}', '-p', 'input_mode:=crops', '-p', 'queue_size:=100',
+               '-r', f'rois:={sdp}/rois', '-r', f'crops/image:={sdp}/crops/image',
+               '-r', f'crops/camera_info:={sdp}/crops/camera_info']
+    out = f'{ns}/people_detector/detections'
+    rois_topic = f'{sdp}/rois'
+    with testing.RosTestContext('pd_e2e_probe') as rt:
+        col = testing.OutputCollector(rt.node, {out: PointCloud2, rois_topic: PointCloud2},
+                                      spin=rt.spin_once)
+        with testing.NodeProcess('sdp_ros/sdp_node', args=sdp_args, namespace=ns,
+                                 graph_node=rt.node) as p_sdp, \
+                testing.NodeProcess('sdp_ros/people_detector', args=pd_args, namespace=ns,
+                                    graph_node=rt.node) as p_pd:
+            assert rt.spin_until(lambda: rt.node.count_subscribers(f'{sdp}/crops/image') > 0,
+                                 20.0)
+            stats = replay_bag(rt.node, bag, rate=0.5,
+                               topics=list(topics.STYLE_TOPICS['zed'].values()))
+            assert stats.subscribers_ready
+            # sdp_node may skip frames when the machine is loaded (newest-frame policy);
+            # every ROI table it publishes must give one detection table.
+            last = [-1, time.monotonic()]
+
+            def settled(c) -> bool:
+                n = c.count(rois_topic)
+                if n != last[0]:
+                    last[:] = [n, time.monotonic()]
+                return n > 0 and c.count(out) >= n and time.monotonic() - last[1] > 2.0
+            col.wait_for(settled, timeout=60.0)
+            log = p_sdp.output()[-2000:] + p_pd.output()[-2000:]
+        msgs = {stamp_of(m): m for m in col.messages(out)}
+        tables_in = {stamp_of(m): m for m in col.messages(rois_topic)}
+    assert len(tables_in) >= len(truth) // 2, log
+    assert set(msgs) == set(tables_in), log
+    det_cfg = make_config(DEFAULTS)
+    cfg = SdpConfig(margin_px=margin)
+    n_boxes = 0
+    for k, stamp in enumerate(sorted(msgs)):
+        f = truth[stamp]
+        assert msgs[stamp].header.frame_id == tables_in[stamp].header.frame_id
+        t = tables.decode_table(tables_in[stamp])
+        rois = [tuple(int(t[c][i]) for c in ('x_offset', 'y_offset', 'width', 'height'))
+                for i in range(len(t['width']))]
+        assert rois == salient_depth_partitioning(f.depth_m, cfg)
+        boxes, _, _ = _boxes(msgs[stamp])
+        n_boxes += boxes.shape[0]
+        if k < 4:  # exact equality on a few frames (the crops test covers it in depth)
+            want_b, _ = detect_frame(det_cfg, f.color_bgr, rois)
+            np.testing.assert_array_equal(boxes, want_b)
+    if next(iter(truth.values())).color_bgr.shape[1] >= 1280:
+        assert n_boxes > 0

@@ -1,0 +1,315 @@
+"""saliency_node: pure helpers, parameter file, and live node processes fed by replayed bags."""
+from __future__ import annotations
+
+from pathlib import Path
+import time
+from typing import Any
+
+import numpy as np
+import pytest
+from sensor_msgs.msg import Image, PointCloud2
+from std_msgs.msg import Header
+
+from sdp_ros.algorithms.bd_saliency import BdConfig, BdResult, Focus, compute_saliency
+from sdp_ros.data import bags
+from sdp_ros.evaluation.saliency_metrics import evaluate_dataset
+from sdp_ros.messages import image_io, tables, topics
+from sdp_ros.nodes import saliency_node as sn
+from sdp_ros.nodes.rgbd_base import COMMON_PARAMS
+from sdp_ros.tools import testing
+from sdp_ros.tools.testing import stamp_of
+
+REPO = Path(__file__).resolve().parents[2]
+NS = '/x'
+NODE = f'{NS}/saliency_node'
+# Measured on the Bumblebee-style desk bags (committed 24 x 1024x768 and the 6 x 256x192 test
+# fallback): first focus on a GT object in 23/24 and 6/6 frames, dataset adaptive F 0.76-0.78.
+MIN_FIRST_FOCUS_ON_GT = 0.75
+MIN_F_ADAPTIVE = 0.6
+
+
+# --------------------------------------------------------------------------- pure parts
+
+
+def test_yaml_defaults_equal_param_specs() -> None:
+    testing.check_param_file(REPO / 'config' / 'saliency.yaml', 'saliency_node', COMMON_PARAMS,
+                             sn.PARAMS)
+
+
+def test_param_defaults_are_bdconfig_defaults_and_ranges_accept_them() -> None:
+    d = BdConfig()
+    for spec in sn.PARAMS:
+        assert spec.check(spec.default) is None, spec.name
+        if spec.name != 'variant':
+            assert getattr(d, spec.name) == spec.default, spec.name
+        assert spec.description
+    values = {s.name: s.default for s in sn.PARAMS}
+    assert sn.make_bd_config(values) == d
+    assert sn.make_bd_config({**values, 'variant': 'rs_only'}) == BdConfig.variant('rs_only')
+    with pytest.raises(ValueError, match='phi'):
+        sn.make_bd_config({**values, 'phi': 0.0})
+
+
+def _toy_result() -> tuple[np.ndarray, BdResult]:
+    rng = np.random.default_rng(0)
+    img = np.full((96, 128, 3), 120, np.uint8) + rng.integers(0, 8, (96, 128, 3), np.uint8)
+    img[30:60, 50:85] = (200, 120, 30)  # blue: red pixels come from the drawing
+    depth = np.full((96, 128), 3.0, np.float32)
+    depth[30:60, 50:85] = 1.0
+    return img, compute_saliency(img, depth)
+
+
+def test_table_and_region_image_round_trip() -> None:
+    img, res = _toy_result()
+    assert res.attention
+    regions, focus_labels = sn.region_image(res.labels, res.attention)
+    assert regions.dtype == np.uint16
+    np.testing.assert_array_equal(regions, res.labels)
+    msg = tables.encode_table(Header(frame_id='f'), sn.attention_columns(res.attention,
+                                                                         focus_labels))
+    cols = tables.decode_table(msg)
+    assert list(cols) == [name for name, _ in sn.ATTENTION_COLUMNS]
+    for i, f in enumerate(res.attention):
+        assert cols['rank'][i] == f.rank and cols['label'][i] == f.label
+        assert cols['centroid_x'][i] == f.centroid_xy[0]  # float64: lossless
+        assert cols['score'][i] == f.score and cols['area_px'][i] == f.area_px
+        assert tuple(int(cols[k][i]) for k in ('bbox_x', 'bbox_y', 'bbox_w', 'bbox_h')) \
+            == f.bbox_xywh
+
+
+def test_region_image_renumbers_beyond_uint16() -> None:
+    labels = np.arange(70000, dtype=np.int32).reshape(280, 250)
+    foci = [Focus(1, 69999, (0.0, 0.0), 1.0, 1, (0, 0, 1, 1)),
+            Focus(2, 5, (0.0, 0.0), 0.5, 1, (0, 0, 1, 1))]
+    img, lab = sn.region_image(labels, foci)
+    np.testing.assert_array_equal(lab, [0, 1])
+    assert img[labels == 69999].tolist() == [0] and img[labels == 5].tolist() == [1]
+    assert (img[(labels != 69999) & (labels != 5)] == sn.OTHER_REGION).all()
+
+
+def test_overlay_draws_numbered_foci() -> None:
+    img, res = _toy_result()
+    out = sn.draw_overlay(img, res)
+    assert out.shape == img.shape and out.dtype == np.uint8
+    f = res.attention[0]
+    cx, cy = (int(round(v)) for v in f.centroid_xy)
+    patch = out[cy - 8:cy + 9, cx - 8:cx + 9].reshape(-1, 3).astype(int)
+    red = (patch[:, 2] > 200) & (patch[:, 0] < 60) & (patch[:, 1] < 60)
+    white = (patch > 200).all(axis=1)
+    assert red.any() and white.any()  # the red '1' with its white outline
+
+
+def test_benchmark_and_demo_registration() -> None:
+    from sdp_ros.tools import benchmark_saliency as saliency_bench
+    from sdp_ros.tools.benchmark import NodeBench, synthetic_frame
+    core: dict[str, Any] = {}
+    nodes = [NodeBench('passthrough_node', '/passthrough_node/color', 'sensor_msgs/msg/Image')]
+    saliency_bench.register(core, nodes)
+    saliency_bench.register(core, nodes)  # idempotent
+    assert [n.exe for n in nodes] == ['passthrough_node', 'saliency_node']
+    assert (nodes[1].output_topic, nodes[1].output_type) == (
+        '/saliency_node/attention', 'sensor_msgs/msg/PointCloud2')
+    frame = synthetic_frame(160, 120)
+    res = core['bd_saliency_full'](160, 120)(frame)
+    assert res.saliency.shape == (120, 160) and res.attention
+    from sdp_ros.tools.demo import DEMO_NODES
+    spec = next(d for d in DEMO_NODES if d.exe == 'saliency_node')
+    assert set(spec.styles) == {'zed', 'bumblebee'}
+    assert spec.image_outputs == ('saliency', 'debug/overlay')
+
+
+# --------------------------------------------------------------------------- live node
+
+
+class _Probe:
+    """A test-side ROS context with a collector for the node's outputs and service clients."""
+
+    def __init__(self, rt: testing.RosTestContext) -> None:
+        self.rt = rt
+        self.main = {f'{NODE}/saliency': Image, f'{NODE}/saliency_raw': Image,
+                     f'{NODE}/regions': Image, f'{NODE}/attention': PointCloud2}
+
+    def collect(self, bag: Path, style: str, with_overlay: bool
+                ) -> tuple[testing.OutputCollector, int]:
+        topics_ = dict(self.main)
+        if with_overlay:
+            topics_[f'{NODE}/debug/overlay'] = Image
+        # Slower than the camera so that a loaded machine processes every frame: 5 Hz for
+        # small frames, 2.5 Hz for the 1024x768 committed bag.
+        width = bags.read_ground_truth(bag).camera.width
+        rate = 0.5 if width <= 640 else 0.25
+        col, n = testing.replay_into_node(self.rt, bag, topics_, topics.STYLE_TOPICS[style],
+                                          rate=rate)
+        # all outputs, or quiet for 5 s (frames the node skipped as stale never come)
+        deadline = time.monotonic() + 60.0
+        while time.monotonic() < deadline and any(col.count(t) < n for t in topics_):
+            last = max((r.recv_time for r in col.received), default=time.monotonic())
+            if time.monotonic() - last > 5.0:
+                break
+            self.rt.spin_once(0.05)
+        return col, n
+
+    def set_params(self, **values: Any) -> Any:
+        return testing.set_parameters(self.rt, NODE, values)
+
+    def get_params(self, *names: str) -> list[Any]:
+        return testing.get_parameters(self.rt, NODE, list(names))
+
+
+def _by_stamp(msgs: list[Any]) -> dict[int, Any]:
+    return {stamp_of(m): m for m in msgs}
+
+
+def _check_frame_outputs(col: testing.OutputCollector, frame_id: str,
+                         size: tuple[int, int]) -> dict[int, dict[str, Any]]:
+    """Per stamp: headers copied, sizes/encodings, mono8 == raw, table rows == region image."""
+    w, h = size
+    per = {t: _by_stamp(col.messages(f'{NODE}/{t}'))
+           for t in ('saliency', 'saliency_raw', 'regions', 'attention')}
+    stamps = set(per['attention'])
+    assert stamps, 'no outputs'
+    for t in per:
+        assert set(per[t]) == stamps, t
+    out: dict[int, dict[str, Any]] = {}
+    for s in sorted(stamps):
+        sal8, raw, reg, att = (per[t][s] for t in ('saliency', 'saliency_raw', 'regions',
+                                                    'attention'))
+        for m in (sal8, raw, reg, att):
+            assert m.header.frame_id == frame_id
+        assert (sal8.encoding, raw.encoding, reg.encoding) == ('mono8', '32FC1', 'mono16')
+        for m in (sal8, raw, reg):
+            assert (m.width, m.height) == (w, h)
+        s8 = image_io.image_to_array(sal8)
+        sr = image_io.image_to_array(raw)
+        labels = image_io.image_to_array(reg)
+        assert np.isfinite(sr).all() and sr.min() >= 0.0 and sr.max() <= 1.0
+        np.testing.assert_array_equal(s8, np.rint(sr * 255.0).astype(np.uint8))
+        cols = tables.decode_table(att)
+        assert att.header.stamp == raw.header.stamp and att.height == 1
+        assert list(cols) == [name for name, _ in sn.ATTENTION_COLUMNS]
+        k = len(cols['rank'])
+        np.testing.assert_array_equal(cols['rank'], np.arange(1, k + 1))
+        assert (np.diff(cols['score']) <= 0).all()
+        for i in range(k):
+            mask = labels == cols['label'][i]
+            ys, xs = np.nonzero(mask)
+            assert mask.sum() == cols['area_px'][i]
+            assert (xs.min(), ys.min(), xs.max() - xs.min() + 1, ys.max() - ys.min() + 1) == \
+                tuple(int(cols[c][i]) for c in ('bbox_x', 'bbox_y', 'bbox_w', 'bbox_h'))
+            assert abs(xs.mean() - cols['centroid_x'][i]) < 1e-6 * w
+            assert abs(ys.mean() - cols['centroid_y'][i]) < 1e-6 * h
+            np.testing.assert_allclose(sr[mask], cols['score'][i], atol=1e-6)
+        out[s] = {'sal': sr, 'labels': labels, 'cols': cols}
+    return out
+
+
+def _stats_from_log(log: str) -> dict[str, int]:
+    return testing.stats_from_log(log, 'saliency_node')
+
+
+@pytest.mark.ros
+@pytest.mark.timeout(300)
+def test_saliency_node_on_bumblebee_desk_bag(ros_env, bag_dir) -> None:
+    bag = bag_dir('bumblebee_desk')
+    gt = bags.read_ground_truth(bag)
+    cam = gt.camera
+    truth = {f.stamp_ns: f for f in bags.iter_frames(bag)}
+    args = topics.camera_ros_args('bumblebee') + ['-r', f'__ns:={NS}']
+    # The synchronizer refuses stamps older than those it has used, so each replay of the bag
+    # gets a fresh node process.
+    with testing.RosTestContext('sal_probe') as rt:
+        probe = _Probe(rt)
+        # A) paper defaults, nobody subscribes to the overlay
+        with testing.NodeProcess('sdp_ros/saliency_node', args=args, namespace=NS,
+                                 graph_node=rt.node) as proc_a:
+            col_a, n_a = probe.collect(bag, 'bumblebee', with_overlay=False)
+            # invalid runtime updates are rejected with a reason and change nothing
+            bad_range = probe.set_params(gamma=-1.0)
+            bad_cfg = probe.set_params(phi=0.0)
+            bad_choice = probe.set_params(variant='nope')
+            bad_type = probe.set_params(max_foci='three')
+            after_bad = probe.get_params('gamma', 'phi', 'variant', 'max_foci')
+        log_a = proc_a.output()
+        out_a = _check_frame_outputs(col_a, cam.frame_id, (cam.width, cam.height))
+        col_a.destroy()
+        # B) valid runtime update (before the frames arrive), overlay subscribed
+        with testing.NodeProcess('sdp_ros/saliency_node', args=args, namespace=NS,
+                                 graph_node=rt.node) as proc_b:
+            good = probe.set_params(max_foci=1, variant='rs_only')
+            after_good = probe.get_params('max_foci', 'variant')
+            col_b, n_b = probe.collect(bag, 'bumblebee', with_overlay=True)
+        log_b = proc_b.output()
+        out_b = _check_frame_outputs(col_b, cam.frame_id, (cam.width, cam.height))
+        overlays = col_b.messages(f'{NODE}/debug/overlay')
+
+    # Output stamps are the bag's. Below camera rate every frame is processed unless the
+    # machine is overloaded (the node then skips stale frames by design): allow 20 %.
+    assert n_a == n_b == len(truth)
+    assert set(out_a) <= set(truth) and set(out_b) <= set(truth)
+    assert len(out_a) >= 0.8 * n_a and len(out_b) >= 0.8 * n_b, log_a[-3000:]
+
+    # First focus on a GT salient object; the map scores well against the salient masks.
+    on_gt = []
+    for s, o in out_a.items():
+        cols = o['cols']
+        if len(cols['rank']) == 0:
+            on_gt.append(False)
+            continue
+        mask = o['labels'] == cols['label'][0]
+        on_gt.append(truth[s].salient_mask[mask].mean() > 0.5)
+    assert np.mean(on_gt) >= MIN_FIRST_FOCUS_ON_GT, on_gt
+    ev = evaluate_dataset((o['sal'], truth[s].salient_mask) for s, o in out_a.items())
+    assert ev['f_adaptive'] >= MIN_F_ADAPTIVE, ev['f_adaptive']
+    assert any(len(o['cols']['rank']) > 1 for o in out_a.values())
+
+    # Overlay: built only while subscribed (A: none), with the colour header, numbered foci.
+    stats_a, stats_b = _stats_from_log(log_a), _stats_from_log(log_b)
+    assert stats_a['processed'] == len(out_a) and stats_a.get('overlay_published', 0) == 0
+    assert stats_b['processed'] == len(out_b) == stats_b['overlay_published'] == len(overlays)
+    for stats in (stats_a, stats_b):
+        assert stats.get('dropped_processing_error', 0) == 0
+    for m in overlays:
+        assert stamp_of(m) in truth and m.header.frame_id == cam.frame_id
+        assert m.encoding == 'bgr8' and (m.width, m.height) == (cam.width, cam.height)
+        ov = image_io.image_to_bgr(m).astype(int)
+        assert ((ov[..., 2] > 200) & (ov[..., 1] < 60) & (ov[..., 0] < 60)).any()
+
+    # Parameters: invalid ones rejected with a reason; the valid update took effect.
+    assert not bad_range[0].successful and 'gamma' in bad_range[0].reason
+    assert not bad_cfg[0].successful and 'phi' in bad_cfg[0].reason
+    assert not bad_choice[0].successful and 'variant' in bad_choice[0].reason
+    assert not bad_type[0].successful
+    assert after_bad == [2.5, 0.75, 'full', 10]
+    assert all(r.successful for r in good), [r.reason for r in good]
+    assert after_good == [1, 'rs_only']
+    assert all(len(o['cols']['rank']) <= 1 for o in out_b.values())
+    assert any(not np.allclose(out_b[s]['sal'], out_a[s]['sal']) for s in out_b if s in out_a)
+
+
+@pytest.mark.ros
+@pytest.mark.timeout(180)
+def test_saliency_node_on_real_stereo_bag(ros_env, real_stereo_bag) -> None:
+    bag = real_stereo_bag
+    gt = bags.read_ground_truth(bag)
+    truth = {f.stamp_ns: f for f in bags.iter_frames(bag)}
+    args = topics.camera_ros_args('bumblebee') + ['-r', f'__ns:={NS}']
+    with testing.RosTestContext('sal_probe_real') as rt:
+        probe = _Probe(rt)
+        with testing.NodeProcess('sdp_ros/saliency_node', args=args, namespace=NS,
+                                 graph_node=rt.node) as proc:
+            col, n = probe.collect(bag, 'bumblebee', with_overlay=True)
+            log = proc.output()
+        frame = next(iter(truth.values()))
+        h, w = frame.color_bgr.shape[:2]
+        out = _check_frame_outputs(col, gt.camera.frame_id, (w, h))
+        overlays = col.messages(f'{NODE}/debug/overlay')
+    assert n == len(truth) and set(out) <= set(truth)
+    assert len(out) >= max(1, n - 1), log[-3000:]
+    assert len(overlays) == len(out)
+    for o in out.values():
+        sal = o['sal']
+        # not degenerate: a real spread of values, a salient part that is neither empty nor all
+        assert sal.std() > 0.05 and len(np.unique(sal)) > 5
+        assert 0.01 < (sal > 0.5).mean() < 0.6
+        assert len(o['cols']['rank']) >= 1
+        assert len(np.unique(o['labels'])) > 5

@@ -1,0 +1,404 @@
+"""sdp_node: parameters, pure helpers, and live node processes fed by replayed bags."""
+from __future__ import annotations
+
+from collections import defaultdict
+from dataclasses import fields
+from pathlib import Path
+import time
+from typing import Any
+
+import numpy as np
+import pytest
+from sensor_msgs.msg import CameraInfo, Image, PointCloud2
+from std_msgs.msg import Header
+from stereo_msgs.msg import DisparityImage
+
+from sdp_ros.algorithms.sdp import SdpConfig, rois_to_mask, salient_depth_partitioning, sdp_debug
+from sdp_ros.data import bag_gen, bags
+from sdp_ros.messages import image_io, tables, topics
+from sdp_ros.nodes import sdp_node as sn
+from sdp_ros.nodes.rgbd_base import COMMON_PARAMS
+from sdp_ros.tools import testing
+from sdp_ros.tools.replay import replay_bag
+from sdp_ros.tools.testing import stamp_of
+
+REPO = Path(__file__).resolve().parents[2]
+NS = '/x'
+NODE = f'{NS}/sdp_node'
+OUTPUTS = {'rois': PointCloud2, 'crops/image': Image, 'crops/camera_info': CameraInfo,
+           'crops/depth': Image, 'roi_mask': Image}
+
+# GT people the downstream detector must find: close, mostly visible, >= HOG's 128 px.
+PERSON_MAX_DISTANCE_M = 13.0
+PERSON_MIN_VISIBLE = 0.6
+PERSON_MIN_HEIGHT_PX = 128
+# Measured with the paper's defaults (margin_px = 0) on the 1280x720 ZED-style bags (first 6
+# frames = the bags generated when bags/ is empty; the 16-frame committed bags in brackets):
+#   outdoor:  share fully inside one ROI 12/12 (37/37), min area share 1.0 (1.0);
+#   corridor: fully inside 1/12 (6/29): arms against a nearby wall/door and the feet at the
+#             floor contact have no depth edge, so tight ROIs cut 5-30 % off; but every
+#             person overlaps one ROI with >= 0.68 of its box (mean ~0.84 / 0.86).
+MIN_FULLY_INSIDE_OUTDOOR = 0.9
+MIN_MEAN_AREA_INSIDE_CORRIDOR = 0.75
+MIN_AREA_INSIDE_ANY = 0.5
+ZED_TEST_FRAMES = 6
+# Replay runs at camera rate (rate = 1.0). On a loaded machine the node may drop stale frames
+# (newest-wins mailbox, by design); every frame that comes out must then be complete. With the
+# machine's 2 cores shared by 10+ busy processes, 5-16 of the 16 outdoor 720p frames came out.
+MIN_FRAME_SHARE = 0.25
+QUIET_S = 1.5
+
+
+# --------------------------------------------------------------------------- pure parts
+
+
+def test_yaml_defaults_equal_param_specs_equal_sdpconfig() -> None:
+    testing.check_param_file(REPO / 'config' / 'sdp.yaml', 'sdp_node', COMMON_PARAMS, sn.PARAMS)
+    specs = {s.name: s for s in (*COMMON_PARAMS, *sn.PARAMS)}
+    d = SdpConfig()
+    for f in fields(SdpConfig):
+        spec = specs[f.name]  # every SdpConfig field is a parameter
+        assert spec.check(spec.default) is None and spec.description, f.name
+        want = 0 if f.name == 'gamma' else getattr(d, f.name)  # gamma None <-> 0 (auto)
+        assert spec.default == want and type(spec.default) is type(want), f.name
+    assert sn.make_sdp_config({s.name: s.default for s in sn.PARAMS}) == d
+    assert specs['publish_depth_crops'].default is False
+
+
+def test_make_config_maps_gamma_and_rejects_bad_combinations() -> None:
+    values = {s.name: s.default for s in sn.PARAMS}
+    assert sn.make_sdp_config(values).gamma is None
+    assert sn.make_sdp_config({**values, 'gamma': 3}).gamma == 3
+    assert sn.make_sdp_config({**values, 'max_depth_m': 20}).max_depth_m == 20.0
+    with pytest.raises(ValueError, match='max_depth_m'):
+        sn.make_sdp_config({**values, 'min_depth_m': 25.0})
+    with pytest.raises(ValueError, match='rho'):
+        sn.make_sdp_config({**values, 'rho': 25})
+    specs = {s.name: s for s in sn.PARAMS}
+    assert 'rho' in specs['rho'].check(-1)
+    assert 'edge_mode' in specs['edge_mode'].check('sobel')
+    assert specs['edge_threshold_m'].check(0.0) is not None
+
+
+def test_roi_table_round_trip_including_zero_rows() -> None:
+    rois = [(0, 10, 64, 128), (100, 0, 200, 300)]
+    msg = tables.encode_table(Header(frame_id='f'), sn.roi_columns(rois))
+    cols = tables.decode_table(msg)
+    assert list(cols) == list(sn.ROI_COLUMNS)
+    assert all(c.dtype == np.uint32 for c in cols.values())
+    np.testing.assert_array_equal(cols['index'], [0, 1])
+    np.testing.assert_array_equal(cols['count'], [2, 2])
+    assert sn.table_rois(msg) == rois
+    empty = tables.encode_table(Header(frame_id='f'), sn.roi_columns([]))
+    assert empty.width == 0 and list(tables.decode_table(empty)) == list(sn.ROI_COLUMNS)
+    assert sn.table_rois(empty) == []
+
+
+def test_overlay_draws_rois_and_tinted_edges() -> None:
+    depth = np.full((240, 320), 6.0, np.float32)
+    depth[43:223, 103:188] = 2.0  # a 85 x 180 px box in front of a wall
+    img = np.full((240, 320, 3), 100, np.uint8)
+    dbg = sdp_debug(depth, SdpConfig())
+    assert len(dbg.rois) == 1 and dbg.filtered.any()
+    out = sn.draw_overlay(img, dbg)
+    assert out.shape == img.shape and (img == 100).all()  # input untouched
+    x, y, w, h = dbg.rois[0]
+    green = (out == (0, 255, 0)).all(axis=2)
+    assert green[y + h // 2, x - 1:x + 3].any()  # ROI border
+    assert green[y + 3:y + h - 3, x + 3:x + w - 3].sum() < 0.05 * w * h  # not filled
+    redish = (out[..., 2] > 150) & (out[..., 1] < 80)
+    assert redish.any()
+    plain = sn.draw_overlay(img, dbg, edges=False)
+    assert not ((plain[..., 2] > 150) & (plain[..., 1] < 80)).any()
+
+
+# --------------------------------------------------------------------------- live node
+
+
+@pytest.fixture(scope='module')
+def zed720(tmp_path_factory: pytest.TempPathFactory) -> Any:
+    """ZED bag at the paper's 1280x720: the committed one, else its first frames generated.
+
+    The generated small fallback of ``bag_dir`` is 320x180, where no person is 128 px high.
+    """
+    root = tmp_path_factory.mktemp('zed720')
+
+    def get(bag_dir: Any, name: str) -> Path:
+        bag = bag_dir(name)
+        if bags.read_ground_truth(bag).camera.width >= 1280:
+            return bag
+        return bag_gen.make_zed_bag(root / name, name.split('_', 1)[1],
+                                    n_frames=ZED_TEST_FRAMES, progress=False)
+    return get
+
+
+class _Probe:
+    """Test-side ROS context: collectors for the node's outputs + its input depth, services."""
+
+    def __init__(self, rt: testing.RosTestContext, style: str) -> None:
+        self.rt = rt
+        self.style = style
+        self.in_topics = topics.STYLE_TOPICS[style]
+
+    def collect(self, bag: Path, with_overlay: bool
+                ) -> tuple[testing.OutputCollector, dict[int, np.ndarray], int]:
+        """Replay ``bag``; the node's outputs and the input depth decoded like the node does."""
+        outs = {f'{NODE}/{t}': cls for t, cls in OUTPUTS.items()}
+        if with_overlay:
+            outs[f'{NODE}/debug/overlay'] = Image
+        node = self.rt.node
+        col = testing.OutputCollector(node, outs, spin=self.rt.spin_once)
+        depth_topic = self.in_topics.get('depth/image') or self.in_topics['disparity']
+        zed = self.style == 'zed'
+        col_in = testing.OutputCollector(node, {depth_topic: Image if zed else DisparityImage},
+                                         spin=self.rt.spin_once)
+        color_topic = self.in_topics['color/image']
+        # the node's own input subscriptions (our depth subscription must not stand in)
+        ok = self.rt.spin_until(lambda: node.count_subscribers(color_topic) >= 1
+                                and node.count_subscribers(depth_topic) >= 2, timeout=10.0)
+        assert ok
+        assert col.wait_for_publishers(timeout=10.0, executor=self.rt.executor)
+        time.sleep(0.5)  # let the node's graph see the (new) subscriptions
+        stats = replay_bag(node, bag, rate=1.0, topics=list(self.in_topics.values()))
+        assert stats.subscribers_ready
+        n = stats.published[color_topic]
+        want = {f'{NODE}/rois': n, f'{NODE}/roi_mask': n}
+        if with_overlay:
+            want[f'{NODE}/debug/overlay'] = n
+        # all frames, or (the node dropped stale frames on a loaded machine) a quiet second
+        col.wait_for(lambda c: all(c.count(t) >= k for t, k in want.items())
+                     or time.monotonic() - _last_receive(c) > QUIET_S, timeout=20.0)
+        col_in.wait_for(n, timeout=5.0)
+        self.rt.spin_until(lambda: False, timeout=0.3)  # stragglers on the crop topics
+        col.destroy()  # keeps the messages; a later run's outputs are not mixed in
+        col_in.destroy()
+        conv = image_io.image_to_depth_m if zed else image_io.disparity_to_depth_m
+        depth = {stamp_of(m): conv(m) for m in col_in.messages(depth_topic)}
+        return col, depth, n
+
+    def set_params(self, **values: Any) -> Any:
+        return testing.set_parameters(self.rt, NODE, values)
+
+    def get_params(self, *names: str) -> list[Any]:
+        return testing.get_parameters(self.rt, NODE, list(names))
+
+
+def _last_receive(col: testing.OutputCollector) -> float:
+    with col._lock:
+        return col.received[-1].recv_time if col.received else time.monotonic()
+
+
+def _grouped(col: testing.OutputCollector, topic: str) -> dict[int, list[Any]]:
+    out: dict[int, list[Any]] = defaultdict(list)
+    for m in col.messages(f'{NODE}/{topic}'):
+        out[stamp_of(m)].append(m)
+    return out
+
+
+def _check_outputs(col: testing.OutputCollector, truth: dict[int, bags.BagFrame],
+                   depth: dict[int, np.ndarray], cfg: SdpConfig, depth_crops: bool
+                   ) -> dict[int, list[tuple[int, int, int, int]]]:
+    """Every contract rule, per frame; returns the ROIs by stamp."""
+    rois_msgs = {stamp_of(m): m for m in col.messages(f'{NODE}/rois')}
+    crops, infos = _grouped(col, 'crops/image'), _grouped(col, 'crops/camera_info')
+    dcrops = _grouped(col, 'crops/depth')
+    masks = {stamp_of(m): m for m in col.messages(f'{NODE}/roi_mask')}
+    assert rois_msgs and set(rois_msgs) <= set(truth)
+    assert set(masks) == set(rois_msgs)
+    assert set(crops) <= set(rois_msgs) and set(infos) <= set(rois_msgs)
+    if not depth_crops:
+        assert not dcrops
+    out = {}
+    for s, msg in rois_msgs.items():
+        frame = truth[s]
+        cam = frame.intrinsics
+        H, W = frame.color_bgr.shape[:2]
+        assert msg.header.frame_id == cam.frame_id and msg.height == 1
+        cols = tables.decode_table(msg)
+        assert list(cols) == list(sn.ROI_COLUMNS)
+        assert all(c.dtype == np.uint32 for c in cols.values())
+        n = len(cols['index'])
+        np.testing.assert_array_equal(cols['index'], np.arange(n))
+        assert (cols['count'] == n).all()
+        rois = sn.table_rois(msg)
+        # the completeness rule: N crops with this stamp whose CameraInfo roi == the rows
+        imgs, cis = crops.get(s, []), infos.get(s, [])
+        assert len(imgs) == n and len(cis) == n, (s, n, len(imgs), len(cis))
+        for k, (x, y, w, h) in enumerate(rois):
+            assert 0 <= x and 0 <= y and x + w <= W and y + h <= H
+            assert w >= cfg.min_width_px and h >= cfg.min_height_px
+            img, ci = imgs[k], cis[k]
+            assert img.header.frame_id == ci.header.frame_id == cam.frame_id
+            assert img.encoding == 'bgr8' and (img.width, img.height) == (w, h)
+            np.testing.assert_array_equal(image_io.image_to_bgr(img),
+                                          frame.color_bgr[y:y + h, x:x + w])
+            assert (ci.roi.x_offset, ci.roi.y_offset, ci.roi.width, ci.roi.height) == \
+                (x, y, w, h)
+            assert ci.roi.do_rectify == ((w, h) != (W, H))
+            assert (ci.width, ci.height) == (W, H)
+            np.testing.assert_allclose(ci.k, [cam.fx, 0, cam.cx, 0, cam.fy, cam.cy, 0, 0, 1])
+            if depth_crops:
+                got = image_io.image_to_depth_m(dcrops[s][k])
+                want = depth[s][y:y + h, x:x + w]
+                np.testing.assert_array_equal(got, want)  # NaN == NaN here
+        if depth_crops:
+            assert len(dcrops.get(s, [])) == n
+        for a in range(n):  # pairwise disjoint
+            for b in range(a + 1, n):
+                xa, ya, wa, ha = rois[a]
+                xb, yb, wb, hb = rois[b]
+                assert min(xa + wa, xb + wb) <= max(xa, xb) or \
+                    min(ya + ha, yb + hb) <= max(ya, yb), (rois[a], rois[b])
+        mask = image_io.image_to_array(masks[s])
+        assert masks[s].encoding == 'mono8' and mask.shape == (H, W)
+        np.testing.assert_array_equal(mask, rois_to_mask(rois, (H, W)))
+        # determinism across the ROS boundary: the core on the same decoded depth
+        assert rois == salient_depth_partitioning(depth[s], cfg)
+        out[s] = rois
+    return out
+
+
+def _area_inside(box: tuple[int, int, int, int], rois: list[tuple[int, int, int, int]]
+                 ) -> float:
+    """Largest share of ``box``'s area inside a single ROI (1.0 = fully inside one)."""
+    x, y, w, h = box
+    best = 0.0
+    for rx, ry, rw, rh in rois:
+        ix = max(0, min(x + w, rx + rw) - max(x, rx))
+        iy = max(0, min(y + h, ry + rh) - max(y, ry))
+        best = max(best, ix * iy / float(w * h))
+    return best
+
+
+def _people_shares(truth: dict[int, bags.BagFrame],
+                   rois: dict[int, list[tuple[int, int, int, int]]]) -> list[float]:
+    shares = []
+    for s, r in rois.items():
+        for o in truth[s].objects:
+            if (o.category == 'person' and o.distance_m <= PERSON_MAX_DISTANCE_M
+                    and o.visible_fraction >= PERSON_MIN_VISIBLE
+                    and o.bbox_xywh[3] >= PERSON_MIN_HEIGHT_PX):
+                shares.append(_area_inside(o.bbox_xywh, r))
+    return shares
+
+
+def _stats_from_log(log: str) -> dict[str, int]:
+    return testing.stats_from_log(log, 'sdp_node')
+
+
+@pytest.mark.ros
+@pytest.mark.timeout(150)
+def test_sdp_node_on_zed_bags(ros_env, bag_dir, zed720) -> None:
+    corridor, outdoor = zed720(bag_dir, 'zed_corridor'), zed720(bag_dir, 'zed_outdoor')
+    truth_c = {f.stamp_ns: f for f in bags.iter_frames(corridor)}
+    truth_o = {f.stamp_ns: f for f in bags.iter_frames(outdoor)}
+    assert max(truth_c) < min(truth_o)  # outdoor is 'later': one node can take both
+    args = topics.camera_ros_args('zed') + ['-r', f'__ns:={NS}']
+    default = SdpConfig()
+    with testing.RosTestContext('sdp_probe_zed') as rt:
+        probe = _Probe(rt, 'zed')
+        # A) paper defaults, corridor, nobody subscribes to the overlay; then a runtime
+        #    update (rho = 24, depth crops on) and the outdoor bag with the overlay subscribed
+        with testing.NodeProcess('sdp_ros/sdp_node', args=args, namespace=NS,
+                                 graph_node=rt.node) as proc_a:
+            col_a1, depth_a1, n_a1 = probe.collect(corridor, with_overlay=False)
+            bad_cfg = probe.set_params(min_depth_m=25.0)  # >= max_depth_m
+            bad_rho_cfg = probe.set_params(rho=25)  # >= patch_size^2
+            bad_rho_range = probe.set_params(rho=-1)
+            bad_choice = probe.set_params(nan_policy='zero')
+            after_bad = probe.get_params('min_depth_m', 'rho', 'nan_policy')
+            good = probe.set_params(rho=24, publish_depth_crops=True)
+            after_good = probe.get_params('rho', 'publish_depth_crops')
+            col_a2, depth_a2, n_a2 = probe.collect(outdoor, with_overlay=True)
+        log_a = proc_a.output()
+        # B) paper defaults, outdoor, overlay subscribed
+        with testing.NodeProcess('sdp_ros/sdp_node', args=args, namespace=NS,
+                                 graph_node=rt.node) as proc_b:
+            col_b, depth_b, n_b = probe.collect(outdoor, with_overlay=True)
+        log_b = proc_b.output()
+        rho24 = SdpConfig(rho=24)
+        rois_a1 = _check_outputs(col_a1, truth_c, depth_a1, default, depth_crops=False)
+        rois_a2 = _check_outputs(col_a2, truth_o, depth_a2, rho24, depth_crops=True)
+        rois_b = _check_outputs(col_b, truth_o, depth_b, default, depth_crops=False)
+        overlays_a2 = col_a2.messages(f'{NODE}/debug/overlay')
+        overlays_b = col_b.messages(f'{NODE}/debug/overlay')
+
+    # At camera rate (15 Hz) the frames come out (all of them unless the machine is loaded:
+    # the node then drops stale frames, counted, never a partial frame).
+    stats_a, stats_b = _stats_from_log(log_a), _stats_from_log(log_b)
+    assert n_a1 == len(truth_c) and n_a2 == n_b == len(truth_o)
+    assert len(rois_a1) >= MIN_FRAME_SHARE * n_a1, log_a[-3000:]
+    assert len(rois_a2) >= MIN_FRAME_SHARE * n_a2 and len(rois_b) >= MIN_FRAME_SHARE * n_b
+    assert stats_a['processed'] == len(rois_a1) + len(rois_a2)
+    assert stats_b['processed'] == len(rois_b)
+    assert sum(len(r) for r in rois_b.values()) >= len(rois_b)  # SDP found something
+
+    # Invalid updates rejected with a reason and change nothing; the valid one takes effect
+    # on the next frames: rho = 24 keeps only patches with 25/25 edge pixels -> fewer ROIs.
+    assert not bad_cfg[0].successful and 'max_depth_m' in bad_cfg[0].reason
+    assert not bad_rho_cfg[0].successful and 'rho' in bad_rho_cfg[0].reason
+    assert not bad_rho_range[0].successful and 'rho' in bad_rho_range[0].reason
+    assert not bad_choice[0].successful and 'nan_policy' in bad_choice[0].reason
+    assert after_bad == [0.3, 5, 'hybrid']
+    assert all(r.successful for r in good), [r.reason for r in good]
+    assert after_good == [24, True]
+    both = set(rois_a2) & set(rois_b)
+    assert len(both) >= 2
+
+    def area(rs: list[tuple[int, int, int, int]]) -> int:
+        return sum(w * h for _, _, w, h in rs)
+    assert sum(area(rois_a2[s]) for s in both) < 0.5 * sum(area(rois_b[s]) for s in both)
+    assert all(len(rois_a2[s]) <= len(rois_b[s]) or area(rois_a2[s]) < area(rois_b[s])
+               for s in both)
+
+    # Overlay: built only while subscribed (A: only for the second bag), colour header.
+    assert stats_a['overlay_published'] == len(rois_a2) == len(overlays_a2)
+    assert stats_b['overlay_published'] == len(rois_b) == len(overlays_b)
+    for stats in (stats_a, stats_b):
+        assert stats.get('dropped_processing_error', 0) == 0
+    for m in overlays_b:
+        s = stamp_of(m)
+        assert s in truth_o and m.header.frame_id == truth_o[s].intrinsics.frame_id
+        ov = image_io.image_to_bgr(m)
+        assert m.encoding == 'bgr8' and ov.shape == truth_o[s].color_bgr.shape
+        green = (ov == (0, 255, 0)).all(axis=2)
+        tinted = (ov[..., 2] >= 191) & (ov[..., 1] <= 64) & (ov[..., 0] <= 64)  # edges
+        for x, y, _w, h in rois_b[s]:
+            # left ROI border: green box, or the edge tint drawn over it
+            assert (green | tinted)[y:y + h, x:x + 2].mean() > 0.9
+        assert green.any() and tinted.any()
+
+    # GT people inside the ROIs (paper defaults; thresholds measured, see the constants).
+    shares_o = _people_shares(truth_o, rois_b)
+    shares_c = _people_shares(truth_c, rois_a1)
+    assert len(shares_o) >= len(rois_b) and len(shares_c) >= len(rois_a1)
+    print(f'sdp_node zed: frames out {len(rois_a1)}/{n_a1} corridor, {len(rois_a2)}/{n_a2} '
+          f'outdoor rho=24, {len(rois_b)}/{n_b} outdoor; people fully inside: outdoor '
+          f'{sum(v >= 1.0 for v in shares_o)}/{len(shares_o)}, corridor '
+          f'{sum(v >= 1.0 for v in shares_c)}/{len(shares_c)} (mean area share '
+          f'{np.mean(shares_c):.3f}, min {min(shares_o + shares_c):.3f})')
+    assert np.mean(np.asarray(shares_o) >= 1.0) >= MIN_FULLY_INSIDE_OUTDOOR, shares_o
+    assert np.mean(shares_c) >= MIN_MEAN_AREA_INSIDE_CORRIDOR, shares_c
+    assert min(shares_o + shares_c) >= MIN_AREA_INSIDE_ANY, (shares_o, shares_c)
+
+
+@pytest.mark.ros
+@pytest.mark.timeout(90)
+def test_sdp_node_on_bumblebee_bag(ros_env, bag_dir) -> None:
+    bag = bag_dir('bumblebee_desk')
+    truth = {f.stamp_ns: f for f in bags.iter_frames(bag)}
+    args = topics.camera_ros_args('bumblebee') + ['-r', f'__ns:={NS}']
+    with testing.RosTestContext('sdp_probe_bb') as rt:
+        probe = _Probe(rt, 'bumblebee')
+        with testing.NodeProcess('sdp_ros/sdp_node', args=args, namespace=NS,
+                                 graph_node=rt.node) as proc:
+            col, depth, n = probe.collect(bag, with_overlay=False)
+        log = proc.output()
+        rois = _check_outputs(col, truth, depth, SdpConfig(), depth_crops=False)
+    print(f'sdp_node bumblebee: frames out {len(rois)}/{n}, ROIs '
+          f'{sum(len(r) for r in rois.values())}')
+    assert n == len(truth) and len(rois) >= MIN_FRAME_SHARE * n, log[-3000:]
+    assert all(len(r) >= 1 for r in rois.values())  # the desk objects are salient
+    stats = _stats_from_log(log)
+    assert stats['processed'] == len(rois) and stats.get('overlay_published', 0) == 0
+    assert stats.get('dropped_processing_error', 0) == 0

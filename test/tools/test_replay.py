@@ -1,0 +1,302 @@
+"""Tests of sdp_ros.tools.replay (bag -> live topics) and the sdp_ros.tools.testing harness."""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from sdp_ros.data import bags
+from sdp_ros.tools import testing
+
+rclpy = pytest.importorskip('rclpy')
+from rclpy.qos import qos_profile_sensor_data  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from sensor_msgs.msg import CameraInfo, Image  # noqa: E402
+from stereo_msgs.msg import DisparityImage  # noqa: E402
+
+from sdp_ros.tools.replay import ReplayStats, replay_bag  # noqa: E402
+
+ZT = bags.ZED_TOPICS
+BT = bags.BUMBLEBEE_TOPICS
+
+
+def _stamp(msg) -> int:
+    return bags.stamp_to_ns(msg.header.stamp)
+
+
+def _bag_stamps(path: Path, topic: str) -> list[int]:
+    return [bags.stamp_to_ns(bags.deserialize(d, t).header.stamp)
+            for _, t, _, d in bags.read_messages(path, [topic])]
+
+
+class _Replayer:
+    """Run replay_bag on its own node in a background thread."""
+
+    def __init__(self, rt: testing.RosTestContext, path: Path, **kwargs) -> None:
+        self.node = rt.create_node('sdp_test_replayer')
+        self.stats: ReplayStats | None = None
+        self.error: BaseException | None = None
+        self.thread = threading.Thread(target=self._run, args=(path, kwargs), daemon=True)
+
+    def _run(self, path: Path, kwargs: dict) -> None:
+        try:
+            self.stats = replay_bag(self.node, path, **kwargs)
+        except BaseException as exc:  # noqa: BLE001 - re-raised in join()
+            self.error = exc
+
+    def __enter__(self) -> _Replayer:
+        self.thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.join()
+
+    def join(self, timeout: float = 30.0) -> ReplayStats:
+        self.thread.join(timeout)
+        assert not self.thread.is_alive(), 'replay did not finish'
+        self.node.destroy_node()
+        if self.error is not None:
+            raise self.error
+        assert self.stats is not None
+        return self.stats
+
+
+@pytest.fixture(scope='module')
+def tiny_zed(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return testing.make_tiny_bag(tmp_path_factory.mktemp('rp') / 'tiny_zed', 'zed', n_frames=16)
+
+
+@pytest.fixture(scope='module')
+def tiny_desk(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return testing.make_tiny_bag(tmp_path_factory.mktemp('rp') / 'tiny_desk', 'bumblebee',
+                                 n_frames=5, fps=10.0)
+
+
+def test_ros_env_isolates_graph(ros_env: dict[str, str]) -> None:
+    assert os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'
+    assert 1 <= int(os.environ['ROS_DOMAIN_ID']) <= 100
+    assert os.environ['FASTRTPS_DEFAULT_PROFILES_FILE'].endswith('fastdds_localhost_shm.xml')
+    assert Path(os.environ['FASTRTPS_DEFAULT_PROFILES_FILE']).is_file()
+    if testing.INSTALL_PREFIX.is_dir():
+        assert str(testing.INSTALL_PREFIX) in os.environ['AMENT_PREFIX_PATH'].split(os.pathsep)
+
+
+@pytest.mark.timeout(60)
+def test_replay_delivers_all_frames_in_order(ros_context: testing.RosTestContext,
+                                             tiny_zed: Path) -> None:
+    rt = ros_context
+    col = testing.OutputCollector(rt.node, {ZT['color']: Image, ZT['depth']: Image,
+                                            ZT['color_info']: CameraInfo})
+    with _Replayer(rt, tiny_zed, rate=None) as rp:
+        assert col.wait_for({ZT['color']: 16, ZT['depth']: 16, ZT['color_info']: 16},
+                            timeout=20, executor=rt.executor), col.count()
+    stats = rp.join()
+    assert stats.subscribers_ready and stats.all_acked
+    assert stats.published[ZT['color']] == 16
+    rt.spin_until(lambda: False, 0.2)  # nothing extra arrives
+    expected = _bag_stamps(tiny_zed, ZT['color'])
+    for topic in (ZT['color'], ZT['depth'], ZT['color_info']):
+        assert [_stamp(m) for m in col.messages(topic)] == expected
+    first = col.messages(ZT['color'])[0]
+    assert first.encoding == 'bgra8' and first.header.frame_id == 'tiny_optical'
+    _, frames = testing.tiny_scene(1, 0, 64, 48, 15.0, 1_000_000_000, 'zed')
+    arr = np.asarray(first.data, dtype=np.uint8).reshape(48, 64, 4)
+    np.testing.assert_array_equal(arr[:, :, :3], next(frames).color_bgr)
+
+
+@pytest.mark.timeout(60)
+def test_replay_remap_topics_and_best_effort_subscriber(ros_context: testing.RosTestContext,
+                                                        tiny_desk: Path) -> None:
+    rt = ros_context
+    col = testing.OutputCollector(rt.node, {'/in/color': Image, '/in/disp': DisparityImage},
+                                  qos=qos_profile_sensor_data)
+    with _Replayer(rt, tiny_desk, rate=None, topics=[BT['color'], BT['disparity']],
+                   remap={BT['color']: '/in/color', BT['disparity']: '/in/disp'}) as rp:
+        assert col.wait_for({'/in/color': 5, '/in/disp': 5}, timeout=20, executor=rt.executor)
+    stats = rp.join()
+    assert set(stats.published) == {'/in/color', '/in/disp'}
+    d = col.messages('/in/disp')[0]
+    assert d.t == pytest.approx(0.12) and d.image.encoding == '32FC1'
+
+
+@pytest.mark.timeout(60)
+def test_replay_publishes_clock(ros_context: testing.RosTestContext, tiny_desk: Path) -> None:
+    rt = ros_context
+    col = testing.OutputCollector(rt.node, {'/clock': Clock, BT['color']: Image})
+    with _Replayer(rt, tiny_desk, rate=None, publish_clock=True, topics=[BT['color']]) as rp:
+        assert col.wait_for({'/clock': 5, BT['color']: 5}, timeout=20, executor=rt.executor)
+    stats = rp.join()
+    assert stats.clock_published == 5
+    clocks = [bags.stamp_to_ns(m.clock) for m in col.messages('/clock')]
+    assert clocks == _bag_stamps(tiny_desk, BT['color'])
+
+
+@pytest.mark.timeout(60)
+def test_replay_rate_scales_timing(ros_context: testing.RosTestContext, tiny_zed: Path) -> None:
+    rt = ros_context
+    col = testing.OutputCollector(rt.node, {ZT['color']: Image})
+    bag_span = bags.bag_info(tiny_zed).duration_s  # 15 frame periods at 15 Hz = 1.0 s
+    assert bag_span == pytest.approx(1.0, abs=1e-3)
+    with _Replayer(rt, tiny_zed, rate=2.0, topics=[ZT['color']]) as rp:
+        assert col.wait_for({ZT['color']: 16}, timeout=20, executor=rt.executor)
+    rp.join()
+    times = [r.recv_time for r in col.by_topic[ZT['color']]]
+    span = times[-1] - times[0]
+    assert span == pytest.approx(bag_span / 2.0, rel=0.3), span
+    gaps = np.diff(times)
+    assert np.median(gaps) == pytest.approx(1 / 15 / 2.0, rel=0.3)
+
+
+def test_replay_bad_bags_raise(ros_context: testing.RosTestContext, tmp_path: Path,
+                               tiny_zed: Path) -> None:
+    node = ros_context.create_node('bad_replayer')
+    try:
+        with pytest.raises(bags.BagError, match='not found'):
+            replay_bag(node, tmp_path / 'missing', wait_for_subscribers_s=0)
+        bad = testing.make_tiny_bag(tmp_path / 'trunc', n_frames=2)
+        data = (bad / 'trunc.mcap').read_bytes()
+        (bad / 'trunc.mcap').write_bytes(data[: len(data) - 100])
+        with pytest.raises(bags.BagError, match='cannot open'):
+            replay_bag(node, bad, wait_for_subscribers_s=0)
+        with pytest.raises(bags.BagError, match='no topic'):
+            replay_bag(node, tiny_zed, topics=['/nope'], wait_for_subscribers_s=0)
+        with pytest.raises(ValueError):
+            replay_bag(node, tiny_zed, rate=0.0)
+    finally:
+        node.destroy_node()
+
+
+def test_replay_cli_errors_without_traceback(ros_env: dict[str, str], tmp_path: Path) -> None:
+    bad = testing.make_tiny_bag(tmp_path / 'trunc', n_frames=2)
+    data = (bad / 'trunc.mcap').read_bytes()
+    (bad / 'trunc.mcap').write_bytes(data[:200])
+    for argv in ([str(bad)], [str(tmp_path / 'missing')], [str(bad), '--remap', 'oops'],
+                 [str(tmp_path), '--fast']):
+        r = subprocess.run([sys.executable, '-m', 'sdp_ros.tools.replay', *argv],
+                           capture_output=True, text=True, timeout=30, cwd=testing.REPO_ROOT)
+        assert r.returncode == 2, (argv, r.stderr)
+        assert r.stderr.startswith('sdp-replay: error:') and 'Traceback' not in r.stderr
+
+
+@pytest.mark.timeout(60)
+def test_replay_cli_as_node_process(ros_context: testing.RosTestContext, tiny_desk: Path,
+                                    tmp_path: Path) -> None:
+    """``sdp-replay --fast --loop 2 --clock`` in a subprocess (also exercises NodeProcess)."""
+    rt = ros_context
+    col = testing.OutputCollector(rt.node, {'/x/color': Image, '/clock': Clock})
+    argv = [str(tiny_desk), '--fast', '--loop', '2', '--clock', '--remap',
+            f'{BT["color"]}:=/x/color', '--topics', BT['color']]
+    with testing.NodeProcess('sdp_ros.tools.replay', cli_args=argv, node_name='sdp_replay',
+                             graph_node=rt.node, log_path=tmp_path / 'replay.log') as proc:
+        assert col.wait_for({'/x/color': 10, '/clock': 10}, timeout=30, executor=rt.executor)
+        deadline = time.monotonic() + 20
+        while proc.running() and time.monotonic() < deadline:
+            time.sleep(0.05)
+    out = proc.output()
+    assert proc.returncode == 0, out
+    assert 'sdp-replay:' in out
+    stamps = [_stamp(m) for m in col.messages('/x/color')]
+    assert stamps == _bag_stamps(tiny_desk, BT['color']) * 2
+
+
+@pytest.mark.timeout(60)
+def test_node_process_lifecycle(ros_context: testing.RosTestContext, tmp_path: Path) -> None:
+    script = tmp_path / 'talker.py'
+    script.write_text(
+        'import rclpy, sys\n'
+        'from std_msgs.msg import String\n'
+        'rclpy.init(args=sys.argv)\n'
+        'n = rclpy.create_node("talker")\n'
+        'print("talker up", flush=True)\n'
+        'p = n.create_publisher(String, "chatter", 10)\n'
+        'n.create_timer(0.05, lambda: p.publish(String(data="hi")))\n'
+        'try:\n'
+        '    rclpy.spin(n)\n'
+        'except KeyboardInterrupt:\n'
+        '    print("talker got SIGINT", flush=True)\n'
+    )
+    from std_msgs.msg import String
+    rt = ros_context
+    col = testing.OutputCollector(rt.node, {'/renamed/chatter': String})
+    with testing.NodeProcess(str(script), args=['-r', '__node:=my_talker', '-r',
+                                                'chatter:=/renamed/chatter'],
+                             graph_node=rt.node) as proc:
+        assert proc.node_name == 'my_talker' and proc.running()
+        assert col.wait_for(3, timeout=10, executor=rt.executor)
+    assert proc.returncode is not None
+    out = proc.output()
+    assert 'talker up' in out and 'talker got SIGINT' in out
+    assert col.messages('/renamed/chatter')[0].data == 'hi'
+    # a node that dies at start-up: clear error with its log
+    dead = tmp_path / 'dead.py'
+    dead.write_text('import sys\nprint("boom", file=sys.stderr)\nsys.exit(3)\n')
+    with pytest.raises(RuntimeError, match='boom'):
+        with testing.NodeProcess(str(dead), node_name='dead', graph_node=rt.node):
+            pass
+
+
+def test_resolve_executable(ros_env: dict[str, str]) -> None:
+    with pytest.raises(FileNotFoundError, match='not found'):
+        testing.resolve_executable('no_such_package_xyz', 'x')
+    if testing.INSTALL_PREFIX.is_dir():
+        path = testing.resolve_executable('sdp_ros', 'sdp-replay')
+        assert path == testing.INSTALL_PREFIX / 'lib' / 'sdp_ros' / 'sdp-replay'
+        with pytest.raises(FileNotFoundError):
+            testing.resolve_executable('sdp_ros', 'no_such_exe')
+
+
+@pytest.mark.timeout(60)
+def test_replay_720p_all_frames_arrive(ros_context: testing.RosTestContext,
+                                       tmp_path: Path) -> None:
+    """ZED-size frames (bgra8 3.7 MB + 32FC1 3.7 MB) at rate 1.0: nothing lost."""
+    rt = ros_context
+    n = 15
+    path = testing.make_tiny_bag(tmp_path / 'hd', 'zed', n_frames=n, width=1280, height=720)
+    col = testing.OutputCollector(rt.node, {ZT['color']: Image, ZT['depth']: Image},
+                                  qos=qos_profile_sensor_data)
+    t0 = time.monotonic()
+    with _Replayer(rt, path, rate=1.0) as rp:
+        col.wait_for({ZT['color']: n, ZT['depth']: n}, timeout=20, executor=rt.executor)
+    stats = rp.join()
+    rt.spin_until(lambda: False, 0.3)
+    got_c, got_d = col.count(ZT['color']), col.count(ZT['depth'])
+    print(f'720p replay: sent {stats.published[ZT["color"]]}+{stats.published[ZT["depth"]]}, '
+          f'received {got_c}+{got_d} in {time.monotonic() - t0:.2f} s')
+    assert (got_c, got_d) == (n, n)
+    assert [_stamp(m) for m in col.messages(ZT['color'])] == _bag_stamps(path, ZT['color'])
+    assert col.messages(ZT['depth'])[0].height == 720
+
+
+@pytest.mark.timeout(60)
+def test_replay_into_passthrough_node(ros_context: testing.RosTestContext, tiny_zed: Path,
+                                      tmp_path: Path) -> None:
+    """Harness end to end: NodeProcess(passthrough_node) <- replay; outputs keep the stamps."""
+    if not (testing.REPO_ROOT / 'sdp_ros' / 'nodes' / 'passthrough_node.py').is_file():
+        pytest.skip('passthrough_node not available')
+    rt = ros_context
+    col = testing.OutputCollector(rt.node, {'/pt/color': Image, '/pt/depth': Image},
+                                  qos=qos_profile_sensor_data)
+    remaps = ['-r', '__node:=pt', '-r', f'color/image:={ZT["color"]}', '-r',
+              f'depth/image:={ZT["depth"]}', '-r', f'color/camera_info:={ZT["color_info"]}',
+              '-r', '~/color:=/pt/color', '-r', '~/depth:=/pt/depth']
+    with testing.NodeProcess('sdp_ros.nodes.passthrough_node', args=remaps,
+                             graph_node=rt.node, log_path=tmp_path / 'pt.log') as proc:
+        assert col.wait_for_publishers(timeout=10, executor=rt.executor), proc.output()
+        with _Replayer(rt, tiny_zed, rate=1.0, topics=[ZT['color'], ZT['depth'],
+                                                       ZT['color_info']]) as rp:
+            col.wait_for({'/pt/color': 16, '/pt/depth': 16}, timeout=15, executor=rt.executor)
+        rp.join()
+        rt.spin_until(lambda: False, 0.3)
+    expected = _bag_stamps(tiny_zed, ZT['color'])
+    got = [_stamp(m) for m in col.messages('/pt/color')]
+    # the node runs a latest-frame worker and may skip a frame under load, never reorder
+    assert len(got) >= len(expected) - 2, (got, proc.output()[-2000:])
+    assert got == sorted(got) and set(got) <= set(expected)
+    assert [_stamp(m) for m in col.messages('/pt/depth')] == got
+    assert col.messages('/pt/color')[0].encoding == 'bgr8'
