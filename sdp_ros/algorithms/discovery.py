@@ -474,11 +474,18 @@ def score_r1(mask: np.ndarray, sal: np.ndarray, area_scale: float = 1.0) -> floa
     return float(sal[m].mean()) * math.sqrt(n * area_scale)
 
 
+#: R2 score of a candidate whose 3D convexity cannot be measured (< 4 valid points, or a
+#: degenerate point set): below every measurable ``-kappa``, so it ranks last, yet finite, so
+#: that it survives float32 tables and JSON (``-inf`` does neither).
+R2_UNMEASURABLE = -float(np.finfo(np.float32).max)
+
+
 def score_r2(mask: np.ndarray, xyz: np.ndarray) -> float:
-    """R2: ``-kappa`` (Eqs. 1-2); higher = more convex. ``-inf`` without enough 3D points."""
+    """R2: ``-kappa`` (Eqs. 1-2); higher = more convex. :data:`R2_UNMEASURABLE` without a
+    measurable convexity."""
     pts = xyz[np.asarray(mask, dtype=bool)]
     k = convexity_3d(pts)
-    return -k if math.isfinite(k) else -math.inf
+    return -k if math.isfinite(k) else R2_UNMEASURABLE
 
 
 def nms_masks(masks: list[np.ndarray], iou_thr: float) -> list[int]:

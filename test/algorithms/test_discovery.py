@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from sdp_ros.algorithms.discovery import (
+    R2_UNMEASURABLE,
     DiscoveryConfig,
     candidates_from_regions,
     default_svm_model_path,
@@ -184,7 +185,9 @@ def test_convexity_box_lower_than_l_shape() -> None:
     xyz_l.reshape(-1, 3)[:pl.shape[0]] = pl
     mask = np.ones((h, w), bool)
     assert score_r2(mask, xyz_box) > score_r2(mask, xyz_l)
-    assert score_r2(mask, np.full((h, w, 3), np.nan, np.float32)) == -np.inf
+    unmeasurable = score_r2(mask, np.full((h, w, 3), np.nan, np.float32))
+    assert unmeasurable == R2_UNMEASURABLE and np.isfinite(unmeasurable)
+    assert unmeasurable < score_r2(mask, xyz_l)  # ranks below every measurable candidate
 
 
 def test_normals_and_surface_patches() -> None:
