@@ -74,8 +74,8 @@ def bag_dir(_small_bag_root: Path) -> Callable[[str], Path]:
 
 @pytest.fixture(scope='session')
 def real_stereo_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    if not testing.synth_available('synth_desk'):
-        pytest.skip('sdp_ros.data.synth_desk (motorcycle stereo) not available')
+    if not testing.synth_available('synth_desk.motorcycle'):
+        pytest.skip('sdp_ros.data.synth_desk.motorcycle (real stereo) not available')
     from sdp_ros.data import bag_gen
     out = tmp_path_factory.mktemp('real_stereo') / 'bumblebee_motorcycle'
     try:

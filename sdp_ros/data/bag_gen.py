@@ -281,7 +281,7 @@ def make_real_stereo_bag(out_path: str | Path, n_frames: int = 5, fps: float = D
                          level: int = 3) -> Path:
     """Middlebury *motorcycle* pair (skimage) + OpenCV SGBM disparity as a Bumblebee bag."""
     start_ns = START_NS['bumblebee_motorcycle'] if start_ns is None else start_ns
-    res = _synth('synth_desk').motorcycle(n_frames=n_frames, fps=fps, start_ns=start_ns)
+    res = _synth('synth_desk.motorcycle').motorcycle(n_frames=n_frames, fps=fps, start_ns=start_ns)
     camera, frames = res if isinstance(res, tuple) else (None, res)
     frames = iter(frames)
     if camera is None:  # pragma: no cover - defensive: derive a camera from the first frame
