@@ -10,7 +10,8 @@ Pure module (no rclpy). :func:`register` is called by
   metric depth;
 * node ``discovery_node``: end-to-end latency to its ``~/candidates`` table.
 
-Targets (README): VOCUS2 <= 10 ms and M4 <= 100 ms median at 640x480 on one core.
+Targets (docs/results/benchmark.md): VOCUS2 <= 10 ms and M4 <= 100 ms median at 640x480 on
+one core.
 """
 from __future__ import annotations
 

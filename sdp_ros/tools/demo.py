@@ -35,7 +35,8 @@ class DemoNode:
 
 DEMO_NODES: list[DemoNode] = [
     DemoNode('passthrough_node', ('zed', 'bumblebee'), ('color', 'depth')),
-    # The detector on full ZED frames (its crops mode needs sdp_node's outputs; see README).
+    # The detector on full ZED frames (its crops mode needs sdp_node's outputs; see
+    # docs/nodes/people_detector.md).
     DemoNode('people_detector', ('zed',), ('debug/overlay',),
              ros_args=(('zed', ('-r', 'image:=/zed/zed_node/rgb/color/rect/image')),)),
     DemoNode('sdp_node', ('zed', 'bumblebee'), ('roi_mask', 'debug/overlay')),

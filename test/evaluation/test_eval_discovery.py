@@ -91,7 +91,7 @@ def test_command_on_generated_bag_returns_contract(desk_result) -> None:
 def test_late_fusion_recalls_at_least_m1_and_m2_on_desk(desk_result) -> None:
     """Measured on this 6-frame bag (box IoU): recall@50 M1 0.57, M2 0.00, M4 0.57; mask IoU
     the same. (On the committed 24-frame 1024x768 desk bag it does NOT hold: M4 0.85 vs
-    M1 0.87, see README.md, discovery_node.)"""
+    M1 0.87, see docs/results/discovery.md.)"""
     _, res, _ = desk_result
     m = res['methods']
     for crit in ('box', 'mask'):
@@ -111,7 +111,7 @@ def test_late_fusion_pool_recalls_at_least_m1_and_m2(desk_bag: Path,
     """With every candidate kept (no top-n budget), late fusion M4 pools M1's and M2's
     candidates, so it must recall at least as much as either (near-duplicates removed keep a
     better-ranked twin). Measured on the committed desk bag: M4 0.954, M1 0.927, M2 0.576;
-    on mOSD odd frames: M4 1.00, M1 1.00, M2 0.93 (README, discovery_node)."""
+    on mOSD odd frames: M4 1.00, M1 1.00, M2 0.93 (docs/results/discovery.md)."""
     out = tmp_path_factory.mktemp('eval_disc_pool')
     rc, res = _run(['discovery', '--bag', str(desk_bag), '--methods', 'M1', 'M2', 'M4',
                     '--rankings', '--max-n', '400', '--json', '--out', str(out)])
@@ -215,7 +215,7 @@ def test_mosd_dev_odd_frames() -> None:
     # held-out split: the shipped SVM was trained on the even frames
     assert res['split'] == 'odd' and res['frames'] == 22 and 'over_time' not in res
     m = res['methods']
-    # measured (README.md, discovery_node), box IoU recall@50: M1 1.00, M2 0.93, M4 1.00;
+    # measured (docs/results/discovery.md), box IoU recall@50: M1 1.00, M2 0.93, M4 1.00;
     # mask IoU: M1 0.89, M2 0.82, M4 0.95; AUC M4 0.90
     for crit in ('box', 'mask'):
         get = (lambda d: d['recall_at']['50']) if crit == 'box' else \

@@ -167,7 +167,7 @@ def test_dev_set_rgbd_sod(tmp_path: Path, capsys: pytest.CaptureFixture[str]) ->
     assert res['frames'] == 5 and 'robot' not in res
     m = res['methods']
     assert set(CONTRACT_METHODS) <= set(m)
-    # measured (docs/nodes/saliency_node.md): F full 0.641, rs_only 0.556, bd_only 0.569,
+    # measured (docs/results/saliency.md): F full 0.641, rs_only 0.556, bd_only 0.569,
     # FT 0.488, SR 0.488, RC 0.576; MAE full 0.119, the others 0.141-0.329
     for other in ('rs_only', 'bd_only', 'FT', 'SR', 'RC'):
         assert m['full']['f_adaptive'] > m[other]['f_adaptive'] + 0.03, other

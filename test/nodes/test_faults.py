@@ -70,7 +70,7 @@ def test_sync_drops_and_jitter(seed: int, rate_hz: float, both: bool) -> None:
     # frame k of one stream 43 ms from frame k+-1 of the other; at 15 Hz the relative jitter
     # puts wrong neighbours 47 ms apart, inside the slop. (15 Hz with +-20 ms on *both* streams
     # -- true pairs up to 40 ms, wrong ones from 27 ms -- is ambiguous for any greedy
-    # matcher: measured 98.96-99.18 % true pairs over 6 seeds; see docs/reliability.md.)
+    # matcher: measured 98.96-99.18 % true pairs over 6 seeds; see docs/results/reliability.md.)
     period = int(round(1e9 / rate_hz))
     events = faulty_streams(3000, period, 20.0, 0.10, seed, transport_ms=30.0, both=both)
     slop_s = 0.05
