@@ -8,7 +8,8 @@ image's header** (never restamped):
 ``~/candidates`` (sensor_msgs/PointCloud2 table, :mod:`sdp_ros.messages.tables`)
     One row per candidate, best first, columns :data:`CANDIDATE_COLUMNS`: ``rank`` uint32
     (1 = best), ``score`` float32 (ranking score, higher = better: R1 saliency x sqrt(area),
-    R2 ``-kappa`` in metres (``-inf`` without 3D points), R3 SVM object probability),
+    R2 ``-kappa`` in metres (the lowest finite float32 without measurable 3D convexity), R3
+    SVM object probability),
     ``x``, ``y``, ``width``, ``height`` uint32 (bounding box of the mask, pixels, x/y
     top-left, inclusive pixel bounds), ``area_px`` uint32 (mask pixels), ``source`` uint8
     (segmentation that produced it, :data:`SOURCE_CODES`: 1 = M1 colour, 2 = M2 depth,
