@@ -16,6 +16,7 @@ NODES = {
 TOOLS = {
     'sdp-make-bags': 'sdp_ros.data.bag_gen:main',
     'sdp-replay': 'sdp_ros.tools.replay:main',
+    'sdp-process': 'sdp_ros.tools.process:main',
     'sdp-benchmark': 'sdp_ros.tools.benchmark:main',
     'sdp-demo': 'sdp_ros.tools.demo:main',
     'sdp-evaluate': 'sdp_ros.evaluation.cli:main',

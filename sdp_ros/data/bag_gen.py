@@ -7,25 +7,36 @@ ground-truth format documented there).
 Committed set (``sdp-make-bags --out bags/``, bit-identical on every run: fixed seeds, fixed
 stamps, no wall-clock times, deterministic zstd):
 
-=================  =====================================================================
-``zed_corridor``   ZED-style, 1280x720 @ 15 Hz, corridor with people, :data:`ZED_FRAMES`
-``zed_outdoor``    ZED-style, 1280x720 @ 15 Hz, outdoor with people, :data:`ZED_FRAMES`
-``bumblebee_desk`` Bumblebee-style, 1024x768 @ 10 Hz, the ``viewpoint``, ``illumination`` and
-                   ``occlusion`` desk sequences concatenated (:data:`DESK_FRAMES` each;
-                   ``meta['sequence']`` tags every frame)
-=================  =====================================================================
+===================  ===================================================================
+``zed_corridor``     ZED-style, 1280x720 @ 15 Hz, corridor with people, :data:`ZED_FRAMES`
+``zed_outdoor``      ZED-style, 1280x720 @ 15 Hz, outdoor with people, :data:`ZED_FRAMES`
+``bumblebee_desk``   Bumblebee-style, 1024x768 @ 10 Hz, the ``viewpoint``, ``illumination``
+                     and ``occlusion`` desk sequences concatenated (:data:`DESK_FRAMES` each;
+                     ``meta['sequence']`` tags every frame)
+``realsense_desk``   RealSense-style, 640x480 @ 15 Hz, the desk ``viewpoint`` sequence
+                     (:data:`REALSENSE_FRAMES`), recorded with the ``compressed`` (JPEG) and
+                     ``compressedDepth`` (PNG 16UC1) transports, sqlite3 storage (``.db3``)
+``kinect_corridor``  Kinect-style (OpenNI2, registered depth), 640x480 @ 30 Hz, the corridor
+                     with people (:data:`KINECT_FRAMES`), raw rgb8 + 16UC1, MCAP
+===================  ===================================================================
+
+The RealSense- and Kinect-style depth is the scene's depth through :class:`DepthSensorModel`
+(working range, disparity quantisation of the active stereo / structured-light sensor), in
+16UC1 millimetres with 0 = no return.
 
 Other bags on demand (default into ``out/``)::
 
     sdp-make-bags --scene corridor --frames 300            # out/zed_corridor_300f_1280x720
     sdp-make-bags --scene occlusion --frames 100 --width 512 --height 384
     sdp-make-bags --real-stereo --out /tmp/x               # Middlebury motorcycle + SGBM
+    sdp-make-bags --scene realsense --frames 60 --transport raw --storage mcap
+    sdp-make-bags --scene kinect --frames 60 --transport compressed --storage sqlite3
 """
 from __future__ import annotations
 
 import argparse
 from collections.abc import Callable, Iterable, Iterator
-from dataclasses import replace
+from dataclasses import dataclass, replace
 import importlib
 from pathlib import Path
 import shutil
@@ -37,10 +48,14 @@ import numpy as np
 from sdp_ros.data.bags import (
     BUMBLEBEE_FRAME_ID,
     BUMBLEBEE_TOPICS,
+    KINECT_FRAME_ID,
+    REALSENSE_FRAME_ID,
+    STYLE_TOPICS,
     ZED_FRAME_ID,
     ZED_TOPICS,
     BagError,
     BagWriter,
+    compressed_topics,
 )
 from sdp_ros.data.synth_common import SynthCamera, SynthFrame
 
@@ -60,9 +75,23 @@ START_NS = {
     'bumblebee_desk': 1_700_000_200_000_000_000,
     'bumblebee_motorcycle': 1_700_000_300_000_000_000,
 }
-SEEDS = {'zed_corridor': 11, 'zed_outdoor': 12, 'bumblebee_desk': 21}
+SEEDS = {'zed_corridor': 11, 'zed_outdoor': 12, 'bumblebee_desk': 21, 'realsense_desk': 31,
+         'kinect_corridor': 41}
+START_NS.update({'realsense_desk': 1_700_000_400_000_000_000,
+                 'kinect_corridor': 1_700_000_500_000_000_000})
+REALSENSE_FRAMES = 8
+KINECT_FRAMES = 4
+REALSENSE_FPS = 15.0
+KINECT_FPS = 30.0
+TRANSPORTS = ('raw', 'compressed')
+STORAGES = ('mcap', 'sqlite3')
+JPEG_QUALITY = 90
+# JPEG quality of generated compressed colour (image_transport's default is 95; 90 keeps the
+# committed bags small, mean absolute error on the desk frames about 1.5 grey levels).
 
-COMMITTED = ('zed_corridor', 'zed_outdoor', 'bumblebee_desk')
+COMMITTED = ('zed_corridor', 'zed_outdoor', 'bumblebee_desk', 'realsense_desk',
+             'kinect_corridor')
+SENSOR_SCENES = ('realsense', 'kinect')
 COMMITTED_LEVEL = 19
 # zstd level of the committed bags (size budget); on-demand bags default to 3 (fast).
 
@@ -124,43 +153,158 @@ def write_bumblebee_frame(bag: BagWriter, camera: SynthCamera, frame: SynthFrame
     _write_truth(bag, camera, frame)
 
 
-def _write_truth(bag: BagWriter, camera: SynthCamera, frame: SynthFrame) -> None:
+@dataclass(frozen=True)
+class DepthSensorModel:
+    """Depth of an active RGB-D camera registered to its colour image, as 16UC1 millimetres.
+
+    The sensor triangulates ``d = fb / z`` (pixels) and reports it in steps of
+    ``disparity_step_px``, so the depth step grows as ``z^2 * step / fb``; outside
+    ``[min_range_m, max_range_m]`` (and where the scene has no depth) it reports 0.
+
+    Attributes
+    ----------
+    min_range_m, max_range_m : float
+        Working range, metres.
+    fb_px_m : float
+        Focal length (pixels) times baseline (metres) of the depth measurement.
+    disparity_step_px : float
+        Disparity quantisation step, pixels.
+    """
+
+    min_range_m: float
+    max_range_m: float
+    fb_px_m: float
+    disparity_step_px: float
+
+    def __post_init__(self) -> None:
+        if not 0 < self.min_range_m < self.max_range_m:
+            raise ValueError('need 0 < min_range_m < max_range_m')
+        if not (self.fb_px_m > 0 and self.disparity_step_px > 0):
+            raise ValueError('fb_px_m and disparity_step_px must be > 0')
+
+    def to_mm(self, depth_m: np.ndarray) -> np.ndarray:
+        """``(H, W)`` metres (NaN invalid) -> ``(H, W) uint16`` millimetres, 0 invalid."""
+        z = np.asarray(depth_m, dtype=np.float64)
+        with np.errstate(invalid='ignore', divide='ignore'):
+            valid = np.isfinite(z) & (z >= self.min_range_m) & (z <= self.max_range_m)
+            d = np.where(valid, self.fb_px_m / np.where(valid, z, 1.0), 0.0)
+            d = np.round(d / self.disparity_step_px) * self.disparity_step_px
+            zq = np.where(valid & (d > 0), self.fb_px_m / np.where(d > 0, d, 1.0), 0.0)
+        return np.clip(np.round(zq * 1000.0), 0, 65535).astype(np.uint16)
+
+
+#: Intel RealSense D435 depth aligned to colour: ~0.28-10 m, 50 mm baseline, colour
+#: f = 615 px at 640x480, 1/32 px sub-pixel disparity.
+REALSENSE_D435 = DepthSensorModel(0.28, 10.0, 615.0 * 0.050, 1.0 / 32)
+#: Kinect v1 (PrimeSense) registered depth: 0.5-4.5 m, 75 mm baseline, f = 580 px, disparity
+#: in 1/8 px steps.
+KINECT_V1 = DepthSensorModel(0.5, 4.5, 580.0 * 0.075, 1.0 / 8)
+
+
+def write_rgbd16_frame(bag: BagWriter, camera: SynthCamera, frame: SynthFrame, style: str,
+                       sensor: DepthSensorModel, transport: str = 'raw',
+                       jpeg_quality: int = JPEG_QUALITY) -> None:
+    """Write one frame with a RealSense / Kinect layout (rgb8 colour, 16UC1 mm depth, GT).
+
+    ``transport='compressed'``: colour on ``<colour>/compressed`` (JPEG of ``rgb8``, as
+    compressed_image_transport writes it) and depth on ``<depth>/compressedDepth`` (PNG).
+    Depth comes from ``frame.depth_m`` or, for stereo scenes, from ``frame.disparity_px``
+    (with its holes), through ``sensor``.
+    """
+    layout = STYLE_TOPICS[style]
     s, fid = frame.stamp_ns, camera.frame_id
+    if frame.disparity_px is not None:
+        from sdp_ros.data.bags import disparity_to_depth
+        depth = disparity_to_depth(frame.disparity_px, camera.fx, camera.baseline_m)
+    elif frame.depth_m is not None:
+        depth = frame.depth_m
+    else:
+        raise ValueError(f'{style} frame needs depth_m or disparity_px')
+    mm = sensor.to_mm(depth)
+    if transport == 'raw':
+        rgb = np.ascontiguousarray(frame.color_bgr[:, :, ::-1])
+        bag.write_image(layout['color'], rgb, 'rgb8', s, fid)
+    else:
+        bag.write_compressed_image(compressed_topics(layout)['color'], frame.color_bgr, s, fid,
+                                   'jpeg', source_encoding='rgb8', jpeg_quality=jpeg_quality)
+    bag.write_camera_info(layout['color_info'], camera, s)
+    if transport == 'raw':
+        bag.write_image(layout['depth'], mm, '16UC1', s, fid)
+    else:
+        bag.write_compressed_depth(compressed_topics(layout)['depth'], mm, '16UC1', s, fid)
+    bag.write_camera_info(layout['depth_info'], camera, s)
+    _write_truth(bag, camera, frame, compressed=transport != 'raw')
+
+
+def _write_truth(bag: BagWriter, camera: SynthCamera, frame: SynthFrame,
+                 compressed: bool = False) -> None:
+    """Ground-truth masks (raw Image, or lossless PNG ``<topic>/compressed``) + the sidecar."""
+    s, fid = frame.stamp_ns, camera.frame_id
+    masks: list[tuple[str, np.ndarray, str]] = []
     if frame.instance_mask is not None:
-        bag.write_image(ZED_TOPICS['instance_mask'],
-                        np.asarray(frame.instance_mask, dtype=np.uint16), 'mono16', s, fid)
+        masks.append((ZED_TOPICS['instance_mask'],
+                      np.asarray(frame.instance_mask, dtype=np.uint16), 'mono16'))
     if frame.salient_mask is not None:
         sal = np.where(np.asarray(frame.salient_mask, dtype=bool), 255, 0).astype(np.uint8)
-        bag.write_image(BUMBLEBEE_TOPICS['salient_mask'], sal, 'mono8', s, fid)
+        masks.append((BUMBLEBEE_TOPICS['salient_mask'], sal, 'mono8'))
+    for topic, arr, enc in masks:
+        if compressed:
+            bag.write_compressed_mono(f'{topic}/compressed', arr, enc, s, fid)
+        else:
+            bag.write_image(topic, arr, enc, s, fid)
     bag.add_frame_truth(s, frame.objects, frame.meta)
+
+
+SENSORS = {'realsense': REALSENSE_D435, 'kinect': KINECT_V1}
 
 
 def write_sequence(
     out_path: str | Path, style: str, camera: SynthCamera, frames: Iterable[SynthFrame], *,
     name: str | None = None, source: str = '', n_frames: int | None = None,
     compression: str = 'zstd', level: int = 3, progress: bool = True,
+    transport: str = 'raw', storage: str = 'mcap',
 ) -> Path:
-    """Write ``frames`` as a ``style`` (``'zed'`` | ``'bumblebee'``) bag at ``out_path``.
+    """Write ``frames`` as a ``style`` bag (``'zed'``, ``'bumblebee'``, ``'realsense'``,
+    ``'kinect'``) at ``out_path``.
 
+    ``transport='compressed'`` (RealSense / Kinect styles) records colour and depth with the
+    compressed transports; ``storage='sqlite3'`` writes a ``.db3`` bag (uncompressed storage).
     Writes into ``<out_path>.partial`` and renames on success, replacing an existing bag
     (a directory with ``metadata.yaml``) at ``out_path``; refuses to replace anything else.
     """
     out_path = Path(out_path)
-    if style not in ('zed', 'bumblebee'):
-        raise ValueError(f"style must be 'zed' or 'bumblebee', got {style!r}")
+    if style not in STYLE_TOPICS:
+        raise ValueError(f'style must be one of {sorted(STYLE_TOPICS)}, got {style!r}')
+    if transport not in TRANSPORTS or storage not in STORAGES:
+        raise ValueError(f'transport must be one of {TRANSPORTS}, storage one of {STORAGES}')
+    if transport != 'raw' and style not in SENSORS:
+        raise ValueError(f'compressed transports are written for {sorted(SENSORS)} bags only')
     if out_path.exists() and not (out_path / 'metadata.yaml').is_file():
         raise BagError(f'{out_path} exists and is not a bag; not replacing it')
     tmp = out_path.with_name(out_path.name + '.partial')
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.parent.mkdir(parents=True, exist_ok=True)
-    topics = dict(ZED_TOPICS if style == 'zed' else BUMBLEBEE_TOPICS)
-    write = write_zed_frame if style == 'zed' else write_bumblebee_frame
+    topics = dict(STYLE_TOPICS[style])
+    if style == 'zed':
+        topics.pop('salient_mask', None)
+    if transport == 'compressed':
+        topics = compressed_topics(topics)
+    write: Callable[[BagWriter, SynthCamera, SynthFrame], None]
+    if style in SENSORS:
+        sensor = SENSORS[style]
+
+        def write(bag: BagWriter, camera: SynthCamera, frame: SynthFrame) -> None:
+            write_rgbd16_frame(bag, camera, frame, style, sensor, transport)
+    else:
+        write = write_zed_frame if style == 'zed' else write_bumblebee_frame
     # The temporary directory name must not leak into the bag: rosbags names the storage
     # file after the directory, so write into tmp/<name> and move that.
     inner = tmp / out_path.name
     tmp.mkdir()
     has_salient = False
-    with BagWriter(inner, compression=compression, level=level) as bag:
+    if storage == 'sqlite3':
+        compression = 'none'
+    with BagWriter(inner, compression=compression, level=level, storage=storage) as bag:
         bag.set_ground_truth(name=name or out_path.name, style=style, camera=camera,
                              topics=topics, source=source)
         for frame in _progress(frames, n_frames, out_path.name, progress):
@@ -276,6 +420,56 @@ def make_desk_bag(out_path: str | Path, sequences: Iterable[str] = DESK_SEQUENCE
                                  f'seed={seed} fps={fps}', progress=progress, level=level)
 
 
+def make_realsense_bag(out_path: str | Path, n_frames: int = REALSENSE_FRAMES,
+                       seed: int | None = None, width: int = 640, height: int = 480,
+                       fps: float = REALSENSE_FPS, start_ns: int | None = None,
+                       transport: str = 'compressed', storage: str = 'sqlite3',
+                       progress: bool = True, level: int = 3,
+                       frames: list[SynthFrame] | None = None) -> Path:
+    """The desk ``viewpoint`` sequence as a RealSense-style bag (:data:`REALSENSE_D435` depth).
+
+    ``frames`` (from :func:`realsense_frames`) skips rendering, e.g. to write the same frames
+    with both transports.
+    """
+    camera, rendered = realsense_frames(n_frames, seed, width, height, fps, start_ns)
+    seed = SEEDS['realsense_desk'] if seed is None else seed
+    return write_sequence(out_path, 'realsense', camera, frames if frames is not None else
+                          rendered, n_frames=n_frames, transport=transport, storage=storage,
+                          source=f'sdp_ros.data.synth_desk sequence=viewpoint seed={seed} '
+                                 f'fps={fps} sensor=REALSENSE_D435', progress=progress,
+                          level=level)
+
+
+def realsense_frames(n_frames: int = REALSENSE_FRAMES, seed: int | None = None,
+                     width: int = 640, height: int = 480, fps: float = REALSENSE_FPS,
+                     start_ns: int | None = None) -> tuple[SynthCamera, Iterator[SynthFrame]]:
+    """Camera (frame ``camera_color_optical_frame``) and frames of :func:`make_realsense_bag`."""
+    seed = SEEDS['realsense_desk'] if seed is None else seed
+    start_ns = START_NS['realsense_desk'] if start_ns is None else start_ns
+    camera, frames = _desk_frames(('viewpoint',), n_frames, seed, fps, width, height, start_ns)
+    return replace(camera, frame_id=REALSENSE_FRAME_ID), frames
+
+
+def make_kinect_bag(out_path: str | Path, scene: str = 'corridor', n_frames: int = KINECT_FRAMES,
+                    seed: int | None = None, width: int = 640, height: int = 480,
+                    fps: float = KINECT_FPS, start_ns: int | None = None,
+                    transport: str = 'raw', storage: str = 'mcap', progress: bool = True,
+                    level: int = 3) -> Path:
+    """A ZED scene (``synth_zed``) as a Kinect-style bag (:data:`KINECT_V1` depth)."""
+    if scene not in ZED_SCENES:
+        raise ValueError(f'Kinect scene must be one of {ZED_SCENES}, got {scene!r}')
+    seed = SEEDS['kinect_corridor'] if seed is None else seed
+    start_ns = START_NS['kinect_corridor'] if start_ns is None else start_ns
+    camera, frames = _synth('synth_zed').generate(
+        scene=scene, n_frames=n_frames, seed=seed, fps=fps, width=width, height=height,
+        start_ns=start_ns)
+    camera = replace(camera, frame_id=KINECT_FRAME_ID)
+    return write_sequence(out_path, 'kinect', camera, frames, n_frames=n_frames,
+                          transport=transport, storage=storage,
+                          source=f'sdp_ros.data.synth_zed scene={scene} seed={seed} fps={fps} '
+                                 'sensor=KINECT_V1', progress=progress, level=level)
+
+
 def make_real_stereo_bag(out_path: str | Path, n_frames: int = 5, fps: float = DESK_FPS,
                          start_ns: int | None = None, progress: bool = True,
                          level: int = 3) -> Path:
@@ -315,6 +509,11 @@ def make_committed(out_dir: str | Path, names: Iterable[str] = COMMITTED,
         elif name == 'bumblebee_desk':
             paths.append(make_desk_bag(out_dir / name, progress=progress,
                                        level=COMMITTED_LEVEL))
+        elif name == 'realsense_desk':
+            paths.append(make_realsense_bag(out_dir / name, progress=progress))
+        elif name == 'kinect_corridor':
+            paths.append(make_kinect_bag(out_dir / name, progress=progress,
+                                         level=COMMITTED_LEVEL))
         else:
             raise ValueError(f'unknown committed bag {name!r}; choose from {COMMITTED}')
     return paths
@@ -333,9 +532,18 @@ def build_parser() -> argparse.ArgumentParser:
                    help="output directory (default: 'bags' for the committed set, else 'out')")
     p.add_argument('--only', nargs='+', choices=COMMITTED, default=None,
                    help='committed set: generate only these bags')
-    p.add_argument('--scene', choices=ZED_SCENES + DESK_SEQUENCES + ('desk',), default=None,
-                   help="one bag of this scene: ZED 'corridor'/'outdoor', desk sequence, or "
-                        "'desk' (all three sequences)")
+    p.add_argument('--scene', choices=ZED_SCENES + DESK_SEQUENCES + ('desk',) + SENSOR_SCENES,
+                   default=None,
+                   help="one bag of this scene: ZED 'corridor'/'outdoor', desk sequence, "
+                        "'desk' (all three sequences), 'realsense' (desk viewpoint sequence, "
+                        "RealSense topics) or 'kinect' (corridor, OpenNI2 topics)")
+    p.add_argument('--transport', choices=TRANSPORTS, default=None,
+                   help="realsense/kinect: 'raw' Image topics or 'compressed' (JPEG colour on "
+                        ".../compressed, PNG depth on .../compressedDepth); default: "
+                        "compressed for realsense, raw for kinect")
+    p.add_argument('--storage', choices=STORAGES, default=None,
+                   help='realsense/kinect: rosbag2 storage (default: sqlite3 for realsense, '
+                        'mcap for kinect)')
     p.add_argument('--real-stereo', action='store_true',
                    help='Middlebury motorcycle pair + SGBM as a DisparityImage bag')
     p.add_argument('--frames', type=int, default=None, help='frames (per desk sequence)')
@@ -362,11 +570,29 @@ def run(args: argparse.Namespace) -> list[Path]:
                                      progress=progress, level=args.level)]
     if args.scene is None:
         if any(v is not None for v in (args.frames, args.width, args.height, args.seed,
-                                       args.fps, args.name)) or args.level != 3:
+                                       args.fps, args.name, args.transport,
+                                       args.storage)) or args.level != 3:
             raise ValueError('--frames/--width/--height/--fps/--seed/--name/--level need --scene '
                              '(the committed set has fixed parameters)')
         return make_committed(args.out or Path('bags'), args.only or COMMITTED, progress)
     out = args.out or Path('out')
+    if (args.transport or args.storage) and args.scene not in SENSOR_SCENES:
+        raise ValueError('--transport/--storage apply to --scene realsense/kinect only')
+    if args.scene in SENSOR_SCENES:
+        w, h = args.width or 640, args.height or 480
+        if args.scene == 'realsense':
+            n, transport = args.frames or REALSENSE_FRAMES, args.transport or 'compressed'
+            storage = args.storage or 'sqlite3'
+            name = args.name or f'realsense_desk_{n}f_{w}x{h}_{transport}'
+            return [make_realsense_bag(out / name, n, args.seed, w, h, args.fps or REALSENSE_FPS,
+                                       transport=transport, storage=storage, progress=progress,
+                                       level=args.level)]
+        n, transport = args.frames or KINECT_FRAMES, args.transport or 'raw'
+        name = args.name or f'kinect_corridor_{n}f_{w}x{h}_{transport}'
+        return [make_kinect_bag(out / name, 'corridor', n, args.seed, w, h,
+                                args.fps or KINECT_FPS, transport=transport,
+                                storage=args.storage or 'mcap', progress=progress,
+                                level=args.level)]
     if args.scene in ZED_SCENES:
         n = args.frames or ZED_FRAMES
         w, h = args.width or 1280, args.height or 720

@@ -5,14 +5,20 @@ for ROS 2 Jazzy, so bags can be written and evaluated without a ROS installation
 
 Bag layout
 ----------
-Every bag is a rosbag2 directory (format version 9, MCAP storage, zstd chunk compression,
-i.e. ``ros2 bag record --storage mcap --storage-preset-profile zstd_fast`` equivalent)::
+Every bag is a rosbag2 directory (format version 9, as rosbag2 Jazzy writes it), MCAP storage
+with zstd chunk compression (``ros2 bag record --storage mcap --storage-preset-profile
+zstd_fast`` equivalent) or sqlite3 storage (``--storage sqlite3``, uncompressed: the image
+payloads are compressed by their transport)::
 
     <bag>/metadata.yaml
-    <bag>/<bag>.mcap
+    <bag>/<bag>.mcap | <bag>/<bag>.db3
     <bag>/ground_truth.json      # sidecar, ignored by ros2 bag / rosbags readers
 
-Two sensor styles are written (see :mod:`sdp_ros.data.bag_gen`):
+Every topic's ``offered_qos_profiles`` holds the profile the camera driver would have offered
+(:data:`OFFERED_QOS`: reliable, volatile, keep last 10), so ``ros2 bag play`` offers that QoS;
+rosbags leaves the list empty unless told (rosbag2 then falls back to its default offer).
+
+Four sensor styles are written (see :mod:`sdp_ros.data.bag_gen`):
 
 ``zed``
     ``/zed/zed_node/rgb/color/rect/image`` (``bgra8``) + ``.../rgb/color/rect/camera_info``,
@@ -22,6 +28,19 @@ Two sensor styles are written (see :mod:`sdp_ros.data.bag_gen`):
     ``/camera/left/image_rect_color`` (``rgb8``) + ``/camera/left/camera_info``,
     ``/camera/disparity`` (``stereo_msgs/DisparityImage``, ``32FC1`` pixels, ``f``/``T`` set;
     values ``<= min_disparity`` or non-finite are holes).
+``realsense``
+    ``/camera/camera/color/image_raw`` (``rgb8``) + ``.../color/camera_info``,
+    ``/camera/camera/aligned_depth_to_color/image_raw`` (``16UC1`` mm, 0 invalid) +
+    ``.../aligned_depth_to_color/camera_info``; frame ``camera_color_optical_frame``.
+``kinect``
+    OpenNI2 with depth registration: ``/camera/rgb/image_raw`` (``rgb8``) +
+    ``/camera/rgb/camera_info``, ``/camera/depth_registered/image_raw`` (``16UC1`` mm) +
+    ``/camera/depth_registered/camera_info``; frame ``camera_rgb_optical_frame``.
+
+Any colour / depth topic may instead be recorded with image_transport's compressed transports:
+``<topic>/compressed`` (``sensor_msgs/CompressedImage``, JPEG or PNG) and
+``<topic>/compressedDepth`` (12-byte ConfigHeader + PNG); the layouts are in
+:mod:`sdp_ros.messages.image_io`. :func:`iter_frames` decodes either.
 
 Ground truth
 ------------
@@ -64,10 +83,18 @@ from typing import Any
 import numpy as np
 
 from sdp_ros.data.synth_common import SynthCamera, SynthObject
-from sdp_ros.messages import image_io
+from sdp_ros.messages import image_io, topics
 
 try:  # pragma: no cover - import guard
-    from rosbags.interfaces import Connection
+    from rosbags.interfaces import (
+        Connection,
+        Qos,
+        QosDurability,
+        QosHistory,
+        QosLiveliness,
+        QosReliability,
+        QosTime,
+    )
     from rosbags.rosbag2 import Reader, Writer
     from rosbags.rosbag2.enums import CompressionFormat, CompressionMode, StoragePlugin
     from rosbags.typesys import Stores, get_typestore
@@ -85,7 +112,11 @@ __all__ = [
     'GT_SALIENT_TOPIC', 'image_msg', 'camera_info_msg', 'disparity_msg', 'clock_msg',
     'header_msg', 'image_to_array', 'disparity_to_depth', 'read_ground_truth', 'iter_frames',
     'read_messages', 'bag_info', 'BagInfo', 'check_bag', 'ZED_FRAME_ID', 'BUMBLEBEE_FRAME_ID',
-    'stamp_to_ns', 'color_to_bgr', 'deserialize',
+    'stamp_to_ns', 'color_to_bgr', 'deserialize', 'detect_layout', 'REALSENSE_TOPICS',
+    'KINECT_TOPICS',
+    'REALSENSE_FRAME_ID', 'KINECT_FRAME_ID', 'STYLE_TOPICS', 'OFFERED_QOS', 'COMPRESSED',
+    'compressed_image_msg', 'compressed_depth_msg', 'compressed_topics', 'compressed_mono_msg',
+    'message_definition',
 ]
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
@@ -113,7 +144,50 @@ BUMBLEBEE_TOPICS: dict[str, str] = {
     'salient_mask': GT_SALIENT_TOPIC,
 }
 
+
+
+def _from_node_names(names: dict[str, str], depth_info: str) -> dict[str, str]:
+    """Bag keys of a camera layout from its node-relative remap table (messages.topics)."""
+    return {'color': names['color/image'], 'color_info': names['color/camera_info'],
+            'depth': names['depth/image'], 'depth_info': depth_info,
+            'instance_mask': GT_INSTANCE_TOPIC, 'salient_mask': GT_SALIENT_TOPIC}
+
+
+REALSENSE_FRAME_ID = 'camera_color_optical_frame'
+REALSENSE_TOPICS = _from_node_names(topics.REALSENSE_TOPICS,
+                                    '/camera/camera/aligned_depth_to_color/camera_info')
+KINECT_FRAME_ID = 'camera_rgb_optical_frame'
+KINECT_TOPICS = _from_node_names(topics.KINECT_TOPICS, '/camera/depth_registered/camera_info')
+#: Topic layout (bag keys -> topics, raw transports) of each sensor style.
+STYLE_TOPICS: dict[str, dict[str, str]] = {
+    'zed': ZED_TOPICS, 'bumblebee': BUMBLEBEE_TOPICS, 'realsense': REALSENSE_TOPICS,
+    'kinect': KINECT_TOPICS,
+}
+
+
+def compressed_topics(layout: dict[str, str]) -> dict[str, str]:
+    """The layout with colour on ``<color>/compressed`` and depth on
+    ``<depth>/compressedDepth`` (image_transport's names)."""
+    out = dict(layout)
+    out['color'] = topics.transport_topic(layout['color'], 'compressed')
+    for key in ('instance_mask', 'salient_mask'):  # ground truth: lossless PNG
+        if key in layout:
+            out[key] = topics.transport_topic(layout[key], 'compressed')
+    if 'depth' in layout:
+        out['depth'] = topics.transport_topic(layout['depth'], 'compressedDepth')
+    return out
+
+
+OFFERED_QOS = Qos(
+    history=QosHistory.KEEP_LAST, depth=10, reliability=QosReliability.RELIABLE,
+    durability=QosDurability.VOLATILE, deadline=QosTime(sec=0, nsec=0),
+    lifespan=QosTime(sec=0, nsec=0), liveliness=QosLiveliness.AUTOMATIC,
+    liveliness_lease_duration=QosTime(sec=0, nsec=0), avoid_ros_namespace_conventions=False,
+)
+# Offered QoS written for every topic (a reliable driver publisher; durations 0 = default).
+
 IMAGE = 'sensor_msgs/msg/Image'
+COMPRESSED = 'sensor_msgs/msg/CompressedImage'
 CAMERA_INFO = 'sensor_msgs/msg/CameraInfo'
 DISPARITY = 'stereo_msgs/msg/DisparityImage'
 CLOCK = 'rosgraph_msgs/msg/Clock'
@@ -122,6 +196,7 @@ _T = TYPESTORE.types
 _Header = _T['std_msgs/msg/Header']
 _Time = _T['builtin_interfaces/msg/Time']
 _Image = _T[IMAGE]
+_Compressed = _T[COMPRESSED]
 _CameraInfo = _T[CAMERA_INFO]
 _Roi = _T['sensor_msgs/msg/RegionOfInterest']
 _Disparity = _T[DISPARITY]
@@ -188,6 +263,37 @@ def image_msg(array: np.ndarray, encoding: str, stamp_ns: int, frame_id: str) ->
         is_bigendian=0, step=width * channels * arr.dtype.itemsize,
         data=np.frombuffer(arr.tobytes(), dtype=np.uint8),
     )
+
+
+def compressed_image_msg(bgr: np.ndarray, stamp_ns: int, frame_id: str, codec: str = 'jpeg',
+                         **kwargs: Any) -> Any:
+    """rosbags ``sensor_msgs/CompressedImage`` of the ``compressed`` transport (JPEG / PNG).
+
+    ``kwargs`` go to :func:`sdp_ros.messages.image_io.encode_compressed` (``source_encoding``,
+    ``jpeg_quality``, ``png_level``).
+    """
+    fmt, data = image_io.encode_compressed(bgr, codec, **kwargs)
+    return _Compressed(header=header_msg(stamp_ns, frame_id), format=fmt,
+                       data=np.frombuffer(data, dtype=np.uint8))
+
+
+def compressed_mono_msg(array: np.ndarray, encoding: str, stamp_ns: int, frame_id: str) -> Any:
+    """rosbags ``sensor_msgs/CompressedImage``: lossless PNG of a mono8 / mono16 image."""
+    fmt, data = image_io.encode_compressed_mono(array, encoding)
+    return _Compressed(header=header_msg(stamp_ns, frame_id), format=fmt,
+                       data=np.frombuffer(data, dtype=np.uint8))
+
+
+def compressed_depth_msg(depth: np.ndarray, encoding: str, stamp_ns: int, frame_id: str,
+                         **kwargs: Any) -> Any:
+    """rosbags ``sensor_msgs/CompressedImage`` of the ``compressedDepth`` transport.
+
+    ``depth`` is uint16 mm for ``16UC1``, float metres for ``32FC1``; ``kwargs`` go to
+    :func:`sdp_ros.messages.image_io.encode_compressed_depth`.
+    """
+    fmt, data = image_io.encode_compressed_depth(depth, encoding, **kwargs)
+    return _Compressed(header=header_msg(stamp_ns, frame_id), format=fmt,
+                       data=np.frombuffer(data, dtype=np.uint8))
 
 
 def camera_info_msg(camera: SynthCamera, stamp_ns: int, frame_id: str | None = None) -> Any:
@@ -266,6 +372,24 @@ def color_to_bgr(msg: Any) -> np.ndarray:
         raise BagError(str(exc)) from None
 
 
+def _image_to_bgr_any(msg: Any, msgtype: str) -> np.ndarray:
+    try:
+        if msgtype == COMPRESSED:
+            return image_io.compressed_to_bgr(msg)
+        return image_io.image_to_bgr(msg)
+    except image_io.ImageConversionError as exc:
+        raise BagError(str(exc)) from None
+
+
+def _depth_to_m_any(msg: Any, msgtype: str) -> np.ndarray:
+    try:
+        if msgtype == COMPRESSED:
+            return image_io.compressed_depth_to_depth_m(msg)
+        return image_io.image_to_depth_m(msg)
+    except image_io.ImageConversionError as exc:
+        raise BagError(str(exc)) from None
+
+
 def disparity_to_depth(
     disparity_px: np.ndarray, f_px: float, baseline_m: float, min_disparity: float = 0.0,
 ) -> np.ndarray:
@@ -313,6 +437,9 @@ class BagWriter:
     level : int
         zstd level (1..22) of the chunk compression; rosbags' default is 3, the committed
         bags use 19 (slower to write, ~20 % smaller, same read speed).
+    storage : {'mcap', 'sqlite3'}
+        rosbag2 storage plugin; ``'sqlite3'`` (``.db3``) is written uncompressed (rosbag2
+        compresses sqlite3 bags per file or message only, with its compression plugin).
 
     Examples
     --------
@@ -321,9 +448,14 @@ class BagWriter:
     """
 
     def __init__(self, path: str | Path, compression: str | None = 'zstd',
-                 level: int = 3) -> None:
+                 level: int = 3, storage: str = 'mcap') -> None:
         self.path = Path(path)
+        if storage not in ('mcap', 'sqlite3'):
+            raise ValueError(f"storage must be 'mcap' or 'sqlite3', got {storage!r}")
+        self._storage = StoragePlugin.MCAP if storage == 'mcap' else StoragePlugin.SQLITE3
         self._mode = _compression_mode(compression)
+        if storage == 'sqlite3' and self._mode != CompressionMode.NONE:
+            raise ValueError("sqlite3 bags are written with compression='none'")
         if not 1 <= int(level) <= 22:
             raise ValueError(f'zstd level must be in 1..22, got {level}')
         self._level = int(level)
@@ -346,7 +478,7 @@ class BagWriter:
     def open(self) -> None:
         if self.path.exists():
             raise BagError(f'{self.path} exists already; remove it first')
-        writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
+        writer = Writer(self.path, version=9, storage_plugin=self._storage)
         if self._mode != CompressionMode.NONE:
             writer.set_compression(self._mode, CompressionFormat.ZSTD)
         writer.open()
@@ -386,7 +518,8 @@ class BagWriter:
             raise BagError('bag is not open')
         conn = self._connections.get(topic)
         if conn is None:
-            conn = self._writer.add_connection(topic, msgtype, typestore=TYPESTORE)
+            conn = self._writer.add_connection(topic, msgtype, typestore=TYPESTORE,
+                                               offered_qos_profiles=[OFFERED_QOS])
             self._connections[topic] = conn
         elif conn.msgtype != msgtype:
             raise BagError(f'{topic} already registered as {conn.msgtype}, not {msgtype}')
@@ -403,6 +536,23 @@ class BagWriter:
     def write_image(self, topic: str, array: np.ndarray, encoding: str, stamp_ns: int,
                     frame_id: str) -> None:
         self.write(topic, stamp_ns, image_msg(array, encoding, stamp_ns, frame_id))
+
+    def write_compressed_image(self, topic: str, bgr: np.ndarray, stamp_ns: int, frame_id: str,
+                               codec: str = 'jpeg', **kwargs: Any) -> None:
+        """Colour on the ``compressed`` transport (:func:`compressed_image_msg`)."""
+        self.write(topic, stamp_ns, compressed_image_msg(bgr, stamp_ns, frame_id, codec,
+                                                         **kwargs))
+
+    def write_compressed_depth(self, topic: str, depth: np.ndarray, encoding: str,
+                               stamp_ns: int, frame_id: str, **kwargs: Any) -> None:
+        """Depth on the ``compressedDepth`` transport (:func:`compressed_depth_msg`)."""
+        self.write(topic, stamp_ns, compressed_depth_msg(depth, encoding, stamp_ns, frame_id,
+                                                         **kwargs))
+
+    def write_compressed_mono(self, topic: str, array: np.ndarray, encoding: str,
+                              stamp_ns: int, frame_id: str) -> None:
+        """mono8 / mono16 image as a lossless PNG ``compressed`` message."""
+        self.write(topic, stamp_ns, compressed_mono_msg(array, encoding, stamp_ns, frame_id))
 
     def write_camera_info(self, topic: str, camera: SynthCamera, stamp_ns: int) -> None:
         self.write(topic, stamp_ns, camera_info_msg(camera, stamp_ns))
@@ -623,6 +773,58 @@ def deserialize(data: bytes, msgtype: str) -> Any:
         raise BagError(f'cannot decode {msgtype}: {_one_line(exc)}') from None
 
 
+def _share_dirs() -> list[Path]:
+    """``share/`` directories holding installed ROS interface files (ament prefixes first)."""
+    import os
+    dirs = [Path(p) / 'share' for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep)
+            if p]
+    dirs.append(Path(sys.prefix) / 'share')  # ROS wheels install their .msg files there
+    return dirs
+
+
+def message_definition(msgtype: str) -> str:
+    """Full ``ros2msg`` definition of ``msgtype`` (with its dependencies, ``MSG:`` sections).
+
+    The text rosbag2 / MCAP embed as the schema (Foxglove, the mcap ROS 2 decoder and rosbags
+    decode from it). Types the rosbags Jazzy store lacks (e.g. ``vision_msgs``) are read from
+    the installed ``share/<package>/msg/<Type>.msg`` files, with their dependencies, and added
+    to :data:`TYPESTORE`. Raises :class:`BagError` for a type not found.
+    """
+    _register(msgtype, set())
+    text, _ = TYPESTORE.generate_msgdef(msgtype, ros_version=2)
+    return str(text)
+
+
+def _register(msgtype: str, seen: set[str]) -> None:
+    from rosbags.typesys import get_types_from_msg
+    if msgtype in TYPESTORE.types or msgtype in seen:
+        return
+    seen.add(msgtype)
+    pkg, _, name = msgtype.split('/')
+    for share in _share_dirs():
+        path = share / pkg / 'msg' / f'{name}.msg'
+        if path.is_file():
+            types = get_types_from_msg(path.read_text(encoding='utf-8'), msgtype)
+            break
+    else:
+        raise BagError(f'no message definition for {msgtype} (looked in '
+                       f'{", ".join(str(d) for d in _share_dirs())})')
+    fields = types[msgtype][1]
+    for field_def in fields:
+        for dep in _field_types(field_def[1]):
+            _register(dep, seen)
+    TYPESTORE.register(types)
+
+
+def _field_types(desc: Any) -> Iterator[str]:
+    """Message type names a rosbags field description refers to."""
+    if isinstance(desc, tuple):
+        for part in desc:
+            yield from _field_types(part)
+    elif isinstance(desc, str) and desc.count('/') == 2:
+        yield desc
+
+
 def read_ground_truth(bag_path: str | Path) -> GroundTruth:
     """Load ``<bag>/ground_truth.json`` (raises :class:`BagError` if missing or malformed)."""
     path = Path(bag_path)
@@ -647,12 +849,25 @@ def read_ground_truth(bag_path: str | Path) -> GroundTruth:
         raise BagError(f'malformed {gt_path}: {_one_line(exc)}') from None
 
 
-def _detect_topics(topics: dict[str, str]) -> tuple[str, dict[str, str]]:
-    if ZED_TOPICS['color'] in topics:
-        return 'zed', {k: v for k, v in ZED_TOPICS.items() if v in topics}
-    if BUMBLEBEE_TOPICS['color'] in topics:
-        return 'bumblebee', {k: v for k, v in BUMBLEBEE_TOPICS.items() if v in topics}
-    raise BagError(f'no known colour topic in bag (topics: {sorted(topics)})')
+def detect_layout(bag_topics: dict[str, str]) -> tuple[str, dict[str, str]]:
+    """``(style, {key: topic})`` of a bag with one of the known camera layouts.
+
+    ``bag_topics`` is topic -> msgtype (:attr:`BagInfo.topics`). Colour and depth may be on
+    their raw topics or on image_transport's ``/compressed`` / ``/compressedDepth`` ones.
+    Raises :class:`BagError` when no known colour topic is found.
+    """
+    for style, layout in STYLE_TOPICS.items():
+        for candidate in (layout, compressed_topics(layout)):
+            if candidate['color'] in bag_topics:
+                found = {k: v for k, v in candidate.items() if v in bag_topics}
+                # colour and depth transports are independent: take what the bag has
+                for key in ('depth',):
+                    if key in layout and key not in found:
+                        for t in (layout[key], compressed_topics(layout)[key]):
+                            if t in bag_topics:
+                                found[key] = t
+                return style, found
+    raise BagError(f'no known colour topic in bag (topics: {sorted(bag_topics)})')
 
 
 def _camera_from_info(msg: Any, baseline_m: float) -> SynthCamera:
@@ -671,7 +886,7 @@ def iter_frames(bag_path: str | Path) -> Iterator[BagFrame]:
     Ground truth objects/meta come from ``ground_truth.json`` when present.
     """
     info = bag_info(bag_path)
-    style, topics = _detect_topics(info.topics)
+    style, layout = detect_layout(info.topics)
     try:
         gt: GroundTruth | None = read_ground_truth(bag_path)
     except BagError:
@@ -679,7 +894,7 @@ def iter_frames(bag_path: str | Path) -> Iterator[BagFrame]:
             raise
         gt = None
     baseline = gt.camera.baseline_m if gt is not None else 0.12
-    by_topic = {v: k for k, v in topics.items()}
+    by_topic = {v: k for k, v in layout.items()}
     pending: dict[int, dict[str, Any]] = {}
     camera: SynthCamera | None = gt.camera if gt is not None else None
 
@@ -708,15 +923,20 @@ def iter_frames(bag_path: str | Path) -> Iterator[BagFrame]:
         stamp = stamp_to_ns(msg.header.stamp)
         parts = pending.setdefault(stamp, {})
         if key == 'color':
-            parts['color'] = color_to_bgr(msg)
+            parts['color'] = _image_to_bgr_any(msg, msgtype)
         elif key in ('color_info', 'depth_info'):
             parts[key] = msg
         elif key == 'depth':
-            parts['depth'] = image_to_array(msg).astype(np.float32)
+            parts['depth'] = _depth_to_m_any(msg, msgtype)
         elif key == 'disparity':
             disp = image_to_array(msg.image).astype(np.float32)
             parts['disparity'] = disp
             parts['depth'] = disparity_to_depth(disp, msg.f, msg.t, msg.min_disparity)
+        elif msgtype == COMPRESSED:
+            try:
+                parts[key] = image_io.compressed_to_array(msg)
+            except image_io.ImageConversionError as exc:
+                raise BagError(str(exc)) from None
         else:
             parts[key] = image_to_array(msg)
         # flush frames older than the current stamp (bags are written frame by frame)

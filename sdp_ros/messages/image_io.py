@@ -62,6 +62,8 @@ __all__ = [
     'depth_to_compressed_depth',
     'encode_compressed',
     'encode_compressed_depth',
+    'compressed_to_array',
+    'encode_compressed_mono',
     'ImageConversionError',
     'Intrinsics',
     'array_to_image',
@@ -871,6 +873,42 @@ def encode_compressed_depth(depth: np.ndarray, encoding: str = '16UC1', *,
         raise ImageConversionError(f'cannot encode {arr.shape} depth as PNG')
     header = CONFIG_HEADER.pack(_INV_DEPTH, quant_a, quant_b)
     return f'{encoding}; compressedDepth png', header + buf.tobytes()
+
+
+def encode_compressed_mono(arr: np.ndarray, encoding: str) -> tuple[str, bytes]:
+    """``mono8`` / ``mono16`` array -> ``(format, data)`` of a lossless PNG ``compressed``
+    message (``"<encoding>; png compressed "``, as compressed_image_transport writes grey)."""
+    arr = np.asarray(arr)
+    want = {'mono8': np.uint8, 'mono16': np.uint16}.get(encoding)
+    if want is None or arr.ndim != 2 or arr.dtype != want or arr.size == 0:
+        raise ImageConversionError(f'encode_compressed_mono: expected (H, W) mono8 uint8 or '
+                                   f'mono16 uint16, got {encoding!r} {arr.shape} {arr.dtype}')
+    ok, buf = cv2.imencode('.png', np.ascontiguousarray(arr))
+    if not ok:  # pragma: no cover
+        raise ImageConversionError(f'cannot encode {arr.shape} {encoding} as PNG')
+    return f'{encoding}; png compressed ', buf.tobytes()
+
+
+def compressed_to_array(msg: Any) -> np.ndarray:
+    """PNG ``compressed`` message of a ``mono8`` / ``mono16`` image -> its ``(H, W)`` array.
+
+    Lossless counterpart of :func:`encode_compressed_mono` (e.g. label images); the raw
+    encoding before ``';'`` must be mono8 or mono16 and match the PNG's bit depth.
+    """
+    raw_enc, _ = _split_format(msg.format)
+    what = f'compressed image {str(msg.format)!r}'
+    want = {'mono8': (8, np.uint8), 'mono16': (16, np.uint16)}.get(raw_enc)
+    if want is None:
+        raise ImageConversionError(f'{what}: raw encoding must be mono8 or mono16')
+    data = _payload(msg, what)
+    _, _, bit_depth, colour_type = _check_png(data, what)
+    if bit_depth != want[0] or colour_type != 0:
+        raise ImageConversionError(f'{what}: PNG is {bit_depth}-bit colour type {colour_type}, '
+                                   f'expected {want[0]}-bit grey')
+    out = _imdecode(data, what)
+    if out.dtype != want[1] or out.ndim != 2:
+        raise ImageConversionError(f'{what}: decoded {out.dtype} {out.shape}')
+    return out
 
 
 def bgr_to_compressed(bgr: np.ndarray, header: Header | None, codec: str = 'jpeg',

@@ -13,10 +13,18 @@ When the node is slower than the camera the newest pair replaces the unprocessed
 
 Subscribed topics (relative, remappable):
 
-- ``color/image`` (sensor_msgs/Image)
+- ``color/image`` (sensor_msgs/Image), or with ``color_transport:=compressed``
+  ``<color/image>/compressed`` (sensor_msgs/CompressedImage, JPEG / PNG)
 - ``depth/image`` (sensor_msgs/Image, 32FC1 m / 16UC1 / mono16 mm) when ``depth_mode`` is
-  ``'depth'``; ``disparity`` (stereo_msgs/DisparityImage) when it is ``'disparity'``
+  ``'depth'``, or with ``depth_transport:=compressedDepth`` ``<depth/image>/compressedDepth``
+  (sensor_msgs/CompressedImage); ``disparity`` (stereo_msgs/DisparityImage) when it is
+  ``'disparity'``
 - ``color/camera_info`` (sensor_msgs/CameraInfo, optional; the newest one is used)
+
+``<color/image>`` is the base name after remapping (image_transport's naming: the transport
+topic is the base topic + ``/compressed``), so ``-r color/image:=/cam/image_raw -p
+color_transport:=compressed`` subscribes ``/cam/image_raw/compressed``; a remap of the transport
+topic itself (``-r color/image/compressed:=...``) takes precedence.
 """
 from __future__ import annotations
 
@@ -34,20 +42,29 @@ import rclpy.executors
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, qos_profile_sensor_data
 from rclpy.signals import SignalHandlerOptions
-from sensor_msgs.msg import CameraInfo, Image
+from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 from std_msgs.msg import Header
 from stereo_msgs.msg import DisparityImage
 
-from sdp_ros.messages import image_io
+from sdp_ros.messages import image_io, topics
 from sdp_ros.messages.sync import ApproximateTimeSynchronizer, LatestSlot, LatestValue
 from sdp_ros.nodes.param_node import DIAGNOSTICS_PARAMS, ParamNode, ParamSpec
 
-__all__ = ['COMMON_PARAMS', 'ParamSpec', 'RgbdFrame', 'RgbdNodeBase', 'run_node', 'stamp_ns']
+__all__ = ['COMMON_PARAMS', 'ImageInput', 'ParamSpec', 'RgbdFrame', 'RgbdNodeBase', 'image_input',
+           'run_node', 'stamp_ns']
 
 #: Parameters every RGB-D node has (synchronisation and input handling).
 COMMON_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('depth_mode', 'depth', "input kind: 'depth' (depth/image) or 'disparity' "
               '(stereo_msgs/DisparityImage on disparity)', choices=('depth', 'disparity'),
+              read_only=True),
+    ParamSpec('color_transport', 'raw', "colour input: 'raw' (sensor_msgs/Image on "
+              "color/image) or 'compressed' (sensor_msgs/CompressedImage, JPEG/PNG, on "
+              '<color/image>/compressed)',
+              choices=tuple(image_io.COLOR_TRANSPORTS), read_only=True),
+    ParamSpec('depth_transport', 'raw', "depth input (depth_mode 'depth'): 'raw' (sensor_msgs/"
+              "Image on depth/image) or 'compressedDepth' (sensor_msgs/CompressedImage on "
+              '<depth/image>/compressedDepth)', choices=tuple(image_io.DEPTH_TRANSPORTS),
               read_only=True),
     ParamSpec('queue_size', 10, 'synchronizer queue length per stream (messages)', 1, 1000,
               read_only=True),
@@ -73,7 +90,7 @@ class RgbdFrame:
     intrinsics : image_io.Intrinsics or None
         From the newest colour CameraInfo, or from the DisparityImage's focal length.
     camera_info : sensor_msgs/CameraInfo or None
-    color_msg : sensor_msgs/Image
+    color_msg : sensor_msgs/Image or sensor_msgs/CompressedImage
     received_ns : int
         Monotonic time at which the pair was formed (for latency statistics).
     """
@@ -83,8 +100,39 @@ class RgbdFrame:
     depth_m: np.ndarray
     intrinsics: image_io.Intrinsics | None
     camera_info: CameraInfo | None
-    color_msg: Image
+    color_msg: Image | CompressedImage
     received_ns: int
+
+
+@dataclass(frozen=True)
+class ImageInput:
+    """One image input of a node: message type, topic to subscribe, decoder to arrays."""
+
+    msg_type: Any
+    topic: str
+    decode: Callable[[Any], np.ndarray]
+
+
+def image_input(node: Node, base: str, transport: str, kind: str = 'color') -> ImageInput:
+    """The subscription for the relative ``base`` topic on ``transport`` (image_transport).
+
+    ``kind`` is ``'color'`` (raw / compressed -> BGR) or ``'depth'`` (raw / compressedDepth ->
+    metres). The transport topic is the remapped ``base`` + ``/compressed`` or
+    ``/compressedDepth``, unless the transport topic itself is remapped.
+    """
+    if kind == 'color':
+        decoders = {'raw': image_io.image_to_bgr, 'compressed': image_io.compressed_to_bgr}
+    else:
+        decoders = {'raw': image_io.image_to_depth_m,
+                    'compressedDepth': image_io.compressed_depth_to_depth_m}
+    if transport not in decoders:
+        raise ValueError(f'{kind} transport must be one of {sorted(decoders)}, got {transport!r}')
+    if transport == 'raw':
+        return ImageInput(Image, base, decoders['raw'])
+    name = topics.transport_topic(base, transport)
+    if node.resolve_topic_name(name) == node.resolve_topic_name(name, only_expand=True):
+        name = topics.transport_topic(node.resolve_topic_name(base), transport)
+    return ImageInput(CompressedImage, name, decoders[transport])
 
 
 def stamp_ns(header: Header) -> int:
@@ -118,11 +166,19 @@ class RgbdNodeBase(ParamNode):
         )
         self._sync_lock = threading.Lock()
         qos = qos_profile_sensor_data
-        self.create_subscription(Image, 'color/image', self._on_color, qos)
+        if values['depth_mode'] == 'disparity' and values['depth_transport'] != 'raw':
+            raise ValueError("depth_transport must be 'raw' with depth_mode 'disparity' "
+                             '(stereo_msgs/DisparityImage has no compressed transport)')
+        color = image_input(self, 'color/image', values['color_transport'], 'color')
+        self._decode_color = color.decode
+        self.create_subscription(color.msg_type, color.topic, self._on_color, qos)
         if values['depth_mode'] == 'disparity':
+            self._decode_depth: Callable[[Any], np.ndarray] = image_io.disparity_to_depth_m
             self.create_subscription(DisparityImage, 'disparity', self._on_depth, qos)
         else:
-            self.create_subscription(Image, 'depth/image', self._on_depth, qos)
+            depth = image_input(self, 'depth/image', values['depth_transport'], 'depth')
+            self._decode_depth = depth.decode
+            self.create_subscription(depth.msg_type, depth.topic, self._on_depth, qos)
         self.create_subscription(CameraInfo, 'color/camera_info', self._camera_info.set, qos)
 
         self._running = True
@@ -154,7 +210,7 @@ class RgbdNodeBase(ParamNode):
             self._sync.slop_s = float(values['slop_s'])
 
     # ----------------------------------------------------------------- inputs
-    def _on_color(self, msg: Image) -> None:
+    def _on_color(self, msg: Image | CompressedImage) -> None:
         self.stats['received_color'] += 1
         self._add(0, msg)
 
@@ -184,7 +240,7 @@ class RgbdNodeBase(ParamNode):
         self.stats['pairs'] += 1
         self._slot.put((items[0], items[1], time.monotonic_ns()))
 
-    def _convert(self, color_msg: Image, depth_msg: Any, received_ns: int) -> RgbdFrame | None:
+    def _convert(self, color_msg: Any, depth_msg: Any, received_ns: int) -> RgbdFrame | None:
         values = self._values
         depth_header = depth_msg.header
         if values['require_same_frame_id'] and color_msg.header.frame_id != depth_header.frame_id:
@@ -193,11 +249,8 @@ class RgbdNodeBase(ParamNode):
             return None
         info = self._camera_info.get()
         try:
-            color = image_io.image_to_bgr(color_msg)
-            if isinstance(depth_msg, DisparityImage):
-                depth = image_io.disparity_to_depth_m(depth_msg)
-            else:
-                depth = image_io.image_to_depth_m(depth_msg)
+            color = self._decode_color(color_msg)
+            depth = self._decode_depth(depth_msg)
             intrinsics = None
             if info is not None:
                 intrinsics = image_io.camera_info_to_intrinsics(info)

@@ -255,7 +255,7 @@ def test_committed_bags_size_budget_and_validity() -> None:
         gt = bags.read_ground_truth(path)
         color = gt.topics['color']
         assert info.counts[color] == len(gt.frames) > 0
-        assert info.counts[bags.GT_INSTANCE_TOPIC] == len(gt.frames)
+        assert info.counts[gt.topics['instance_mask']] == len(gt.frames)
 
 
 def test_committed_desk_bag_has_all_sequences() -> None:
@@ -310,12 +310,21 @@ def test_committed_bag_matches_generator(name: str) -> None:
     path = testing.BAGS_DIR / name
     if not (path / 'metadata.yaml').is_file():
         pytest.skip(f'bags/{name} not generated yet')
+    max_diff, mean_diff = 1, 0.0
     if name.startswith('zed_'):
         from sdp_ros.data import synth_zed
         scene = name.split('_', 1)[1]
         _, frames = synth_zed.generate(scene=scene, n_frames=bag_gen.ZED_FRAMES,
                                        seed=bag_gen.SEEDS[name], fps=bag_gen.ZED_FPS,
                                        start_ns=bag_gen.START_NS[name])
+    elif name == 'kinect_corridor':
+        from sdp_ros.data import synth_zed
+        _, frames = synth_zed.generate(scene='corridor', n_frames=bag_gen.KINECT_FRAMES,
+                                       seed=bag_gen.SEEDS[name], fps=bag_gen.KINECT_FPS,
+                                       width=640, height=480, start_ns=bag_gen.START_NS[name])
+    elif name == 'realsense_desk':
+        _, frames = bag_gen.realsense_frames()
+        max_diff, mean_diff = 255, 3.0  # JPEG colour: compare the mean error only
     else:
         from sdp_ros.data import synth_desk
         _, frames = synth_desk.generate(sequence=bag_gen.DESK_SEQUENCES[0],
@@ -328,10 +337,161 @@ def test_committed_bag_matches_generator(name: str) -> None:
     # SIMD kernels per CPU (seen: 21 of 2.4 M values, AMD EPYC vs the Intel machine that wrote
     # the bag). A stale bag differs far more than that.
     diff = np.abs(got.color_bgr.astype(np.int16) - want.color_bgr.astype(np.int16))
-    assert diff.max() <= 1 and np.count_nonzero(diff) <= 1e-4 * diff.size, \
-        f'{np.count_nonzero(diff)} colour values differ, max {diff.max()}: regenerate the bags'
+    if mean_diff:
+        assert diff.mean() < mean_diff, f'colour differs by {diff.mean():.2f} on average'
+    else:
+        assert diff.max() <= max_diff and np.count_nonzero(diff) <= 1e-4 * diff.size, \
+            f'{np.count_nonzero(diff)} colour values differ, max {diff.max()}: regenerate the bags'
     np.testing.assert_array_equal(got.instance_mask, want.instance_mask)
     # Float fields agree to rounding (1e-15 m between CPUs), everything else exactly.
     assert [o.to_json() for o in got.objects] == [
         {k: pytest.approx(v, rel=1e-9) if isinstance(v, float) else v
          for k, v in o.to_json().items()} for o in want.objects]
+
+
+# ------------------------------------------------------------------ RealSense / Kinect styles
+
+
+def _tiny_frames(style: str = 'zed', n: int = 3):
+    return testing.tiny_scene(n, 0, 64, 48, 15.0, T0, style)
+
+
+@pytest.mark.timeout(60)
+@pytest.mark.parametrize('style', ['realsense', 'kinect'])
+def test_rgbd16_styles_raw_and_compressed_agree(tmp_path: Path, style: str) -> None:
+    cam, frames = _tiny_frames()
+    frames = list(frames)
+    raw = bag_gen.write_sequence(tmp_path / 'raw', style, cam, frames, progress=False)
+    comp = bag_gen.write_sequence(tmp_path / 'comp', style, cam, frames, progress=False,
+                                  transport='compressed', storage='sqlite3')
+    assert (comp / 'comp.db3').is_file() and (raw / 'raw.mcap').is_file()
+    layout = bags.STYLE_TOPICS[style]
+    raw_topics = bags.bag_info(raw).topics
+    comp_topics = bags.bag_info(comp).topics
+    assert raw_topics[layout['color']] == 'sensor_msgs/msg/Image'
+    assert comp_topics[layout['color'] + '/compressed'] == bags.COMPRESSED
+    assert comp_topics[layout['depth'] + '/compressedDepth'] == bags.COMPRESSED
+    assert bags.read_ground_truth(comp).topics['depth'] == layout['depth'] + '/compressedDepth'
+    msgs = _msgs(raw)
+    color = msgs[layout['color']][0][1]
+    depth = msgs[layout['depth']][0][1]
+    assert color.encoding == 'rgb8' and depth.encoding == '16UC1'
+    assert color.header.frame_id == depth.header.frame_id == cam.frame_id
+    fmt = {t: m[0][1].format for t, m in _msgs(comp).items() if t.endswith('compressed')
+           or t.endswith('compressedDepth')}
+    assert fmt[layout['color'] + '/compressed'] == 'rgb8; jpeg compressed bgr8'
+    assert fmt[layout['depth'] + '/compressedDepth'] == '16UC1; compressedDepth png'
+    for a, b in zip(bags.iter_frames(raw), bags.iter_frames(comp), strict=True):
+        assert a.stamp_ns == b.stamp_ns
+        np.testing.assert_array_equal(np.isnan(a.depth_m), np.isnan(b.depth_m))
+        np.testing.assert_array_equal(np.nan_to_num(a.depth_m), np.nan_to_num(b.depth_m))
+        # JPEG q90 on tiny_scene's per-pixel noise texture (+-6 grey levels): ~4.5 on average
+        assert np.abs(a.color_bgr.astype(int) - b.color_bgr).mean() < 6.0
+        np.testing.assert_array_equal(a.instance_mask, b.instance_mask)
+
+
+def test_depth_sensor_models() -> None:
+    z = np.array([[0.2, 0.5, 1.0, 2.0, 4.4, 4.6, np.nan]], np.float32)
+    mm = bag_gen.KINECT_V1.to_mm(z)
+    assert mm.dtype == np.uint16
+    assert mm[0, 0] == 0 and mm[0, 5] == 0 and mm[0, 6] == 0  # outside 0.5-4.5 m, no depth
+    # disparity quantised in 1/8 px: the depth step at z is z^2 / (8 f b)
+    for i in (1, 2, 3, 4):
+        step = float(z[0, i]) ** 2 / (8 * 580.0 * 0.075)
+        assert abs(mm[0, i] / 1000.0 - z[0, i]) <= step / 2 + 1e-3
+    assert bag_gen.REALSENSE_D435.to_mm(np.array([[0.3, 9.0, 11.0]]))[0, 2] == 0
+    with pytest.raises(ValueError):
+        bag_gen.DepthSensorModel(2.0, 1.0, 10.0, 0.1)
+
+
+_QOS_KEYS = {'history', 'depth', 'reliability', 'durability', 'deadline', 'lifespan',
+             'liveliness', 'liveliness_lease_duration', 'avoid_ros_namespace_conventions'}
+
+
+def _check_jazzy_metadata(path: Path) -> None:
+    """metadata.yaml has every field rosbag2 Jazzy's reader decodes (rosbag2_storage yaml.hpp,
+    version 9), with the types it converts them to."""
+    import yaml
+    doc = yaml.safe_load((path / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert doc['version'] == 9
+    assert doc['storage_identifier'] in ('mcap', 'sqlite3')
+    assert isinstance(doc['duration']['nanoseconds'], int)
+    assert isinstance(doc['starting_time']['nanoseconds_since_epoch'], int)
+    assert isinstance(doc['compression_format'], str) and isinstance(doc['compression_mode'], str)
+    assert isinstance(doc['ros_distro'], str)
+    assert doc['custom_data'] in (None, {}) or isinstance(doc['custom_data'], dict)
+    for rel in doc['relative_file_paths']:
+        assert (path / rel).is_file(), rel
+    assert sum(f['message_count'] for f in doc['files']) == doc['message_count']
+    for f in doc['files']:
+        assert isinstance(f['starting_time']['nanoseconds_since_epoch'], int)
+        assert isinstance(f['duration']['nanoseconds'], int)
+    total = 0
+    for t in doc['topics_with_message_count']:
+        meta = t['topic_metadata']
+        total += t['message_count']
+        assert meta['serialization_format'] == 'cdr'
+        assert meta['type'].count('/') == 2 and meta['name'].startswith('/')
+        assert meta['type_description_hash'].startswith('RIHS01_')
+        profiles = meta['offered_qos_profiles']
+        assert isinstance(profiles, list) and len(profiles) == 1, meta['name']
+        for q in profiles:  # v9: enums as rmw's strings, durations as sec / nsec
+            assert set(q) == _QOS_KEYS
+            assert q['history'] == 'keep_last' and q['depth'] >= 1
+            assert q['reliability'] in ('reliable', 'best_effort')
+            assert q['durability'] in ('volatile', 'transient_local')
+            assert q['liveliness'] == 'automatic'
+            for key in ('deadline', 'lifespan', 'liveliness_lease_duration'):
+                assert set(q[key]) == {'sec', 'nsec'}
+    assert total == doc['message_count']
+
+
+@pytest.mark.timeout(60)
+def test_metadata_is_what_rosbag2_jazzy_reads(tmp_path: Path) -> None:
+    cam, frames = _tiny_frames()
+    frames = list(frames)
+    for storage in ('mcap', 'sqlite3'):
+        transport = 'compressed' if storage == 'sqlite3' else 'raw'
+        path = bag_gen.write_sequence(tmp_path / storage, 'realsense', cam, frames,
+                                      progress=False, transport=transport, storage=storage)
+        _check_jazzy_metadata(path)
+    for name in bag_gen.COMMITTED:
+        if (testing.BAGS_DIR / name / 'metadata.yaml').is_file():
+            _check_jazzy_metadata(testing.BAGS_DIR / name)
+
+
+@pytest.mark.timeout(60)
+def test_mcap_bags_decode_with_the_mcap_library(tmp_path: Path) -> None:
+    """The mcap library's own reader and its ROS 2 decoder (mcap-ros2-support) read our MCAP
+    bags, and agree with rosbags on the decoded messages."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    cam, frames = _tiny_frames()
+    paths = [bag_gen.write_sequence(tmp_path / 'rs', 'realsense', cam, list(frames),
+                                    progress=False)]
+    paths += [testing.BAGS_DIR / n for n in ('kinect_corridor', 'zed_corridor')
+              if (testing.BAGS_DIR / n / 'metadata.yaml').is_file()]
+    for path in paths:
+        mcap_file = next(path.glob('*.mcap'))
+        with mcap_file.open('rb') as f:
+            reader = make_reader(f, decoder_factories=[DecoderFactory()])
+            summary = reader.get_summary()
+            assert summary is not None and reader.get_header().profile == 'ros2'
+            for schema in summary.schemas.values():
+                assert schema.encoding == 'ros2msg' and schema.name.count('/') == 2
+            for channel in summary.channels.values():
+                assert channel.message_encoding == 'cdr'
+                assert 'offered_qos_profiles' in channel.metadata
+            decoded = {}
+            n = 0
+            for _schema, channel, message, ros_msg in reader.iter_decoded_messages():
+                n += 1
+                decoded.setdefault(channel.topic, (message.log_time, ros_msg))
+        assert n == bags.bag_info(path).message_count
+        style, layout = bags.detect_layout(bags.bag_info(path).topics)
+        log_time, color = decoded[layout['color']]
+        first = next(m for m in _msgs(path)[layout['color']])
+        assert log_time == first[0]
+        assert color.header.stamp.sec == first[1].header.stamp.sec
+        assert color.encoding == first[1].encoding and color.height == first[1].height
+        assert bytes(color.data) == bytes(first[1].data)

@@ -1,0 +1,677 @@
+"""``sdp-process``: run a node over a bag offline, losing nothing, and record what it publishes.
+
+The node runs as its own process (resolved like ``ros2 run``) on a private DDS domain (a free
+``ROS_DOMAIN_ID``, localhost discovery), so nothing reaches a live robot graph. For each colour
+frame of the bag (in log-time order) :func:`process_bag` publishes the frame's camera info,
+depth (or disparity) and colour message -- the bag's CDR bytes, stamps untouched -- then waits
+until the node has answered: a message stamped with the colour stamp on any of its output topics,
+a drop counted in its ``/diagnostics`` (bad input: the frame cannot give outputs), or
+``timeout_s``. Only then is the next frame fed, so a node slower than the camera drops nothing
+(its one-frame mailbox never holds two frames). After the last frame it waits until the outputs
+have been quiet for ``settle_s``.
+
+Every message the node publishes (every output topic it advertises, any message type; not
+``/rosout``, ``/parameter_events``, ``/diagnostics``) is written, as received, into one MCAP
+file (ROS 2 profile, zstd chunks): schema = the type's full ``ros2msg`` definition (Foxglove,
+the mcap ROS 2 decoder and rosbags decode from it), channel metadata ``offered_qos_profiles`` =
+the publisher's QoS; log and publish time = the message's header stamp (the input stamp the
+node copied), or the stamp of the frame being processed for header-less types. rosbags
+(``Reader('out.mcap')``) and the mcap library read it back.
+
+Inputs are named by ``--color-topic`` / ``--depth-topic`` (``--disparity-topic``,
+``--info-topic``), by a camera preset (``--camera zed|realsense|kinect|bumblebee``) or, without
+either, detected from the bag's topics (the four layouts of :mod:`sdp_ros.data.bags`, raw or
+compressed). The transport follows the topic's type: ``sensor_msgs/CompressedImage`` on colour
+-> ``color_transport:=compressed``, on depth -> ``depth_transport:=compressedDepth``;
+``stereo_msgs/DisparityImage`` -> ``depth_mode:=disparity``.
+
+Example::
+
+    sdp-process --bag bags/realsense_desk --node sdp_node --out out/sdp_realsense.mcap
+"""
+from __future__ import annotations
+
+import argparse
+from collections import Counter, defaultdict
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+import json
+import os
+from pathlib import Path
+import random
+import struct
+import sys
+import threading
+import time
+from typing import Any
+
+from sdp_ros.data import bags
+from sdp_ros.data.bags import BagError
+from sdp_ros.messages import topics as topic_names
+
+#: Camera presets (``--camera``): the bag layouts of :mod:`sdp_ros.data.bags`.
+CAMERAS = tuple(bags.STYLE_TOPICS)
+#: Nodes that take colour only: executable -> their image input (relative topic).
+COLOR_ONLY_NODES = {'people_detector': 'image'}
+#: Topics of the node that are not recorded.
+IGNORED_TOPICS = frozenset({'/rosout', '/parameter_events', '/diagnostics'})
+_IMAGE = 'sensor_msgs/msg/Image'
+_DISPARITY = 'stereo_msgs/msg/DisparityImage'
+_INFO = 'sensor_msgs/msg/CameraInfo'
+
+
+# --------------------------------------------------------------------------- input plan
+
+
+@dataclass(frozen=True)
+class Inputs:
+    """The bag topics fed to the node and how the node is wired to them."""
+
+    color: str
+    depth: str | None = None
+    info: str | None = None
+    depth_kind: str = 'depth'           # 'depth' | 'disparity'
+    color_transport: str = 'raw'
+    depth_transport: str = 'raw'
+
+    @property
+    def topics(self) -> list[str]:
+        return [t for t in (self.info, self.depth, self.color) if t]
+
+    def ros_args(self, node: str) -> list[str]:
+        """``--ros-args`` remaps and parameters wiring ``node`` to these topics."""
+        color_base, _ = topic_names.base_topic(self.color)
+        if node in COLOR_ONLY_NODES:
+            if self.color_transport != 'raw':
+                raise BagError(f'{node} takes raw colour only; {self.color} is '
+                               f'{self.color_transport}')
+            return ['-r', f'{COLOR_ONLY_NODES[node]}:={self.color}']
+        args = ['-r', f'color/image:={color_base}']
+        if self.info:
+            args += ['-r', f'color/camera_info:={self.info}']
+        if self.depth is None:
+            raise BagError(f'{node} needs depth or disparity; name it with --depth-topic')
+        if self.depth_kind == 'disparity':
+            args += ['-r', f'disparity:={self.depth}', '-p', 'depth_mode:=disparity']
+        else:
+            args += ['-r', f'depth/image:={topic_names.base_topic(self.depth)[0]}']
+        if self.color_transport != 'raw':
+            args += ['-p', f'color_transport:={self.color_transport}']
+        if self.depth_transport != 'raw':
+            args += ['-p', f'depth_transport:={self.depth_transport}']
+        return args
+
+
+def plan_inputs(bag_topics: dict[str, str], camera: str | None = None,
+                color_topic: str | None = None, depth_topic: str | None = None,
+                info_topic: str | None = None) -> Inputs:
+    """Choose the input topics of a bag (``bag_topics``: topic -> msgtype).
+
+    Explicit topics win over ``camera``, which wins over detection. The camera info defaults to
+    ``<colour base topic's namespace>/camera_info`` when the bag has it.
+    """
+    layout: dict[str, str] = {}
+    if camera is not None:
+        if camera not in bags.STYLE_TOPICS:
+            raise BagError(f'unknown camera {camera!r}; expected one of {CAMERAS}')
+        raw = bags.STYLE_TOPICS[camera]
+        for key, topic in raw.items():
+            for cand in (topic, bags.compressed_topics(raw).get(key, topic)):
+                if cand in bag_topics:
+                    layout[key] = cand
+        if 'color' not in layout:
+            raise BagError(f'the bag has no {camera} colour topic ({raw["color"]}[/compressed])')
+    elif color_topic is None:
+        _, layout = bags.detect_layout(bag_topics)
+    color = color_topic or layout['color']
+    depth = depth_topic or layout.get('depth') or layout.get('disparity')
+    info = info_topic or layout.get('color_info')
+    if info is None:
+        guess = topic_names.base_topic(color)[0].rsplit('/', 1)[0] + '/camera_info'
+        info = guess if guess in bag_topics else None
+    named: list[tuple[str, str | None]] = [('colour', color), ('depth', depth),
+                                           ('camera info', info)]
+    for what, topic in named:
+        if topic is not None and topic not in bag_topics:
+            raise BagError(f'{what} topic {topic} is not in the bag (topics: '
+                           f'{sorted(bag_topics)})')
+    ctype = bag_topics[color]
+    if ctype not in (_IMAGE, bags.COMPRESSED):
+        raise BagError(f'colour topic {color} is {ctype}, not Image / CompressedImage')
+    kind, dtransport = 'depth', 'raw'
+    if depth is not None:
+        dtype = bag_topics[depth]
+        if dtype == _DISPARITY:
+            kind = 'disparity'
+        elif dtype == bags.COMPRESSED:
+            dtransport = 'compressedDepth'
+        elif dtype != _IMAGE:
+            raise BagError(f'depth topic {depth} is {dtype}, not Image / CompressedImage / '
+                           'DisparityImage')
+    if info is not None and bag_topics[info] != _INFO:
+        raise BagError(f'camera info topic {info} is {bag_topics[info]}, not CameraInfo')
+    return Inputs(color, depth, info, kind,
+                  'compressed' if ctype == bags.COMPRESSED else 'raw', dtransport)
+
+
+def header_stamp(data: bytes) -> int | None:
+    """Stamp (ns) of a CDR message whose first field is ``std_msgs/Header``; None if unreadable.
+
+    CDR: 4-byte encapsulation header (byte 1: 0 big-, 1 little-endian), then the Header's
+    ``int32 sec, uint32 nanosec``.
+    """
+    if len(data) < 12:
+        return None
+    order = '<' if data[1] & 1 else '>'
+    sec, nsec = struct.unpack_from(order + 'iI', data, 4)
+    return sec * 1_000_000_000 + nsec
+
+
+@dataclass
+class _Frame:
+    stamp: int
+    parts: list[tuple[str, int]]  # (topic, index within topic), publish order
+
+
+def plan_frames(bag: Path, inputs: Inputs) -> list[_Frame]:
+    """One frame per colour message: with the depth message nearest in stamp and the camera
+    info nearest in stamp (first pass over the bag; headers only)."""
+    stamps: dict[str, list[int]] = defaultdict(list)
+    for topic, _t, _log, data in bags.read_messages(bag, inputs.topics):
+        stamp = header_stamp(data)
+        if stamp is None:
+            raise BagError(f'{bag}: message on {topic} has no readable header')
+        stamps[topic].append(stamp)
+
+    def nearest(topic: str | None, stamp: int) -> list[tuple[str, int]]:
+        if topic is None or not stamps[topic]:
+            return []
+        values = stamps[topic]
+        i = min(range(len(values)), key=lambda j: (abs(values[j] - stamp), j))
+        return [(topic, i)]
+
+    return [_Frame(s, nearest(inputs.info, s) + nearest(inputs.depth, s) + [(inputs.color, i)])
+            for i, s in enumerate(stamps[inputs.color])]
+
+
+def _stream_frames(bag: Path, inputs: Inputs, frames: list[_Frame]
+                   ) -> Iterator[tuple[_Frame, list[tuple[str, bytes]]]]:
+    """Second pass: yield each frame with the CDR bytes of its parts, in frame order, keeping
+    only messages still needed by a later frame."""
+    needed: dict[tuple[str, int], int] = Counter()
+    for fr in frames:
+        for part in fr.parts:
+            needed[part] += 1
+    loaded: dict[tuple[str, int], bytes] = {}
+    index: Counter[str] = Counter()
+    k = 0
+    messages = bags.read_messages(bag, inputs.topics)
+    while k < len(frames):
+        while not all(p in loaded for p in frames[k].parts):
+            try:
+                topic, _t, _log, data = next(messages)
+            except StopIteration:
+                raise BagError(f'{bag}: messages of frame {k} missing') from None
+            key = (topic, index[topic])
+            index[topic] += 1
+            if needed.get(key):
+                loaded[key] = data
+        fr = frames[k]
+        yield fr, [(t, loaded[(t, i)]) for t, i in fr.parts]
+        for part in fr.parts:
+            needed[part] -= 1
+            if needed[part] == 0:
+                loaded.pop(part, None)
+        k += 1
+
+
+# --------------------------------------------------------------------------- MCAP output
+
+
+def qos_yaml(qos: Any) -> str:
+    """rosbag2 (metadata v9) YAML of one offered QoS profile (an rclpy QoSProfile)."""
+    import yaml
+
+    def dur(d: Any) -> dict[str, int]:
+        ns = int(d.nanoseconds)
+        return {'sec': ns // 1_000_000_000, 'nsec': ns % 1_000_000_000}
+
+    def name(policy: Any) -> str:
+        return str(policy.name).lower()
+
+    profile = {
+        'history': name(qos.history), 'depth': int(qos.depth),
+        'reliability': name(qos.reliability), 'durability': name(qos.durability),
+        'deadline': dur(qos.deadline), 'lifespan': dur(qos.lifespan),
+        'liveliness': name(qos.liveliness),
+        'liveliness_lease_duration': dur(qos.liveliness_lease_duration),
+        'avoid_ros_namespace_conventions': bool(qos.avoid_ros_namespace_conventions),
+    }
+    return str(yaml.safe_dump([profile], sort_keys=True))
+
+
+class McapRecorder:
+    """Write CDR messages of any ROS 2 type into an MCAP file (ROS 2 profile, zstd)."""
+
+    def __init__(self, path: Path) -> None:
+        from mcap.writer import CompressionType, Writer
+        self.path = path
+        path.parent.mkdir(parents=True, exist_ok=True)
+        self._file = path.open('wb')
+        self._writer = Writer(self._file, compression=CompressionType.ZSTD)
+        self._writer.start(profile='ros2', library='sdp_ros sdp-process')
+        self._schemas: dict[str, int] = {}
+        self._channels: dict[str, int] = {}
+        self._seq: Counter[str] = Counter()
+        self.counts: Counter[str] = Counter()
+        self._lock = threading.Lock()
+
+    def add_channel(self, topic: str, msgtype: str, offered_qos: str = '') -> None:
+        with self._lock:
+            if topic in self._channels:
+                return
+            if msgtype not in self._schemas:
+                text = bags.message_definition(msgtype)
+                self._schemas[msgtype] = self._writer.register_schema(
+                    name=msgtype, encoding='ros2msg', data=text.encode('utf-8'))
+            self._channels[topic] = self._writer.register_channel(
+                topic=topic, message_encoding='cdr', schema_id=self._schemas[msgtype],
+                metadata={'offered_qos_profiles': offered_qos})
+
+    def write(self, topic: str, log_time: int, data: bytes) -> None:
+        with self._lock:
+            self._writer.add_message(self._channels[topic], log_time=log_time, data=data,
+                                     publish_time=log_time, sequence=self._seq[topic])
+            self._seq[topic] += 1
+            self.counts[topic] += 1
+
+    def close(self) -> None:
+        with self._lock:
+            if self._file.closed:
+                return
+            self._writer.finish()
+            self._file.close()
+
+
+# --------------------------------------------------------------------------- processing
+
+
+@dataclass
+class FrameResult:
+    """What happened to one input frame."""
+
+    stamp: int
+    fed_s: float
+    answered_s: float | None = None   # first output stamped with the frame
+    last_output_s: float | None = None
+    outputs: int = 0
+    dropped: bool = False             # the node reported a drop instead of outputs
+
+
+@dataclass
+class ProcessResult:
+    """Summary of :func:`process_bag`."""
+
+    bag: str
+    node: str
+    out: str
+    frames: list[FrameResult] = field(default_factory=list)
+    counts: dict[str, int] = field(default_factory=dict)
+    wall_s: float = 0.0
+    node_log: str = ''
+
+    @property
+    def frames_in(self) -> int:
+        return len(self.frames)
+
+    @property
+    def frames_out(self) -> int:
+        """Frames with at least one output."""
+        return sum(1 for f in self.frames if f.outputs > 0)
+
+    @property
+    def frames_dropped(self) -> int:
+        return sum(1 for f in self.frames if f.dropped and f.outputs == 0)
+
+    @property
+    def frames_timed_out(self) -> int:
+        return sum(1 for f in self.frames if f.outputs == 0 and not f.dropped)
+
+    def frame_times_s(self) -> list[float]:
+        """Per answered frame: feed -> last output with its stamp, seconds."""
+        return [f.last_output_s - f.fed_s for f in self.frames if f.last_output_s is not None]
+
+    def summary(self) -> dict[str, Any]:
+        times = sorted(self.frame_times_s())
+        med = times[len(times) // 2] if times else float('nan')
+        return {
+            'bag': self.bag, 'node': self.node, 'out': self.out,
+            'frames_in': self.frames_in, 'frames_out': self.frames_out,
+            'frames_dropped_by_node': self.frames_dropped,
+            'frames_timed_out': self.frames_timed_out,
+            'messages_out': sum(self.counts.values()), 'topics': dict(sorted(self.counts.items())),
+            'time_per_frame_median_s': round(med, 4),
+            'wall_per_frame_s': round(self.wall_s / max(1, self.frames_in), 4),
+            'wall_s': round(self.wall_s, 2),
+        }
+
+
+def _free_domain_id() -> int:
+    """A ROS_DOMAIN_ID unlikely to be in use here: 101..232, not the current one."""
+    current = os.environ.get('ROS_DOMAIN_ID', '0')
+    choices = [d for d in range(101, 233) if str(d) != current]
+    return random.SystemRandom().choice(choices)
+
+
+def _node_target(node: str) -> str:
+    """``sdp_node`` -> ``sdp_ros/sdp_node``; ``pkg/exe`` and paths unchanged."""
+    return node if '/' in node or os.sep in node else f'sdp_ros/{node}'
+
+
+def process_bag(bag: str | Path, node: str, out: str | Path, *, inputs: Inputs | None = None,
+                camera: str | None = None, node_args: list[str] | None = None,
+                timeout_s: float = 30.0, settle_s: float = 0.5, ready_timeout_s: float = 30.0,
+                domain_id: int | None = None, progress: bool = True,
+                on_frame: Callable[[FrameResult], None] | None = None) -> ProcessResult:
+    """Run ``node`` over every colour frame of ``bag`` and record its outputs to ``out``.
+
+    Parameters
+    ----------
+    bag : path
+        rosbag2 directory (MCAP or sqlite3 storage).
+    node : str
+        sdp_ros executable (``sdp_node``), ``package/executable`` or a script path.
+    out : path
+        MCAP file to write (replaced).
+    inputs : Inputs, optional
+        Input topics (default: :func:`plan_inputs` with ``camera``).
+    node_args : list of str, optional
+        Extra ``--ros-args`` for the node (``['-p', 'max_depth_m:=8.0']``).
+    timeout_s : float
+        Longest wait for a frame's answer before going on (the frame counts as timed out).
+    settle_s : float
+        After the last frame: wait until no output arrived for this long.
+    domain_id : int, optional
+        ROS_DOMAIN_ID of the private graph (default: a random one in 101..232).
+    """
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    from sdp_ros.tools.replay import REPLAY_QOS, message_class
+    from sdp_ros.tools.testing import FASTDDS_PROFILE, NodeProcess
+
+    bag, out = Path(bag), Path(out)
+    info = bags.bag_info(bag)
+    inputs = inputs or plan_inputs(info.topics, camera)
+    exe = Path(node).name if os.sep in node else node.split('/')[-1]
+    ros_args = inputs.ros_args(exe) + list(node_args or []) + ['-p', 'diagnostics_period_s:=0.2']
+    frames = plan_frames(bag, inputs)
+    if not frames:
+        raise BagError(f'{bag}: no messages on the colour topic {inputs.color}')
+    domain = _free_domain_id() if domain_id is None else int(domain_id)
+    env = {'ROS_DOMAIN_ID': str(domain), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
+    if FASTDDS_PROFILE.is_file() and 'FASTRTPS_DEFAULT_PROFILES_FILE' not in os.environ:
+        env['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(FASTDDS_PROFILE)
+    result = ProcessResult(str(bag), node, str(out))
+    if out.exists():
+        out.unlink()
+    recorder = McapRecorder(out)
+    context = rclpy.Context()
+    saved = {k: os.environ.get(k) for k in env}
+    os.environ.update(env)  # our own participant joins the same private graph
+    t_start = time.monotonic()
+    proc: Any = None
+    try:
+        rclpy.init(context=context, domain_id=domain)
+        rnode = rclpy.create_node('sdp_process', context=context)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(rnode)
+        pubs = {t: rnode.create_publisher(message_class(info.topics[t]), t, REPLAY_QOS)
+                for t in inputs.topics}
+        proc = NodeProcess(_node_target(node), args=ros_args, env=env, graph_node=rnode,
+                           ready_timeout=ready_timeout_s)
+        proc.start()
+        node_name = proc.node_name
+        out_topics = _wait_for_outputs(rnode, node_name, executor, ready_timeout_s)
+        state = _Collector(recorder, frames)
+        rec_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                             reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.VOLATILE)
+        subs = []
+        for topic, msgtype in sorted(out_topics.items()):
+            offered = rnode.get_publishers_info_by_topic(topic)
+            recorder.add_channel(topic, msgtype, qos_yaml(offered[0].qos_profile)
+                                 if offered else '')
+            cls = message_class(msgtype)
+            has_header = next(iter(cls.get_fields_and_field_types().values()), '') == \
+                'std_msgs/Header'
+            subs.append(rnode.create_subscription(cls, topic, state.callback(topic, has_header),
+                                                  rec_qos, raw=True))
+        from diagnostic_msgs.msg import DiagnosticArray
+        subs.append(rnode.create_subscription(DiagnosticArray, '/diagnostics',
+                                              state.diagnostics(node_name), 10))
+        _wait_matched(rnode, executor, pubs, inputs, subs[:-1], ready_timeout_s)
+        bar = _progress(len(frames), f'{exe} {bag.name}', progress)
+        for k, (fr, parts) in enumerate(_stream_frames(bag, inputs, frames)):
+            res = FrameResult(fr.stamp, time.monotonic())
+            state.begin(k, res)
+            result.frames.append(res)
+            for topic, data in parts:
+                pubs[topic].publish(data)
+            deadline = res.fed_s + timeout_s
+            while not state.resolved() and time.monotonic() < deadline:
+                executor.spin_once(timeout_sec=0.01)
+                if not proc.running():
+                    raise BagError(f'{node} exited (code {proc.proc.poll()}); log:\n'
+                                   f'{proc.output()[-3000:]}')
+            if bar is not None:
+                bar.update(1)
+            if on_frame is not None:
+                on_frame(res)
+        if bar is not None:
+            bar.close()
+        while time.monotonic() - state.last_rx < settle_s:
+            executor.spin_once(timeout_sec=0.02)
+        result.counts = dict(recorder.counts)
+    finally:
+        result.wall_s = time.monotonic() - t_start
+        if proc is not None:
+            proc.stop()
+            result.node_log = proc.output()
+        recorder.close()
+        if context.ok():
+            context.shutdown()
+        for key, old in saved.items():
+            if old is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = old
+    return result
+
+
+class _Collector:
+    """Subscription callbacks: write outputs, attribute them to frames, watch drops."""
+
+    def __init__(self, recorder: McapRecorder, frames: list[_Frame]) -> None:
+        self.recorder = recorder
+        self.by_stamp: dict[int, FrameResult] = {}
+        self.current: FrameResult | None = None
+        self.current_stamp = frames[0].stamp
+        self.last_rx = time.monotonic()
+        self._drops = 0
+        self._drops_at_begin = 0
+
+    def begin(self, k: int, res: FrameResult) -> None:
+        self.current = res
+        self.current_stamp = res.stamp
+        self.by_stamp.setdefault(res.stamp, res)
+        self._drops_at_begin = self._drops
+
+    def resolved(self) -> bool:
+        cur = self.current
+        if cur is None:
+            return True
+        if cur.outputs > 0:
+            return True
+        if self._drops > self._drops_at_begin:
+            cur.dropped = True
+            return True
+        return False
+
+    def callback(self, topic: str, has_header: bool) -> Callable[[bytes], None]:
+        def cb(data: bytes) -> None:
+            now = time.monotonic()
+            self.last_rx = now
+            stamp = header_stamp(data) if has_header else None
+            if stamp is None:
+                stamp = self.current_stamp
+            self.recorder.write(topic, stamp, data)
+            res = self.by_stamp.get(stamp)
+            if res is not None:
+                res.outputs += 1
+                if res.answered_s is None:
+                    res.answered_s = now
+                res.last_output_s = now
+        return cb
+
+    def diagnostics(self, node_name: str) -> Callable[[Any], None]:
+        def cb(msg: Any) -> None:
+            for status in msg.status:
+                if not status.name.startswith(f'{node_name}:'):
+                    continue
+                total = 0
+                for kv in status.values:
+                    key = kv.key
+                    if key.startswith('dropped_') and key != 'dropped_stale':
+                        total += int(kv.value)
+                self._drops = max(self._drops, total)
+        return cb
+
+
+def _wait_for_outputs(rnode: Any, node_name: str, executor: Any, timeout_s: float
+                      ) -> dict[str, str]:
+    """The node's advertised topics (topic -> type), once the list is stable for 0.5 s."""
+    deadline = time.monotonic() + timeout_s
+    last: dict[str, str] = {}
+    stable_since = time.monotonic()
+    while time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.05)
+        found: dict[str, str] = {}
+        for ns in ('/', ''):
+            try:
+                pairs = rnode.get_publisher_names_and_types_by_node(node_name, ns or '/')
+            except Exception:  # noqa: BLE001 - node not discovered yet
+                continue
+            for topic, types in pairs:
+                if topic not in IGNORED_TOPICS and types:
+                    found[topic] = types[0]
+            break
+        if found != last:
+            last, stable_since = found, time.monotonic()
+        elif found and time.monotonic() - stable_since > 0.5:
+            return found
+    if last:
+        return last
+    raise BagError(f'{node_name} advertised no output topics within {timeout_s:.0f} s')
+
+
+def _wait_matched(rnode: Any, executor: Any, pubs: dict[str, Any], inputs: Inputs,
+                  subs: list[Any], timeout_s: float) -> None:
+    """Until the node subscribes our colour (and depth) and our recorders see its publishers."""
+    wanted = [t for t in (inputs.color, inputs.depth) if t]
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.02)
+        if all(pubs[t].get_subscription_count() > 0 for t in wanted) and \
+                all(s.get_publisher_count() > 0 for s in subs):
+            break
+    else:
+        missing = [t for t in wanted if pubs[t].get_subscription_count() == 0]
+        raise BagError(f'the node did not subscribe {missing} within {timeout_s:.0f} s '
+                       '(wrong --color-topic / --depth-topic?)')
+    end = time.monotonic() + 0.3  # let the node's side finish matching (see replay.settle_s)
+    while time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.02)
+
+
+def _progress(total: int, desc: str, enabled: bool) -> Any:
+    if not enabled:
+        return None
+    from tqdm import tqdm
+    return tqdm(total=total, desc=desc, unit='frame', disable=None)
+
+
+# --------------------------------------------------------------------------- CLI
+
+
+def format_summary(s: dict[str, Any]) -> str:
+    lines = [f"sdp-process: {s['node']} on {s['bag']} -> {s['out']}",
+             f"  frames in {s['frames_in']}, frames out {s['frames_out']} "
+             f"(dropped by the node {s['frames_dropped_by_node']}, timed out "
+             f"{s['frames_timed_out']}), {s['messages_out']} messages",
+             f"  time per frame: median {s['time_per_frame_median_s'] * 1e3:.0f} ms feed -> "
+             f"last output; wall {s['wall_per_frame_s'] * 1e3:.0f} ms per frame "
+             f"({s['wall_s']:.1f} s total, node start included)"]
+    for topic, n in s['topics'].items():
+        lines.append(f'  {topic}: {n}')
+    return '\n'.join(lines)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog='sdp-process',
+        description='Run an sdp_ros node over a bag offline (every frame, waiting for the '
+                    "node's outputs) and record its outputs, with the input stamps, to MCAP.")
+    p.add_argument('--bag', required=True, help='rosbag2 directory (MCAP or sqlite3 storage)')
+    p.add_argument('--node', required=True,
+                   help='sdp_ros executable (sdp_node, discovery_node, saliency_node, '
+                        'passthrough_node, people_detector) or package/executable')
+    p.add_argument('--out', required=True, type=Path, help='MCAP file to write')
+    p.add_argument('--camera', choices=CAMERAS, default=None,
+                   help='input topics of this camera (default: detected from the bag)')
+    p.add_argument('--color-topic', default=None,
+                   help='colour topic (sensor_msgs/Image, or CompressedImage .../compressed)')
+    p.add_argument('--depth-topic', default=None,
+                   help='depth topic (Image, CompressedImage .../compressedDepth, or '
+                        'stereo_msgs/DisparityImage)')
+    p.add_argument('--info-topic', default=None, help='colour camera_info topic')
+    p.add_argument('--timeout', type=float, default=30.0, metavar='S',
+                   help="longest wait for a frame's outputs, s (default 30)")
+    p.add_argument('--summary-json', type=Path, default=None, help='also write the summary')
+    p.add_argument('--no-progress', action='store_true')
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    node_args: list[str] = []
+    if '--ros-args' in argv:
+        i = argv.index('--ros-args')
+        argv, node_args = argv[:i], argv[i + 1:]
+    args = build_parser().parse_args(argv)
+    try:
+        info = bags.bag_info(args.bag)
+        explicit = args.color_topic is not None
+        inputs = plan_inputs(info.topics, None if explicit else args.camera, args.color_topic,
+                             args.depth_topic, args.info_topic)
+        res = process_bag(args.bag, args.node, args.out, inputs=inputs, node_args=node_args,
+                          timeout_s=args.timeout, progress=not args.no_progress)
+    except (BagError, FileNotFoundError, RuntimeError, ValueError) as exc:
+        print(f'sdp-process: error: {exc}', file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+    summary = res.summary()
+    print(format_summary(summary))
+    if args.summary_json is not None:
+        args.summary_json.write_text(json.dumps(summary, indent=2, sort_keys=True) + '\n')
+    if res.frames_timed_out:
+        print(f'sdp-process: {res.frames_timed_out} frame(s) got no output within '
+              f'{args.timeout:.0f} s', file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
