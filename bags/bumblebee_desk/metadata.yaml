@@ -22,7 +22,22 @@ rosbag2_bagfile_information:
   - message_count: 24
     topic_metadata:
       name: /camera/left/image_rect_color
-      offered_qos_profiles: []
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 0
+          sec: 0
+        depth: 10
+        durability: volatile
+        history: keep_last
+        lifespan:
+          nsec: 0
+          sec: 0
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 0
+          sec: 0
+        reliability: reliable
       serialization_format: cdr
       type: sensor_msgs/msg/Image
       type_description_hash: 
@@ -30,7 +45,22 @@ rosbag2_bagfile_information:
   - message_count: 24
     topic_metadata:
       name: /camera/left/camera_info
-      offered_qos_profiles: []
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 0
+          sec: 0
+        depth: 10
+        durability: volatile
+        history: keep_last
+        lifespan:
+          nsec: 0
+          sec: 0
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 0
+          sec: 0
+        reliability: reliable
       serialization_format: cdr
       type: sensor_msgs/msg/CameraInfo
       type_description_hash: 
@@ -38,7 +68,22 @@ rosbag2_bagfile_information:
   - message_count: 24
     topic_metadata:
       name: /camera/disparity
-      offered_qos_profiles: []
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 0
+          sec: 0
+        depth: 10
+        durability: volatile
+        history: keep_last
+        lifespan:
+          nsec: 0
+          sec: 0
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 0
+          sec: 0
+        reliability: reliable
       serialization_format: cdr
       type: stereo_msgs/msg/DisparityImage
       type_description_hash: 
@@ -46,7 +91,22 @@ rosbag2_bagfile_information:
   - message_count: 24
     topic_metadata:
       name: /ground_truth/instance_mask
-      offered_qos_profiles: []
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 0
+          sec: 0
+        depth: 10
+        durability: volatile
+        history: keep_last
+        lifespan:
+          nsec: 0
+          sec: 0
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 0
+          sec: 0
+        reliability: reliable
       serialization_format: cdr
       type: sensor_msgs/msg/Image
       type_description_hash: 
@@ -54,7 +114,22 @@ rosbag2_bagfile_information:
   - message_count: 24
     topic_metadata:
       name: /ground_truth/salient_mask
-      offered_qos_profiles: []
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 0
+          sec: 0
+        depth: 10
+        durability: volatile
+        history: keep_last
+        lifespan:
+          nsec: 0
+          sec: 0
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 0
+          sec: 0
+        reliability: reliable
       serialization_format: cdr
       type: sensor_msgs/msg/Image
       type_description_hash: 

@@ -34,7 +34,7 @@ from __future__ import annotations
 import argparse
 from collections import Counter, defaultdict
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 import json
 import os
 from pathlib import Path
@@ -131,9 +131,9 @@ def plan_inputs(bag_topics: dict[str, str], camera: str | None = None,
         info = guess if guess in bag_topics else None
     named: list[tuple[str, str | None]] = [('colour', color), ('depth', depth),
                                            ('camera info', info)]
-    for what, topic in named:
-        if topic is not None and topic not in bag_topics:
-            raise BagError(f'{what} topic {topic} is not in the bag (topics: '
+    for what, checked in named:
+        if checked is not None and checked not in bag_topics:
+            raise BagError(f'{what} topic {checked} is not in the bag (topics: '
                            f'{sorted(bag_topics)})')
     ctype = bag_topics[color]
     if ctype not in (_IMAGE, bags.COMPRESSED):
@@ -317,7 +317,8 @@ class ProcessResult:
     out: str
     frames: list[FrameResult] = field(default_factory=list)
     counts: dict[str, int] = field(default_factory=dict)
-    wall_s: float = 0.0
+    wall_s: float = 0.0      # node start to end
+    process_s: float = 0.0   # first frame fed to the last output
     node_log: str = ''
 
     @property
@@ -351,8 +352,8 @@ class ProcessResult:
             'frames_timed_out': self.frames_timed_out,
             'messages_out': sum(self.counts.values()), 'topics': dict(sorted(self.counts.items())),
             'time_per_frame_median_s': round(med, 4),
-            'wall_per_frame_s': round(self.wall_s / max(1, self.frames_in), 4),
-            'wall_s': round(self.wall_s, 2),
+            'wall_per_frame_s': round(self.process_s / max(1, self.frames_in), 4),
+            'process_s': round(self.process_s, 2), 'wall_s': round(self.wall_s, 2),
         }
 
 
@@ -405,6 +406,8 @@ def process_bag(bag: str | Path, node: str, out: str | Path, *, inputs: Inputs |
     info = bags.bag_info(bag)
     inputs = inputs or plan_inputs(info.topics, camera)
     exe = Path(node).name if os.sep in node else node.split('/')[-1]
+    if exe in COLOR_ONLY_NODES:  # feed (and wait for) what the node subscribes: colour only
+        inputs = replace(inputs, depth=None, info=None)
     ros_args = inputs.ros_args(exe) + list(node_args or []) + ['-p', 'diagnostics_period_s:=0.2']
     frames = plan_frames(bag, inputs)
     if not frames:
@@ -474,6 +477,7 @@ def process_bag(bag: str | Path, node: str, out: str | Path, *, inputs: Inputs |
         while time.monotonic() - state.last_rx < settle_s:
             executor.spin_once(timeout_sec=0.02)
         result.counts = dict(recorder.counts)
+        result.process_s = state.last_rx - result.frames[0].fed_s
     finally:
         result.wall_s = time.monotonic() - t_start
         if proc is not None:
@@ -611,8 +615,8 @@ def format_summary(s: dict[str, Any]) -> str:
              f"(dropped by the node {s['frames_dropped_by_node']}, timed out "
              f"{s['frames_timed_out']}), {s['messages_out']} messages",
              f"  time per frame: median {s['time_per_frame_median_s'] * 1e3:.0f} ms feed -> "
-             f"last output; wall {s['wall_per_frame_s'] * 1e3:.0f} ms per frame "
-             f"({s['wall_s']:.1f} s total, node start included)"]
+             f"last output; {s['wall_per_frame_s'] * 1e3:.0f} ms per frame over the run "
+             f"({s['process_s']:.1f} s; {s['wall_s']:.1f} s with the node's start)"]
     for topic, n in s['topics'].items():
         lines.append(f'  {topic}: {n}')
     return '\n'.join(lines)
