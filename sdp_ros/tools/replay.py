@@ -10,9 +10,12 @@ QoS
 Replay publishers are **RELIABLE, KEEP_LAST(depth=:data:`REPLAY_DEPTH`), VOLATILE**
 (:data:`REPLAY_QOS`) so that a reliable subscriber loses nothing and a best-effort
 (sensor-data) subscriber still matches. Before publishing, replay waits (up to
-``wait_for_subscribers_s``) until every image-type topic has at least one subscriber; before
-returning it calls ``Publisher.wait_for_all_acked`` so the tail of the bag is not lost when
-the process exits. With ``rate=None`` it additionally waits for acknowledgement after every
+``wait_for_subscribers_s``, logging the topics it waits for) until the image-type topics that
+have subscribers are known: it starts once at least one of them has a subscriber and no further
+topic got one for ``settle_s`` -- a node that takes colour only (people_detector) does not hold
+the replay up for the depth topic it never subscribes. With ``wait_topics`` it waits until every
+one of those topics has a subscriber. Before returning it calls ``Publisher.wait_for_all_acked``
+so the tail of the bag is not lost when the process exits. With ``rate=None`` it additionally waits for acknowledgement after every
 ``ack_window`` frames (a frame = all messages sharing a log time; default ``depth // 2``),
 which gives back-pressure instead of overwriting unacknowledged samples.
 A subscriber that processes slower than the replay rate can still drop messages from its
@@ -67,6 +70,8 @@ class ReplayStats:
     subscribers_ready: bool = True
     all_acked: bool = True
     loops: int = 0
+    waited_for: list[str] = field(default_factory=list)  # topics watched for subscribers
+    subscribed: list[str] = field(default_factory=list)  # those that had one at the start
 
     @property
     def total(self) -> int:
@@ -133,12 +138,14 @@ def replay_bag(
     remap : mapping, optional
         Bag topic -> published topic.
     wait_for_subscribers_s : float
-        Wait up to this long until each topic in ``wait_topics`` has a subscriber; then
-        start anyway (with a warning, ``stats.subscribers_ready = False``).
+        Wait up to this long for subscribers (see ``wait_topics``); then start anyway (with a
+        warning, ``stats.subscribers_ready = False``).
     wait_topics : iterable of str, optional
-        Bag topics to wait for. Default: the replayed image-type topics (Image,
-        DisparityImage) except ``/ground_truth/*`` -- e.g. colour + depth of a ZED bag,
-        colour + disparity of a Bumblebee bag.
+        Bag topics that must *all* have a subscriber before the replay starts. Default: wait
+        on the replayed image-type topics (Image, CompressedImage, DisparityImage) except
+        ``/ground_truth/*`` until at least one has a subscriber and the set of subscribed ones
+        has not changed for ``settle_s`` (``stats.waited_for`` / ``stats.subscribed`` say
+        which).
     publish_clock : bool
         Publish ``rosgraph_msgs/Clock`` on ``/clock`` with each new log time.
     qos : QoSProfile
@@ -193,6 +200,7 @@ def replay_bag(
         clock_pub = node.create_publisher(clock_cls, remap.get('/clock', '/clock'), CLOCK_QOS)
 
     stats = ReplayStats(published={remap.get(t, t): 0 for t in selected})
+    require_all = wait_topics is not None
     if wait_topics is None:
         wait_list = [t for t in selected if info.topics[t] in IMAGE_TYPES
                      and not t.startswith(GT_PREFIX)]
@@ -203,17 +211,23 @@ def replay_bag(
         missing = [t for t in wait_list if t not in pubs]
         if missing:
             raise BagError(f'wait_topics {missing} are not replayed')
-    deadline = time.monotonic() + wait_for_subscribers_s
-    while any(pubs[t].get_subscription_count() < 1 for t in wait_list):
-        if time.monotonic() > deadline or (stop is not None and stop.is_set()):
-            waiting = [remap.get(t, t) for t in wait_list if pubs[t].get_subscription_count() < 1]
-            log.warning(f'no subscriber on {waiting} after {wait_for_subscribers_s:.1f} s; '
-                        'replaying anyway')
-            stats.subscribers_ready = False
-            break
-        time.sleep(0.02)
-    if stats.subscribers_ready and wait_for_subscribers_s > 0 and settle_s > 0:
-        _sleep_until(time.monotonic() + settle_s, stop)
+    stats.waited_for = [remap.get(t, t) for t in wait_list]
+    if wait_for_subscribers_s > 0:
+        log.info(f'waiting up to {wait_for_subscribers_s:.1f} s for subscribers on '
+                 + ('each of ' if require_all else 'any of ') + f'{stats.waited_for}')
+    matched = _wait_for_subscribers(pubs, wait_list, require_all, wait_for_subscribers_s,
+                                    settle_s, stop)
+    stats.subscribed = [remap.get(t, t) for t in wait_list if t in matched]
+    unmatched = [remap.get(t, t) for t in wait_list if t not in matched]
+    if (require_all and unmatched) or not matched:
+        stats.subscribers_ready = False
+        log.warning(f'no subscriber on {unmatched} after {wait_for_subscribers_s:.1f} s; '
+                    'replaying anyway')
+    elif wait_for_subscribers_s > 0:
+        log.info(f'replaying: subscribers on {stats.subscribed}'
+                 + (f', none on {unmatched}' if unmatched else ''))
+        if settle_s > 0:
+            _sleep_until(time.monotonic() + settle_s, stop)
 
     ack = Duration(seconds=ack_timeout_s)
     t_start = time.monotonic()
@@ -261,6 +275,33 @@ def replay_bag(
     return stats
 
 
+def _wait_for_subscribers(pubs: dict[str, Any], wait_list: list[str], require_all: bool,
+                          timeout_s: float, settle_s: float,
+                          stop: threading.Event | None) -> set[str]:
+    """Topics of ``wait_list`` with a subscriber once the wait is over (see :func:`replay_bag`).
+
+    ``require_all``: until all have one. Otherwise: until at least one has one and the set
+    has been unchanged for ``settle_s`` (other subscriptions of the same node match within
+    milliseconds of the first). Gives up after ``timeout_s`` or when ``stop`` is set.
+    """
+    deadline = time.monotonic() + timeout_s
+    matched: set[str] = set()
+    changed = time.monotonic()
+    while True:
+        now = time.monotonic()
+        current = {t for t in wait_list if pubs[t].get_subscription_count() > 0}
+        if current != matched:
+            matched, changed = current, now
+        if require_all and len(matched) == len(set(wait_list)):
+            return matched
+        if not require_all and matched and (now - changed >= settle_s
+                                            or len(matched) == len(set(wait_list))):
+            return matched
+        if now > deadline or (stop is not None and stop.is_set()):
+            return matched
+        time.sleep(0.02)
+
+
 def _clock(t_ns: int) -> Any:
     from builtin_interfaces.msg import Time
     from rosgraph_msgs.msg import Clock
@@ -295,8 +336,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--wait', type=float, default=10.0, metavar='S',
                    help='wait up to S seconds for subscribers (default 10)')
     p.add_argument('--wait-topics', nargs='+', default=None, metavar='TOPIC',
-                   help='bag topics that need a subscriber before replay starts (default: '
-                        'the image topics except /ground_truth/*)')
+                   help='bag topics that must all have a subscriber before the replay starts '
+                        '(default: start once the image topics (not /ground_truth/*) that '
+                        'have subscribers are known)')
     return p
 
 
@@ -325,6 +367,9 @@ def main(argv: list[str] | None = None) -> int:
                            topics=args.topics, remap=remap, wait_for_subscribers_s=args.wait,
                            publish_clock=args.clock, loop=args.loop,
                            wait_topics=args.wait_topics)
+        if args.wait > 0:
+            print(f'sdp-replay: waited for subscribers on {stats.waited_for}; subscribed: '
+                  f'{stats.subscribed}')
         print(f'sdp-replay: {stats.total} messages on {len(stats.published)} topics '
               f'({info.duration_s:.2f} s of bag) in {stats.duration_s:.2f} s'
               + ('' if stats.all_acked else '; some not acknowledged'))

@@ -201,8 +201,34 @@ def test_replay_cli_as_node_process(ros_context: testing.RosTestContext, tiny_de
     out = proc.output()
     assert proc.returncode == 0, out
     assert 'sdp-replay:' in out
+    assert f"waited for subscribers on ['/x/color']; subscribed: ['/x/color']" in out, out
     stamps = [_stamp(m) for m in col.messages('/x/color')]
     assert stamps == _bag_stamps(tiny_desk, BT['color']) * 2
+
+
+@pytest.mark.timeout(60)
+def test_replay_starts_once_the_subscribed_topics_are_known(
+        ros_context: testing.RosTestContext, tiny_zed: Path) -> None:
+    """A colour-only subscriber (people_detector-like) does not hold the replay up for the
+    depth topic nobody subscribes; with wait_topics every named topic is waited for."""
+    rt = ros_context
+    col = testing.OutputCollector(rt.node, {ZT['color']: Image})
+    t0 = time.monotonic()
+    with _Replayer(rt, tiny_zed, rate=None, wait_for_subscribers_s=15.0) as rp:
+        assert col.wait_for({ZT['color']: 16}, timeout=20, executor=rt.executor)
+    stats = rp.join()
+    assert time.monotonic() - t0 < 10.0  # not the 15 s timeout
+    assert stats.subscribers_ready
+    assert set(stats.waited_for) == {ZT['color'], ZT['depth']}  # image topics, not GT
+    assert stats.subscribed == [ZT['color']]
+    with _Replayer(rt, tiny_zed, rate=None, wait_for_subscribers_s=1.0,
+                   wait_topics=[ZT['color'], ZT['depth']], topics=[ZT['color'], ZT['depth']]
+                   ) as rp:
+        pass
+    stats = rp.join()
+    assert not stats.subscribers_ready and stats.subscribed == [ZT['color']]
+    assert stats.published[ZT['color']] == 16  # replayed anyway
+    col.destroy()
 
 
 @pytest.mark.timeout(60)
