@@ -10,6 +10,7 @@ people_detector:
   ros__parameters:
     detector: hog                # hog (HOG + linear SVM) | haar (full-body cascade)
     input_mode: full             # full (subscribe image) | crops (sdp_node's rois + crops)
+    color_transport: raw         # full mode: raw (image) | compressed (image/compressed)
     # HOG (OpenCV default people detector, 64 x 128 window)
     hog_win_stride_px: 8         # sliding-window step, px (multiple of 8)
     hog_padding_px: 8            # detectMultiScale padding, px

@@ -7,8 +7,9 @@ keep the input handling, crop reassembly, NMS and outputs.
 Input modes (parameter ``input_mode``, read-only):
 
 ``'full'``
-    subscribes ``image`` (sensor_msgs/Image, sensor-data QoS) and runs the detector on the
-    whole frame.
+    subscribes ``image`` (sensor_msgs/Image, sensor-data QoS) -- or, with
+    ``color_transport:=compressed``, ``<image>/compressed`` (sensor_msgs/CompressedImage) --
+    and runs the detector on the whole frame.
 ``'crops'``
     subscribes sdp_node's outputs (reliable QoS, as published): ``rois`` (the ROI table,
     sensor_msgs/PointCloud2 with uint32 columns ``index, count, x_offset, y_offset, width,
@@ -71,7 +72,7 @@ from sdp_ros.algorithms.detectors import (
 )
 from sdp_ros.messages import image_io, tables
 from sdp_ros.nodes.param_node import DIAGNOSTICS_PARAMS, ParamNode, ParamSpec
-from sdp_ros.nodes.rgbd_base import run_node, stamp_ns
+from sdp_ros.nodes.rgbd_base import image_input, run_node, stamp_ns
 
 PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('detector', 'hog', "detector: 'hog' (OpenCV HOG + linear SVM) or 'haar' "
@@ -79,6 +80,9 @@ PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('input_mode', 'full', "'full' (subscribe image) or 'crops' (subscribe sdp_node's "
               'rois, crops/image, crops/camera_info)', choices=('full', 'crops'),
               read_only=True),
+    ParamSpec('color_transport', 'raw', "full mode: 'raw' (sensor_msgs/Image on image) or "
+              "'compressed' (sensor_msgs/CompressedImage, JPEG/PNG, on <image>/compressed)",
+              choices=tuple(image_io.COLOR_TRANSPORTS), read_only=True),
     ParamSpec('hog_win_stride_px', 8, 'HOG sliding-window step, px (multiple of 8)', 8, 64),
     ParamSpec('hog_padding_px', 8, 'HOG detectMultiScale padding, px', 0, 64),
     ParamSpec('hog_scale', 1.05, 'HOG pyramid scale step', 1.01, 2.0),
@@ -429,8 +433,12 @@ class PeopleDetectorNode(ParamNode):
         self._det_pub = self.create_publisher(PointCloud2, '~/detections', QoSProfile(depth=10))
         self._overlay_pub = self.create_publisher(Image, '~/debug/overlay', QoSProfile(depth=2))
         self.assembler: CropAssembler | None = None
+        self._decode_image = image_io.image_to_bgr
         if self.mode == 'full':
-            self.create_subscription(Image, 'image', self._on_image, qos_profile_sensor_data)
+            image = image_input(self, 'image', v['color_transport'], 'color')
+            self._decode_image = image.decode
+            self.create_subscription(image.msg_type, image.topic, self._on_image,
+                                     qos_profile_sensor_data)
         else:
             self.assembler = CropAssembler(float(v['crops_timeout_s']),
                                            int(v['max_pending_frames']))
@@ -498,7 +506,7 @@ class PeopleDetectorNode(ParamNode):
     # ---------------------------------------------------------------- processing
     def process_full(self, msg: Image) -> None:
         cfg: DetectorConfig = self.config
-        bgr = image_io.image_to_bgr(msg)
+        bgr = self._decode_image(msg)
         boxes, scores = detect_frame(cfg, bgr)
         self._publish(msg.header, cfg, boxes, scores, lambda: draw_overlay(bgr, boxes, scores))
 

@@ -15,9 +15,10 @@ have subscribers are known: it starts once at least one of them has a subscriber
 topic got one for ``settle_s`` -- a node that takes colour only (people_detector) does not hold
 the replay up for the depth topic it never subscribes. With ``wait_topics`` it waits until every
 one of those topics has a subscriber. Before returning it calls ``Publisher.wait_for_all_acked``
-so the tail of the bag is not lost when the process exits. With ``rate=None`` it additionally waits for acknowledgement after every
-``ack_window`` frames (a frame = all messages sharing a log time; default ``depth // 2``),
-which gives back-pressure instead of overwriting unacknowledged samples.
+so the tail of the bag is not lost when the process exits. With ``rate=None`` it additionally
+waits for acknowledgement after every ``ack_window`` frames (a frame = all messages sharing a
+log time; default ``depth // 2``), which gives back-pressure instead of overwriting
+unacknowledged samples.
 A subscriber that processes slower than the replay rate can still drop messages from its
 *own* queue (its QoS depth); with ``rate=1.0`` a reader lagging more than ``REPLAY_DEPTH``
 frames loses the oldest.

@@ -91,7 +91,7 @@ def read_both(path: Path) -> dict[str, list[tuple[int, object]]]:
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
     from rosbags.rosbag2 import Reader
-    from rosbags.typesys import Stores, get_typestore, get_types_from_msg
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
     by_mcap: dict[str, list[tuple[int, object]]] = defaultdict(list)
     with path.open('rb') as f:
@@ -113,7 +113,7 @@ def read_both(path: Path) -> dict[str, list[tuple[int, object]]]:
         a, b = by_mcap[topic], sorted(by_rosbags[topic], key=lambda x: x[0])
         assert len(a) == len(b), topic
         assert sorted(t for t, _ in a) == [t for t, _ in b], topic
-        for (_, ma), (_, mb) in zip(sorted(a, key=lambda x: x[0]), b):
+        for (_, ma), (_, mb) in zip(sorted(a, key=lambda x: x[0]), b, strict=True):
             if hasattr(ma, 'header'):
                 assert ma.header.stamp.sec == mb.header.stamp.sec
                 assert ma.header.stamp.nanosec == mb.header.stamp.nanosec
@@ -189,7 +189,7 @@ def _assert_images_close(a: dict, b: dict, topic: str, tol: float) -> None:
     assert sorted(ia) == sorted(ib) and ia, topic
     for stamp in ia:
         assert len(ia[stamp]) == len(ib[stamp]), topic
-        for x, y in zip(ia[stamp], ib[stamp]):
+        for x, y in zip(ia[stamp], ib[stamp], strict=True):
             assert x.shape == y.shape, topic
             both = np.isfinite(x) & np.isfinite(y)
             assert both.mean() > 0.99 * np.isfinite(x).mean(), topic

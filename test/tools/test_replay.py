@@ -201,7 +201,7 @@ def test_replay_cli_as_node_process(ros_context: testing.RosTestContext, tiny_de
     out = proc.output()
     assert proc.returncode == 0, out
     assert 'sdp-replay:' in out
-    assert f"waited for subscribers on ['/x/color']; subscribed: ['/x/color']" in out, out
+    assert "waited for subscribers on ['/x/color']; subscribed: ['/x/color']" in out, out
     stamps = [_stamp(m) for m in col.messages('/x/color')]
     assert stamps == _bag_stamps(tiny_desk, BT['color']) * 2
 
