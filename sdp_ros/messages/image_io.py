@@ -661,8 +661,9 @@ def compressed_to_bgr(msg: Any) -> np.ndarray:
     ``bayer_*8``; 16-bit pixels are scaled ``>> 8``.
 
     Checks before decoding: the data starts with the JPEG / PNG signature and agrees with the
-    codec the format names; a JPEG ends with its end-of-image marker (libjpeg would otherwise
-    fill a truncated image with grey and return it); a PNG has its IHDR chunk with a size of at
+    codec the format names; a JPEG ends with its end-of-image marker (some OpenCV / libjpeg
+    builds decode a truncated JPEG into a grey-filled image instead of failing); a PNG has
+    its IHDR chunk with a size of at
     most :data:`MAX_COMPRESSED_PIXELS` and ends with IEND. ``compressedDepth`` messages are
     refused (they need :func:`compressed_depth_to_depth_m`).
 
@@ -680,7 +681,7 @@ def compressed_to_bgr(msg: Any) -> np.ndarray:
     if head.startswith(_JPEG_SOI):
         codec = 'jpeg'
         tail = data[-64:].tobytes().rstrip(b'\x00')
-        if not tail.endswith(_JPEG_EOI):
+        if not tail.endswith(_JPEG_EOI):  # checked here: not every OpenCV build fails on it
             raise ImageConversionError(f'{what}: truncated JPEG (no end-of-image marker)')
     elif head == _PNG_SIGNATURE:
         codec = 'png'

@@ -71,6 +71,11 @@ COMMON_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('slop_s', 0.05, 'largest stamp difference of a colour/depth pair, seconds',
               0.0, 10.0),
     ParamSpec('exact_sync', False, 'pair only messages with identical stamps', read_only=True),
+    ParamSpec('sync_min_period_s', 0.0, 'lower bound on the stamp step of consecutive colour '
+              '(and of depth) messages, s: > 0 lets a colour/depth pair with different stamps '
+              'be formed as soon as it is provably the best one instead of one message later '
+              "(message_filters' inter-message lower bound); 0 assumes nothing", 0.0, 10.0,
+              read_only=True),
     ParamSpec('require_same_frame_id', True,
               'drop pairs whose colour and depth header.frame_id differ'),
     *DIAGNOSTICS_PARAMS,
@@ -163,6 +168,7 @@ class RgbdNodeBase(ParamNode):
             slop_s=float(values['slop_s']),
             exact_sync=bool(values['exact_sync']),
             callback=self._on_pair,
+            min_period_s=float(values['sync_min_period_s']),
         )
         self._sync_lock = threading.Lock()
         qos = qos_profile_sensor_data

@@ -1,10 +1,12 @@
-"""``make demo``: replay the bundled bags through every sdp_ros node and save what comes out.
+"""``make demo``: run every sdp_ros node over the bundled bags with ``sdp-process`` and save what
+comes out.
 
-For each bag in ``bags/`` and each node in :data:`DEMO_NODES` that accepts the bag's camera
-style, the node is started as a process (resolved through the ament index like ``ros2 run``),
-its image outputs (debug overlays included: subscribing turns them on) are collected while the
-bag is replayed, a few are written as PNG files, and ``summary.json`` / ``summary.md`` record
-frames sent, outputs received and per-topic counts.
+For each bag in ``bags/`` and each node in :data:`DEMO_NODES` that takes the bag's camera, the
+node processes every frame offline (:func:`sdp_ros.tools.process.process_bag`: frame by frame,
+waiting for the node's outputs, so nothing is dropped however slow the node is); all its
+outputs go to ``<out>/<bag>/<node>/outputs.mcap`` (open it in Foxglove), a few of each image
+output (debug overlays included) are written as PNG files, and ``summary.json`` /
+``summary.md`` record frames in / out, outputs per topic and the time per frame.
 """
 from __future__ import annotations
 
@@ -13,7 +15,6 @@ from dataclasses import dataclass
 import json
 from pathlib import Path
 import sys
-import time
 from typing import Any
 
 import numpy as np
@@ -29,21 +30,19 @@ class DemoNode:
     styles: tuple[str, ...]
     image_outputs: tuple[str, ...]  # relative to the node, e.g. 'debug/overlay'
     params: tuple[tuple[str, str], ...] = ()
-    #: Per camera style, ``--ros-args`` replacing the RGB-D remaps (for non-RGB-D nodes).
-    ros_args: tuple[tuple[str, tuple[str, ...]], ...] = ()
 
+
+ALL_STYLES = ('zed', 'bumblebee', 'realsense', 'kinect')
 
 DEMO_NODES: list[DemoNode] = [
-    DemoNode('passthrough_node', ('zed', 'bumblebee'), ('color', 'depth')),
-    # The detector on full ZED frames (its crops mode needs sdp_node's outputs; see
-    # docs/nodes/people_detector.md).
-    DemoNode('people_detector', ('zed',), ('debug/overlay',),
-             ros_args=(('zed', ('-r', 'image:=/zed/zed_node/rgb/color/rect/image')),)),
-    DemoNode('sdp_node', ('zed', 'bumblebee'), ('roi_mask', 'debug/overlay')),
-    DemoNode('discovery_node', ('zed', 'bumblebee'), ('saliency', 'debug/overlay')),
-    DemoNode('saliency_node', ('zed', 'bumblebee'), ('saliency', 'debug/overlay')),
+    DemoNode('passthrough_node', ALL_STYLES, ('color', 'depth')),
+    # The detector on full colour frames (its crops mode needs sdp_node's outputs; see
+    # docs/nodes/people_detector.md). The desk bags have no people: empty detections.
+    DemoNode('people_detector', ALL_STYLES, ('debug/overlay',)),
+    DemoNode('sdp_node', ALL_STYLES, ('roi_mask', 'debug/overlay')),
+    DemoNode('discovery_node', ALL_STYLES, ('saliency', 'debug/overlay')),
+    DemoNode('saliency_node', ALL_STYLES, ('saliency', 'debug/overlay')),
 ]
-
 
 
 def image_to_png_array(msg: Any) -> np.ndarray:
@@ -68,74 +67,68 @@ def image_to_png_array(msg: Any) -> np.ndarray:
     return image_io.image_to_bgr(msg)
 
 
-def run_demo(out_dir: Path, bags_dir: Path, rate: float | None, save_every: int) -> dict:
+def run_demo(out_dir: Path, bags_dir: Path, save_every: int, timeout_s: float = 60.0,
+             only: tuple[str, ...] = ()) -> dict:
+    """Process every bundled bag with every node that takes its camera; see module docstring."""
     import cv2
-    from sensor_msgs.msg import Image
+    from mcap_ros2.reader import read_ros2_messages
 
     from sdp_ros.data import bags
-    from sdp_ros.messages import topics
-    from sdp_ros.tools.replay import replay_bag
-    from sdp_ros.tools.testing import NodeProcess, OutputCollector, RosTestContext
+    from sdp_ros.tools.process import process_bag
 
     out_dir.mkdir(parents=True, exist_ok=True)
     summary: dict[str, Any] = {'bags': {}}
     bag_paths = sorted(p.parent for p in bags_dir.glob('*/metadata.yaml'))
     if not bag_paths:
         raise SystemExit(f'no bags in {bags_dir} (run `make bags`)')
-    with RosTestContext('sdp_demo') as rt:
-        for bag in bag_paths:
-            gt = bags.read_ground_truth(bag)
-            summary['bags'][bag.name] = {}
-            for demo in DEMO_NODES:
-                if gt.style not in demo.styles:
-                    continue
-                ns = f'/demo_{bag.name}'
-                custom = dict(demo.ros_args)
-                args = list(custom[gt.style]) if gt.style in custom else \
-                    topics.camera_ros_args(gt.style)
-                args += ['-r', f'__ns:={ns}']
-                for k, v in demo.params:
-                    args += ['-p', f'{k}:={v}']
-                outputs = {f'{ns}/{demo.exe}/{t}': Image for t in demo.image_outputs}
-                collector = OutputCollector(rt.node, outputs, spin=rt.spin_once)
-                t0 = time.monotonic()
-                with NodeProcess('sdp_ros/' + demo.exe, args=args, namespace=ns,
-                                 graph_node=rt.node) as proc:
-                    wanted = list(topics.STYLE_TOPICS[gt.style].values())
-                    if gt.style in custom:  # replay only what the custom remaps subscribe
-                        wanted = [a.split(':=', 1)[1] for a in custom[gt.style]
-                                  if ':=' in a and a.split(':=', 1)[1] in wanted]
-                    stats = replay_bag(rt.node, bag, rate=rate, topics=wanted)
-                    rt.spin_until(lambda: False, timeout=2.0)
-                    log_tail = proc.output()[-2000:]
-                entry: dict[str, Any] = {
-                    'frames': len(gt.stamps),
-                    'published': dict(stats.published),
-                    'seconds': round(time.monotonic() - t0, 2), 'outputs': {}}
-                node_dir = out_dir / bag.name / demo.exe
-                node_dir.mkdir(parents=True, exist_ok=True)
-                for topic in outputs:
-                    msgs = collector.messages(topic)
-                    short = topic.split(f'/{demo.exe}/', 1)[1].replace('/', '_')
-                    entry['outputs'][short] = len(msgs)
-                    for i, msg in enumerate(msgs):
-                        if i % save_every == 0:
-                            cv2.imwrite(str(node_dir / f'{short}_{i:03d}.png'),
-                                        image_to_png_array(msg))
-                if not any(entry['outputs'].values()):
-                    entry['log_tail'] = log_tail
-                collector.destroy()
-                summary['bags'][bag.name][demo.exe] = entry
-                print(f'[demo] {bag.name:18s} {demo.exe:18s} {entry["outputs"]}')
+    for bag in bag_paths:
+        gt = bags.read_ground_truth(bag)
+        summary['bags'][bag.name] = {}
+        for demo in DEMO_NODES:
+            if gt.style not in demo.styles or (only and demo.exe not in only):
+                continue
+            node_dir = out_dir / bag.name / demo.exe
+            node_dir.mkdir(parents=True, exist_ok=True)
+            args: list[str] = []
+            for k, v in demo.params:
+                args += ['-p', f'{k}:={v}']
+            res = process_bag(bag, demo.exe, node_dir / 'outputs.mcap', node_args=args,
+                              timeout_s=timeout_s)
+            stats = res.summary()
+            wanted = {f'/{demo.exe}/{t}': t.replace('/', '_') for t in demo.image_outputs}
+            saved: dict[str, int] = {}
+            for m in read_ros2_messages(str(node_dir / 'outputs.mcap'), topics=list(wanted)):
+                short = wanted[m.channel.topic]
+                i = saved.get(short, 0)
+                saved[short] = i + 1
+                if i % save_every == 0:
+                    cv2.imwrite(str(node_dir / f'{short}_{i:03d}.png'),
+                                image_to_png_array(m.ros_msg))
+            entry: dict[str, Any] = {
+                'frames': stats['frames_in'], 'frames_out': stats['frames_out'],
+                'frames_timed_out': stats['frames_timed_out'],
+                'time_per_frame_median_ms': round(1e3 * stats['time_per_frame_median_s'], 1),
+                'wall_per_frame_ms': round(1e3 * stats['wall_per_frame_s'], 1),
+                'outputs': {t.split(f'/{demo.exe}/', 1)[-1]: n
+                            for t, n in stats['topics'].items()},
+                'mcap': str((node_dir / 'outputs.mcap').relative_to(out_dir))}
+            if not stats['frames_out']:
+                entry['log_tail'] = res.node_log[-2000:]
+            summary['bags'][bag.name][demo.exe] = entry
+            print(f"[demo] {bag.name:16s} {demo.exe:17s} frames {entry['frames']:3d} -> "
+                  f"{entry['frames_out']:3d}, {entry['time_per_frame_median_ms']:7.1f} ms/frame")
     (out_dir / 'summary.json').write_text(json.dumps(summary, indent=2, sort_keys=True))
     lines = ['# sdp_ros demo summary', '',
-             'Outputs received per topic while each bag was replayed at real time; fewer '
-             'outputs than frames means the node dropped stale frames (it processes the newest).',
-             '', '| bag | frames | node | outputs received |', '|---|---|---|---|']
+             'Every frame of each bundled bag processed offline by sdp-process (the next frame '
+             'is fed once the node answered). Time per frame: median from feeding a frame to '
+             'its last output; outputs per topic over the whole bag.', '',
+             '| bag | frames in | node | frames out | ms / frame | outputs | MCAP |',
+             '|---|---|---|---|---|---|---|']
     for bag_name, per_node in summary['bags'].items():
         for exe, entry in per_node.items():
             outs = ', '.join(f'{k}: {v}' for k, v in entry['outputs'].items())
-            lines.append(f"| {bag_name} | {entry['frames']} | {exe} | {outs} |")
+            lines.append(f"| {bag_name} | {entry['frames']} | {exe} | {entry['frames_out']} | "
+                         f"{entry['time_per_frame_median_ms']:.0f} | {outs} | {entry['mcap']} |")
     (out_dir / 'summary.md').write_text('\n'.join(lines) + '\n')
     return summary
 
@@ -144,11 +137,13 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog='sdp-demo', description=__doc__.split('\n')[0])
     parser.add_argument('--out', type=Path, default=REPO_ROOT / 'out' / 'demo')
     parser.add_argument('--bags', type=Path, default=REPO_ROOT / 'bags')
-    parser.add_argument('--rate', type=float, default=1.0,
-                        help='replay speed factor (default: real time)')
     parser.add_argument('--save-every', type=int, default=8, help='save every Nth output')
+    parser.add_argument('--timeout', type=float, default=60.0,
+                        help="longest wait for one frame's outputs, s")
+    parser.add_argument('--nodes', nargs='+', default=(), metavar='EXE',
+                        help='only these nodes (default: all of DEMO_NODES)')
     args = parser.parse_args(argv)
-    summary = run_demo(args.out, args.bags, args.rate, args.save_every)
+    summary = run_demo(args.out, args.bags, args.save_every, args.timeout, tuple(args.nodes))
     n = sum(len(v) for v in summary['bags'].values())
     print(f'[demo] {n} node runs; outputs and summary in {args.out}')
     return 0

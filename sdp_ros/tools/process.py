@@ -82,10 +82,10 @@ class Inputs:
         """``--ros-args`` remaps and parameters wiring ``node`` to these topics."""
         color_base, _ = topic_names.base_topic(self.color)
         if node in COLOR_ONLY_NODES:
+            args = ['-r', f'{COLOR_ONLY_NODES[node]}:={color_base}']
             if self.color_transport != 'raw':
-                raise BagError(f'{node} takes raw colour only; {self.color} is '
-                               f'{self.color_transport}')
-            return ['-r', f'{COLOR_ONLY_NODES[node]}:={self.color}']
+                args += ['-p', f'color_transport:={self.color_transport}']
+            return args
         args = ['-r', f'color/image:={color_base}']
         if self.info:
             args += ['-r', f'color/camera_info:={self.info}']
@@ -171,6 +171,17 @@ def header_stamp(data: bytes) -> int | None:
 class _Frame:
     stamp: int
     parts: list[tuple[str, int]]  # (topic, index within topic), publish order
+    depth_stamp: int | None = None
+
+
+def min_period_s(frames: list[_Frame]) -> float:
+    """Smallest stamp step of the fed colour and depth streams, s (inf for one frame)."""
+    steps = []
+    for seq in ([f.stamp for f in frames], [f.depth_stamp for f in frames
+                                             if f.depth_stamp is not None]):
+        ordered = sorted(set(seq))
+        steps += [b - a for a, b in zip(ordered, ordered[1:], strict=False)]
+    return min(steps) / 1e9 if steps else float('inf')
 
 
 def plan_frames(bag: Path, inputs: Inputs) -> list[_Frame]:
@@ -190,8 +201,12 @@ def plan_frames(bag: Path, inputs: Inputs) -> list[_Frame]:
         i = min(range(len(values)), key=lambda j: (abs(values[j] - stamp), j))
         return [(topic, i)]
 
-    return [_Frame(s, nearest(inputs.info, s) + nearest(inputs.depth, s) + [(inputs.color, i)])
-            for i, s in enumerate(stamps[inputs.color])]
+    frames = []
+    for i, s in enumerate(stamps[inputs.color]):
+        depth = nearest(inputs.depth, s)
+        frames.append(_Frame(s, nearest(inputs.info, s) + depth + [(inputs.color, i)],
+                             stamps[depth[0][0]][depth[0][1]] if depth else None))
+    return frames
 
 
 def _stream_frames(bag: Path, inputs: Inputs, frames: list[_Frame]
@@ -412,6 +427,13 @@ def process_bag(bag: str | Path, node: str, out: str | Path, *, inputs: Inputs |
     frames = plan_frames(bag, inputs)
     if not frames:
         raise BagError(f'{bag}: no messages on the colour topic {inputs.color}')
+    if exe not in COLOR_ONLY_NODES and any(f.depth_stamp not in (None, f.stamp) for f in frames):
+        # colour and depth stamps differ: tell the synchronizer the streams' smallest step, so
+        # it pairs each frame at once instead of waiting for the next one (which we only feed
+        # after the answer); the last frame would otherwise never be paired
+        step = min_period_s(frames)
+        if step != float('inf'):
+            ros_args += ['-p', f'sync_min_period_s:={0.99 * step:.6f}']
     domain = _free_domain_id() if domain_id is None else int(domain_id)
     env = {'ROS_DOMAIN_ID': str(domain), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
     if FASTDDS_PROFILE.is_file() and 'FASTRTPS_DEFAULT_PROFILES_FILE' not in os.environ:

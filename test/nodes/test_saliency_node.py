@@ -114,7 +114,7 @@ def test_benchmark_and_demo_registration() -> None:
     assert res.saliency.shape == (120, 160) and res.attention
     from sdp_ros.tools.demo import DEMO_NODES
     spec = next(d for d in DEMO_NODES if d.exe == 'saliency_node')
-    assert set(spec.styles) == {'zed', 'bumblebee'}
+    assert set(spec.styles) == {'zed', 'bumblebee', 'realsense', 'kinect'}
     assert spec.image_outputs == ('saliency', 'debug/overlay')
 
 

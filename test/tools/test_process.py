@@ -69,8 +69,8 @@ def test_plan_inputs_explicit_topics_and_errors() -> None:
         plan_inputs(types, camera='zed')
     with pytest.raises(bags.BagError, match='needs depth'):
         Inputs('/c').ros_args('sdp_node')
-    with pytest.raises(bags.BagError, match='raw colour only'):
-        Inputs('/c/compressed', color_transport='compressed').ros_args('people_detector')
+    assert Inputs('/c/compressed', color_transport='compressed').ros_args('people_detector') \
+        == ['-r', 'image:=/c', '-p', 'color_transport:=compressed']
 
 
 def test_header_stamp_from_cdr() -> None:
@@ -233,3 +233,55 @@ def test_compressed_db3_gives_the_raw_results(ros_env, tmp_path: Path, realsense
         _assert_images_close(raw, comp, f'{p}/saliency_raw', 0.03)
     else:
         _assert_images_close(raw, comp, f'{p}/saliency', 0.03)
+
+
+# ------------------------------------------------------------------ pacing edge cases
+
+
+def _kinect_bag(path: Path, depth_offset_ns: int = 0, corrupt: int | None = None) -> Path:
+    """A tiny Kinect-style bag; depth stamped ``depth_offset_ns`` after colour; frame
+    ``corrupt``'s colour is a truncated JPEG (compressed colour then)."""
+    cam, frames = testing.tiny_scene(4, 0, 64, 48, 30.0, 1_000_000_000, 'zed')
+    layout = bags.KINECT_TOPICS
+    with bags.BagWriter(path) as bag:
+        for k, fr in enumerate(frames):
+            s, fid = fr.stamp_ns, cam.frame_id
+            if corrupt is None:
+                bag.write_image(layout['color'], np.ascontiguousarray(fr.color_bgr[:, :, ::-1]),
+                                'rgb8', s, fid)
+            else:
+                msg = bags.compressed_image_msg(fr.color_bgr, s, fid, 'jpeg')
+                if k == corrupt:
+                    msg = type(msg)(header=msg.header, format=msg.format, data=msg.data[:-100])
+                bag.write(layout['color'] + '/compressed', s, msg)
+            bag.write_camera_info(layout['color_info'], cam, s)
+            mm = bag_gen.KINECT_V1.to_mm(fr.depth_m)
+            bag.write_image(layout['depth'], mm, '16UC1', s + depth_offset_ns, fid)
+    return path
+
+
+@pytest.mark.ros
+@pytest.mark.timeout(120)
+def test_colour_and_depth_with_different_stamps_are_all_processed(ros_env,
+                                                                  tmp_path: Path) -> None:
+    bag = _kinect_bag(tmp_path / 'offset', depth_offset_ns=5_000_000)
+    res = process_bag(bag, 'passthrough_node', tmp_path / 'o.mcap', progress=False,
+                      timeout_s=8.0)
+    assert res.frames_in == res.frames_out == 4 and res.frames_timed_out == 0, res.summary()
+    stamps = _color_stamps(bag, bags.KINECT_TOPICS['color'])
+    out = read_both(tmp_path / 'o.mcap')
+    assert sorted(_stamp(m) for _, m in out['/passthrough_node/depth']) == stamps
+
+
+@pytest.mark.ros
+@pytest.mark.timeout(120)
+def test_corrupt_compressed_frame_is_dropped_with_the_typed_warning(ros_env,
+                                                                    tmp_path: Path) -> None:
+    bag = _kinect_bag(tmp_path / 'bad', corrupt=1)
+    res = process_bag(bag, 'passthrough_node', tmp_path / 'o.mcap', progress=False,
+                      timeout_s=20.0)
+    assert res.frames_in == 4 and res.frames_out == 3, res.summary()
+    assert res.frames_dropped == 1 and res.frames_timed_out == 0, res.summary()
+    assert not res.frames[1].outputs and res.frames[1].dropped
+    assert 'dropping frame: compressed image' in res.node_log
+    assert 'truncated JPEG (no end-of-image marker)' in res.node_log
