@@ -72,7 +72,7 @@ it and exit non-zero without a traceback.
 """
 from __future__ import annotations
 
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 import json
 from pathlib import Path
@@ -364,30 +364,23 @@ def image_to_array(msg: Any) -> np.ndarray:
         raise BagError(str(exc)) from None
 
 
+def _bag_error(fn: Callable[[Any], np.ndarray], msg: Any) -> np.ndarray:
+    """``fn(msg)`` with :class:`image_io.ImageConversionError` raised as :class:`BagError`."""
+    try:
+        return fn(msg)
+    except image_io.ImageConversionError as exc:
+        raise BagError(str(exc)) from None
+
+
 def color_to_bgr(msg: Any) -> np.ndarray:
     """Colour image message -> ``(H, W, 3) uint8`` BGR (via :func:`image_io.image_to_bgr`)."""
-    try:
-        return image_io.image_to_bgr(msg)
-    except image_io.ImageConversionError as exc:
-        raise BagError(str(exc)) from None
+    return _bag_error(image_io.image_to_bgr, msg)
 
 
-def _image_to_bgr_any(msg: Any, msgtype: str) -> np.ndarray:
-    try:
-        if msgtype == COMPRESSED:
-            return image_io.compressed_to_bgr(msg)
-        return image_io.image_to_bgr(msg)
-    except image_io.ImageConversionError as exc:
-        raise BagError(str(exc)) from None
-
-
-def _depth_to_m_any(msg: Any, msgtype: str) -> np.ndarray:
-    try:
-        if msgtype == COMPRESSED:
-            return image_io.compressed_depth_to_depth_m(msg)
-        return image_io.image_to_depth_m(msg)
-    except image_io.ImageConversionError as exc:
-        raise BagError(str(exc)) from None
+#: Decoders of colour / depth / label images by message type (raw or compressed transport).
+_COLOR_DECODERS = {IMAGE: image_io.image_to_bgr, COMPRESSED: image_io.compressed_to_bgr}
+_DEPTH_DECODERS = {IMAGE: image_io.image_to_depth_m,
+                   COMPRESSED: image_io.compressed_depth_to_depth_m}
 
 
 def disparity_to_depth(
@@ -923,20 +916,17 @@ def iter_frames(bag_path: str | Path) -> Iterator[BagFrame]:
         stamp = stamp_to_ns(msg.header.stamp)
         parts = pending.setdefault(stamp, {})
         if key == 'color':
-            parts['color'] = _image_to_bgr_any(msg, msgtype)
+            parts['color'] = _bag_error(_COLOR_DECODERS[msgtype], msg)
         elif key in ('color_info', 'depth_info'):
             parts[key] = msg
         elif key == 'depth':
-            parts['depth'] = _depth_to_m_any(msg, msgtype)
+            parts['depth'] = _bag_error(_DEPTH_DECODERS[msgtype], msg)
         elif key == 'disparity':
             disp = image_to_array(msg.image).astype(np.float32)
             parts['disparity'] = disp
             parts['depth'] = disparity_to_depth(disp, msg.f, msg.t, msg.min_disparity)
         elif msgtype == COMPRESSED:
-            try:
-                parts[key] = image_io.compressed_to_array(msg)
-            except image_io.ImageConversionError as exc:
-                raise BagError(str(exc)) from None
+            parts[key] = _bag_error(image_io.compressed_to_array, msg)
         else:
             parts[key] = image_to_array(msg)
         # flush frames older than the current stamp (bags are written frame by frame)
