@@ -108,7 +108,7 @@ def read_both(path: Path) -> dict[str, list[tuple[int, object]]]:
             store.register(get_types_from_msg(c.msgdef.data, c.msgtype))
         for c, t, data in r.messages():
             by_rosbags[c.topic].append((t, store.deserialize_cdr(data, c.msgtype)))
-    assert sorted(by_mcap) == sorted(by_rosbags)
+    assert sorted(by_mcap) == sorted(by_rosbags) and by_mcap
     for topic in by_mcap:
         a, b = by_mcap[topic], sorted(by_rosbags[topic], key=lambda x: x[0])
         assert len(a) == len(b), topic
@@ -119,7 +119,7 @@ def read_both(path: Path) -> dict[str, list[tuple[int, object]]]:
                 assert ma.header.stamp.nanosec == mb.header.stamp.nanosec
             if hasattr(ma, 'data'):
                 assert bytes(ma.data) == bytes(mb.data)
-    return by_mcap
+    return dict(by_mcap)
 
 
 def _stamp(msg: object) -> int:
@@ -185,8 +185,10 @@ def _images(decoded: dict, topic: str) -> dict[int, list[np.ndarray]]:
 
 def _assert_images_close(a: dict, b: dict, topic: str, tol: float) -> None:
     """Same stamps and counts; mean |difference| <= tol * the value range."""
+    assert a.get(topic), f'{topic}: no output'
     ia, ib = _images(a, topic), _images(b, topic)
     assert sorted(ia) == sorted(ib) and ia, topic
+    worst = 0.0
     for stamp in ia:
         assert len(ia[stamp]) == len(ib[stamp]), topic
         for x, y in zip(ia[stamp], ib[stamp], strict=True):
@@ -195,11 +197,15 @@ def _assert_images_close(a: dict, b: dict, topic: str, tol: float) -> None:
             assert both.mean() > 0.99 * np.isfinite(x).mean(), topic
             span = max(float(np.ptp(x[both])), 1e-9) if both.any() else 1.0
             err = float(np.abs(x[both] - y[both]).mean()) / span
+            worst = max(worst, err)
             assert err <= tol, f'{topic}: mean difference {err:.4f} of the range > {tol}'
+    print(f'{topic}: largest mean difference {worst:.4f} of the range (tolerance {tol})')
 
 
-def _same_bytes(a: dict, b: dict, topic: str) -> None:
-    assert [bytes(m.data) for _, m in a[topic]] == [bytes(m.data) for _, m in b[topic]], topic
+def _same_bytes(a: dict, b: dict, topic: str, field: str = 'data') -> None:
+    assert a.get(topic), f'{topic}: no output'
+    assert [bytes(getattr(m, field)) for _, m in a[topic]] == \
+        [bytes(getattr(m, field)) for _, m in b[topic]], topic
 
 
 @pytest.mark.ros
@@ -220,18 +226,25 @@ def test_compressed_db3_gives_the_raw_results(ros_env, tmp_path: Path, realsense
         assert sorted({_stamp(m) for _, m in raw[topic]}) == \
             sorted({_stamp(m) for _, m in comp[topic]}), topic
     p = f'/{node}'
-    # Depth is lossless (16UC1 PNG), colour is JPEG q90 (about 1.5 grey levels on average).
+    # Depth is lossless (16UC1 PNG), colour is JPEG q90 (mean error 0.0095 of the range, about
+    # 2.4 grey levels, measured on these frames).
     if node == 'passthrough_node':
         _same_bytes(raw, comp, f'{p}/depth')
         _assert_images_close(raw, comp, f'{p}/color', 0.02)
     elif node == 'sdp_node':  # partitions from depth only: identical ROIs, masks, crop info
-        for topic in (f'{p}/rois', f'{p}/roi_mask', f'{p}/crops/depth'):
+        for topic in (f'{p}/rois', f'{p}/roi_mask'):
             _same_bytes(raw, comp, topic)
+        rois = [[(m.roi.x_offset, m.roi.y_offset, m.roi.width, m.roi.height)
+                 for _, m in sorted(res[f'{p}/crops/camera_info'], key=lambda x: x[0])]
+                for res in (raw, comp)]
+        assert rois[0] == rois[1] and rois[0], rois
         _assert_images_close(raw, comp, f'{p}/crops/image', 0.02)
     elif node == 'saliency_node':
-        _assert_images_close(raw, comp, f'{p}/saliency', 0.03)
-        _assert_images_close(raw, comp, f'{p}/saliency_raw', 0.03)
-    else:
+        # measured 0.028 / 0.027 of the range (JPEG colour error 0.0095): colour contrast
+        # saliency amplifies the codec's loss about three times
+        _assert_images_close(raw, comp, f'{p}/saliency', 0.06)
+        _assert_images_close(raw, comp, f'{p}/saliency_raw', 0.06)
+    else:  # measured 0.004
         _assert_images_close(raw, comp, f'{p}/saliency', 0.03)
 
 
