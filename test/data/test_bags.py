@@ -495,3 +495,15 @@ def test_mcap_bags_decode_with_the_mcap_library(tmp_path: Path) -> None:
         assert color.header.stamp.sec == first[1].header.stamp.sec
         assert color.encoding == first[1].encoding and color.height == first[1].height
         assert bytes(color.data) == bytes(first[1].data)
+
+
+@pytest.mark.timeout(60)
+def test_sqlite3_compressed_bags_are_bit_identical(tmp_path: Path) -> None:
+    """``make bags`` stays reproducible with the sqlite3 storage and the image codecs."""
+    cam, frames = _tiny_frames()
+    frames = list(frames)
+    hashes = [_sha_tree(bag_gen.write_sequence(tmp_path / run / 'rs', 'realsense', cam, frames,
+                                               progress=False, transport='compressed',
+                                               storage='sqlite3'))
+              for run in ('a', 'b')]
+    assert hashes[0] == hashes[1] and 'rs.db3' in hashes[0]
