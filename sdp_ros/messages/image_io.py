@@ -589,6 +589,13 @@ def crop_camera_info(info_or_intrinsics: CameraInfo | Intrinsics, header: Header
 #   A = q (q + 1), B = 1 - A / z_max; each depth z < z_max is stored as the 16-bit integer
 #   v = A / z + B (truncated), every other pixel (NaN, >= z_max) as v = 0; decoding is
 #   z = A / (v - B) for v != 0 and NaN for v == 0.
+#   Codec "rvl" (format "...; compressedDepth rvl") instead of the PNG: uint32 width, uint32
+#   height, then the 16-bit image (row-major) in RVL (Wilson 2017, "Fast Lossless Depth Image
+#   Compression"): little-endian 32-bit words, each holding 8 nibbles, most significant first
+#   (the last word zero-padded); a value is written in 3-bit groups, least significant first,
+#   each nibble = group | 8 if more groups follow; the values are, repeatedly, the number of
+#   zero pixels, the number of non-zero pixels, then per non-zero pixel the zigzag code
+#   ((d << 1) ^ (d >> 31)) of its difference d to the previous non-zero pixel (start 0).
 
 #: ``color_transport`` values (image_transport's names) -> topic suffix.
 COLOR_TRANSPORTS: dict[str, str] = {'raw': '', 'compressed': '/compressed'}
@@ -715,7 +722,8 @@ def compressed_to_bgr(msg: Any) -> np.ndarray:
 def compressed_depth_to_depth_m(msg: Any, *, max_depth_m: float | None = None) -> np.ndarray:
     """``compressedDepth`` transport message -> ``(H, W) float32`` metres, NaN invalid.
 
-    Layout (module comment above): 12-byte ``ConfigHeader`` then a PNG. The raw encoding
+    Layout (module comment above): 12-byte ``ConfigHeader`` then a PNG (or, for the ``rvl``
+    codec, width, height and the RVL stream). The raw encoding
     before ``';'`` selects the decoding: ``16UC1`` / ``mono16`` millimetres (0 invalid, the
     header's parameters ignored as the encoder leaves them unset) or ``32FC1`` inverse depth
     ``z = A / (v - B)`` (``v = 0`` invalid). Same result conventions as
@@ -724,10 +732,10 @@ def compressed_depth_to_depth_m(msg: Any, *, max_depth_m: float | None = None) -
     Raises
     ------
     ImageConversionError
-        Unknown raw encoding or codec (``rvl`` is not supported), data shorter than the header,
-        a header whose format is not INV_DEPTH / UNDEFINED (or, for 32FC1, whose parameters are
-        not finite with ``A > 0``), a PNG missing after the header, truncated or corrupt, or
-        not 16-bit grey.
+        Unknown raw encoding or codec (``png`` and ``rvl`` are supported), data shorter than
+        the header, a header whose format is not INV_DEPTH / UNDEFINED (or, for 32FC1, whose
+        parameters are not finite with ``A > 0``), a PNG missing after the header, truncated,
+        corrupt or not 16-bit grey, an RVL stream truncated or overflowing its size.
     """
     _check_max_depth(max_depth_m)
     raw_enc, rest = _split_format(msg.format)
@@ -738,9 +746,9 @@ def compressed_depth_to_depth_m(msg: Any, *, max_depth_m: float | None = None) -
     if 'compresseddepth' not in rest:
         raise ImageConversionError(f'{what}: not a compressedDepth format string')
     codec = rest.split('compresseddepth', 1)[1].strip()
-    if codec not in ('', 'png'):
+    if codec not in ('', 'png', 'rvl'):
         raise ImageConversionError(f'{what}: unsupported compressedDepth codec {codec!r} '
-                                   '(supported: png)')
+                                   '(supported: png, rvl)')
     data = _payload(msg, what)
     if data[:8].tobytes() == _PNG_SIGNATURE:
         raise ImageConversionError(f'{what}: PNG without the {CONFIG_HEADER.size}-byte '
@@ -752,14 +760,18 @@ def compressed_depth_to_depth_m(msg: Any, *, max_depth_m: float | None = None) -
     if fmt not in (_INV_DEPTH, _UNDEFINED):
         raise ImageConversionError(f'{what}: corrupt ConfigHeader (format {fmt}, expected '
                                    f'{_INV_DEPTH} = INV_DEPTH)')
-    png = data[CONFIG_HEADER.size:]
-    _, _, bit_depth, colour_type = _check_png(png, what)
-    if bit_depth != 16 or colour_type != 0:
-        raise ImageConversionError(f'{what}: PNG is {bit_depth}-bit colour type {colour_type}, '
-                                   'expected 16-bit grey')
-    v = _imdecode(png, what)
-    if v.dtype != np.uint16 or v.ndim != 2:
-        raise ImageConversionError(f'{what}: decoded {v.dtype} {v.shape}, expected 16-bit grey')
+    body = data[CONFIG_HEADER.size:]
+    if codec == 'rvl':
+        v = _decode_rvl(body, what)
+    else:
+        _, _, bit_depth, colour_type = _check_png(body, what)
+        if bit_depth != 16 or colour_type != 0:
+            raise ImageConversionError(f'{what}: PNG is {bit_depth}-bit colour type '
+                                       f'{colour_type}, expected 16-bit grey')
+        v = _imdecode(body, what)
+        if v.dtype != np.uint16 or v.ndim != 2:
+            raise ImageConversionError(f'{what}: decoded {v.dtype} {v.shape}, expected 16-bit '
+                                       'grey')
     if raw_enc == '32FC1':
         if fmt != _INV_DEPTH or not (math.isfinite(quant_a) and quant_a > 0
                                      and math.isfinite(quant_b)):
@@ -777,6 +789,76 @@ def compressed_depth_to_depth_m(msg: Any, *, max_depth_m: float | None = None) -
         with np.errstate(invalid='ignore'):
             depth[depth > max_depth_m] = np.nan
     return depth
+
+
+def _decode_rvl(body: np.ndarray, what: str) -> np.ndarray:
+    """``uint32 width, uint32 height`` + RVL stream (layout above) -> ``(H, W) uint16``.
+
+    Vectorised over nibbles; only the run structure (zero / non-zero run lengths) is walked in
+    Python. Raises for a size beyond :data:`MAX_COMPRESSED_PIXELS`, a stream that ends before
+    the image is complete or runs that overflow it.
+    """
+    if body.size < 8:
+        raise ImageConversionError(f'{what}: truncated RVL (no width / height)')
+    width, height = struct.unpack('<II', body[:8].tobytes())
+    n_pixels = width * height
+    if width == 0 or height == 0 or n_pixels > MAX_COMPRESSED_PIXELS:
+        raise ImageConversionError(f'{what}: RVL declares {width}x{height} pixels (allowed: '
+                                   f'1 .. {MAX_COMPRESSED_PIXELS})')
+    stream = body[8:]
+    n_words = stream.size // 4
+    # little-endian words, most significant nibble first: bytes 3, 2, 1, 0 of each word
+    octets = stream[:n_words * 4].reshape(n_words, 4)[:, ::-1].ravel()
+    nibbles = np.empty(octets.size * 2, dtype=np.uint8)
+    nibbles[0::2] = octets >> 4
+    nibbles[1::2] = octets & 0xF
+    last = nibbles < 8                             # nibble that ends a value
+    ends = np.flatnonzero(last)
+    if ends.size == 0:
+        raise ImageConversionError(f'{what}: truncated RVL (no complete value)')
+    nibbles = nibbles[:ends[-1] + 1]
+    starts = np.concatenate(([0], ends[:-1] + 1))
+    lengths = ends - starts + 1
+    if lengths.max() > 11:  # more than 33 bits: not a value this encoder writes
+        raise ImageConversionError(f'{what}: corrupt RVL (value longer than 33 bits)')
+    pos = np.arange(nibbles.size, dtype=np.int64) - np.repeat(starts, lengths)
+    payload = (nibbles & 7).astype(np.int64) << (3 * pos)
+    # sum of each value's groups: cumulative sums at the value ends (exact in int64)
+    total = np.cumsum(payload)[ends]
+    values = np.diff(total, prepend=0)
+    counts: list[int] = []  # zero-run, non-zero-run lengths, alternating
+    heads: list[int] = []   # index in values of each run's first difference
+    vals = values.tolist()  # the walk below touches two values per run
+    i, covered, n_values = 0, 0, len(vals)
+    while covered < n_pixels:
+        if i + 2 > n_values:
+            raise ImageConversionError(f'{what}: truncated RVL ({covered} of {n_pixels} '
+                                       'pixels)')
+        zeros, nonzeros = vals[i], vals[i + 1]
+        covered += zeros + nonzeros
+        if covered > n_pixels:
+            raise ImageConversionError(f'{what}: corrupt RVL (runs overflow the '
+                                       f'{width}x{height} image)')
+        if i + 2 + nonzeros > n_values:
+            raise ImageConversionError(f'{what}: truncated RVL ({n_pixels} pixels declared)')
+        counts += [zeros, nonzeros]
+        heads.append(i + 2)
+        i += 2 + nonzeros
+    is_delta = np.zeros(n_values, dtype=bool)
+    run_len = np.asarray(counts[1::2], dtype=np.int64)
+    starts_d = np.asarray(heads, dtype=np.int64)
+    if run_len.sum():
+        # mark values[head : head + len] for every run without a Python loop over pixels
+        marks = np.zeros(n_values + 1, dtype=np.int64)
+        np.add.at(marks, starts_d, 1)
+        np.add.at(marks, starts_d + run_len, -1)
+        is_delta = np.cumsum(marks[:-1]) > 0
+    codes = values[is_delta]
+    diffs = (codes >> 1) ^ -(codes & 1)            # zigzag back to signed differences
+    out = np.zeros(n_pixels, dtype=np.uint16)
+    mask = np.repeat(np.tile([False, True], len(counts) // 2), counts)
+    out[mask] = (np.cumsum(diffs) & 0xFFFF).astype(np.uint16)
+    return out.reshape(height, width)
 
 
 _COLOR_SOURCES = ('bgr8', 'rgb8', 'bgra8', 'rgba8', 'mono8')

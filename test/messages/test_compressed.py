@@ -226,7 +226,7 @@ def test_encode_compressed_depth_16uc1_layout() -> None:
     ('16UC1; compressedDepth png', config_header(0) + b'\x10' * 64, 'not a PNG'),
     ('16UC1; compressedDepth png', config_header(0) + png(depth_mm().astype(np.uint8)),
      'expected 16-bit grey'),
-    ('16UC1; compressedDepth rvl', config_header(0) + b'\0' * 64, "codec 'rvl'"),
+    ('16UC1; compressedDepth zstd', config_header(0) + b'\0' * 64, "codec 'zstd'"),
     ('bgr8; compressedDepth png', config_header(0) + png(depth_mm()), 'not a depth encoding'),
     ('16UC1; png compressed mono16', config_header(0) + png(depth_mm()),
      'not a compressedDepth format'),
@@ -250,3 +250,73 @@ def test_decoders_accept_rosbags_messages() -> None:
     d = cls(header=hdr, format='16UC1; compressedDepth png',
             data=np.frombuffer(config_header(0) + png(mm), np.uint8))
     assert np.isnan(image_io.compressed_depth_to_depth_m(d)[0, 0])
+
+
+# ------------------------------------------------------------------ compressedDepth rvl
+
+
+def rvl_encode(values: np.ndarray) -> bytes:
+    """Reference RVL encoder written from the format (Wilson 2017, as the transport uses it):
+    per run, the zero count, the non-zero count and the zigzag deltas of the non-zero values,
+    each value in 3-bit groups (least significant first, bit 3 = more follows), 8 nibbles per
+    little-endian 32-bit word, most significant nibble first, the last word zero-padded."""
+    nibbles: list[int] = []
+
+    def vle(v: int) -> None:
+        while True:
+            group, v = v & 7, v >> 3
+            nibbles.append(group | (8 if v else 0))
+            if not v:
+                return
+
+    flat = [int(x) for x in values.ravel()]
+    i, prev = 0, 0
+    while i < len(flat):
+        j = i
+        while j < len(flat) and flat[j] == 0:
+            j += 1
+        vle(j - i)
+        k = j
+        while k < len(flat) and flat[k] != 0:
+            k += 1
+        vle(k - j)
+        for x in flat[j:k]:
+            d = x - prev
+            vle((d << 1) ^ (d >> 31))  # zigzag (Python shifts are arithmetic)
+            prev = x
+        i = k
+    nibbles += [0] * (-len(nibbles) % 8)
+    words = [sum(n << (28 - 4 * b) for b, n in enumerate(nibbles[w:w + 8]))
+             for w in range(0, len(nibbles), 8)]
+    h, w = values.shape
+    return struct.pack('<II', w, h) + struct.pack(f'<{len(words)}I', *words)
+
+
+def test_compressed_depth_rvl_16uc1_and_32fc1() -> None:
+    mm = depth_mm()
+    mm[10, 5:30] = 0  # a hole run in the middle
+    mm[20, 0] = 65535  # a large jump (zigzag of a big difference)
+    data = config_header(0) + rvl_encode(mm)
+    z = image_io.compressed_depth_to_depth_m(msg('16UC1; compressedDepth rvl', data))
+    np.testing.assert_array_equal(np.isnan(z), mm == 0)
+    np.testing.assert_allclose(z[mm > 0], mm[mm > 0] * np.float32(0.001), rtol=1e-6)
+    codes = np.arange(1, 41, dtype=np.uint16).reshape(5, 8) * 400
+    codes[0, 0] = 0
+    data = config_header(0, A_DEFAULT, B_DEFAULT) + rvl_encode(codes)
+    z = image_io.compressed_depth_to_depth_m(msg('32FC1; compressedDepth rvl', data))
+    assert np.isnan(z[0, 0])
+    valid = codes > 0
+    np.testing.assert_allclose(z[valid], np.float32(A_DEFAULT) / (
+        codes[valid].astype(np.float32) - np.float32(B_DEFAULT)), rtol=1e-6)
+
+
+@pytest.mark.parametrize('damage, words', [
+    (lambda d: d[:-8], 'truncated RVL'),
+    (lambda d: d[:12 + 6], 'truncated RVL'),
+    (lambda d: d[:12] + struct.pack('<II', 2, 2) + d[20:], 'overflow'),
+    (lambda d: d[:12] + struct.pack('<II', 100_000, 100_000) + d[20:], 'declares'),
+])
+def test_bad_rvl_payloads_raise_the_typed_error(damage, words: str) -> None:
+    data = damage(config_header(0) + rvl_encode(depth_mm()))
+    with pytest.raises(ImageConversionError, match=words):
+        image_io.compressed_depth_to_depth_m(msg('16UC1; compressedDepth rvl', data))
