@@ -444,6 +444,25 @@ def _check_jazzy_metadata(path: Path) -> None:
             for key in ('deadline', 'lifespan', 'liveliness_lease_duration'):
                 assert set(q[key]) == {'sec', 'nsec'}
     assert total == doc['message_count']
+    if doc['storage_identifier'] == 'sqlite3':  # the .db3 schema of Jazzy's sqlite3 plugin
+        import sqlite3
+        con = sqlite3.connect(path / doc['relative_file_paths'][0])
+        try:
+            assert con.execute('select schema_version from schema').fetchone()[0] >= 4
+            cols = {t: [r[1] for r in con.execute(f'pragma table_info({t})')]
+                    for t in ('topics', 'messages', 'message_definitions')}
+            assert cols['topics'] == ['id', 'name', 'type', 'serialization_format',
+                                      'offered_qos_profiles', 'type_description_hash']
+            assert cols['messages'] == ['id', 'topic_id', 'timestamp', 'data']
+            assert {'topic_type', 'encoding', 'encoded_message_definition'} <= \
+                set(cols['message_definitions'])
+            for (qos,) in con.execute('select offered_qos_profiles from topics'):
+                assert set(yaml.safe_load(qos)[0]) == _QOS_KEYS
+            types = {t for (t,) in con.execute('select type from topics')}
+            defs = {t for (t,) in con.execute('select topic_type from message_definitions')}
+            assert types <= defs
+        finally:
+            con.close()
 
 
 @pytest.mark.timeout(60)
