@@ -693,14 +693,22 @@ def _one_line(exc: BaseException) -> str:
     return text.splitlines()[0] if text else type(exc).__name__
 
 
+#: Storage files rosbags reads on their own (no metadata.yaml): e.g. Foxglove or sdp-process
+#: MCAP files.
+STORAGE_SUFFIXES = ('.mcap', '.db3')
+
+
 def _open_reader(bag_path: str | Path) -> Reader:
     path = Path(bag_path)
     if not path.exists():
         raise BagError(f'bag not found: {path}')
-    if path.is_file():
-        raise BagError(f'{path} is a file; pass the bag directory (containing metadata.yaml)')
-    if not (path / 'metadata.yaml').is_file():
-        raise BagError(f'{path} is not a rosbag2 directory (no metadata.yaml)')
+    if path.is_file() and path.suffix not in STORAGE_SUFFIXES:
+        raise BagError(f'{path} is a file; pass the bag directory (containing metadata.yaml) '
+                       'or a single .mcap / .db3 file')
+    if path.is_dir() and not (path / 'metadata.yaml').is_file():
+        files = sorted(f.name for f in path.iterdir() if f.suffix in STORAGE_SUFFIXES)
+        hint = f'; to read its storage file alone pass {path / files[0]}' if files else ''
+        raise BagError(f'{path} is not a rosbag2 directory (no metadata.yaml){hint}')
     reader = Reader(path)
     try:
         reader.open()

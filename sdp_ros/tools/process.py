@@ -394,7 +394,7 @@ def process_bag(bag: str | Path, node: str, out: str | Path, *, inputs: Inputs |
     Parameters
     ----------
     bag : path
-        rosbag2 directory (MCAP or sqlite3 storage).
+        rosbag2 directory (MCAP or sqlite3 storage) or a single ``.mcap`` / ``.db3`` file.
     node : str
         sdp_ros executable (``sdp_node``), ``package/executable`` or a script path.
     out : path
@@ -649,7 +649,9 @@ def build_parser() -> argparse.ArgumentParser:
         prog='sdp-process',
         description='Run an sdp_ros node over a bag offline (every frame, waiting for the '
                     "node's outputs) and record its outputs, with the input stamps, to MCAP.")
-    p.add_argument('--bag', required=True, help='rosbag2 directory (MCAP or sqlite3 storage)')
+    p.add_argument('--bag', required=True,
+                   help='rosbag2 directory (MCAP or sqlite3 storage) or a single .mcap / .db3 '
+                        'file (e.g. recorded by Foxglove, without metadata.yaml)')
     p.add_argument('--node', required=True,
                    help='sdp_ros executable (sdp_node, discovery_node, saliency_node, '
                         'passthrough_node, people_detector) or package/executable')

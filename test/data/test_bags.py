@@ -526,3 +526,14 @@ def test_sqlite3_compressed_bags_are_bit_identical(tmp_path: Path) -> None:
                                                storage='sqlite3'))
               for run in ('a', 'b')]
     assert hashes[0] == hashes[1] and 'rs.db3' in hashes[0]
+
+
+def test_a_single_storage_file_reads_like_its_bag(tmp_path: Path) -> None:
+    path = testing.make_tiny_bag(tmp_path / 'b', n_frames=2)
+    whole, alone = bags.bag_info(path), bags.bag_info(path / 'b.mcap')
+    assert whole.topics == alone.topics and whole.counts == alone.counts
+    (path / 'metadata.yaml').unlink()
+    with pytest.raises(bags.BagError, match='pass .*b.mcap'):
+        bags.bag_info(path)
+    with pytest.raises(bags.BagError, match='is a file'):
+        bags.bag_info(path / 'ground_truth.json')
