@@ -672,11 +672,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
-    node_args: list[str] = []
-    if '--ros-args' in argv:
-        i = argv.index('--ros-args')
-        argv, node_args = argv[:i], argv[i + 1:]
+    from sdp_ros.tools.replay import split_ros_args
+    argv, ros_args = split_ros_args(argv)
+    node_args = ros_args[1:]  # without the '--ros-args' marker (process_bag adds its own)
     args = build_parser().parse_args(argv)
     try:
         info = bags.bag_info(args.bag)

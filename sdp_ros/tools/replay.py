@@ -343,12 +343,18 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def main(argv: list[str] | None = None) -> int:
+def split_ros_args(argv: list[str] | None) -> tuple[list[str], list[str]]:
+    """``argv`` (default ``sys.argv[1:]``) -> (the tool's own arguments, ``['--ros-args',
+    ...]`` or ``[]``)."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    ros_args: list[str] = []
-    if '--ros-args' in argv:
-        i = argv.index('--ros-args')
-        argv, ros_args = argv[:i], argv[i:]
+    if '--ros-args' not in argv:
+        return argv, []
+    i = argv.index('--ros-args')
+    return argv[:i], argv[i:]
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv, ros_args = split_ros_args(argv)
     args = build_parser().parse_args(argv)
     try:
         if args.rate is not None and not args.rate > 0:
