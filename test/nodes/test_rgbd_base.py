@@ -69,3 +69,33 @@ def test_runtime_parameters_and_diagnostics(ros_env) -> None:
                       if s.name.startswith('passthrough_node'))
         keys = {kv.key for kv in status.values}
         assert {'input_rate_hz', 'latency_median_ms', 'dropped_stale'} <= keys
+
+
+def test_transport_topics_follow_the_remapped_base(ros_env) -> None:
+    """image_transport naming: the remapped base + /compressed[Depth], unless the transport
+    topic itself is remapped; disparity input has no compressed transport."""
+    ns = '/transport_probe'
+    args = ['-r', f'__ns:={ns}', '-p', 'color_transport:=compressed',
+            '-p', 'depth_transport:=compressedDepth', '-r', 'color/image:=/cam/rgb/image_raw',
+            '-r', 'depth/image:=/cam/depth/image_raw', '-r', 'depth/image/compressedDepth:=/z']
+    with testing.RosTestContext('transport_probe') as rt:
+        with testing.NodeProcess('sdp_ros/passthrough_node', args=args, namespace=ns,
+                                 graph_node=rt.node):
+            subs: dict[str, list[str]] = {}
+            for _ in range(100):
+                subs = dict(rt.node.get_subscriber_names_and_types_by_node(
+                    'passthrough_node', ns))
+                if '/z' in subs:
+                    break
+                rt.spin_once(0.05)
+        assert subs.get('/cam/rgb/image_raw/compressed') == ['sensor_msgs/msg/CompressedImage']
+        assert subs.get('/z') == ['sensor_msgs/msg/CompressedImage']
+        assert '/cam/rgb/image_raw' not in subs and '/cam/depth/image_raw' not in subs
+        bad = testing.NodeProcess('sdp_ros/passthrough_node', wait=False, args=[
+            '-r', '__ns:=/transport_bad', '-p', 'depth_mode:=disparity',
+            '-p', 'depth_transport:=compressedDepth'])
+        bad.start()
+        assert bad.proc is not None
+        bad.proc.wait(timeout=30)
+        code = bad.stop()
+        assert code != 0 and "depth_transport must be 'raw'" in bad.output()
