@@ -215,10 +215,17 @@ def _same_bytes(a: dict, b: dict, topic: str, field: str = 'data') -> None:
 def test_compressed_db3_gives_the_raw_results(ros_env, tmp_path: Path, realsense_twins,
                                               node: str) -> None:
     raw_bag, comp_bag = realsense_twins
+    # both runs at once (two sdp-process processes, each on its own private DDS domain)
+    procs = {name: subprocess.Popen(
+        [sys.executable, '-m', 'sdp_ros.tools.process', '--bag', str(bag), '--node', node,
+         '--out', str(tmp_path / f'{name}.mcap'), '--no-progress', '--timeout', '60'],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=testing.REPO_ROOT)
+        for name, bag in (('raw', raw_bag), ('comp', comp_bag))}
     results = {}
-    for name, bag in (('raw', raw_bag), ('comp', comp_bag)):
-        res = process_bag(bag, node, tmp_path / f'{name}.mcap', progress=False, timeout_s=60)
-        assert res.frames_out == res.frames_in == 3, (res.summary(), res.node_log[-2000:])
+    for name, proc in procs.items():
+        out, _ = proc.communicate(timeout=200)
+        assert proc.returncode == 0, out
+        assert 'frames in 3, frames out 3' in out, out
         results[name] = read_both(tmp_path / f'{name}.mcap')
     raw, comp = results['raw'], results['comp']
     assert sorted(raw) == sorted(comp)
