@@ -13,6 +13,8 @@ from __future__ import annotations
 import struct
 
 import cv2
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 import numpy as np
 import pytest
 from sensor_msgs.msg import CompressedImage
@@ -320,3 +322,36 @@ def test_bad_rvl_payloads_raise_the_typed_error(damage, words: str) -> None:
     data = damage(config_header(0) + rvl_encode(depth_mm()))
     with pytest.raises(ImageConversionError, match=words):
         image_io.compressed_depth_to_depth_m(msg('16UC1; compressedDepth rvl', data))
+
+
+# ------------------------------------------------------------------ fuzzing
+
+_FUZZ = settings(deadline=None, derandomize=True, database=None, max_examples=300,
+                 suppress_health_check=[HealthCheck.too_slow])
+_VALID = {
+    'bgr8; png compressed bgr8': png(smooth_bgr(12, 16)),
+    'bgr8; jpeg compressed bgr8': jpeg(smooth_bgr(12, 16)),
+    '16UC1; compressedDepth png': config_header(0) + png(depth_mm()[:6, :8]),
+    '32FC1; compressedDepth png': config_header(0, A_DEFAULT, B_DEFAULT) + png(depth_mm()[:6, :8]),
+    '16UC1; compressedDepth rvl': config_header(0) + rvl_encode(depth_mm()[:6, :8]),
+}
+
+
+@_FUZZ
+@given(fmt=st.sampled_from(sorted(_VALID) + ['', 'tiff', 'mono16; png compressed ']),
+       source=st.sampled_from(sorted(_VALID)), cut=st.integers(0, 400),
+       flips=st.lists(st.tuples(st.integers(0, 400), st.integers(0, 255)), max_size=4))
+def test_decoders_raise_only_the_typed_error_on_mangled_payloads(fmt, source, cut, flips):
+    """Truncated / bit-flipped payloads under any format: a result or ImageConversionError."""
+    data = bytearray(_VALID[source][:max(0, len(_VALID[source]) - cut)])
+    for pos, value in flips:
+        if pos < len(data):
+            data[pos] = value
+    m = msg(fmt, bytes(data))
+    for decode in (image_io.compressed_to_bgr, image_io.compressed_depth_to_depth_m,
+                   image_io.compressed_to_array):
+        try:
+            out = decode(m)
+        except ImageConversionError:
+            continue
+        assert isinstance(out, np.ndarray) and out.size > 0
