@@ -115,9 +115,9 @@ def plan_inputs(bag_topics: dict[str, str], camera: str | None = None,
         if camera not in bags.STYLE_TOPICS:
             raise BagError(f'unknown camera {camera!r}; expected one of {CAMERAS}')
         raw = bags.STYLE_TOPICS[camera]
-        for key, topic in raw.items():
+        for key, topic in raw.items():  # the raw topic when the bag has both (no codec loss)
             for cand in (topic, bags.compressed_topics(raw).get(key, topic)):
-                if cand in bag_topics:
+                if cand in bag_topics and key not in layout:
                     layout[key] = cand
         if 'color' not in layout:
             raise BagError(f'the bag has no {camera} colour topic ({raw["color"]}[/compressed])')

@@ -50,6 +50,15 @@ def test_plan_inputs_for_every_layout_and_transport() -> None:
                 assert 'depth_transport:=compressedDepth' in args
 
 
+def test_plan_inputs_prefers_raw_topics_when_both_are_recorded() -> None:
+    lay = bags.REALSENSE_TOPICS
+    types = {lay['color']: IMG, lay['color'] + '/compressed': COMP, lay['depth']: IMG,
+             lay['depth'] + '/compressedDepth': COMP, lay['color_info']: INFO}
+    for plan in (plan_inputs(types), plan_inputs(types, camera='realsense')):
+        assert (plan.color, plan.depth) == (lay['color'], lay['depth'])
+        assert plan.color_transport == plan.depth_transport == 'raw'
+
+
 def test_plan_inputs_explicit_topics_and_errors() -> None:
     types = {'/my/rgb/image': IMG, '/my/rgb/camera_info': INFO, '/my/depth/image': IMG,
              '/my/depth/image/compressedDepth': COMP}
