@@ -3,15 +3,50 @@
 Pure module (numpy + OpenCV, no rclpy). Pipeline (paper Fig. 1 / Algorithm 1):
 
 1. :func:`downscale_depth` - downscale the depth map I_d by the factor gamma (Sec. III-A).
-2. :func:`depth_edges` - 3x3 Sobel edge map of the downscaled map I'_d, binarised (Sec. III-A).
-3. :func:`filter_patches` - Eq. 1: erase every ``patch x patch`` block holding <= rho edges.
-4. :func:`bounding_roi` - Eq. 2: bounding rows/columns of the remaining edge pixels.
-5. :func:`subpartition` - Algorithm 1: plane sweep splitting the ROI at runs of more than T
+2. :func:`prepare_depth` - give every invalid pixel a usable depth (not in the paper).
+3. :func:`depth_edges` - 3x3 Sobel edge map of the downscaled map I'_d, binarised (Sec. III-A).
+4. :func:`filter_patches` - Eq. 1: erase every ``patch x patch`` block holding <= rho edges.
+5. :func:`bounding_roi` - Eq. 2: bounding rows/columns of the remaining edge pixels.
+6. :func:`subpartition` - Algorithm 1: plane sweep splitting the ROI at runs of more than T
    empty columns (then rows), recursively (XY-cut), dropping parts smaller than the detector.
-6. Upscale by gamma, optional margin, clip to the image -> non-overlapping ``(x, y, w, h)``.
+7. ``roi_mode='support'`` (default, not in the paper): each partition is extended down to where
+   its object meets the support it stands on (:func:`support_bottom`).
+8. Upscale by gamma, optional margin, clip to the image -> non-overlapping ``(x, y, w, h)``.
 
 Main entry: :func:`salient_depth_partitioning`; :func:`sdp_debug` also returns the
 intermediates (edge map, filtered map, ROI, partitions) for overlays and figures.
+
+The paper's literal algorithm is :meth:`SdpConfig.paper` (``roi_mode='paper'``, literal Eq. 1
+grid, no border-band handling, the original 5-px far-hole rule). The defaults depart from it
+where real sensors need it; every departure is listed below with the measurement that chose it
+(``docs/results/sdp.md`` has the commands and the full tables).
+
+Why the defaults are not the paper's (measured with ``sdp-evaluate sdp``)
+-------------------------------------------------------------------------
+Chosen on ``mosd_clutter_dev`` (31 real Kinect frames, 140 objects) and the generated ZED /
+Bumblebee bags, confirmed on ``mosd_dev`` (45 frames of other scenes, 112 objects): object
+recall (object box fully inside one ROI) / share of pixels kept.
+
+======================================  =================  =================  ==============
+configuration                           mosd_clutter_dev   mosd_dev           bumblebee_desk
+======================================  =================  =================  ==============
+paper (:meth:`SdpConfig.paper`)         0.957 / 0.683      0.884 / 0.686      1.000 / 0.965
+defaults (this module)                  1.000 / 0.634      1.000 / 0.614      1.000 / 0.505
+======================================  =================  =================  ==============
+
+* *Objects are cut at their base* (paper: most misses): an object standing on a table or floor
+  meets it without a depth step, so the partition ends a few pixels above the object's bottom.
+  ``roi_mode='support'`` extends each partition down to the support (:func:`support_bottom`).
+* *Straight edges on a patch border are erased* by the literal Eq. 1 grid;
+  ``eq1_shifted_grid=True`` keeps them (clutter recall 0.986 -> 1.000 with everything else at
+  the default).
+* *Blind bands*: stereo and RealSense depth have an invalid band along the left (or right)
+  image border whose width is ``f B / Z``; treated as "far" it becomes a tall spurious ROI.
+  ``border_band_frac`` recognises it and lets it create no edge (:func:`prepare_depth`).
+* *Speckle*: holes in textured or textureless surfaces (stereo matching failures) are inpainted
+  unless they are large enough to be a real far region (sky, beyond range, removed
+  background): ``far_hole_size=32`` (paper preset: 5). On the Bumblebee desk bag this takes the
+  ROIs from 0.97 of the image to 0.50.
 
 Design decisions the paper leaves open (all exposed in :class:`SdpConfig`)
 ---------------------------------------------------------------------------
@@ -37,35 +72,39 @@ in metres per downscaled pixel directly (closest to a plain Sobel on I'_d).
   in front of a beyond-range background (sky, open space) therefore still has a strong edge,
   and a floor running past the range limit is clamped continuously (no edge at the clamp).
 - ``-inf`` (ZED: too close) or ``0 < Z < min_depth_m`` -> ``min_depth_m``: "near".
+- The *border band* (``border_band_frac > 0``): per image side, the run of unknown pixels from
+  the left (right) border in each row is the stereo blind band when, in at least 60 % of the
+  rows with data, its width w (downscaled px) and the depth Z where it ends satisfy
+  ``|w - F / Z| <= 1 + 0.1 w`` for one constant F (= f B / gamma, fitted as the median of
+  ``w Z``): a band whose width follows the disparity of what is beside it. Leading columns
+  that are unknown in >= 95 % of the rows are a band as well (a fixed blind strip). Runs wider
+  than ``border_band_frac`` of the width are never a band. Band pixels take the depth of the
+  first valid pixel of their row and create no edge (they are removed from the edge map).
 - NaN, ``Z <= 0`` (unknown: occlusion shadow, no texture, speckle, and - for sensors such as
   the project's ZED-style generator that give NaN there - sky and beyond range). A depth map
   alone cannot tell "hole" from "far", so ``nan_policy`` decides:
 
   * ``'hybrid'`` (default): unknown regions big enough to contain a ``far_hole_size`` x
-    ``far_hole_size`` square of downscaled pixels (morphological opening; 5 = 20 x 20
-    full-resolution pixels at gamma = 4) are "far" (``max_depth_m``); the remaining small
-    holes (speckles, thin occlusion shadows, which are as wide as the disparity step) are
-    inpainted. A person against NaN sky / beyond-range background thus keeps a strong edge,
-    small holes create none; a large textureless NaN patch on a near surface does become
-    salient (cost: larger ROIs, never a hidden person).
+    ``far_hole_size`` square of downscaled pixels (morphological opening; 32 = 128 x 128
+    full-resolution pixels at gamma = 4, 64 x 64 at VGA) are "far" (``max_depth_m``); the
+    rest are inpainted. Sky, beyond-range space and removed backgrounds (hundreds of pixels
+    across) stay far, so a person against them keeps a strong edge; speckle and textureless
+    patches (up to ~30 downscaled px on the measured stereo and Kinect data) create none.
   * ``'inpaint'``: every unknown pixel is inpainted (never creates an edge, but a person seen
     against a NaN-reported far background loses its silhouette edges).
   * ``'far'``: every unknown pixel is far (every hole border becomes an edge).
 
-  Inpainting: in ``'hybrid'`` every hole left after the opening has a known pixel in its
-  ``far_hole_size`` window, so one normalised box filter (mean of the known neighbours)
-  fills it; ``'inpaint'`` uses push-pull interpolation (normalised area averages on a
-  half-resolution pyramid, blended back up) for holes of any size. Either way a hole inside a
-  smooth surface takes that surface's values and its border creates no edge, while a hole
-  between two surfaces at different depths keeps the real discontinuity. If no pixel is valid
-  at all, SDP returns no ROI.
+  Inpainting is push-pull interpolation (normalised area averages on a half-resolution
+  pyramid, blended back up): a hole inside a smooth surface takes that surface's values and
+  its border creates no edge, while a hole between two surfaces at different depths keeps the
+  real discontinuity. If no pixel is valid at all, SDP returns no ROI.
 
 *Eq. 1 border patches.* When the downscaled size is not a multiple of the patch size, the
 last row/column of patches is partial; a partial patch follows the same rule on its own
 content (kept iff its edge count > rho), i.e. the map is implicitly zero-padded.
 Edges are not thinned: a straight step gives a 2-px line, i.e. 10 edge pixels per 5x5 patch
 (kept at rho = 5), except when the two pixels straddle a patch border (5 + 5: both erased by
-the literal rule). ``eq1_shifted_grid=True`` (not in the paper, off by default) also
+the literal rule). ``eq1_shifted_grid=True`` (not in the paper, on by default) also
 evaluates Eq. 1 on a half-patch-shifted grid to avoid that grid-alignment loss.
 
 *Algorithm 1.* The pseudo-code is ambiguous/buggy as printed (``ROI[N, m]`` should be the
@@ -85,20 +124,26 @@ paper's ``margin_px = 0`` this is the paper's rule on the partition itself; a ma
 detector's context (e.g. 16 px for HOG, whose 64 x 128 INRIA window holds a ~96 px person), so
 with it people down to ``min_height_px - 2 * margin_px`` high are kept.
 
-*Speed.* At 1280x720 (gamma = 4) one call takes ~0.25-0.45 ms on clean synthetic maps and
-~0.6-1.0 ms on ZED-like maps with holes (median of 200 calls, one core,
-``cv2.setNumThreads(1)``), i.e. ~1000-4000 frames/s; the strided downscale (memory bound),
-the invalid-depth handling and the Python XY-cut dominate. Float temporaries live in
-per-thread scratch buffers (fresh 0.2 MB arrays would be page-faulted on every call).
+*Support extension* (``roi_mode='support'``). See :func:`support_bottom`. Upscaling also adds
+``gamma - 1`` pixels above and left of each partition: downscaled pixel i samples full-resolution
+row i * gamma only, so an object whose first sampled row is i may begin up to gamma - 1 rows
+higher (the bottom and right bounds are exact: the block of the last sampled row is included).
+
+*Speed.* See ``docs/results/benchmark.md`` (``sdp-benchmark`` prints the core's time at
+1280x720 and its ratio to a copy of the input frame, measured in the same run). Float
+temporaries live in per-thread scratch buffers (fresh 0.2 MB arrays would be page-faulted on
+every call).
 
 *Non-overlap.* XY-cut parts are disjoint. Each part owns a cell whose borders lie in the
-middle of the cut gaps; the optional ``margin_px`` grows a part only inside its cell, so the
-returned rectangles never overlap whatever the margin.
+middle of the cut gaps; the support extension, the sampling pad and the optional ``margin_px``
+grow a part only inside its cell, so the returned rectangles never overlap.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+import functools
 import threading
+from typing import Any
 
 import cv2
 import numpy as np
@@ -109,10 +154,17 @@ Bounds = tuple[int, int, int, int]  # (r0, r1, c0, c1) row/column bounds, end ex
 
 _EDGE_MODES = ('inverse', 'log', 'metric')
 _NAN_POLICIES = ('hybrid', 'inpaint', 'far')
+_ROI_MODES = ('support', 'paper')
 _SOBEL_GAIN = 8.0  # sum of |weights| on one side of the 3x3 Sobel kernel x 2 (derivative scale)
-
+#: Rows above a partition's bottom whose nearest depth is the object's (support_bottom).
+_SUPPORT_ROWS = 3
+#: Border band: share of the rows with data that must fit ``w = F / Z`` (or be unknown, for
+#: the fixed-strip rule), and the fit tolerance ``1 px + 10 %`` of the width.
+_BAND_SHARE = 0.6
+_STRIP_SHARE = 0.95
 
 _WORKSPACE = threading.local()
+_KERNEL_1X3 = np.ones((1, 3), np.uint8)
 
 
 def _scratch(name: str, shape: tuple[int, ...], dtype: type = np.float32) -> np.ndarray:
@@ -148,7 +200,11 @@ def auto_gamma(width: int) -> int:
 
 @dataclass(frozen=True)
 class SdpConfig:
-    """Parameters of Salient Depth Partitioning (defaults: the paper's values where it has one).
+    """Parameters of Salient Depth Partitioning.
+
+    Defaults are the paper's values where it has one (gamma, patch, rho, T) and otherwise what
+    measured best on the real dev sets (module docstring); :meth:`paper` is the paper's
+    literal algorithm.
 
     Attributes
     ----------
@@ -173,18 +229,30 @@ class SdpConfig:
         Extra context added around each partition (full-resolution pixels, >= 0), never
         crossing into another partition's cell; the minimum-size test applies after it.
     max_depth_m, min_depth_m : float
-        Sensor range; beyond ``max_depth_m`` is "far", below ``min_depth_m`` is "near".
+        Sensor range; beyond ``max_depth_m`` is "far", below ``min_depth_m`` is "near". A
+        range of interest shorter than the sensor's (e.g. 13 m for people, the paper's
+        evaluation range) removes the edges of everything farther.
     nan_policy : str
-        Unknown depth (NaN / <= 0): ``'hybrid'`` (large unknown regions far, small holes
+        Unknown depth (NaN / <= 0): ``'hybrid'`` (large unknown regions far, the rest
         inpainted), ``'inpaint'`` (all inpainted) or ``'far'`` (all far); module docstring.
     far_hole_size : int
         ``'hybrid'``: side, in downscaled pixels, of the square an unknown region must contain
-        to be treated as far (>= 1).
+        to be treated as far (>= 1; paper preset 5, default 32).
     recursive_split : bool
         Alternate column/row sweeps until stable (True) or one column + one row sweep (False).
     eq1_shifted_grid : bool
-        Not in the paper (default False): also run Eq. 1 on a half-patch-shifted grid so a
+        Not in the paper (default True): also run Eq. 1 on a half-patch-shifted grid so a
         straight 2-px edge straddling a patch border is not erased (:func:`filter_patches`).
+    roi_mode : str
+        ``'support'`` (default): Algorithm 1 partitions extended down to the support their
+        objects stand on (:func:`support_bottom`) and padded by the sampling step;
+        ``'paper'``: the partitions as Algorithm 1 gives them.
+    border_band_frac : float
+        Widest invalid band along the left/right image border that is recognised as the
+        stereo / RGB-D blind band, as a share of the image width (0 = off; module docstring).
+    support_search_px : int
+        ``'support'``: how far below a partition (full-resolution pixels) the base of its
+        object is searched for.
     """
 
     gamma: int | None = None
@@ -198,9 +266,12 @@ class SdpConfig:
     max_depth_m: float = 20.0
     min_depth_m: float = 0.3
     nan_policy: str = 'hybrid'
-    far_hole_size: int = 5
+    far_hole_size: int = 32
     recursive_split: bool = True
-    eq1_shifted_grid: bool = False
+    eq1_shifted_grid: bool = True
+    roi_mode: str = 'support'
+    border_band_frac: float = 0.2
+    support_search_px: int = 64
 
     def __post_init__(self) -> None:
         if self.gamma is not None and (not _is_int(self.gamma) or self.gamma < 1):
@@ -218,8 +289,10 @@ class SdpConfig:
             v = getattr(self, name)
             if not _is_int(v) or v < 1:
                 raise ValueError(f'{name} must be an int >= 1, got {v!r}')
-        if not _is_int(self.margin_px) or self.margin_px < 0:
-            raise ValueError(f'margin_px must be an int >= 0, got {self.margin_px!r}')
+        for name in ('margin_px', 'support_search_px'):
+            v = getattr(self, name)
+            if not _is_int(v) or v < 0:
+                raise ValueError(f'{name} must be an int >= 0, got {v!r}')
         if not (np.isfinite(self.min_depth_m) and self.min_depth_m > 0):
             raise ValueError(f'min_depth_m must be > 0, got {self.min_depth_m!r}')
         if not (np.isfinite(self.max_depth_m) and self.max_depth_m > self.min_depth_m):
@@ -231,9 +304,26 @@ class SdpConfig:
         if self.nan_policy not in _NAN_POLICIES:
             raise ValueError(
                 f'nan_policy must be one of {_NAN_POLICIES}, got {self.nan_policy!r}')
+        if self.roi_mode not in _ROI_MODES:
+            raise ValueError(f'roi_mode must be one of {_ROI_MODES}, got {self.roi_mode!r}')
+        f = self.border_band_frac
+        if isinstance(f, bool) or not isinstance(f, (int, float)) or not 0.0 <= f <= 0.5:
+            raise ValueError(f'border_band_frac must be in [0, 0.5], got {f!r}')
         for name in ('recursive_split', 'eq1_shifted_grid'):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f'{name} must be a bool, got {getattr(self, name)!r}')
+
+    @classmethod
+    def paper(cls, **overrides: Any) -> SdpConfig:
+        """The paper's literal algorithm (Sec. III, Eq. 1-2, Algorithm 1).
+
+        ``roi_mode='paper'``, the literal Eq. 1 grid, no border-band handling and the 5 x 5
+        far-hole rule of the original invalid-depth handling (which the paper does not
+        specify); ``overrides`` replace any field (e.g. ``rho``, ``margin_px``).
+        """
+        base = cls(roi_mode='paper', eq1_shifted_grid=False, border_band_frac=0.0,
+                   far_hole_size=5)
+        return replace(base, **overrides) if overrides else base
 
     def gamma_for(self, width: int) -> int:
         """The downscale factor used for an image ``width`` pixels wide."""
@@ -255,13 +345,18 @@ class SdpDebug:
     depth_small : ndarray, float32
         Downscaled depth after the invalid-depth handling (metres, all finite).
     edges : ndarray, bool
-        Binarised Sobel edge map (Sec. III-A).
+        Binarised Sobel edge map (Sec. III-A), without the border band.
     filtered : ndarray, bool
         Eq. 1 filtered edge map P_{I'_d}.
     roi : tuple or None
         Eq. 2 bounds ``(r0, r1, c0, c1)`` in downscaled pixels (end exclusive).
+    band : ndarray, bool, or None
+        Pixels recognised as the border blind band (None: no band).
     parts_small : list of tuple
-        Algorithm 1 partitions kept, downscaled bounds ``(r0, r1, c0, c1)``.
+        Partitions kept, downscaled bounds ``(r0, r1, c0, c1)``; with ``roi_mode='support'``
+        ``r1`` includes the support extension.
+    support_rows : list of int
+        Rows added below each kept partition by the support extension (0 in 'paper' mode).
     dropped_small : list of tuple
         Partitions removed for being smaller than the detector's minimum size.
     rois : list of tuple
@@ -273,7 +368,9 @@ class SdpDebug:
     edges: np.ndarray
     filtered: np.ndarray
     roi: Bounds | None
+    band: np.ndarray | None = None
     parts_small: list[Bounds] = field(default_factory=list)
+    support_rows: list[int] = field(default_factory=list)
     dropped_small: list[Bounds] = field(default_factory=list)
     rois: list[Rect] = field(default_factory=list)
 
@@ -288,8 +385,8 @@ def downscale_depth(depth_m: np.ndarray, gamma: int) -> np.ndarray:
     each gamma x gamma block), so downscaled pixel ``i`` covers full-resolution rows
     ``[i * gamma, (i + 1) * gamma)``. Sampling (rather than averaging) never mixes a
     foreground and a background depth into a fake intermediate surface and is the fastest
-    option (strided slicing measured ~28 us vs ~31 us for ``cv2.resize(INTER_NEAREST)``, which
-    gives the identical result, at 1280x720 -> 320x180).
+    option (it reads only every gamma-th row; ``cv2.resize(INTER_NEAREST)`` gives the
+    identical result).
 
     Parameters
     ----------
@@ -315,9 +412,10 @@ def prepare_depth(depth_small: np.ndarray, cfg: SdpConfig) -> np.ndarray | None:
     """Replace invalid depth with usable values (module docstring, "Invalid depth").
 
     ``+inf`` / beyond ``max_depth_m`` -> ``max_depth_m``; ``-inf`` / below ``min_depth_m`` ->
-    ``min_depth_m``; NaN / ``<= 0`` -> according to ``nan_policy``: large regions
-    ``max_depth_m`` and small holes push-pull inpainted (``'hybrid'``), all inpainted
-    (``'inpaint'``) or all ``max_depth_m`` (``'far'``).
+    ``min_depth_m``; the border band (``border_band_frac``) -> the first valid depth of its row;
+    NaN / ``<= 0`` -> according to ``nan_policy``: large regions ``max_depth_m`` and the rest
+    push-pull inpainted (``'hybrid'``), all inpainted (``'inpaint'``) or all ``max_depth_m``
+    (``'far'``).
 
     Returns
     -------
@@ -325,94 +423,154 @@ def prepare_depth(depth_small: np.ndarray, cfg: SdpConfig) -> np.ndarray | None:
         None when no pixel holds a usable value (nothing to partition).
     """
     z = np.array(depth_small, dtype=np.float32)
-    return _prepare_inplace(z, cfg)
+    return _prepare_inplace(z, cfg)[0]
 
 
-def _prepare_inplace(z: np.ndarray, cfg: SdpConfig) -> np.ndarray | None:
-    """:func:`prepare_depth` on a C-contiguous float32 array it may overwrite."""
+def _prepare_inplace(z: np.ndarray, cfg: SdpConfig
+                     ) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """:func:`prepare_depth` on a C-contiguous float32 array it may overwrite.
+
+    Returns ``(z, band)``: the prepared map (None if nothing is valid) and the border-band
+    mask (None without a band).
+    """
     if z.size == 0:
-        return None
-    unknown = ~(z > 0)  # NaN and <= 0 (incl. -inf)
-    if unknown.any():
-        neg = np.isneginf(z)  # -inf (ZED "too close") is a valid near value
+        return None, None
+    unknown = np.logical_not(np.greater(z, 0.0))  # NaN and <= 0 (incl. -inf)
+    n_unknown = int(np.count_nonzero(unknown))
+    if n_unknown:
+        neg = np.equal(z, -np.inf)  # ZED "too close" is a valid near value
         if neg.any():
             unknown &= ~neg
+            n_unknown = int(np.count_nonzero(unknown))
     np.clip(z, cfg.min_depth_m, cfg.max_depth_m, out=z)  # +inf -> max, -inf -> min; NaN stays
-    if not unknown.any():
-        return z
+    if n_unknown == 0:
+        return z, None
+    if n_unknown == unknown.size:
+        return None, None
+    band = None
+    if cfg.border_band_frac > 0 and (unknown[:, 0].any() or unknown[:, -1].any()):
+        band = _border_bands(z, unknown, cfg.border_band_frac)
+        if band is not None and not unknown.any():
+            return z, band
     if cfg.nan_policy == 'far':
-        np.copyto(z, np.float32(cfg.max_depth_m), where=unknown)
-        return z
-    if unknown.all():
-        return None
+        _fill_constant(z, unknown, cfg.max_depth_m)
+        return z, band
     if cfg.nan_policy == 'hybrid':
-        k = cfg.far_hole_size
-        big = cv2.morphologyEx(unknown.view(np.uint8), cv2.MORPH_OPEN,
-                               np.ones((k, k), np.uint8),
-                               borderType=cv2.BORDER_REPLICATE).view(bool)
-        np.copyto(z, np.float32(cfg.max_depth_m), where=big)
-        np.copyto(unknown, False, where=big)
-        idx = np.flatnonzero(unknown)
-        if idx.size == 0:
-            return z
-        # Every pixel left has a known one in its k x k window (else it would be in the
-        # opening), so one normalised box filter fills them all.
-        return _box_fill(z, unknown, idx, k, cfg.max_depth_m)
-    return _push_pull_fill(z, ~unknown)
+        # Opening of the unknown mask by a k x k square: erosion first, and the dilation only
+        # when some square fits (most frames of indoor RGB-D cameras have none).
+        k = np.ones((cfg.far_hole_size, cfg.far_hole_size), np.uint8)
+        u8 = unknown.view(np.uint8)
+        big = cv2.erode(u8, k, borderType=cv2.BORDER_REPLICATE)
+        if cv2.countNonZero(big):
+            cv2.dilate(big, k, dst=big, borderType=cv2.BORDER_REPLICATE)
+            cv2.bitwise_and(big, u8, dst=big)  # the replicated border may overshoot
+            _fill_constant(z, big.view(bool), cfg.max_depth_m)
+            unknown &= ~big.view(bool)
+            if not unknown.any():
+                return z, band
+    return _push_pull_fill(z, unknown), band
 
 
-def _box_fill(z: np.ndarray, unknown: np.ndarray, idx: np.ndarray, k: int,
-              far: float) -> np.ndarray:
-    """Fill the ``unknown`` pixels (flat indices ``idx``) of ``z`` in place with the mean
-    known depth in their k x k window; ``far`` where the window has no known pixel (not
-    expected after the opening)."""
-    flat = z.ravel()
-    flat[idx] = 0.0  # unknown -> 0 (also removes NaN), known pixels unchanged
-    known8 = np.logical_not(unknown).view(np.uint8)
-    num = cv2.boxFilter(z, -1, (k, k), dst=_scratch('fill_num', z.shape), normalize=False,
-                        borderType=cv2.BORDER_REPLICATE)
-    den = cv2.boxFilter(known8, cv2.CV_16U, (k, k), normalize=False,
-                        borderType=cv2.BORDER_REPLICATE)
-    n = num.ravel()[idx]
-    d = den.ravel()[idx].astype(np.float32)
-    flat[idx] = np.where(d > 0, n / np.maximum(d, np.float32(1.0)), np.float32(far))
-    return z
+def _fill_constant(z: np.ndarray, mask: np.ndarray, value: float) -> None:
+    """``z[mask] = value`` in place (``cv2.copyTo``: several times faster than numpy's
+    masked assignment on a 320 x 180 map)."""
+    c = _scratch('const', z.shape)
+    c.fill(value)
+    cv2.copyTo(c, mask.view(np.uint8), z)
 
 
-def _push_pull_fill(z: np.ndarray, valid: np.ndarray) -> np.ndarray:
-    """Fill ``~valid`` pixels of ``z`` from their neighbours by push-pull interpolation.
+def _border_bands(z: np.ndarray, unknown: np.ndarray, frac: float) -> np.ndarray | None:
+    """Find the blind band along the left/right border, fill it, clear it from ``unknown``.
+
+    Band rules: module docstring ("Invalid depth"). ``z`` and ``unknown`` are modified in
+    place; returns the band mask, or None if neither side has one. Only the two border slabs
+    (``frac`` of the width each) are read and written.
+    """
+    h, w = z.shape
+    m = min(int(frac * w), w - 1) + 1  # slab width: runs up to m - 1 px can be a band
+    u8 = unknown.view(np.uint8)
+    if m < 2:
+        return None
+    row_known = cv2.reduce(u8, 1, cv2.REDUCE_MIN)[:, 0] == 0
+    n_rows = int(np.count_nonzero(row_known))
+    if n_rows == 0:
+        return None
+    rows = np.arange(h)
+    out: np.ndarray | None = None
+    for side in (0, 1):
+        slab = u8[:, :m] if side == 0 else u8[:, w - m:]
+        outer = slab[:, 0] if side == 0 else slab[:, -1]
+        if np.count_nonzero(outer) < _BAND_SHARE * n_rows:  # neither rule can hold
+            continue
+        # leading run of unknown pixels from the border (m = the run fills the slab)
+        run = np.argmin(slab if side == 0 else slab[:, ::-1], axis=1)
+        run[(run == 0) & (outer == 1)] = m
+        has = row_known & (run > 0) & (run < m)
+        end = run if side == 0 else w - 1 - run
+        z_end = z[rows, np.minimum(end, w - 1)]  # depth where the run ends
+        n_has = int(np.count_nonzero(has))
+        stereo = False
+        if n_has >= _BAND_SHARE * n_rows:
+            r_h, z_h = run[has], z_end[has]
+            f_b = float(np.partition(r_h * z_h, n_has // 2)[n_has // 2])  # f * B / gamma
+            stereo = (np.count_nonzero(np.abs(r_h - f_b / z_h) <= 1.0 + 0.1 * r_h)
+                      >= _BAND_SHARE * n_rows)
+        if stereo:
+            width = np.where(has, run, 0)
+        else:  # a fixed strip of columns unknown in (nearly) every row with data
+            n_unknown = cv2.reduce(slab, 0, cv2.REDUCE_SUM, dtype=cv2.CV_32S)[0]
+            strip = n_unknown - (h - n_rows) >= _STRIP_SHARE * n_rows  # rows without data
+            if side == 1:
+                strip = strip[::-1]
+            n_strip = int(np.argmin(strip)) if not strip.all() else m
+            if n_strip == 0:
+                continue
+            width = np.where(has, np.minimum(run, n_strip), 0)
+        if not width.any():
+            continue
+        cols = np.arange(m)[None, :]
+        band = cols < width[:, None] if side == 0 else cols >= (m - width)[:, None]
+        z_slab = z[:, :m] if side == 0 else z[:, w - m:]
+        np.copyto(z_slab, z_end[:, None], where=band)
+        slab &= ~band.view(np.uint8)
+        if out is None:
+            out = np.zeros((h, w), dtype=bool)
+        (out[:, :m] if side == 0 else out[:, w - m:])[band] = True
+    return out
+
+
+def _push_pull_fill(z: np.ndarray, unknown: np.ndarray) -> np.ndarray:
+    """Fill the ``unknown`` pixels of ``z`` from their neighbours by push-pull interpolation.
 
     Push: build a half-resolution pyramid of area averages of ``valid * z`` and ``valid``
     (``cv2.INTER_AREA``) until every coarse pixel sees some valid data. Pull: from coarse to
     fine, each level becomes ``zw + (1 - w) * upsampled(coarser)`` (normalised), which keeps
-    valid pixels exactly and fills holes with a smooth blend of the surrounding depths.
-    ``z`` may be modified (its NaNs are zeroed).
+    valid pixels exactly and fills holes with a smooth blend of the surrounding depths (at the
+    finest level, where w is 0 or 1, holes simply take the upsampled value).
+    ``z`` is modified (its unknown pixels are overwritten) and returned.
     """
-    w: np.ndarray = valid.astype(np.float32)
-    cv2.patchNaNs(z, 0.0)
-    zw: np.ndarray = cv2.multiply(z, w)
+    u8 = unknown.view(np.uint8)
+    w = np.subtract(np.float32(1.0), u8, dtype=np.float32)
+    _fill_constant(z, unknown, 0.0)  # z * w: 0 in the holes whatever z held there
+    zw = z
     levels: list[tuple[np.ndarray, np.ndarray]] = []
     while True:
-        levels.append((zw, w))
         h, wd = w.shape
-        if (w > 0).all() or (h == 1 and wd == 1):
-            break
         size = (max(1, (wd + 1) // 2), max(1, (h + 1) // 2))
         zw = cv2.resize(zw, size, interpolation=cv2.INTER_AREA)
         w = cv2.resize(w, size, interpolation=cv2.INTER_AREA)
-    zw_c, w_c = levels[-1]
-    val: np.ndarray = zw_c / np.maximum(w_c, np.float32(1e-12))
-    for zw_l, w_l in reversed(levels[1:-1]):
+        if cv2.countNonZero(w) == w.size or size == (1, 1):
+            break
+        levels.append((zw, w))
+    val = cv2.divide(zw, np.maximum(w, np.float32(1e-12)))
+    for zw_l, w_l in reversed(levels):
         up = cv2.resize(val, (w_l.shape[1], w_l.shape[0]), interpolation=cv2.INTER_LINEAR)
         # zw_l = w_l * (mean of the valid pixels under this cell): blend it with the coarse
         # estimate in proportion to the missing fraction.
-        val = zw_l + (np.float32(1.0) - w_l) * up
-    if len(levels) == 1:  # unreachable (some pixel is invalid), kept for safety
-        return z
-    # Finest level: w is 0 or 1, valid pixels keep their value exactly.
-    out = cv2.resize(val, (z.shape[1], z.shape[0]), interpolation=cv2.INTER_LINEAR)
-    np.copyto(out, z, where=valid)
-    return out
+        val = cv2.add(zw_l, cv2.subtract(up, cv2.multiply(w_l, up)))
+    up = cv2.resize(val, (z.shape[1], z.shape[0]), interpolation=cv2.INTER_LINEAR)
+    cv2.copyTo(up, u8, z)
+    return z
 
 
 def depth_edges(depth_small: np.ndarray, cfg: SdpConfig) -> np.ndarray:
@@ -422,9 +580,9 @@ def depth_edges(depth_small: np.ndarray, cfg: SdpConfig) -> np.ndarray:
     ----------
     depth_small : ndarray, shape (h, w)
         Downscaled depth, metres; may contain invalid values (handled by
-        :func:`prepare_depth`).
+        :func:`prepare_depth`; border-band pixels are never edges).
     cfg : SdpConfig
-        Uses ``edge_mode``, ``edge_threshold_m`` and the depth range.
+        Uses ``edge_mode``, ``edge_threshold_m``, the depth range and the invalid-depth rules.
 
     Returns
     -------
@@ -432,10 +590,13 @@ def depth_edges(depth_small: np.ndarray, cfg: SdpConfig) -> np.ndarray:
         True where the gradient magnitude (Sobel / 8, per downscaled pixel, of 1/Z, ln Z or Z
         depending on ``edge_mode``) exceeds the threshold.
     """
-    z = prepare_depth(depth_small, cfg)
+    z, band = _prepare_inplace(np.array(depth_small, dtype=np.float32), cfg)
     if z is None:
         return np.zeros(np.shape(depth_small), dtype=bool)
-    return _edges_prepared(z, cfg)
+    edges = _edges_prepared(z, cfg)
+    if band is not None:
+        edges &= ~band
+    return edges
 
 
 def _edges_prepared(z: np.ndarray, cfg: SdpConfig) -> np.ndarray:
@@ -450,10 +611,10 @@ def _edges_prepared(z: np.ndarray, cfg: SdpConfig) -> np.ndarray:
                    borderType=cv2.BORDER_REPLICATE)
     gy = cv2.Sobel(f, cv2.CV_32F, 0, 1, dst=_scratch('edge_gy', shape), ksize=3,
                    borderType=cv2.BORDER_REPLICATE)
-    np.multiply(gx, gx, out=gx)
-    np.multiply(gy, gy, out=gy)
-    np.add(gx, gy, out=gx)
-    thr = np.float32((_SOBEL_GAIN * cfg.edge_threshold_m) ** 2)
+    cv2.multiply(gx, gx, dst=gx)
+    cv2.multiply(gy, gy, dst=gy)
+    cv2.add(gx, gy, dst=gx)
+    thr = float((_SOBEL_GAIN * cfg.edge_threshold_m) ** 2)
     return np.greater(gx, thr)
 
 
@@ -469,9 +630,32 @@ def patch_counts(edges: np.ndarray, patch: int) -> np.ndarray:
     e = np.ascontiguousarray(edges, dtype=bool).view(np.uint8)
     if e.size == 0:
         return np.zeros((0, 0), dtype=np.int32)
-    sums = cv2.boxFilter(e, cv2.CV_16U, (patch, patch), anchor=(0, 0), normalize=False,
-                         borderType=cv2.BORDER_CONSTANT)
-    return sums[::patch, ::patch].astype(np.int32)
+    return _grid_sums(cv2.integral(e), patch, 0)
+
+
+def _grid_sums(integral: np.ndarray, patch: int, off: int) -> np.ndarray:
+    """Edge counts of the patches of the grid whose first patch starts at ``-off``.
+
+    ``integral`` is ``cv2.integral`` of the (h, w) 0/1 map; patches are clipped to the map
+    (partial border patches count their own content). Shape
+    ``(ceil((h + off) / patch), ceil((w + off) / patch))``.
+    """
+    h, w = integral.shape[0] - 1, integral.shape[1] - 1
+    rb, cb = _grid_bounds(h, w, patch, off)
+    j = integral[rb][:, cb]
+    return j[1:, 1:] - j[:-1, 1:] - j[1:, :-1] + j[:-1, :-1]
+
+
+@functools.lru_cache(maxsize=64)
+def _grid_bounds(h: int, w: int, patch: int, off: int) -> tuple[np.ndarray, np.ndarray]:
+    """Row and column patch boundaries of the grid starting at ``-off``, clipped to the map
+    (cached: the same few image sizes come back every frame)."""
+    nr, nc = -(-(h + off) // patch), -(-(w + off) // patch)
+    rb = np.minimum(np.maximum(np.arange(nr + 1) * patch - off, 0), h)
+    cb = np.minimum(np.maximum(np.arange(nc + 1) * patch - off, 0), w)
+    rb.flags.writeable = False
+    cb.flags.writeable = False
+    return rb, cb
 
 
 def filter_patches(edges: np.ndarray, patch: int = 5, rho: int = 5,
@@ -492,12 +676,12 @@ def filter_patches(edges: np.ndarray, patch: int = 5, rho: int = 5,
     rho : int
         Edge sensitivity threshold (paper: 5).
     shifted_grid : bool
-        Not in the paper (default False = Eq. 1 literally). Also evaluate Eq. 1 on a second
-        grid offset by ``patch // 2`` in both axes and keep an edge pixel if its patch passes
-        on either grid. Un-thinned 3x3 Sobel edges of a straight step are 2 px wide; when
-        the two pixels straddle a patch border each patch holds exactly ``rho = 5`` of them
-        and the literal rule erases a strong edge; on the offset grid the line lies inside
-        one patch and survives.
+        Not in the paper (the function's default False = Eq. 1 literally). Also evaluate Eq. 1
+        on a second grid offset by ``patch // 2`` in both axes and keep an edge pixel if its
+        patch passes on either grid. Un-thinned 3x3 Sobel edges of a straight step are 2 px
+        wide; when the two pixels straddle a patch border each patch holds exactly
+        ``rho = 5`` of them and the literal rule erases a strong edge; on the offset grid the
+        line lies inside one patch and survives.
 
     Returns
     -------
@@ -511,24 +695,28 @@ def filter_patches(edges: np.ndarray, patch: int = 5, rho: int = 5,
         raise ValueError(f'edges must be 2-D, got shape {e.shape}')
     if e.size == 0:
         return e.copy()
-    h, w = e.shape
-    big = _patch_keep(e, patch, rho)
+    e8 = e.view(np.uint8)
+    integral = cv2.integral(e8)
+    out = _keep_grid(e8, _grid_sums(integral, patch, 0) > rho, patch, 0)
     off = patch // 2
     if shifted_grid and off > 0:
-        shifted = np.zeros((h + off, w + off), dtype=bool)
-        shifted[off:, off:] = e
-        big |= _patch_keep(shifted, patch, rho)[off:, off:]
-    return e & big
+        out = out | _keep_grid(e8, _grid_sums(integral, patch, off) > rho, patch, off)
+    return np.ascontiguousarray(out)
 
 
-def _patch_keep(e: np.ndarray, patch: int, rho: int) -> np.ndarray:
-    """Per-pixel bool: does the pixel's grid patch hold more than ``rho`` edges (Eq. 1)."""
-    keep = patch_counts(e, patch) > rho
-    h, w = e.shape
-    # Index the patch grid directly: O(H * W), however large the patch (a patch wider than
-    # the image must not allocate (ceil(W / patch) * patch)^2 pixels).
-    return np.ascontiguousarray(keep[(np.arange(h) // patch)[:, None],
-                                     (np.arange(w) // patch)[None, :]])
+def _keep_grid(e8: np.ndarray, keep: np.ndarray, patch: int, off: int) -> np.ndarray:
+    """Edge pixels of ``e8`` whose patch (grid starting at ``-off``) is kept, bool (h, w)."""
+    h, w = e8.shape
+    nr, nc = keep.shape
+    hh, ww = nr * patch, nc * patch
+    if off == 0 and (hh, ww) == (h, w):
+        src = e8
+    else:
+        src = cv2.copyMakeBorder(e8, off, hh - h - off, off, ww - w - off,
+                                 cv2.BORDER_CONSTANT, value=0)
+    keep_cols = np.repeat(keep, patch, axis=1)  # (nr, ww): each patch row, pixel columns
+    out = np.logical_and(src.view(bool).reshape(nr, patch, ww), keep_cols[:, None, :])
+    return out.reshape(hh, ww)[off:off + h, off:off + w]
 
 
 # --------------------------------------------------------------------------------------------
@@ -575,16 +763,24 @@ def subpartition(profile_nonzero: npt.ArrayLike, T: float) -> list[tuple[int, in
         raise ValueError(f'profile must be 1-D, got shape {p.shape}')
     if T < 0:
         raise ValueError(f'T must be >= 0, got {T!r}')
-    nz = np.flatnonzero(p)
-    if nz.size == 0:
+    return _segments(np.flatnonzero(p), T)
+
+
+def _segments(nz: np.ndarray, T: float) -> list[tuple[int, int]]:
+    """:func:`subpartition` from the indices ``nz`` of the occupied entries (ascending)."""
+    n = nz.size
+    if n == 0:
         return []
-    gaps = nz[1:] - nz[:-1] - 1  # empty entries between consecutive occupied ones
-    cut = np.flatnonzero(gaps > T)
-    if cut.size == 0:
-        return [(int(nz[0]), int(nz[-1]) + 1)]
-    starts = np.concatenate(([nz[0]], nz[cut + 1]))
-    ends = np.concatenate((nz[cut] + 1, [nz[-1] + 1]))
-    return [(int(s), int(e)) for s, e in zip(starts, ends, strict=True)]
+    first, last = int(nz[0]), int(nz[-1])
+    if last - first + 1 - n <= T:  # fewer empty entries than a cut needs: one part
+        return [(first, last + 1)]
+    cut = np.flatnonzero(np.diff(nz) > T + 1).tolist()  # gap of > T empty entries
+    if not cut:
+        return [(first, last + 1)]
+    idx = nz.tolist()
+    starts = [first] + [idx[c + 1] for c in cut]
+    ends = [idx[c] + 1 for c in cut] + [last + 1]
+    return list(zip(starts, ends, strict=True))
 
 
 def _mid_full(offset: int, end: int, next_start: int, gamma: int) -> int:
@@ -593,54 +789,115 @@ def _mid_full(offset: int, end: int, next_start: int, gamma: int) -> int:
 
 
 def _xy_cut(mask: np.ndarray, roi: Bounds, t_rows: float, t_cols: float, gamma: int,
-            full_shape: tuple[int, int], recursive: bool
+            full_shape: tuple[int, int], recursive: bool, min_hw: tuple[int, int] = (1, 1)
             ) -> list[tuple[Bounds, Bounds]]:
     """Recursive column/row sweeps (Algorithm 1) on ``mask[roi]``.
 
     Returns ``(part, cell)`` pairs: ``part`` = tight downscaled bounds of a final partition,
     ``cell`` = the full-resolution ``(y0, y1, x0, x1)`` region it may grow into (borders in
-    the middle of the cut gaps). Order is deterministic (depth-first, top-left first).
+    the middle of the cut gaps). Order is deterministic (depth-first, top-left first). A part
+    whose cell is smaller than ``min_hw`` (full-resolution height, width) cannot give a
+    rectangle of the detector's size and is not split further (it is returned and dropped by
+    the caller; splitting it would only give smaller cells).
     """
     H, W = full_shape
+    min_h, min_w = min_hw
     out: list[tuple[Bounds, Bounds]] = []
     # stack items: (bounds, cell, axis (1 = columns, 0 = rows), sweeps left, unsplit streak)
     stack: list[tuple[Bounds, Bounds, int, int, int]] = [
         (roi, (0, H, 0, W), 1, 10 ** 9 if recursive else 2, 0)]
     while stack:
         (r0, r1, c0, c1), cell, axis, left, streak = stack.pop()
-        if left <= 0 or streak >= 2:
+        if (left <= 0 or streak >= 2 or cell[1] - cell[0] < min_h
+                or cell[3] - cell[2] < min_w):
             out.append(((r0, r1, c0, c1), cell))
             continue
+        t = t_cols if axis == 1 else t_rows
+        if (c1 - c0 if axis == 1 else r1 - r0) < int(t) + 3:  # too short for a gap > T
+            stack.append(((r0, r1, c0, c1), cell, 1 - axis, left - 1, streak + 1))
+            continue
         sub = mask[r0:r1, c0:c1]
-        if axis == 1:
-            segs = subpartition(sub.any(axis=0), t_cols)
-            offset = c0
-        else:
-            segs = subpartition(sub.any(axis=1), t_rows)
-            offset = r0
+        segs = _segments(np.flatnonzero(sub.any(axis=1 - axis)), t)
         if len(segs) <= 1:
             stack.append(((r0, r1, c0, c1), cell, 1 - axis, left - 1, streak + 1))
             continue
+        offset = c0 if axis == 1 else r0
         lo_full, hi_full = (cell[2], cell[3]) if axis == 1 else (cell[0], cell[1])
         items = []
         for k, (s, e) in enumerate(segs):
             a0 = lo_full if k == 0 else _mid_full(offset, segs[k - 1][1], s, gamma)
             a1 = hi_full if k == len(segs) - 1 else _mid_full(offset, e, segs[k + 1][0], gamma)
             if axis == 1:
-                part_mask = sub[:, s:e]
-                b = bounding_roi(part_mask)
-                assert b is not None
-                bounds = (r0 + b[0], r0 + b[1], offset + s, offset + e)
+                occ = np.flatnonzero(sub[:, s:e].any(axis=1))
+                bounds = (r0 + int(occ[0]), r0 + int(occ[-1]) + 1, offset + s, offset + e)
                 new_cell = (cell[0], cell[1], a0, a1)
             else:
-                part_mask = sub[s:e, :]
-                b = bounding_roi(part_mask)
-                assert b is not None
-                bounds = (offset + s, offset + e, c0 + b[2], c0 + b[3])
+                occ = np.flatnonzero(sub[s:e, :].any(axis=0))
+                bounds = (offset + s, offset + e, c0 + int(occ[0]), c0 + int(occ[-1]) + 1)
                 new_cell = (a0, a1, cell[2], cell[3])
             items.append((bounds, new_cell, 1 - axis, left - 1, 0))
         stack.extend(reversed(items))  # pop in increasing order
     return out
+
+
+# --------------------------------------------------------------------------------------------
+# Support extension (roi_mode='support', not in the paper)
+# --------------------------------------------------------------------------------------------
+def support_bottom(inv_depth: np.ndarray, filtered: np.ndarray, part: Bounds, tol: float,
+                   max_rows: int) -> int:
+    """Bottom row (exclusive) of a partition extended down to its object's support.
+
+    An object standing on a floor or table meets it without a depth step, so the partition
+    of its depth edges ends a few pixels above the object's base (its outline fades as the
+    support behind it comes as near as the object). Below the partition the columns of the
+    object's bottom edge show the rest of the object at the object's own depth, then the
+    support *in front of* it. The base is the first row where the support is nearer than the
+    object: for every column c in the span of the edge pixels in the partition's last
+    ``_SUPPORT_ROWS`` rows, the object's inverse depth is ``q_ref(c)`` = the largest 1/Z in
+    those rows within one column of c (the near side of the edge); walking down from the
+    partition's bottom, the base is the first row with ``1/Z > q_ref(c) + tol``. The
+    partition ends one row below the lowest base found within ``max_rows`` rows; columns that
+    find none (nothing nearer below: the object is not standing on anything visible) do not
+    extend it.
+
+    Parameters
+    ----------
+    inv_depth : ndarray, shape (h, w), float32
+        Downscaled inverse depth 1/Z (1/m) after the invalid-depth handling.
+    filtered : ndarray, shape (h, w), bool
+        Eq. 1 filtered edge map.
+    part : (r0, r1, c0, c1)
+        Partition bounds in downscaled pixels (end exclusive).
+    tol : float
+        How much nearer (1/m of inverse depth) the support must be than the object;
+        ``edge_threshold_m`` (1 cm at 1 m, 4 cm at 2 m, 25 cm at 5 m).
+    max_rows : int
+        Rows searched below the partition.
+
+    Returns
+    -------
+    int
+        New end row ``>= r1`` (``<= h``).
+    """
+    r0, r1, c0, c1 = part
+    h, w = inv_depth.shape
+    if r1 >= h or max_rows <= 0:
+        return r1
+    lo = max(r1 - _SUPPORT_ROWS, r0)
+    cols = np.flatnonzero(filtered[lo:r1, c0:c1].any(axis=0))
+    if cols.size == 0:
+        return r1
+    a, b = c0 + int(cols[0]), c0 + int(cols[-1]) + 1
+    a0, a1 = max(a - 1, 0), min(b + 1, w)
+    near = inv_depth[lo:r1, a0:a1].max(axis=0)[None, :]
+    near = cv2.dilate(near, _KERNEL_1X3, borderType=cv2.BORDER_REPLICATE)[0, a - a0:b - a0]
+    near += np.float32(tol)
+    below = inv_depth[r1:min(r1 + max_rows, h), a:b]
+    hit = below > near
+    found = hit.any(axis=0)
+    if not found.any():
+        return r1
+    return min(h, r1 + int(hit.argmax(axis=0)[found].max()) + 1)
 
 
 # --------------------------------------------------------------------------------------------
@@ -665,32 +922,47 @@ def sdp_debug(depth_m: np.ndarray, cfg: SdpConfig | None = None) -> SdpDebug:
         raise ValueError(f'depth must be non-empty, got shape {d.shape}')
     g = cfg.gamma_for(W)
     small = downscale_depth(d, g)
-    z = _prepare_inplace(small, cfg)  # small is a fresh copy
+    z, band = _prepare_inplace(small, cfg)  # small is a fresh copy
     if z is None:
         empty = np.zeros(small.shape, dtype=bool)
         filled = np.full(small.shape, np.float32(cfg.max_depth_m), dtype=np.float32)
         return SdpDebug(g, filled, empty, empty.copy(), None)
     edges = _edges_prepared(z, cfg)
+    if band is not None:
+        edges &= ~band
     filtered = filter_patches(edges, cfg.patch_size, cfg.rho, cfg.eq1_shifted_grid)
     roi = bounding_roi(filtered)
-    dbg = SdpDebug(g, z, edges, filtered, roi)
+    dbg = SdpDebug(g, z, edges, filtered, roi, band)
     if roi is None:
         return dbg
-    parts = _xy_cut(filtered, roi, cfg.min_height_px / g, cfg.min_width_px / g, g, (H, W),
-                    cfg.recursive_split)
-    rois: list[Rect] = []
     m = cfg.margin_px
+    parts = _xy_cut(filtered, roi, cfg.min_height_px / g, cfg.min_width_px / g, g, (H, W),
+                    cfg.recursive_split, (cfg.min_height_px, cfg.min_width_px))
+    support = cfg.roi_mode == 'support'
+    if support:  # inverse depth: the 'inverse' edge map left it in its scratch buffer
+        inv = (_scratch('edge_f', z.shape) if cfg.edge_mode == 'inverse'
+               else np.divide(np.float32(1.0), z))
+        max_rows = int(round(cfg.support_search_px / g))
+    pad = g - 1 if support else 0  # the sampling step (module docstring)
+    rois: list[Rect] = []
+    extra: list[int] = []
     for (r0, r1, c0, c1), (cy0, cy1, cx0, cx1) in parts:
-        y0, y1 = max(r0 * g - m, cy0, 0), min(r1 * g + m, cy1, H)
-        x0, x1 = max(c0 * g - m, cx0, 0), min(c1 * g + m, cx1, W)
+        r1s = r1
+        if support and cy1 - cy0 >= cfg.min_height_px and cx1 - cx0 >= cfg.min_width_px:
+            r1s = support_bottom(inv, filtered, (r0, r1, c0, c1), cfg.edge_threshold_m,
+                                 max_rows)
+        y0, y1 = max(r0 * g - m - pad, cy0, 0), min(r1s * g + m, cy1, H)
+        x0, x1 = max(c0 * g - m - pad, cx0, 0), min(c1 * g + m, cx1, W)
         if y1 - y0 < cfg.min_height_px or x1 - x0 < cfg.min_width_px:
             dbg.dropped_small.append((r0, r1, c0, c1))
             continue
-        dbg.parts_small.append((r0, r1, c0, c1))
+        dbg.parts_small.append((r0, r1s, c0, c1))
+        extra.append(r1s - r1)
         rois.append((int(x0), int(y0), int(x1 - x0), int(y1 - y0)))
     order = sorted(range(len(rois)), key=lambda i: (rois[i][0], rois[i][1]))
     dbg.rois = [rois[i] for i in order]
     dbg.parts_small = [dbg.parts_small[i] for i in order]
+    dbg.support_rows = [extra[i] for i in order]
     return dbg
 
 
@@ -704,7 +976,8 @@ def salient_depth_partitioning(depth_m: np.ndarray, cfg: SdpConfig | None = None
         Depth in metres registered to the colour image; NaN / <= 0 unknown, +inf too far,
         -inf too close.
     cfg : SdpConfig, optional
-        Parameters (default ``SdpConfig()``, the paper's settings).
+        Parameters (default ``SdpConfig()``; :meth:`SdpConfig.paper` for the paper's literal
+        algorithm).
 
     Returns
     -------

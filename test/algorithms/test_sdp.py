@@ -19,6 +19,7 @@ from sdp_ros.algorithms.sdp import (
     salient_depth_partitioning,
     sdp_debug,
     subpartition,
+    support_bottom,
 )
 
 H, W = 720, 1280
@@ -64,11 +65,20 @@ def overlap(a: tuple[int, int, int, int], b: tuple[int, int, int, int]) -> bool:
 # ------------------------------------------------------------------------------------------
 # Config
 # ------------------------------------------------------------------------------------------
-def test_defaults_are_paper_values():
+def test_defaults_and_paper_preset():
     cfg = SdpConfig()
     assert (cfg.patch_size, cfg.rho, cfg.min_height_px, cfg.min_width_px) == (5, 5, 128, 64)
     assert cfg.gamma is None and cfg.gamma_for(1280) == 4
     assert cfg.max_depth_m == 20.0 and cfg.min_depth_m == 0.3 and cfg.margin_px == 0
+    # Departures from the paper, measured on the real dev sets (module docstring).
+    assert (cfg.roi_mode, cfg.eq1_shifted_grid, cfg.far_hole_size) == ('support', True, 32)
+    assert cfg.border_band_frac == 0.2 and cfg.support_search_px == 64
+    paper = SdpConfig.paper()
+    assert (paper.roi_mode, paper.eq1_shifted_grid, paper.border_band_frac,
+            paper.far_hole_size) == ('paper', False, 0.0, 5)
+    assert (paper.patch_size, paper.rho, paper.nan_policy) == (5, 5, 'hybrid')
+    assert SdpConfig.paper(rho=7, margin_px=3) == SdpConfig.paper().__class__(
+        **{**vars(paper), 'rho': 7, 'margin_px': 3})
 
 
 @pytest.mark.parametrize('kwargs', [
@@ -77,7 +87,9 @@ def test_defaults_are_paper_values():
     {'rho': -1}, {'rho': 25}, {'rho': 2.0}, {'min_height_px': 0}, {'min_width_px': 3.5},
     {'margin_px': -1}, {'min_depth_m': 0.0}, {'max_depth_m': 0.2},
     {'max_depth_m': float('inf')}, {'nan_policy': 'zero'}, {'recursive_split': 1},
-    {'eq1_shifted_grid': 'yes'},
+    {'eq1_shifted_grid': 'yes'}, {'roi_mode': 'grow'}, {'border_band_frac': -0.1},
+    {'border_band_frac': 0.6}, {'border_band_frac': True}, {'support_search_px': -1},
+    {'support_search_px': 2.0},
 ])
 def test_config_validation(kwargs):
     with pytest.raises(ValueError):
@@ -262,7 +274,8 @@ PEOPLE = ((203, 186, 110, 380, 2.5), (903, 150, 98, 470, 4.0))
 
 def test_two_people_far_apart_give_two_partitions():
     d = scene(6.0, PEOPLE, floor=True)
-    rois = salient_depth_partitioning(d)
+    assert len(salient_depth_partitioning(d)) == 2
+    rois = salient_depth_partitioning(d, SdpConfig.paper())  # Algorithm 1 as printed: tight
     assert len(rois) == 2
     for roi, person in zip(rois, PEOPLE, strict=True):
         assert contains(roi, person)
@@ -331,14 +344,16 @@ def test_large_nan_holes_per_policy():
     for pol in ('hybrid', 'far'):
         rois = salient_depth_partitioning(d, SdpConfig(nan_policy=pol))
         assert len(rois) == 1 and contains(rois[0], (503, 203, 194, 294))
-    # prepare_depth: in 'hybrid' a large region is far, a small hole inpainted.
+    # prepare_depth: in 'hybrid' a region holding a far_hole_size square is far, the rest
+    # inpainted (default 32 downscaled px: a 20 x 20 hole is a textureless patch, not far).
     z = np.full((60, 80), 3.0, dtype=np.float32)
     z[10:30, 10:30] = np.nan
     z[40:42, 60:62] = np.nan
-    out = prepare_depth(z, SdpConfig())
-    assert out is not None
-    np.testing.assert_array_equal(out[10:30, 10:30], 20.0)
-    np.testing.assert_allclose(out[40:42, 60:62], 3.0, atol=1e-4)
+    for k, hole in ((5, 20.0), (32, 3.0)):
+        out = prepare_depth(z, SdpConfig(far_hole_size=k))
+        assert out is not None
+        np.testing.assert_allclose(out[10:30, 10:30], hole, atol=1e-4)
+        np.testing.assert_allclose(out[40:42, 60:62], 3.0, atol=1e-4)
 
 
 def test_person_in_front_of_beyond_range_background_is_found():
@@ -514,10 +529,23 @@ def test_eq1_shifted_grid_option_keeps_straddling_edges_not_specks():
     # multiples of 20 px = 5 downscaled px) loses its sides with the literal rule.
     box = (300, 200, 120, 400, 3.0)
     d = scene(8.0, (box,))
-    lit = salient_depth_partitioning(d)
+    lit = salient_depth_partitioning(d, SdpConfig.paper())
     assert not any(contains(r, box) for r in lit)
-    shifted = salient_depth_partitioning(d, SdpConfig(eq1_shifted_grid=True))
+    shifted = salient_depth_partitioning(d, SdpConfig.paper(eq1_shifted_grid=True))
     assert len(shifted) == 1 and contains(shifted[0], box)
+    assert len(salient_depth_partitioning(d)) == 1  # on by default
+
+
+def test_eq1_shifted_grid_matches_reference():
+    rng = np.random.default_rng(12)
+    for shape in [(180, 320), (37, 53), (4, 3)]:
+        r = rng.random(shape) < 0.2
+        for p, rho in [(5, 5), (3, 2), (4, 3)]:
+            off = p // 2
+            pad = np.zeros((shape[0] + off, shape[1] + off), dtype=bool)
+            pad[off:, off:] = r
+            ref = _naive_eq1(r, p, rho) | _naive_eq1(pad, p, rho)[off:, off:]
+            np.testing.assert_array_equal(filter_patches(r, p, rho, shifted_grid=True), ref)
 
 
 def test_stereo_noise_growing_with_depth_squared_makes_no_extra_rois():
@@ -565,3 +593,118 @@ def test_thread_safety_and_no_aliasing_of_scratch_buffers():
     sdp_debug(maps[1])  # must not overwrite a's arrays
     np.testing.assert_array_equal(a.edges, edges_a)
     np.testing.assert_array_equal(a.depth_small, small_a)
+
+
+# ------------------------------------------------------------------------------------------
+# Not in the paper: whole objects, robust edges on stereo / RGB-D depth
+# ------------------------------------------------------------------------------------------
+def standing_box(z: float = 3.0, height_m: float = 1.2, width_m: float = 0.5,
+                 x: int = 606, fy: float = 700.0, cam_h: float = 1.0
+                 ) -> tuple[np.ndarray, tuple[int, int, int, int]]:
+    """A box standing on the floor of :func:`floor_depth` (contact row = the floor at ``z``):
+    the object meets the floor without a depth step, like a person's feet or a can's base."""
+    d = floor_depth(12.0, fy=fy, cam_h=cam_h)
+    bottom = int(round(H / 2 + fy * cam_h / z))  # floor row at depth z
+    top = int(round(H / 2 + fy * (cam_h - height_m) / z))
+    w = int(round(fy * width_m / z))
+    d[top:bottom, x:x + w] = z
+    return d, (x, top, w, bottom - top)
+
+
+def test_object_on_a_plane_gets_its_base():
+    for z in (2.5, 3.0, 5.0):
+        d, box = standing_box(z)
+        paper = salient_depth_partitioning(d, SdpConfig.paper())
+        assert len(paper) == 1 and not contains(paper[0], box), z  # the base is cut off
+        assert paper[0][1] + paper[0][3] < box[1] + box[3]
+        dbg = sdp_debug(d)
+        assert len(dbg.rois) == 1 and contains(dbg.rois[0], box), z
+        assert dbg.support_rows[0] > 0
+        # ... extended to just below the contact, not down to the image bottom
+        assert dbg.rois[0][1] + dbg.rois[0][3] <= box[1] + box[3] + 4 * 4, z
+    # Nothing nearer below (the object hangs in front of a wall): no extension.
+    hanging = scene(8.0, ((600, 200, 120, 300, 3.0),))
+    dbg = sdp_debug(hanging)
+    assert dbg.support_rows == [0] and contains(dbg.rois[0], (600, 200, 120, 300))
+
+
+def test_support_bottom_walks_to_the_nearer_support():
+    q = np.full((40, 30), 0.2, dtype=np.float32)  # wall at 5 m
+    q[25:, :] = 0.45 + 0.01 * (np.arange(25, 40)[:, None] - 25)  # floor, nearer downwards
+    q[5:24, 10:20] = 0.5  # object at 2 m above the floor's q = 0.5 row
+    filt = np.zeros(q.shape, dtype=bool)
+    filt[5:21, 9:11] = filt[5:21, 19:21] = True  # its side edges fade before its base
+    part = (5, 21, 9, 21)
+    # The floor is more than 0.01 (tol) nearer than the object from row 32: the base.
+    assert support_bottom(q, filt, part, 0.01, 20) == 33
+    assert support_bottom(q, filt, part, 0.01, 5) == 21  # base not within reach: unchanged
+    assert support_bottom(q, filt, part, 0.2, 20) == 21  # support never nearer by 0.2
+    assert support_bottom(q, filt, (5, 40, 9, 21), 0.01, 20) == 40  # already at the bottom
+    assert support_bottom(q, np.zeros_like(filt), part, 0.01, 20) == 21  # no bottom edges
+
+
+def test_speckle_and_textureless_holes_make_no_roi():
+    # A 2.5 m wall seen by a stereo camera: textureless patches up to ~25 downscaled px and
+    # 3 % speckle. Paper preset: holes >= 5 px are "far", their rims become one big ROI.
+    rng = np.random.default_rng(11)
+    d = np.full((H, W), 2.5, dtype=np.float32)
+    _blobs(d, rng, 25, 8, 48)
+    d[rng.random(d.shape) < 0.03] = np.nan
+    assert salient_depth_partitioning(d) == []
+    paper = salient_depth_partitioning(d, SdpConfig.paper())
+    assert paper and rois_to_mask(paper, d.shape).mean() / 255 > 0.5
+    # An object in front of the speckled wall is still found, whole.
+    obj = (500, 250, 150, 300)
+    d[250:550, 500:650] = 1.2
+    rois = salient_depth_partitioning(d)
+    assert len(rois) == 1 and contains(rois[0], obj)
+    assert rois_to_mask(rois, d.shape).mean() / 255 < 0.15
+
+
+def stereo_band(d: np.ndarray, f_b: float = 84.0) -> np.ndarray:
+    """NaN the left-border blind band of a left-referenced stereo camera: pixel u has no match
+    when u < f * B / Z(u) (``f_b`` = f * B in px * m; ZED 720p: 700 px * 0.12 m)."""
+    out = d.copy()
+    u = np.arange(d.shape[1])[None, :]
+    out[u < f_b / d] = np.nan
+    return out
+
+
+def test_stereo_blind_band_makes_no_roi():
+    small = SdpConfig(min_width_px=16, min_height_px=32)  # thin ROIs survive, to see them
+    d = stereo_band(floor_depth(12.0))  # 7 px wide at the wall, 43 px at the bottom
+    assert np.isnan(d[:, 0]).all() and not np.isnan(d[:, 60]).any()
+    paper = salient_depth_partitioning(d, SdpConfig.paper(min_width_px=16, min_height_px=32))
+    assert paper and paper[0][0] < 16  # the band's rim: a tall spurious ROI at the border
+    dbg = sdp_debug(d, small)
+    assert dbg.rois == [] and dbg.band is not None and dbg.band[:, 0].all()
+    assert not dbg.filtered[:, :20].any()
+    # A person near the band is kept whole; a strip of blind columns is a band too.
+    person = (301, 203, 100, 300)
+    dp = floor_depth(12.0)
+    dp[203:503, 301:401] = 3.0
+    rois = salient_depth_partitioning(stereo_band(dp))
+    assert len(rois) == 1 and contains(rois[0], person)
+    strip = floor_depth(12.0)
+    strip[:, :48] = np.nan
+    assert not sdp_debug(strip).filtered.any()
+    assert sdp_debug(strip, SdpConfig.paper()).filtered[:, 11:13].all()  # the strip's rim
+
+
+def test_far_region_at_the_border_is_not_a_band():
+    # A removed / beyond-range background along the left border whose width does not follow
+    # f * B / Z (it narrows linearly in front of a constant 3 m wall): it stays "far" and its
+    # boundary is salient; a right-border Kinect-like strip next to it is a band.
+    d = np.full((H, W), 3.0, dtype=np.float32)
+    widths = np.linspace(300, 150, H).astype(int)
+    for r, wd in enumerate(widths):
+        d[r, :wd] = np.nan
+    d[:, W - 32:] = np.nan
+    dbg = sdp_debug(d, SdpConfig(min_width_px=16, min_height_px=32))
+    assert dbg.band is not None and dbg.band[:, -1].all()
+    # Only the strip unknown in >= 95 % of the rows (~150 px = 37-39 downscaled) may count as
+    # a band; where the far region extends beyond it by a far-sized square (the upper rows)
+    # its boundary stays an edge.
+    assert not dbg.band[:, 40:300].any()
+    assert dbg.filtered[5:60, 40:76].any(axis=1).all()
+    assert len(dbg.rois) == 1 and dbg.rois[0][0] <= 4 * 40 <= dbg.rois[0][0] + dbg.rois[0][2]
