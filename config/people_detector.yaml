@@ -15,6 +15,8 @@ people_detector:
     hog_padding_px: 8            # detectMultiScale padding, px
     hog_scale: 1.05              # pyramid scale step
     hog_hit_threshold: 0.0       # SVM decision threshold
+    hog_aligned_crops: true      # crops mode: HOG on the full frame's pyramid, restricted to
+                                 #   the crops (the full frame's windows, docs/results/sdp.md)
     hog_group_threshold: 2       # rectangle grouping (0 = none)
     # Haar full-body cascade
     haar_scale_factor: 1.1       # pyramid scale step

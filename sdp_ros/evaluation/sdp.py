@@ -3,15 +3,24 @@
 Pure module (numpy + OpenCV + scipy, no rclpy); the ``sdp`` subcommand of ``sdp-evaluate``
 (:mod:`sdp_ros.evaluation.cli`)::
 
-    sdp-evaluate sdp --bag bags/zed_corridor --json                       # full experiment
-    sdp-evaluate sdp --bag bags/zed_corridor --margins 0 32 64 --out out/  # + sdp.json, PNGs
-    sdp-evaluate sdp --frames ../shared/data/mosd_dev --no-detectors --json
+    sdp-evaluate sdp --frames ../shared/data/mosd_dev --no-detectors --json   # regions only
+    sdp-evaluate sdp --bag bags/zed_corridor --sdp-max-depth-m 13 --context-px 48 \\
+        --out out/corridor                                                 # + Figs. 2-3
+    sdp-evaluate sdp --frames ../shared/data/pcl_no_people --detectors hog haar --rhos 5
+
+Every configuration is a ``(roi_mode, rho, margin_px)`` triple: ``--roi-modes`` (``support``,
+the default :class:`~sdp_ros.algorithms.sdp.SdpConfig`; ``paper``,
+:meth:`SdpConfig.paper <sdp_ros.algorithms.sdp.SdpConfig.paper>`, the paper's literal
+algorithm) x ``--rhos`` x ``--margins``; the other SDP parameters are the defaults except
+``--min-size``, ``--edge-threshold-m`` and ``--sdp-max-depth-m``.
 
 Region statistics (every input)
     ``object_recall``
-        share of the ground-truth boxes lying *fully* inside one SDP ROI (for bags: the
-        people within ``--max-depth-m`` = 13 m that are at least ``--min-visible`` visible;
-        for frames folders: the object boxes, labels >= 2);
+        share of the ground-truth boxes lying *fully* inside one SDP ROI. Targets
+        (``--targets auto``): people for ZED-style bags (the ``person`` objects within
+        ``--max-depth-m`` = 13 m that are at least ``--min-visible`` visible); the salient
+        objects at least ``--min-visible`` visible for other bags (Bumblebee desk); the object
+        boxes (labels >= 2) of frames folders;
     ``object_coverage``
         mean share of a ground-truth box's area inside the union of the ROIs (a person whose
         feet are cut off by a few pixels counts 0 in ``object_recall`` but ~0.95 here);
@@ -19,24 +28,26 @@ Region statistics (every input)
         share of the image pixels inside the ROIs (mean over frames);
     ``frames``, ``gt_objects``, ``rois_per_frame``, ``sdp_ms_median``.
 
-    These top-level values use ``rho = --sdp-rho`` (5) and the first ``--margins`` value; the
-    ``regions`` list has them for every ``(rho, margin_px)`` pair evaluated.
+    The top-level values are those of the first ``--roi-modes`` value (the default
+    ``support``) at ``rho = --sdp-rho`` (5) and the first ``--margins`` value; ``paper_mode``
+    has the same for ``roi_mode='paper'``; ``regions`` lists every configuration (the recall vs
+    pixels-kept curve over rho and ROI mode, also plotted as ``sdp_regions.png``).
 
-Detector experiment (paper Sec. V-A/B; inputs with metric depth and ground truth; skipped with
+Detector experiment (paper Sec. V-A/B; inputs with metric depth; skipped with
 ``--no-detectors``)
     For every detector in ``--detectors`` (``hog``: OpenCV HOG + linear SVM, the paper's "HOG and
     SVM"; ``haar``: OpenCV's full-body cascade) the *baseline* (detector on the full frame) and
-    *SDP* (SDP on the depth map, then the detector on each ROI crop,
-    :func:`sdp_ros.algorithms.detectors.detect_in_rois` with ``context_px = --context-px``, boxes
-    mapped back and merged by NMS at ``--nms-iou``) are run side by side on every frame, for every
-    ``rho`` in ``--rhos`` and ``margin_px`` in ``--margins``:
+    *SDP* (SDP on the depth map, then the detector on the ROIs,
+    :func:`sdp_ros.algorithms.detectors.detect_in_rois` with ``--context-px`` +
+    ``--context-frac`` x ROI height of image context around each ROI, full-frame-aligned HOG
+    unless ``--no-aligned``, boxes merged by NMS at ``--nms-iou``) are run side by side on every frame, for every configuration:
 
     * time: per frame the median of ``--repeats`` runs (``cv2.setNumThreads(1)``, the
       configurations interleaved within each repeat so load changes hit all of them alike);
       ``cumulative_time_s`` sums the per-frame medians over the sequence (Fig. 2; for SDP it
-      includes the SDP computation itself, ``detector_time_s`` excludes it);
-      ``median_time_ms`` is the median per-frame time; ``speed_ratio`` = SDP cumulative time /
-      baseline cumulative time (< 1 is faster);
+      includes the SDP computation and every context pixel the detector reads,
+      ``detector_time_s`` excludes the SDP computation); ``median_time_ms`` is the median
+      per-frame time; ``speed_ratio`` = SDP cumulative time / baseline cumulative time;
     * accuracy: detections are converted to person boxes (``--box-mode person``: the person
       inside the detector's window, :data:`PERSON_IN_WINDOW`; ground-truth boxes are tight
       labeller boxes), then Sec. V-B is applied: ground truth and predictions beyond
@@ -46,20 +57,28 @@ Detector experiment (paper Sec. V-A/B; inputs with metric depth and ground truth
       Jonker-Volgenant assignment and Eq. 4 ``ACC = (TP + TN) / (TP + TN + FP + FN)`` (TN: a frame
       with no ground truth and no prediction) is reported at ``delta = 0.5`` (``acc``) and for
       every ``--deltas`` value (``acc_vs_iou``, Fig. 3); ``acc_diff_points`` = 100 * (ACC_SDP -
-      ACC_baseline) at 0.5.
+      ACC_baseline) at 0.5;
+    * false positives: ``fp_per_frame`` (within range, the FP count of ``acc`` per frame) and
+      ``detections_per_frame`` (every detection above ``--min-score``, no range filter: on
+      people-free input such as ``pcl_no_people`` each is a false positive of people_detector).
 
-    ``paper_check`` answers, for HOG at ``rho = 5`` and every margin: is the SDP time
-    <= 0.6 x the full-frame time, and is ACC within 1 point of the full frame?
+    ``paper_check`` answers, for each detector, ROI mode and margin at ``rho = --sdp-rho``: is
+    the SDP time <= 0.6 x the full-frame time, and is ACC within 1 point of the full frame
+    (``acc_within_1_point``: |diff| <= 1; ``acc_not_lower_by_1``: diff >= -1)?
 
-With ``--out DIR``: ``sdp.json`` (by the dispatcher), ``sdp_fig2_time.png`` (cumulative
-detector time vs rho, baseline in red) and ``sdp_fig3_accuracy.png`` (ACC vs IoU threshold per
-rho, baseline in red; one column per margin).
+With ``--out DIR``: ``sdp.json`` (by the dispatcher), ``sdp_regions.png`` (object recall vs
+pixels kept per ROI mode over rho), ``sdp_fig2_time.png`` (cumulative detector time vs rho,
+baseline in red, one curve per ROI mode and margin), ``sdp_fig3_accuracy.png`` (ACC vs IoU
+threshold per rho, baseline in red; one column per ROI mode and margin) and, with
+``--overlays N``, ``sdp_overlay_<frame>.png`` for the first N frames (ROIs of the first
+configuration in green, ground truth blue when fully inside / red when not, filtered edges red,
+the border band dark).
 """
 from __future__ import annotations
 
 import argparse
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 import math
 from pathlib import Path
 import sys
@@ -77,7 +96,7 @@ from sdp_ros.algorithms.detectors import (
     make_detector,
     to_person_boxes,
 )
-from sdp_ros.algorithms.sdp import SdpConfig, rois_to_mask, salient_depth_partitioning
+from sdp_ros.algorithms.sdp import SdpConfig, SdpDebug, rois_to_mask, sdp_debug
 from sdp_ros.data.frames import EvalFrame
 from sdp_ros.evaluation.common import pyplot, save_figure
 from sdp_ros.evaluation.det_metrics import (
@@ -90,18 +109,33 @@ from sdp_ros.evaluation.det_metrics import (
 __all__ = [
     'DETECTOR_IDS',
     'PERSON_IN_WINDOW',
+    'ROI_MODES',
     'add_arguments',
     'box_coverage',
     'boxes_inside',
     'frame_ground_truth',
+    'mode_config',
+    'plot_regions',
     'plot_results',
     'run',
     'to_person_boxes',
 ]
 
 DEFAULT_DELTAS = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9)
+#: ROI modes of ``--roi-modes``: the default configuration and the paper's literal algorithm.
+ROI_MODES = ('support', 'paper')
+
+Key = tuple[str, int, int]  # (roi_mode, rho, margin_px)
 
 
+def mode_config(mode: str, **kwargs: Any) -> SdpConfig:
+    """SDP configuration of an ROI mode: ``'support'`` = ``SdpConfig(**kwargs)`` (the defaults),
+    ``'paper'`` = ``SdpConfig.paper(**kwargs)`` (the paper's literal algorithm)."""
+    if mode == 'support':
+        return SdpConfig(**kwargs)
+    if mode == 'paper':
+        return SdpConfig.paper(**kwargs)
+    raise ValueError(f'roi mode must be one of {ROI_MODES}, got {mode!r}')
 
 
 def boxes_inside(boxes: np.ndarray, rois: Sequence[Sequence[int]]) -> np.ndarray:
@@ -131,22 +165,31 @@ def box_coverage(boxes: np.ndarray, mask: np.ndarray) -> np.ndarray:
     return out
 
 
-def frame_ground_truth(frame: EvalFrame, max_depth_m: float | None, min_visible: float
-                       ) -> np.ndarray:
+def frame_ground_truth(frame: EvalFrame, max_depth_m: float | None, min_visible: float,
+                       targets: str = 'person') -> np.ndarray:
     """Evaluation ground truth of one frame, ``(G, 4)`` int boxes.
 
-    Bag frames (``meta['objects']`` present): the ``'person'`` objects at distance
-    <= ``max_depth_m`` with ``visible_fraction >= min_visible`` (clutter is never ground
-    truth). Frames folders: ``frame.boxes_xywh`` (with ``box_depths_m`` <= ``max_depth_m`` when
-    the depth is metric and known).
+    Bag frames (``meta['objects']`` present): with ``targets='person'`` the ``'person'``
+    objects at distance <= ``max_depth_m`` with ``visible_fraction >= min_visible`` (clutter
+    is never ground truth); with ``targets='objects'`` every salient object with
+    ``visible_fraction >= min_visible`` (desk scenes; the range is not applied). Frames
+    folders: ``frame.boxes_xywh`` (with ``box_depths_m`` <= ``max_depth_m`` when the depth is
+    metric and known).
     """
+    if targets not in ('person', 'objects'):
+        raise ValueError(f"targets must be 'person' or 'objects', got {targets!r}")
     objs = frame.meta.get('objects')
     boxes: list[tuple[int, int, int, int]] = []
     if objs is not None:
         for o in objs:
-            if o.category != 'person' or o.visible_fraction < min_visible:
+            if o.visible_fraction < min_visible:
                 continue
-            if max_depth_m is not None and not o.distance_m <= max_depth_m:
+            if targets == 'person':
+                if o.category != 'person':
+                    continue
+                if max_depth_m is not None and not o.distance_m <= max_depth_m:
+                    continue
+            elif not o.salient:
                 continue
             boxes.append(tuple(int(v) for v in o.bbox_xywh))  # type: ignore[arg-type]
     else:
@@ -166,6 +209,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``sdp-evaluate sdp`` (see the module docstring)."""
     parser.add_argument('--detectors', nargs='+', choices=sorted(DETECTOR_IDS),
                         default=['hog', 'haar'], help='detectors of the experiment')
+    parser.add_argument('--roi-modes', nargs='+', choices=ROI_MODES, default=list(ROI_MODES),
+                        help="'support' (the default SdpConfig) and/or 'paper' (the paper's "
+                             'literal algorithm, SdpConfig.paper())')
     parser.add_argument('--rhos', nargs='+', type=int, default=[1, 3, 5, 7, 9],
                         help='Eq. 1 edge-sensitivity thresholds (paper Figs. 2-3)')
     parser.add_argument('--margins', nargs='+', type=int, default=[0],
@@ -174,9 +220,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='IoU thresholds of the ACC curve (Fig. 3)')
     parser.add_argument('--max-depth-m', type=float, default=13.0,
                         help='remove ground truth and predictions beyond this range (Sec. V-B)')
+    parser.add_argument('--sdp-max-depth-m', type=float, default=None,
+                        help='SDP max_depth_m (default: the SdpConfig default, 20 m)')
     parser.add_argument('--min-visible', type=float, default=0.5,
-                        help='bag ground truth: people at least this visible (share of their '
+                        help='bag ground truth: objects at least this visible (share of their '
                              'projected area)')
+    parser.add_argument('--targets', choices=('auto', 'person', 'objects'), default='auto',
+                        help="bag ground truth: people ('person'), salient objects "
+                             "('objects'); 'auto' = people for ZED-style bags")
     parser.add_argument('--sdp-rho', type=int, default=5,
                         help='rho of the top-level object_recall / pixels_kept')
     parser.add_argument('--min-size', nargs=2, type=int, metavar=('W', 'H'), default=[64, 128],
@@ -184,8 +235,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--edge-threshold-m', type=float, default=SdpConfig().edge_threshold_m,
                         help='SDP edge threshold (SdpConfig.edge_threshold_m)')
     parser.add_argument('--context-px', type=int, default=0,
-                        help='extra image context around each crop (detect_in_rois; 0 = the '
-                             'crops exactly as sdp_node publishes them)')
+                        help='image context around each ROI given to the detector '
+                             '(detect_in_rois; 0 = the crops exactly as sdp_node publishes them)')
+    parser.add_argument('--context-frac', type=float, default=0.0,
+                        help='more context: this share of each ROI height on every side '
+                             '(detect_in_rois context_frac)')
+    parser.add_argument('--no-aligned', action='store_true',
+                        help='run HOG on each crop separately instead of on the full frame '
+                             "pyramid restricted to the crops (detect_in_rois 'aligned')")
     parser.add_argument('--nms-iou', type=float, default=0.45,
                         help='NMS IoU merging detections (baseline and SDP alike)')
     parser.add_argument('--min-score', type=float, default=0.0,
@@ -195,6 +252,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              'raw windows with the ground truth')
     parser.add_argument('--repeats', type=int, default=3,
                         help='timing runs per frame and configuration (median)')
+    parser.add_argument('--overlays', type=int, default=0,
+                        help='with --out: write overlays of the first N frames')
     parser.add_argument('--no-detectors', action='store_true',
                         help='region statistics only (quick)')
 
@@ -206,6 +265,7 @@ class _RunAcc:
     times_s: list[float] = field(default_factory=list)
     det_times_s: list[float] = field(default_factory=list)
     preds: list[np.ndarray] = field(default_factory=list)
+    n_raw: int = 0
 
 
 @dataclass
@@ -235,13 +295,16 @@ def _timed(fn: Any, *a: Any, **k: Any) -> tuple[Any, float]:
 
 
 def _predictions(boxes: np.ndarray, scores: np.ndarray, min_score: float, name: str, mode: str,
-                 depth_m: np.ndarray | None, max_depth_m: float | None) -> np.ndarray:
+                 depth_m: np.ndarray | None, max_depth_m: float | None
+                 ) -> tuple[np.ndarray, int]:
+    """Person boxes within range, and the number of detections before the range filter."""
     person = to_person_boxes(np.asarray(boxes).reshape(-1, 4)[scores >= min_score], name, mode)
+    n_all = int(person.shape[0])
     if depth_m is None or max_depth_m is None or person.shape[0] == 0:
-        return person.astype(np.int64)
+        return person.astype(np.int64), n_all
     z = np.array([box_median_depth(depth_m, b) for b in person], dtype=np.float64)
     kept, _ = filter_by_depth(person, z, max_depth_m)
-    return np.asarray(kept, dtype=np.int64).reshape(-1, 4)
+    return np.asarray(kept, dtype=np.int64).reshape(-1, 4), n_all
 
 
 def _validate(args: argparse.Namespace) -> None:
@@ -253,30 +316,63 @@ def _validate(args: argparse.Namespace) -> None:
         raise ValueError('deltas must be in [0, 1]')
     if args.repeats < 1:
         raise ValueError('--repeats must be >= 1')
+    if getattr(args, 'context_px', 0) < 0 or not getattr(args, 'context_frac', 0.0) >= 0:
+        raise ValueError('--context-px and --context-frac must be >= 0')
+
+
+def _targets(args: argparse.Namespace) -> str:
+    targets = str(getattr(args, 'targets', 'auto'))
+    if targets != 'auto':
+        return targets
+    bag = getattr(args, 'bag', None)
+    if bag is None:
+        return 'person'  # frames folders: their object boxes whatever the name
+    from sdp_ros.data.bags import read_ground_truth
+    return 'person' if read_ground_truth(bag).style == 'zed' else 'objects'
+
+
+def _configs(args: argparse.Namespace) -> tuple[dict[Key, SdpConfig], list[Key], dict[str, Any]]:
+    """Region configurations (every mode x rho x margin, incl. ``--sdp-rho``), the detector
+    run keys (without the extra ``--sdp-rho``) and the shared SdpConfig keyword arguments."""
+    modes = list(dict.fromkeys(getattr(args, 'roi_modes', None) or ['support']))
+    margins = list(dict.fromkeys(int(m) for m in args.margins))
+    rhos = list(dict.fromkeys(int(r) for r in args.rhos))
+    region_rhos = list(dict.fromkeys([int(args.sdp_rho)] + rhos))
+    kw: dict[str, Any] = {'min_width_px': int(args.min_size[0]),
+                          'min_height_px': int(args.min_size[1]),
+                          'edge_threshold_m': float(args.edge_threshold_m)}
+    sdp_max = getattr(args, 'sdp_max_depth_m', None)
+    if sdp_max is not None:
+        kw['max_depth_m'] = float(sdp_max)
+    cfgs = {(md, r, m): mode_config(md, rho=r, margin_px=m, **kw)
+            for md in modes for r in region_rhos for m in margins}
+    run_keys = [(md, r, m) for md in modes for m in margins for r in rhos]
+    return cfgs, run_keys, kw
 
 
 def run(args: argparse.Namespace, frames: Iterable[EvalFrame]) -> dict[str, Any]:
     """Evaluate SDP on ``frames`` (see the module docstring); returns a JSON-able dict."""
     _validate(args)
     cv2.setNumThreads(1)
-    margins = list(dict.fromkeys(int(m) for m in args.margins))
-    rhos = list(dict.fromkeys(int(r) for r in args.rhos))
-    region_rhos = list(dict.fromkeys([int(args.sdp_rho)] + rhos))
-    base_cfg = SdpConfig(min_width_px=int(args.min_size[0]), min_height_px=int(args.min_size[1]),
-                         edge_threshold_m=float(args.edge_threshold_m),
-                         max_depth_m=max(SdpConfig().max_depth_m, float(args.max_depth_m)))
-    cfgs = {(r, m): replace(base_cfg, rho=r, margin_px=m) for r in region_rhos for m in margins}
-    run_keys = [(r, m) for m in margins for r in rhos]
+    cfgs, run_keys, kw = _configs(args)
+    first = next(iter(cfgs))
+    targets = _targets(args)
     want_det = not args.no_detectors
     detectors: dict[str, Detector] = {}
     if want_det:
         detectors = {name: make_detector(name) for name in dict.fromkeys(args.detectors)}
     deltas = [float(d) for d in args.deltas]
+    context = int(getattr(args, 'context_px', 0))
+    context_frac = float(getattr(args, 'context_frac', 0.0))
+    aligned = not getattr(args, 'no_aligned', False)
+    out_dir = getattr(args, 'out', None)
+    n_overlays = int(getattr(args, 'overlays', 0)) if out_dir is not None else 0
     regions = {k: _RegionAcc() for k in cfgs}
     base_acc = {n: _RunAcc() for n in detectors}
     sdp_acc = {(n, k): _RunAcc() for n in detectors for k in run_keys}
     gts: list[np.ndarray] = []
     gts_det: list[np.ndarray] = []  # ground truth of the frames the detectors ran on
+    overlays: list[str] = []
     n_frames = 0
     metric = True
     det_skipped = ''
@@ -285,14 +381,16 @@ def run(args: argparse.Namespace, frames: Iterable[EvalFrame]) -> dict[str, Any]
         metric = metric and frame.metric_depth
         H, W = frame.depth_m.shape
         max_d = float(args.max_depth_m) if frame.metric_depth else None
-        gt = frame_ground_truth(frame, max_d, float(args.min_visible))
+        gt = frame_ground_truth(frame, max_d, float(args.min_visible), targets)
         gts.append(gt)
-        rois: dict[tuple[int, int], list[tuple[int, int, int, int]]] = {}
+        rois: dict[Key, list[tuple[int, int, int, int]]] = {}
+        sdp_debug(frame.depth_m, cfgs[first])  # untimed: the frame's first read is not SDP's
         for key, cfg in cfgs.items():
             times = []
             for _ in range(args.repeats if want_det else 1):
-                out, dt = _timed(salient_depth_partitioning, frame.depth_m, cfg)
+                dbg, dt = _timed(sdp_debug, frame.depth_m, cfg)
                 times.append(dt)
+            out = dbg.rois
             rois[key] = out
             acc = regions[key]
             acc.sdp_ms.append(1e3 * _median(times))
@@ -302,6 +400,11 @@ def run(args: argparse.Namespace, frames: Iterable[EvalFrame]) -> dict[str, Any]
             acc.gt += gt.shape[0]
             acc.inside += int(boxes_inside(gt, out).sum())
             acc.coverage.extend(box_coverage(gt, mask).tolist())
+            if key == first and n_frames <= n_overlays:
+                path = Path(out_dir) / f'sdp_overlay_{_safe(frame.name)}.png'
+                path.parent.mkdir(parents=True, exist_ok=True)
+                cv2.imwrite(str(path), draw_evaluation_overlay(frame.color_bgr, dbg, gt))
+                overlays.append(str(path))
         if not want_det:
             continue
         if not frame.metric_depth:
@@ -310,130 +413,212 @@ def run(args: argparse.Namespace, frames: Iterable[EvalFrame]) -> dict[str, Any]
         gts_det.append(gt)
         sdp_s = {k: 1e-3 * regions[k].sdp_ms[-1] for k in run_keys}
         for name, det in detectors.items():
-            runs: dict[Any, list[float]] = {'base': []}
-            runs.update({k: [] for k in run_keys})
-            results: dict[Any, tuple[np.ndarray, np.ndarray]] = {}
-            for rep in range(args.repeats):
-                order: list[Any] = ['base', *run_keys]
-                shift = (n_frames + rep) % len(order)  # rotate the order between repeats
-                for key in order[shift:] + order[:shift]:
-                    if key == 'base':
-                        (b, _s), dt = _timed(detect_in_rois, det, frame.color_bgr,
-                                             [(0, 0, W, H)], (1, 1), args.nms_iou)
-                    else:
-                        (b, _s), dt = _timed(detect_in_rois, det, frame.color_bgr, rois[key],
-                                             tuple(getattr(det, 'window', (1, 1))),
-                                             args.nms_iou,
-                                             int(args.context_px))
-                    runs[key].append(dt)
-                    if key not in results:
-                        results[key] = (b, _s)
-            base_acc[name].times_s.append(_median(runs['base']))
-            base_acc[name].det_times_s.append(_median(runs['base']))
-            base_acc[name].preds.append(
-                _predictions(*results['base'], args.min_score, name, args.box_mode,
-                             frame.depth_m, max_d))
-            for k in run_keys:
-                a = sdp_acc[(name, k)]
-                a.det_times_s.append(_median(runs[k]))
-                a.times_s.append(_median(runs[k]) + sdp_s[k])
-                a.preds.append(_predictions(*results[k], args.min_score, name, args.box_mode,
-                                            frame.depth_m, max_d))
+            _run_detector(name, det, frame, rois, run_keys, args, (context, context_frac),
+                          aligned, n_frames,
+                          base_acc[name], {k: sdp_acc[(name, k)] for k in run_keys}, sdp_s,
+                          max_d)
         print(f'[sdp-evaluate] frame {n_frames} done', file=sys.stderr)
     if n_frames == 0:
         raise ValueError('no frames to evaluate')
 
-    def region_row(key: tuple[int, int]) -> dict[str, Any]:
+    def region_row(key: Key) -> dict[str, Any]:
         a = regions[key]
-        return {'rho': key[0], 'margin_px': key[1],
+        return {'roi_mode': key[0], 'rho': key[1], 'margin_px': key[2],
                 'object_recall': _r(a.inside / a.gt) if a.gt else None,
                 'object_coverage': _r(float(np.mean(a.coverage))) if a.coverage else None,
                 'pixels_kept': _r(float(np.mean(a.kept))),
                 'rois_per_frame': _r(float(np.mean(a.n_rois)), 3),
                 'sdp_ms_median': _r(_median(a.sdp_ms), 4)}
 
-    top = region_row((int(args.sdp_rho), margins[0]))
+    top_key = (first[0], int(args.sdp_rho), first[2])
+    top = region_row(top_key)
     source = getattr(args, 'bag', None) or getattr(args, 'frames', None)
     result: dict[str, Any] = {
         'input': str(source) if source is not None else None,
         'frames': n_frames,
         'gt_objects': int(sum(g.shape[0] for g in gts)),
+        'targets': targets,
+        'roi_mode': top_key[0],
         'object_recall': top['object_recall'],
         'object_coverage': top['object_coverage'],
         'pixels_kept': top['pixels_kept'],
         'rois_per_frame': top['rois_per_frame'],
         'sdp_ms_median': top['sdp_ms_median'],
         'rho': int(args.sdp_rho),
-        'margin_px': margins[0],
+        'margin_px': top_key[2],
         'max_depth_m': float(args.max_depth_m) if metric else None,
         'min_visible': float(args.min_visible),
         'sdp_config': {k: (v if not isinstance(v, float) else _r(v))
-                       for k, v in vars(base_cfg).items() if k not in ('rho', 'margin_px')},
+                       for k, v in vars(cfgs[first]).items() if k not in ('rho', 'margin_px')},
         'regions': [region_row(k) for k in sorted(cfgs)],
     }
+    paper_key = ('paper', int(args.sdp_rho), top_key[2])
+    if paper_key in cfgs and paper_key != top_key:
+        result['paper_mode'] = region_row(paper_key)
+    if overlays:
+        result['overlays'] = overlays
+    if out_dir is not None:
+        result['figures'] = [str(plot_regions(result, out_dir))]
     if not want_det:
         return result
     if not gts_det:
         result['detectors_skipped'] = det_skipped or 'no frames'
         return result
     result.update({'deltas': deltas, 'box_mode': args.box_mode, 'nms_iou': args.nms_iou,
-                   'context_px': int(args.context_px), 'repeats': int(args.repeats),
+                   'context_px': context, 'context_frac': context_frac, 'aligned': aligned,
+                   'repeats': int(args.repeats),
                    'min_score': float(args.min_score),
                    'cv2_threads': int(cv2.getNumThreads())})
-    gt_eval = gts_det
     dets: dict[str, Any] = {}
     for name in detectors:
-        b = base_acc[name]
-        b_row = _acc_row(b, gt_eval, deltas)
+        b_row = _acc_row(base_acc[name], gts_det, deltas)
         sdp_rows = []
         for k in run_keys:
-            row = _acc_row(sdp_acc[(name, k)], gt_eval, deltas)
-            row = {'rho': k[0], 'margin_px': k[1], **row}
-            row['speed_ratio'] = _r(row['cumulative_time_s'] / b_row['cumulative_time_s'], 4) \
-                if b_row['cumulative_time_s'] else None
-            row['detector_speed_ratio'] = _r(
-                row['detector_time_s'] / b_row['detector_time_s'], 4) \
-                if b_row['detector_time_s'] else None
+            row = _acc_row(sdp_acc[(name, k)], gts_det, deltas)
+            row = {'roi_mode': k[0], 'rho': k[1], 'margin_px': k[2], **row}
+            row['speed_ratio'] = _ratio(row['cumulative_time_s'], b_row['cumulative_time_s'])
+            row['detector_speed_ratio'] = _ratio(row['detector_time_s'],
+                                                 b_row['detector_time_s'])
             row['acc_diff_points'] = _r(100.0 * (row['acc'] - b_row['acc']), 3) \
                 if row['acc'] is not None and b_row['acc'] is not None else None
             sdp_rows.append(row)
         dets[name] = {'baseline': b_row, 'sdp': sdp_rows}
     result['detectors'] = dets
-    if 'hog' in dets:
-        checks = []
-        for row in dets['hog']['sdp']:
-            if row['rho'] != 5:
-                continue
-            checks.append({
-                'detector': 'hog', 'rho': 5, 'margin_px': row['margin_px'],
-                'speed_ratio': row['speed_ratio'], 'acc_diff_points': row['acc_diff_points'],
-                'time_le_0_6': bool(row['speed_ratio'] is not None
-                                    and row['speed_ratio'] <= 0.6),
-                'acc_within_1_point': bool(row['acc_diff_points'] is not None
-                                           and abs(row['acc_diff_points']) <= 1.0)})
-        result['paper_check'] = checks
-    out_dir = getattr(args, 'out', None)
+    result['paper_check'] = _paper_check(dets, int(args.sdp_rho))
     if out_dir is not None:
-        result['figures'] = [str(p) for p in plot_results(result, out_dir)]
+        result['figures'] += [str(p) for p in plot_results(result, out_dir)]
     return result
+
+
+def _safe(name: str) -> str:
+    return ''.join(c if c.isalnum() or c in '-_' else '_' for c in name)
+
+
+def _ratio(a: float | None, b: float | None) -> float | None:
+    return _r(a / b, 4) if a is not None and b else None
+
+
+def _run_detector(name: str, det: Detector, frame: EvalFrame,
+                  rois: dict[Key, list[tuple[int, int, int, int]]], run_keys: list[Key],
+                  args: argparse.Namespace, context: tuple[int, float], aligned: bool,
+                  n_frame: int,
+                  base: _RunAcc, accs: dict[Key, _RunAcc], sdp_s: dict[Key, float],
+                  max_d: float | None) -> None:
+    """One frame of the detector experiment: baseline and every configuration, interleaved."""
+    H, W = frame.depth_m.shape
+    runs: dict[Any, list[float]] = {'base': []}
+    runs.update({k: [] for k in run_keys})
+    results: dict[Any, tuple[np.ndarray, np.ndarray]] = {}
+    window = tuple(getattr(det, 'window', (1, 1)))
+    for rep in range(args.repeats):
+        order: list[Any] = ['base', *run_keys]
+        shift = (n_frame + rep) % len(order)  # rotate the order between repeats
+        for key in order[shift:] + order[:shift]:
+            if key == 'base':
+                res, dt = _timed(detect_in_rois, det, frame.color_bgr, [(0, 0, W, H)], (1, 1),
+                                 args.nms_iou)
+            else:
+                res, dt = _timed(detect_in_rois, det, frame.color_bgr, rois[key], window,
+                                 args.nms_iou, context[0], aligned, context[1])
+            runs[key].append(dt)
+            results.setdefault(key, res)
+    base.times_s.append(_median(runs['base']))
+    base.det_times_s.append(_median(runs['base']))
+    preds, n_all = _predictions(*results['base'], args.min_score, name, args.box_mode,
+                                frame.depth_m, max_d)
+    base.preds.append(preds)
+    base.n_raw += n_all
+    for k in run_keys:
+        a = accs[k]
+        a.det_times_s.append(_median(runs[k]))
+        a.times_s.append(_median(runs[k]) + sdp_s[k])
+        preds, n_all = _predictions(*results[k], args.min_score, name, args.box_mode,
+                                    frame.depth_m, max_d)
+        a.preds.append(preds)
+        a.n_raw += n_all
 
 
 def _acc_row(a: _RunAcc, gts: list[np.ndarray], deltas: list[float]) -> dict[str, Any]:
     c05 = counts_vs_iou(a.preds, gts, [0.5])[0]
     curve = [accuracy(c) for c in counts_vs_iou(a.preds, gts, deltas)]
+    n = max(1, len(a.preds))
     return {
         'cumulative_time_s': _r(float(np.sum(a.times_s)), 4),
         'detector_time_s': _r(float(np.sum(a.det_times_s)), 4),
         'median_time_ms': _r(1e3 * _median(a.times_s), 3),
         'acc': _r(accuracy(c05)),
         'counts': {'tp': c05.tp, 'fp': c05.fp, 'fn': c05.fn, 'tn': c05.tn},
+        'fp_per_frame': _r(c05.fp / n, 4),
+        'detections_per_frame': _r(a.n_raw / n, 4),
         'acc_vs_iou': [_r(v) for v in curve],
     }
+
+
+def _paper_check(dets: dict[str, Any], rho: int) -> list[dict[str, Any]]:
+    checks = []
+    for name, d in dets.items():
+        for row in d['sdp']:
+            if row['rho'] != rho:
+                continue
+            diff, ratio = row['acc_diff_points'], row['speed_ratio']
+            checks.append({
+                'detector': name, 'roi_mode': row['roi_mode'], 'rho': rho,
+                'margin_px': row['margin_px'], 'speed_ratio': ratio, 'acc_diff_points': diff,
+                'time_le_0_6': bool(ratio is not None and ratio <= 0.6),
+                'acc_within_1_point': bool(diff is not None and abs(diff) <= 1.0),
+                'acc_not_lower_by_1': bool(diff is not None and diff >= -1.0)})
+    return checks
 
 
 # --------------------------------------------------------------------------------------------
 # Figures
 # --------------------------------------------------------------------------------------------
+def draw_evaluation_overlay(bgr: np.ndarray, dbg: SdpDebug, gt: np.ndarray) -> np.ndarray:
+    """Colour image with the filtered edges (red), the border band (darkened), the ROIs
+    (green) and the ground-truth boxes (blue: fully inside an ROI, red: not)."""
+    out = bgr.copy()
+    h, w = out.shape[:2]
+    g = dbg.gamma
+    for mask, colour in ((dbg.band, None), (dbg.filtered, (0, 0, 255))):
+        if mask is None or not mask.any():
+            continue
+        big = cv2.resize(mask.astype(np.uint8), (mask.shape[1] * g, mask.shape[0] * g),
+                         interpolation=cv2.INTER_NEAREST)[:h, :w].astype(bool)
+        out[big] = (out[big] // 4) if colour is None else colour
+    t = max(2, int(round(min(h, w) / 240)))
+    for x, y, rw, rh in dbg.rois:
+        cv2.rectangle(out, (x, y), (x + rw - 1, y + rh - 1), (0, 255, 0), t)
+    for (x, y, bw, bh), ok in zip(gt.tolist(), boxes_inside(gt, dbg.rois).tolist(),
+                                  strict=True):
+        cv2.rectangle(out, (x, y), (x + bw - 1, y + bh - 1), (255, 0, 0) if ok else (0, 0, 255),
+                      max(1, t - 1))
+    return out
+
+
+def plot_regions(result: dict[str, Any], out_dir: str | Path, dpi: int = 90) -> Path:
+    """Object recall vs pixels kept, one curve per ROI mode and margin over rho
+    (``sdp_regions.png``; without ground truth, pixels kept vs rho)."""
+    plt = pyplot()
+    rows = result['regions']
+    fig, ax = plt.subplots(figsize=(4.6, 3.6))
+    has_gt = any(r['object_recall'] is not None for r in rows)
+    for mode, margin in dict.fromkeys((r['roi_mode'], r['margin_px']) for r in rows):
+        sel = sorted((r for r in rows if (r['roi_mode'], r['margin_px']) == (mode, margin)),
+                     key=lambda r: r['rho'])
+        xs = [r['pixels_kept'] for r in sel]
+        ys = [r['object_recall'] for r in sel] if has_gt else [r['rho'] for r in sel]
+        ax.plot(xs, ys, 'o-', label=f'{mode}, margin {margin} px')
+        for r, x, y in zip(sel, xs, ys, strict=True):
+            ax.annotate(f'{r["rho"]}', (x, y), fontsize=6, xytext=(2, 2),
+                        textcoords='offset points')
+    ax.set_xlabel('pixels kept')
+    ax.set_ylabel('object recall' if has_gt else 'rho')
+    ax.set_title(f'{Path(str(result.get("input", ""))).name}: labels = rho', fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    return save_figure(fig, Path(out_dir) / 'sdp_regions.png', dpi=dpi)
+
+
 def plot_results(result: dict[str, Any], out_dir: str | Path, title: str | None = None,
                  dpi: int = 90) -> list[Path]:
     """Write the Fig. 2 / Fig. 3 analogues for ``result`` (needs a ``detectors`` section).
@@ -452,7 +637,8 @@ def plot_results(result: dict[str, Any], out_dir: str | Path, title: str | None 
     if title is None:
         title = Path(str(result.get('input', ''))).name
     pre = f'{title}: ' if title else ''
-    margins = sorted({row['margin_px'] for n in names for row in dets[n]['sdp']})
+    combos = list(dict.fromkeys((row.get('roi_mode', 'paper'), row['margin_px'])
+                                for n in names for row in dets[n]['sdp']))
     paths = []
     # Fig. 2: cumulative time vs rho.
     fig, axes = plt.subplots(1, len(names), figsize=(4.2 * len(names), 3.4), squeeze=False)
@@ -460,10 +646,12 @@ def plot_results(result: dict[str, Any], out_dir: str | Path, title: str | None 
         d = dets[name]
         ax.axhline(d['baseline']['cumulative_time_s'], color='red', lw=2,
                    label='baseline (full frame)')
-        for m in margins:
-            rows = sorted((r for r in d['sdp'] if r['margin_px'] == m), key=lambda r: r['rho'])
-            ax.plot([r['rho'] for r in rows], [r['cumulative_time_s'] for r in rows], 'o-',
-                    label=f'SDP, margin {m} px')
+        for mode, m in combos:
+            rows = sorted((r for r in d['sdp']
+                           if (r.get('roi_mode', 'paper'), r['margin_px']) == (mode, m)),
+                          key=lambda r: r['rho'])
+            ax.plot([r['rho'] for r in rows], [r['cumulative_time_s'] for r in rows],
+                    'o-' if mode == 'support' else 's--', label=f'SDP {mode}, margin {m} px')
         ax.set_xlabel('rho')
         ax.set_ylabel('cumulative time (s)')
         ax.set_title(f'{pre}{name.upper()}, {result["frames"]} frames', fontsize=10)
@@ -473,18 +661,20 @@ def plot_results(result: dict[str, Any], out_dir: str | Path, title: str | None 
     paths.append(save_figure(fig, out / 'sdp_fig2_time.png', dpi=dpi))
     # Fig. 3: ACC vs IoU threshold.
     deltas = result['deltas']
-    fig, axes = plt.subplots(len(names), len(margins), figsize=(3.6 * len(margins),
-                                                                3.0 * len(names)),
+    fig, axes = plt.subplots(len(names), len(combos), figsize=(3.6 * len(combos),
+                                                               3.0 * len(names)),
                              squeeze=False)
     for i, name in enumerate(names):
         d = dets[name]
-        for j, m in enumerate(margins):
+        for j, (mode, m) in enumerate(combos):
             ax = axes[i][j]
             ax.plot(deltas, d['baseline']['acc_vs_iou'], color='red', lw=2.5, label='baseline')
-            rows = sorted((r for r in d['sdp'] if r['margin_px'] == m), key=lambda r: r['rho'])
+            rows = sorted((r for r in d['sdp']
+                           if (r.get('roi_mode', 'paper'), r['margin_px']) == (mode, m)),
+                          key=lambda r: r['rho'])
             for r in rows:
                 ax.plot(deltas, r['acc_vs_iou'], '.-', lw=1, label=f'rho={r["rho"]}')
-            ax.set_title(f'{pre}{name.upper()}, margin {m} px', fontsize=9)
+            ax.set_title(f'{pre}{name.upper()}, {mode}, margin {m} px', fontsize=9)
             ax.set_xlabel('IoU threshold delta')
             ax.set_ylabel('ACC')
             ax.set_ylim(0, max(0.05, max(max(v or 0 for v in d['baseline']['acc_vs_iou']),

@@ -83,6 +83,9 @@ PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('hog_padding_px', 8, 'HOG detectMultiScale padding, px', 0, 64),
     ParamSpec('hog_scale', 1.05, 'HOG pyramid scale step', 1.01, 2.0),
     ParamSpec('hog_hit_threshold', 0.0, 'HOG SVM decision threshold', -10.0, 10.0),
+    ParamSpec('hog_aligned_crops', True, "crops mode: run HOG on the full frame's pyramid "
+              'restricted to the crops (every window sees the pixels it sees on the full frame) '
+              'instead of on each crop separately'),
     ParamSpec('hog_group_threshold', 2, 'HOG rectangle-grouping threshold (0 = no grouping)',
               0, 20),
     ParamSpec('haar_scale_factor', 1.1, 'Haar pyramid scale step', 1.01, 2.0),
@@ -138,6 +141,7 @@ class DetectorConfig:
     nms_iou: float
     min_score: float
     box_mode: str
+    aligned: bool = True
 
     @property
     def window(self) -> tuple[int, int]:
@@ -152,7 +156,8 @@ class DetectorConfig:
 def make_config(values: dict[str, Any]) -> DetectorConfig:
     """:class:`DetectorConfig` from parameter values (ValueError if invalid)."""
     return DetectorConfig(values['detector'], build_detector(values), float(values['nms_iou']),
-                          float(values['min_score']), values['box_mode'])
+                          float(values['min_score']), values['box_mode'],
+                          bool(values.get('hog_aligned_crops', True)))
 
 
 def detect_frame(cfg: DetectorConfig, bgr: np.ndarray,
@@ -167,7 +172,8 @@ def detect_frame(cfg: DetectorConfig, bgr: np.ndarray,
     if rois is None:
         boxes, scores = detect_in_rois(cfg.detector, bgr, [(0, 0, W, H)], (1, 1), cfg.nms_iou)
     else:
-        boxes, scores = detect_in_rois(cfg.detector, bgr, rois, cfg.window, cfg.nms_iou)
+        boxes, scores = detect_in_rois(cfg.detector, bgr, rois, cfg.window, cfg.nms_iou,
+                                       aligned=cfg.aligned)
     keep = scores >= cfg.min_score
     boxes, scores = boxes[keep], scores[keep]
     return to_person_boxes(boxes, cfg.name, cfg.box_mode), scores

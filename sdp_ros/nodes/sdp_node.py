@@ -25,7 +25,10 @@ and in this order, every message with the **colour image's header** (never resta
 Output publishers are reliable keep-last (``~/crops/*``: depth :data:`CROP_QUEUE_DEPTH`).
 
 Parameters: :data:`PARAMS` (the :class:`~sdp_ros.algorithms.sdp.SdpConfig` fields with its
-defaults, the paper's values; ``gamma = 0`` means :func:`~sdp_ros.algorithms.sdp.auto_gamma`) plus
+defaults - the paper's values where the paper has one, else what measured best on real data;
+``roi_mode: paper`` with ``eq1_shifted_grid: false``, ``border_band_frac: 0.0`` and
+``far_hole_size: 5`` is the paper's literal algorithm; ``gamma = 0`` means
+:func:`~sdp_ros.algorithms.sdp.auto_gamma`) plus
 ``publish_depth_crops`` and ``debug_overlay_edges``, and the common RGB-D ones of
 :mod:`sdp_ros.nodes.rgbd_base`. All of :data:`PARAMS` can be changed at runtime (taken by the
 next frame); a value outside its range or refused by :class:`SdpConfig` (e.g.
@@ -79,7 +82,15 @@ PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('recursive_split', _D.recursive_split, 'Algorithm 1: alternate column/row '
               'sweeps until stable (true) or one column + one row sweep (false)'),
     ParamSpec('eq1_shifted_grid', _D.eq1_shifted_grid, 'not in the paper: also run Eq. 1 on '
-              'a half-patch-shifted grid'),
+              'a half-patch-shifted grid (keeps straight edges lying on a patch border)'),
+    ParamSpec('roi_mode', _D.roi_mode, "'support' (partitions extended down to the support "
+              "their objects stand on) or 'paper' (Algorithm 1 partitions as printed)",
+              choices=('support', 'paper')),
+    ParamSpec('border_band_frac', _D.border_band_frac, 'widest invalid band along the left/right '
+              'border recognised as the stereo / RGB-D blind band, share of the image width '
+              '(0 = off)', 0.0, 0.5),
+    ParamSpec('support_search_px', _D.support_search_px, "'support': how far below a partition "
+              "its object's base is searched for, full-resolution pixels", 0, 100000),
     ParamSpec('publish_depth_crops', False, 'also publish ~/crops/depth (32FC1 metres) for '
               'every ROI'),
     ParamSpec('debug_overlay_edges', True, 'tint the Eq. 1-filtered edge map in '
@@ -102,7 +113,7 @@ def make_sdp_config(values: dict[str, Any]) -> SdpConfig:
     kw = {name: values[name] for name in CONFIG_FIELDS if name in values}
     if kw.get('gamma', 0) == 0:
         kw['gamma'] = None
-    for name in ('edge_threshold_m', 'max_depth_m', 'min_depth_m'):
+    for name in ('edge_threshold_m', 'max_depth_m', 'min_depth_m', 'border_band_frac'):
         if name in kw:
             kw[name] = float(kw[name])
     return SdpConfig(**kw)

@@ -48,6 +48,10 @@ NODE_BENCHES: list[NodeBench] = [
 #: Core functions timed per resolution: name -> factory(width, height) -> callable(frame).
 CORE_BENCHES: dict[str, Callable[[int, int], Callable[[Any], Any]]] = {}
 
+#: Reference operations timed right before every core at the same resolution (same factory
+#: signature), reported as ``ratio_to_<name>`` = core median / reference median.
+REFERENCE_BENCHES: dict[str, Callable[[int, int], Callable[[Any], Any]]] = {}
+
 
 def machine_description() -> dict[str, Any]:
     """What the figures were measured on."""
@@ -103,8 +107,15 @@ def bench_cores(resolutions: list[str], repeats: int) -> dict[str, dict[str, Any
 
             def call(fn: Callable[[Any], Any] = fn, frame: Any = frame) -> Any:
                 return fn(frame)
+            refs = {}
+            for ref, ref_factory in REFERENCE_BENCHES.items():
+                ref_fn = ref_factory(w, h)
+                refs[ref] = time_call(lambda f=ref_fn, fr=frame: f(fr), repeats)['median_ms']
             stats: dict[str, Any] = dict(time_call(call, repeats))
             stats['fps'] = 1e3 / stats['median_ms'] if stats['median_ms'] > 0 else float('inf')
+            for ref, med in refs.items():
+                stats[f'{ref}_median_ms'] = med
+                stats[f'ratio_to_{ref}'] = stats['median_ms'] / med if med > 0 else None
             results[name][res] = stats
     return results
 
@@ -138,7 +149,10 @@ def _print_table(report: dict[str, Any]) -> None:
         print('\ncore functions (median ms, fps):')
         for name, per_res in report['cores'].items():
             for res, s in per_res.items():
-                print(f"  {name:28s} {res:>9s}  {s['median_ms']:9.3f} ms  {s['fps']:9.1f} fps")
+                refs = ''.join(f"  {s[f'ratio_to_{r}']:5.2f}x {r} ({s[f'{r}_median_ms']:.3f} ms)"
+                               for r in REFERENCE_BENCHES if s.get(f'ratio_to_{r}') is not None)
+                print(f"  {name:28s} {res:>9s}  {s['median_ms']:9.3f} ms  {s['fps']:9.1f} fps"
+                      f"{refs}")
     if report['nodes']:
         print('\nnode end-to-end latency (stamp -> output received):')
         for res, per_node in report['nodes'].items():
@@ -196,6 +210,9 @@ def _register_known() -> None:
         except ImportError:
             continue
         m.register(CORE_BENCHES, NODE_BENCHES)
+        references = getattr(m, 'references', None)
+        if references is not None:
+            REFERENCE_BENCHES.update(references())
 
 
 if __name__ == '__main__':

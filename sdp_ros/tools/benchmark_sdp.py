@@ -3,8 +3,13 @@
 Pure module (no rclpy). :func:`register` is called by
 :func:`sdp_ros.tools.benchmark._register_known`:
 
-* core ``sdp_core``: :func:`sdp_ros.algorithms.sdp.salient_depth_partitioning` with the paper's
-  parameters (``SdpConfig()``, gamma = 4 at 1280x720) on the frame's metric depth;
+* core ``sdp_core``: :func:`sdp_ros.algorithms.sdp.salient_depth_partitioning` with the default
+  configuration (``SdpConfig()``, gamma = 4 at 1280x720) on the frame's metric depth, and
+  ``sdp_core_paper`` with :meth:`SdpConfig.paper <sdp_ros.algorithms.sdp.SdpConfig.paper>` (the
+  paper's literal algorithm);
+* reference ``depth_copy``: one copy of the frame's float32 depth map (``ndarray.copy``), timed
+  right before every core at the same resolution; the table prints each core's
+  ``ratio_to_depth_copy`` (issue 15: the SDP core should cost <= 2 copies of its input);
 * node ``sdp_node``: end-to-end latency (input stamp -> received) of its ``~/rois`` table, the
   first message the node publishes for a frame.
 """
@@ -16,17 +21,39 @@ from typing import Any
 from sdp_ros.algorithms.sdp import SdpConfig, salient_depth_partitioning
 
 CORE_NAME = 'sdp_core'
+PAPER_CORE_NAME = 'sdp_core_paper'
+COPY_NAME = 'depth_copy'
 NODE_EXE = 'sdp_node'
 
 
-def core_factory(width: int, height: int) -> Callable[[Any], Any]:
-    """``fn(frame)`` running SDP with the default (paper) config on ``frame.depth_m``."""
-    cfg = SdpConfig()
+def core_factory(width: int, height: int, cfg: SdpConfig | None = None
+                 ) -> Callable[[Any], Any]:
+    """``fn(frame)`` running SDP (default config) on ``frame.depth_m``."""
+    config = cfg if cfg is not None else SdpConfig()
 
     def run(frame: Any) -> Any:
-        return salient_depth_partitioning(frame.depth_m, cfg)
+        return salient_depth_partitioning(frame.depth_m, config)
 
     return run
+
+
+def paper_core_factory(width: int, height: int) -> Callable[[Any], Any]:
+    """``fn(frame)`` running the paper's literal SDP (:meth:`SdpConfig.paper`)."""
+    return core_factory(width, height, SdpConfig.paper())
+
+
+def copy_factory(width: int, height: int) -> Callable[[Any], Any]:
+    """``fn(frame)`` copying ``frame.depth_m`` (the reference an SDP call is compared with)."""
+
+    def run(frame: Any) -> Any:
+        return frame.depth_m.copy()
+
+    return run
+
+
+def references() -> dict[str, Callable[[int, int], Callable[[Any], Any]]]:
+    """Reference operations for ``sdp-benchmark`` (:data:`REFERENCE_BENCHES`)."""
+    return {COPY_NAME: copy_factory}
 
 
 def register(core: dict[str, Callable[[int, int], Callable[[Any], Any]]],
@@ -35,6 +62,7 @@ def register(core: dict[str, Callable[[int, int], Callable[[Any], Any]]],
     from sdp_ros.tools.benchmark import NodeBench
 
     core[CORE_NAME] = core_factory
+    core[PAPER_CORE_NAME] = paper_core_factory
     if all(n.exe != NODE_EXE for n in nodes):
         # output_topic is relative to the benchmark's namespace (see sdp_ros.tools.latency)
         nodes.append(NodeBench(NODE_EXE, f'/{NODE_EXE}/rois', 'sensor_msgs/msg/PointCloud2'))

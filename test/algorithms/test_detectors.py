@@ -12,7 +12,9 @@ from sdp_ros.algorithms.detectors import (
     HogPeopleDetector,
     crop_window,
     detect_in_rois,
+    group_rectangles,
     haar_fullbody_path,
+    hog_scales,
     make_detector,
     nms,
     nms_numpy,
@@ -142,6 +144,11 @@ def test_context_grows_crops_and_is_clipped():
     assert sorted(boxes.tolist()) == [[0, 0, 64, 128], [70, 20, 64, 128]]
     with pytest.raises(ValueError):
         detect_in_rois(stub, img, [(0, 0, 10, 10)], context_px=-1)
+    stub2 = StubDetector([[0, 0, 64, 128]], [1.0])
+    detect_in_rois(stub2, img, [(100, 50, 200, 300)], context_px=10, context_frac=0.1)
+    assert stub2.shapes == [(300 + 2 * 40, 200 + 2 * 40, 3)]  # 10 + 0.1 * 300 on every side
+    with pytest.raises(ValueError):
+        detect_in_rois(stub, img, [(0, 0, 10, 10)], context_frac=-0.5)
 
 
 def test_tiny_frame_is_padded():
@@ -213,3 +220,75 @@ def test_hog_min_score_and_validation():
     assert isinstance(make_detector('haar', min_neighbors=2), HaarFullBodyDetector)
     with pytest.raises(ValueError):
         make_detector('yolo')
+
+
+# ------------------------------------------------------------------------------------------
+# HOG on crops aligned with the full frame
+# ------------------------------------------------------------------------------------------
+def street(seed: int = 1) -> np.ndarray:
+    """A 640 x 400 frame with three person pictograms of different sizes on a textured ground."""
+    rng = np.random.default_rng(seed)
+    img = (np.full((400, 640, 3), 170, np.int16) + rng.integers(-25, 25, (400, 640, 3)))
+    img = cv2.GaussianBlur(img.clip(0, 255).astype(np.uint8), (3, 3), 0)
+    for x, y, s in ((60, 40, 2.6), (300, 90, 2.0), (480, 150, 1.4)):
+        fig = pictogram(400, 640, x, y, s, seed)
+        m = fig.max(axis=2) < 80
+        img[m] = fig[m]
+    return img
+
+
+def test_group_rectangles_clusters_like_opencv():
+    rng = np.random.default_rng(5)
+    for trial in range(20):
+        centres = rng.integers(0, 500, (4, 2))
+        rects = []
+        for cx, cy in centres:
+            for _ in range(int(rng.integers(1, 7))):
+                w = int(rng.integers(40, 80))
+                rects.append([int(cx + rng.integers(-6, 6)), int(cy + rng.integers(-6, 6)),
+                              w, 2 * w + int(rng.integers(-5, 5))])
+        weights = rng.random(len(rects))
+        for thr in (1, 2, 3):
+            ref, _ = cv2.groupRectangles(rects, thr, 0.2)
+            got, gw = group_rectangles(rects, weights, thr)
+            assert sorted(map(tuple, np.asarray(ref).reshape(-1, 4).tolist())) == \
+                sorted(map(tuple, got.tolist())), (trial, thr)
+            assert gw.shape == (got.shape[0],) and np.all(gw <= weights.max())
+    assert group_rectangles([[0, 0, 10, 20]], [0.5], 0)[0].tolist() == [[0, 0, 10, 20]]
+    with pytest.raises(ValueError):
+        group_rectangles([[0, 0, 10, 20]], [0.5, 0.1], 1)
+
+
+def test_hog_scales_follow_opencv_levels():
+    s = hog_scales(640, 400, 1.05)
+    assert s[0] == 1.0 and all(b == pytest.approx(a * 1.05) for a, b in zip(s, s[1:]))
+    assert round(400 / s[-2]) >= 128 and round(400 / s[-1]) < 128  # last level holds none
+    assert hog_scales(640, 400, 1.0) == [1.0]
+
+
+def test_hog_detect_regions_equals_full_frame_detection():
+    det = HogPeopleDetector()
+    img = street()
+    full_b, full_s = det.detect(img)
+    assert full_b.shape[0] >= 2  # the pictograms are found
+    b, s = det.detect_regions(img, [(0, 0, 640, 400)])
+    np.testing.assert_array_equal(b, full_b)
+    np.testing.assert_allclose(s, full_s)
+    # Regions around each full-frame detection (its window +-50 %): the same boxes, and the
+    # pixels outside the regions do not matter (people_detector pastes crops on black).
+    regs = [(int(x - w / 2), int(y - h / 2), int(2 * w), int(2 * h)) for x, y, w, h in full_b]
+    b2, s2 = det.detect_regions(img, regs)
+    assert sorted(map(tuple, b2.tolist())) == sorted(map(tuple, full_b.tolist()))
+    canvas = np.zeros_like(img)
+    for x, y, w, h in regs:
+        x0, y0 = max(x, 0), max(y, 0)
+        canvas[y0:y + h, x0:x + w] = img[y0:y + h, x0:x + w]
+    b3, s3 = det.detect_regions(canvas, regs)
+    np.testing.assert_array_equal(b3, b2)
+    np.testing.assert_allclose(s3, s2)
+    assert det.detect_regions(img, [(700, 0, 10, 10)])[0].shape == (0, 4)
+    # detect_in_rois uses it (aligned, default) and can fall back to per-crop detection.
+    got, _ = detect_in_rois(det, img, regs, iou_threshold=None)
+    assert sorted(map(tuple, got.tolist())) == sorted(map(tuple, b2.tolist()))
+    per_crop, _ = detect_in_rois(det, img, regs, iou_threshold=None, aligned=False)
+    assert per_crop.shape[1] == 4

@@ -61,6 +61,17 @@ def test_frame_ground_truth_bag_people_only_visible_and_in_range() -> None:
                   {'objects': objs})
     assert eval_sdp.frame_ground_truth(f, 13.0, 0.5).tolist() == [[0, 0, 10, 20]]
     assert len(eval_sdp.frame_ground_truth(f, None, 0.0)) == 3
+    # Desk scenes: every salient object at least min_visible visible, whatever its range.
+    desk = [SynthObject(1, 'cup', (0, 0, 10, 20), 1.0, 1.0, True),
+            SynthObject(2, 'hand', (5, 5, 10, 20), 0.8, 1.0, False),   # not salient
+            SynthObject(3, 'book', (9, 9, 10, 20), 30.0, 0.9, True),
+            SynthObject(4, 'box', (1, 1, 5, 5), 1.0, 0.3, True)]       # mostly hidden
+    fd = EvalFrame('d', np.zeros((30, 30, 3), np.uint8), np.ones((30, 30), np.float32), None,
+                   None, None, [], [], True, {'objects': desk})
+    assert eval_sdp.frame_ground_truth(fd, 13.0, 0.5, 'objects').tolist() == [
+        [0, 0, 10, 20], [9, 9, 10, 20]]
+    with pytest.raises(ValueError):
+        eval_sdp.frame_ground_truth(fd, 13.0, 0.5, 'cars')
 
 
 # ------------------------------------------------------------------------------ frames folder
@@ -104,8 +115,9 @@ def test_frames_folder_recall_pixels_and_acc(tmp_path, capsys, monkeypatch) -> N
     monkeypatch.setattr(eval_sdp, 'make_detector', lambda name: RedBoxDetector())
     res = _run(['sdp', '--frames', str(root), '--json', '--detectors', 'hog', '--rhos', '5',
                 '--margins', '8', '--min-size', '16', '16', '--box-mode', 'window',
-                '--repeats', '1', '--out', str(tmp_path / 'out')], capsys)
-    assert res['frames'] == 3
+                '--roi-modes', 'support', '--repeats', '1', '--out', str(tmp_path / 'out'),
+                '--overlays', '1'], capsys)
+    assert res['frames'] == 3 and res['roi_mode'] == 'support' and 'paper_mode' not in res
     assert res['gt_objects'] == 1  # the 15 m box is beyond the 13 m range
     assert res['object_recall'] == 1.0
     # pixels_kept = mean share of ROI pixels, recomputed independently
@@ -119,13 +131,19 @@ def test_frames_folder_recall_pixels_and_acc(tmp_path, capsys, monkeypatch) -> N
     assert hog['baseline']['counts'] == {'tp': 1, 'fp': 0, 'fn': 0, 'tn': 2}
     assert hog['baseline']['acc'] == 1.0
     (row,) = hog['sdp']
-    assert (row['rho'], row['margin_px']) == (5, 8)
+    assert (row['roi_mode'], row['rho'], row['margin_px']) == ('support', 5, 8)
     assert row['counts'] == {'tp': 1, 'fp': 0, 'fn': 0, 'tn': 2}
-    assert row['acc_diff_points'] == 0.0
+    assert row['acc_diff_points'] == 0.0 and row['fp_per_frame'] == 0.0
+    # f2's box beyond range is a detection of the full frame (not a false positive within
+    # range); its 15 m vs 19 m depth step is no SDP edge, so the crops never see it.
+    assert hog['baseline']['detections_per_frame'] == pytest.approx(2 / 3, abs=1e-4)
+    assert row['detections_per_frame'] == pytest.approx(1 / 3, abs=1e-4)
     assert len(row['acc_vs_iou']) == len(res['deltas']) == 9
     assert row['speed_ratio'] > 0
-    for name in ('sdp_fig2_time.png', 'sdp_fig3_accuracy.png'):
-        assert (tmp_path / 'out' / name).stat().st_size > 1000
+    for name in ('sdp_fig2_time.png', 'sdp_fig3_accuracy.png', 'sdp_regions.png',
+                 'sdp_overlay_f0.png'):
+        assert (tmp_path / 'out' / name).stat().st_size > 1000, name
+    assert res['overlays'] == [str(tmp_path / 'out' / 'sdp_overlay_f0.png')]
     assert json.loads((tmp_path / 'out' / 'sdp.json').read_text())['frames'] == 3
 
 
@@ -151,31 +169,44 @@ def test_bag_quick_and_detector_sections(bag_dir, capsys) -> None:
                   '--rhos', '1', '5', '--margins', '0', '64'], capsys)
     for key in ('object_recall', 'pixels_kept', 'object_coverage'):
         assert _in01(quick[key]), key
-    assert quick['frames'] == 2 and 'detectors' not in quick
-    assert {(r['rho'], r['margin_px']) for r in quick['regions']} == {
-        (1, 0), (1, 64), (5, 0), (5, 64)}
-    by = {(r['rho'], r['margin_px']): r for r in quick['regions']}
+    assert quick['frames'] == 2 and 'detectors' not in quick and quick['targets'] == 'person'
+    assert {(r['roi_mode'], r['rho'], r['margin_px']) for r in quick['regions']} == {
+        (m, r, g) for m in ('support', 'paper') for r in (1, 5) for g in (0, 64)}
+    assert quick['paper_mode']['roi_mode'] == 'paper' and quick['roi_mode'] == 'support'
+    by = {(r['roi_mode'], r['rho'], r['margin_px']): r for r in quick['regions']}
     # A margin only adds context: more pixels, recall never lower.
-    assert by[(5, 64)]['pixels_kept'] >= by[(5, 0)]['pixels_kept']
-    if by[(5, 0)]['object_recall'] is not None:
-        assert by[(5, 64)]['object_recall'] >= by[(5, 0)]['object_recall']
+    for mode in ('support', 'paper'):
+        assert by[(mode, 5, 64)]['pixels_kept'] >= by[(mode, 5, 0)]['pixels_kept']
+        if by[(mode, 5, 0)]['object_recall'] is not None:
+            assert by[(mode, 5, 64)]['object_recall'] >= by[(mode, 5, 0)]['object_recall']
     res = _run(['sdp', '--bag', str(bag), '--json', '--detectors', 'hog', '--rhos', '5',
-                '--limit', '2', '--repeats', '1'], capsys)
-    assert res['frames'] == 2
+                '--limit', '2', '--repeats', '1', '--roi-modes', 'support', '--context-px',
+                '16'], capsys)
+    assert res['frames'] == 2 and res['context_px'] == 16 and res['aligned'] is True
     assert set(res['detectors']) == {'hog'}
     hog = res['detectors']['hog']
     base = hog['baseline']
     assert base['cumulative_time_s'] > 0 and base['median_time_ms'] > 0
     assert len(base['acc_vs_iou']) == 9 and all(_in01(v) for v in base['acc_vs_iou'])
     (row,) = hog['sdp']
-    assert row['rho'] == 5 and row['margin_px'] == 0
+    assert row['rho'] == 5 and row['margin_px'] == 0 and row['roi_mode'] == 'support'
     for key in ('cumulative_time_s', 'detector_time_s', 'median_time_ms', 'speed_ratio',
                 'acc', 'acc_diff_points', 'acc_vs_iou', 'counts'):
         assert key in row, key
     assert _in01(row['acc']) and _in01(base['acc'])
     assert row['acc_diff_points'] == pytest.approx(100 * (row['acc'] - base['acc']), abs=1e-3)
     assert row['cumulative_time_s'] >= row['detector_time_s']
-    assert res['paper_check'][0]['rho'] == 5
+    (check,) = res['paper_check']
+    assert (check['detector'], check['rho'], check['roi_mode']) == ('hog', 5, 'support')
+    assert check['acc_within_1_point'] == (abs(row['acc_diff_points']) <= 1.0)
+
+
+@pytest.mark.timeout(120)
+def test_desk_bag_targets_its_objects(bag_dir, capsys) -> None:
+    res = _run(['sdp', '--bag', str(bag_dir('bumblebee_desk')), '--json', '--no-detectors',
+                '--limit', '2', '--rhos', '5'], capsys)
+    assert res['targets'] == 'objects' and res['gt_objects'] > 0
+    assert _in01(res['object_recall']) and _in01(res['paper_mode']['pixels_kept'])
 
 
 def test_cli_subprocess_prints_one_json(bag_dir) -> None:
@@ -191,6 +222,9 @@ def test_bad_arguments_rejected(tmp_path) -> None:
     args = argparse.Namespace(rhos=[30], sdp_rho=5, margins=[0], deltas=[0.5], repeats=1)
     with pytest.raises(ValueError):
         eval_sdp.run(args, iter(()))
+    with pytest.raises(ValueError):
+        eval_sdp.mode_config('grow')
+    assert eval_sdp.mode_config('paper', rho=7) == SdpConfig.paper(rho=7)
 
 
 @pytest.mark.skipif(not MOSD.is_dir(), reason='../shared/data/mosd_dev not available')
@@ -201,3 +235,5 @@ def test_mosd_dev_region_statistics(capsys) -> None:
     assert res['frames'] == 10 and res['gt_objects'] > 0
     assert _in01(res['object_recall']) and _in01(res['pixels_kept'])
     assert res['pixels_kept'] > 0  # the table edge against the removed floor is salient
+    # Done-when of issue 10 on the first 10 frames (the full-set numbers: docs/results/sdp.md).
+    assert res['object_recall'] >= 0.99 and res['pixels_kept'] <= 0.70
