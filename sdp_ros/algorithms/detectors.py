@@ -310,13 +310,13 @@ class HogPeopleDetector:
                 if a1 - a0 < ww or b1 - b0 < wh:
                     continue
                 crop = level if full else np.ascontiguousarray(level[b0:b1, a0:a1])
-                pts, ws = self._hog.detect(crop, self.hit_threshold, self.win_stride,
-                                           self.padding)
-                if len(pts) == 0:
+                found, found_w = self._hog.detect(crop, self.hit_threshold, self.win_stride,
+                                                  self.padding)
+                if len(found) == 0:
                     continue
-                pts = np.asarray(pts).reshape(-1, 2)
-                ws = np.asarray(ws, dtype=np.float64).reshape(-1)
-                for (qx, qy), wv in zip(pts.tolist(), ws.tolist(), strict=True):
+                pts = np.asarray(found).reshape(-1, 2).tolist()
+                ws = np.asarray(found_w, dtype=np.float64).reshape(-1).tolist()
+                for (qx, qy), wv in zip(pts, ws, strict=True):
                     if not (a0 == 0 or qx >= sx) or not (b0 == 0 or qy >= sy):
                         continue  # the crop's own border gradients
                     gx, gy = qx + a0, qy + b0

@@ -513,8 +513,8 @@ def _border_bands(z: np.ndarray, unknown: np.ndarray, frac: float) -> np.ndarray
         if n_has >= _BAND_SHARE * n_rows:
             r_h, z_h = run[has], z_end[has]
             f_b = float(np.partition(r_h * z_h, n_has // 2)[n_has // 2])  # f * B / gamma
-            stereo = (np.count_nonzero(np.abs(r_h - f_b / z_h) <= 1.0 + 0.1 * r_h)
-                      >= _BAND_SHARE * n_rows)
+            n_fit = int(np.count_nonzero(np.abs(r_h - f_b / z_h) <= 1.0 + 0.1 * r_h))
+            stereo = n_fit >= _BAND_SHARE * n_rows
         if stereo:
             width = np.where(has, run, 0)
         else:  # a fixed strip of columns unknown in (nearly) every row with data
@@ -889,9 +889,9 @@ def support_bottom(inv_depth: np.ndarray, filtered: np.ndarray, part: Bounds, to
         return r1
     a, b = c0 + int(cols[0]), c0 + int(cols[-1]) + 1
     a0, a1 = max(a - 1, 0), min(b + 1, w)
-    near = inv_depth[lo:r1, a0:a1].max(axis=0)[None, :]
-    near = cv2.dilate(near, _KERNEL_1X3, borderType=cv2.BORDER_REPLICATE)[0, a - a0:b - a0]
-    near += np.float32(tol)
+    nearest = inv_depth[lo:r1, a0:a1].max(axis=0)[None, :]
+    nearest = cv2.dilate(nearest, _KERNEL_1X3, borderType=cv2.BORDER_REPLICATE)
+    near = nearest[0, a - a0:b - a0] + np.float32(tol)
     below = inv_depth[r1:min(r1 + max_rows, h), a:b]
     hit = below > near
     found = hit.any(axis=0)

@@ -40,7 +40,8 @@ Detector experiment (paper Sec. V-A/B; inputs with metric depth; skipped with
     *SDP* (SDP on the depth map, then the detector on the ROIs,
     :func:`sdp_ros.algorithms.detectors.detect_in_rois` with ``--context-px`` +
     ``--context-frac`` x ROI height of image context around each ROI, full-frame-aligned HOG
-    unless ``--no-aligned``, boxes merged by NMS at ``--nms-iou``) are run side by side on every frame, for every configuration:
+    unless ``--no-aligned``, boxes merged by NMS at ``--nms-iou``) are run side by side on every
+    frame, for every configuration:
 
     * time: per frame the median of ``--repeats`` runs (``cv2.setNumThreads(1)``, the
       configurations interleaved within each repeat so load changes hit all of them alike);
@@ -400,7 +401,7 @@ def run(args: argparse.Namespace, frames: Iterable[EvalFrame]) -> dict[str, Any]
             acc.gt += gt.shape[0]
             acc.inside += int(boxes_inside(gt, out).sum())
             acc.coverage.extend(box_coverage(gt, mask).tolist())
-            if key == first and n_frames <= n_overlays:
+            if key == first and n_frames <= n_overlays and out_dir is not None:
                 path = Path(out_dir) / f'sdp_overlay_{_safe(frame.name)}.png'
                 path.parent.mkdir(parents=True, exist_ok=True)
                 cv2.imwrite(str(path), draw_evaluation_overlay(frame.color_bgr, dbg, gt))

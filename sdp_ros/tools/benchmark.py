@@ -110,7 +110,10 @@ def bench_cores(resolutions: list[str], repeats: int) -> dict[str, dict[str, Any
             refs = {}
             for ref, ref_factory in REFERENCE_BENCHES.items():
                 ref_fn = ref_factory(w, h)
-                refs[ref] = time_call(lambda f=ref_fn, fr=frame: f(fr), repeats)['median_ms']
+
+                def ref_call(f: Callable[[Any], Any] = ref_fn, fr: Any = frame) -> Any:
+                    return f(fr)
+                refs[ref] = time_call(ref_call, repeats)['median_ms']
             stats: dict[str, Any] = dict(time_call(call, repeats))
             stats['fps'] = 1e3 / stats['median_ms'] if stats['median_ms'] > 0 else float('inf')
             for ref, med in refs.items():

@@ -261,7 +261,8 @@ def test_group_rectangles_clusters_like_opencv():
 
 def test_hog_scales_follow_opencv_levels():
     s = hog_scales(640, 400, 1.05)
-    assert s[0] == 1.0 and all(b == pytest.approx(a * 1.05) for a, b in zip(s, s[1:]))
+    assert s[0] == 1.0
+    assert all(b == pytest.approx(a * 1.05) for a, b in zip(s, s[1:], strict=False))
     assert round(400 / s[-2]) >= 128 and round(400 / s[-1]) < 128  # last level holds none
     assert hog_scales(640, 400, 1.0) == [1.0]
 

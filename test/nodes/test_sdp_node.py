@@ -399,6 +399,16 @@ def test_sdp_node_on_bumblebee_bag(ros_env, bag_dir) -> None:
           f'{sum(len(r) for r in rois.values())}')
     assert n == len(truth) and len(rois) >= MIN_FRAME_SHARE * n, log[-3000:]
     assert all(len(r) >= 1 for r in rois.values())  # the desk objects are salient
+    # Issue 10 on this bag: the (salient, >= half visible) objects inside one ROI, and the
+    # speckled wall / blind band no longer in them: >= 30 % of the pixels dropped.
+    inside = [any(o.bbox_xywh[0] >= x and o.bbox_xywh[1] >= y
+                  and o.bbox_xywh[0] + o.bbox_xywh[2] <= x + w
+                  and o.bbox_xywh[1] + o.bbox_xywh[3] <= y + h for x, y, w, h in r)
+              for stamp, r in rois.items() for o in truth[stamp].objects
+              if o.salient and o.visible_fraction >= 0.5]
+    kept = [rois_to_mask(r, depth[stamp].shape).mean() / 255 for stamp, r in rois.items()]
+    print(f'sdp_node bumblebee: objects inside {np.mean(inside):.3f}, kept {np.mean(kept):.3f}')
+    assert inside and np.mean(inside) >= 0.99 and np.mean(kept) <= 0.70
     stats = _stats_from_log(log)
     assert stats['processed'] == len(rois) and stats.get('overlay_published', 0) == 0
     assert stats.get('dropped_processing_error', 0) == 0

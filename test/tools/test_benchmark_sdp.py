@@ -1,0 +1,26 @@
+"""``sdp-benchmark`` for the SDP core prints its ratio to a copy of the input frame (issue 15).
+
+No timing is asserted (benchmarks only): the test checks that the copy reference is measured in
+the same run and that every SDP core row reports its ratio to it.
+"""
+from __future__ import annotations
+
+import json
+
+from sdp_ros.tools import benchmark, benchmark_sdp
+
+
+def test_sdp_cores_report_their_ratio_to_a_frame_copy(tmp_path, capsys) -> None:
+    assert benchmark.main(['--no-nodes', '--only', 'sdp_core', 'sdp_core_paper',
+                           '--resolutions', '320x240', '--repeats', '3',
+                           '--out', str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    rows = [ln for ln in out.splitlines() if ln.strip().startswith('sdp_core')]
+    assert len(rows) == 2 and all('x depth_copy' in ln for ln in rows), out
+    report = json.loads((tmp_path / 'benchmark.json').read_text())
+    for name in ('sdp_core', 'sdp_core_paper'):
+        stats = report['cores'][name]['320x240']
+        assert stats['ratio_to_depth_copy'] > 0 and stats['depth_copy_median_ms'] > 0
+        assert stats['ratio_to_depth_copy'] == stats['median_ms'] / stats[
+            'depth_copy_median_ms']
+    assert benchmark_sdp.COPY_NAME in benchmark.REFERENCE_BENCHES
