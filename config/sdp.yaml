@@ -16,15 +16,15 @@ sdp_node:
     nan_policy: hybrid           # unknown depth: hybrid | inpaint | far
     far_hole_size: 32            # hybrid: unknown square side (downscaled px) that is 'far'
                                  #   (paper preset 5; 32 inpaints speckle and textureless
-                                 #   holes: Bumblebee desk 0.97 -> 0.50 of the pixels kept)
+                                 #   holes: Bumblebee desk 0.70 -> 0.50 of the pixels kept)
     border_band_frac: 0.2        # widest left/right blind band (share of the width), 0 = off
     max_depth_m: 20.0            # far limit, m
     min_depth_m: 0.3             # near limit, m
     # Sec. III-B: Eq. 1 patch filter
     patch_size: 5                # patch side, downscaled px
     rho: 5                       # patches with <= rho edge pixels are erased (< patch_size^2)
-    eq1_shifted_grid: true       # not in the paper: also a half-patch-shifted grid
-                                 #   (mosd_clutter_dev recall 0.986 -> 1.000)
+    eq1_shifted_grid: true       # not in the paper: also a half-patch-shifted grid (keeps
+                                 #   straight edges on a patch border; docs/results/sdp.md)
     # Sec. III-C: Eq. 2 ROI, Algorithm 1 subpartitioning
     min_height_px: 128           # detector's minimum height T, full-res px (HOG 64x128)
     min_width_px: 64             # detector's minimum width, full-res px

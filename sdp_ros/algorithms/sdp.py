@@ -30,23 +30,27 @@ recall (object box fully inside one ROI) / share of pixels kept.
 ======================================  =================  =================  ==============
 configuration                           mosd_clutter_dev   mosd_dev           bumblebee_desk
 ======================================  =================  =================  ==============
-paper (:meth:`SdpConfig.paper`)         0.957 / 0.683      0.884 / 0.686      1.000 / 0.965
-defaults (this module)                  1.000 / 0.634      1.000 / 0.614      1.000 / 0.505
+paper (:meth:`SdpConfig.paper`)         0.971 / 0.687      0.911 / 0.694      1.000 / 0.965
+defaults (this module)                  1.000 / 0.647      1.000 / 0.624      1.000 / 0.505
 ======================================  =================  =================  ==============
 
 * *Objects are cut at their base* (paper: most misses): an object standing on a table or floor
   meets it without a depth step, so the partition ends a few pixels above the object's bottom.
-  ``roi_mode='support'`` extends each partition down to the support (:func:`support_bottom`).
+  ``roi_mode='support'`` extends each partition down to the support (:func:`support_bottom`);
+  without it the defaults keep 0.886 of the clutter set's objects.
 * *Straight edges on a patch border are erased* by the literal Eq. 1 grid;
-  ``eq1_shifted_grid=True`` keeps them (clutter recall 0.986 -> 1.000 with everything else at
-  the default).
+  ``eq1_shifted_grid=True`` keeps them (the paper's algorithm: clutter recall 0.971 -> 1.000).
+  With the support extension it changes no recall on the dev sets and costs 1-2 points of
+  pixels; it stays on so that ROIs do not depend on where an object's sides fall on the patch
+  grid.
 * *Blind bands*: stereo and RealSense depth have an invalid band along the left (or right)
-  image border whose width is ``f B / Z``; treated as "far" it becomes a tall spurious ROI.
-  ``border_band_frac`` recognises it and lets it create no edge (:func:`prepare_depth`).
+  image border whose width is ``f B / Z``, Kinect depth an invalid strip; treated as "far" the
+  band becomes a tall spurious ROI. ``border_band_frac`` recognises it and lets it create no
+  edge (:func:`prepare_depth`; without it the clutter set keeps 0.726 of the pixels).
 * *Speckle*: holes in textured or textureless surfaces (stereo matching failures) are inpainted
   unless they are large enough to be a real far region (sky, beyond range, removed
   background): ``far_hole_size=32`` (paper preset: 5). On the Bumblebee desk bag this takes the
-  ROIs from 0.97 of the image to 0.50.
+  ROIs from 0.70 of the image to 0.50 (0.97 with the paper's algorithm).
 
 Design decisions the paper leaves open (all exposed in :class:`SdpConfig`)
 ---------------------------------------------------------------------------
@@ -129,10 +133,14 @@ with it people down to ``min_height_px - 2 * margin_px`` high are kept.
 row i * gamma only, so an object whose first sampled row is i may begin up to gamma - 1 rows
 higher (the bottom and right bounds are exact: the block of the last sampled row is included).
 
-*Speed.* See ``docs/results/benchmark.md`` (``sdp-benchmark`` prints the core's time at
-1280x720 and its ratio to a copy of the input frame, measured in the same run). Float
-temporaries live in per-thread scratch buffers (fresh 0.2 MB arrays would be page-faulted on
-every call).
+*Speed.* ``sdp-benchmark`` prints the core's time and its ratio to one copy of its input
+frame, measured in the same run (``docs/results/sdp.md``, "Speed"): ~0.9 ms at 1280x720 on
+one core of the loaded project machine, about 7-8 copies. The time hardly depends on the image
+size (~0.9 ms at 320x240 too): it is the Python overhead of ~100 numpy / OpenCV calls on a
+320 x 180 map (the border-band test and the push-pull inpainting are the largest parts), not the
+arithmetic. Masked writes go through ``cv2.copyTo`` (several times faster than numpy's masked
+assignment), Eq. 1 through one integral image, and float temporaries live in per-thread scratch
+buffers (fresh 0.2 MB arrays would be page-faulted on every call).
 
 *Non-overlap.* XY-cut parts are disjoint. Each part owns a cell whose borders lie in the
 middle of the cut gaps; the support extension, the sampling pad and the optional ``margin_px``

@@ -603,12 +603,16 @@ def plot_regions(result: dict[str, Any], out_dir: str | Path, dpi: int = 90) -> 
     rows = result['regions']
     fig, ax = plt.subplots(figsize=(4.6, 3.6))
     has_gt = any(r['object_recall'] is not None for r in rows)
-    for mode, margin in dict.fromkeys((r['roi_mode'], r['margin_px']) for r in rows):
+    margins = sorted({r['margin_px'] for r in rows})
+    for mode, margin in sorted(dict.fromkeys((r['roi_mode'], r['margin_px']) for r in rows),
+                               reverse=True):
         sel = sorted((r for r in rows if (r['roi_mode'], r['margin_px']) == (mode, margin)),
                      key=lambda r: r['rho'])
         xs = [r['pixels_kept'] for r in sel]
         ys = [r['object_recall'] for r in sel] if has_gt else [r['rho'] for r in sel]
-        ax.plot(xs, ys, 'o-', label=f'{mode}, margin {margin} px')
+        ax.plot(xs, ys, 'o-' if mode == 'support' else 's--',
+                color=f'C{2 * margins.index(margin) + (mode != "support")}',
+                label=f'{mode}, margin {margin} px')
         for r, x, y in zip(sel, xs, ys, strict=True):
             ax.annotate(f'{r["rho"]}', (x, y), fontsize=6, xytext=(2, 2),
                         textcoords='offset points')
