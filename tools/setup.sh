@@ -1,9 +1,11 @@
 #!/usr/bin/env bash
-# Create or reuse .venv from the pinned requirements, then build sdp_ros with colcon so that
+# Create or reuse .venv from the pinned requirements, build vision_msgs where the ROS install has
+# none (interfaces/README.md), then build sdp_ros with colcon so that
 # install/sdp_ros/lib/sdp_ros/<exe> exists where `ros2 run` looks. Idempotent and quick when
 # nothing changed.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+ROOT="$(pwd)"
 PY="${PYTHON:-python3}"
 if [ ! -x .venv/bin/python ]; then
   echo '[setup] creating .venv'
@@ -21,11 +23,43 @@ if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
   echo "$want" > "$stamp"
 fi
 mkdir -p log
-echo "[setup] colcon build"
 # shellcheck disable=SC1091
 source .venv/bin/activate
-colcon --log-base log build --base-paths . --build-base build --install-base install \
-  --event-handlers console_cohesion- summary- status- terminal_title- desktop_notification- \
-  >log/colcon_build.out 2>&1 || { cat log/colcon_build.out; exit 1; }
+colcon_build() {  # colcon_build <log name> <base path> [colcon args...]
+  local name="$1" base="$2"
+  shift 2
+  # --base-paths names the package folder itself: crawling the checkout would also walk .venv.
+  colcon --log-base log build --base-paths "$base" --build-base build --install-base install \
+    --event-handlers console_cohesion- summary- status- terminal_title- desktop_notification- \
+    "$@" >"log/colcon_$name.out" 2>&1 || { cat "log/colcon_$name.out"; exit 1; }
+}
+
+# vision_msgs: a ROS 2 install has it (ros-$ROS_DISTRO-vision-msgs); the PyPI wheels do not.
+# Check the import without this checkout's own install on the path.
+py_without_ours="$(printf '%s' "${PYTHONPATH:-}" | tr ':' '\n' | grep -v "^$ROOT/install/" \
+  | paste -sd: -)"
+if PYTHONPATH="$py_without_ours" .venv/bin/python -c 'import vision_msgs.msg' 2>/dev/null; then
+  if [ -d install/vision_msgs ]; then
+    echo '[setup] vision_msgs comes from the ROS install: removing the local build'
+    rm -rf install/vision_msgs build/vision_msgs
+  fi
+else
+  vm_stamp=install/vision_msgs/.sdp_sources.sha256
+  vm_want="$( (find interfaces/vision_msgs -type f -print0 | sort -z | xargs -0 sha256sum; \
+    echo "$want") | sha256sum | cut -d' ' -f1)"
+  if [ ! -f "$vm_stamp" ] || [ "$(cat "$vm_stamp")" != "$vm_want" ]; then
+    echo '[setup] building vision_msgs from interfaces/ (no vision_msgs here; ~1-2 min once)'
+    start=$SECONDS
+    # The rosidl CMake code finds its typesupports through the ament index of the venv.
+    AMENT_PREFIX_PATH="$ROOT/.venv${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}" \
+      colcon_build vision_msgs interfaces/vision_msgs \
+      --cmake-args -DBUILD_TESTING=OFF -DCMAKE_BUILD_TYPE=Release
+    echo "$vm_want" > "$vm_stamp"
+    echo "[setup] vision_msgs built in $((SECONDS - start)) s"
+  fi
+fi
+
+echo "[setup] colcon build"
+colcon_build sdp_ros .
 test -x install/sdp_ros/lib/sdp_ros/passthrough_node
 echo '[setup] done: source tools/env.sh to use sdp_ros from this checkout'

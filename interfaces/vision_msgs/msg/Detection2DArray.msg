@@ -1,0 +1,5 @@
+# All detections of one image.
+
+std_msgs/Header header
+
+Detection2D[] detections
