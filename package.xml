@@ -17,6 +17,12 @@
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
+  <!-- Every structured output is a vision_msgs/Detection2DArray. Where no vision_msgs package
+       exists (PyPI wheels), tools/setup.sh builds interfaces/vision_msgs instead. -->
+  <exec_depend>vision_msgs</exec_depend>
+  <!-- launch/*.launch.py -->
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>

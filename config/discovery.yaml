@@ -4,7 +4,9 @@
 #     -r color/image:=/camera/left/image_rect_color -p depth_mode:=disparity \
 #     -r color/camera_info:=/camera/left/camera_info -r disparity:=/camera/disparity
 # depth_mode ('depth' or 'disparity') is chosen per camera on the command line.
-discovery_node:
+# Keyed '/**' (every node name), so that a renamed node (-r __node:=front_discovery) or a
+# namespaced one (-r __ns:=/front) still gets these values.
+/**:
   ros__parameters:
     # pipeline (paper Sec. III)
     method: M4                    # M1 colour | M2 depth | M3 RGB-D | M4 late fusion M1+M2

@@ -6,7 +6,9 @@
 #   ros2 run sdp_ros people_detector --ros-args --params-file config/people_detector.yaml \
 #     -p input_mode:=crops -r rois:=/sdp_node/rois -r crops/image:=/sdp_node/crops/image \
 #     -r crops/camera_info:=/sdp_node/crops/camera_info
-people_detector:
+# Keyed '/**' (every node name), so that a renamed node (-r __node:=front_people) or a
+# namespaced one (-r __ns:=/front) still gets these values.
+/**:
   ros__parameters:
     detector: hog                # hog (HOG + linear SVM) | haar (full-body cascade)
     input_mode: full             # full (subscribe image) | crops (sdp_node's rois + crops)
@@ -31,3 +33,4 @@ people_detector:
     crops_timeout_s: 1.0         # crops mode: drop a frame incomplete for this long, s
     max_pending_frames: 8        # crops mode: incomplete frames buffered at most
     diagnostics_period_s: 1.0    # /diagnostics period, s
+    diagnostics_window_s: 10.0   # /diagnostics reports (and WARNs on drops in) this window, s

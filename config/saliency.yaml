@@ -4,7 +4,9 @@
 #     -r color/image:=/camera/left/image_rect_color -p depth_mode:=disparity \
 #     -r disparity:=/camera/disparity
 # depth_mode ('depth' or 'disparity') is chosen per camera on the command line.
-saliency_node:
+# Keyed '/**' (every node name), so that a renamed node (-r __node:=front_saliency) or a
+# namespaced one (-r __ns:=/front) still gets these values.
+/**:
   ros__parameters:
     # model (PLOS ONE 2017, Eqs. 1-8)
     variant: full                # full | rs_only | bd_only

@@ -5,7 +5,9 @@
 #     -r color/camera_info:=/zed/zed_node/rgb/color/rect/camera_info \
 #     -r depth/image:=/zed/zed_node/depth/depth_registered
 # depth_mode ('depth' or 'disparity') is chosen per camera on the command line.
-sdp_node:
+# Keyed '/**' (every node name), so that a renamed node (-r __node:=front_sdp) or a
+# namespaced one (-r __ns:=/front) still gets these values.
+/**:
   ros__parameters:
     # Sec. III-A: downscale and depth edges
     gamma: 0                     # downscale factor; 0 = auto round(width / 320) (4 at 720p)
@@ -33,3 +35,4 @@ sdp_node:
     exact_sync: false            # pair only identical stamps
     require_same_frame_id: true  # drop pairs whose colour/depth frame_id differ
     diagnostics_period_s: 1.0    # /diagnostics period, s
+    diagnostics_window_s: 10.0   # /diagnostics reports (and WARNs on drops in) this window, s

@@ -36,7 +36,7 @@ colcon_build() {  # colcon_build <log name> <base path> [colcon args...]
 
 # vision_msgs: a ROS 2 install has it (ros-$ROS_DISTRO-vision-msgs); the PyPI wheels do not.
 # Check the import without this checkout's own install on the path.
-py_without_ours="$(printf '%s' "${PYTHONPATH:-}" | tr ':' '\n' | grep -v "^$ROOT/install/" \
+py_without_ours="$(printf '%s' "${PYTHONPATH:-}" | tr ':' '\n' | { grep -v "^$ROOT/install/" || true; } \
   | paste -sd: -)"
 if PYTHONPATH="$py_without_ours" .venv/bin/python -c 'import vision_msgs.msg' 2>/dev/null; then
   if [ -d install/vision_msgs ]; then

@@ -5,23 +5,28 @@ saliency, salient blobs, segmentations M1-M4, candidates, ranking R1-R3) on ever
 colour + depth pair (or colour + stereo_msgs/DisparityImage) and publishes, all with the **colour
 image's header** (never restamped):
 
-``~/candidates`` (sensor_msgs/PointCloud2 table, :mod:`sdp_ros.messages.tables`)
-    One row per candidate, best first, columns :data:`CANDIDATE_COLUMNS`: ``rank`` uint32
-    (1 = best), ``score`` float32 (ranking score, higher = better: R1 saliency x sqrt(area),
-    R2 ``-kappa`` in metres (the lowest finite float32 without measurable 3D convexity), R3
-    SVM object probability),
-    ``x``, ``y``, ``width``, ``height`` uint32 (bounding box of the mask, pixels, x/y
-    top-left, inclusive pixel bounds), ``area_px`` uint32 (mask pixels), ``source`` uint8
-    (segmentation that produced it, :data:`SOURCE_CODES`: 1 = M1 colour, 2 = M2 depth,
-    3 = M3 RGB-D) and ``mask_index`` uint32 (block of ``~/candidate_masks`` holding the mask;
-    equal to ``rank - 1``). **The table is the authority** on the number of candidates N.
+``~/candidates`` (vision_msgs/Detection2DArray, conventions of :mod:`sdp_ros.messages.detections`)
+    One detection per candidate, best first: ``id = str(rank)`` (1 = best; the candidate's
+    value in ``~/labels``), ``results[0].hypothesis.class_id`` = the segmentation that produced
+    it (``'M1'`` colour, ``'M2'`` depth, ``'M3'`` RGB-D; discovery is class-agnostic),
+    ``score`` = the ranking score (higher = better: R1 saliency x sqrt(area), R2 ``-kappa`` in
+    metres (the lowest finite float32 without measurable 3D convexity), R3 SVM object
+    probability), ``bbox`` = the mask's bounding box (integer pixels: top-left ``(x, y)``, size
+    ``w x h``, ``center = (x + w/2, y + h/2)``). Published last of the frame's outputs; **the
+    authority on the number of candidates N**.
+``~/labels`` (sensor_msgs/Image ``mono16``, full resolution)
+    Label image (:mod:`sdp_ros.messages.label_images`): pixel = ``id`` (rank) of the
+    best-ranked candidate whose mask covers it, 0 where none does; ``labels == rank`` is the
+    exact mask of every candidate no better candidate overlaps. Viewable in rviz / rqt (16-bit
+    grey).
 ``~/candidate_masks`` (sensor_msgs/Image ``mono8``, built only while subscribed)
-    The N masks, lossless, stacked vertically in rank order: an ``(N * H) x W`` image whose
-    rows ``[i * H, (i + 1) * H)`` are the mask of table row ``mask_index == i`` (255 inside,
-    0 outside); ``H = height / N``. With N = 0 it is still published (so every frame has one
-    message per topic) with ``height = 0``, ``width = W``, empty ``data``: decode it with
-    :func:`decode_candidate_masks`, not with a generic converter. Bandwidth is
-    ``N * H * W`` bytes per frame (20 VGA masks: 6.1 MB), hence "only while subscribed".
+    Every candidate's own mask, also where better candidates overlap it: the masks cropped to
+    their boxes, stacked top to bottom in rank order, left-aligned, 255 inside (the *mask
+    atlas* of :mod:`sdp_ros.messages.label_images`; ``sum(h)`` rows x ``max(w)`` columns, a
+    ``height = 0`` image when N = 0). Decode with
+    :func:`sdp_ros.messages.label_images.decode_mask_atlas` (or by the rule: rows
+    ``[o_k, o_k + h_k)``, columns ``[0, w_k)`` of detection k, ``o_k`` = sum of the heights
+    before it).
 ``~/saliency`` (sensor_msgs/Image ``mono8``)
     VOCUS2 saliency map ``round(255 * sal)``, ``sal`` in [0, 1].
 ``~/debug/overlay`` (sensor_msgs/Image ``bgr8``, built only while subscribed)
@@ -47,7 +52,8 @@ from typing import Any
 
 import cv2
 import numpy as np
-from sensor_msgs.msg import Image, PointCloud2
+from sensor_msgs.msg import Image
+from vision_msgs.msg import Detection2DArray
 
 from sdp_ros.algorithms.discovery import (
     METHODS,
@@ -59,14 +65,14 @@ from sdp_ros.algorithms.discovery import (
 from sdp_ros.algorithms.discovery_ranking import SvmModel, resolve_svm_model_path
 from sdp_ros.algorithms.segmentation3d import SurfaceClusterConfig
 from sdp_ros.algorithms.vocus2 import Vocus2Config
-from sdp_ros.messages import image_io, tables
+from sdp_ros.messages import detections, image_io, label_images
 from sdp_ros.nodes.rgbd_base import ParamSpec, RgbdFrame, RgbdNodeBase, run_node
 
 _D = DiscoveryConfig()
 _V = Vocus2Config.cluttered_indoor()
 _S = SurfaceClusterConfig()
 
-#: Node default number of candidates (DiscoveryConfig: 50; see ``~/candidate_masks`` size).
+#: Node default number of candidates (DiscoveryConfig: 50).
 DEFAULT_TOP_N = 20
 
 #: Model parameters (names, defaults, ranges, units).
@@ -118,15 +124,6 @@ PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('overlay_max_candidates', 10, 'candidates drawn on ~/debug/overlay', 0, 1000),
 )
 
-#: Columns of the ``~/candidates`` table, in order, with their dtypes.
-CANDIDATE_COLUMNS: tuple[tuple[str, Any], ...] = (
-    ('rank', np.uint32), ('score', np.float32), ('x', np.uint32), ('y', np.uint32),
-    ('width', np.uint32), ('height', np.uint32), ('area_px', np.uint32),
-    ('source', np.uint8), ('mask_index', np.uint32),
-)
-
-#: ``source`` column values.
-SOURCE_CODES: dict[str, int] = {'M1': 1, 'M2': 2, 'M3': 3}
 
 #: Overlay contour colours (BGR) per source.
 _SOURCE_BGR = {'M1': (0, 165, 255), 'M2': (255, 255, 0), 'M3': (255, 0, 255)}
@@ -184,67 +181,20 @@ def fallback_intrinsics(width: int, height: int,
     return (f, f, (width - 1) / 2.0, (height - 1) / 2.0)
 
 
-def candidate_columns(cands: list[Candidate]) -> dict[str, np.ndarray]:
-    """Columns of the ``~/candidates`` table (see :data:`CANDIDATE_COLUMNS`)."""
-    values: dict[str, list[Any]] = {
-        'rank': [c.rank for c in cands],
-        'score': [c.score for c in cands],
-        'x': [c.bbox_xywh[0] for c in cands],
-        'y': [c.bbox_xywh[1] for c in cands],
-        'width': [c.bbox_xywh[2] for c in cands],
-        'height': [c.bbox_xywh[3] for c in cands],
-        'area_px': [int(np.count_nonzero(c.mask)) for c in cands],
-        'source': [SOURCE_CODES.get(c.source, 0) for c in cands],
-        'mask_index': list(range(len(cands))),
-    }
-    return {name: np.asarray(values[name], dtype) for name, dtype in CANDIDATE_COLUMNS}
+def candidate_detections(header: Any, cands: list[Candidate]) -> Detection2DArray:
+    """The ``~/candidates`` message: rank order, ``id = str(rank)``, class = source."""
+    return detections.detection_array(header, [
+        detections.Item(c.bbox_xywh, c.source, float(c.score), str(c.rank)) for c in cands])
 
 
-def stack_masks(cands: list[Candidate], shape: tuple[int, int]) -> np.ndarray:
-    """``(N * H, W) uint8`` image of the masks in list order, 255 inside (N may be 0)."""
-    h, w = shape
-    out = np.zeros((len(cands) * h, w), np.uint8)
-    for i, c in enumerate(cands):
-        out[i * h:(i + 1) * h][np.asarray(c.mask, dtype=bool)] = 255
-    return out
+def candidate_labels(cands: list[Candidate], shape: tuple[int, int]) -> np.ndarray:
+    """The ``~/labels`` image: ``(H, W) uint16``, best-ranked covering candidate's rank."""
+    return label_images.label_image([c.mask for c in cands], [c.rank for c in cands], shape)
 
 
-def masks_to_image(stacked: np.ndarray, width: int, header: Any) -> Image:
-    """mono8 Image of a stacked mask array; a ``height = 0`` image when there are none."""
-    if stacked.shape[0] == 0:
-        return Image(header=image_io.copy_header(header), height=0, width=int(width),
-                     encoding='mono8', is_bigendian=0, step=int(width), data=b'')
-    return image_io.mono8_to_image(stacked, header)
-
-
-def decode_candidate_masks(table: PointCloud2, masks: Image) -> list[tuple[int, float,
-                                                                         np.ndarray]]:
-    """Consumer side: ``[(rank, score, mask (H, W) bool), ...]`` in table order.
-
-    ``table`` and ``masks`` must be the ``~/candidates`` and ``~/candidate_masks`` messages of
-    the same frame (same ``header.stamp``). Raises ``ValueError`` if they do not fit together.
-    """
-    cols = tables.decode_table(table)
-    n = len(cols['rank'])
-    if masks.header.stamp != table.header.stamp:
-        raise ValueError('candidate table and masks are from different frames')
-    if n == 0:
-        if int(masks.height) != 0:
-            raise ValueError(f'table has no rows but the mask image has height {masks.height}')
-        return []
-    if masks.encoding != 'mono8' or int(masks.height) % n:
-        raise ValueError(f'mask image {masks.encoding} {masks.width}x{masks.height} does not '
-                         f'hold {n} stacked masks')
-    stacked = image_io.image_to_array(masks)
-    h = stacked.shape[0] // n
-    out = []
-    for i in range(n):
-        k = int(cols['mask_index'][i])
-        if not 0 <= k < n:
-            raise ValueError(f'mask_index {k} out of range for {n} masks')
-        out.append((int(cols['rank'][i]), float(cols['score'][i]),
-                    stacked[k * h:(k + 1) * h] > 127))
-    return out
+def candidate_atlas(cands: list[Candidate]) -> np.ndarray:
+    """The ``~/candidate_masks`` atlas: masks cropped to their boxes, in rank order."""
+    return label_images.mask_atlas([c.mask for c in cands], [c.bbox_xywh for c in cands])
 
 
 def _label_anchor(mask: np.ndarray, bbox: tuple[int, int, int, int]) -> tuple[int, int]:
@@ -307,9 +257,10 @@ class DiscoveryNode(RgbdNodeBase):
 
     PARAMS = PARAMS
 
-    def __init__(self) -> None:
-        super().__init__('discovery_node')
-        self._pub_candidates = self.output_publisher(PointCloud2, '~/candidates')
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__('discovery_node', **kwargs)
+        self._pub_candidates = self.output_publisher(Detection2DArray, '~/candidates')
+        self._pub_labels = self.output_publisher(Image, '~/labels')
         self._pub_masks = self.output_publisher(Image, '~/candidate_masks')
         self._pub_saliency = self.output_publisher(Image, '~/saliency')
         self._pub_overlay = self.output_publisher(Image, '~/debug/overlay')
@@ -334,8 +285,10 @@ class DiscoveryNode(RgbdNodeBase):
         res = discover_objects(frame.color_bgr, frame.depth_m, self._intrinsics(frame), cfg)
         h, w = frame.color_bgr.shape[:2]
         cands = res.candidates
+        self._pub_labels.publish(
+            image_io.mono16_to_image(candidate_labels(cands, (h, w)), header))
         if self.wanted(self._pub_masks):
-            self._pub_masks.publish(masks_to_image(stack_masks(cands, (h, w)), w, header))
+            self._pub_masks.publish(label_images.atlas_to_image(candidate_atlas(cands), header))
             self.stats['masks_published'] += 1
         sal = np.clip(res.saliency, 0.0, 1.0)
         self._pub_saliency.publish(
@@ -345,15 +298,9 @@ class DiscoveryNode(RgbdNodeBase):
                 draw_overlay(frame.color_bgr, cands,
                              int(self._values['overlay_max_candidates'])), header))
             self.stats['overlay_published'] += 1
-        # the table last: when it arrives, the frame's other outputs have been sent
-        self._pub_candidates.publish(tables.encode_table(header, candidate_columns(cands)))
+        # the detections last: when they arrive, the frame's other outputs have been sent
+        self._pub_candidates.publish(candidate_detections(header, cands))
         self.stats['candidates_total'] += len(cands)
-
-    def destroy_node(self) -> None:
-        logger = self.get_logger()
-        super().destroy_node()  # stops the worker first, so the counts are final
-        stats = ' '.join(f'{k}={v}' for k, v in sorted(self.stats.items()))
-        logger.info(f'discovery_node stats: {stats}')
 
 
 def main(args: list[str] | None = None) -> None:

@@ -3,15 +3,18 @@
 :class:`ParamNode` declares its parameters from :attr:`ParamNode.COMMON` + :attr:`ParamNode.PARAMS`
 (lists of :class:`ParamSpec`, with descriptors and ranges), checks them at start-up and on every
 runtime update (a :meth:`ParamNode.make_config` ``ValueError`` rejects the update with its message
-as the reason), counts drops by reason in :attr:`ParamNode.stats` with throttled warnings and
-publishes a ``/diagnostics`` status every ``diagnostics_period_s``.
+as the reason), counts drops by reason in :attr:`ParamNode.stats` with throttled warnings,
+publishes a ``/diagnostics`` status every ``diagnostics_period_s`` over a sliding window of
+``diagnostics_window_s`` (:class:`SlidingWindow`: a drop makes the status WARN for one window,
+not forever; latency percentiles of the samples in the window), logs its resolved input and
+output topics at start-up (:meth:`ParamNode.log_topics`) and its statistics on shutdown.
 
 :class:`sdp_ros.nodes.rgbd_base.RgbdNodeBase` (the RGB-D nodes) and
 :class:`sdp_ros.nodes.people_detector.PeopleDetectorNode` (colour or crops only) build on it.
 """
 from __future__ import annotations
 
-from collections import Counter
+from collections import Counter, deque
 from collections.abc import Sequence
 from dataclasses import dataclass
 import re
@@ -96,7 +99,56 @@ class ParamSpec:
 DIAGNOSTICS_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('diagnostics_period_s', 1.0, 'period of the /diagnostics status, s', 0.1, 60.0,
               read_only=True),
+    ParamSpec('diagnostics_window_s', 10.0, 'the /diagnostics status reports the drops, rates '
+              'and latencies of the last this many seconds (a drop makes it WARN for this '
+              'long), s', 0.1, 3600.0),
 )
+
+#: Topics every node has, left out of the start-up topic log.
+_HOUSEKEEPING_TOPICS = ('/diagnostics', '/parameter_events', '/rosout')
+
+
+class SlidingWindow:
+    """Time-stamped samples of the last ``window_s`` seconds (at most ``max_samples``).
+
+    Thread-safe enough for one writer and one reader (deque appends / pops are atomic).
+    """
+
+    def __init__(self, window_s: float, max_samples: int = 1000) -> None:
+        self.window_s = float(window_s)
+        self._samples: deque[tuple[float, float]] = deque(maxlen=max_samples)
+
+    def add(self, value: float, now: float | None = None) -> None:
+        self._samples.append((time.monotonic() if now is None else now, float(value)))
+
+    def samples(self, now: float | None = None) -> list[tuple[float, float]]:
+        """``(time, value)`` of the samples not older than ``now - window_s``, oldest first."""
+        cutoff = (time.monotonic() if now is None else now) - self.window_s
+        while self._samples and self._samples[0][0] < cutoff:
+            self._samples.popleft()
+        return [(t, v) for t, v in list(self._samples) if t >= cutoff]
+
+    def values(self, now: float | None = None) -> np.ndarray:
+        """The sample values of the window, oldest first."""
+        return np.array([v for _, v in self.samples(now)], dtype=np.float64)
+
+    def percentiles(self, qs: Sequence[float], now: float | None = None) -> list[float]:
+        """Percentiles ``qs`` (0..100) of the window, linear interpolation; NaN if empty.
+
+        One sorted sample set and one rule for every q, so they are ordered (median <= p90).
+        """
+        v = self.values(now)
+        if v.size == 0:
+            return [float('nan')] * len(qs)
+        return [float(p) for p in np.percentile(v, list(qs))]
+
+
+def window_stats(window: SlidingWindow, prefix: str, now: float | None = None
+                 ) -> dict[str, str]:
+    """``{prefix}_median_ms``, ``{prefix}_p90_ms`` and ``{prefix}_samples`` of a window."""
+    median, p90 = window.percentiles((50.0, 90.0), now)
+    return {f'{prefix}_median_ms': f'{median:.2f}', f'{prefix}_p90_ms': f'{p90:.2f}',
+            f'{prefix}_samples': str(window.values(now).size)}
 
 
 class ParamNode(Node):
@@ -114,7 +166,7 @@ class ParamNode(Node):
     #: Name suffix of the node's DiagnosticStatus (``'<node>: <DIAGNOSTIC_NAME>'``).
     DIAGNOSTIC_NAME = 'processing'
     #: Status message when something was dropped (``{drops}`` = the count).
-    DIAGNOSTIC_DROPS_MESSAGE = '{drops} frames dropped'
+    DIAGNOSTIC_DROPS_MESSAGE = '{drops} frames dropped in the last {window} s'
 
     def __init__(self, node_name: str, **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
@@ -130,11 +182,17 @@ class ParamNode(Node):
         self._values = values
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
+        self._started = time.monotonic()
         self.stats: Counter[str] = Counter()
         self._warner = ThrottledWarner(period_s=5.0)
         self._drop_kinds: set[str] = set()
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self._diag_last = (time.monotonic(), 0)
+        window_s = float(values['diagnostics_window_s'])
+        #: Per-frame latency (ms) samples of the diagnostics window (subclasses add to it).
+        self.latency = SlidingWindow(window_s)
+        self._rate_counts: dict[str, SlidingWindow] = {}
+        # (time, total drops) at every diagnostics tick: drops in the window = newest - oldest
+        self._drop_history: deque[tuple[float, int]] = deque()
         self.create_timer(float(values['diagnostics_period_s']), self._publish_diagnostics)
 
     @property
@@ -191,36 +249,109 @@ class ParamNode(Node):
             return SetParametersResult(successful=False, reason=str(exc))
         self._values = candidate
         self.config = config  # taken by the next frame
+        window_s = float(candidate['diagnostics_window_s'])
+        for window in (self.latency, *self._rate_counts.values()):
+            window.window_s = window_s
         self.on_config_changed(candidate)
         return SetParametersResult(successful=True)
 
+    # ----------------------------------------------------------------- topics, shutdown
+    def topic_names(self) -> tuple[list[str], list[str]]:
+        """Resolved names of the node's subscriptions and publishers (sorted, without
+        ``/diagnostics``, ``/parameter_events`` and ``/rosout``)."""
+        subs = sorted({s.topic_name for s in self.subscriptions} - set(_HOUSEKEEPING_TOPICS))
+        pubs = sorted({p.topic_name for p in self.publishers} - set(_HOUSEKEEPING_TOPICS))
+        return subs, pubs
+
+    def log_topics(self) -> None:
+        """Log the resolved input and output topics (after remapping and namespacing)."""
+        subs, pubs = self.topic_names()
+        self.get_logger().info(f'inputs: {", ".join(subs) or "none"}; '
+                               f'outputs: {", ".join(pubs) or "none"}')
+
+    def shutdown_stats(self) -> str:
+        """``key=value ...`` of the node's counters, logged on shutdown."""
+        counts = {k: v for k, v in self.diagnostic_counts().items() if not k.startswith('_')}
+        return ' '.join(f'{k}={v}' for k, v in sorted(counts.items()))
+
+    def destroy_node(self) -> None:
+        """Log ``<node> stats: key=value ...`` (subclasses stop their workers first)."""
+        logger, name = self.get_logger(), self.get_name()
+        stats = self.shutdown_stats()
+        super().destroy_node()
+        logger.info(f'{name} stats: {stats}')
+
     # ----------------------------------------------------------------- diagnostics
-    def input_rate_hz(self, stat: str) -> float:
-        """Rate of ``stats[stat]`` since the previous call, per second."""
-        now = time.monotonic()
-        t_last, n_last = self._diag_last
-        n = self.stats[stat]
-        self._diag_last = (now, n)
-        return (n - n_last) / max(now - t_last, 1e-9)
+    def input_rate_hz(self, stat: str, now: float | None = None) -> float:
+        """Rate of ``stats[stat]`` over the diagnostics window, per second.
+
+        The count is sampled at every call (diagnostics tick); the rate is the increase between
+        the oldest and the newest sample of the window divided by their time difference.
+        """
+        now = time.monotonic() if now is None else now
+        window = self._rate_counts.get(stat)
+        if window is None:  # counting began with the node
+            window = self._rate_counts[stat] = SlidingWindow(self.latency.window_s, 100000)
+            window.add(0, self._started)
+        window.add(self.stats[stat], now)
+        samples = window.samples(now)
+        if len(samples) < 2:
+            return 0.0
+        (t0, n0), (t1, n1) = samples[0], samples[-1]
+        return (n1 - n0) / max(t1 - t0, 1e-9)
+
+    def diagnostic_counts(self) -> dict[str, int]:
+        """Cumulative counters reported in ``/diagnostics`` and on shutdown (default: stats)."""
+        return dict(self.stats)
 
     def diagnostic_values(self) -> dict[str, str]:
-        """Key/values of the node's DiagnosticStatus (default: the stats counters)."""
-        return {key: str(self.stats[key]) for key in sorted(self.stats)}
+        """Key/values of the node's DiagnosticStatus besides the counters (default: none)."""
+        return {}
 
-    def diagnostic_drops(self, values: dict[str, str]) -> int:
-        """Frames dropped according to ``values`` (any non-zero count makes the status WARN)."""
-        return sum(int(v) for k, v in values.items() if k.startswith('dropped'))
+    def diagnostic_drops(self, counts: dict[str, int]) -> int:
+        """Frames dropped so far according to the cumulative ``counts``."""
+        return sum(int(v) for k, v in counts.items() if k.startswith('dropped'))
 
-    def _publish_diagnostics(self) -> None:
+    def drops_in_window(self, total: int, now: float | None = None) -> int:
+        """Drops in the last ``diagnostics_window_s``, given the cumulative ``total`` now.
+
+        The first call counts everything dropped since start-up (the window began then).
+        """
+        now = time.monotonic() if now is None else now
+        history = self._drop_history
+        if not history:  # counting began with the node
+            history.append((self._started, 0))
+        history.append((now, int(total)))
+        cutoff = now - self.latency.window_s
+        while len(history) > 1 and history[1][0] <= cutoff:
+            history.popleft()
+        return int(total) - history[0][1]
+
+    def diagnostic_status(self, now: float | None = None) -> DiagnosticStatus:
+        """The node's status: OK, or WARN while frames were dropped within the window.
+
+        Values: :meth:`diagnostic_values`, ``window_s``, ``dropped_in_window`` and the
+        cumulative counters of :meth:`diagnostic_counts`.
+        """
         values = self.diagnostic_values()
-        drops = self.diagnostic_drops(values)
-        level = DiagnosticStatus.OK if drops == 0 else DiagnosticStatus.WARN
-        status = DiagnosticStatus(
+        counts = self.diagnostic_counts()
+        recent = self.drops_in_window(self.diagnostic_drops(counts), now)
+        values['window_s'] = f'{self.latency.window_s:g}'
+        values['dropped_in_window'] = str(recent)
+        for key in sorted(counts):
+            if not key.startswith('_'):
+                values[key] = str(counts[key])
+        level = DiagnosticStatus.OK if recent == 0 else DiagnosticStatus.WARN
+        return DiagnosticStatus(
             level=level, name=f'{self.get_name()}: {self.DIAGNOSTIC_NAME}',
             message=('ok' if level == DiagnosticStatus.OK
-                     else self.DIAGNOSTIC_DROPS_MESSAGE.format(drops=drops)),
+                     else self.DIAGNOSTIC_DROPS_MESSAGE.format(
+                         drops=recent, window=f'{self.latency.window_s:g}')),
             hardware_id=self.get_fully_qualified_name(),
             values=[KeyValue(key=k, value=v) for k, v in values.items()])
+
+    def _publish_diagnostics(self) -> None:
+        status = self.diagnostic_status()
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = self.get_clock().now().to_msg()
         self._diag_pub.publish(msg)

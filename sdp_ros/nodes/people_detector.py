@@ -9,39 +9,50 @@ Input modes (parameter ``input_mode``, read-only):
 ``'full'``
     subscribes ``image`` (sensor_msgs/Image, sensor-data QoS) and runs the detector on the
     whole frame.
+``'rois'``
+    subscribes ``image`` (the full colour image, sensor-data QoS) and ``rois``
+    (vision_msgs/Detection2DArray, reliable: sdp_node's ``~/rois`` or any other producer of
+    regions), pairs them by identical header stamp (sdp_node copies the image's header) and
+    runs the detector on each region's box (integer pixels, clipped to the image) with
+    :func:`sdp_ros.algorithms.detectors.detect_in_rois`. The pattern any third-party detector
+    can use behind SDP: one image message per frame, no crop reassembly. An image or ROI list
+    without its partner within ``queue_size``-deep sync queues is dropped (counted as
+    ``sync_dropped_*``).
 ``'crops'``
-    subscribes sdp_node's outputs (reliable QoS, as published): ``rois`` (the ROI table,
-    sensor_msgs/PointCloud2 with uint32 columns ``index, count, x_offset, y_offset, width,
-    height``, published even with zero rows), ``crops/image`` (one bgr8 crop per ROI) and
-    ``crops/camera_info`` (the full camera's CameraInfo whose ``roi`` is the crop, image_proc
-    crop convention). Messages are grouped by header stamp; a frame is *complete* when its
-    table has arrived and N (= table rows) crop images and camera infos with that stamp have,
-    whose ``roi`` values match the table rows. Incomplete frames are dropped (counted in
-    ``/diagnostics`` as ``dropped_incomplete_timeout`` / ``_superseded`` / ``_overflow`` and
-    ``dropped_mismatch``; throttled warning) after ``crops_timeout_s``, when a newer frame with
-    at least one crop completes (each topic delivers in order, so the older frame's missing
-    crops are lost), or when more than ``max_pending_frames`` are pending. Each complete frame's
-    crops are pasted at their roi offsets into a black canvas of the full camera size and the
-    detector runs on each ROI of it with :func:`sdp_ros.algorithms.detectors.detect_in_rois` (so
-    the result is exactly that of ``detect_in_rois`` on the original frame for ROIs at least the
-    detector's window); boxes are mapped to full-resolution pixels and merged across crops by
-    NMS.
+    subscribes sdp_node's outputs (reliable QoS, as published): ``rois``
+    (vision_msgs/Detection2DArray, one detection per crop, published even when empty),
+    ``crops/image`` (one bgr8 crop per ROI) and ``crops/camera_info`` (the full camera's
+    CameraInfo whose ``roi`` is the crop, image_proc crop convention). Messages are grouped by
+    header stamp; a frame is *complete* when its ROI list has arrived and N (= detections) crop
+    images and camera infos with that stamp have, whose ``roi`` values match the boxes.
+    Incomplete frames are dropped (counted in ``/diagnostics`` as
+    ``dropped_incomplete_timeout`` / ``_superseded`` / ``_overflow`` and ``dropped_mismatch``;
+    throttled warning) after ``crops_timeout_s``, when a newer frame with at least one crop
+    completes (each topic delivers in order, so the older frame's missing crops are lost), or
+    when more than ``max_pending_frames`` are pending. Each complete frame's crops are pasted
+    at their roi offsets into a black canvas of the full camera size and the detector runs on
+    each ROI of it with :func:`sdp_ros.algorithms.detectors.detect_in_rois` (so the result is
+    exactly that of ``detect_in_rois`` on the original frame for ROIs at least the detector's
+    window); boxes are mapped to full-resolution pixels and merged across crops by NMS.
 
-Every frame: scores below ``min_score`` are dropped, NMS at ``nms_iou`` (both modes), boxes
+Every frame: scores below ``min_score`` are dropped, NMS at ``nms_iou`` (all modes), boxes
 converted to person boxes (``box_mode = 'person'``: the person inside the detector window,
 :data:`sdp_ros.algorithms.detectors.PERSON_IN_WINDOW`; ``'window'``: raw detector windows).
 
 Published topics:
 
-``~/detections`` (sensor_msgs/PointCloud2 table, :mod:`sdp_ros.messages.tables`; header copied from
-the frame: the colour image in ``full`` mode, the ROI table in ``crops`` mode)
-    one row per detection, by decreasing score: ``x``, ``y``, ``width``, ``height`` (int32,
-    full-resolution pixels, top-left corner), ``score`` (float32, the detector's confidence:
-    HOG SVM margin, Haar final-stage weight), ``detector`` (uint8: 0 = hog, 1 = haar).
-    Published for every processed frame, with zero rows when nothing is detected.
+``~/detections`` (vision_msgs/Detection2DArray, conventions of :mod:`sdp_ros.messages.detections`;
+header copied from the frame: the colour image in ``full`` and ``rois`` mode, the ROI list --
+i.e. the colour image -- in ``crops`` mode)
+    one detection per person, by decreasing score: ``id = str(k)`` (k = 0, 1, ...),
+    ``results[0].hypothesis.class_id = 'person'``, ``score`` = the detector's confidence (HOG
+    SVM margin, Haar final-stage weight: not a probability; the detector is the node's
+    ``detector`` parameter), ``bbox`` in full-resolution pixels (integer top-left ``(x, y)``
+    and size ``w x h``: ``center = (x + w/2, y + h/2)``). Published for every processed frame,
+    empty when nobody is detected.
 ``~/debug/overlay`` (sensor_msgs/Image bgr8, only built when subscribed)
-    the boxes drawn on the frame (``full``) or on the crops pasted onto a black canvas of the
-    full image size (``crops``; ROI outlines in grey).
+    the boxes drawn on the frame (``full``, ``rois``; ROI outlines in grey) or on the crops
+    pasted onto a black canvas of the full image size (``crops``).
 ``/diagnostics``
     input rate, processing time, frames processed and drops by reason.
 
@@ -59,25 +70,33 @@ from typing import Any
 import cv2
 import numpy as np
 from rclpy.qos import QoSProfile, qos_profile_sensor_data
-from sensor_msgs.msg import CameraInfo, Image, PointCloud2
+from sensor_msgs.msg import CameraInfo, Image
 from std_msgs.msg import Header
+from vision_msgs.msg import Detection2DArray
 
 from sdp_ros.algorithms.detectors import (
-    DETECTOR_IDS,
     Detector,
     detect_in_rois,
     make_detector,
     to_person_boxes,
 )
-from sdp_ros.messages import image_io, tables
-from sdp_ros.nodes.param_node import DIAGNOSTICS_PARAMS, ParamNode, ParamSpec
+from sdp_ros.messages import detections, image_io
+from sdp_ros.messages.sync import ApproximateTimeSynchronizer
+from sdp_ros.nodes.param_node import (
+    DIAGNOSTICS_PARAMS,
+    ParamNode,
+    ParamSpec,
+    SlidingWindow,
+    window_stats,
+)
 from sdp_ros.nodes.rgbd_base import run_node, stamp_ns
 
 PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('detector', 'hog', "detector: 'hog' (OpenCV HOG + linear SVM) or 'haar' "
               '(OpenCV full-body cascade)', choices=('hog', 'haar')),
-    ParamSpec('input_mode', 'full', "'full' (subscribe image) or 'crops' (subscribe sdp_node's "
-              'rois, crops/image, crops/camera_info)', choices=('full', 'crops'),
+    ParamSpec('input_mode', 'full', "'full' (subscribe image), 'rois' (image + a "
+              "Detection2DArray of regions on rois, paired by stamp) or 'crops' (sdp_node's "
+              'rois, crops/image, crops/camera_info)', choices=('full', 'rois', 'crops'),
               read_only=True),
     ParamSpec('hog_win_stride_px', 8, 'HOG sliding-window step, px (multiple of 8)', 8, 64),
     ParamSpec('hog_padding_px', 8, 'HOG detectMultiScale padding, px', 0, 64),
@@ -105,7 +124,12 @@ PARAMS: tuple[ParamSpec, ...] = (
 #: Every parameter's default (:data:`PARAMS` + ``diagnostics_period_s`` from ParamNode).
 DEFAULTS: dict[str, Any] = {s.name: s.default for s in (*PARAMS, *DIAGNOSTICS_PARAMS)}
 
-_ROI_COLUMNS = ('x_offset', 'y_offset', 'width', 'height')
+#: ``results[0].hypothesis.class_id`` of every ``~/detections`` detection.
+PERSON_CLASS_ID = 'person'
+
+#: ``rois`` mode: images / ROI lists kept per stream while waiting for the partner's stamp
+#: (1 s of a 30 Hz camera: the ROIs of a frame arrive after the producer's latency).
+ROIS_SYNC_QUEUE = 30
 
 
 def build_detector(values: dict[str, Any]) -> Detector:
@@ -173,15 +197,28 @@ def detect_frame(cfg: DetectorConfig, bgr: np.ndarray,
     return to_person_boxes(boxes, cfg.name, cfg.box_mode), scores
 
 
-def detections_table(header: Header, boxes: np.ndarray, scores: np.ndarray,
-                     detector: str) -> PointCloud2:
-    """The ``~/detections`` table (columns in the module docstring)."""
+def person_detections(header: Header, boxes: np.ndarray,
+                      scores: np.ndarray) -> Detection2DArray:
+    """The ``~/detections`` message: class ``'person'``, ``id = str(k)`` (module docstring)."""
     b = np.asarray(boxes, dtype=np.int64).reshape(-1, 4)
-    return tables.encode_table(header, {
-        'x': b[:, 0].astype(np.int32), 'y': b[:, 1].astype(np.int32),
-        'width': b[:, 2].astype(np.int32), 'height': b[:, 3].astype(np.int32),
-        'score': np.asarray(scores, dtype=np.float32).reshape(-1),
-        'detector': np.full(b.shape[0], DETECTOR_IDS[detector], dtype=np.uint8)})
+    sc = np.asarray(scores, dtype=np.float64).reshape(-1)
+    return detections.detection_array(header, [
+        detections.Item(tuple(int(v) for v in box), PERSON_CLASS_ID, float(score), str(k))
+        for k, (box, score) in enumerate(zip(b, sc, strict=True))])
+
+
+def roi_boxes(msg: Detection2DArray, width: int, height: int
+              ) -> list[tuple[int, int, int, int]]:
+    """Integer ``(x, y, w, h)`` boxes of a ROI list, clipped to a ``width x height`` image
+    (empty boxes left out)."""
+    out = []
+    for det in msg.detections:
+        x, y, w, h = detections.int_box(detections.box_xywh(det))
+        x0, y0 = max(x, 0), max(y, 0)
+        x1, y1 = min(x + w, width), min(y + h, height)
+        if x1 > x0 and y1 > y0:
+            out.append((x0, y0, x1 - x0, y1 - y0))
+    return out
 
 
 def draw_overlay(bgr: np.ndarray, boxes: np.ndarray, scores: np.ndarray,
@@ -231,7 +268,7 @@ def _info_roi(info: CameraInfo) -> tuple[int, int, int, int]:
 
 
 class CropAssembler:
-    """Groups sdp_node's ROI table, crop images and crop camera infos into frames by stamp.
+    """Groups sdp_node's ROI list, crop images and crop camera infos into frames by stamp.
 
     Parameters
     ----------
@@ -248,7 +285,7 @@ class CropAssembler:
     stats : Counter
         ``complete``, ``dropped_incomplete_timeout``, ``dropped_incomplete_superseded``,
         ``dropped_incomplete_overflow``, ``dropped_mismatch`` (frames whose crops do not fit
-        the table), ``late_messages`` (for a frame already completed or dropped).
+        the ROI list), ``late_messages`` (for a frame already completed or dropped).
     """
 
     def __init__(self, timeout_s: float = 1.0, max_pending: int = 8,
@@ -266,12 +303,8 @@ class CropAssembler:
         with self._lock:
             return len(self._pending)
 
-    def add_table(self, msg: PointCloud2) -> list[CropFrame]:
-        cols = tables.decode_table(msg)
-        missing = [c for c in _ROI_COLUMNS if c not in cols]
-        if missing:
-            raise tables.TableError(f'ROI table lacks columns {missing}')
-        rows = [tuple(int(cols[c][i]) for c in _ROI_COLUMNS) for i in range(len(cols['width']))]
+    def add_rois(self, msg: Detection2DArray) -> list[CropFrame]:
+        rows = [detections.int_box(detections.box_xywh(d)) for d in msg.detections]
         return self._add(msg.header, 'rows', rows)
 
     def add_image(self, msg: Image) -> list[CropFrame]:
@@ -327,7 +360,7 @@ class CropAssembler:
             self._finish(stamp, 'complete')
             if frame.rois:
                 # Each topic delivers in publication order, so once a newer frame's crops have
-                # all arrived, an older frame's missing crops are lost. A zero-row table says
+                # all arrived, an older frame's missing crops are lost. An empty ROI list says
                 # nothing about the crop topics (it may overtake the previous frame's crops).
                 for k in [k for k in self._pending if k < stamp]:
                     self._finish(k, 'dropped_incomplete_superseded')
@@ -425,16 +458,28 @@ class PeopleDetectorNode(ParamNode):
         v = self.values
         self.mode = v['input_mode']
         self._fifo = _Fifo(int(v['queue_size']))
-        self._proc_ms: deque[float] = deque(maxlen=200)
-        self._det_pub = self.create_publisher(PointCloud2, '~/detections', QoSProfile(depth=10))
+        self.processing = SlidingWindow(float(v['diagnostics_window_s']))
+        self._det_pub = self.create_publisher(Detection2DArray, '~/detections',
+                                              QoSProfile(depth=10))
         self._overlay_pub = self.create_publisher(Image, '~/debug/overlay', QoSProfile(depth=2))
         self.assembler: CropAssembler | None = None
+        self._sync: ApproximateTimeSynchronizer | None = None
         if self.mode == 'full':
             self.create_subscription(Image, 'image', self._on_image, qos_profile_sensor_data)
+        elif self.mode == 'rois':
+            # sdp_node (like any producer of regions) copies the image's header: exact stamps
+            self._sync = ApproximateTimeSynchronizer(
+                2, queue_size=ROIS_SYNC_QUEUE, exact_sync=True, callback=self._on_image_rois)
+            self._sync_lock = threading.Lock()
+            self.create_subscription(Image, 'image', lambda m: self._sync_add(0, m),
+                                     qos_profile_sensor_data)
+            self.create_subscription(Detection2DArray, 'rois', lambda m: self._sync_add(1, m),
+                                     QoSProfile(depth=20))
         else:
             self.assembler = CropAssembler(float(v['crops_timeout_s']),
                                            int(v['max_pending_frames']))
-            self.create_subscription(PointCloud2, 'rois', self._on_rois, QoSProfile(depth=20))
+            self.create_subscription(Detection2DArray, 'rois', self._on_rois,
+                                     QoSProfile(depth=20))
             self.create_subscription(Image, 'crops/image', self._on_crop, QoSProfile(depth=100))
             self.create_subscription(CameraInfo, 'crops/camera_info', self._on_crop_info,
                                      QoSProfile(depth=100))
@@ -448,6 +493,7 @@ class PeopleDetectorNode(ParamNode):
         return make_config(values)
 
     def on_config_changed(self, values: dict[str, Any]) -> None:
+        self.processing.window_s = float(values['diagnostics_window_s'])
         if self.assembler is not None:
             self.assembler.timeout_s = float(values['crops_timeout_s'])
 
@@ -456,11 +502,21 @@ class PeopleDetectorNode(ParamNode):
         self.stats['received'] += 1
         self._fifo.put(('full', msg))
 
+    def _sync_add(self, stream: int, msg: Any) -> None:
+        assert self._sync is not None
+        self.stats['received_image' if stream == 0 else 'received_rois'] += 1
+        with self._sync_lock:
+            self._sync.add(stream, stamp_ns(msg.header), msg)
+
+    def _on_image_rois(self, items: tuple[Any, ...]) -> None:
+        self.stats['received'] += 1
+        self._fifo.put(('rois', items))
+
     def _feed(self, fn: Any, msg: Any) -> None:
         assert self.assembler is not None
         try:
             done = fn(msg)
-        except (tables.TableError, image_io.ImageConversionError) as exc:
+        except (detections.DetectionError, image_io.ImageConversionError) as exc:
             self.stats['dropped_bad_input'] += 1
             self.warn_throttled('bad_input', f'ignoring bad input: {exc}')
             return
@@ -469,9 +525,9 @@ class PeopleDetectorNode(ParamNode):
             self._fifo.put(('crops', frame))
         self._warn_drops()
 
-    def _on_rois(self, msg: PointCloud2) -> None:
+    def _on_rois(self, msg: Detection2DArray) -> None:
         assert self.assembler is not None
-        self._feed(self.assembler.add_table, msg)
+        self._feed(self.assembler.add_rois, msg)
 
     def _on_crop(self, msg: Image) -> None:
         assert self.assembler is not None
@@ -502,6 +558,17 @@ class PeopleDetectorNode(ParamNode):
         boxes, scores = detect_frame(cfg, bgr)
         self._publish(msg.header, cfg, boxes, scores, lambda: draw_overlay(bgr, boxes, scores))
 
+    def process_rois(self, image: Image, rois_msg: Detection2DArray) -> None:
+        cfg: DetectorConfig = self.config
+        bgr = image_io.image_to_bgr(image)
+        rois = roi_boxes(rois_msg, bgr.shape[1], bgr.shape[0])
+        if rois:
+            boxes, scores = detect_frame(cfg, bgr, rois)
+        else:
+            boxes, scores = np.zeros((0, 4), np.int32), np.zeros((0,), np.float64)
+        self._publish(image.header, cfg, boxes, scores,
+                      lambda: draw_overlay(bgr, boxes, scores, rois))
+
     def process_crops(self, frame: CropFrame) -> None:
         cfg: DetectorConfig = self.config
         if not frame.rois:
@@ -519,7 +586,7 @@ class PeopleDetectorNode(ParamNode):
 
     def _publish(self, header: Header, cfg: DetectorConfig, boxes: np.ndarray,
                  scores: np.ndarray, overlay: Any) -> None:
-        self._det_pub.publish(detections_table(header, boxes, scores, cfg.name))
+        self._det_pub.publish(person_detections(header, boxes, scores))
         if self._overlay_pub.get_subscription_count() > 0:
             img = overlay()
             if img is not None:
@@ -535,30 +602,34 @@ class PeopleDetectorNode(ParamNode):
             try:
                 if kind == 'full':
                     self.process_full(payload)
+                elif kind == 'rois':
+                    self.process_rois(*payload)
                 else:
                     self.process_crops(payload)
                 self.stats['processed'] += 1
-                self._proc_ms.append(1e3 * (time.perf_counter() - t0))
-            except image_io.ImageConversionError as exc:
+                self.processing.add(1e3 * (time.perf_counter() - t0))
+            except (image_io.ImageConversionError, detections.DetectionError) as exc:
                 self.drop('bad_input', str(exc))
             except Exception as exc:  # a bad frame must never kill the node
                 self.processing_failed(exc)
 
     # ---------------------------------------------------------------- diagnostics
     def diagnostic_values(self) -> dict[str, str]:
-        rate = self.input_rate_hz('received')
-        ms = sorted(self._proc_ms)
-        values = {'input_mode': self.mode, 'detector': self.config.name,
-                  'input_rate_hz': f'{rate:.2f}',
-                  'processing_median_ms': f'{ms[len(ms) // 2]:.1f}' if ms else 'nan'}
+        return {'input_mode': self.mode, 'detector': self.config.name,
+                'input_rate_hz': f'{self.input_rate_hz("received"):.2f}',
+                **window_stats(self.processing, 'processing')}
+
+    def diagnostic_counts(self) -> dict[str, int]:
         counts = Counter({k: v for k, v in self.stats.items() if not k.startswith('_')})
         counts['dropped_stale'] = self._fifo.dropped
         if self.assembler is not None:
             counts.update(self.assembler.stats)
             counts['pending_frames'] = self.assembler.pending()
-        for key in sorted(counts):
-            values[key] = str(counts[key])
-        return values
+        if self._sync is not None:
+            for key, val in self._sync.stats.items():
+                if key.startswith('dropped_'):
+                    counts[f'sync_{key}'] = val
+        return dict(counts)
 
     def destroy_node(self) -> None:
         self._running = False

@@ -40,7 +40,7 @@ from stereo_msgs.msg import DisparityImage
 
 from sdp_ros.messages import image_io
 from sdp_ros.messages.sync import ApproximateTimeSynchronizer, LatestSlot, LatestValue
-from sdp_ros.nodes.param_node import DIAGNOSTICS_PARAMS, ParamNode, ParamSpec
+from sdp_ros.nodes.param_node import DIAGNOSTICS_PARAMS, ParamNode, ParamSpec, window_stats
 
 __all__ = ['COMMON_PARAMS', 'ParamSpec', 'RgbdFrame', 'RgbdNodeBase', 'run_node', 'stamp_ns']
 
@@ -106,7 +106,6 @@ class RgbdNodeBase(ParamNode):
     def __init__(self, node_name: str, **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
         values = self._values
-        self._latency_ms: list[float] = []
         self._camera_info = LatestValue()
         self._slot = LatestSlot()
         self._sync = ApproximateTimeSynchronizer(
@@ -221,23 +220,21 @@ class RgbdNodeBase(ParamNode):
 
     # ----------------------------------------------------------------- diagnostics
     def diagnostic_values(self) -> dict[str, str]:
-        """Key/values of the node's DiagnosticStatus (input rate, latency, drops by reason)."""
-        rate = self.input_rate_hz('received_color')
-        lat = sorted(self._latency_ms[-200:])
-        values = {'input_rate_hz': f'{rate:.2f}',
-                  'latency_median_ms': f'{lat[len(lat) // 2]:.2f}' if lat else 'nan',
-                  'latency_p90_ms': f'{lat[int(0.9 * (len(lat) - 1))]:.2f}' if lat else 'nan'}
+        """Input rate and pair-formed -> published latency over the diagnostics window."""
+        return {'input_rate_hz': f'{self.input_rate_hz("received_color"):.2f}',
+                **window_stats(self.latency, 'latency')}
+
+    def diagnostic_counts(self) -> dict[str, int]:
+        """The stats counters, ``dropped_stale`` and the synchronizer's drops."""
         counts = Counter(self.stats)
         counts['dropped_stale'] = self._slot.stats.get('dropped_stale', 0)
         for key, val in self._sync.stats.items():
             if key.startswith('dropped_') or key == 'time_resets':
                 counts[f'sync_{key}'] = val
-        for key in sorted(counts):
-            values[key] = str(counts[key])
-        return values
+        return dict(counts)
 
-    def diagnostic_drops(self, values: dict[str, str]) -> int:
-        return sum(int(v) for k, v in values.items()
+    def diagnostic_drops(self, counts: dict[str, int]) -> int:
+        return sum(int(v) for k, v in counts.items()
                    if 'dropped' in k and k != 'sync_dropped_unmatched')
 
     # ----------------------------------------------------------------- worker
@@ -253,9 +250,7 @@ class RgbdNodeBase(ParamNode):
                     continue
                 self.process(frame)
                 self.stats['processed'] += 1
-                self._latency_ms.append((time.monotonic_ns() - received_ns) / 1e6)
-                if len(self._latency_ms) > 1000:
-                    del self._latency_ms[:500]
+                self.latency.add((time.monotonic_ns() - received_ns) / 1e6)
             except Exception as exc:  # a bad frame must never kill the node
                 if not self._running or not self.context.ok():
                     return  # shutting down (SIGINT / SIGTERM shut the context down first)
@@ -290,6 +285,9 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> None
     node = None
     try:
         node = factory()
+        log_topics = getattr(node, 'log_topics', None)
+        if log_topics is not None:
+            log_topics()
         executor.add_node(node)
         while not stop.is_set() and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)

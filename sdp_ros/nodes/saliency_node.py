@@ -9,18 +9,18 @@ Bumblebee-2) and publishes, all with the **colour image's header** (never restam
     Saliency ``round(255 * S)``, S in [0, 1].
 ``~/saliency_raw`` (sensor_msgs/Image ``32FC1``)
     The map S itself, in [0, 1].
-``~/attention`` (sensor_msgs/PointCloud2 table, :mod:`sdp_ros.messages.tables`)
-    One row per focus of attention, most salient first (the attention-shift sequence), columns
-    :data:`ATTENTION_COLUMNS`: ``rank`` uint32 (1 = first focus), ``label`` uint32 (value of
-    the focus's region in ``~/regions``), ``centroid_x``, ``centroid_y`` float64 (pixels),
-    ``score`` float64 (normalised region saliency in [0, 1]), ``area_px`` uint32,
-    ``bbox_x``, ``bbox_y``, ``bbox_w``, ``bbox_h`` int32 (pixels, x/y top-left, inclusive
-    pixel bounds of the region).
+``~/attention`` (vision_msgs/Detection2DArray, conventions of :mod:`sdp_ros.messages.detections`)
+    One detection per focus of attention, in attention-shift order (most salient first; the
+    k-th detection is focus rank k + 1): ``id`` = :func:`focus_id` (today the focus's region
+    value in ``~/regions``, so ``regions == int(id)`` is its exact mask),
+    ``results[0].hypothesis.class_id = 'salient_region'``, ``score`` = normalised region
+    saliency in [0, 1], ``bbox`` = the region's bounding box (integer pixels: top-left
+    ``(x, y)``, size ``w x h``, ``center = (x + w/2, y + h/2)``).
 ``~/regions`` (sensor_msgs/Image ``mono16``)
     Region label image: pixel value = region id, so ``regions == label`` is the exact mask of
     a focus. With more than 65535 regions (only possible with a huge ``work_width`` and tiny
-    ``seg_min_size``) the foci are renumbered ``0..k-1`` (the table says so) and every other
-    region becomes :data:`OTHER_REGION` (65535).
+    ``seg_min_size``) the foci are renumbered ``0..k-1`` (their ids say so) and every other
+    region becomes :data:`OTHER_REGION` (65535); the ids in ``~/attention`` follow.
 ``~/debug/overlay`` (sensor_msgs/Image ``bgr8``, built only while subscribed)
     Colour image dimmed by the saliency, focus contours and the red attention-shift numbers,
     like the paper's Fig. 22E.
@@ -36,10 +36,11 @@ from typing import Any
 
 import cv2
 import numpy as np
-from sensor_msgs.msg import Image, PointCloud2
+from sensor_msgs.msg import Image
+from vision_msgs.msg import Detection2DArray
 
 from sdp_ros.algorithms.bd_saliency import BdConfig, BdResult, Focus, compute_saliency
-from sdp_ros.messages import image_io, tables
+from sdp_ros.messages import detections, image_io
 from sdp_ros.nodes.rgbd_base import ParamSpec, RgbdFrame, RgbdNodeBase, run_node
 
 _D = BdConfig()
@@ -82,12 +83,8 @@ PARAMS: tuple[ParamSpec, ...] = (
 #: BdConfig fields set from parameters of the same name.
 CONFIG_FIELDS: tuple[str, ...] = tuple(p.name for p in PARAMS if p.name != 'variant')
 
-#: Columns of the ``~/attention`` table, in order, with their dtypes.
-ATTENTION_COLUMNS: tuple[tuple[str, Any], ...] = (
-    ('rank', np.uint32), ('label', np.uint32), ('centroid_x', np.float64),
-    ('centroid_y', np.float64), ('score', np.float64), ('area_px', np.uint32),
-    ('bbox_x', np.int32), ('bbox_y', np.int32), ('bbox_w', np.int32), ('bbox_h', np.int32),
-)
+#: ``results[0].hypothesis.class_id`` of every ``~/attention`` detection.
+FOCUS_CLASS_ID = 'salient_region'
 
 #: ``~/regions`` value of the non-focus regions when there are more than 65535 regions.
 OTHER_REGION = 65535
@@ -100,7 +97,7 @@ def make_bd_config(values: dict[str, Any]) -> BdConfig:
 
 
 def region_image(labels: np.ndarray, attention: list[Focus]) -> tuple[np.ndarray, np.ndarray]:
-    """The ``~/regions`` mono16 image and the table's ``label`` column.
+    """The ``~/regions`` mono16 image and each focus's value in it.
 
     Parameters
     ----------
@@ -125,21 +122,22 @@ def region_image(labels: np.ndarray, attention: list[Focus]) -> tuple[np.ndarray
     return lut[lab], np.arange(len(attention), dtype=np.uint32)
 
 
-def attention_columns(attention: list[Focus], focus_labels: np.ndarray) -> dict[str, np.ndarray]:
-    """Columns of the ``~/attention`` table (see :data:`ATTENTION_COLUMNS`)."""
-    values: dict[str, list[Any]] = {
-        'rank': [f.rank for f in attention],
-        'label': list(focus_labels),
-        'centroid_x': [f.centroid_xy[0] for f in attention],
-        'centroid_y': [f.centroid_xy[1] for f in attention],
-        'score': [f.score for f in attention],
-        'area_px': [f.area_px for f in attention],
-        'bbox_x': [f.bbox_xywh[0] for f in attention],
-        'bbox_y': [f.bbox_xywh[1] for f in attention],
-        'bbox_w': [f.bbox_xywh[2] for f in attention],
-        'bbox_h': [f.bbox_xywh[3] for f in attention],
-    }
-    return {name: np.asarray(values[name], dtype) for name, dtype in ATTENTION_COLUMNS}
+def focus_id(focus: Focus, region_label: int) -> str:
+    """``Detection2D.id`` of a focus: its region's value in ``~/regions`` (as text).
+
+    The single place where a stable focus id (one that follows the same region from frame to
+    frame) plugs in; until there is one, the id is the region value, which links the
+    detection to its mask (``regions == int(id)``).
+    """
+    return str(int(region_label))
+
+
+def attention_detections(header: Any, attention: list[Focus],
+                         focus_labels: np.ndarray) -> Detection2DArray:
+    """The ``~/attention`` message: foci in attention order (module docstring)."""
+    return detections.detection_array(header, [
+        detections.Item(f.bbox_xywh, FOCUS_CLASS_ID, float(f.score), focus_id(f, int(label)))
+        for f, label in zip(attention, focus_labels, strict=True)])
 
 
 def draw_overlay(bgr: np.ndarray, result: BdResult) -> np.ndarray:
@@ -177,9 +175,9 @@ class SaliencyNode(RgbdNodeBase):
 
     PARAMS = PARAMS
 
-    def __init__(self) -> None:
-        super().__init__('saliency_node')
-        self._pub_attention = self.output_publisher(PointCloud2, '~/attention')
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__('saliency_node', **kwargs)
+        self._pub_attention = self.output_publisher(Detection2DArray, '~/attention')
         self._pub_regions = self.output_publisher(Image, '~/regions')
         self._pub_saliency = self.output_publisher(Image, '~/saliency')
         self._pub_raw = self.output_publisher(Image, '~/saliency_raw')
@@ -193,8 +191,7 @@ class SaliencyNode(RgbdNodeBase):
         res = compute_saliency(frame.color_bgr, frame.depth_m, cfg)
         header = frame.header
         regions, focus_labels = region_image(res.labels, res.attention)
-        self._pub_attention.publish(
-            tables.encode_table(header, attention_columns(res.attention, focus_labels)))
+        self._pub_attention.publish(attention_detections(header, res.attention, focus_labels))
         self._pub_regions.publish(image_io.mono16_to_image(regions, header))
         sal = np.clip(res.saliency, 0.0, 1.0)
         self._pub_saliency.publish(
@@ -204,12 +201,6 @@ class SaliencyNode(RgbdNodeBase):
             self._pub_overlay.publish(
                 image_io.bgr_to_image(draw_overlay(frame.color_bgr, res), header))
             self.stats['overlay_published'] += 1
-
-    def destroy_node(self) -> None:
-        logger = self.get_logger()
-        super().destroy_node()  # stops the worker first, so the counts are final
-        stats = ' '.join(f'{k}={v}' for k, v in sorted(self.stats.items()))
-        logger.info(f'saliency_node stats: {stats}')
 
 
 def main(args: list[str] | None = None) -> None:

@@ -5,18 +5,19 @@ patch filter, Eq. 2 ROI, Algorithm 1 plane-sweep subpartitioning) on the depth o
 synchronized colour + depth pair (or colour + stereo_msgs/DisparityImage) and publishes, per frame
 and in this order, every message with the **colour image's header** (never restamped):
 
-1. ``~/rois`` (sensor_msgs/PointCloud2 table, :mod:`sdp_ros.messages.tables`): one row per region
-   of interest, columns :data:`ROI_COLUMNS` (all uint32): ``index`` (0..N-1), ``count`` (N, in
-   every row), ``x_offset``, ``y_offset``, ``width``, ``height`` (full-resolution pixels,
-   x/y of the top-left corner). Published with zero rows when SDP finds nothing, so a
-   consumer knows the frame has no crops.
-2. For each ROI k = 0..N-1 in table order: ``~/crops/image`` (sensor_msgs/Image ``bgr8``, the
+1. ``~/rois`` (vision_msgs/Detection2DArray, conventions of :mod:`sdp_ros.messages.detections`):
+   one detection per region of interest k = 0..N-1, ``id = str(k)``, class ``'roi'``, score
+   1.0 (SDP does not score its partitions), box in full-resolution pixels (integer top-left
+   ``(x, y)`` and size ``w x h``: ``center = (x + w/2, y + h/2)``, ``size = (w, h)``).
+   Published with no detections when SDP finds nothing, so a consumer knows the frame has no
+   crops.
+2. For each ROI k = 0..N-1 in array order: ``~/crops/image`` (sensor_msgs/Image ``bgr8``, the
    colour pixels of the ROI), then ``~/crops/camera_info`` (sensor_msgs/CameraInfo of the
    full camera with ``roi`` = the crop, image_proc ``crop_decimate`` convention, see
    :func:`sdp_ros.messages.image_io.crop_camera_info`), then, when ``publish_depth_crops`` is true,
    ``~/crops/depth`` (sensor_msgs/Image ``32FC1``, metres, NaN invalid).
    Completeness rule: a frame's crops are complete when N crop images with that stamp have
-   arrived whose CameraInfo ``roi`` values match the N table rows.
+   arrived whose CameraInfo ``roi`` values match the N boxes; crop k is detection ``id`` k.
 3. ``~/roi_mask`` (sensor_msgs/Image ``mono8``, full resolution, 255 inside the ROIs).
 4. ``~/debug/overlay`` (sensor_msgs/Image ``bgr8``, built only while subscribed): the colour
    image with the Eq. 1-filtered edge map tinted red (``debug_overlay_edges``) and the ROIs
@@ -38,10 +39,11 @@ from typing import Any
 
 import cv2
 import numpy as np
-from sensor_msgs.msg import CameraInfo, Image, PointCloud2
+from sensor_msgs.msg import CameraInfo, Image
+from vision_msgs.msg import Detection2DArray
 
 from sdp_ros.algorithms.sdp import Rect, SdpConfig, SdpDebug, rois_to_mask, sdp_debug
-from sdp_ros.messages import image_io, tables
+from sdp_ros.messages import detections, image_io
 from sdp_ros.nodes.rgbd_base import ParamSpec, RgbdFrame, RgbdNodeBase, run_node
 
 _D = SdpConfig()
@@ -89,8 +91,9 @@ PARAMS: tuple[ParamSpec, ...] = (
 #: SdpConfig fields set from the parameters of the same name.
 CONFIG_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(SdpConfig))
 
-#: Columns of the ``~/rois`` table, in order (all uint32).
-ROI_COLUMNS: tuple[str, ...] = ('index', 'count', 'x_offset', 'y_offset', 'width', 'height')
+#: ``results[0].hypothesis`` of every ``~/rois`` detection: class id and score.
+ROI_CLASS_ID = 'roi'
+ROI_SCORE = 1.0
 
 #: Keep-last depth of the reliable ``~/crops/*`` publishers (several crops per frame).
 CROP_QUEUE_DEPTH = 32
@@ -108,21 +111,15 @@ def make_sdp_config(values: dict[str, Any]) -> SdpConfig:
     return SdpConfig(**kw)
 
 
-def roi_columns(rois: list[Rect]) -> dict[str, np.ndarray]:
-    """Columns of the ``~/rois`` table for ``(x, y, w, h)`` rectangles (:data:`ROI_COLUMNS`)."""
-    n = len(rois)
-    arr = np.asarray(rois, dtype=np.uint32).reshape(n, 4)
-    return {'index': np.arange(n, dtype=np.uint32), 'count': np.full(n, n, np.uint32),
-            'x_offset': arr[:, 0].copy(), 'y_offset': arr[:, 1].copy(),
-            'width': arr[:, 2].copy(), 'height': arr[:, 3].copy()}
+def roi_detections(header: Any, rois: list[Rect]) -> Detection2DArray:
+    """The ``~/rois`` message: detection ``id = str(k)`` for ROI k (module docstring)."""
+    return detections.detection_array(header, [
+        detections.Item(roi, ROI_CLASS_ID, ROI_SCORE, str(k)) for k, roi in enumerate(rois)])
 
 
-def table_rois(msg: PointCloud2) -> list[Rect]:
-    """Decode a ``~/rois`` table back to ``(x, y, w, h)`` rectangles, in index order."""
-    cols = tables.decode_table(msg)
-    order = np.argsort(cols['index'], kind='stable')
-    return [(int(cols['x_offset'][i]), int(cols['y_offset'][i]), int(cols['width'][i]),
-             int(cols['height'][i])) for i in order]
+def detection_rois(msg: Detection2DArray) -> list[Rect]:
+    """``(x, y, w, h)`` integer rectangles of a ``~/rois`` message, in its order."""
+    return [detections.int_box(detections.box_xywh(d)) for d in msg.detections]
 
 
 def draw_overlay(bgr: np.ndarray, dbg: SdpDebug, edges: bool = True) -> np.ndarray:
@@ -162,13 +159,13 @@ def draw_overlay(bgr: np.ndarray, dbg: SdpDebug, edges: bool = True) -> np.ndarr
 
 
 class SdpNode(RgbdNodeBase):
-    """Salient Depth Partitioning: ROI table, colour crops, ROI mask (module docstring)."""
+    """Salient Depth Partitioning: ROI detections, colour crops, ROI mask (module docstring)."""
 
     PARAMS = PARAMS
 
-    def __init__(self) -> None:
-        super().__init__('sdp_node')
-        self._pub_rois = self.output_publisher(PointCloud2, '~/rois')
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__('sdp_node', **kwargs)
+        self._pub_rois = self.output_publisher(Detection2DArray, '~/rois')
         self._pub_crop = self.output_publisher(Image, '~/crops/image', depth=CROP_QUEUE_DEPTH)
         self._pub_crop_info = self.output_publisher(CameraInfo, '~/crops/camera_info',
                                                     depth=CROP_QUEUE_DEPTH)
@@ -200,7 +197,7 @@ class SdpNode(RgbdNodeBase):
         h, w = color.shape[:2]
         dbg = sdp_debug(frame.depth_m, cfg)
         rois = dbg.rois
-        self._pub_rois.publish(tables.encode_table(header, roi_columns(rois)))
+        self._pub_rois.publish(roi_detections(header, rois))
         self.stats['rois'] += len(rois)
         if not rois:
             self.stats['frames_without_rois'] += 1
@@ -220,12 +217,6 @@ class SdpNode(RgbdNodeBase):
             self._pub_overlay.publish(image_io.bgr_to_image(
                 draw_overlay(color, dbg, bool(values['debug_overlay_edges'])), header))
             self.stats['overlay_published'] += 1
-
-    def destroy_node(self) -> None:
-        logger = self.get_logger()
-        super().destroy_node()  # stops the worker first, so the counts are final
-        stats = ' '.join(f'{k}={v}' for k, v in sorted(self.stats.items()))
-        logger.info(f'sdp_node stats: {stats}')
 
 
 def main(args: list[str] | None = None) -> None:

@@ -36,7 +36,7 @@ class NodeBench:
 
     exe: str
     output_topic: str
-    output_type: str  # 'sensor_msgs/msg/Image' or 'sensor_msgs/msg/PointCloud2'
+    output_type: str  # 'sensor_msgs/msg/Image' or 'vision_msgs/msg/Detection2DArray'
     params: tuple[tuple[str, str], ...] = ()
 
 

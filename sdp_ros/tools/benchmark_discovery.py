@@ -8,7 +8,7 @@ Pure module (no rclpy). :func:`register` is called by
 * core ``discovery_m4``: :func:`sdp_ros.algorithms.discovery.discover_objects` with late
   fusion M4 and the SVM ranking R3 (paper defaults, 50 candidates) on the frame's colour +
   metric depth;
-* node ``discovery_node``: end-to-end latency to its ``~/candidates`` table.
+* node ``discovery_node``: end-to-end latency to its ``~/candidates`` (Detection2DArray).
 
 Targets (docs/results/benchmark.md): VOCUS2 <= 10 ms and M4 <= 100 ms median at 640x480 on
 one core.
@@ -68,4 +68,4 @@ def register(core: dict[str, Callable[[int, int], Callable[[Any], Any]]],
     if all(n.exe != NODE_EXE for n in nodes):
         # output_topic is relative to the benchmark's namespace (see sdp_ros.tools.latency)
         nodes.append(NodeBench(NODE_EXE, f'/{NODE_EXE}/candidates',
-                               'sensor_msgs/msg/PointCloud2'))
+                               'vision_msgs/msg/Detection2DArray'))

@@ -5,7 +5,7 @@ Pure module (no rclpy). :func:`register` is called by
 
 * core ``bd_saliency_full``: :func:`sdp_ros.algorithms.bd_saliency.compute_saliency` with the
   paper's parameters (full model, Eq. 8) on the frame's colour and metric depth;
-* node ``saliency_node``: end-to-end latency to its ``~/attention`` table.
+* node ``saliency_node``: end-to-end latency to its ``~/attention`` (Detection2DArray).
 """
 from __future__ import annotations
 
@@ -37,4 +37,4 @@ def register(core: dict[str, Callable[[int, int], Callable[[Any], Any]]],
     if all(n.exe != NODE_EXE for n in nodes):
         # output_topic is relative to the benchmark's namespace (see sdp_ros.tools.latency)
         nodes.append(NodeBench(NODE_EXE, f'/{NODE_EXE}/attention',
-                               'sensor_msgs/msg/PointCloud2'))
+                               'vision_msgs/msg/Detection2DArray'))

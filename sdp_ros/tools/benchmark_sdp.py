@@ -5,8 +5,8 @@ Pure module (no rclpy). :func:`register` is called by
 
 * core ``sdp_core``: :func:`sdp_ros.algorithms.sdp.salient_depth_partitioning` with the paper's
   parameters (``SdpConfig()``, gamma = 4 at 1280x720) on the frame's metric depth;
-* node ``sdp_node``: end-to-end latency (input stamp -> received) of its ``~/rois`` table, the
-  first message the node publishes for a frame.
+* node ``sdp_node``: end-to-end latency (input stamp -> received) of its ``~/rois``
+  (Detection2DArray), the first message the node publishes for a frame.
 """
 from __future__ import annotations
 
@@ -37,4 +37,4 @@ def register(core: dict[str, Callable[[int, int], Callable[[Any], Any]]],
     core[CORE_NAME] = core_factory
     if all(n.exe != NODE_EXE for n in nodes):
         # output_topic is relative to the benchmark's namespace (see sdp_ros.tools.latency)
-        nodes.append(NodeBench(NODE_EXE, f'/{NODE_EXE}/rois', 'sensor_msgs/msg/PointCloud2'))
+        nodes.append(NodeBench(NODE_EXE, f'/{NODE_EXE}/rois', 'vision_msgs/msg/Detection2DArray'))

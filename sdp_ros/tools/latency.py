@@ -38,8 +38,9 @@ def measure_node_latency(bench: Any, frame: Any, n_frames: int = 60, rate_hz: fl
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import qos_profile_sensor_data
-    from sensor_msgs.msg import Image, PointCloud2
+    from sensor_msgs.msg import Image
     from std_msgs.msg import Header
+    from vision_msgs.msg import Detection2DArray
 
     from sdp_ros.messages import image_io
     from sdp_ros.tools.testing import NodeProcess
@@ -47,7 +48,7 @@ def measure_node_latency(bench: Any, frame: Any, n_frames: int = 60, rate_hz: fl
     ns = '/bench_' + uuid.uuid4().hex[:8]
     out_topic = ns + bench.output_topic
     out_type = {'sensor_msgs/msg/Image': Image,
-                'sensor_msgs/msg/PointCloud2': PointCloud2}[bench.output_type]
+                'vision_msgs/msg/Detection2DArray': Detection2DArray}[bench.output_type]
     ros_args = ['-r', f'__ns:={ns}']
     for name, value in bench.params:
         ros_args += ['-p', f'{name}:={value}']

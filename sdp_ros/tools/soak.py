@@ -42,9 +42,9 @@ import numpy as np
 #: Per-frame output topic (relative to the node, ``~/...``) and its message type per node.
 OUTPUT_TOPICS: dict[str, tuple[str, str]] = {
     'passthrough_node': ('color', 'sensor_msgs/msg/Image'),
-    'sdp_node': ('rois', 'sensor_msgs/msg/PointCloud2'),
-    'discovery_node': ('candidates', 'sensor_msgs/msg/PointCloud2'),
-    'saliency_node': ('attention', 'sensor_msgs/msg/PointCloud2'),
+    'sdp_node': ('rois', 'vision_msgs/msg/Detection2DArray'),
+    'discovery_node': ('candidates', 'vision_msgs/msg/Detection2DArray'),
+    'saliency_node': ('attention', 'vision_msgs/msg/Detection2DArray'),
 }
 
 NAMESPACE = '/sdp_soak'

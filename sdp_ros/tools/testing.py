@@ -532,12 +532,18 @@ def stats_from_log(log: str, node_name: str) -> dict[str, int]:
     return {k: int(v) for k, v in (kv.split('=') for kv in m[-1].split())}
 
 
+#: Key of every ``config/*.yaml``: all node names, so a renamed node still gets its values.
+PARAM_FILE_KEY = '/**'
+
+
 def check_param_file(path: str | Path, node_name: str, common: Any, params: Any) -> None:
-    """Assert a ``config/*.yaml`` lists every one of ``params`` (ParamSpecs) and only known
-    parameters (``common`` + ``params``), each with the code's default value and type."""
+    """Assert a ``config/*.yaml`` (of ``node_name``) is keyed :data:`PARAM_FILE_KEY` only and
+    lists every one of ``params`` (ParamSpecs) and only known parameters (``common`` +
+    ``params``), each with the code's default value and type."""
     import yaml
     doc = yaml.safe_load(Path(path).read_text())
-    values = doc[node_name]['ros__parameters']
+    assert list(doc) == [PARAM_FILE_KEY], f'{path} ({node_name}): keys {list(doc)}'
+    values = doc[PARAM_FILE_KEY]['ros__parameters']
     specs = {s.name: s for s in (*common, *params)}
     assert {s.name for s in params} <= set(values)
     for name, value in values.items():

@@ -28,12 +28,13 @@ import numpy as np
 import psutil
 import pytest
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from sensor_msgs.msg import CameraInfo, Image, PointCloud2
+from sensor_msgs.msg import CameraInfo, Image
 from std_msgs.msg import Header
 from stereo_msgs.msg import DisparityImage
+from vision_msgs.msg import Detection2DArray
 
 from sdp_ros import entry_points
-from sdp_ros.messages import image_io, tables
+from sdp_ros.messages import image_io
 from sdp_ros.tools import testing
 from sdp_ros.tools.soak import OUTPUT_TOPICS
 
@@ -118,24 +119,42 @@ def disparity_msg(stamp: int, disp: np.ndarray | None = None, f: float = FX,
 
 
 def decode_output(msg: Any) -> Any:
-    """Per-frame output -> comparable content (BGR array or table columns)."""
-    if isinstance(msg, PointCloud2):
-        return tables.decode_table(msg)
+    """Per-frame output -> comparable content (BGR array, or detection columns)."""
+    if isinstance(msg, Detection2DArray):
+        dets = msg.detections
+        cols: dict[str, np.ndarray] = {
+            'id': np.array([d.id for d in dets], dtype=str),
+            'class_id': np.array([d.results[0].hypothesis.class_id for d in dets], dtype=str),
+            'score': np.array([d.results[0].hypothesis.score for d in dets], np.float64)}
+        for name in ('center.position.x', 'center.position.y', 'center.theta', 'size_x',
+                     'size_y'):
+            vals = []
+            for d in dets:
+                v: Any = d.bbox
+                for part in name.split('.'):
+                    v = getattr(v, part)
+                vals.append(float(v))
+            cols[name] = np.array(vals, np.float64)
+        return cols
     return image_io.image_to_bgr(msg)
 
 
 def assert_valid_output(msg: Any, stamp: int) -> None:
-    """Header copied from the input; a table decodes and holds no +-Inf (NaN only in depth
-    columns), an image is the input size."""
+    """Header copied from the input (also into every detection); detections have one result,
+    finite scores and boxes inside the image; an image is the input size."""
     assert stamp_of(msg) == stamp
     assert msg.header.frame_id == 'cam_optical'
-    if isinstance(msg, PointCloud2):
-        cols = tables.decode_table(msg)
+    if isinstance(msg, Detection2DArray):
+        for d in msg.detections:
+            assert d.header == msg.header and len(d.results) == 1 and d.id
+        cols = decode_output(msg)
         for name, col in cols.items():
             if col.dtype.kind == 'f':
-                assert not np.isinf(col).any(), name
-                if 'depth' not in name and not name.endswith('_m'):
-                    assert not np.isnan(col).any(), name
+                assert np.isfinite(col).all(), name
+        x0 = cols['center.position.x'] - cols['size_x'] / 2
+        y0 = cols['center.position.y'] - cols['size_y'] / 2
+        assert (x0 >= 0).all() and (y0 >= 0).all()
+        assert (x0 + cols['size_x'] <= W).all() and (y0 + cols['size_y'] <= H).all()
     else:
         assert (msg.height, msg.width) == (H, W)
 
@@ -144,8 +163,11 @@ def assert_same_output(got: Any, want: Any) -> None:
     if isinstance(want, dict):
         assert set(got) == set(want)
         for k in want:
-            np.testing.assert_allclose(got[k], want[k], rtol=1e-5, atol=1e-6, equal_nan=True,
-                                       err_msg=k)
+            if want[k].dtype.kind == 'U':
+                np.testing.assert_array_equal(got[k], want[k], err_msg=k)
+            else:
+                np.testing.assert_allclose(got[k], want[k], rtol=1e-5, atol=1e-6,
+                                           equal_nan=True, err_msg=k)
     else:
         np.testing.assert_array_equal(got, want)
 
@@ -165,7 +187,7 @@ class LiveNode:
     def __post_init__(self) -> None:
         rel, _ = OUTPUT_TOPICS[self.node]
         self.out_topic = f'{self.ns}/{self.node}/{rel}'
-        out_cls = Image if OUTPUT_TOPICS[self.node][1].endswith('Image') else PointCloud2
+        out_cls = Image if OUTPUT_TOPICS[self.node][1].endswith('Image') else Detection2DArray
         self.collector = testing.OutputCollector(
             self.rt.node, {self.out_topic: out_cls, '/diagnostics': DiagnosticArray},
             spin=self.rt.spin_once)

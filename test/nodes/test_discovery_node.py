@@ -1,4 +1,5 @@
-"""discovery_node: parameters, table / stacked-mask encoding, overlay, live runs on the bags."""
+"""discovery_node: parameters, detections / label image / mask atlas, overlay, live runs on the
+bags."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -7,13 +8,14 @@ from typing import Any
 
 import numpy as np
 import pytest
-from sensor_msgs.msg import Image, PointCloud2
+from sensor_msgs.msg import Image
 from std_msgs.msg import Header
+from vision_msgs.msg import Detection2DArray
 
 from sdp_ros.algorithms.discovery import Candidate, DiscoveryConfig, discover_objects
 from sdp_ros.data import bags
 from sdp_ros.evaluation.discovery_metrics import precision_recall_at
-from sdp_ros.messages import image_io, tables, topics
+from sdp_ros.messages import detections, image_io, label_images, topics
 from sdp_ros.nodes import discovery_node as dn
 from sdp_ros.nodes.rgbd_base import COMMON_PARAMS
 from sdp_ros.tools import testing
@@ -113,39 +115,45 @@ def _toy() -> tuple[np.ndarray, list[Candidate]]:
     return img, res.candidates
 
 
-def test_table_and_stacked_masks_round_trip() -> None:
+def test_detections_labels_and_mask_atlas_round_trip() -> None:
     img, cands = _toy()
     assert len(cands) >= 2
     h, w = img.shape[:2]
     header = Header(frame_id='cam')
     header.stamp.sec, header.stamp.nanosec = 12, 345
-    table = tables.encode_table(header, dn.candidate_columns(cands))
-    masks = dn.masks_to_image(dn.stack_masks(cands, (h, w)), w, header)
-    assert (masks.encoding, masks.width, masks.height) == ('mono8', w, len(cands) * h)
-    assert set(np.unique(image_io.image_to_array(masks))) <= {0, 255}
-    cols = tables.decode_table(table)
-    assert list(cols) == [name for name, _ in dn.CANDIDATE_COLUMNS]
-    for name, dtype in dn.CANDIDATE_COLUMNS:
-        assert cols[name].dtype == np.dtype(dtype), name
-    decoded = dn.decode_candidate_masks(table, masks)
-    assert len(decoded) == len(cands)
-    for (rank, score, mask), c, i in zip(decoded, cands, range(len(cands)), strict=True):
-        assert rank == c.rank == i + 1 and score == np.float32(c.score)
-        np.testing.assert_array_equal(mask, c.mask)  # lossless
-        assert tuple(int(cols[k][i]) for k in ('x', 'y', 'width', 'height')) == c.bbox_xywh
-        assert cols['area_px'][i] == c.mask.sum()
-        assert cols['source'][i] == dn.SOURCE_CODES[c.source]
-    # no candidates: an empty table and a zero-height mask image that still decode
-    t0 = tables.encode_table(header, dn.candidate_columns([]))
-    m0 = dn.masks_to_image(dn.stack_masks([], (h, w)), w, header)
-    assert (m0.height, m0.width, len(m0.data)) == (0, w, 0)
-    assert dn.decode_candidate_masks(t0, m0) == []
-    # mismatched frames are refused
+    msg = dn.candidate_detections(header, cands)
+    items = detections.items_of(msg)
+    assert [it.id for it in items] == [str(c.rank) for c in cands]
+    assert [it.class_id for it in items] == [c.source for c in cands]
+    assert [it.score for it in items] == [c.score for c in cands]
+    assert [it.box for it in items] == [c.bbox_xywh for c in cands]
+    # label image: the best-ranked candidate covering a pixel, 0 elsewhere
+    labels = dn.candidate_labels(cands, (h, w))
+    assert labels.dtype == np.uint16
+    covered = np.zeros((h, w), bool)
+    for c in cands:
+        visible = c.mask & ~covered
+        assert (labels[visible] == c.rank).all()
+        covered |= c.mask
+    assert (labels[~covered] == label_images.NO_LABEL).all()
+    # the atlas keeps every mask, overlaps included, and decodes exactly
+    atlas = label_images.atlas_to_image(dn.candidate_atlas(cands), header)
+    assert atlas.encoding == 'mono8' and atlas.height == sum(c.bbox_xywh[3] for c in cands)
+    assert atlas.width == max(c.bbox_xywh[2] for c in cands)
+    full = label_images.full_masks(msg, atlas, (h, w))
+    for m, c in zip(full, cands, strict=True):
+        np.testing.assert_array_equal(m, c.mask)  # lossless
+    # no candidates: empty detections, an all-zero label image, a zero-height atlas
+    e = dn.candidate_detections(header, [])
+    a0 = label_images.atlas_to_image(dn.candidate_atlas([]), header)
+    assert e.detections == [] and (a0.height, len(a0.data)) == (0, 0)
+    assert label_images.decode_mask_atlas(e, a0) == []
+    assert not dn.candidate_labels([], (h, w)).any()
     other = Header(frame_id='cam')
     other.stamp.sec = 13
     with pytest.raises(ValueError, match='different frames'):
-        dn.decode_candidate_masks(table, dn.masks_to_image(dn.stack_masks(cands, (h, w)), w,
-                                                           other))
+        label_images.decode_mask_atlas(msg, label_images.atlas_to_image(
+            dn.candidate_atlas(cands), other))
 
 
 def test_overlay_draws_ranked_contours() -> None:
@@ -167,8 +175,8 @@ def test_overlay_draws_ranked_contours() -> None:
 class _Probe:
     def __init__(self, rt: testing.RosTestContext) -> None:
         self.rt = rt
-        self.main = {f'{NODE}/candidates': PointCloud2, f'{NODE}/candidate_masks': Image,
-                     f'{NODE}/saliency': Image}
+        self.main = {f'{NODE}/candidates': Detection2DArray, f'{NODE}/candidate_masks': Image,
+                     f'{NODE}/labels': Image, f'{NODE}/saliency': Image}
 
     def collect(self, bag: Path, style: str, with_overlay: bool, rate: float
                 ) -> tuple[testing.OutputCollector, int]:
@@ -199,10 +207,11 @@ class _Probe:
 
 def _decode_frames(col: testing.OutputCollector, frame_id: str, size: tuple[int, int]
                    ) -> dict[int, list[tuple[int, float, np.ndarray]]]:
-    """Per stamp: headers copied, one message per topic, masks lossless and == table rows."""
+    """Per stamp: headers copied, one message per topic, masks lossless and == detections,
+    label image == the masks in rank order. Returns ``[(rank, score, mask), ...]``."""
     w, h = size
-    per = {t: {stamp_of(m): m for m in col.messages(f'{NODE}/{t}')}
-           for t in ('candidates', 'candidate_masks', 'saliency')}
+    names = ('candidates', 'candidate_masks', 'labels', 'saliency')
+    per = {t: {stamp_of(m): m for m in col.messages(f'{NODE}/{t}')} for t in names}
     stamps = set(per['candidates'])
     assert stamps, 'no outputs'
     for t in per:
@@ -210,28 +219,31 @@ def _decode_frames(col: testing.OutputCollector, frame_id: str, size: tuple[int,
         assert len(col.messages(f'{NODE}/{t}')) == len(stamps), t  # one per frame
     out = {}
     for s in sorted(stamps):
-        table, masks, sal = (per[t][s] for t in ('candidates', 'candidate_masks', 'saliency'))
-        for m in (table, masks, sal):
+        dets, atlas, lab, sal = (per[t][s] for t in names)
+        for m in (dets, atlas, lab, sal):
             assert m.header.frame_id == frame_id
         assert (sal.encoding, sal.width, sal.height) == ('mono8', w, h)
-        cols = tables.decode_table(table)
-        assert list(cols) == [name for name, _ in dn.CANDIDATE_COLUMNS]
-        n = len(cols['rank'])
-        assert (masks.width, masks.height) == (w, n * h)
-        np.testing.assert_array_equal(cols['rank'], np.arange(1, n + 1))
-        np.testing.assert_array_equal(cols['mask_index'], np.arange(n))
-        assert (np.diff(cols['score']) <= 0).all()
-        assert set(cols['source'].tolist()) <= {1, 2, 3}
-        decoded = dn.decode_candidate_masks(table, masks)
-        assert len(decoded) == n
+        assert (lab.encoding, lab.width, lab.height) == ('mono16', w, h)
+        items = detections.items_of(dets)
+        n = len(items)
+        assert [it.id for it in items] == [str(r) for r in range(1, n + 1)]
+        assert all(d.header == dets.header for d in dets.detections)
+        assert (np.diff([it.score for it in items]) <= 0).all()
+        assert {it.class_id for it in items} <= {'M1', 'M2', 'M3'}
+        masks = label_images.full_masks(dets, atlas, (h, w))
+        assert len(masks) == n
         if n:
-            assert set(np.unique(image_io.image_to_array(masks)).tolist()) <= {0, 255}
-        for i, (_, _, mask) in enumerate(decoded):
+            assert set(np.unique(image_io.image_to_array(atlas)).tolist()) <= {0, 255}
+        labels = image_io.image_to_array(lab)
+        covered = np.zeros((h, w), bool)
+        for it, mask in zip(items, masks, strict=True):
             ys, xs = np.nonzero(mask)
-            assert mask.sum() == cols['area_px'][i]
             assert (xs.min(), ys.min(), xs.max() - xs.min() + 1, ys.max() - ys.min() + 1) == \
-                tuple(int(cols[k][i]) for k in ('x', 'y', 'width', 'height'))
-        out[s] = decoded
+                it.box
+            assert (labels[mask & ~covered] == int(it.id)).all()
+            covered |= mask
+        assert (labels[~covered] == 0).all()
+        out[s] = [(int(it.id), it.score, m) for it, m in zip(items, masks, strict=True)]
     return out
 
 
@@ -324,8 +336,8 @@ def test_discovery_node_on_zed_bag_overlay_update_fallback(ros_env, bag_dir) -> 
             col, n = probe.collect(bag, 'zed', with_overlay=True, rate=_replay_rate(bag))
         log = proc.output()
         out = _decode_frames(col, cam.frame_id, (cam.width, cam.height))
-        tables_ = {stamp_of(m): tables.decode_table(m)
-                   for m in col.messages(f'{NODE}/candidates')}
+        dets_ = {stamp_of(m): detections.items_of(m)
+                 for m in col.messages(f'{NODE}/candidates')}
         overlays = col.messages(f'{NODE}/debug/overlay')
     assert all(r.successful for r in good), [r.reason for r in good]
     committed = (testing.BAGS_DIR / 'zed_corridor') == bag
@@ -336,9 +348,9 @@ def test_discovery_node_on_zed_bag_overlay_update_fallback(ros_env, bag_dir) -> 
     assert stats['intrinsics_fallback'] == len(out)
     assert 'no CameraInfo' in log
     assert stats.get('dropped_processing_error', 0) == 0
-    for cols in tables_.values():  # the update took effect: <= 5 candidates, all from M1
-        assert len(cols['rank']) <= 5 and set(cols['source'].tolist()) <= {1}
-    assert any(len(c['rank']) > 0 for c in tables_.values())
+    for items in dets_.values():  # the update took effect: <= 5 candidates, all from M1
+        assert len(items) <= 5 and {it.class_id for it in items} <= {'M1'}
+    assert any(items for items in dets_.values())
     for m in overlays:
         assert stamp_of(m) in out and m.header.frame_id == cam.frame_id
         assert m.encoding == 'bgr8' and (m.width, m.height) == (cam.width, cam.height)

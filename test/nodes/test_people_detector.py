@@ -1,4 +1,5 @@
-"""people_detector: config file, crop reassembly, live full / crops modes, sdp_node end to end."""
+"""people_detector: config file, crop reassembly, live full / crops modes, sdp_node end to end
+(crops and rois modes side by side)."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -6,21 +7,23 @@ import time
 
 import numpy as np
 import pytest
-from sensor_msgs.msg import CameraInfo, Image, PointCloud2
+from sensor_msgs.msg import CameraInfo, Image
+from vision_msgs.msg import Detection2DArray
 import yaml
 
 from sdp_ros.algorithms.sdp import SdpConfig, salient_depth_partitioning
 from sdp_ros.data import bags
 from sdp_ros.evaluation.det_metrics import iou_matrix
-from sdp_ros.messages import image_io, tables, topics
+from sdp_ros.messages import detections, image_io, topics
 from sdp_ros.nodes.people_detector import (
     DEFAULTS,
     CropAssembler,
     CropFrame,
     detect_frame,
-    detections_table,
     make_config,
     paste_crops,
+    person_detections,
+    roi_boxes,
 )
 from sdp_ros.tools import testing
 from sdp_ros.tools.replay import replay_bag
@@ -30,16 +33,18 @@ REPO = Path(__file__).resolve().parents[2]
 ZED_IMAGE = topics.ZED_TOPICS['color/image']
 
 
-def _boxes(msg: PointCloud2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    t = tables.decode_table(msg)
-    b = np.stack([t['x'], t['y'], t['width'], t['height']], axis=1).astype(np.int64)
-    return b.reshape(-1, 4), t['score'], t['detector']
+def _boxes(msg: Detection2DArray) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """``(boxes (N, 4) int64 xywh, scores (N,), class ids)`` of a ``~/detections`` message."""
+    items = detections.items_of(msg)
+    b = np.array([detections.int_box(it.box) for it in items], dtype=np.int64).reshape(-1, 4)
+    return b, np.array([it.score for it in items], np.float64), [it.class_id for it in items]
 
 
 # ------------------------------------------------------------------------------ pure parts
 def test_config_yaml_has_the_code_defaults() -> None:
     data = yaml.safe_load((REPO / 'config' / 'people_detector.yaml').read_text())
-    params = data['people_detector']['ros__parameters']
+    assert list(data) == [testing.PARAM_FILE_KEY]
+    params = data[testing.PARAM_FILE_KEY]['ros__parameters']
     assert params == DEFAULTS
     for name, value in params.items():
         assert type(value) is type(DEFAULTS[name]), name
@@ -57,12 +62,11 @@ def bags_header(stamp_ns: int, frame_id: str):
                   frame_id=frame_id)
 
 
-def roi_table(header, rois) -> PointCloud2:
-    r = np.asarray(rois, dtype=np.uint32).reshape(-1, 4)
-    n = r.shape[0]
-    return tables.encode_table(header, {
-        'index': np.arange(n, dtype=np.uint32), 'count': np.full(n, n, dtype=np.uint32),
-        'x_offset': r[:, 0], 'y_offset': r[:, 1], 'width': r[:, 2], 'height': r[:, 3]})
+def roi_table(header, rois) -> Detection2DArray:
+    """A ROI list as sdp_node publishes it (class 'roi', id = index)."""
+    return detections.detection_array(header, [
+        detections.Item(tuple(int(v) for v in r), 'roi', 1.0, str(k))
+        for k, r in enumerate(rois)])
 
 
 def crop_msgs(header, bgr: np.ndarray, rois, intr: image_io.Intrinsics):
@@ -82,14 +86,14 @@ def test_crop_assembler_groups_by_stamp_and_drops_incomplete() -> None:
     rois = [(0, 0, 20, 30), (30, 10, 40, 50)]
     now = [0.0]
     asm = CropAssembler(timeout_s=1.0, max_pending=3, clock=lambda: now[0])
-    # Frame 1: crops before the table, infos before images.
+    # Frame 1: crops before the ROI list, infos before images.
     h1 = _header(1_000)
     msgs = crop_msgs(h1, bgr, rois, intr)
     for _, info in msgs:
         assert asm.add_info(info) == []
     assert asm.add_image(msgs[1][0]) == []
     assert asm.add_image(msgs[0][0]) == []
-    done = asm.add_table(roi_table(h1, rois))
+    done = asm.add_rois(roi_table(h1, rois))
     assert len(done) == 1
     f = done[0]
     assert isinstance(f, CropFrame) and (f.width, f.height) == (80, 60)
@@ -100,37 +104,37 @@ def test_crop_assembler_groups_by_stamp_and_drops_incomplete() -> None:
     assert canvas[0:10, 21:29].sum() == 0  # between the crops: black
     # Late duplicate of a finished frame is ignored.
     assert asm.add_image(msgs[0][0]) == [] and asm.stats['late_messages'] == 1
-    # Zero-row table: complete at once.
-    z = asm.add_table(roi_table(_header(2_000), []))
+    # Empty ROI list: complete at once.
+    z = asm.add_rois(roi_table(_header(2_000), []))
     assert len(z) == 1 and z[0].rois == [] and z[0].crops == []
     # Frame 3 incomplete (one crop missing), frame 4 completes -> 3 dropped as superseded.
     h3, h4 = _header(3_000), _header(4_000)
-    asm.add_table(roi_table(h3, rois))
+    asm.add_rois(roi_table(h3, rois))
     m3 = crop_msgs(h3, bgr, rois, intr)
     asm.add_image(m3[0][0])
     asm.add_info(m3[0][1])
-    # A zero-row table may overtake frame 3's crops (other topic): it completes, 3 stays.
-    assert len(asm.add_table(roi_table(_header(3_500), []))) == 1
+    # An empty ROI list may overtake frame 3's crops (other topic): it completes, 3 stays.
+    assert len(asm.add_rois(roi_table(_header(3_500), []))) == 1
     assert asm.pending() == 1
-    asm.add_table(roi_table(h4, rois[:1]))
+    asm.add_rois(roi_table(h4, rois[:1]))
     m4 = crop_msgs(h4, bgr, rois[:1], intr)
     asm.add_image(m4[0][0])
     assert len(asm.add_info(m4[0][1])) == 1
     assert asm.stats['dropped_incomplete_superseded'] == 1 and asm.pending() == 0
     # Frame 5 never completes -> dropped by the timeout.
-    asm.add_table(roi_table(_header(5_000), rois))
+    asm.add_rois(roi_table(_header(5_000), rois))
     now[0] = 0.5
     assert asm.expire() == 0
     now[0] = 2.0
     assert asm.expire() == 1 and asm.stats['dropped_incomplete_timeout'] == 1
     # Overflow: more than max_pending incomplete frames -> the oldest goes.
     for k in range(5):
-        asm.add_table(roi_table(_header(10_000 + k), rois))
+        asm.add_rois(roi_table(_header(10_000 + k), rois))
     assert asm.pending() == 3 and asm.stats['dropped_incomplete_overflow'] == 2
-    # Crops that do not match the table rows -> dropped as a mismatch.
+    # Crops that do not match the ROI boxes -> dropped as a mismatch.
     h9 = _header(9_000_000)
     asm2 = CropAssembler()
-    asm2.add_table(roi_table(h9, rois[:1]))
+    asm2.add_rois(roi_table(h9, rois[:1]))
     other = crop_msgs(h9, bgr, rois[1:], intr)[0]
     asm2.add_image(other[0])
     asm2.add_info(other[1])
@@ -139,16 +143,24 @@ def test_crop_assembler_groups_by_stamp_and_drops_incomplete() -> None:
     assert asm.stats['complete'] == 4
 
 
-def test_detections_table_columns() -> None:
+def test_person_detections_message() -> None:
     boxes = np.array([[1, 2, 30, 40], [5, 6, 7, 8]])
-    msg = detections_table(_header(7, 'f'), boxes, np.array([0.5, 0.25]), 'haar')
-    t = tables.decode_table(msg)
-    assert list(t) == ['x', 'y', 'width', 'height', 'score', 'detector']
-    assert t['x'].dtype == np.int32 and t['score'].dtype == np.float32
-    assert t['detector'].dtype == np.uint8 and t['detector'].tolist() == [1, 1]
+    msg = person_detections(_header(7, 'f'), boxes, np.array([1.5, -0.25]))
     assert msg.header.frame_id == 'f' and stamp_of(msg) == 7
-    empty = tables.decode_table(detections_table(_header(7), np.zeros((0, 4)), np.zeros(0), 'hog'))
-    assert all(v.shape == (0,) for v in empty.values())
+    assert [d.id for d in msg.detections] == ['0', '1']
+    d = msg.detections[0]
+    assert d.header == msg.header
+    assert (d.bbox.center.position.x, d.bbox.center.position.y) == (16.0, 22.0)
+    assert (d.bbox.size_x, d.bbox.size_y) == (30.0, 40.0)
+    b, sc, cls = _boxes(msg)
+    np.testing.assert_array_equal(b, boxes)
+    assert sc.tolist() == [1.5, -0.25] and cls == ['person', 'person']
+    assert person_detections(_header(7), np.zeros((0, 4)), np.zeros(0)).detections == []
+
+
+def test_roi_boxes_clip_to_the_image_and_skip_empty() -> None:
+    msg = roi_table(_header(1), [(0, 0, 20, 30), (70, 50, 20, 20), (90, 0, 5, 5)])
+    assert roi_boxes(msg, 80, 60) == [(0, 0, 20, 30), (70, 50, 10, 10)]
 
 
 # ------------------------------------------------------------------------------ live nodes
@@ -180,7 +192,7 @@ def test_full_mode_detects_people_on_zed_bag(ros_env, bag_dir) -> None:
     args = ['-r', f'image:={ZED_IMAGE}', '-r', f'__ns:={ns}', '-p', 'queue_size:=100']
     out = f'{ns}/people_detector/detections'
     with testing.RosTestContext('pd_probe') as rt:
-        col = testing.OutputCollector(rt.node, {out: PointCloud2}, spin=rt.spin_once)
+        col = testing.OutputCollector(rt.node, {out: Detection2DArray}, spin=rt.spin_once)
         with testing.NodeProcess('sdp_ros/people_detector', args=args, namespace=ns,
                                  graph_node=rt.node) as proc:
             stats = replay_bag(rt.node, bag, rate=1.0, topics=[ZED_IMAGE])
@@ -193,8 +205,8 @@ def test_full_mode_detects_people_on_zed_bag(ros_env, bag_dir) -> None:
     for msg in msgs:
         assert stamp_of(msg) in truth
         assert msg.header.frame_id == gt.camera.frame_id
-        boxes, scores, det = _boxes(msg)
-        assert (det == 0).all() and np.all(np.diff(scores) <= 1e-6)
+        boxes, scores, cls = _boxes(msg)
+        assert set(cls) <= {'person'} and np.all(np.diff(scores) <= 1e-6)
         frame = truth[stamp_of(msg)]
         H, W = frame.color_bgr.shape[:2]
         assert ((boxes[:, 0] >= 0) & (boxes[:, 1] >= 0) & (boxes[:, 0] + boxes[:, 2] <= W)
@@ -210,7 +222,7 @@ def test_full_mode_detects_people_on_zed_bag(ros_env, bag_dir) -> None:
 def _publish_contract(node, frames, cfg: SdpConfig, ns: str):
     """Publish sdp_node's output contract for ``frames`` (reliable, like sdp_node)."""
     from rclpy.qos import QoSProfile
-    pub_t = node.create_publisher(PointCloud2, f'{ns}/rois', QoSProfile(depth=20))
+    pub_t = node.create_publisher(Detection2DArray, f'{ns}/rois', QoSProfile(depth=20))
     pub_i = node.create_publisher(Image, f'{ns}/crops/image', QoSProfile(depth=100))
     pub_c = node.create_publisher(CameraInfo, f'{ns}/crops/camera_info', QoSProfile(depth=100))
     return pub_t, pub_i, pub_c
@@ -237,7 +249,7 @@ def test_crops_mode_matches_detect_in_rois(ros_env, bag_dir) -> None:
     det_cfg = make_config(DEFAULTS)
     expected = {}
     with testing.RosTestContext('pd_crops_probe') as rt:
-        col = testing.OutputCollector(rt.node, {out: PointCloud2}, spin=rt.spin_once)
+        col = testing.OutputCollector(rt.node, {out: Detection2DArray}, spin=rt.spin_once)
         pub_t, pub_i, pub_c = _publish_contract(rt.node, frames, cfg, src)
         with testing.NodeProcess('sdp_ros/people_detector', args=args, namespace=ns,
                                  graph_node=rt.node) as proc:
@@ -254,7 +266,7 @@ def test_crops_mode_matches_detect_in_rois(ros_env, bag_dir) -> None:
                 header = bags_header(f.stamp_ns, cam.frame_id)
                 msgs = crop_msgs(header, f.color_bgr, rois, intr)
                 expected[f.stamp_ns] = detect_frame(det_cfg, f.color_bgr, rois)
-                if k == 1:  # crops before the table, reversed order
+                if k == 1:  # crops before the ROI list, reversed order
                     for img, info in reversed(msgs):
                         pub_i.publish(img)
                         pub_c.publish(info)
@@ -291,7 +303,7 @@ def test_crops_mode_matches_detect_in_rois(ros_env, bag_dir) -> None:
         boxes, scores, _ = _boxes(msgs[stamp])
         want_b, want_s = expected[stamp]
         np.testing.assert_array_equal(boxes, want_b)
-        np.testing.assert_allclose(scores, want_s.astype(np.float32), rtol=1e-6)
+        np.testing.assert_allclose(scores, want_s, rtol=1e-12)
         assert msgs[stamp].header.frame_id == frames[0].intrinsics.frame_id
         n_boxes += boxes.shape[0]
     if frames[0].color_bgr.shape[1] >= 1280:
@@ -303,6 +315,8 @@ def test_crops_mode_matches_detect_in_rois(ros_env, bag_dir) -> None:
 @pytest.mark.skipif(not (REPO / 'sdp_ros' / 'nodes' / 'sdp_node.py').is_file(),
                     reason='sdp_node not available')
 def test_sdp_node_and_people_detector_end_to_end(ros_env, bag_dir) -> None:
+    """sdp_node -> people_detector in ``crops`` mode and, side by side, in ``rois`` mode
+    (full image + sdp_node's Detection2DArray paired by stamp): both give detect_in_rois."""
     bag = bag_dir('zed_corridor')
     truth = {f.stamp_ns: f for f in bags.iter_frames(bag)}
     margin = 64
@@ -313,46 +327,64 @@ def test_sdp_node_and_people_detector_end_to_end(ros_env, bag_dir) -> None:
     pd_args = ['-r', f'__ns:={ns}', '-p', 'input_mode:=crops', '-p', 'queue_size:=100',
                '-r', f'rois:={sdp}/rois', '-r', f'crops/image:={sdp}/crops/image',
                '-r', f'crops/camera_info:={sdp}/crops/camera_info']
+    pr_args = ['-r', f'__ns:={ns}', '-r', '__node:=people_rois', '-p', 'input_mode:=rois',
+               '-p', 'queue_size:=100', '-r', f'rois:={sdp}/rois', '-r', f'image:={ZED_IMAGE}']
     out = f'{ns}/people_detector/detections'
+    out_r = f'{ns}/people_rois/detections'
     rois_topic = f'{sdp}/rois'
     with testing.RosTestContext('pd_e2e_probe') as rt:
-        col = testing.OutputCollector(rt.node, {out: PointCloud2, rois_topic: PointCloud2},
+        col = testing.OutputCollector(rt.node, {out: Detection2DArray, out_r: Detection2DArray,
+                                                rois_topic: Detection2DArray},
                                       spin=rt.spin_once)
         with testing.NodeProcess('sdp_ros/sdp_node', args=sdp_args, namespace=ns,
                                  graph_node=rt.node) as p_sdp, \
                 testing.NodeProcess('sdp_ros/people_detector', args=pd_args, namespace=ns,
-                                    graph_node=rt.node) as p_pd:
-            assert rt.spin_until(lambda: rt.node.count_subscribers(f'{sdp}/crops/image') > 0,
-                                 20.0)
+                                    graph_node=rt.node) as p_pd, \
+                testing.NodeProcess('sdp_ros/people_detector', args=pr_args, namespace=ns,
+                                    node_name='people_rois', graph_node=rt.node) as p_pr:
+            # both detectors listen before the replay starts (it waits for one image reader);
+            # the rois readers: this probe and the two detectors
+            assert rt.spin_until(lambda: rt.node.count_subscribers(f'{sdp}/crops/image') > 0
+                                 and rt.node.count_subscribers(rois_topic) > 2
+                                 and rt.node.count_subscribers(ZED_IMAGE) > 1, 20.0)
             stats = replay_bag(rt.node, bag, rate=0.5,
                                topics=list(topics.STYLE_TOPICS['zed'].values()))
             assert stats.subscribers_ready
             # sdp_node may skip frames when the machine is loaded (newest-frame policy);
-            # every ROI table it publishes must give one detection table.
+            # every ROI list it publishes must give one detection message per detector.
             last = [-1, time.monotonic()]
 
             def settled(c) -> bool:
                 n = c.count(rois_topic)
                 if n != last[0]:
                     last[:] = [n, time.monotonic()]
-                return n > 0 and c.count(out) >= n and time.monotonic() - last[1] > 2.0
+                return (n > 0 and c.count(out) >= n and c.count(out_r) >= n
+                        and time.monotonic() - last[1] > 2.0)
             col.wait_for(settled, timeout=60.0)
-            log = p_sdp.output()[-2000:] + p_pd.output()[-2000:]
+        log = p_sdp.output()[-2000:] + p_pd.output()[-2000:] + p_pr.output()[-2000:]
         msgs = {stamp_of(m): m for m in col.messages(out)}
-        tables_in = {stamp_of(m): m for m in col.messages(rois_topic)}
-    assert len(tables_in) >= len(truth) // 2, log
-    assert set(msgs) == set(tables_in), log
+        msgs_r = {stamp_of(m): m for m in col.messages(out_r)}
+        rois_in = {stamp_of(m): m for m in col.messages(rois_topic)}
+    assert len(rois_in) >= len(truth) // 2, log
+    assert set(msgs) == set(rois_in), log
+    # rois mode reads the camera image best-effort (sensor-data QoS, like every node's camera
+    # input): on a loaded machine a 720p image can be lost there although sdp_node got it, and
+    # that frame has no partner. Every frame that comes out must be right.
+    assert set(msgs_r) <= set(rois_in) and len(msgs_r) >= len(rois_in) // 2, log
+    assert f'received_rois={len(rois_in)}' in p_pr.output(), log
+    assert 'people_rois stats:' in p_pr.output() and 'people_detector stats:' in p_pd.output()
     det_cfg = make_config(DEFAULTS)
     cfg = SdpConfig(margin_px=margin)
     n_boxes = 0
     for k, stamp in enumerate(sorted(msgs)):
         f = truth[stamp]
-        assert msgs[stamp].header.frame_id == tables_in[stamp].header.frame_id
-        t = tables.decode_table(tables_in[stamp])
-        rois = [tuple(int(t[c][i]) for c in ('x_offset', 'y_offset', 'width', 'height'))
-                for i in range(len(t['width']))]
+        assert msgs[stamp].header == rois_in[stamp].header
+        rois = [detections.int_box(it.box) for it in detections.items_of(rois_in[stamp])]
         assert rois == salient_depth_partitioning(f.depth_m, cfg)
         boxes, _, _ = _boxes(msgs[stamp])
+        if stamp in msgs_r:  # one image + ROIs == reassembled crops
+            assert msgs_r[stamp].header == msgs[stamp].header
+            np.testing.assert_array_equal(_boxes(msgs_r[stamp])[0], boxes)
         n_boxes += boxes.shape[0]
         if k < 4:  # exact equality on a few frames (the crops test covers it in depth)
             want_b, _ = detect_frame(det_cfg, f.color_bgr, rois)

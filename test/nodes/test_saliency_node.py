@@ -7,13 +7,14 @@ from typing import Any
 
 import numpy as np
 import pytest
-from sensor_msgs.msg import Image, PointCloud2
+from sensor_msgs.msg import Image
 from std_msgs.msg import Header
+from vision_msgs.msg import Detection2DArray
 
 from sdp_ros.algorithms.bd_saliency import BdConfig, BdResult, Focus, compute_saliency
 from sdp_ros.data import bags
 from sdp_ros.evaluation.saliency_metrics import evaluate_dataset
-from sdp_ros.messages import image_io, tables, topics
+from sdp_ros.messages import image_io, topics
 from sdp_ros.nodes import saliency_node as sn
 from sdp_ros.nodes.rgbd_base import COMMON_PARAMS
 from sdp_ros.tools import testing
@@ -59,20 +60,35 @@ def _toy_result() -> tuple[np.ndarray, BdResult]:
     return img, compute_saliency(img, depth)
 
 
-def test_table_and_region_image_round_trip() -> None:
+def _att_cols(msg: Detection2DArray) -> dict[str, np.ndarray]:
+    """The ``~/attention`` detections as columns: rank (array order), label (= id), score,
+    top-left box."""
+    dets = msg.detections
+    return {
+        'rank': np.arange(1, len(dets) + 1),
+        'label': np.array([int(d.id) for d in dets], np.int64),
+        'score': np.array([d.results[0].hypothesis.score for d in dets]),
+        'class_id': [d.results[0].hypothesis.class_id for d in dets],
+        'bbox_x': np.array([d.bbox.center.position.x - d.bbox.size_x / 2 for d in dets]),
+        'bbox_y': np.array([d.bbox.center.position.y - d.bbox.size_y / 2 for d in dets]),
+        'bbox_w': np.array([d.bbox.size_x for d in dets]),
+        'bbox_h': np.array([d.bbox.size_y for d in dets]),
+    }
+
+
+def test_attention_detections_and_region_image_round_trip() -> None:
     img, res = _toy_result()
     assert res.attention
     regions, focus_labels = sn.region_image(res.labels, res.attention)
     assert regions.dtype == np.uint16
     np.testing.assert_array_equal(regions, res.labels)
-    msg = tables.encode_table(Header(frame_id='f'), sn.attention_columns(res.attention,
-                                                                         focus_labels))
-    cols = tables.decode_table(msg)
-    assert list(cols) == [name for name, _ in sn.ATTENTION_COLUMNS]
+    msg = sn.attention_detections(Header(frame_id='f'), res.attention, focus_labels)
+    cols = _att_cols(msg)
+    assert cols['class_id'] == ['salient_region'] * len(res.attention)
     for i, f in enumerate(res.attention):
         assert cols['rank'][i] == f.rank and cols['label'][i] == f.label
-        assert cols['centroid_x'][i] == f.centroid_xy[0]  # float64: lossless
-        assert cols['score'][i] == f.score and cols['area_px'][i] == f.area_px
+        assert msg.detections[i].id == sn.focus_id(f, f.label) == str(f.label)
+        assert cols['score'][i] == f.score  # float64: lossless
         assert tuple(int(cols[k][i]) for k in ('bbox_x', 'bbox_y', 'bbox_w', 'bbox_h')) \
             == f.bbox_xywh
 
@@ -108,7 +124,7 @@ def test_benchmark_and_demo_registration() -> None:
     saliency_bench.register(core, nodes)  # idempotent
     assert [n.exe for n in nodes] == ['passthrough_node', 'saliency_node']
     assert (nodes[1].output_topic, nodes[1].output_type) == (
-        '/saliency_node/attention', 'sensor_msgs/msg/PointCloud2')
+        '/saliency_node/attention', 'vision_msgs/msg/Detection2DArray')
     frame = synthetic_frame(160, 120)
     res = core['bd_saliency_full'](160, 120)(frame)
     assert res.saliency.shape == (120, 160) and res.attention
@@ -127,7 +143,7 @@ class _Probe:
     def __init__(self, rt: testing.RosTestContext) -> None:
         self.rt = rt
         self.main = {f'{NODE}/saliency': Image, f'{NODE}/saliency_raw': Image,
-                     f'{NODE}/regions': Image, f'{NODE}/attention': PointCloud2}
+                     f'{NODE}/regions': Image, f'{NODE}/attention': Detection2DArray}
 
     def collect(self, bag: Path, style: str, with_overlay: bool
                 ) -> tuple[testing.OutputCollector, int]:
@@ -162,7 +178,7 @@ def _by_stamp(msgs: list[Any]) -> dict[int, Any]:
 
 def _check_frame_outputs(col: testing.OutputCollector, frame_id: str,
                          size: tuple[int, int]) -> dict[int, dict[str, Any]]:
-    """Per stamp: headers copied, sizes/encodings, mono8 == raw, table rows == region image."""
+    """Per stamp: headers copied, sizes/encodings, mono8 == raw, foci == region image."""
     w, h = size
     per = {t: _by_stamp(col.messages(f'{NODE}/{t}'))
            for t in ('saliency', 'saliency_raw', 'regions', 'attention')}
@@ -184,20 +200,18 @@ def _check_frame_outputs(col: testing.OutputCollector, frame_id: str,
         labels = image_io.image_to_array(reg)
         assert np.isfinite(sr).all() and sr.min() >= 0.0 and sr.max() <= 1.0
         np.testing.assert_array_equal(s8, np.rint(sr * 255.0).astype(np.uint8))
-        cols = tables.decode_table(att)
-        assert att.header.stamp == raw.header.stamp and att.height == 1
-        assert list(cols) == [name for name, _ in sn.ATTENTION_COLUMNS]
+        cols = _att_cols(att)
+        assert att.header.stamp == raw.header.stamp
+        assert all(d.header == att.header for d in att.detections)
         k = len(cols['rank'])
         np.testing.assert_array_equal(cols['rank'], np.arange(1, k + 1))
         assert (np.diff(cols['score']) <= 0).all()
         for i in range(k):
             mask = labels == cols['label'][i]
             ys, xs = np.nonzero(mask)
-            assert mask.sum() == cols['area_px'][i]
+            assert mask.any()
             assert (xs.min(), ys.min(), xs.max() - xs.min() + 1, ys.max() - ys.min() + 1) == \
                 tuple(int(cols[c][i]) for c in ('bbox_x', 'bbox_y', 'bbox_w', 'bbox_h'))
-            assert abs(xs.mean() - cols['centroid_x'][i]) < 1e-6 * w
-            assert abs(ys.mean() - cols['centroid_y'][i]) < 1e-6 * h
             np.testing.assert_allclose(sr[mask], cols['score'][i], atol=1e-6)
         out[s] = {'sal': sr, 'labels': labels, 'cols': cols}
     return out

@@ -9,13 +9,14 @@ from typing import Any
 
 import numpy as np
 import pytest
-from sensor_msgs.msg import CameraInfo, Image, PointCloud2
+from sensor_msgs.msg import CameraInfo, Image
 from std_msgs.msg import Header
 from stereo_msgs.msg import DisparityImage
+from vision_msgs.msg import Detection2DArray
 
 from sdp_ros.algorithms.sdp import SdpConfig, rois_to_mask, salient_depth_partitioning, sdp_debug
 from sdp_ros.data import bag_gen, bags
-from sdp_ros.messages import image_io, tables, topics
+from sdp_ros.messages import detections, image_io, topics
 from sdp_ros.nodes import sdp_node as sn
 from sdp_ros.nodes.rgbd_base import COMMON_PARAMS
 from sdp_ros.tools import testing
@@ -25,7 +26,7 @@ from sdp_ros.tools.testing import stamp_of
 REPO = Path(__file__).resolve().parents[2]
 NS = '/x'
 NODE = f'{NS}/sdp_node'
-OUTPUTS = {'rois': PointCloud2, 'crops/image': Image, 'crops/camera_info': CameraInfo,
+OUTPUTS = {'rois': Detection2DArray, 'crops/image': Image, 'crops/camera_info': CameraInfo,
            'crops/depth': Image, 'roi_mask': Image}
 
 # GT people the downstream detector must find: close, mostly visible, >= HOG's 128 px.
@@ -80,18 +81,22 @@ def test_make_config_maps_gamma_and_rejects_bad_combinations() -> None:
     assert specs['edge_threshold_m'].check(0.0) is not None
 
 
-def test_roi_table_round_trip_including_zero_rows() -> None:
-    rois = [(0, 10, 64, 128), (100, 0, 200, 300)]
-    msg = tables.encode_table(Header(frame_id='f'), sn.roi_columns(rois))
-    cols = tables.decode_table(msg)
-    assert list(cols) == list(sn.ROI_COLUMNS)
-    assert all(c.dtype == np.uint32 for c in cols.values())
-    np.testing.assert_array_equal(cols['index'], [0, 1])
-    np.testing.assert_array_equal(cols['count'], [2, 2])
-    assert sn.table_rois(msg) == rois
-    empty = tables.encode_table(Header(frame_id='f'), sn.roi_columns([]))
-    assert empty.width == 0 and list(tables.decode_table(empty)) == list(sn.ROI_COLUMNS)
-    assert sn.table_rois(empty) == []
+def test_roi_detections_round_trip_including_none() -> None:
+    rois = [(0, 10, 64, 128), (101, 0, 201, 301)]
+    header = Header(frame_id='f')
+    header.stamp.sec = 5
+    msg = sn.roi_detections(header, rois)
+    assert msg.header.frame_id == 'f' and msg.header.stamp.sec == 5
+    assert [d.id for d in msg.detections] == ['0', '1']
+    d = msg.detections[1]
+    assert d.header == msg.header
+    assert (d.bbox.center.position.x, d.bbox.center.position.y) == (201.5, 150.5)
+    assert (d.bbox.size_x, d.bbox.size_y, d.bbox.center.theta) == (201.0, 301.0, 0.0)
+    assert [(r.hypothesis.class_id, r.hypothesis.score) for r in d.results] == [('roi', 1.0)]
+    assert sn.detection_rois(msg) == rois
+    assert [it.box for it in detections.items_of(msg)] == rois
+    empty = sn.roi_detections(header, [])
+    assert empty.detections == [] and sn.detection_rois(empty) == []
 
 
 def test_overlay_draws_rois_and_tinted_edges() -> None:
@@ -213,15 +218,13 @@ def _check_outputs(col: testing.OutputCollector, truth: dict[int, bags.BagFrame]
         frame = truth[s]
         cam = frame.intrinsics
         H, W = frame.color_bgr.shape[:2]
-        assert msg.header.frame_id == cam.frame_id and msg.height == 1
-        cols = tables.decode_table(msg)
-        assert list(cols) == list(sn.ROI_COLUMNS)
-        assert all(c.dtype == np.uint32 for c in cols.values())
-        n = len(cols['index'])
-        np.testing.assert_array_equal(cols['index'], np.arange(n))
-        assert (cols['count'] == n).all()
-        rois = sn.table_rois(msg)
-        # the completeness rule: N crops with this stamp whose CameraInfo roi == the rows
+        assert msg.header.frame_id == cam.frame_id
+        n = len(msg.detections)
+        assert [d.id for d in msg.detections] == [str(k) for k in range(n)]
+        assert all(d.header == msg.header and d.results[0].hypothesis.class_id == 'roi'
+                   for d in msg.detections)
+        rois = sn.detection_rois(msg)
+        # the completeness rule: N crops with this stamp whose CameraInfo roi == the boxes
         imgs, cis = crops.get(s, []), infos.get(s, [])
         assert len(imgs) == n and len(cis) == n, (s, n, len(imgs), len(cis))
         for k, (x, y, w, h) in enumerate(rois):

@@ -1,4 +1,5 @@
-"""Property-based fuzzing (hypothesis) of the converters, the synchronizer, the tables and the
+"""Property-based fuzzing (hypothesis) of the converters, the synchronizer, the detection and
+mask messages and the
 three core algorithms (issue 6, "Reliability").
 
 Properties:
@@ -9,7 +10,9 @@ Properties:
   (declared sizes up to 2**32 - 1 are checked by arithmetic, not allocation);
 * synchronizer: random stamps / streams / drops / backwards jumps / run-time slop changes never
   give a set wider than the slop in force, queues stay bounded, messages are accounted for;
-* tables: encode -> decode is the identity; corrupted tables raise only ``TableError``;
+* detections (:mod:`sdp_ros.messages.detections`): integer boxes survive the centre + size
+  encoding exactly; mask atlas + label image (:mod:`sdp_ros.messages.label_images`) give back
+  every mask exactly; a corrupted atlas raises only ``ValueError``;
 * ``salient_depth_partitioning``, ``compute_saliency``, ``discover_objects`` on small random
   images (8..64 px) with NaN / Inf / zero depth patterns and extreme but valid configs return
   valid outputs; random config values are either accepted or refused with ``ValueError``.
@@ -27,10 +30,10 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 import numpy as np
 import pytest
-from sensor_msgs.msg import Image, PointCloud2, PointField
+from sensor_msgs.msg import Image
 from std_msgs.msg import Header
 
-from sdp_ros.messages import image_io, tables
+from sdp_ros.messages import detections, image_io, label_images
 from sdp_ros.messages.image_io import ENCODINGS, ImageConversionError
 from sdp_ros.messages.sync import ApproximateTimeSynchronizer
 
@@ -215,24 +218,7 @@ def test_sync_with_slop_changes_and_jumps(events: list[tuple[str, int, int]], qu
     assert accounted == s['received']
 
 
-# --------------------------------------------------------------------------- tables
-
-_DTYPES = [np.uint8, np.uint16, np.uint32, np.int32, np.float32, np.float64]
-
-
-@st.composite
-def table_columns(draw: Any) -> dict[str, np.ndarray]:
-    n_rows = draw(st.integers(0, 30))
-    names = draw(st.lists(st.text(st.characters(codec='ascii', exclude_characters='\0'),
-                                  min_size=1, max_size=12),
-                          min_size=1, max_size=6, unique=True))
-    cols = {}
-    for name in names:
-        dtype = np.dtype(draw(st.sampled_from(_DTYPES)))
-        if draw(st.booleans()) and dtype.itemsize > 1:
-            dtype = dtype.newbyteorder('>')
-        cols[name] = draw(hnp.arrays(dtype, n_rows))
-    return cols
+# --------------------------------------------------------------------------- detections
 
 
 def _stamped(sec: int, nanosec: int, frame_id: str) -> Header:
@@ -241,46 +227,91 @@ def _stamped(sec: int, nanosec: int, frame_id: str) -> Header:
     return h
 
 
+_BOX = st.tuples(st.integers(-2**20, 2**20), st.integers(-2**20, 2**20),
+                 st.integers(0, 2**20), st.integers(0, 2**20))
+
+
 @settings(FUZZ, max_examples=200)
-@given(cols=table_columns(), sec=st.integers(0, 2**31 - 1), nanosec=st.integers(0, 10**9 - 1),
+@given(boxes=st.lists(_BOX, max_size=20),
+       scores=st.lists(st.floats(allow_nan=False, allow_infinity=False, width=64),
+                       min_size=20, max_size=20),
+       class_id=st.text(st.characters(codec='ascii', exclude_characters='\0'), max_size=12),
+       sec=st.integers(0, 2**31 - 1), nanosec=st.integers(0, 10**9 - 1),
        frame_id=st.text(st.characters(codec='ascii', exclude_characters='\0'), max_size=20))
-def test_tables_round_trip(cols: dict[str, np.ndarray], sec: int, nanosec: int,
-                           frame_id: str) -> None:
-    msg = tables.encode_table(_stamped(sec, nanosec, frame_id), cols)
+def test_detections_round_trip(boxes: list[tuple[int, int, int, int]], scores: list[float],
+                               class_id: str, sec: int, nanosec: int, frame_id: str) -> None:
+    items = [detections.Item(b, class_id, sc, str(k))
+             for k, (b, sc) in enumerate(zip(boxes, scores, strict=False))]
+    msg = detections.detection_array(_stamped(sec, nanosec, frame_id), items)
     assert msg.header.stamp.sec == sec and msg.header.stamp.nanosec == nanosec
     assert msg.header.frame_id == frame_id
-    assert msg.height == 1 and msg.width == len(next(iter(cols.values())))
-    back = tables.decode_table(msg)
-    assert list(back) == list(cols)
-    for name, col in cols.items():
-        assert back[name].dtype == col.dtype.newbyteorder('=')
-        np.testing.assert_array_equal(back[name], col)  # NaN == NaN here
+    assert all(d.header == msg.header for d in msg.detections)
+    back = detections.items_of(msg)
+    assert back == items  # integer boxes exact through centre + size
+    assert [detections.int_box(it.box) for it in back] == boxes
+
+
+@st.composite
+def masks_and_boxes(draw: Any) -> tuple[tuple[int, int], list[np.ndarray], list[Any]]:
+    h, w = draw(st.integers(1, 24)), draw(st.integers(1, 24))
+    n = draw(st.integers(0, 6))
+    seed = draw(st.integers(0, 2**16))
+    rng = np.random.default_rng(seed)
+    masks, boxes = [], []
+    for _ in range(n):
+        m = rng.random((h, w)) < draw(st.sampled_from([0.05, 0.3, 0.9]))
+        if not m.any():
+            m[rng.integers(h), rng.integers(w)] = True
+        ys, xs = np.nonzero(m)
+        masks.append(m)
+        boxes.append((int(xs.min()), int(ys.min()), int(xs.max() - xs.min() + 1),
+                      int(ys.max() - ys.min() + 1)))
+    return (h, w), masks, boxes
+
+
+@settings(FUZZ, max_examples=150)
+@given(data=masks_and_boxes())
+def test_mask_atlas_and_label_image_give_back_every_mask(data: Any) -> None:
+    shape, masks, boxes = data
+    header = _stamped(3, 4, 'cam')
+    msg = detections.detection_array(header, [
+        detections.Item(b, 'M1', 1.0, str(k + 1)) for k, b in enumerate(boxes)])
+    atlas = label_images.atlas_to_image(label_images.mask_atlas(masks, boxes), header)
+    assert atlas.height == sum(b[3] for b in boxes)
+    back = label_images.full_masks(msg, atlas, shape)
+    assert len(back) == len(masks)
+    for got, want in zip(back, masks, strict=True):
+        np.testing.assert_array_equal(got, want)
+    labels = label_images.label_image(masks, list(range(1, len(masks) + 1)), shape)
+    covered = np.zeros(shape, bool)
+    for k, m in enumerate(masks):
+        assert (labels[m & ~covered] == k + 1).all()
+        covered |= m
+    assert (labels[~covered] == label_images.NO_LABEL).all()
 
 
 @settings(FUZZ, max_examples=200)
-@given(cols=table_columns(), width=st.integers(-1, 40), point_step=st.integers(-1, 64),
-       row_step=st.one_of(st.none(), st.integers(0, 2000)), height=st.integers(0, 3),
-       cut=st.integers(0, 50), offset_shift=st.integers(-3, 40), datatype=st.integers(0, 12),
-       count=st.integers(0, 3), big=st.booleans())
-def test_decode_of_corrupted_tables_only_raises_table_error(
-        cols: dict[str, np.ndarray], width: int, point_step: int, row_step: int | None,
-        height: int, cut: int, offset_shift: int, datatype: int, count: int,
-        big: bool) -> None:
-    msg = tables.encode_table(None, cols)
-    fields = [PointField(name=f.name, offset=f.offset, datatype=f.datatype, count=f.count)
-              for f in msg.fields]
-    fields[0] = PointField(name=fields[0].name, offset=max(0, fields[0].offset + offset_shift),
-                           datatype=datatype, count=count)
-    bad = PointCloud2(header=msg.header, height=height, width=max(0, width), fields=fields,
-                      is_bigendian=big, point_step=max(0, point_step),
-                      row_step=msg.row_step if row_step is None else row_step,
-                      data=bytes(msg.data)[:max(0, len(msg.data) - cut)], is_dense=True)
+@given(data=masks_and_boxes(), height=st.integers(0, 80), width=st.integers(0, 40),
+       step=st.integers(0, 60), cut=st.integers(0, 100),
+       encoding=st.sampled_from(['mono8', 'mono16', 'bgr8', '8UC1', 'nope']),
+       restamp=st.booleans())
+def test_decode_of_corrupted_atlas_only_raises_value_error(
+        data: Any, height: int, width: int, step: int, cut: int, encoding: str,
+        restamp: bool) -> None:
+    shape, masks, boxes = data
+    header = _stamped(3, 4, 'cam')
+    msg = detections.detection_array(header, [
+        detections.Item(b, 'M1', 1.0, str(k + 1)) for k, b in enumerate(boxes)])
+    good = label_images.atlas_to_image(label_images.mask_atlas(masks, boxes), header)
+    bad = Image(header=_stamped(3, 5 if restamp else 4, 'cam'), height=height, width=width,
+                encoding=encoding, is_bigendian=0, step=step,
+                data=bytes(good.data)[:max(0, len(good.data) - cut)])
     try:
-        out = tables.decode_table(bad)
-    except tables.TableError:
+        out = label_images.decode_mask_atlas(msg, bad)
+    except ValueError:
         return
-    rows = bad.width * bad.height
-    assert all(len(v) == rows for v in out.values())
+    assert [b for b, _ in out] == boxes
+    assert all(m.shape == (b[3], b[2]) for b, m in out)
 
 
 # --------------------------------------------------------------------------- core algorithms
