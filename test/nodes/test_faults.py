@@ -205,7 +205,7 @@ def check_runtime_parameters(ln: LiveNode) -> None:
     ln.wait_output(s)
     ln.publish(None, good_depth(s2))
     ln.wait_output(s2)
-    # Node-specific parameters change the very next table.
+    # Node-specific parameters change the very next detection list.
     for sets, expect in NODE_EFFECTS.get(ln.node, []):
         before_rows = _rows(ln.wait_output(ln.good_pair()))
         for name, value in sets:
@@ -216,7 +216,7 @@ def check_runtime_parameters(ln: LiveNode) -> None:
 
 
 def _rows(msg: Any) -> int:
-    return int(msg.width) * int(msg.height)
+    return len(msg.detections)
 
 
 #: node -> [(parameters to set, predicate(rows before, rows after))] on the 64x48 test frame.
