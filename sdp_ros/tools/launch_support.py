@@ -126,7 +126,7 @@ def launch_description(executables: tuple[str, ...]) -> Any:
     returns the ``Node`` actions of :func:`node_specs`.
     """
     from ament_index_python.packages import get_package_share_directory
-    from launch import LaunchDescription
+    from launch import LaunchDescription  # type: ignore[attr-defined]  # mypy: launch/ here
     from launch.actions import DeclareLaunchArgument, OpaqueFunction
     from launch_ros.actions import Node
 
