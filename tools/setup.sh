@@ -35,10 +35,15 @@ colcon_build() {  # colcon_build <log name> <base path> [colcon args...]
 }
 
 # vision_msgs: a ROS 2 install has it (ros-$ROS_DISTRO-vision-msgs); the PyPI wheels do not.
-# Check the import without this checkout's own install on the path.
+# Check the import without this checkout's own install on the path; a vision_msgs that another
+# checkout's setup.sh built (its prefix has our stamp file) does not count.
 py_without_ours="$(printf '%s' "${PYTHONPATH:-}" | tr ':' '\n' \
   | { grep -v "^$ROOT/install/" || true; } | paste -sd: -)"
-if PYTHONPATH="$py_without_ours" .venv/bin/python -c 'import vision_msgs.msg' 2>/dev/null; then
+if PYTHONPATH="$py_without_ours" .venv/bin/python -c '
+import pathlib, sys
+import vision_msgs.msg
+prefix = pathlib.Path(vision_msgs.__file__).resolve().parents[4]
+sys.exit(1 if (prefix / ".sdp_sources.sha256").exists() else 0)' 2>/dev/null; then
   if [ -d install/vision_msgs ]; then
     echo '[setup] vision_msgs comes from the ROS install: removing the local build'
     rm -rf install/vision_msgs build/vision_msgs

@@ -370,8 +370,9 @@ def test_sdp_node_and_people_detector_end_to_end(ros_env, bag_dir) -> None:
     # rois mode reads the camera image best-effort (sensor-data QoS, like every node's camera
     # input): on a loaded machine a 720p image can be lost there although sdp_node got it, and
     # that frame has no partner. Every frame that comes out must be right.
+    # (The ROI lists are reliable, but sdp_node may publish the first ones before it has matched
+    # people_rois' reader on a loaded machine, as for any late-joining volatile reader.)
     assert set(msgs_r) <= set(rois_in) and len(msgs_r) >= len(rois_in) // 2, log
-    assert f'received_rois={len(rois_in)}' in p_pr.output(), log
     assert 'people_rois stats:' in p_pr.output() and 'people_detector stats:' in p_pd.output()
     det_cfg = make_config(DEFAULTS)
     cfg = SdpConfig(margin_px=margin)

@@ -126,8 +126,10 @@ def test_plain_rclpy_consumer_finds_the_bag_people(ros_env: dict[str, str]) -> N
             [sys.executable, '-c', CONSUMER, f'{rois_t},{det_t}', str(len(frames)), '150'],
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_clean_env(),
             cwd='/')
-        assert consumer.stdout is not None
-        assert consumer.stdout.readline().strip() == 'ready', consumer.stderr
+        assert consumer.stdout is not None and consumer.stderr is not None
+        if consumer.stdout.readline().strip() != 'ready':
+            consumer.wait(timeout=30)
+            pytest.fail(f'consumer did not start: {consumer.stderr.read()[-3000:]}')
         time.sleep(2.0)  # discovery between the consumer and the nodes
         replay = subprocess.run(
             [str(lib / 'sdp-replay'), str(bag), '--rate', '0.5', '--wait', '30',
