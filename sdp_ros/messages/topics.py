@@ -1,9 +1,11 @@
-"""Topic wiring between camera drivers' topics and the nodes' relative inputs.
+"""Topic wiring between camera drivers and the nodes' relative inputs.
 
 Pure module. The nodes subscribe to relative names (``color/image``, ``depth/image`` or
-``disparity``, ``color/camera_info``); these helpers give the ``--ros-args`` that remap them to
-a ZED, RealSense, Kinect (OpenNI) or Bumblebee camera, exactly what a user types on a live
-camera, and name the image_transport topics of the compressed transports.
+``disparity``, ``color/camera_info``); :data:`CAMERA_PRESETS` says where each camera driver
+publishes them, and these helpers give the remaps (``--ros-args`` or launch-file
+``remappings``) that connect a node to it -- exactly what a user types on a live camera -- and
+name the image_transport topics of the compressed transports. The generated bags use these
+topics.
 
 Compressed transports follow image_transport: the ``compressed`` colour topic of a base topic
 ``T`` is ``T/compressed``, the ``compressedDepth`` depth topic ``T/compressedDepth``. A node with
@@ -12,36 +14,75 @@ same ``-r color/image:=T`` remap serves every transport.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+
 from sdp_ros.messages.image_io import COLOR_TRANSPORTS, DEPTH_TRANSPORTS
 
-ZED_TOPICS = {
-    'color/image': '/zed/zed_node/rgb/color/rect/image',
-    'color/camera_info': '/zed/zed_node/rgb/color/rect/camera_info',
-    'depth/image': '/zed/zed_node/depth/depth_registered',
+
+@dataclass(frozen=True)
+class CameraPreset:
+    """Where one camera driver publishes what the RGB-D nodes read.
+
+    Attributes
+    ----------
+    name : str
+    prefix : str
+        The driver's topic prefix with its default launch (its namespace and node name).
+    topics : dict
+        Node input (relative name) -> driver topic relative to ``prefix``.
+    depth_mode : str
+        The nodes' ``depth_mode`` parameter for this camera (``'depth'`` or ``'disparity'``).
+    driver : str
+        How the driver is started for these topics.
+    """
+
+    name: str
+    prefix: str
+    topics: dict[str, str] = field(default_factory=dict)
+    depth_mode: str = 'depth'
+    driver: str = ''
+
+    def absolute(self, prefix: str | None = None) -> dict[str, str]:
+        """Node input -> absolute driver topic (under ``prefix``, default :attr:`prefix`)."""
+        base = (self.prefix if prefix is None else prefix).rstrip('/')
+        return {src: f'{base}/{dst}' for src, dst in self.topics.items()}
+
+
+CAMERA_PRESETS: dict[str, CameraPreset] = {
+    'zed': CameraPreset(
+        'zed', '/zed/zed_node',
+        {'color/image': 'rgb/color/rect/image', 'color/camera_info': 'rgb/color/rect/camera_info',
+         'depth/image': 'depth/depth_registered'},
+        'depth', 'Stereolabs zed_wrapper: ros2 launch zed_wrapper zed_camera.launch.py '
+        'camera_model:=<model> (32FC1 depth registered to the left colour image)'),
+    'realsense': CameraPreset(
+        'realsense', '/camera/camera',
+        {'color/image': 'color/image_raw', 'color/camera_info': 'color/camera_info',
+         'depth/image': 'aligned_depth_to_color/image_raw'},
+        'depth', 'realsense2_camera: ros2 launch realsense2_camera rs_launch.py '
+        'align_depth.enable:=true (16UC1 depth in mm aligned to the colour image)'),
+    'bumblebee': CameraPreset(
+        'bumblebee', '/camera',
+        {'color/image': 'left/image_rect_color', 'color/camera_info': 'left/camera_info',
+         'disparity': 'disparity'},
+        'disparity', 'a Bumblebee stereo pair (left/ and right/ image_raw + camera_info) '
+        'through stereo_image_proc in the camera namespace (rectified left colour image, '
+        'stereo_msgs/DisparityImage)'),
+    'kinect': CameraPreset(
+        'kinect', '/camera',
+        {'color/image': 'rgb/image_raw', 'color/camera_info': 'rgb/camera_info',
+         'depth/image': 'depth_registered/image_raw'},
+        'depth', 'openni2_camera (Kinect v1 / Xtion): ros2 launch openni2_camera '
+        'camera_with_cloud.launch.py depth_registration:=true (16UC1 mm depth registered to '
+        'the colour image)'),
 }
 
-BUMBLEBEE_TOPICS = {
-    'color/image': '/camera/left/image_rect_color',
-    'color/camera_info': '/camera/left/camera_info',
-    'disparity': '/camera/disparity',
-}
+ZED_TOPICS = CAMERA_PRESETS['zed'].absolute()
+BUMBLEBEE_TOPICS = CAMERA_PRESETS['bumblebee'].absolute()
+REALSENSE_TOPICS = CAMERA_PRESETS['realsense'].absolute()
+KINECT_TOPICS = CAMERA_PRESETS['kinect'].absolute()
 
-#: ``realsense2_camera`` (``rs_launch.py align_depth.enable:=true``): rgb8 colour, 16UC1 mm
-#: depth aligned to the colour image (frame ``camera_color_optical_frame``).
-REALSENSE_TOPICS = {
-    'color/image': '/camera/camera/color/image_raw',
-    'color/camera_info': '/camera/camera/color/camera_info',
-    'depth/image': '/camera/camera/aligned_depth_to_color/image_raw',
-}
-
-#: ``openni2_camera`` (Kinect v1 / Xtion) with ``depth_registration:=true``: rgb8 colour, 16UC1
-#: mm depth registered to the colour image (frame ``camera_rgb_optical_frame``).
-KINECT_TOPICS = {
-    'color/image': '/camera/rgb/image_raw',
-    'color/camera_info': '/camera/rgb/camera_info',
-    'depth/image': '/camera/depth_registered/image_raw',
-}
-
+#: Camera style -> node input -> absolute topic, with each driver's default prefix.
 STYLE_TOPICS = {'zed': ZED_TOPICS, 'realsense': REALSENSE_TOPICS, 'kinect': KINECT_TOPICS,
                 'bumblebee': BUMBLEBEE_TOPICS}
 
@@ -91,8 +132,8 @@ def camera_ros_args(style: str, color_transport: str = 'raw',
     args: list[str] = []
     for src, dst in STYLE_TOPICS[style].items():
         args += ['-r', f'{src}:={dst}']
-    if style == 'bumblebee':
-        args += ['-p', 'depth_mode:=disparity']
+    if CAMERA_PRESETS[style].depth_mode != 'depth':
+        args += ['-p', f'depth_mode:={CAMERA_PRESETS[style].depth_mode}']
     if color_transport != 'raw':
         args += ['-p', f'color_transport:={color_transport}']
     if depth_transport != 'raw':

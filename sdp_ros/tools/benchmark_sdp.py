@@ -10,8 +10,8 @@ Pure module (no rclpy). :func:`register` is called by
 * reference ``depth_copy``: one copy of the frame's float32 depth map (``ndarray.copy``), timed
   right before every core at the same resolution; the table prints each core's
   ``ratio_to_depth_copy`` (issue 15: the SDP core should cost <= 2 copies of its input);
-* node ``sdp_node``: end-to-end latency (input stamp -> received) of its ``~/rois`` table, the
-  first message the node publishes for a frame.
+* node ``sdp_node``: end-to-end latency (input stamp -> received) of its ``~/rois``
+  (Detection2DArray), the first message the node publishes for a frame.
 """
 from __future__ import annotations
 
@@ -65,4 +65,4 @@ def register(core: dict[str, Callable[[int, int], Callable[[Any], Any]]],
     core[PAPER_CORE_NAME] = paper_core_factory
     if all(n.exe != NODE_EXE for n in nodes):
         # output_topic is relative to the benchmark's namespace (see sdp_ros.tools.latency)
-        nodes.append(NodeBench(NODE_EXE, f'/{NODE_EXE}/rois', 'sensor_msgs/msg/PointCloud2'))
+        nodes.append(NodeBench(NODE_EXE, f'/{NODE_EXE}/rois', 'vision_msgs/msg/Detection2DArray'))
