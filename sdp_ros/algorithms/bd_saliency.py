@@ -12,6 +12,35 @@ robots" (equation numbers below are the paper's):
 5. combination Sal = RS * exp(-gamma * BD) (Eq. 8) and the attention-shift order (salient
    regions in descending saliency).
 
+Two models (:attr:`BdConfig.model`):
+
+``'paper'``
+    Eqs. 1-8 literally: depth only assists the segmentation, the map is constant per region.
+    :meth:`BdConfig.paper` gives it with the parameters this package used before they were
+    chosen on real data (working width 160 px, k = 150, min size 20, depth weight 1).
+``'rgbd'`` (default)
+    The paper's model plus three measured departures, each a parameter whose neutral value
+    turns it off (values, and the measurements that chose them, in ``config/saliency.yaml`` and
+    ``docs/results/saliency.md``). On real Kinect / 8-bit depth the paper's way of using depth
+    (an extra channel of the segmentation graph) *hurts*: 8-bit or noisy depth cuts floors and
+    tables into bands. Depth is a strong cue for a different question, "does this region stand
+    out of the surface behind it?", which colour contrast cannot answer for textured or
+    grey objects:
+
+    * **Depth foreground** DF (:func:`depth_foreground`): how much nearer each pixel is than the
+      local background surface, from a morphological opening of the inverse depth (planes are
+      linear in inverse depth, so floors, tables and walls are kept by the opening and
+      everything that protrudes from them, up to the structuring element's size, is not).
+      Region DF is the confidence-weighted mean over the region; the confidence of a region is
+      its share of valid depth, so regions without depth (holes, out of range) keep the colour
+      model. The primary term becomes ``P = (1 - w c) RS + w c DF`` (``fg_weight`` w,
+      ``c`` the confidence), and ``fg_bd_gate`` lowers BD of depth-foreground regions
+      (``BD (1 - g c DF)``), so an object cut by the image border is not suppressed as
+      background when depth says it protrudes.
+    * **Edge-aware refinement** (``refine_radius_frac`` > 0): the region map is filtered with a
+      guided filter (He et al. 2010) on the grey image, so that it follows image edges and is
+      not constant per region.
+
 Implementation choices where the paper is silent (parameters in :class:`BdConfig`):
 
 * **Segmentation graph.** The paper cites [21, 30] but gives no edge formula. We use
@@ -21,18 +50,19 @@ Implementation choices where the paper is silent (parameters in :class:`BdConfig
   :func:`skimage.segmentation.felzenszwalb` on the stacked 4-channel image (which builds exactly
   this graph, after Gaussian smoothing with ``sigma``), at a reduced *working resolution*; labels
   are upsampled to full resolution with nearest neighbour. ``seg_k`` is Felzenszwalb's ``k`` in
-  8-bit colour units (skimage's ``scale`` on [0, 1] data).
+  8-bit colour units (skimage's ``scale`` on [0, 1] data). ``depth_weight`` 0 segments by colour
+  only (the paper's ECSSD setting).
 * **Depth units.** Depth may be metres, millimetres or any positive 'depth-like' unit
-  (e.g. 8-bit relative depth). Non-finite and non-positive values are invalid. Valid depth is
-  normalised robustly to [0, 1] with its 1st and 99th percentiles (clipped), so the result is
-  invariant to the unit (and, up to the clipping, to the near/far orientation of a depth-like
-  value). Depth enters only the segmentation, as in the paper ('depth cues is only used to
-  assist the pre-segmentation').
-* **Depth holes** (invalid pixels) take the normalised depth of the nearest valid pixel
-  before segmentation (:func:`fill_depth_holes`), so the depth term contributes zero edge weight
-  across the hole border and inside the hole (except on seams between different nearest
-  sources) and hole pixels are segmented by colour. If no depth is valid (or ``depth`` is None)
-  the segmentation is colour-only, as in the paper's ECSSD experiment.
+  (e.g. 8-bit relative depth). Non-finite and non-positive values are invalid. For the
+  segmentation, valid depth is normalised robustly to [0, 1] with its 1st and 99th percentiles
+  (clipped), so the result is invariant to the unit (and, up to the clipping, to the near/far
+  orientation of a depth-like value). The depth foreground uses the inverse depth and relative
+  differences, so it is invariant to the unit (not to the orientation: smaller = nearer).
+* **Depth holes** (invalid pixels) take the value of the nearest valid pixel
+  (:func:`fill_depth_holes`), so the depth term contributes zero edge weight across the hole
+  border and inside the hole (except on seams between different nearest sources) and hole
+  pixels are segmented by colour. If no depth is valid (or ``depth`` is None) the segmentation
+  is colour-only, as in the paper's ECSSD experiment, and the depth foreground is off.
 * **Spatial units.** Centroids are in normalised image coordinates ``(x / W, y / H)`` in [0, 1]
   (as in Cheng's RC [20]); D_s (Eq. 3) and DC (Eq. 6) are Euclidean distances in these units
   (DC measured to the centre (0.5, 0.5)).
@@ -44,9 +74,10 @@ Implementation choices where the paper is silent (parameters in :class:`BdConfig
   clipped to [0, 1] (isoperimetric bound; tiny regions can exceed it).
 * **Normalisation** (Eq. 8): RS and BD are min-max normalised over the regions of the image;
   the final region saliency is min-max normalised to [0, 1]. Ablations: ``rs_only`` uses the
-  normalised RS, ``bd_only`` uses ``exp(-gamma * BD)``.
-* **Speed.** Everything runs at the working resolution (default 160 px wide); a 640x480 frame
-  takes ~25 ms median on one core (skimage's Felzenszwalb is about half of it).
+  normalised primary term (RS, or P in the ``'rgbd'`` model), ``bd_only`` uses
+  ``exp(-gamma * BD)``.
+* **Speed.** Everything but the refinement runs at the working resolution (default 160 px
+  wide), so the cost hardly depends on the input size (figures: ``docs/results/benchmark.md``).
 """
 from __future__ import annotations
 
@@ -61,6 +92,7 @@ from scipy.spatial.distance import cdist
 from skimage.segmentation import felzenszwalb
 
 __all__ = [
+    'PAPER_DEFAULTS',
     'BdConfig',
     'BdResult',
     'Focus',
@@ -71,25 +103,49 @@ __all__ = [
     'color_delegation',
     'color_distance_matrix',
     'ColorDelegation',
+    'RegionTerms',
+    'combine_terms',
     'compute_saliency',
+    'depth_foreground',
     'fill_depth_holes',
+    'guided_filter',
+    'inverse_depth',
     'normalise_depth',
     'primary_saliency',
+    'refine_map',
+    'region_depth_foreground',
+    'region_means',
     'region_perimeters',
     'region_stats',
+    'region_terms',
     'roundness',
+    'saliency_map',
     'segment_rgbd',
 ]
 
 _VARIANTS = ('full', 'rs_only', 'bd_only')
+_MODELS = ('rgbd', 'paper')
+
+#: Values of the shared fields in the paper model as this package ran it before the defaults
+#: were chosen on real data (:meth:`BdConfig.paper`).
+PAPER_DEFAULTS: dict[str, float | int] = {
+    'seg_k': 150.0, 'seg_min_size': 20, 'depth_weight': 1.0, 'depth_sigma': 0.0,
+    'work_width': 160,
+}
 
 
 @dataclass(frozen=True)
 class BdConfig:
     """Parameters of the background-distribution saliency model.
 
+    Defaults: the paper's values for N, phi, alpha, beta, gamma; the others were chosen on the
+    real dev sets (``config/saliency.yaml`` names the measurement of each).
+
     Attributes
     ----------
+    model : {'rgbd', 'paper'}
+        ``'paper'``: Eqs. 1-8 only (the ``fg_*`` and ``refine_*`` fields are ignored);
+        ``'rgbd'``: with the depth foreground and the refinement (module docstring).
     n_bins : int
         N, quantisation levels per RGB channel of the colour delegation histogram (N^3 bins).
         Paper: 8.
@@ -108,15 +164,38 @@ class BdConfig:
     seg_min_size : int
         Minimum segment size at the working resolution, pixels.
     depth_weight : float
-        w_d, weight of the normalised depth relative to colour in the edge weight
-        (a full-range depth step equals ``w_d`` times the distance black-to-one-channel-white).
+        w_d, weight of the normalised depth relative to colour in the segmentation's edge weight
+        (a full-range depth step equals ``w_d`` times the distance black-to-one-channel-white);
+        0 segments by colour only.
     depth_sigma : float
-        Extra Gaussian smoothing of the (hole-filled, normalised) depth channel, working pixels,
-        before the segmentation's own ``seg_sigma``; spreads the steps of quantised (8-bit)
-        depth so that they do not cut smooth surfaces into bands. 0 disables.
+        Extra Gaussian smoothing of the (hole-filled, normalised) depth channel of the
+        segmentation, working pixels, before the segmentation's own ``seg_sigma``. 0 disables.
     work_width : int
         Width of the working resolution (height follows the aspect ratio); images not wider
         than this are processed at full resolution.
+    fg_weight : float
+        w in [0, 1], weight of the depth foreground DF in the primary term
+        ``P = (1 - w c) RS + w c DF``; 0 disables the depth foreground.
+    fg_radius_frac : float
+        Radius of the disc structuring element of the depth foreground's opening, as a fraction
+        of the working height: roughly the half-size of the largest object that still counts as
+        protruding.
+    fg_tau : float
+        Relative nearness at which DF saturates: DF = 1 where the point is nearer than the local
+        background surface by at least this fraction of its distance.
+    fg_sigma : float
+        Gaussian smoothing of the inverse depth before the opening, working pixels (removes
+        the steps of quantised depth). 0 disables.
+    fg_min_valid : float
+        Share of valid full-resolution pixels a working pixel needs for its depth to count
+        (below it the pixel is a hole: filled, and with confidence 0).
+    fg_bd_gate : float
+        g in [0, 1]: the background distribution of a region becomes ``BD (1 - g c DF)``.
+    refine_radius_frac : float
+        Radius of the guided filter refining the map, as a fraction of the image height
+        (0 = off: the map is constant per region, as in the paper).
+    refine_eps : float
+        Regularisation of the guided filter (grey levels in [0, 1], squared); larger is smoother.
     min_region_area_frac : float
         Minimum region area, as a fraction of the image, to enter the attention order.
     min_saliency : float
@@ -127,6 +206,7 @@ class BdConfig:
         Ablation switches: ``rs_only`` (use_bd=False), ``bd_only`` (use_rs=False), ``full``.
     """
 
+    model: str = 'rgbd'
     n_bins: int = 8
     phi: float = 0.75
     alpha: float = 3.0
@@ -134,10 +214,18 @@ class BdConfig:
     gamma: float = 2.5
     seg_k: float = 150.0
     seg_sigma: float = 0.5
-    seg_min_size: int = 20
-    depth_weight: float = 1.0
+    seg_min_size: int = 40
+    depth_weight: float = 0.0
     depth_sigma: float = 0.0
     work_width: int = 160
+    fg_weight: float = 0.9
+    fg_radius_frac: float = 0.15
+    fg_tau: float = 0.015
+    fg_sigma: float = 0.5
+    fg_min_valid: float = 0.25
+    fg_bd_gate: float = 0.0
+    refine_radius_frac: float = 0.01
+    refine_eps: float = 0.001
     min_region_area_frac: float = 0.003
     min_saliency: float = 0.3
     max_foci: int = 10
@@ -145,17 +233,28 @@ class BdConfig:
     use_bd: bool = True
 
     def __post_init__(self) -> None:
+        if self.model not in _MODELS:
+            raise ValueError(f'model must be one of {_MODELS}, got {self.model!r}')
         for name in ('phi', 'alpha', 'beta', 'gamma', 'seg_k', 'seg_sigma', 'depth_weight',
-                     'depth_sigma', 'min_region_area_frac', 'min_saliency'):
+                     'depth_sigma', 'fg_weight', 'fg_radius_frac', 'fg_tau', 'fg_sigma',
+                     'fg_min_valid', 'fg_bd_gate', 'refine_radius_frac', 'refine_eps',
+                     'min_region_area_frac', 'min_saliency'):
             if not math.isfinite(getattr(self, name)):
                 raise ValueError(f'{name} must be finite, got {getattr(self, name)}')
         if not 2 <= self.n_bins <= 64:
             raise ValueError(f'n_bins must be in [2, 64], got {self.n_bins}')
         if not 0.0 < self.phi <= 1.0:
             raise ValueError(f'phi must be in (0, 1], got {self.phi}')
-        for name in ('alpha', 'beta', 'gamma', 'seg_sigma', 'depth_weight', 'depth_sigma'):
+        for name in ('alpha', 'beta', 'gamma', 'seg_sigma', 'depth_weight', 'depth_sigma',
+                     'fg_sigma', 'refine_radius_frac'):
             if getattr(self, name) < 0.0:
                 raise ValueError(f'{name} must be >= 0, got {getattr(self, name)}')
+        for name in ('fg_weight', 'fg_bd_gate', 'fg_min_valid'):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f'{name} must be in [0, 1], got {getattr(self, name)}')
+        for name in ('fg_radius_frac', 'fg_tau', 'refine_eps'):
+            if getattr(self, name) <= 0.0:
+                raise ValueError(f'{name} must be > 0, got {getattr(self, name)}')
         if self.seg_k <= 0.0:
             raise ValueError(f'seg_k must be > 0, got {self.seg_k}')
         if self.seg_min_size < 1:
@@ -173,12 +272,27 @@ class BdConfig:
         if not (self.use_rs or self.use_bd):
             raise ValueError('at least one of use_rs, use_bd must be True')
 
+    @property
+    def uses_depth_foreground(self) -> bool:
+        """Whether the depth foreground enters the model (``'rgbd'`` with a non-zero weight)."""
+        return self.model == 'rgbd' and (self.fg_weight > 0.0 or self.fg_bd_gate > 0.0)
+
+    @property
+    def refines(self) -> bool:
+        """Whether the map is refined by the guided filter."""
+        return self.model == 'rgbd' and self.refine_radius_frac > 0.0
+
     @classmethod
     def variant(cls, name: str, **kwargs: object) -> BdConfig:
         """Config of an ablation: ``'full'``, ``'rs_only'`` or ``'bd_only'``."""
         if name not in _VARIANTS:
             raise ValueError(f'unknown variant {name!r}, expected one of {_VARIANTS}')
         return cls(use_rs=name != 'bd_only', use_bd=name != 'rs_only', **kwargs)  # type: ignore[arg-type]
+
+    @classmethod
+    def paper(cls, variant: str = 'full', **kwargs: object) -> BdConfig:
+        """The paper's model (Eqs. 1-8) with the parameters of :data:`PAPER_DEFAULTS`."""
+        return cls.variant(variant, **{'model': 'paper', **PAPER_DEFAULTS, **kwargs})
 
 
 @dataclass(frozen=True)
@@ -224,8 +338,12 @@ class BdResult:
     attention : list of Focus
         Attention-shift order, most salient first.
     rs, bd : (R,) float32
-        Min-max normalised primary saliency and background distribution of each region
-        (zeros for a term switched off by the ablation).
+        Min-max normalised primary saliency (RS, Eqs. 1-3) and background distribution (BD,
+        Eqs. 4-7, before the depth gate) of each region (zeros for a term switched off by the
+        ablation).
+    fg, fg_conf : (R,) float32 or None
+        Depth foreground DF of each region in [0, 1] and its confidence (share of the region
+        with valid depth); None when the depth foreground is off or there is no valid depth.
     """
 
     saliency: np.ndarray
@@ -234,6 +352,8 @@ class BdResult:
     attention: list[Focus] = field(default_factory=list)
     rs: np.ndarray | None = None
     bd: np.ndarray | None = None
+    fg: np.ndarray | None = None
+    fg_conf: np.ndarray | None = None
 
 
 @dataclass
@@ -366,6 +486,200 @@ def segment_rgbd(bgr: np.ndarray, depth: np.ndarray | None, cfg: BdConfig) -> np
                            min_size=cfg.seg_min_size, channel_axis=-1)
     _, inv = np.unique(lab.ravel(), return_inverse=True)
     return inv.reshape(lab.shape).astype(np.int32)
+
+
+# --------------------------------------------------------------------------------------------
+# Depth foreground and map refinement (departures of the 'rgbd' model)
+# --------------------------------------------------------------------------------------------
+
+
+def inverse_depth(depth: np.ndarray, shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+    """Inverse depth at ``shape`` by area averaging of the valid pixels only.
+
+    Parameters
+    ----------
+    depth : (H, W) float
+        Depth in any positive unit proportional to distance; NaN, inf, <= 0 invalid.
+    shape : (h, w)
+        Output size (h <= H, w <= W).
+
+    Returns
+    -------
+    inv : (h, w) float32
+        Mean of ``1 / depth`` over the valid full-resolution pixels each output pixel covers
+        (0 where none is valid). Averaging, not sampling, also smooths the steps of quantised
+        depth.
+    valid_frac : (h, w) float32
+        Share of valid full-resolution pixels under each output pixel, in [0, 1].
+    """
+    d = np.asarray(depth, np.float32)
+    valid = np.isfinite(d) & (d > 0)
+    inv: np.ndarray = np.zeros(d.shape, np.float32)
+    np.divide(1.0, d, out=inv, where=valid)
+    vf: np.ndarray = valid.astype(np.float32)
+    h, w = shape
+    if d.shape != (h, w):
+        inv = cv2.resize(inv, (w, h), interpolation=cv2.INTER_AREA)
+        vf = cv2.resize(vf, (w, h), interpolation=cv2.INTER_AREA)
+    out = np.zeros((h, w), np.float32)
+    np.divide(inv, vf, out=out, where=vf > 1e-6)
+    return out, np.clip(vf, 0.0, 1.0)
+
+
+def depth_foreground(inv: np.ndarray, valid_frac: np.ndarray, radius_px: int, tau: float,
+                     sigma: float = 0.0, min_valid: float = 0.25
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """How much nearer every pixel is than the local background surface, in [0, 1].
+
+    The background surface is the morphological opening of the inverse depth ``u = 1 / Z``
+    by a disc of radius ``radius_px``: a plane in space is a plane in ``(x, y, u)`` (for a
+    pinhole camera ``u`` is linear in the pixel coordinates on a plane), and an opening keeps
+    every surface a flat disc can slide under, so floors, tables and walls stay while anything
+    that protrudes towards the camera and is narrower than the disc is cut off. The image is
+    padded by point reflection (``2 u_edge - u_mirror``), which continues planes linearly, so
+    a floor running into the image border is not mistaken for a protrusion. With ``b`` the
+    opening, ``(u - b) / u = 1 - Z / Z_background`` is the relative nearness, and
+
+    ``DF = clip((u - b) / (u tau), 0, 1)``.
+
+    Parameters
+    ----------
+    inv : (h, w) float
+        Inverse depth (:func:`inverse_depth`), any positive scale.
+    valid_frac : (h, w) float
+        Share of valid depth per pixel, in [0, 1].
+    radius_px : int
+        Disc radius, pixels (>= 1).
+    tau : float
+        Relative nearness at which DF saturates (> 0).
+    sigma : float
+        Gaussian smoothing of the hole-filled inverse depth before the opening, pixels.
+    min_valid : float
+        Pixels with ``valid_frac < min_valid`` are holes: filled from the nearest valid pixel
+        for the opening, and with confidence 0.
+
+    Returns
+    -------
+    df : (h, w) float32
+        Depth foreground in [0, 1] (0 where nothing is valid).
+    conf : (h, w) float32
+        Confidence: ``valid_frac`` where ``valid_frac >= min_valid``, else 0.
+    """
+    u = np.asarray(inv, np.float32)
+    vf = np.asarray(valid_frac, np.float32)
+    valid = (vf >= min_valid) & (u > 0)
+    if not valid.any():
+        return np.zeros(u.shape, np.float32), np.zeros(u.shape, np.float32)
+    filled = fill_depth_holes(u, valid)
+    if sigma > 0:
+        filled = cv2.GaussianBlur(filled, (0, 0), sigma, borderType=cv2.BORDER_REPLICATE)
+    r = max(1, int(radius_px))
+    padded = np.pad(filled, r, mode='reflect', reflect_type='odd')
+    disc = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+    background = cv2.morphologyEx(padded, cv2.MORPH_OPEN, disc,
+                                  borderType=cv2.BORDER_REPLICATE)[r:-r, r:-r]
+    nearness = np.zeros(u.shape, np.float32)
+    np.divide(filled - background, filled, out=nearness, where=filled > 0)
+    df = np.clip(nearness / float(tau), 0.0, 1.0).astype(np.float32)
+    return df, np.where(valid, vf, 0.0).astype(np.float32)
+
+
+def region_means(labels: np.ndarray, values: np.ndarray, weights: np.ndarray,
+                 n_regions: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Weighted mean of ``values`` per region and the region's mean weight.
+
+    Returns
+    -------
+    mean : (R,) float64
+        ``sum(w v) / sum(w)`` over the region (0 where ``sum(w) == 0``).
+    mean_weight : (R,) float64
+        ``sum(w) / area``.
+    """
+    flat = np.asarray(labels).ravel()
+    r = int(flat.max()) + 1 if n_regions is None else int(n_regions)
+    w = np.asarray(weights, np.float64).ravel()
+    sw = np.bincount(flat, weights=w, minlength=r)
+    swv = np.bincount(flat, weights=w * np.asarray(values, np.float64).ravel(), minlength=r)
+    area = np.bincount(flat, minlength=r).astype(np.float64)
+    mean = np.divide(swv, sw, out=np.zeros(r), where=sw > 0)
+    return mean, sw / np.maximum(area, 1.0)
+
+
+def guided_filter(guide: np.ndarray, src: np.ndarray, radius: int, eps: float,
+                  out_guide: np.ndarray | None = None) -> np.ndarray:
+    """Grey-guide guided filter (He, Sun & Tang, ECCV 2010, Alg. 1), box windows.
+
+    ``q = mean(a) I + mean(b)`` with ``a = cov(I, p) / (var(I) + eps)`` and
+    ``b = mean(p) - a mean(I)`` over (2 radius + 1)^2 windows: ``q`` follows the edges of the
+    guide ``I``. With ``out_guide`` (a larger version of the guide), the coefficient means are
+    upsampled bilinearly and applied to it (He & Sun's fast guided filter).
+
+    Parameters
+    ----------
+    guide : (h, w) float
+        Guide image, [0, 1].
+    src : (h, w) float
+        Image to filter.
+    radius : int
+        Window radius, pixels (>= 1).
+    eps : float
+        Regularisation (> 0), squared guide units.
+    out_guide : (H, W) float, optional
+        Full-resolution guide to apply the coefficients to.
+
+    Returns
+    -------
+    (h, w) or (H, W) float32
+    """
+    size = (2 * max(1, int(radius)) + 1,) * 2
+
+    def box(x: np.ndarray) -> np.ndarray:
+        return cv2.boxFilter(x, cv2.CV_32F, size, borderType=cv2.BORDER_REFLECT)
+
+    i = np.asarray(guide, np.float32)
+    p = np.asarray(src, np.float32)
+    mean_i, mean_p = box(i), box(p)
+    a = (box(i * p) - mean_i * mean_p) / (box(i * i) - mean_i * mean_i + float(eps))
+    mean_a, mean_b = box(a), box(mean_p - a * mean_i)
+    if out_guide is None:
+        return mean_a * i + mean_b
+    big = np.asarray(out_guide, np.float32)
+    hh, ww = big.shape
+    return (cv2.resize(mean_a, (ww, hh), interpolation=cv2.INTER_LINEAR) * big
+            + cv2.resize(mean_b, (ww, hh), interpolation=cv2.INTER_LINEAR))
+
+
+def refine_map(bgr: np.ndarray, sal: np.ndarray, radius_frac: float, eps: float) -> np.ndarray:
+    """Edge-aware refinement of a saliency map: guided filter on the grey image, clipped.
+
+    Images taller than 240 px are filtered at half resolution and the coefficients applied to
+    the full-resolution grey image (:func:`guided_filter` with ``out_guide``).
+
+    Parameters
+    ----------
+    bgr : (H, W, 3) uint8
+    sal : (H, W) float
+        Map in [0, 1].
+    radius_frac : float
+        Window radius as a fraction of H (> 0).
+    eps : float
+        Regularisation, squared grey levels in [0, 1].
+
+    Returns
+    -------
+    (H, W) float32 in [0, 1]
+    """
+    h, w = sal.shape
+    grey = cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY).astype(np.float32) / 255.0
+    if h > 240:
+        size = (w // 2, h // 2)
+        small_grey = cv2.resize(grey, size, interpolation=cv2.INTER_AREA)
+        small_sal = cv2.resize(np.asarray(sal, np.float32), size, interpolation=cv2.INTER_AREA)
+        out = guided_filter(small_grey, small_sal, int(round(radius_frac * size[1])), eps,
+                            out_guide=grey)
+    else:
+        out = guided_filter(grey, sal, int(round(radius_frac * h)), eps)
+    return np.clip(out, 0.0, 1.0).astype(np.float32)
 
 
 # --------------------------------------------------------------------------------------------
@@ -636,42 +950,74 @@ def _minmax(x: np.ndarray) -> np.ndarray:
 # --------------------------------------------------------------------------------------------
 
 
-def compute_saliency(bgr: np.ndarray, depth: np.ndarray | None,
-                     cfg: BdConfig | None = None) -> BdResult:
-    """Salient regions and attention order of an RGB-D frame (Eqs. 1-8).
+@dataclass
+class RegionTerms:
+    """The per-region terms of one frame, before they are combined (:func:`region_terms`).
 
-    Parameters
+    Attributes
     ----------
-    bgr : (H, W, 3) uint8
-        Colour image, BGR.
-    depth : (H, W) float or None
-        Depth in metres or any positive depth-like unit; NaN / inf / <= 0 invalid. None
-        (or all invalid) gives colour-only segmentation, as in the paper's ECSSD experiment.
-    cfg : BdConfig, optional
-        Parameters (paper defaults).
-
-    Returns
-    -------
-    BdResult
-        Full-resolution saliency in [0, 1], labels, region scores, attention order.
+    labels : (h, w) int32
+        Regions at the working resolution, ids 0..R-1.
+    rows, cols : (H,), (W,) intp
+        Working row / column shown by each full-resolution row / column (nearest).
+    stats : RegionStats
+        Region geometry at the working resolution.
+    rs, bd : (R,) float64
+        Min-max normalised RS (Eqs. 1-3) and BD (Eqs. 4-7); zeros when not computed.
+    fg, fg_conf : (R,) float64 or None
+        Region depth foreground and its confidence (None when off or without valid depth).
     """
-    cfg = BdConfig() if cfg is None else cfg
+
+    labels: np.ndarray
+    rows: np.ndarray
+    cols: np.ndarray
+    stats: RegionStats
+    rs: np.ndarray
+    bd: np.ndarray
+    fg: np.ndarray | None = None
+    fg_conf: np.ndarray | None = None
+
+    @property
+    def n_regions(self) -> int:
+        return int(self.rs.size)
+
+    def full_labels(self) -> np.ndarray:
+        """(H, W) int32 region ids at full resolution (nearest-neighbour upsampling)."""
+        if (self.rows.size, self.cols.size) == self.labels.shape:
+            return np.ascontiguousarray(self.labels, dtype=np.int32)
+        return np.ascontiguousarray(self.labels[self.rows[:, None], self.cols[None, :]],
+                                    dtype=np.int32)
+
+
+def _check_inputs(bgr: np.ndarray, depth: np.ndarray | None) -> np.ndarray:
     bgr = np.asarray(bgr)
     if bgr.ndim != 3 or bgr.shape[2] != 3 or bgr.dtype != np.uint8:
         raise ValueError(f'bgr must be (H, W, 3) uint8, got {bgr.shape} {bgr.dtype}')
-    h, w = bgr.shape[:2]
-    if depth is not None and np.shape(depth) != (h, w):
-        raise ValueError(f'depth shape {np.shape(depth)} != image shape {(h, w)}')
-    wh, ww = _work_size(h, w, cfg)
-    if (wh, ww) != (h, w):
-        small = cv2.resize(bgr, (ww, wh), interpolation=cv2.INTER_AREA)
-        sdepth = None if depth is None else cv2.resize(
-            np.asarray(depth, np.float32), (ww, wh), interpolation=cv2.INTER_NEAREST)
-    else:
-        small = bgr
-        sdepth = None if depth is None else np.asarray(depth, np.float32)
+    if depth is not None and np.shape(depth) != bgr.shape[:2]:
+        raise ValueError(f'depth shape {np.shape(depth)} != image shape {bgr.shape[:2]}')
+    return bgr
 
-    labels = segment_rgbd(small, sdepth, cfg)
+
+def region_terms(bgr: np.ndarray, depth: np.ndarray | None, cfg: BdConfig,
+                 depth_foreground_terms: bool = True) -> RegionTerms:
+    """Segmentation, RS, BD and (``'rgbd'`` model) the region depth foreground of a frame.
+
+    RS is computed when ``cfg.use_rs``, BD when ``cfg.use_bd``; the depth foreground when
+    ``cfg.uses_depth_foreground`` and ``depth_foreground_terms`` (see :func:`compute_saliency`
+    for the inputs). :func:`region_depth_foreground` and :func:`combine_terms` take it from
+    here.
+    """
+    bgr = _check_inputs(bgr, depth)
+    h, w = bgr.shape[:2]
+    wh, ww = _work_size(h, w, cfg)
+    resized = (wh, ww) != (h, w)
+    small = cv2.resize(bgr, (ww, wh), interpolation=cv2.INTER_AREA) if resized else bgr
+    seg_depth: np.ndarray | None = None
+    if depth is not None and cfg.depth_weight > 0:
+        seg_depth = np.asarray(depth, np.float32)
+        if resized:
+            seg_depth = cv2.resize(seg_depth, (ww, wh), interpolation=cv2.INTER_NEAREST)
+    labels = segment_rgbd(small, seg_depth, cfg)
     r = int(labels.max()) + 1
     st = region_stats(labels, r)
     rs = np.zeros(r)
@@ -684,27 +1030,114 @@ def compute_saliency(bgr: np.ndarray, depth: np.ndarray | None,
                                       cfg.alpha))
     if cfg.use_bd:
         bd = _minmax(background_distribution(st, cfg.beta))
-    if cfg.use_rs and cfg.use_bd:
-        score = rs * np.exp(-cfg.gamma * bd)
-    elif cfg.use_rs:
-        score = rs
-    else:
-        score = np.exp(-cfg.gamma * bd)
-    score = _minmax(score).astype(np.float32)
-
-    # Nearest-neighbour upsampling: full-resolution row i / column j shows working row rows[i]
-    # / column cols[j] (monotone maps, identity without downsampling).
+    # Full-resolution row i / column j shows working row rows[i] / column cols[j] (monotone
+    # maps, identity without downsampling).
     rows = np.minimum(((np.arange(h) + 0.5) * wh / h).astype(np.intp), wh - 1)
     cols = np.minimum(((np.arange(w) + 0.5) * ww / w).astype(np.intp), ww - 1)
-    if (wh, ww) != (h, w):
-        labels_full = labels[rows[:, None], cols[None, :]]
+    terms = RegionTerms(labels=labels, rows=rows, cols=cols, stats=st, rs=rs, bd=bd)
+    if depth is not None and cfg.uses_depth_foreground and depth_foreground_terms:
+        terms.fg, terms.fg_conf = region_depth_foreground(depth, labels, cfg)
+    return terms
+
+
+def region_depth_foreground(depth: np.ndarray, labels: np.ndarray, cfg: BdConfig,
+                            inv: tuple[np.ndarray, np.ndarray] | None = None
+                            ) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """Region depth foreground DF and its confidence (``fg_*`` fields of ``cfg``).
+
+    Parameters
+    ----------
+    depth : (H, W) float
+        Full-resolution depth (see :func:`compute_saliency`).
+    labels : (h, w) int
+        Working-resolution regions.
+    cfg : BdConfig
+    inv : (inv, valid_frac), optional
+        ``inverse_depth(depth, labels.shape)`` if already computed.
+
+    Returns
+    -------
+    fg, conf : (R,) float64, or (None, None) when no pixel has valid depth
+        Confidence-weighted mean of :func:`depth_foreground` over each region, and the
+        region's mean confidence (its share of valid depth).
+    """
+    wh = labels.shape[0]
+    u, vfrac = inverse_depth(depth, labels.shape) if inv is None else inv
+    df_px, conf_px = depth_foreground(u, vfrac, int(round(cfg.fg_radius_frac * wh)),
+                                      cfg.fg_tau, cfg.fg_sigma, cfg.fg_min_valid)
+    if not conf_px.any():
+        return None, None
+    return region_means(labels, df_px, conf_px, int(labels.max()) + 1)
+
+
+def combine_terms(terms: RegionTerms, cfg: BdConfig) -> np.ndarray:
+    """Region saliency in [0, 1]: Eq. 8 (or the ablation's term) on the model's terms.
+
+    ``'paper'``: ``minmax(RS exp(-gamma BD))``. ``'rgbd'`` with a depth foreground:
+    ``minmax(P exp(-gamma BD'))`` with ``P = (1 - w c) RS + w c DF`` and
+    ``BD' = BD (1 - g c DF)`` (w = ``fg_weight``, g = ``fg_bd_gate``, c the confidence).
+    ``rs_only`` keeps the primary term, ``bd_only`` ``exp(-gamma BD')``.
+
+    Returns
+    -------
+    (R,) float32
+    """
+    primary, bd = terms.rs, terms.bd
+    if cfg.uses_depth_foreground and terms.fg is not None and terms.fg_conf is not None:
+        wc = cfg.fg_weight * terms.fg_conf
+        primary = (1.0 - wc) * terms.rs + wc * terms.fg
+        bd = terms.bd * (1.0 - cfg.fg_bd_gate * terms.fg_conf * terms.fg)
+    if cfg.use_rs and cfg.use_bd:
+        score = primary * np.exp(-cfg.gamma * bd)
+    elif cfg.use_rs:
+        score = primary
     else:
-        labels_full = labels
-    labels_full = np.ascontiguousarray(labels_full, dtype=np.int32)
-    sal = score[labels_full]
-    attention = _attention(labels, rows, cols, score, cfg)
+        score = np.exp(-cfg.gamma * bd)
+    return _minmax(score).astype(np.float32)
+
+
+def saliency_map(bgr: np.ndarray, labels_full: np.ndarray, score: np.ndarray,
+                 cfg: BdConfig) -> np.ndarray:
+    """Full-resolution map: region scores, refined by :func:`refine_map` if ``cfg.refines``."""
+    sal = np.asarray(score, np.float32)[labels_full]
+    if cfg.refines:
+        sal = refine_map(bgr, sal, cfg.refine_radius_frac, cfg.refine_eps)
+    return sal
+
+
+def compute_saliency(bgr: np.ndarray, depth: np.ndarray | None,
+                     cfg: BdConfig | None = None) -> BdResult:
+    """Salient regions and attention order of an RGB-D frame (Eqs. 1-8; ``'rgbd'`` model).
+
+    Parameters
+    ----------
+    bgr : (H, W, 3) uint8
+        Colour image, BGR.
+    depth : (H, W) float or None
+        Depth in metres or any positive depth-like unit (smaller = nearer); NaN / inf / <= 0
+        invalid. None (or all invalid) gives colour-only segmentation, as in the paper's ECSSD
+        experiment, and no depth foreground.
+    cfg : BdConfig, optional
+        Parameters (defaults: :class:`BdConfig`).
+
+    Returns
+    -------
+    BdResult
+        Full-resolution saliency in [0, 1], labels, region scores, attention order.
+    """
+    cfg = BdConfig() if cfg is None else cfg
+    terms = region_terms(bgr, depth, cfg)
+    score = combine_terms(terms, cfg)
+    labels_full = terms.full_labels()
+    sal = saliency_map(np.asarray(bgr), labels_full, score, cfg)
+    attention = _attention(terms.labels, terms.rows, terms.cols, score, cfg)
+
+    def f32(x: np.ndarray | None) -> np.ndarray | None:
+        return None if x is None else x.astype(np.float32)
+
     return BdResult(saliency=sal, labels=labels_full, region_scores=score, attention=attention,
-                    rs=rs.astype(np.float32), bd=bd.astype(np.float32))
+                    rs=f32(terms.rs), bd=f32(terms.bd), fg=f32(terms.fg),
+                    fg_conf=f32(terms.fg_conf))
 
 
 def _attention(labels: np.ndarray, rows: np.ndarray, cols: np.ndarray, score: np.ndarray,

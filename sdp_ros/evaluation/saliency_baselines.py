@@ -17,6 +17,11 @@ Pure module (no rclpy). All functions take a colour image ``(H, W, 3) uint8`` BG
   ``sigma_s^2 = 0.4`` (centroids in normalised coordinates), ``w`` the region size and ``D_r`` the
   frequency-weighted Lab distance of the two colour histograms. Runs at ``work_width`` (default
   320 px) and upsamples the labels (nearest).
+* :func:`centre_prior` -- the image-independent centre bias: an isotropic Gaussian in normalised
+  image coordinates ``exp(-((x/W - 0.5)^2 + (y/H - 0.5)^2) / (2 sigma^2))``, ``sigma = 0.2``
+  (fixed, not tuned: with sigma 0.15 / 0.25 its MAE on the real dev sets is lower / higher,
+  its adaptive F lower / about equal; a model that cannot beat it has learnt nothing about the
+  image).
 """
 from __future__ import annotations
 
@@ -26,7 +31,7 @@ import cv2
 import numpy as np
 from skimage.segmentation import felzenszwalb
 
-__all__ = ['frequency_tuned', 'region_contrast', 'spectral_residual']
+__all__ = ['centre_prior', 'frequency_tuned', 'region_contrast', 'spectral_residual']
 
 
 def _check_bgr(bgr: np.ndarray) -> np.ndarray:
@@ -196,3 +201,26 @@ def region_contrast(bgr: np.ndarray, work_width: int = 320, sigma_s2: float = 0.
         cols = np.minimum(((np.arange(w) + 0.5) * ww / w).astype(np.intp), ww - 1)
         labels = labels[rows[:, None], cols[None, :]]
     return score[labels].astype(np.float32)
+
+
+def centre_prior(bgr: np.ndarray, sigma: float = 0.2) -> np.ndarray:
+    """Centre prior: a Gaussian around the image centre, whatever the image shows.
+
+    Parameters
+    ----------
+    bgr : (H, W, 3) uint8
+        Only its size is used.
+    sigma : float
+        Standard deviation in normalised image coordinates (x / W, y / H), > 0.
+
+    Returns
+    -------
+    (H, W) float32 in [0, 1]
+    """
+    img = _check_bgr(bgr)
+    if not sigma > 0:
+        raise ValueError(f'sigma must be > 0, got {sigma}')
+    h, w = img.shape[:2]
+    gx = np.exp(-(((np.arange(w) + 0.5) / w - 0.5) ** 2) / (2.0 * sigma ** 2))
+    gy = np.exp(-(((np.arange(h) + 0.5) / h - 0.5) ** 2) / (2.0 * sigma ** 2))
+    return _norm01(np.outer(gy, gx))

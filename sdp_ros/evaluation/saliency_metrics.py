@@ -35,6 +35,7 @@ __all__ = [
     'binarize_gt',
     'evaluate_dataset',
     'evaluate_image',
+    'evaluate_regions',
     'f_measure',
     'mae',
     'pr_curve',
@@ -97,14 +98,19 @@ def pr_curve(sal: np.ndarray, gt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         Index t is the threshold ``S255 >= t``.
     """
     s, g = _check(sal, gt)
-    s255 = np.rint(s * 255.0).astype(np.int64).ravel()
-    gf = g.ravel()
+    return _level_pr(s.ravel(), None, g.ravel())
+
+
+def _level_pr(values: np.ndarray, counts: np.ndarray | None,
+              positives: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """PR curve of values in [0, 1] with pixel counts (None: 1 each) and salient counts."""
+    s255 = np.rint(values * 255.0).astype(np.int64)
     # Histograms of positives / all pixels per level; cumulative from the top gives >= t.
-    h_all = np.bincount(s255, minlength=256)
-    h_pos = np.bincount(s255[gf], minlength=256)
+    h_all = np.bincount(s255, weights=counts, minlength=256)
+    h_pos = np.bincount(s255, weights=positives.astype(np.float64), minlength=256)
     n_sel = np.cumsum(h_all[::-1])[::-1].astype(np.float64)
     tp = np.cumsum(h_pos[::-1])[::-1].astype(np.float64)
-    ngt = float(gf.sum())
+    ngt = float(positives.sum())
     prec = np.where(n_sel > 0, tp / np.maximum(n_sel, 1.0), 0.0)
     rec = tp / ngt if ngt > 0 else np.zeros(256)
     return prec, rec
@@ -150,6 +156,42 @@ def evaluate_image(sal: np.ndarray, gt: np.ndarray, zeta2: float = ZETA2) -> Ima
     p, r, f = adaptive_prf(sal, gt, zeta2)
     return ImageScores(precision=prec, recall=rec, p_adaptive=p, r_adaptive=r, f_adaptive=f,
                        mae=mae(sal, gt))
+
+
+def evaluate_regions(values: np.ndarray, counts: np.ndarray, positives: np.ndarray,
+                     zeta2: float = ZETA2) -> ImageScores:
+    """All metrics of a piecewise-constant map, from its pieces (no image needed).
+
+    Equal (to rounding) to :func:`evaluate_image` of the map that has value ``values[k]`` on
+    ``counts[k]`` pixels, ``positives[k]`` of them salient; much faster for region maps.
+
+    Parameters
+    ----------
+    values : (K,) float
+        Value of each piece (clipped to [0, 1]).
+    counts : (K,) float
+        Pixels of each piece (>= 0; the total must be > 0).
+    positives : (K,) float
+        Salient ground-truth pixels of each piece (<= counts).
+    """
+    v = np.clip(np.asarray(values, np.float64), 0.0, 1.0)
+    n = np.asarray(counts, np.float64)
+    pos = np.asarray(positives, np.float64)
+    if not (v.shape == n.shape == pos.shape) or v.ndim != 1:
+        raise ValueError('values, counts and positives must be 1-D of one length')
+    total = float(n.sum())
+    if total <= 0 or not np.isfinite(v).all():
+        raise ValueError('the pieces must cover > 0 pixels with finite values')
+    prec, rec = _level_pr(v, n, pos)
+    present = n > 0
+    t = min(2.0 * float((v * n).sum()) / total, float(v[present].max()))
+    sel = (v >= t) & present if v[present].max() > 0 else np.zeros_like(present)
+    tp, n_sel, ngt = float(pos[sel].sum()), float(n[sel].sum()), float(pos.sum())
+    p = tp / n_sel if n_sel > 0 else 0.0
+    r = tp / ngt if ngt > 0 else 0.0
+    err = float((v * (n - pos)).sum() + ((1.0 - v) * pos).sum()) / total
+    return ImageScores(precision=prec, recall=rec, p_adaptive=p, r_adaptive=r,
+                       f_adaptive=float(f_measure(p, r, zeta2)), mae=err)
 
 
 def evaluate_dataset(pairs: Iterable[tuple[np.ndarray, np.ndarray]],

@@ -10,12 +10,15 @@ Bumblebee-2) and publishes, all with the **colour image's header** (never restam
 ``~/saliency_raw`` (sensor_msgs/Image ``32FC1``)
     The map S itself, in [0, 1].
 ``~/attention`` (sensor_msgs/PointCloud2 table, :mod:`sdp_ros.messages.tables`)
-    One row per focus of attention, most salient first (the attention-shift sequence), columns
-    :data:`ATTENTION_COLUMNS`: ``rank`` uint32 (1 = first focus), ``label`` uint32 (value of
-    the focus's region in ``~/regions``), ``centroid_x``, ``centroid_y`` float64 (pixels),
-    ``score`` float64 (normalised region saliency in [0, 1]), ``area_px`` uint32,
-    ``bbox_x``, ``bbox_y``, ``bbox_w``, ``bbox_h`` int32 (pixels, x/y top-left, inclusive
-    pixel bounds of the region).
+    One row per focus of attention in the attention-shift order (with ``track_foci``, the
+    stable order of :class:`~sdp_ros.algorithms.focus_tracking.FocusTracker`; otherwise most
+    salient first), columns :data:`ATTENTION_COLUMNS`: ``rank`` uint32 (1 = first focus),
+    ``label`` uint32 (value of the focus's region in ``~/regions``), ``centroid_x``,
+    ``centroid_y`` float64 (pixels), ``score`` float64 (normalised region saliency in [0, 1]),
+    ``area_px`` uint32, ``bbox_x``, ``bbox_y``, ``bbox_w``, ``bbox_h`` int32 (pixels, x/y
+    top-left, inclusive pixel bounds of the region), ``focus_id`` uint32 (stable id of the
+    tracked focus: the same id in two frames = the same object still attended; a new id = a
+    new object; 0 when ``track_foci`` is off).
 ``~/regions`` (sensor_msgs/Image ``mono16``)
     Region label image: pixel value = region id, so ``regions == label`` is the exact mask of
     a focus. With more than 65535 regions (only possible with a huge ``work_width`` and tiny
@@ -25,29 +28,39 @@ Bumblebee-2) and publishes, all with the **colour image's header** (never restam
     Colour image dimmed by the saliency, focus contours and the red attention-shift numbers,
     like the paper's Fig. 22E.
 
-Parameters: :data:`PARAMS` (the :class:`~sdp_ros.algorithms.bd_saliency.BdConfig` fields with the
-paper's defaults, plus ``variant``) and the common RGB-D ones of :mod:`sdp_ros.nodes.rgbd_base`.
-All of :data:`PARAMS` can be changed at runtime (taken by the next frame); a value outside its
-range or that :class:`BdConfig` refuses is rejected with the reason.
+Parameters: :data:`PARAMS` (the :class:`~sdp_ros.algorithms.bd_saliency.BdConfig` fields with
+their defaults, plus ``variant``; ``track_foci`` and the ``track_*`` fields of
+:class:`~sdp_ros.algorithms.focus_tracking.TrackerConfig`) and the common RGB-D ones of
+:mod:`sdp_ros.nodes.rgbd_base`. All of :data:`PARAMS` can be changed at runtime (taken by the
+next frame); a value outside its range or that a config refuses is rejected with the reason.
+The tracker restarts (ids keep increasing) when the model parameters change, because the
+scores it smoothed are then not comparable.
 """
 from __future__ import annotations
 
-from typing import Any
+from dataclasses import replace
+from typing import Any, NamedTuple
 
 import cv2
 import numpy as np
 from sensor_msgs.msg import Image, PointCloud2
 
 from sdp_ros.algorithms.bd_saliency import BdConfig, BdResult, Focus, compute_saliency
+from sdp_ros.algorithms.focus_tracking import FocusTracker, TrackedFocus, TrackerConfig
 from sdp_ros.messages import image_io, tables
-from sdp_ros.nodes.rgbd_base import ParamSpec, RgbdFrame, RgbdNodeBase, run_node
+from sdp_ros.nodes.rgbd_base import ParamSpec, RgbdFrame, RgbdNodeBase, run_node, stamp_ns
 
 _D = BdConfig()
+_T = TrackerConfig()
 
 #: Model parameters (names, defaults = :class:`BdConfig` defaults, ranges, units).
-PARAMS: tuple[ParamSpec, ...] = (
-    ParamSpec('variant', 'full', "model: 'full' (Sal = RS exp(-gamma BD), Eq. 8), 'rs_only' "
-              "(primary saliency, Eqs. 1-3) or 'bd_only' (exp(-gamma BD), Eqs. 4-7)",
+MODEL_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec('model', _D.model, "'rgbd': the paper's model with the measured departures "
+              "(depth foreground, refinement; docs/nodes/saliency_node.md); 'paper': Eqs. 1-8 "
+              'only (the fg_* and refine_* parameters are then ignored)',
+              choices=('rgbd', 'paper')),
+    ParamSpec('variant', 'full', "model: 'full' (Sal = P exp(-gamma BD), Eq. 8), 'rs_only' "
+              "(primary term, Eqs. 1-3) or 'bd_only' (exp(-gamma BD), Eqs. 4-7)",
               choices=('full', 'rs_only', 'bd_only')),
     ParamSpec('n_bins', _D.n_bins, 'N, quantisation levels per RGB channel of the colour '
               'delegation histogram (N^3 bins)', 2, 64),
@@ -66,11 +79,28 @@ PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('seg_min_size', _D.seg_min_size, 'minimum segment size, working-resolution '
               'pixels', 1, 1000000),
     ParamSpec('depth_weight', _D.depth_weight, 'weight of the normalised depth relative to '
-              'colour in the segmentation edge weight', 0.0, 100.0),
-    ParamSpec('depth_sigma', _D.depth_sigma, 'extra Gaussian smoothing of the depth channel, '
-              'working-resolution pixels (0 = off)', 0.0, 50.0),
+              'colour in the segmentation edge weight (0 = colour only)', 0.0, 100.0),
+    ParamSpec('depth_sigma', _D.depth_sigma, 'extra Gaussian smoothing of the depth channel '
+              'of the segmentation, working-resolution pixels (0 = off)', 0.0, 50.0),
     ParamSpec('work_width', _D.work_width, 'width of the working resolution, pixels (narrower '
               'images run at full resolution)', 16, 8192),
+    ParamSpec('fg_weight', _D.fg_weight, 'weight of the depth foreground in the primary term '
+              'P = (1 - w c) RS + w c DF (0 = off), [0, 1]', 0.0, 1.0),
+    ParamSpec('fg_radius_frac', _D.fg_radius_frac, 'radius of the depth foreground opening '
+              '(about the half-size of the largest protruding object), fraction of the '
+              'working height, > 0', 0.0, 1.0),
+    ParamSpec('fg_tau', _D.fg_tau, 'relative nearness to the background surface at which the '
+              'depth foreground saturates, > 0', 0.0, 1.0),
+    ParamSpec('fg_sigma', _D.fg_sigma, 'Gaussian smoothing of the inverse depth before the '
+              'opening, working-resolution pixels (0 = off)', 0.0, 20.0),
+    ParamSpec('fg_min_valid', _D.fg_min_valid, 'share of valid depth a working pixel needs '
+              'to count, [0, 1]', 0.0, 1.0),
+    ParamSpec('fg_bd_gate', _D.fg_bd_gate, 'BD of a region becomes BD (1 - g c DF), [0, 1]',
+              0.0, 1.0),
+    ParamSpec('refine_radius_frac', _D.refine_radius_frac, 'guided-filter refinement radius, '
+              'fraction of the image height (0 = off: constant per region)', 0.0, 0.5),
+    ParamSpec('refine_eps', _D.refine_eps, 'guided-filter regularisation, squared grey levels '
+              'in [0, 1], > 0', 0.0, 1.0),
     ParamSpec('min_region_area_frac', _D.min_region_area_frac, 'minimum region area to enter '
               'the attention order, fraction of the image, [0, 1)', 0.0, 1.0),
     ParamSpec('min_saliency', _D.min_saliency, 'minimum normalised region saliency to enter '
@@ -79,15 +109,56 @@ PARAMS: tuple[ParamSpec, ...] = (
               1000),
 )
 
+#: Tracker parameters (``track_<TrackerConfig field>``, defaults = :class:`TrackerConfig`).
+TRACK_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec('track_foci', True, 'track the foci over frames: stable order (hysteresis) and '
+              'focus ids; off = per-frame order, focus_id 0'),
+    ParamSpec('track_width', _T.width, 'width of the tracker images, pixels', 16, 4096),
+    ParamSpec('track_iou_min', _T.iou_min, 'smallest region IoU associating a focus with a '
+              'track, (0, 1]', 0.0, 1.0),
+    ParamSpec('track_max_misses', _T.max_misses, 'frames a track survives unseen', 0, 1000),
+    ParamSpec('track_score_smoothing', _T.score_smoothing, 'weight of the current score in '
+              'the smoothed score, (0, 1] (1 = none)', 0.0, 1.0),
+    ParamSpec('track_switch_margin', _T.switch_margin, 'smoothed-score lead needed to pass a '
+              'higher focus in the order', 0.0, 1.0),
+    ParamSpec('track_switch_frames', _T.switch_frames, 'frames of lead before the first focus '
+              'changes', 1, 1000),
+    ParamSpec('track_motion', _T.motion, 'compensate the global image shift (phase '
+              'correlation) before associating'),
+    ParamSpec('track_min_response', _T.min_response, 'phase-correlation peak below which the '
+              'frames count as unrelated (scene change), [0, 1]', 0.0, 1.0),
+    ParamSpec('track_min_matched', _T.min_matched, 'scene change below this share of the '
+              "previous foci's score matched again, [0, 1]", 0.0, 1.0),
+    ParamSpec('track_max_brightness_ratio', _T.max_brightness_ratio, 'scene change when the '
+              'mean grey level changes by more than this factor', 1.0, 100.0),
+    ParamSpec('track_settle_frames', _T.settle_frames, 'frames without hysteresis after a '
+              'scene change', 1, 1000),
+    ParamSpec('track_max_gap_s', _T.max_gap_s, 'a larger stamp gap (or time going back) '
+              'restarts the tracker, s', 0.001, 3600.0),
+)
+
+PARAMS: tuple[ParamSpec, ...] = MODEL_PARAMS + TRACK_PARAMS
+
 #: BdConfig fields set from parameters of the same name.
-CONFIG_FIELDS: tuple[str, ...] = tuple(p.name for p in PARAMS if p.name != 'variant')
+CONFIG_FIELDS: tuple[str, ...] = tuple(p.name for p in MODEL_PARAMS if p.name != 'variant')
+#: TrackerConfig fields set from ``track_<field>`` parameters.
+TRACKER_FIELDS: tuple[str, ...] = tuple(p.name[len('track_'):] for p in TRACK_PARAMS
+                                        if p.name != 'track_foci')
 
 #: Columns of the ``~/attention`` table, in order, with their dtypes.
 ATTENTION_COLUMNS: tuple[tuple[str, Any], ...] = (
     ('rank', np.uint32), ('label', np.uint32), ('centroid_x', np.float64),
     ('centroid_y', np.float64), ('score', np.float64), ('area_px', np.uint32),
     ('bbox_x', np.int32), ('bbox_y', np.int32), ('bbox_w', np.int32), ('bbox_h', np.int32),
+    ('focus_id', np.uint32),
 )
+
+
+class NodeConfig(NamedTuple):
+    """What the node's parameters configure: the model and (None = off) the tracker."""
+
+    model: BdConfig
+    tracker: TrackerConfig | None
 
 #: ``~/regions`` value of the non-focus regions when there are more than 65535 regions.
 OTHER_REGION = 65535
@@ -97,6 +168,18 @@ def make_bd_config(values: dict[str, Any]) -> BdConfig:
     """:class:`BdConfig` from parameter values (raises ``ValueError`` for a refused value)."""
     return BdConfig.variant(str(values['variant']),
                             **{name: values[name] for name in CONFIG_FIELDS})
+
+
+def make_tracker_config(values: dict[str, Any]) -> TrackerConfig | None:
+    """:class:`TrackerConfig` from the ``track_*`` values (None when ``track_foci`` is off)."""
+    if not values['track_foci']:
+        return None
+    return TrackerConfig(**{name: values[f'track_{name}'] for name in TRACKER_FIELDS})
+
+
+def make_node_config(values: dict[str, Any]) -> NodeConfig:
+    """Model and tracker configs (raises ``ValueError`` for a refused value)."""
+    return NodeConfig(make_bd_config(values), make_tracker_config(values))
 
 
 def region_image(labels: np.ndarray, attention: list[Focus]) -> tuple[np.ndarray, np.ndarray]:
@@ -125,8 +208,12 @@ def region_image(labels: np.ndarray, attention: list[Focus]) -> tuple[np.ndarray
     return lut[lab], np.arange(len(attention), dtype=np.uint32)
 
 
-def attention_columns(attention: list[Focus], focus_labels: np.ndarray) -> dict[str, np.ndarray]:
-    """Columns of the ``~/attention`` table (see :data:`ATTENTION_COLUMNS`)."""
+def attention_columns(attention: list[Focus], focus_labels: np.ndarray,
+                      focus_ids: list[int] | None = None) -> dict[str, np.ndarray]:
+    """Columns of the ``~/attention`` table (see :data:`ATTENTION_COLUMNS`).
+
+    ``focus_ids`` (one per focus) fills ``focus_id``; None gives 0 (not tracked).
+    """
     values: dict[str, list[Any]] = {
         'rank': [f.rank for f in attention],
         'label': list(focus_labels),
@@ -138,16 +225,18 @@ def attention_columns(attention: list[Focus], focus_labels: np.ndarray) -> dict[
         'bbox_y': [f.bbox_xywh[1] for f in attention],
         'bbox_w': [f.bbox_xywh[2] for f in attention],
         'bbox_h': [f.bbox_xywh[3] for f in attention],
+        'focus_id': list(focus_ids) if focus_ids is not None else [0] * len(attention),
     }
     return {name: np.asarray(values[name], dtype) for name, dtype in ATTENTION_COLUMNS}
 
 
-def draw_overlay(bgr: np.ndarray, result: BdResult) -> np.ndarray:
+def draw_overlay(bgr: np.ndarray, result: BdResult,
+                 focus_ids: list[int] | None = None) -> np.ndarray:
     """Debug view like the paper's Fig. 22E: saliency-dimmed image, numbered foci.
 
     The colour image is scaled by ``0.35 + 0.65 * S``; each focus's region contour is drawn
     (first focus red, the others yellow) and its rank is written in red (white outline) at the
-    region centroid.
+    region centroid, followed by ``#<focus id>`` in yellow when ``focus_ids`` are given.
     """
     sal = np.clip(result.saliency, 0.0, 1.0)[..., None]
     out = (bgr.astype(np.float32) * (0.35 + 0.65 * sal)).astype(np.uint8)
@@ -161,14 +250,18 @@ def draw_overlay(bgr: np.ndarray, result: BdResult) -> np.ndarray:
                                        offset=(x, y))
         colour = (0, 0, 255) if f.rank == 1 else (0, 220, 255)
         cv2.drawContours(out, contours, -1, colour, thick, cv2.LINE_AA)
-    for f in result.attention:
+    font = cv2.FONT_HERSHEY_SIMPLEX
+    for k, f in enumerate(result.attention):
         text = str(f.rank)
-        (tw, th), _ = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, 2 * thick)
+        (tw, th), _ = cv2.getTextSize(text, font, scale, 2 * thick)
         org = (int(round(f.centroid_xy[0] - tw / 2)), int(round(f.centroid_xy[1] + th / 2)))
-        cv2.putText(out, text, org, cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255),
-                    2 * thick + 3, cv2.LINE_AA)
-        cv2.putText(out, text, org, cv2.FONT_HERSHEY_SIMPLEX, scale, (0, 0, 255), 2 * thick,
-                    cv2.LINE_AA)
+        cv2.putText(out, text, org, font, scale, (255, 255, 255), 2 * thick + 3, cv2.LINE_AA)
+        cv2.putText(out, text, org, font, scale, (0, 0, 255), 2 * thick, cv2.LINE_AA)
+        if focus_ids is not None:
+            tag = f'#{focus_ids[k]}'
+            at = (org[0] + tw + 2, org[1])
+            cv2.putText(out, tag, at, font, 0.6 * scale, (0, 0, 0), thick + 2, cv2.LINE_AA)
+            cv2.putText(out, tag, at, font, 0.6 * scale, (0, 220, 255), thick, cv2.LINE_AA)
     return out
 
 
@@ -184,17 +277,39 @@ class SaliencyNode(RgbdNodeBase):
         self._pub_saliency = self.output_publisher(Image, '~/saliency')
         self._pub_raw = self.output_publisher(Image, '~/saliency_raw')
         self._pub_overlay = self.output_publisher(Image, '~/debug/overlay')
+        self._tracker: FocusTracker | None = None
+        self._tracked_model: BdConfig | None = None
 
-    def make_config(self, values: dict[str, Any]) -> BdConfig:
-        return make_bd_config(values)
+    def make_config(self, values: dict[str, Any]) -> NodeConfig:
+        return make_node_config(values)
+
+    def track(self, frame: RgbdFrame, res: BdResult, cfg: NodeConfig
+              ) -> tuple[BdResult, list[int] | None]:
+        """The tracked attention order and focus ids (unchanged, None without tracking)."""
+        if cfg.tracker is None:
+            self._tracker = None
+            return res, None
+        if self._tracker is None or self._tracked_model != cfg.model:
+            if self._tracker is None:
+                self._tracker = FocusTracker(cfg.tracker)
+            else:  # scores of another model are not comparable: restart (ids go on)
+                self._tracker.reset()
+            self._tracked_model = cfg.model
+        self._tracker.cfg = cfg.tracker
+        tracked: list[TrackedFocus] = self._tracker.update(
+            frame.color_bgr, res.labels, res.attention, stamp_ns(frame.header) * 1e-9)
+        if self._tracker.state.scene_change:
+            self.stats['scene_changes'] += 1
+        return replace(res, attention=[t.focus for t in tracked]), [t.focus_id for t in tracked]
 
     def process(self, frame: RgbdFrame) -> None:
-        cfg: BdConfig = self.config
-        res = compute_saliency(frame.color_bgr, frame.depth_m, cfg)
+        cfg: NodeConfig = self.config
+        res = compute_saliency(frame.color_bgr, frame.depth_m, cfg.model)
+        res, ids = self.track(frame, res, cfg)
         header = frame.header
         regions, focus_labels = region_image(res.labels, res.attention)
         self._pub_attention.publish(
-            tables.encode_table(header, attention_columns(res.attention, focus_labels)))
+            tables.encode_table(header, attention_columns(res.attention, focus_labels, ids)))
         self._pub_regions.publish(image_io.mono16_to_image(regions, header))
         sal = np.clip(res.saliency, 0.0, 1.0)
         self._pub_saliency.publish(
@@ -202,7 +317,7 @@ class SaliencyNode(RgbdNodeBase):
         self._pub_raw.publish(image_io.float32_to_image(sal, header))
         if self.wanted(self._pub_overlay):
             self._pub_overlay.publish(
-                image_io.bgr_to_image(draw_overlay(frame.color_bgr, res), header))
+                image_io.bgr_to_image(draw_overlay(frame.color_bgr, res, ids), header))
             self.stats['overlay_published'] += 1
 
     def destroy_node(self) -> None:

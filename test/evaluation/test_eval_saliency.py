@@ -14,7 +14,7 @@ from sdp_ros.evaluation import saliency as es
 from sdp_ros.evaluation.saliency_metrics import evaluate_dataset, evaluate_image
 
 DEV = Path(__file__).resolve().parents[3] / 'shared' / 'data' / 'rgbd_sod_dev'
-CONTRACT_METHODS = ('full', 'rs_only', 'bd_only', 'FT', 'SR', 'RC')
+CONTRACT_METHODS = ('full', 'paper', 'rs_only', 'bd_only', 'FT', 'SR', 'RC', 'centre')
 
 
 @pytest.fixture(scope='module')
@@ -56,6 +56,17 @@ def test_command_on_generated_bag_returns_contract(desk_result) -> None:
             assert k in block
     assert 'bright_dim_same_first_focus' in rob['sequences']['illumination']
     assert rob['overall']['frames'] == 6
+    # stream stability: 4 static segments (viewpoint, bright, dim, occlusion), 3 changes
+    st = rob['stability']
+    assert [(g['start'], g['end']) for g in st['segments']] == [(0, 2), (2, 3), (3, 4), (4, 6)]
+    for mode in ('per_frame', 'tracked'):
+        assert st[mode]['static_pairs'] == 2 and len(st[mode]['changes']) == 3
+    assert {'id_kept', 'id_changed'} <= set(st['tracked'])
+    assert 'stability' in res['robot']['paper']
+    # per-image table
+    assert [r['name'] for r in res['per_image']] == sorted(
+        (r['name'] for r in res['per_image']), key=int)
+    assert set(CONTRACT_METHODS) <= set(res['per_image'][0])
     # --out: the scalar JSON, the PR curves and the plot
     assert json.loads((out / 'saliency.json').read_text())['frames'] == 6
     curves = json.loads((out / 'saliency_pr_curves.json').read_text())
@@ -63,8 +74,11 @@ def test_command_on_generated_bag_returns_contract(desk_result) -> None:
         p, r = curves['methods'][m]['precision'], curves['methods'][m]['recall']
         assert len(p) == len(r) == 256
         assert r[0] == pytest.approx(1.0) and (np.diff(r) <= 1e-9).all()
-    png = out / 'saliency_pr.png'
-    assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and png.stat().st_size < 300_000
+    for name in ('saliency_pr.png', 'saliency_worst.png'):
+        png = out / name
+        assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and png.stat().st_size < 400_000
+    rows = (out / 'saliency_per_image.csv').read_text().splitlines()
+    assert len(rows) == 7 and rows[0].startswith('name,salient_frac,full_f_adaptive,full_mae')
 
 
 def test_full_model_on_desk_bag(desk_result) -> None:
@@ -146,6 +160,43 @@ def test_focus_instances_and_robot_stats() -> None:
     # orders [2,1] [2,1] [1,2] [1] -> tau 1, -1 (the last pair has one common item)
     assert out['order_kendall_tau'] == 0.0 and out['order_pairs'] == 2
     assert out['objects_found'] == pytest.approx((1 + 1 + 1 + 0.5) / 4)
+
+
+def test_stability_analysis_segments_latency_and_ids() -> None:
+    sc = evaluate_image(np.ones((4, 4)), np.ones((4, 4), bool))
+    mk = es._RobotFrame
+
+    def fr(seq: str, illum: str, pf: int, tr: int, fid: int) -> es._RobotFrame:
+        return mk(seq, illum, None, [pf], 1, sc, [tr], [fid])
+
+    frames = [fr('viewpoint', 'bright', 1, 1, 7), fr('viewpoint', 'bright', 2, 1, 7),
+              fr('viewpoint', 'bright', 1, 1, 7),
+              # change: the per-frame model mostly puts object 2 first
+              fr('illumination', 'bright', 1, 1, 7), fr('illumination', 'bright', 2, 1, 7),
+              fr('illumination', 'bright', 2, 2, 9), fr('illumination', 'bright', 2, 2, 9),
+              # change: object 3 never comes first in the tracked stream
+              fr('illumination', 'dim', 3, 2, 9), fr('illumination', 'dim', 3, 2, 9)]
+    st = es.stability_analysis(frames)
+    assert [(g['start'], g['end'], g['target']) for g in st['segments']] == [
+        (0, 3, 1), (3, 7, 2), (7, 9, 3)]
+    pf, tr = st['per_frame'], st['tracked']
+    assert pf['static_pairs'] == tr['static_pairs'] == 6
+    assert pf['static_same_first'] == pytest.approx(3 / 6)
+    assert tr['static_same_first'] == pytest.approx(5 / 6)
+    assert [c['latency'] for c in pf['changes']] == [1, 0]
+    assert [c['latency'] for c in tr['changes']] == [2, None] and tr['max_latency'] is None
+    assert tr['id_kept'] == 1.0 and tr['id_kept_pairs'] == 5
+    assert tr['id_changed'] == 1.0 and tr['id_changed_pairs'] == 1
+    # without tracking only the per-frame block
+    plain = [mk(f.sequence, f.illumination, None, f.foci, 1, sc) for f in frames]
+    assert 'tracked' not in es.stability_analysis(plain)
+
+
+def test_worst_frames_order() -> None:
+    rows = [{'name': str(i), 'salient_frac': 0.1,
+             'full': {'f_adaptive': f, 'mae': m}} for i, (f, m) in
+            enumerate([(0.9, 0.05), (0.3, 0.2), (0.6, 0.1), (0.3, 0.1)])]
+    assert es.worst_frames({'per_image': rows}, 'full', 2) == [1, 3]
 
 
 def test_no_ground_truth_is_an_error() -> None:

@@ -1,4 +1,4 @@
-"""Tests of sdp_ros.evaluation.saliency_baselines (FT, SR, RC) and
+"""Tests of sdp_ros.evaluation.saliency_baselines (FT, SR, RC, centre prior) and
 sdp_ros.evaluation.saliency_metrics."""
 from __future__ import annotations
 
@@ -70,7 +70,46 @@ def test_rc_large_image_uses_working_resolution() -> None:
     assert sm.mae(s, np.zeros_like(obj)) < 0.5
 
 
+def test_centre_prior() -> None:
+    img, _ = popout_scene(1, 97, 131)
+    s = sb.centre_prior(img)
+    assert s.shape == (97, 131) and s.dtype == np.float32
+    assert s.min() == pytest.approx(0.0) and s.max() == pytest.approx(1.0)
+    y, x = np.unravel_index(int(np.argmax(s)), s.shape)
+    assert (y, x) == (48, 65)
+    np.testing.assert_allclose(s, s[::-1, ::-1], atol=1e-6)  # symmetric about the centre
+    np.testing.assert_array_equal(s, sb.centre_prior(np.zeros_like(img)))  # content-blind
+    assert sb.centre_prior(img, 0.1)[0, 0] < s[0, 0]
+    with pytest.raises(ValueError):
+        sb.centre_prior(img, 0.0)
+    with pytest.raises(ValueError):
+        sb.centre_prior(np.zeros((10, 10), np.uint8))
+
+
 # ------------------------------------------------------------------------------- metrics
+
+
+@pytest.mark.parametrize('seed', [0, 1, 2])
+def test_evaluate_regions_equals_evaluate_image(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    labels = rng.integers(0, 25, (40, 56))
+    values = rng.random(25)
+    values[rng.integers(0, 25, 3)] = 0.0
+    if seed == 2:
+        values[:] = 0.0  # degenerate: all-zero map
+    gt = rng.random((40, 56)) > 0.6
+    want = sm.evaluate_image(values[labels], gt)
+    counts = np.bincount(labels.ravel(), minlength=25)
+    pos = np.bincount(labels.ravel(), weights=gt.ravel(), minlength=25)
+    got = sm.evaluate_regions(values, counts, pos)
+    for k in ('p_adaptive', 'r_adaptive', 'f_adaptive', 'mae'):
+        assert getattr(got, k) == pytest.approx(getattr(want, k), abs=1e-12), k
+    np.testing.assert_allclose(got.precision, want.precision, atol=1e-12)
+    np.testing.assert_allclose(got.recall, want.recall, atol=1e-12)
+    with pytest.raises(ValueError):
+        sm.evaluate_regions(values, np.zeros(25), pos)
+    with pytest.raises(ValueError):
+        sm.evaluate_regions(values[:3], counts, pos)
 
 
 def test_perfect_map() -> None:

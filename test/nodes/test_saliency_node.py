@@ -11,6 +11,7 @@ from sensor_msgs.msg import Image, PointCloud2
 from std_msgs.msg import Header
 
 from sdp_ros.algorithms.bd_saliency import BdConfig, BdResult, Focus, compute_saliency
+from sdp_ros.algorithms.focus_tracking import TrackerConfig
 from sdp_ros.data import bags
 from sdp_ros.evaluation.saliency_metrics import evaluate_dataset
 from sdp_ros.messages import image_io, tables, topics
@@ -26,6 +27,7 @@ NODE = f'{NS}/saliency_node'
 # fallback): first focus on a GT object in 23/24 and 6/6 frames, dataset adaptive F 0.76-0.78.
 MIN_FIRST_FOCUS_ON_GT = 0.75
 MIN_F_ADAPTIVE = 0.6
+MIN_FIRST_ID_KEPT = 0.8
 
 
 # --------------------------------------------------------------------------- pure parts
@@ -36,18 +38,37 @@ def test_yaml_defaults_equal_param_specs() -> None:
                              sn.PARAMS)
 
 
-def test_param_defaults_are_bdconfig_defaults_and_ranges_accept_them() -> None:
-    d = BdConfig()
+def test_param_defaults_are_config_defaults_and_ranges_accept_them() -> None:
+    d, t = BdConfig(), TrackerConfig()
     for spec in sn.PARAMS:
         assert spec.check(spec.default) is None, spec.name
-        if spec.name != 'variant':
+        if spec.name.startswith('track_'):
+            if spec.name != 'track_foci':
+                assert getattr(t, spec.name[len('track_'):]) == spec.default, spec.name
+        elif spec.name != 'variant':
             assert getattr(d, spec.name) == spec.default, spec.name
         assert spec.description
+    assert set(sn.CONFIG_FIELDS) | {'use_rs', 'use_bd'} == set(BdConfig.__dataclass_fields__)
+    assert set(sn.TRACKER_FIELDS) == set(TrackerConfig.__dataclass_fields__)
     values = {s.name: s.default for s in sn.PARAMS}
-    assert sn.make_bd_config(values) == d
+    assert sn.make_node_config(values) == sn.NodeConfig(d, t)
     assert sn.make_bd_config({**values, 'variant': 'rs_only'}) == BdConfig.variant('rs_only')
+    assert sn.make_node_config({**values, 'track_foci': False}).tracker is None
+    paper = {**values, **{k: v for k, v in BdConfig.paper().__dict__.items()
+                          if k in sn.CONFIG_FIELDS}}
+    assert sn.make_bd_config(paper) == BdConfig.paper()
     with pytest.raises(ValueError, match='phi'):
         sn.make_bd_config({**values, 'phi': 0.0})
+    with pytest.raises(ValueError, match='iou_min'):
+        sn.make_node_config({**values, 'track_iou_min': 0.0})
+
+
+def test_paper_params_file_is_the_paper_model() -> None:
+    import yaml
+    doc = yaml.safe_load((REPO / 'config' / 'saliency_paper.yaml').read_text())
+    values = {s.name: s.default for s in sn.PARAMS}
+    values.update(doc['saliency_node']['ros__parameters'])
+    assert sn.make_bd_config(values) == BdConfig.paper()
 
 
 def _toy_result() -> tuple[np.ndarray, BdResult]:
@@ -65,10 +86,15 @@ def test_table_and_region_image_round_trip() -> None:
     regions, focus_labels = sn.region_image(res.labels, res.attention)
     assert regions.dtype == np.uint16
     np.testing.assert_array_equal(regions, res.labels)
+    ids = [7 + i for i in range(len(res.attention))]
     msg = tables.encode_table(Header(frame_id='f'), sn.attention_columns(res.attention,
-                                                                         focus_labels))
+                                                                         focus_labels, ids))
     cols = tables.decode_table(msg)
     assert list(cols) == [name for name, _ in sn.ATTENTION_COLUMNS]
+    assert cols['focus_id'].tolist() == ids and cols['focus_id'].dtype == np.uint32
+    untracked = tables.decode_table(tables.encode_table(
+        Header(frame_id='f'), sn.attention_columns(res.attention, focus_labels)))
+    assert (untracked['focus_id'] == 0).all()
     for i, f in enumerate(res.attention):
         assert cols['rank'][i] == f.rank and cols['label'][i] == f.label
         assert cols['centroid_x'][i] == f.centroid_xy[0]  # float64: lossless
@@ -97,6 +123,8 @@ def test_overlay_draws_numbered_foci() -> None:
     red = (patch[:, 2] > 200) & (patch[:, 0] < 60) & (patch[:, 1] < 60)
     white = (patch > 200).all(axis=1)
     assert red.any() and white.any()  # the red '1' with its white outline
+    with_ids = sn.draw_overlay(img, res, [42] * len(res.attention))
+    assert (with_ids != out).any()  # the '#42' tags
 
 
 def test_benchmark_and_demo_registration() -> None:
@@ -112,6 +140,11 @@ def test_benchmark_and_demo_registration() -> None:
     frame = synthetic_frame(160, 120)
     res = core['bd_saliency_full'](160, 120)(frame)
     assert res.saliency.shape == (120, 160) and res.attention
+    paper = core['bd_saliency_paper'](160, 120)(frame)
+    assert paper.fg is None and res.fg is not None
+    tracked = core['bd_saliency_tracked'](160, 120)
+    first, second = tracked(frame), tracked(frame)
+    assert [t.focus_id for t in first] == [t.focus_id for t in second] != []
     from sdp_ros.tools.demo import DEMO_NODES
     spec = next(d for d in DEMO_NODES if d.exe == 'saliency_node')
     assert set(spec.styles) == {'zed', 'bumblebee'}
@@ -161,7 +194,8 @@ def _by_stamp(msgs: list[Any]) -> dict[int, Any]:
 
 
 def _check_frame_outputs(col: testing.OutputCollector, frame_id: str,
-                         size: tuple[int, int]) -> dict[int, dict[str, Any]]:
+                         size: tuple[int, int], tracked: bool = True
+                         ) -> dict[int, dict[str, Any]]:
     """Per stamp: headers copied, sizes/encodings, mono8 == raw, table rows == region image."""
     w, h = size
     per = {t: _by_stamp(col.messages(f'{NODE}/{t}'))
@@ -189,7 +223,11 @@ def _check_frame_outputs(col: testing.OutputCollector, frame_id: str,
         assert list(cols) == [name for name, _ in sn.ATTENTION_COLUMNS]
         k = len(cols['rank'])
         np.testing.assert_array_equal(cols['rank'], np.arange(1, k + 1))
-        assert (np.diff(cols['score']) <= 0).all()
+        ids = cols['focus_id']
+        if tracked:  # stable order: not necessarily by score; one id per focus
+            assert (ids > 0).all() and len(set(ids.tolist())) == k
+        else:
+            assert (np.diff(cols['score']) <= 0).all() and (ids == 0).all()
         for i in range(k):
             mask = labels == cols['label'][i]
             ys, xs = np.nonzero(mask)
@@ -198,7 +236,8 @@ def _check_frame_outputs(col: testing.OutputCollector, frame_id: str,
                 tuple(int(cols[c][i]) for c in ('bbox_x', 'bbox_y', 'bbox_w', 'bbox_h'))
             assert abs(xs.mean() - cols['centroid_x'][i]) < 1e-6 * w
             assert abs(ys.mean() - cols['centroid_y'][i]) < 1e-6 * h
-            np.testing.assert_allclose(sr[mask], cols['score'][i], atol=1e-6)
+            # the refined map follows image edges; inside the region it is the score
+            assert abs(float(np.median(sr[mask])) - cols['score'][i]) < 0.1
         out[s] = {'sal': sr, 'labels': labels, 'cols': cols}
     return out
 
@@ -235,11 +274,12 @@ def test_saliency_node_on_bumblebee_desk_bag(ros_env, bag_dir) -> None:
         # B) valid runtime update (before the frames arrive), overlay subscribed
         with testing.NodeProcess('sdp_ros/saliency_node', args=args, namespace=NS,
                                  graph_node=rt.node) as proc_b:
-            good = probe.set_params(max_foci=1, variant='rs_only')
-            after_good = probe.get_params('max_foci', 'variant')
+            good = probe.set_params(max_foci=1, variant='rs_only', track_foci=False)
+            after_good = probe.get_params('max_foci', 'variant', 'track_foci')
             col_b, n_b = probe.collect(bag, 'bumblebee', with_overlay=True)
         log_b = proc_b.output()
-        out_b = _check_frame_outputs(col_b, cam.frame_id, (cam.width, cam.height))
+        out_b = _check_frame_outputs(col_b, cam.frame_id, (cam.width, cam.height),
+                                     tracked=False)
         overlays = col_b.messages(f'{NODE}/debug/overlay')
 
     # Output stamps are the bag's. Below camera rate every frame is processed unless the
@@ -261,6 +301,13 @@ def test_saliency_node_on_bumblebee_desk_bag(ros_env, bag_dir) -> None:
     ev = evaluate_dataset((o['sal'], truth[s].salient_mask) for s, o in out_a.items())
     assert ev['f_adaptive'] >= MIN_F_ADAPTIVE, ev['f_adaptive']
     assert any(len(o['cols']['rank']) > 1 for o in out_a.values())
+    # Stable attention: with the static camera of the occlusion sequence the first focus keeps
+    # its id (measured: 7 of 7 consecutive pairs); ids are never reused for another object.
+    occl = sorted(s for s in out_a if (truth[s].meta or {}).get('sequence') == 'occlusion')
+    first_ids = [int(out_a[s]['cols']['focus_id'][0]) for s in occl if
+                 len(out_a[s]['cols']['rank'])]
+    kept = [a == b for a, b in zip(first_ids[:-1], first_ids[1:], strict=True)]
+    assert kept and np.mean(kept) >= MIN_FIRST_ID_KEPT, first_ids
 
     # Overlay: built only while subscribed (A: none), with the colour header, numbered foci.
     stats_a, stats_b = _stats_from_log(log_a), _stats_from_log(log_b)
@@ -281,7 +328,7 @@ def test_saliency_node_on_bumblebee_desk_bag(ros_env, bag_dir) -> None:
     assert not bad_type[0].successful
     assert after_bad == [2.5, 0.75, 'full', 10]
     assert all(r.successful for r in good), [r.reason for r in good]
-    assert after_good == [1, 'rs_only']
+    assert after_good == [1, 'rs_only', False]
     assert all(len(o['cols']['rank']) <= 1 for o in out_b.values())
     assert any(not np.allclose(out_b[s]['sal'], out_a[s]['sal']) for s in out_b if s in out_a)
 
