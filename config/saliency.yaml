@@ -57,6 +57,7 @@ saliency_node:
     track_foci: true             # stable order + focus ids (false: per-frame order, id 0)
     track_width: 160             # tracker image width, px
     track_iou_min: 0.2           # region IoU associating a focus with a track
+    track_center_dist_max: 1.0   # then: centroids within this many region diameters
     track_max_misses: 2          # frames a track survives unseen
     track_score_smoothing: 0.5   # weight of the current score in the smoothed score
     track_switch_margin: 0.2     # smoothed-score lead needed to pass a higher focus

@@ -484,8 +484,11 @@ def segment_rgbd(bgr: np.ndarray, depth: np.ndarray | None, cfg: BdConfig) -> np
         warnings.filterwarnings('ignore', message='Got image with third dimension')
         lab = felzenszwalb(img.astype(np.float64), scale=cfg.seg_k, sigma=cfg.seg_sigma,
                            min_size=cfg.seg_min_size, channel_axis=-1)
-    _, inv = np.unique(lab.ravel(), return_inverse=True)
-    return inv.reshape(lab.shape).astype(np.int32)
+    # consecutive ids 0..R-1 (a lookup table over the used ids: O(n), no sort)
+    flat = np.asarray(lab, np.int64).ravel()
+    used = np.bincount(flat) > 0
+    lut = (np.cumsum(used) - 1).astype(np.int32)
+    return lut[flat].reshape(lab.shape)
 
 
 # --------------------------------------------------------------------------------------------
@@ -573,15 +576,32 @@ def depth_foreground(inv: np.ndarray, valid_frac: np.ndarray, radius_px: int, ta
     filled = fill_depth_holes(u, valid)
     if sigma > 0:
         filled = cv2.GaussianBlur(filled, (0, 0), sigma, borderType=cv2.BORDER_REPLICATE)
-    r = max(1, int(radius_px))
-    padded = np.pad(filled, r, mode='reflect', reflect_type='odd')
-    disc = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
-    background = cv2.morphologyEx(padded, cv2.MORPH_OPEN, disc,
-                                  borderType=cv2.BORDER_REPLICATE)[r:-r, r:-r]
+    background = _opening(filled, max(1, int(radius_px)))
     nearness = np.zeros(u.shape, np.float32)
     np.divide(filled - background, filled, out=nearness, where=filled > 0)
     df = np.clip(nearness / float(tau), 0.0, 1.0).astype(np.float32)
     return df, np.where(valid, vf, 0.0).astype(np.float32)
+
+
+def _opening(u: np.ndarray, r: int) -> np.ndarray:
+    """Opening of ``u`` by a disc of radius ``r`` with point-reflection padding.
+
+    Discs of radius >= 8 px are applied at half resolution (radius r / 2, the result upsampled
+    bilinearly): the background surface is smooth, and the cost of an elliptic kernel grows
+    with its area (about 10x less time at r = 18).
+    """
+    h, w = u.shape
+    half = r >= 8 and min(h, w) >= 32
+    src = cv2.resize(u, ((w + 1) // 2, (h + 1) // 2), interpolation=cv2.INTER_AREA) \
+        if half else u
+    rr = (r + 1) // 2 if half else r
+    padded = np.pad(src, rr, mode='reflect', reflect_type='odd')
+    disc = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * rr + 1, 2 * rr + 1))
+    out = cv2.morphologyEx(padded, cv2.MORPH_OPEN, disc,
+                           borderType=cv2.BORDER_REPLICATE)[rr:-rr, rr:-rr]
+    if half:
+        out = cv2.resize(out, (w, h), interpolation=cv2.INTER_LINEAR)
+    return np.asarray(out, np.float32)
 
 
 def region_means(labels: np.ndarray, values: np.ndarray, weights: np.ndarray,

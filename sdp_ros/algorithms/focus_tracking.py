@@ -13,16 +13,18 @@ orders into a stable one:
    so that a panning or turning camera does not break the association.
 2. **Association.** Every current focus is matched to at most one track by the intersection
    over union of its region with the track's last (shifted) region, optimally
-   (:func:`scipy.optimize.linear_sum_assignment`) among the pairs with IoU >= ``iou_min``.
+   (:func:`scipy.optimize.linear_sum_assignment`) among the pairs with IoU >= ``iou_min``;
+   what is left is matched by centroid distance (at most ``center_dist_max`` region diameters,
+   similar areas), for regions that parallax or a different segmentation moved.
    A matched focus keeps the track's **id**; an unmatched one starts a new track with a new
    id (ids increase and are never reused); a track missed for more than ``max_misses``
    frames is forgotten (until then a focus over its last region takes its id again).
 3. **Hysteresis on the order.** Each track's score is smoothed,
    ``s <- (1 - a) s + a score`` (``a`` = ``score_smoothing``). Tracks that were ordered in the
    previous frame keep their relative order unless the lower one's smoothed score exceeds the
-   upper one's by more than ``switch_margin``; the first place changes hands only after that
-   has held for ``switch_frames`` consecutive frames (or at once when the first track is not
-   seen). New tracks enter at the place of their smoothed score.
+   upper one's by more than ``switch_margin``; the first place changes hands only after the
+   first track has been passed so in ``switch_frames`` consecutive frames (or at once when it
+   is not seen). New tracks enter at the place of their smoothed score.
 4. **Scene change.** When the scene really changes (less than ``min_matched`` of the
    previous foci's smoothed score found again, a phase-correlation response below
    ``min_response`` = the frames are not related by a shift, or the mean brightness changing by
@@ -58,6 +60,9 @@ class TrackerConfig:
         Width of the tracker's images (labels subsampled, grey image area-averaged), pixels.
     iou_min : float
         Smallest region IoU that associates a focus with a track, in (0, 1].
+    center_dist_max : float
+        Second association of what the IoU left unmatched: centroids (after the shift) at most
+        this many equivalent region diameters apart, areas within a factor 2 (0 = off).
     max_misses : int
         Frames a track survives without a matching focus (>= 0).
     score_smoothing : float
@@ -84,6 +89,7 @@ class TrackerConfig:
 
     width: int = 160
     iou_min: float = 0.2
+    center_dist_max: float = 1.0
     max_misses: int = 2
     score_smoothing: float = 0.5
     switch_margin: float = 0.2
@@ -106,6 +112,8 @@ class TrackerConfig:
             v = getattr(self, name)
             if not (math.isfinite(v) and 0.0 <= v <= 1.0):
                 raise ValueError(f'{name} must be in [0, 1], got {v}')
+        if not (math.isfinite(self.center_dist_max) and self.center_dist_max >= 0.0):
+            raise ValueError(f'center_dist_max must be >= 0, got {self.center_dist_max}')
         if not (math.isfinite(self.switch_margin) and self.switch_margin >= 0.0):
             raise ValueError(f'switch_margin must be >= 0, got {self.switch_margin}')
         if not (math.isfinite(self.max_brightness_ratio) and self.max_brightness_ratio >= 1.0):
@@ -213,7 +221,7 @@ class FocusTracker:
         """Forget every track (ids keep increasing)."""
         self._tracks: dict[int, _Track] = {}
         self._order: list[int] = []  # track ids in the last output order
-        self._challenge: tuple[int, int] = (0, 0)  # (challenger id, consecutive frames)
+        self._beaten = 0  # consecutive frames the first track has been passed
         self._grey: np.ndarray | None = None
         self._stamp: float | None = None
         self._settle = 0
@@ -248,6 +256,41 @@ class FocusTracker:
             union = float(m.sum()) + area_f - inter
             out[t] = np.divide(inter, union, out=np.zeros_like(inter), where=union > 0)
         return out
+
+    def _near(self, lab: np.ndarray, foci: list[Focus], masks: list[np.ndarray],
+              track_ids: list[int], match: dict[int, int]) -> dict[int, int]:
+        """Second association of the foci and tracks left over by the IoU matching: by
+        centroid distance (after the shift) in units of the regions' equivalent diameter, for
+        regions of similar size (area ratio <= 2). A part that parallax or a different
+        segmentation moved off its last region is still the same object."""
+        left_f = [k for k in range(len(foci)) if k not in match]
+        used = set(match.values())
+        left_t = [i for i, t in enumerate(track_ids) if t not in used and masks[i].any()]
+        if not left_f or not left_t:
+            return {}
+        n_lab = int(lab.max()) + 1
+        ys, xs = np.indices(lab.shape)
+        flat = lab.ravel()
+        area = np.bincount(flat, minlength=n_lab).astype(np.float64)
+        cx = np.bincount(flat, weights=xs.ravel(), minlength=n_lab) / np.maximum(area, 1.0)
+        cy = np.bincount(flat, weights=ys.ravel(), minlength=n_lab) / np.maximum(area, 1.0)
+        cost = np.full((len(left_t), len(left_f)), np.inf)
+        for a, i in enumerate(left_t):
+            ty, tx = np.nonzero(masks[i])
+            at = float(tx.size)
+            for b, k in enumerate(left_f):
+                lbl = foci[k].label
+                if lbl >= n_lab or area[lbl] == 0 or not 0.5 <= area[lbl] / at <= 2.0:
+                    continue
+                diam = math.sqrt(2.0 * (at + area[lbl]) / math.pi)  # mean equivalent diameter
+                d = math.hypot(cx[lbl] - tx.mean(), cy[lbl] - ty.mean()) / diam
+                if d <= self.cfg.center_dist_max:
+                    cost[a, b] = d
+        if not np.isfinite(cost).any():
+            return {}
+        rows, cols = linear_sum_assignment(np.where(np.isfinite(cost), cost, 1e9))
+        return {left_f[c]: track_ids[left_t[r]] for r, c in zip(rows, cols, strict=True)
+                if np.isfinite(cost[r, c])}
 
     # ------------------------------------------------------------------ update
     def update(self, bgr: np.ndarray, labels: np.ndarray, foci: list[Focus],
@@ -304,6 +347,8 @@ class FocusTracker:
             for r_, c_ in zip(rows, cols, strict=True):
                 if iou[r_, c_] >= cfg.iou_min:
                     match[int(c_)] = track_ids[int(r_)]
+        if cfg.center_dist_max > 0:
+            match.update(self._near(lab, foci, masks, track_ids, match))
         prev_visible = [t for t in self._order if t in self._tracks]
         total = sum(self._tracks[t].score for t in prev_visible)
         found = sum(self._tracks[t].score for t in prev_visible if t in match.values())
@@ -326,7 +371,7 @@ class FocusTracker:
                 self._tracks[tid] = _Track(tid, mask, float(f.score), self._frame)
             else:
                 tr = self._tracks[tid]
-                a = 1.0 if settling else cfg.score_smoothing
+                a = 1.0 if state.scene_change else cfg.score_smoothing
                 tr.score = (1.0 - a) * tr.score + a * float(f.score)
                 tr.mask, tr.misses = mask, 0
             seen[tid] = k
@@ -357,7 +402,7 @@ class FocusTracker:
         score = {t: self._tracks[t].score for t in visible}
         by_score = sorted(visible, key=lambda t: -score[t])
         if settling or not self._order:
-            self._challenge = (0, 0)
+            self._beaten = 0
             return by_score
         # Previous order of the tracks still visible, then adjacent swaps only past the margin.
         kept = [t for t in self._order if t in score]
@@ -374,17 +419,17 @@ class FocusTracker:
             if t not in kept:
                 pos = next((i for i, u in enumerate(order) if score[u] < score[t]), len(order))
                 order.insert(pos, t)
-        # The first place changes hands only after switch_frames frames of lead.
+        # The first place changes hands only after the first track has been passed in
+        # switch_frames consecutive frames (by whichever track: a challenger whose region is
+        # segmented differently every frame gets a new track each time, and still counts).
         first_prev = self._order[0] if self._order else None
         if first_prev in score and order and order[0] != first_prev:
-            challenger = order[0]
-            frames = self._challenge[1] + 1 if self._challenge[0] == challenger else 1
-            self._challenge = (challenger, frames)
-            if frames < cfg.switch_frames:
+            self._beaten += 1
+            if self._beaten < cfg.switch_frames:
                 order.remove(first_prev)
                 order.insert(0, first_prev)
             else:
-                self._challenge = (0, 0)
+                self._beaten = 0
         else:
-            self._challenge = (0, 0)
+            self._beaten = 0
         return order

@@ -116,6 +116,9 @@ TRACK_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('track_width', _T.width, 'width of the tracker images, pixels', 16, 4096),
     ParamSpec('track_iou_min', _T.iou_min, 'smallest region IoU associating a focus with a '
               'track, (0, 1]', 0.0, 1.0),
+    ParamSpec('track_center_dist_max', _T.center_dist_max, 'second association of what the '
+              'IoU left: centroids at most this many region diameters apart (0 = off)', 0.0,
+              100.0),
     ParamSpec('track_max_misses', _T.max_misses, 'frames a track survives unseen', 0, 1000),
     ParamSpec('track_score_smoothing', _T.score_smoothing, 'weight of the current score in '
               'the smoothed score, (0, 1] (1 = none)', 0.0, 1.0),

@@ -52,6 +52,7 @@ def first(tracked: list) -> tuple[int, int]:
 
 @pytest.mark.parametrize('kw', [
     {'width': 8}, {'iou_min': 0.0}, {'iou_min': 1.5}, {'score_smoothing': 0.0},
+    {'center_dist_max': -1.0},
     {'switch_margin': -0.1}, {'switch_frames': 0}, {'max_misses': -1}, {'min_response': 2.0},
     {'max_brightness_ratio': 0.5}, {'settle_frames': 0}, {'max_gap_s': 0.0},
 ])
@@ -104,7 +105,7 @@ def test_static_scene_keeps_first_focus_and_ids() -> None:
 def test_moving_camera_keeps_ids_with_motion_compensation() -> None:
     """The camera pans 8 px per frame: ids persist with ego-motion, break without it."""
     def run(motion: bool) -> set[int]:
-        tr = FocusTracker(TrackerConfig(motion=motion, iou_min=0.5))
+        tr = FocusTracker(TrackerConfig(motion=motion, iou_min=0.5, center_dist_max=0.0))
         ids = set()
         for i in range(6):
             bgr, labels, foci = frame({1: 0.9, 2: 0.6, 3: 0.5}, dx=-8 * i + 16)
@@ -112,6 +113,26 @@ def test_moving_camera_keeps_ids_with_motion_compensation() -> None:
         return ids
     assert run(True) == {1, 2, 3}
     assert len(run(False)) > 3
+
+
+def test_centroid_association_keeps_ids_of_objects_moving_on_their_own() -> None:
+    """Object 1 moves 24 px per frame, the rest (and the image) stand still: no global shift
+    explains it and its regions overlap by IoU 0.11 only; the centroid association (0.7
+    diameters) keeps its id."""
+    def run(center: float) -> int:
+        tr = FocusTracker(TrackerConfig(center_dist_max=center))
+        ids = set()
+        for i in range(4):
+            bgr, labels, foci = frame({2: 0.6, 3: 0.5})
+            labels[labels == 1] = 0
+            labels[20:50, 10 + 24 * i:40 + 24 * i] = 1
+            ys, xs = np.nonzero(labels == 1)
+            foci.insert(0, Focus(1, 1, (float(xs.mean()), float(ys.mean())), 0.9, int(xs.size),
+                                 (int(xs.min()), 20, 30, 30)))
+            ids |= {t.focus_id for t in tr.update(bgr, labels, foci) if t.focus.label == 1}
+        return len(ids)
+    assert run(1.0) == 1
+    assert run(0.5) > 1
 
 
 def test_challenger_takes_first_place_after_switch_frames() -> None:

@@ -228,6 +228,7 @@ def _check_frame_outputs(col: testing.OutputCollector, frame_id: str,
             assert (ids > 0).all() and len(set(ids.tolist())) == k
         else:
             assert (np.diff(cols['score']) <= 0).all() and (ids == 0).all()
+        dev = []
         for i in range(k):
             mask = labels == cols['label'][i]
             ys, xs = np.nonzero(mask)
@@ -236,8 +237,12 @@ def _check_frame_outputs(col: testing.OutputCollector, frame_id: str,
                 tuple(int(cols[c][i]) for c in ('bbox_x', 'bbox_y', 'bbox_w', 'bbox_h'))
             assert abs(xs.mean() - cols['centroid_x'][i]) < 1e-6 * w
             assert abs(ys.mean() - cols['centroid_y'][i]) < 1e-6 * h
-            # the refined map follows image edges; inside the region it is the score
-            assert abs(float(np.median(sr[mask])) - cols['score'][i]) < 0.1
+            # the refined map follows image edges (neighbours of the same grey bleed in);
+            # on the region it stays near the score
+            assert abs(float(np.median(sr[mask])) - cols['score'][i]) < 0.25
+            dev.append(np.abs(sr[mask] - cols['score'][i]))
+        if dev:
+            assert float(np.concatenate(dev).mean()) < 0.1
         out[s] = {'sal': sr, 'labels': labels, 'cols': cols}
     return out
 
