@@ -43,6 +43,8 @@ saliency_node:
                                  # 0.015/0.03/0.06 (design limit 0.015)
     fg_sigma: 0.5                # inverse-depth smoothing, px; chosen of 0.5/1.0
     fg_min_valid: 0.25           # share of valid depth for a working pixel (not searched)
+    fg_line_factor: 2.0          # horizontal segment (x radius) also bounding the background;
+                                 # by design, not searched: keeps table edges from protruding
     fg_bd_gate: 0.0              # BD (1 - g c DF); chosen of 0/0.25/0.5
     # edge-aware refinement (departure; 0 = constant per region as in the paper)
     refine_radius_frac: 0.01     # guided-filter radius, fraction of the image height; chosen

@@ -189,6 +189,10 @@ class BdConfig:
     fg_min_valid : float
         Share of valid full-resolution pixels a working pixel needs for its depth to count
         (below it the pixel is a hole: filled, and with confidence 0).
+    fg_line_factor : float
+        Half-length, in disc radii, of the horizontal segment whose opening also bounds the
+        background (:func:`depth_foreground`; keeps table edges from protruding); 0 = disc
+        only.
     fg_bd_gate : float
         g in [0, 1]: the background distribution of a region becomes ``BD (1 - g c DF)``.
     refine_radius_frac : float
@@ -223,6 +227,7 @@ class BdConfig:
     fg_tau: float = 0.015
     fg_sigma: float = 0.5
     fg_min_valid: float = 0.25
+    fg_line_factor: float = 2.0
     fg_bd_gate: float = 0.0
     refine_radius_frac: float = 0.01
     refine_eps: float = 0.001
@@ -237,7 +242,8 @@ class BdConfig:
             raise ValueError(f'model must be one of {_MODELS}, got {self.model!r}')
         for name in ('phi', 'alpha', 'beta', 'gamma', 'seg_k', 'seg_sigma', 'depth_weight',
                      'depth_sigma', 'fg_weight', 'fg_radius_frac', 'fg_tau', 'fg_sigma',
-                     'fg_min_valid', 'fg_bd_gate', 'refine_radius_frac', 'refine_eps',
+                     'fg_min_valid', 'fg_line_factor', 'fg_bd_gate', 'refine_radius_frac',
+                     'refine_eps',
                      'min_region_area_frac', 'min_saliency'):
             if not math.isfinite(getattr(self, name)):
                 raise ValueError(f'{name} must be finite, got {getattr(self, name)}')
@@ -246,7 +252,7 @@ class BdConfig:
         if not 0.0 < self.phi <= 1.0:
             raise ValueError(f'phi must be in (0, 1], got {self.phi}')
         for name in ('alpha', 'beta', 'gamma', 'seg_sigma', 'depth_weight', 'depth_sigma',
-                     'fg_sigma', 'refine_radius_frac'):
+                     'fg_sigma', 'fg_line_factor', 'refine_radius_frac'):
             if getattr(self, name) < 0.0:
                 raise ValueError(f'{name} must be >= 0, got {getattr(self, name)}')
         for name in ('fg_weight', 'fg_bd_gate', 'fg_min_valid'):
@@ -530,7 +536,7 @@ def inverse_depth(depth: np.ndarray, shape: tuple[int, int]) -> tuple[np.ndarray
 
 
 def depth_foreground(inv: np.ndarray, valid_frac: np.ndarray, radius_px: int, tau: float,
-                     sigma: float = 0.0, min_valid: float = 0.25
+                     sigma: float = 0.0, min_valid: float = 0.25, line_factor: float = 0.0
                      ) -> tuple[np.ndarray, np.ndarray]:
     """How much nearer every pixel is than the local background surface, in [0, 1].
 
@@ -540,10 +546,17 @@ def depth_foreground(inv: np.ndarray, valid_frac: np.ndarray, radius_px: int, ta
     every surface a flat disc can slide under, so floors, tables and walls stay while anything
     that protrudes towards the camera and is narrower than the disc is cut off. The image is
     padded by point reflection (``2 u_edge - u_mirror``), which continues planes linearly, so
-    a floor running into the image border is not mistaken for a protrusion. With ``b`` the
-    opening, ``(u - b) / u = 1 - Z / Z_background`` is the relative nearness, and
+    a floor running into the image border is not mistaken for a protrusion.
 
-    ``DF = clip((u - b) / (u tau), 0, 1)``.
+    A flat disc cannot slide under the end of a steep ramp either: the near part of a table
+    whose front edge drops to the floor would come out as protruding, in a strip as wide as
+    the table. With ``line_factor`` > 0 the background is the larger of the disc opening and
+    the opening by a horizontal segment of half-length ``line_factor * radius_px``: along the
+    table edge the segment stays on the table, while an object (narrower than the segment)
+    still has the surface behind it on both sides.
+
+    With ``b`` the background, ``(u - b) / u = 1 - Z / Z_background`` is the relative
+    nearness, and ``DF = clip((u - b) / (u tau), 0, 1)``.
 
     Parameters
     ----------
@@ -560,6 +573,8 @@ def depth_foreground(inv: np.ndarray, valid_frac: np.ndarray, radius_px: int, ta
     min_valid : float
         Pixels with ``valid_frac < min_valid`` are holes: filled from the nearest valid pixel
         for the opening, and with confidence 0.
+    line_factor : float
+        Half-length of the horizontal segment in units of ``radius_px`` (0 = disc only).
 
     Returns
     -------
@@ -576,7 +591,11 @@ def depth_foreground(inv: np.ndarray, valid_frac: np.ndarray, radius_px: int, ta
     filled = fill_depth_holes(u, valid)
     if sigma > 0:
         filled = cv2.GaussianBlur(filled, (0, 0), sigma, borderType=cv2.BORDER_REPLICATE)
-    background = _opening(filled, max(1, int(radius_px)))
+    r = max(1, int(radius_px))
+    background = _opening(filled, r)
+    if line_factor > 0:
+        np.maximum(background, _line_opening(filled, max(1, int(round(line_factor * r)))),
+                   out=background)
     nearness = np.zeros(u.shape, np.float32)
     np.divide(filled - background, filled, out=nearness, where=filled > 0)
     df = np.clip(nearness / float(tau), 0.0, 1.0).astype(np.float32)
@@ -602,6 +621,15 @@ def _opening(u: np.ndarray, r: int) -> np.ndarray:
     if half:
         out = cv2.resize(out, (w, h), interpolation=cv2.INTER_LINEAR)
     return np.asarray(out, np.float32)
+
+
+def _line_opening(u: np.ndarray, half: int) -> np.ndarray:
+    """Opening of ``u`` by a horizontal segment of ``2 half + 1`` px (point-reflection padded
+    left and right)."""
+    padded = np.pad(u, ((0, 0), (half, half)), mode='reflect', reflect_type='odd')
+    line = cv2.getStructuringElement(cv2.MORPH_RECT, (2 * half + 1, 1))
+    out = cv2.morphologyEx(padded, cv2.MORPH_OPEN, line, borderType=cv2.BORDER_REPLICATE)
+    return np.ascontiguousarray(out[:, half:-half], dtype=np.float32)
 
 
 def region_means(labels: np.ndarray, values: np.ndarray, weights: np.ndarray,
@@ -1084,7 +1112,8 @@ def region_depth_foreground(depth: np.ndarray, labels: np.ndarray, cfg: BdConfig
     wh = labels.shape[0]
     u, vfrac = inverse_depth(depth, labels.shape) if inv is None else inv
     df_px, conf_px = depth_foreground(u, vfrac, int(round(cfg.fg_radius_frac * wh)),
-                                      cfg.fg_tau, cfg.fg_sigma, cfg.fg_min_valid)
+                                      cfg.fg_tau, cfg.fg_sigma, cfg.fg_min_valid,
+                                      cfg.fg_line_factor)
     if not conf_px.any():
         return None, None
     return region_means(labels, df_px, conf_px, int(labels.max()) + 1)

@@ -63,7 +63,8 @@ __all__ = ['GRID', 'GRIDS', 'REFINE_GRID', 'WIDE_GRID', 'TuneFrame', 'Tuner', 'l
 #: limits, not searched: ``seg_min_size`` <= 40 working px (0.2 % of a 160x120 image; a cup
 #: on the desk bag is about 80), ``fg_tau`` >= 0.015 (above the relative depth noise of
 #: stereo and ToF cameras at working distances, ~1 %), ``fg_weight`` <= 0.9 (colour contrast
-#: keeps a tenth of the primary term where depth is valid).
+#: keeps a tenth of the primary term where depth is valid). ``fg_line_factor`` (2) is fixed by
+#: design too: without it the near part of a table whose edge drops to the floor protrudes.
 GRID: dict[str, tuple[Any, ...]] = {
     'work_width': (120, 160),
     'seg_k': (100.0, 150.0, 250.0),
@@ -100,11 +101,12 @@ GRIDS: dict[str, tuple[dict[str, tuple[Any, ...]], dict[str, tuple[Any, ...]]]] 
 
 _SEG_FIELDS = ('work_width', 'seg_k', 'seg_sigma', 'seg_min_size', 'depth_weight',
                'depth_sigma', 'n_bins', 'phi', 'alpha', 'beta')
-_FG_FIELDS = ('fg_radius_frac', 'fg_tau', 'fg_sigma', 'fg_min_valid')
+_FG_FIELDS = ('fg_radius_frac', 'fg_tau', 'fg_sigma', 'fg_min_valid', 'fg_line_factor')
 #: Departures from the paper and their paper values (for the ablation table).
 DEPARTURES: dict[str, dict[str, Any]] = {
     'no depth foreground (fg_weight 0, fg_bd_gate 0)': {'fg_weight': 0.0, 'fg_bd_gate': 0.0},
     'no BD gate (fg_bd_gate 0)': {'fg_bd_gate': 0.0},
+    'disc opening only (fg_line_factor 0)': {'fg_line_factor': 0.0},
     'no refinement (refine_radius_frac 0)': {'refine_radius_frac': 0.0},
     'depth in the segmentation (depth_weight 1)': {'depth_weight': 1.0},
     "the package's old segmentation (k 150, min size 20, 160 px)": {

@@ -95,6 +95,9 @@ MODEL_PARAMS: tuple[ParamSpec, ...] = (
               'opening, working-resolution pixels (0 = off)', 0.0, 20.0),
     ParamSpec('fg_min_valid', _D.fg_min_valid, 'share of valid depth a working pixel needs '
               'to count, [0, 1]', 0.0, 1.0),
+    ParamSpec('fg_line_factor', _D.fg_line_factor, 'half-length, in opening radii, of the '
+              'horizontal segment that also bounds the background (keeps table edges from '
+              'protruding; 0 = disc only)', 0.0, 20.0),
     ParamSpec('fg_bd_gate', _D.fg_bd_gate, 'BD of a region becomes BD (1 - g c DF), [0, 1]',
               0.0, 1.0),
     ParamSpec('refine_radius_frac', _D.refine_radius_frac, 'guided-filter refinement radius, '
