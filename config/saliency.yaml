@@ -9,8 +9,9 @@
 #
 # Origin of the chosen values ("chosen" = the argmax of J = mean over rgbd_sod_dev, mosd_dev,
 # mosd_clutter_dev of adaptive F - MAE, every combination of the grid in
-# sdp_ros/evaluation/saliency_tuning.py; held-out (leave-one-set-out) figures and the
-# per-parameter profiles: docs/results/saliency.md). Command:
+# sdp_ros/evaluation/saliency_tuning.py; "-0.003" = the best J with that value instead, i.e.
+# the parameter's profile; held-out (leave-one-set-out) figures: docs/results/saliency.md).
+# Command:
 #   python -m sdp_ros.evaluation.saliency_tuning --frames ../shared/data/rgbd_sod_dev \
 #     ../shared/data/mosd_dev ../shared/data/mosd_clutter_dev --out out/saliency_tuning
 saliency_node:
@@ -24,32 +25,35 @@ saliency_node:
     beta: 1.5                    # roundness strength, Eq. 4 (paper)
     gamma: 2.5                   # background distribution range, Eq. 8 (paper)
     # graph-based segmentation (working resolution)
-    seg_k: 150.0                 # Felzenszwalb k; chosen of 100/150/250 (best J with 100:
-                                 # -0.003, 250: -0.021)
+    seg_k: 100.0                 # Felzenszwalb k; chosen of 100/150/250 (best J with 150:
+                                 # -0.002, 250: -0.015)
     seg_sigma: 0.5               # pre-smoothing, px (not searched)
-    seg_min_size: 40             # minimum segment size, px; chosen of 20/40 (design limit 40)
-    depth_weight: 0.0            # depth in the segmentation graph; chosen of 0/1: with the
-                                 # paper's 1.0 best J is 0.028 lower (8-bit and Kinect depth
-                                 # cut floors and tables into bands)
+    seg_min_size: 40             # minimum segment size, px; chosen of 20/40 (20: -0.003;
+                                 # 40 is the design limit)
+    depth_weight: 0.0            # depth in the segmentation graph; chosen of 0/1 (the paper's
+                                 # 1.0: -0.029; 8-bit and Kinect depth cut floors and tables
+                                 # into bands)
     depth_sigma: 0.0             # extra depth smoothing of the segmentation, px (0 = off)
-    work_width: 160              # working width, px; chosen of 120/160 (120: J -0.021);
-                                 # not searched wider: the 50 ms budget (benchmark.md)
-    # depth foreground (departure; fg_weight 0 and fg_bd_gate 0 turn it off: J -0.106)
+    work_width: 160              # working width, px; chosen of 120/160 (120: -0.021); not
+                                 # searched wider: the 50 ms budget (docs/results/benchmark.md)
+    # depth foreground (departure; fg_weight 0 and fg_bd_gate 0 turn it off: J -0.155)
     fg_weight: 0.9               # weight w of DF in P = (1 - w c) RS + w c DF; chosen of
-                                 # 0.5/0.7/0.9 (design limit 0.9)
-    fg_radius_frac: 0.15         # opening radius, fraction of the working height; chosen of
-                                 # 0.1/0.15/0.2
+                                 # 0.5/0.7/0.9 (0.7: -0.015; 0.9 is the design limit)
+    fg_radius_frac: 0.2          # opening radius, fraction of the working height; chosen of
+                                 # 0.1/0.15/0.2 (0.15: -0.003)
     fg_tau: 0.015                # relative nearness at which DF saturates; chosen of
-                                 # 0.015/0.03/0.06 (design limit 0.015)
-    fg_sigma: 0.5                # inverse-depth smoothing, px; chosen of 0.5/1.0
+                                 # 0.015/0.03/0.06 (0.03: -0.004; 0.015 is the design limit)
+    fg_sigma: 1.0                # inverse-depth smoothing, px; chosen of 0.5/1.0 (0.5: -0.002)
     fg_min_valid: 0.25           # share of valid depth for a working pixel (not searched)
     fg_line_factor: 2.0          # horizontal segment (x radius) also bounding the background;
-                                 # by design, not searched: keeps table edges from protruding
-    fg_bd_gate: 0.0              # BD (1 - g c DF); chosen of 0/0.25/0.5
+                                 # by design, not searched (dev sets: 0 gives -0.001; on the
+                                 # desk bag the table's near part protrudes without it)
+    fg_bd_gate: 0.5              # BD (1 - g c DF); chosen of 0/0.25/0.5 (0: -0.002)
     # edge-aware refinement (departure; 0 = constant per region as in the paper)
-    refine_radius_frac: 0.01     # guided-filter radius, fraction of the image height; chosen
-                                 # of 0/0.005/0.01/0.02 for the stage-1 choice
-    refine_eps: 0.001            # guided-filter regularisation; chosen of 0.001/0.01
+    refine_radius_frac: 0.0      # guided-filter radius, fraction of the image height; chosen
+                                 # of 0/0.005/0.01/0.02 for the stage-1 choice: off (all
+                                 # within 0.003 of each other)
+    refine_eps: 0.001            # guided-filter regularisation (used when the radius is > 0)
     # attention-shift order
     min_region_area_frac: 0.003  # minimum focus area, fraction of the image
     min_saliency: 0.3            # minimum normalised region saliency of a focus

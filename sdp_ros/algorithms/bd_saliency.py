@@ -75,7 +75,7 @@ Implementation choices where the paper is silent (parameters in :class:`BdConfig
 * **Normalisation** (Eq. 8): RS and BD are min-max normalised over the regions of the image;
   the final region saliency is min-max normalised to [0, 1]. Ablations: ``rs_only`` uses the
   normalised primary term (RS, or P in the ``'rgbd'`` model), ``bd_only`` uses
-  ``exp(-gamma * BD)``.
+  ``exp(-gamma * BD)`` of Eqs. 4-7 (without the depth gate of the combination).
 * **Speed.** Everything but the refinement runs at the working resolution (default 160 px
   wide), so the cost hardly depends on the input size (figures: ``docs/results/benchmark.md``).
 """
@@ -216,20 +216,20 @@ class BdConfig:
     alpha: float = 3.0
     beta: float = 1.5
     gamma: float = 2.5
-    seg_k: float = 150.0
+    seg_k: float = 100.0
     seg_sigma: float = 0.5
     seg_min_size: int = 40
     depth_weight: float = 0.0
     depth_sigma: float = 0.0
     work_width: int = 160
     fg_weight: float = 0.9
-    fg_radius_frac: float = 0.15
+    fg_radius_frac: float = 0.2
     fg_tau: float = 0.015
-    fg_sigma: float = 0.5
+    fg_sigma: float = 1.0
     fg_min_valid: float = 0.25
     fg_line_factor: float = 2.0
-    fg_bd_gate: float = 0.0
-    refine_radius_frac: float = 0.01
+    fg_bd_gate: float = 0.5
+    refine_radius_frac: float = 0.0
     refine_eps: float = 0.001
     min_region_area_frac: float = 0.003
     min_saliency: float = 0.3
@@ -1125,7 +1125,9 @@ def combine_terms(terms: RegionTerms, cfg: BdConfig) -> np.ndarray:
     ``'paper'``: ``minmax(RS exp(-gamma BD))``. ``'rgbd'`` with a depth foreground:
     ``minmax(P exp(-gamma BD'))`` with ``P = (1 - w c) RS + w c DF`` and
     ``BD' = BD (1 - g c DF)`` (w = ``fg_weight``, g = ``fg_bd_gate``, c the confidence).
-    ``rs_only`` keeps the primary term, ``bd_only`` ``exp(-gamma BD')``.
+    The ablations keep one term each: ``rs_only`` the primary term P, ``bd_only`` the
+    background distribution of Eqs. 4-7, ``exp(-gamma BD)`` (the gate, which brings DF into
+    the BD factor, is part of the combination).
 
     Returns
     -------
@@ -1135,7 +1137,8 @@ def combine_terms(terms: RegionTerms, cfg: BdConfig) -> np.ndarray:
     if cfg.uses_depth_foreground and terms.fg is not None and terms.fg_conf is not None:
         wc = cfg.fg_weight * terms.fg_conf
         primary = (1.0 - wc) * terms.rs + wc * terms.fg
-        bd = terms.bd * (1.0 - cfg.fg_bd_gate * terms.fg_conf * terms.fg)
+        if cfg.use_rs:
+            bd = terms.bd * (1.0 - cfg.fg_bd_gate * terms.fg_conf * terms.fg)
     if cfg.use_rs and cfg.use_bd:
         score = primary * np.exp(-cfg.gamma * bd)
     elif cfg.use_rs:

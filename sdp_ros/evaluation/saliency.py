@@ -9,8 +9,9 @@ ONE 2017):
     ``frames_without_gt``; e.g. the motorcycle stereo bag has none), the maps of the model
     (``full``: the default ``'rgbd'`` model, Eq. 8 with the depth foreground; ``paper``:
     :meth:`BdConfig.paper`, Eqs. 1-8 literally), its ablations (``rs_only``: the primary
-    term, Eqs. 1-3 with the depth foreground; ``bd_only``: ``exp(-gamma BD)``, Eqs. 4-7) and
-    the baselines ``FT`` (Achanta 2009), ``SR`` (Hou & Zhang 2007), ``RC`` (Cheng 2011) and
+    term, Eqs. 1-3 with the depth foreground; ``bd_only``: ``exp(-gamma BD)``, Eqs. 4-7,
+    without the depth gate of the combination) and the baselines ``FT`` (Achanta 2009),
+    ``SR`` (Hou & Zhang 2007), ``RC`` (Cheng 2011) and
     ``centre`` (a fixed Gaussian centre prior) are scored: PR curve over the fixed thresholds
     0..255, precision / recall / F-measure (zeta^2 = 0.3) at the adaptive threshold
     ``T_a = 2 mean(S)``, and MAE; averaged over frames as in

@@ -255,7 +255,8 @@ def tune(sets: Mapping[str, Sequence[TuneFrame]], grid: Mapping[str, Sequence[An
         ``selected`` (params, per-set metrics, J), ``loso`` (per held-out set: the params
         chosen on the others and the held-out metrics), ``paper`` (per-set metrics of
         :meth:`BdConfig.paper`), ``departures`` (per-set metrics with each departure switched
-        back), ``profiles`` (stage-1 best J per parameter value), ``grid``, ``refine_grid``.
+        back), ``profiles`` (stage-1 best J per parameter value), ``stage2`` (every refinement
+        of the all-sets stage-1 choice with its J), ``grid``, ``refine_grid``.
     """
     names = list(sets)
     if not names:
@@ -263,9 +264,14 @@ def tune(sets: Mapping[str, Sequence[TuneFrame]], grid: Mapping[str, Sequence[An
     tuner = Tuner(sets)
     rows = tuner.search(grid, tag='stage 1')
 
+    stage2: list[dict[str, Any]] = []
+
     def choose(on: Sequence[str]) -> tuple[dict[str, Any], dict[str, dict[str, float]]]:
         params, _ = _best(rows, on)
         refine_rows = tuner.search(refine_grid, fixed=params, tag=f'stage 2 on {"+".join(on)}')
+        if not stage2:  # the first call: on all sets
+            stage2.extend({'params': {k: p[k] for k in refine_grid}, 'J': objective(r, on),
+                           'per_set': r} for p, r in refine_rows)
         return _best(refine_rows, on)
 
     chosen, per_set = choose(names)
@@ -286,6 +292,7 @@ def tune(sets: Mapping[str, Sequence[TuneFrame]], grid: Mapping[str, Sequence[An
         'paper': tuner.evaluate(dict(DEPARTURES['paper model (BdConfig.paper())'])),
         'departures': departures,
         'profiles': _profiles(rows, grid, names),
+        'stage2': stage2,
         'grid': {k: list(v) for k, v in grid.items()},
         'refine_grid': {k: list(v) for k, v in refine_grid.items()},
     })

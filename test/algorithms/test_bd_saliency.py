@@ -451,6 +451,12 @@ def test_rgbd_combination_and_stages() -> None:
     terms = bd.region_terms(img, depth, cfg)
     np.testing.assert_array_equal(terms.full_labels(), res.labels)
     np.testing.assert_allclose(bd.combine_terms(terms, cfg), res.region_scores)
+    # ablations: rs_only = P, bd_only = exp(-gamma BD) of Eqs. 4-7 (no depth gate)
+    rs_only = bd.combine_terms(terms, BdConfig.variant('rs_only', fg_bd_gate=0.5))
+    np.testing.assert_allclose(rs_only, (p - p.min()) / (p.max() - p.min()), atol=1e-5)
+    e = np.exp(-cfg.gamma * res.bd)
+    bd_only = bd.combine_terms(terms, BdConfig.variant('bd_only', fg_bd_gate=0.5))
+    np.testing.assert_allclose(bd_only, (e - e.min()) / (e.max() - e.min()), atol=1e-5)
     refined = compute_saliency(img, depth, BdConfig(refine_radius_frac=0.02))
     assert not np.array_equal(refined.saliency, refined.region_scores[refined.labels])
     assert np.abs(refined.saliency - refined.region_scores[refined.labels]).mean() < 0.05

@@ -82,6 +82,8 @@ def test_tune_selection_and_leave_one_set_out(sets: dict[str, list[st.TuneFrame]
         assert fold['held_out']['mae'] == pytest.approx(want['mae'], abs=1e-4)
     # the depth foreground helps on these frames (the flat patch fools colour contrast)
     assert res['profiles']['fg_weight']['0.8'] > res['profiles']['fg_weight']['0.0']
+    assert [r['params'] for r in res['stage2']] == [{'refine_radius_frac': v}
+                                                    for v in REFINE['refine_radius_frac']]
     assert set(res['departures']) == set(st.DEPARTURES)
     assert set(res['paper']) == {'a', 'b'}
 
