@@ -72,7 +72,7 @@ saliency_node:
     track_min_response: 0.05     # phase-correlation peak below it = scene change
     track_min_matched: 0.3       # scene change below this share of matched score
     track_max_brightness_ratio: 1.25  # scene change when the mean grey level changes more
-    track_settle_frames: 1       # frames without hysteresis after a scene change
+    track_settle_frames: 3       # frames without hysteresis after a scene change
     track_max_gap_s: 2.0         # larger stamp gaps (or time going back) restart the tracker
     # input synchronisation (sdp_ros/nodes/rgbd_base.py)
     queue_size: 10               # synchronizer queue per stream, messages

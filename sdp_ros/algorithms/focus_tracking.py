@@ -28,9 +28,10 @@ orders into a stable one:
 4. **Scene change.** When the scene really changes (less than ``min_matched`` of the
    previous foci's smoothed score found again, a phase-correlation response below
    ``min_response`` = the frames are not related by a shift, or the mean brightness changing by
-   more than a factor ``max_brightness_ratio``), the hysteresis is dropped for
-   ``settle_frames`` frames: the smoothed scores restart from the current ones and the order
-   is the current one, so the tracker re-targets at once instead of holding a stale order.
+   more than a factor ``max_brightness_ratio``), the smoothed scores restart from the current
+   ones and for ``settle_frames`` frames (the change frame included) the order is that of the
+   smoothed scores, without hysteresis: the tracker re-targets on a few frames of evidence
+   instead of holding a stale order or locking onto the first frame after the change.
 
 The tracker's input is what the saliency model returns (full-resolution label image, foci with
 their region label), so it runs behind any variant; everything is done at ``width`` pixels.
@@ -98,7 +99,7 @@ class TrackerConfig:
     min_response: float = 0.05
     min_matched: float = 0.3
     max_brightness_ratio: float = 1.25
-    settle_frames: int = 1
+    settle_frames: int = 3
     max_gap_s: float = 2.0
 
     def __post_init__(self) -> None:

@@ -50,8 +50,9 @@ ONE 2017):
     stream: ``static_same_first`` (share of consecutive pairs within segments whose first
     focus stays on the same GT instance), and per *scene change* (segment boundary) the
     re-target latency: frames from the change until the first focus is on the new segment's
-    target, the GT instance the per-frame model puts first most often in that segment
-    (0 = at the change frame; None = never in the segment). For the tracker also
+    target, the GT instance the per-frame model finds most salient over that segment (the
+    highest mean of its best focus's score, 0 in frames where no focus is on it), 0 = at the
+    change frame, None = never in the segment. For the tracker also
     ``id_kept`` (pairs within segments on the same GT instance with the same focus id) and
     ``id_changed`` (consecutive pairs on different GT instances with different ids).
 
@@ -213,6 +214,7 @@ class _RobotFrame:
     scores: ImageScores
     tracked_foci: list[int] | None = None  # GT instance per focus, tracked order
     tracked_ids: list[int] | None = None  # focus id per focus, tracked order
+    focus_scores: list[float] | None = None  # score per focus, per-frame order
 
 
 @dataclass
@@ -331,6 +333,24 @@ def _stream_block(firsts: Sequence[int], targets: Sequence[int | None],
     }
 
 
+def _segment_target(frames: Sequence[_RobotFrame]) -> int | None:
+    """The GT instance the per-frame model finds most salient over a segment: the highest
+    mean over its frames of the instance's score (its best focus's score, 0 when no focus is
+    on it); without scores, the instance most often first (ties: the one first earliest)."""
+    if all(f.focus_scores is not None for f in frames):
+        total: Counter[int] = Counter()
+        for f in frames:
+            best: dict[int, float] = {}
+            for k, sc in zip(f.foci, f.focus_scores or [], strict=True):
+                if k > 0:
+                    best[k] = max(best.get(k, 0.0), float(sc))
+            total.update(best)
+        return max(total, key=lambda k: total[k]) if total else None
+    firsts = [_first(f.foci) for f in frames]
+    votes = Counter(k for k in firsts if k > 0)
+    return max(votes, key=lambda k: (votes[k], -firsts.index(k))) if votes else None
+
+
 def stability_analysis(frames: Sequence[_RobotFrame]) -> dict[str, Any]:
     """Static-segment stability and re-target latency of the first focus (module docstring).
 
@@ -351,10 +371,7 @@ def stability_analysis(frames: Sequence[_RobotFrame]) -> dict[str, Any]:
     per_frame = [_first(f.foci) for f in frames]
     targets: list[int | None] = []
     for a, b in segments:
-        votes = Counter(k for k in per_frame[a:b] if k > 0)
-        # most frequent; ties -> the one that comes first in the segment
-        targets.append(max(votes, key=lambda k: (votes[k], -per_frame[a:b].index(k)))
-                       if votes else None)
+        targets.append(_segment_target(frames[a:b]))
     out: dict[str, Any] = {
         'segments': [{'start': a, 'end': b, 'sequence': frames[a].sequence,
                       'illumination': frames[a].illumination, 'target': t}
@@ -475,7 +492,8 @@ def evaluate_frames(frames: Iterable[EvalFrame], methods: Sequence[str] = METHOD
                     frame_index=frame.meta.get('frame_index'),
                     foci=focus_instances(res, inst, gt), n_salient_instances=n_sal,
                     scores=sc, tracked_foci=focus_instances(tracked_res, inst, gt),
-                    tracked_ids=[t.focus_id for t in tracked]))
+                    tracked_ids=[t.focus_id for t in tracked],
+                    focus_scores=[f.score for f in res.attention]))
         per_image.append(row)
         if th is not None:
             thumbs.append(th)

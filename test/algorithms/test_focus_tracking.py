@@ -158,7 +158,7 @@ def test_lost_first_focus_is_replaced_at_once_and_returns_with_its_id() -> None:
 
 
 def test_scene_change_retargets_at_once() -> None:
-    cfg = TrackerConfig(switch_margin=0.3, switch_frames=3)
+    cfg = TrackerConfig(switch_margin=0.3, switch_frames=3, settle_frames=1)
     tr = FocusTracker(cfg)
     for _ in range(3):
         tr.update(*frame({1: 0.9, 2: 0.7}))
@@ -175,6 +175,22 @@ def test_scene_change_retargets_at_once() -> None:
     tr2.update(*frame({1: 0.9, 2: 0.7}))
     tr2.update(*frame({1: 0.7, 2: 0.9}, dx=15, dy=-15, seed=5))
     assert tr2.state.scene_change
+
+
+def test_after_a_scene_change_the_order_settles_on_the_evidence() -> None:
+    """After the change the scores restart; for settle_frames frames the order follows the
+    smoothed scores without hysteresis, then it is held again."""
+    cfg = TrackerConfig(switch_margin=0.3, switch_frames=3, settle_frames=3,
+                        score_smoothing=0.5)
+    tr = FocusTracker(cfg)
+    for _ in range(3):
+        tr.update(*frame({1: 0.9, 2: 0.5}))
+    # the change frame happens to favour object 1, the next two frames object 2 clearly
+    firsts = [first(tr.update(*frame(s, gain=0.5)))[0] for s in
+              ({1: 0.9, 2: 0.8}, {1: 0.6, 2: 0.95}, {1: 0.6, 2: 0.95})]
+    assert firsts == [1, 2, 2]  # re-targeted within the settle window
+    # settled: object 1 leading by less than the margin does not take the first place back
+    assert first(tr.update(*frame({1: 0.9, 2: 0.75}, gain=0.5)))[0] == 2
 
 
 def test_ids_never_reused_and_time_jumps_reset() -> None:

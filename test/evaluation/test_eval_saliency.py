@@ -193,6 +193,12 @@ def test_stability_analysis_segments_latency_and_ids() -> None:
     # without tracking only the per-frame block
     plain = [mk(f.sequence, f.illumination, None, f.foci, 1, sc) for f in frames]
     assert 'tracked' not in es.stability_analysis(plain)
+    # with scores the target is the most salient object on average, not the most often first:
+    # object 2 is first in 2 of 3 frames by a hair, object 1 is far ahead in the third
+    scored = [mk('s', 'bright', None, [2, 1], 1, sc, focus_scores=[1.0, 0.97]),
+              mk('s', 'bright', None, [2, 1], 1, sc, focus_scores=[1.0, 0.96]),
+              mk('s', 'bright', None, [1, 2], 1, sc, focus_scores=[1.0, 0.5])]
+    assert es.stability_analysis(scored)['segments'][0]['target'] == 1
 
 
 def test_worst_frames_order() -> None:
