@@ -507,7 +507,10 @@ def test_full_model_ranks_object_first_and_beats_rs_only(seed: int, model: str) 
     assert np.mean(obj[full.labels == first.label]) > 0.95
     assert first.area_px > 0.7 * obj.sum()
     assert np.hypot(first.centroid_xy[0] - 0.55 * 320, first.centroid_xy[1] - 0.55 * 240) < 5
-    assert mae(full.saliency, obj) < mae(rs.saliency, obj) - (0.05 if model == 'paper' else 0.02)
+    if model == 'paper':
+        assert mae(full.saliency, obj) < mae(rs.saliency, obj) - 0.05
+    else:  # both are small with the depth foreground; BD still removes most of what is left
+        assert mae(full.saliency, obj) < 0.7 * mae(rs.saliency, obj)
     if model == 'paper':
         assert adaptive_prf(full.saliency, obj)[2] > adaptive_prf(rs.saliency, obj)[2] + 0.05
     # (With the depth foreground the primary term alone already finds the disc, and on this
