@@ -23,8 +23,9 @@ from sdp_ros.tools.testing import stamp_of
 REPO = Path(__file__).resolve().parents[2]
 NS = '/x'
 NODE = f'{NS}/saliency_node'
-# Measured on the Bumblebee-style desk bags (committed 24 x 1024x768 and the 6 x 256x192 test
-# fallback): first focus on a GT object in 23/24 and 6/6 frames, dataset adaptive F 0.76-0.78.
+# Measured with sdp-evaluate (docs/results/saliency.md) on the committed desk bag (24 x
+# 1024x768): tracked first focus on a GT object in 24/24 frames, adaptive F 0.79; on the
+# 6 x 256x192 test fallback 6/6 and F 0.70.
 MIN_FIRST_FOCUS_ON_GT = 0.75
 MIN_F_ADAPTIVE = 0.6
 MIN_FIRST_ID_KEPT = 0.8
