@@ -378,3 +378,252 @@ def test_throttled_warner() -> None:
     assert warner.suppressed['frame_id'] == 3
     with pytest.raises(ValueError):
         ThrottledWarner(period_s=-1)
+
+
+# ------------------------------------------------------------------ exact boundaries
+# Each threshold at, just below and just above its value (integer nanoseconds, so "just" is
+# 1 ns). Written against mutations that survived the tests above (tools/mutation.py sync).
+
+SLOP_NS = 10 * MS
+
+
+@pytest.mark.parametrize('offset_ns, emitted', [(-1, True), (0, True), (1, False)])
+def test_slop_boundary_pair_exactly_slop_apart_is_emitted(offset_ns: int,
+                                                          emitted: bool) -> None:
+    # Spread == slop (> 0) is accepted ("spread <= slop"); 1 ns more is not. A `>=` instead
+    # of `>` in the slop comparison drops the pair exactly slop apart.
+    sync, rec = make_sync(slop_s=SLOP_NS / 1e9)
+    assert sync.slop_s == 0.01
+    d = SLOP_NS + offset_ns
+    feed(sync, [(0, 0, 'c0'), (1, d, 'd0')])
+    sync.add(0, PERIOD, 'c1')  # the next colour is farther: c0 is the best partner of d0
+    assert rec.sets == ([('c0', 'd0')] if emitted else [])
+    assert sync.stats['dropped_unmatched'] == (0 if emitted else 2)
+    # Set at run time, the slop has the same boundary.
+    sync2, rec2 = make_sync(slop_s=0.5)
+    sync2.slop_s = 0.01
+    feed(sync2, [(0, 0, 'c0'), (1, d, 'd0'), (0, PERIOD, 'c1')])
+    assert rec2.sets == rec.sets
+    assert conserved(sync) and conserved(sync2)
+
+
+def test_slop_boundary_with_three_streams() -> None:
+    sync, rec = make_sync(3, slop_s=0.01)
+    nxt = [(0, PERIOD, 'a1'), (1, PERIOD, 'b1')]  # later messages end the sweep
+    feed(sync, [(0, 0, 'a'), (1, 4 * MS, 'b'), (2, SLOP_NS, 'c'), *nxt])
+    assert rec.sets == [('a', 'b', 'c')]
+    sync, rec = make_sync(3, slop_s=0.01)
+    feed(sync, [(0, 0, 'a'), (1, 4 * MS, 'b'), (2, SLOP_NS + 1, 'c'), *nxt])
+    assert rec.sets == []
+
+
+@pytest.mark.parametrize('offset_ns, emitted', [(0, True), (1, False)])
+def test_exact_sync_boundary(offset_ns: int, emitted: bool) -> None:
+    sync, rec = make_sync(slop_s=1.0, exact_sync=True)
+    feed(sync, [(0, 5 * MS, 'c'), (1, 5 * MS + offset_ns, 'd'), (0, 5 * MS + PERIOD, 'c1')])
+    assert rec.sets == ([('c', 'd')] if emitted else [])
+
+
+def test_zero_slop_behaves_like_exact_sync() -> None:
+    sync, rec = make_sync(slop_s=0.0)
+    feed(sync, [(0, 100, 'a'), (1, 101, 'x'), (0, 200, 'b'), (1, 200, 'y')])
+    assert rec.sets == [('b', 'y')]
+
+
+@pytest.mark.parametrize('back_ns, reset', [(10**9 - 1, False), (10**9, False),
+                                            (10**9 + 1, True)])
+def test_reset_boundary_default_one_second(back_ns: int, reset: bool) -> None:
+    # Reset when a stamp is *more than* reset_backwards_s (default 1 s) older than the newest
+    # stamp seen on its stream.
+    sync, _ = make_sync(slop_s=0.01)
+    assert sync.reset_backwards_ns == 10**9
+    t = 5 * 10**9
+    sync.add(0, t, 'a')
+    sync.add(0, t - back_ns, 'b')
+    assert sync.stats['time_resets'] == int(reset)
+    assert sync.queue_lengths() == ([1, 0] if reset else [2, 0])
+    assert sync.stats['dropped_reset'] == int(reset)
+
+
+def test_reset_boundary_custom_and_counts_every_reset() -> None:
+    sync, rec = make_sync(slop_s=0.01, reset_backwards_s=0.25)
+    sync.add(1, 10**9, 'x')
+    sync.add(1, 10**9 - 250 * MS, 'y')  # exactly 0.25 s back: no reset
+    assert sync.stats['time_resets'] == 0
+    sync.add(1, 10**9 - 250 * MS - 1, 'z')  # 1 ns more: reset
+    sync.add(1, 10, 'w')  # and again
+    assert sync.stats['time_resets'] == 2 and sync.stats['dropped_reset'] == 3
+    sync.add(0, 10, 'c')
+    assert rec.sets == [('c', 'w')]
+
+
+def test_out_of_order_boundary_equal_stamp_dropped_next_ns_kept() -> None:
+    sync, rec = make_sync(slop_s=0.0)
+    feed(sync, [(0, 1000, 'c'), (1, 1000, 'd')])
+    sync.add(0, 1000, 'c-same')
+    assert sync.stats['dropped_out_of_order'] == 1
+    sync.add(0, 1001, 'c-next')
+    sync.add(1, 1001, 'd-next')
+    assert sync.stats['dropped_out_of_order'] == 1
+    assert rec.sets == [('c', 'd'), ('c-next', 'd-next')]
+
+
+@pytest.mark.parametrize('queue_size', [1, 3])
+def test_queue_size_boundary_drops_the_oldest(queue_size: int) -> None:
+    sync, rec = make_sync(queue_size=queue_size, slop_s=0.0)
+    for k in range(queue_size):
+        sync.add(0, (k + 1) * MS, k)
+    assert sync.queue_lengths() == [queue_size, 0]
+    assert sync.stats['dropped_queue_full'] == 0
+    sync.add(0, (queue_size + 1) * MS, queue_size)
+    assert sync.queue_lengths() == [queue_size, 0]
+    assert sync.stats['dropped_queue_full'] == 1
+    # The oldest (stamp 1 ms) went: the one at 2 ms can still be paired.
+    sync.add(1, 2 * MS, 'd')
+    assert rec.sets == [(1, 'd')]
+    assert conserved(sync)
+
+
+def test_ties_in_spread_choose_the_earliest_set() -> None:
+    # c0 and c1 are both 10 ms from d: the earlier set wins ("earliest on ties").
+    sync, rec = make_sync(slop_s=0.02)
+    feed(sync, [(1, 10 * MS, 'd'), (0, 0, 'c0'), (0, 20 * MS, 'c1')])
+    assert rec.sets == [('c0', 'd')]
+
+
+def test_sweep_advances_a_stream_several_times() -> None:
+    # Three colour messages before the depth one: the sweep steps through all of them and
+    # takes the closest (20 ms), dropping the two older ones.
+    sync, rec = make_sync(slop_s=0.03)
+    feed(sync, [(0, 0, 'c0'), (0, 10 * MS, 'c1'), (0, 20 * MS, 'c2'), (1, 25 * MS, 'd')])
+    assert rec.sets == []  # the next colour message could be closer still
+    sync.add(0, 40 * MS, 'c3')
+    assert rec.sets == [('c2', 'd')]
+    assert sync.stats['dropped_unmatched'] == 2 and sync.queue_lengths() == [1, 0]
+    assert conserved(sync)
+
+
+def test_drop_and_emit_in_the_same_add() -> None:
+    # The depth message first makes the synchronizer drop the too-old colour message, then
+    # the set with the next colour message is emitted at once (not at the next add).
+    sync, rec = make_sync(slop_s=0.01)
+    feed(sync, [(0, 0, 'c-old'), (0, 100 * MS, 'c')])
+    sync.add(1, 100 * MS, 'd')
+    assert rec.sets == [('c', 'd')]
+    assert sync.stats['dropped_unmatched'] == 1
+
+
+@pytest.mark.parametrize('delta_ns, emitted', [(1_500_000_000, True), (1_500_000_001, False)])
+def test_min_period_rule_boundary(delta_ns: int, emitted: bool) -> None:
+    # Colour at c, depth at c + delta, inter-message bound P: the next colour message is at
+    # >= c + P, so at best P - delta from the depth message; the pair is provably best (and
+    # emitted at once) iff P - delta >= delta, i.e. P >= 2 * delta. P = 3 s: 1.5 s emits,
+    # 1.5 s + 1 ns waits.
+    sync, rec = make_sync(slop_s=2.0, min_period_s=3.0)
+    feed(sync, [(0, 10**9, 'c'), (1, 10**9 + delta_ns, 'd')])
+    assert rec.sets == ([('c', 'd')] if emitted else [])
+
+
+def test_min_period_waits_while_another_stream_is_below_the_pivot() -> None:
+    # Three streams: stream 0 is out of messages, but stream 1 is still below the newest head
+    # (the pivot), so the decision waits even though stream 0's next message (>= 120 ms)
+    # cannot give a smaller spread.
+    sync, rec = make_sync(3, slop_s=0.05, min_period_s=0.03)
+    feed(sync, [(1, 95 * MS, 'b'), (2, 100 * MS, 'c'), (0, 90 * MS, 'a')])
+    assert rec.sets == []
+    sync.add(0, 125 * MS, 'a1')  # stream 1 (95 ms) is out of messages, its bound decides
+    assert rec.sets == [('a', 'b', 'c')]
+
+
+def test_min_period_zero_values_and_per_stream_bounds() -> None:
+    ok = ApproximateTimeSynchronizer(2, min_period_s=[0.0, 0.5])
+    assert ok._min_period_ns == [0, 500_000_000]
+    for bad in (float('inf'), -1e-12, [0.1, float('inf')], [0.1, float('nan')]):
+        with pytest.raises(ValueError, match=r'min_period_s must be >= 0 \(one or 2 values\)'):
+            ApproximateTimeSynchronizer(2, min_period_s=bad)
+
+
+def test_defaults_and_stats_keys() -> None:
+    sync = ApproximateTimeSynchronizer(2)
+    assert (sync.queue_size, sync.slop_s, sync.exact_sync) == (10, 0.1, False)
+    assert sync.reset_backwards_ns == 10**9 and sync._min_period_ns == [0, 0]
+    assert dict(sync.stats) == {k: 0 for k in (
+        'received', 'emitted', 'dropped_queue_full', 'dropped_unmatched',
+        'dropped_out_of_order', 'dropped_reset', 'time_resets')}
+
+
+def test_constructor_and_add_validation_messages() -> None:
+    for bad in (0, True, 1.0, '2'):
+        with pytest.raises(ValueError, match='n_streams must be an int >= 1'):
+            ApproximateTimeSynchronizer(bad)  # type: ignore[arg-type]
+    for bad in (0, True, 2.0):
+        with pytest.raises(ValueError, match='queue_size must be an int >= 1'):
+            ApproximateTimeSynchronizer(2, queue_size=bad)  # type: ignore[arg-type]
+    for bad in (0.0, -1.0, float('nan')):
+        with pytest.raises(ValueError, match='reset_backwards_s must be > 0'):
+            ApproximateTimeSynchronizer(2, reset_backwards_s=bad)
+    ApproximateTimeSynchronizer(1, queue_size=1, reset_backwards_s=1e-9)  # smallest valid
+    sync = ApproximateTimeSynchronizer(2)
+    for bad in (2, -1, True, 1.0):
+        with pytest.raises(ValueError, match=r'stream must be an int in \[0, 2\)'):
+            sync.add(bad, 0, 'x')  # type: ignore[arg-type]
+    for bad in (-1e-12, float('nan'), float('inf')):
+        with pytest.raises(ValueError, match='slop_s must be finite and >= 0'):
+            sync.slop_s = bad
+    sync.slop_s = 0.0
+    assert sync.slop_s == 0.0
+
+
+def test_latest_slot_counters_exactly() -> None:
+    slot = LatestSlot()
+    assert dict(slot.stats) == {'put': 0, 'got': 0, 'dropped_stale': 0, 'dropped_closed': 0}
+    assert slot.closed is False
+    assert slot.get(timeout=0) is None
+    assert slot.stats['got'] == 0  # a timeout takes nothing
+    for i in range(3):
+        slot.put(i)
+    assert slot.get(timeout=0) == 2 and slot.get(timeout=0) is None
+    slot.put(3)
+    assert slot.get(timeout=0) == 3
+    slot.put(4)
+    slot.close()  # the unconsumed 4 is dropped on close
+    slot.put(5)
+    slot.put(6)
+    assert slot.get(timeout=0) is None and slot.get() is None  # closed: no wait
+    assert slot.closed is True
+    assert dict(slot.stats) == {'put': 5, 'got': 2, 'dropped_stale': 2, 'dropped_closed': 3}
+
+
+def test_latest_slot_get_waits_for_a_put() -> None:
+    slot = LatestSlot()
+    threading.Timer(0.05, slot.put, args=('late',)).start()
+    assert slot.get(timeout=5.0) == 'late'
+    assert slot.stats['got'] == 1
+
+
+@pytest.mark.parametrize('elapsed, emitted', [(4.999, False), (5.0, True), (5.001, True)])
+def test_throttled_warner_boundary_default_period(elapsed: float, emitted: bool) -> None:
+    now = [1000.0]
+    warner = ThrottledWarner(clock=lambda: now[0])  # default 5 s
+    assert warner.period_s == 5.0
+    logged: list[str] = []
+    warner.warn('k', 'm', logged.append)
+    now[0] += elapsed
+    assert warner.warn('k', 'm', logged.append) is emitted
+    assert logged == (['m', 'm'] if emitted else ['m'])
+
+
+def test_throttled_warner_zero_and_short_periods() -> None:
+    now = [0.0]
+    zero = ThrottledWarner(period_s=0.0, clock=lambda: now[0])
+    logged: list[str] = []
+    assert zero.warn('k', 'a', logged.append) and zero.warn('k', 'b', logged.append)
+    assert logged == ['a', 'b'] and not zero.suppressed
+    half = ThrottledWarner(period_s=0.5, clock=lambda: now[0])
+    assert half.warn('k', 'a', logged.append)
+    assert not half.warn('k', 'a', logged.append)
+    now[0] = 0.5
+    assert half.warn('k', 'a', logged.append)
+    assert logged[-1] == 'a (1 similar suppressed)'
+    with pytest.raises(ValueError, match='period_s must be >= 0'):
+        ThrottledWarner(period_s=-1e-9)
