@@ -2,7 +2,8 @@
 from __future__ import annotations
 
 import math
-import time
+import sys
+import tracemalloc
 
 from builtin_interfaces.msg import Time
 import cv2
@@ -14,7 +15,8 @@ from std_msgs.msg import Header
 from stereo_msgs.msg import DisparityImage
 
 from sdp_ros.messages import image_io
-from sdp_ros.messages.image_io import ImageConversionError, Intrinsics
+from sdp_ros.messages.image_io import ENCODINGS, ImageConversionError, Intrinsics
+from sdp_ros.tools.testing import RAW_ENCODINGS
 
 RNG_SEED = 1234
 
@@ -221,15 +223,22 @@ def test_trailing_bytes_beyond_step_times_height_are_ignored() -> None:
     np.testing.assert_array_equal(image_io.image_to_bgr(msg), bgr)
 
 
-def test_absurd_declared_size_rejected_quickly_without_allocating() -> None:
-    msg = Image(height=10**9, width=10**9, encoding='bgra8', step=4 * 10**9, data=b'0123456789')
-    t0 = time.perf_counter()
-    with pytest.raises(ImageConversionError, match='expected 4000000000000000000 bytes'):
-        image_io.image_to_bgr(msg)
-    assert time.perf_counter() - t0 < 0.05
-    msg = Image(height=2**31, width=2**31, encoding='32FC1', step=2**33, data=bytes(10))
-    with pytest.raises(ImageConversionError):
-        image_io.image_to_depth_m(msg)
+def test_absurd_declared_size_rejected_without_allocating() -> None:
+    # The declared size is checked by integer arithmetic before anything is allocated (a
+    # property, not a timing: the traced peak stays far below the declared size).
+    tracemalloc.start()
+    try:
+        msg = Image(height=10**9, width=10**9, encoding='bgra8', step=4 * 10**9,
+                    data=b'0123456789')
+        with pytest.raises(ImageConversionError, match='expected 4000000000000000000 bytes'):
+            image_io.image_to_bgr(msg)
+        msg = Image(height=2**31, width=2**31, encoding='32FC1', step=2**33, data=bytes(10))
+        with pytest.raises(ImageConversionError, match='expected 18446744073709551616 bytes'):
+            image_io.image_to_depth_m(msg)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert peak < 2**20, peak
 
 
 def test_step_too_small_zero_size_and_unknown_encoding() -> None:
@@ -377,21 +386,16 @@ def test_writer_data_is_bytes_not_array_copy_semantics() -> None:
     np.testing.assert_array_equal(image_io.image_to_array(msg).ravel(), np.arange(6))
 
 
-# ------------------------------------------------------------------ performance
+# ------------------------------------------------------------------ 720p
 
 
-def test_720p_bgra8_conversion_is_fast() -> None:
+def test_720p_bgra8_conversion() -> None:
+    # ZED's default stream at its usual size (speed is the benchmark's business, not a test's).
     rng = np.random.default_rng(RNG_SEED)
     bgra = rng.integers(0, 256, size=(720, 1280, 4), dtype=np.uint8)
-    msg = make_image(bgra, 'bgra8')
-    image_io.image_to_bgr(msg)
-    n = 20
-    t0 = time.perf_counter()
-    for _ in range(n):
-        out = image_io.image_to_bgr(msg)
-    per_frame = (time.perf_counter() - t0) / n
+    out = image_io.image_to_bgr(make_image(bgra, 'bgra8'))
     np.testing.assert_array_equal(out, bgra[:, :, :3])
-    assert per_frame < 0.02, per_frame  # ~1 ms typical; generous bound for loaded CI machines
+    assert out.flags.c_contiguous and out.flags.writeable
 
 
 def test_accepts_rosbags_messages_with_ndarray_data() -> None:
@@ -407,3 +411,355 @@ def test_accepts_rosbags_messages_with_ndarray_data() -> None:
     msg = RbImage(header=RbHeader(stamp=RbTime(sec=1, nanosec=2), frame_id='cam'), height=6,
                   width=8, encoding='bgr8', is_bigendian=0, step=28, data=padded.ravel())
     np.testing.assert_array_equal(image_io.image_to_bgr(msg), bgr)
+
+
+# ------------------------------------------------------------------ every encoding, value by value
+# RAW_ENCODINGS (sdp_ros.tools.testing) is written from sensor_msgs' image_encodings, apart
+# from image_io.ENCODINGS, so dropping an encoding from the converter fails here.
+
+H_S, W_S = 3, 5
+
+
+def sample(encoding: str) -> np.ndarray:
+    """Distinct values for every pixel and channel (both bytes of a uint16 vary; a 0 in the
+    first pixel for the depth encodings)."""
+    base, ch, _ = RAW_ENCODINGS[encoding]
+    n = H_S * W_S * ch
+    shape = (H_S, W_S) if ch == 1 else (H_S, W_S, ch)
+    k = np.arange(n)
+    if base == 'u1':
+        vals = (k * 37 + 11) % 256
+    elif base == 'u2':
+        vals = (k * 4099 + 258) % 65536
+        vals[0] = 0
+    else:
+        vals = k * 0.375 + 0.25
+        vals[0] = 0.0
+    return vals.reshape(shape).astype(np.dtype(base))
+
+
+def expected_bgr(encoding: str, arr: np.ndarray) -> np.ndarray | None:
+    """What image_to_bgr must return for ``arr`` (None: refused as depth)."""
+    kind = RAW_ENCODINGS[encoding][2]
+    if kind == 'bgr':
+        return arr
+    if kind == 'rgb':
+        return arr[:, :, ::-1]
+    if kind == 'bgra':
+        return arr[:, :, :3]
+    if kind == 'rgba':
+        return arr[:, :, [2, 1, 0]]
+    if kind == 'mono':
+        return np.repeat(arr[:, :, None], 3, axis=2)
+    if kind == 'mono16':
+        return np.repeat((arr // 256).astype(np.uint8)[:, :, None], 3, axis=2)
+    return None
+
+
+def test_converter_table_is_the_reference_table() -> None:
+    assert ENCODINGS == {e: (d, c) for e, (d, c, _) in RAW_ENCODINGS.items()}
+
+
+@pytest.mark.parametrize('big', [False, True])
+@pytest.mark.parametrize('encoding', sorted(RAW_ENCODINGS))
+def test_every_encoding_decodes_value_by_value(encoding: str, big: bool) -> None:
+    base, ch, kind = RAW_ENCODINGS[encoding]
+    arr = sample(encoding)
+    msg = make_image(arr, encoding, pad=3, big_endian=big)
+    raw = image_io.image_to_array(msg)
+    assert raw.dtype == np.dtype(base) and raw.dtype.isnative
+    np.testing.assert_array_equal(raw, arr)
+    if kind.startswith('bayer'):
+        return  # demosaicking: test_bayer_constant_colour_is_exact and the round trip
+    want = expected_bgr(encoding, arr)
+    if want is None:
+        with pytest.raises(ImageConversionError, match='is depth, not colour'):
+            image_io.image_to_bgr(msg)
+    else:
+        got = image_io.image_to_bgr(msg)
+        assert got.dtype == np.uint8 and got.flags.c_contiguous and got.flags.writeable
+        np.testing.assert_array_equal(got, want, err_msg=encoding)
+    if kind in ('mono16', 'depth_mm', 'depth_m'):
+        depth = image_io.image_to_depth_m(msg)
+        scale = 1.0 if kind == 'depth_m' else 0.001
+        want_d = np.where(arr > 0, arr.astype(np.float64) * scale, np.nan)
+        assert depth.dtype == np.float32
+        np.testing.assert_allclose(depth, want_d, rtol=1e-6, equal_nan=True)
+        assert np.isnan(depth[0, 0])  # the 0 sample is invalid
+    else:
+        with pytest.raises(ImageConversionError, match='is not a depth encoding'):
+            image_io.image_to_depth_m(msg)
+
+
+def test_8uc4_colour_is_decoded_as_bgra() -> None:
+    # OpenCV-style 4-channel 8-bit images are BGRA (as cv_bridge reads them).
+    bgra = np.array([[[10, 20, 30, 255], [40, 50, 60, 0]]], np.uint8)
+    out = image_io.image_to_bgr(make_image(bgra, '8UC4', pad=2))
+    np.testing.assert_array_equal(out, [[[10, 20, 30], [40, 50, 60]]])
+    np.testing.assert_array_equal(image_io.image_to_bgr(make_image(bgra[..., :3], '8UC3')),
+                                  [[[10, 20, 30], [40, 50, 60]]])
+    np.testing.assert_array_equal(image_io.image_to_bgr(make_image(bgra[..., 0], '8UC1')),
+                                  [[[10, 10, 10], [40, 40, 40]]])
+
+
+@pytest.mark.parametrize('pattern', ['rggb', 'bggr', 'gbrg', 'grbg'])
+def test_bayer_constant_colour_is_exact(pattern: str) -> None:
+    # Bilinear demosaicking of a constant colour is that colour at every pixel, border
+    # included: a wrong pattern swaps or mixes channels.
+    bgr = np.empty((6, 8, 3), np.uint8)
+    bgr[:] = (20, 140, 230)
+    out = image_io.image_to_bgr(make_image(_mosaic(bgr, pattern), f'bayer_{pattern}8', pad=1))
+    np.testing.assert_array_equal(out, bgr)
+    two = image_io.image_to_bgr(make_image(_mosaic(bgr[:2, :2], pattern), f'bayer_{pattern}8'))
+    assert two.shape == (2, 2, 3)  # 2x2 is the smallest mosaic
+    for h, w in ((1, 2), (2, 1)):
+        with pytest.raises(ImageConversionError, match=f'{w}x{h} is too small to demosaic'):
+            image_io.image_to_bgr(make_image(np.zeros((h, w), np.uint8), f'bayer_{pattern}8'))
+
+
+@pytest.mark.parametrize('encoding', sorted(RAW_ENCODINGS))
+def test_every_encoding_encodes_value_by_value(encoding: str) -> None:
+    base, ch, _ = RAW_ENCODINGS[encoding]
+    arr = sample(encoding)
+    h = header()
+    msg = image_io.array_to_image(arr, encoding, h)
+    itemsize = np.dtype(base).itemsize
+    assert (msg.encoding, msg.height, msg.width) == (encoding, H_S, W_S)
+    assert msg.step == W_S * itemsize * ch
+    assert msg.is_bigendian == int(sys.byteorder == 'big')
+    assert msg.header == h and msg.header is not h
+    order = '>' if sys.byteorder == 'big' else '<'
+    assert bytes(msg.data) == arr.astype(np.dtype(base).newbyteorder(order)).tobytes()
+    np.testing.assert_array_equal(image_io.image_to_array(msg), arr)
+    # Same values from the other byte order, a (H, W, 1) array for one channel.
+    swapped = arr.astype(np.dtype(base).newbyteorder('>' if order == '<' else '<'))
+    assert bytes(image_io.array_to_image(swapped, encoding, None).data) == bytes(msg.data)
+    if ch == 1:
+        assert bytes(image_io.array_to_image(arr[:, :, None], encoding, None).data) == \
+            bytes(msg.data)
+    # Wrong dtype or channel count is refused, naming what was expected.
+    other = np.float32 if base != 'f4' else np.uint8
+    with pytest.raises(ImageConversionError, match=f'expected dtype {np.dtype(base)}'):
+        image_io.array_to_image(arr.astype(other), encoding, None)
+    wrong = np.zeros((H_S, W_S, ch + 1), np.dtype(base))
+    with pytest.raises(ImageConversionError, match=f'{encoding!r}: expected array of shape'):
+        image_io.array_to_image(wrong, encoding, None)
+
+
+def test_bgr_to_image_value_by_value() -> None:
+    bgr = np.array([[[255, 0, 0], [0, 255, 0], [0, 0, 255], [10, 100, 200]]], np.uint8)
+    data = {enc: np.frombuffer(bytes(image_io.bgr_to_image(bgr, None, enc).data), np.uint8)
+            for enc in ('bgr8', 'rgb8', 'bgra8', 'rgba8', 'mono8')}
+    np.testing.assert_array_equal(data['bgr8'], bgr.ravel())
+    np.testing.assert_array_equal(data['rgb8'], bgr[..., ::-1].ravel())
+    alpha = np.full((1, 4, 1), 255, np.uint8)
+    np.testing.assert_array_equal(data['bgra8'], np.concatenate([bgr, alpha], 2).ravel())
+    np.testing.assert_array_equal(data['rgba8'],
+                                  np.concatenate([bgr[..., ::-1], alpha], 2).ravel())
+    # BT.601 luma Y = 0.299 R + 0.587 G + 0.114 B (OpenCV rounds its fixed point to +-1).
+    y = bgr[0] @ np.array([0.114, 0.587, 0.299])
+    np.testing.assert_allclose(data['mono8'], y, atol=1)
+    assert data['mono8'].tolist()[:3] == [29, 150, 76]
+    with pytest.raises(ImageConversionError, match=r'expected \(H, W, 3\) uint8'):
+        image_io.bgr_to_image(bgr[..., :2], None)
+    with pytest.raises(ImageConversionError, match='zero-size'):
+        image_io.bgr_to_image(np.zeros((0, 4, 3), np.uint8), None, 'rgb8')
+
+
+def test_array_to_image_rejects_unknown_encoding_and_zero_size() -> None:
+    with pytest.raises(ImageConversionError, match="unsupported encoding 'yuv422'"):
+        image_io.array_to_image(np.zeros((2, 2), np.uint8), 'yuv422', None)
+    with pytest.raises(ImageConversionError, match=r"'mono8': zero-size array \(2, 0\)"):
+        image_io.array_to_image(np.zeros((2, 0), np.uint8), 'mono8', None)
+    with pytest.raises(ImageConversionError, match='expected dtype uint8, got int8'):
+        image_io.array_to_image(np.zeros((2, 2), np.int8), 'mono8', None)
+
+
+# ------------------------------------------------------------------ thresholds
+
+
+def test_depth_validity_boundaries() -> None:
+    tiny = np.float32(1e-30)
+    m = np.array([[tiny, 0.0, -0.0, -tiny], [2.0, np.nextafter(np.float32(2), np.float32(3)),
+                                            np.float32(3.0), np.float32(1.0)]], np.float32)
+    d = image_io.image_to_depth_m(make_image(m, '32FC1'), max_depth_m=2.0)
+    np.testing.assert_array_equal(np.isnan(d), [[False, True, True, True],
+                                                [False, True, True, False]])
+    assert d[0, 0] == tiny and d[1, 0] == 2.0  # exactly max_depth_m is kept
+    mm = np.array([[0, 1, 2000, 2001]], np.uint16)
+    d16 = image_io.image_to_depth_m(make_image(mm, '16UC1'), max_depth_m=2.0)
+    np.testing.assert_array_equal(np.isnan(d16), [[True, False, False, True]])
+    assert d16[0, 1] == np.float32(0.001)
+    for bad in (0.0, -1.0, math.inf, math.nan):
+        with pytest.raises(ImageConversionError, match='max_depth_m must be finite and > 0'):
+            image_io.image_to_depth_m(make_image(mm, '16UC1'), max_depth_m=bad)
+        with pytest.raises(ImageConversionError, match='max_depth_m must be finite and > 0'):
+            image_io.disparity_to_depth_m(make_disparity(np.ones((1, 2))), max_depth_m=bad)
+    assert np.isnan(image_io.image_to_depth_m(make_image(mm, '16UC1'), max_depth_m=1e-9)).all()
+
+
+def test_disparity_validity_boundaries() -> None:
+    # valid: finite, d > 0 and d >= min_disparity (exactly min_disparity is valid).
+    d = np.array([[3.0, np.nextafter(np.float32(3), np.float32(0)), 6.0, 60.0]], np.float32)
+    z = image_io.disparity_to_depth_m(make_disparity(d, min_d=3.0), max_depth_m=10.0)
+    np.testing.assert_array_equal(np.isnan(z), [[True, True, False, False]])  # 20 m > 10 m
+    z = image_io.disparity_to_depth_m(make_disparity(d, min_d=3.0), max_depth_m=20.0)
+    assert z[0, 0] == pytest.approx(20.0) and np.isnan(z[0, 1])  # 500 * 0.12 / 3 == 20 m
+    tiny = np.array([[1e-30, 0.0, -1e-30]], np.float32)
+    z = image_io.disparity_to_depth_m(make_disparity(tiny, min_d=-1.0))
+    np.testing.assert_array_equal(np.isnan(z), [[False, True, True]])
+    # min_disparity not finite: ignored, only d > 0 counts.
+    for min_d in (math.nan, -math.inf):
+        z = image_io.disparity_to_depth_m(make_disparity(d, min_d=min_d))
+        assert not np.isnan(z).any()
+    z = image_io.disparity_to_depth_m(make_disparity(d, min_d=math.inf))
+    assert not np.isnan(z).any()
+    # f and T: tiny positive / negative values are valid.
+    z = image_io.disparity_to_depth_m(make_disparity(np.array([[2.0]]), f=1e-3, t=-1e-3))
+    assert z[0, 0] == pytest.approx(5e-7)
+    with pytest.raises(ImageConversionError, match='focal length f must be > 0, got 0.0'):
+        image_io.disparity_to_depth_m(make_disparity(d, f=0.0))
+    with pytest.raises(ImageConversionError, match='baseline T must be non-zero, got 0.0'):
+        image_io.disparity_to_depth_m(make_disparity(d, t=0.0))
+
+
+def test_geometry_boundaries() -> None:
+    arr = np.arange(12, dtype=np.uint8).reshape(2, 6)
+    msg = make_image(arr, 'mono8')
+    msg.step = 6  # exactly a row
+    np.testing.assert_array_equal(image_io.image_to_array(msg), arr)
+    msg.step = 5
+    with pytest.raises(ImageConversionError, match=r"'mono8' image 6x2: step 5 < width \* 1 "
+                       r'bytes per pixel = 6'):
+        image_io.image_to_array(msg)
+    msg.step = 6
+    msg.data = bytes(arr.tobytes())[:11]
+    with pytest.raises(ImageConversionError, match='expected 12 bytes of data, got 11'):
+        image_io.image_to_array(msg)
+    one = Image(height=1, width=1, encoding='32FC1', step=4, data=np.float32(2.5).tobytes())
+    assert image_io.image_to_array(one).tolist() == [[2.5]]
+    for h, w in ((0, 1), (1, 0)):
+        with pytest.raises(ImageConversionError, match=f'zero size {w}x{h}'):
+            image_io.image_to_array(Image(height=h, width=w, encoding='mono8', step=1,
+                                          data=b'\0'))
+    for name in ('height', 'width', 'step'):
+        fields = {'height': 1, 'width': 1, 'step': 1, 'encoding': 'mono8', 'is_bigendian': 0,
+                  'data': b'\0'}
+        fields[name] = True
+        with pytest.raises(ImageConversionError, match=f"'mono8' image: {name} must be an "
+                           'integer, got bool'):
+            image_io.image_to_array(type('Fake', (), fields)())  # type: ignore[arg-type]
+        fields[name] = -1
+        with pytest.raises(ImageConversionError, match=f'{name} must be >= 0, got -1'):
+            image_io.image_to_array(type('Fake', (), fields)())  # type: ignore[arg-type]
+    # numpy integers are integers.
+    fake = type('Fake', (), {'height': np.uint32(1), 'width': np.int64(2), 'step': np.uint32(2),
+                             'encoding': 'mono8', 'is_bigendian': 0, 'data': b'ab'})()
+    assert image_io.image_to_array(fake).tolist() == [[97, 98]]  # type: ignore[arg-type]
+
+
+def test_data_buffer_kinds() -> None:
+    arr = np.arange(6, dtype=np.uint8).reshape(2, 3)
+    base = {'height': 2, 'width': 3, 'step': 3, 'encoding': 'mono8', 'is_bigendian': 0}
+    for data in (arr.tobytes(), bytearray(arr.tobytes()), memoryview(arr.tobytes()),
+                 arr.ravel(), list(range(6)), tuple(range(6))):
+        fake = type('Fake', (), {**base, 'data': data})()
+        np.testing.assert_array_equal(image_io.image_to_array(fake), arr)  # type: ignore
+    for data, msg in ((arr.astype(np.uint16).ravel(), 'data array must be 1-D uint8, got '
+                       'uint16'), (arr, r'data array must be 1-D uint8, got uint8 \(2, 3\)'),
+                      (12, 'data of type int is not a byte buffer')):
+        fake = type('Fake', (), {**base, 'data': data})()
+        with pytest.raises(ImageConversionError, match=msg):
+            image_io.image_to_array(fake)  # type: ignore[arg-type]
+
+
+def test_intrinsics_boundaries() -> None:
+    ok = Intrinsics(1e-9, 1e-9, -5.0, 1e6, 0, 0)
+    assert ok.width == 0 and ok.frame_id == ''
+    for kw in ({'fx': 0.0}, {'fy': -1e-9}, {'fx': math.inf}, {'fy': math.nan}):
+        with pytest.raises(ImageConversionError, match=f'{next(iter(kw))} must be finite and '
+                           '> 0'):
+            Intrinsics(**{'fx': 1.0, 'fy': 1.0, 'cx': 0.0, 'cy': 0.0, 'width': 1,
+                          'height': 1, **kw})
+    for kw in ({'cx': math.nan}, {'cy': math.inf}):
+        with pytest.raises(ImageConversionError, match=f'{next(iter(kw))} must be finite'):
+            Intrinsics(**{'fx': 1.0, 'fy': 1.0, 'cx': 0.0, 'cy': 0.0, 'width': 1,
+                          'height': 1, **kw})
+    for w, h in ((-1, 0), (0, -1)):
+        with pytest.raises(ImageConversionError, match=f'size must be >= 0, got {w}x{h}'):
+            Intrinsics(1.0, 1.0, 0.0, 0.0, w, h)
+    base = Intrinsics(100.0, 200.0, 50.0, 40.0, 101, 81, 'cam')
+    s = base.scaled(2.0, 0.5)
+    assert (s.fx, s.fy, s.cx, s.cy, s.width, s.height) == (200.0, 100.0, 100.0, 20.0, 202, 40)
+    assert s.frame_id == 'cam'
+    for sx, sy in ((0.0, 1.0), (1.0, -1.0), (math.inf, 1.0), (1.0, math.nan)):
+        with pytest.raises(ImageConversionError, match='scale must be > 0'):
+            base.scaled(sx, sy)
+    np.testing.assert_array_equal(base.k_matrix(), [[100.0, 0.0, 50.0], [0.0, 200.0, 40.0],
+                                                    [0.0, 0.0, 1.0]])
+    info = make_info()
+    info.k = info.k[:8]
+    with pytest.raises(ImageConversionError, match='K must have 9 entries, got 8'):
+        image_io.camera_info_to_intrinsics(info)
+
+
+def test_crop_camera_info_boundaries_and_binning() -> None:
+    info = make_info(w=640, h=480)
+    hd = header()
+    edge = image_io.crop_camera_info(info, hd, 600, 400, 40, 80, 640, 480)  # touches the corner
+    assert (edge.roi.x_offset, edge.roi.y_offset, edge.roi.width, edge.roi.height) == (
+        600, 400, 40, 80)
+    for x, y, w, h in ((601, 0, 40, 10), (0, 401, 10, 80), (-1, 0, 10, 10), (0, -1, 10, 10),
+                       (0, 0, 10, 0), (0, 0, 641, 10), (0, 0, 10, 481)):
+        with pytest.raises(ImageConversionError, match='is not inside the 640x480 image'):
+            image_io.crop_camera_info(info, hd, x, y, w, h, 640, 480)
+    for fw, fh in ((0, 480), (640, 0)):
+        with pytest.raises(ImageConversionError, match=f'full size must be > 0, got {fw}x{fh}'):
+            image_io.crop_camera_info(info, hd, 0, 0, 1, 1, fw, fh)
+    with pytest.raises(ImageConversionError, match='integer arguments required'):
+        image_io.crop_camera_info(info, hd, True, 0, 1, 1, 640, 480)  # type: ignore[arg-type]
+    with pytest.raises(ImageConversionError, match='integer arguments required'):
+        image_io.crop_camera_info(info, hd, 0, 0, 1.0, 1, 640, 480)  # type: ignore[arg-type]
+    full_w = image_io.crop_camera_info(info, hd, 0, 0, 640, 10, 640, 480)
+    assert full_w.roi.do_rectify  # narrower in one direction only is still a crop
+    full_h = image_io.crop_camera_info(info, hd, 0, 0, 10, 480, 640, 480)
+    assert full_h.roi.do_rectify
+    # A binned camera with an ROI already (image_proc: offsets and sizes in full-sensor
+    # pixels, binning kept, an upstream do_rectify kept).
+    info.binning_x, info.binning_y = 2, 3
+    info.roi.x_offset, info.roi.y_offset, info.roi.do_rectify = 8, 9, True
+    out = image_io.crop_camera_info(info, hd, 10, 20, 30, 40, 640, 480)
+    assert (out.binning_x, out.binning_y) == (2, 3)
+    assert (out.roi.x_offset, out.roi.y_offset, out.roi.width, out.roi.height) == (
+        8 + 20, 9 + 60, 60, 120)
+    full = image_io.crop_camera_info(info, hd, 0, 0, 640, 480, 640, 480)
+    assert full.roi.do_rectify  # kept from the input
+    assert list(full.r) == list(info.r) and list(full.d) == list(info.d)
+    intr = image_io.crop_camera_info(Intrinsics(10.0, 20.0, 3.0, 4.0, 640, 480), None, 0, 0,
+                                     640, 480, 640, 480)
+    assert not intr.roi.do_rectify and (intr.binning_x, intr.binning_y) == (1, 1)
+    assert intr.distortion_model == 'plumb_bob'
+    assert list(intr.r) == [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+    assert list(intr.p) == [10.0, 0.0, 3.0, 0.0, 0.0, 20.0, 4.0, 0.0, 0.0, 0.0, 1.0, 0.0]
+    assert intr.header == Header()
+
+
+def test_copy_header_is_independent() -> None:
+    h = header('cam')
+    c = image_io.copy_header(h)
+    assert c == h and c is not h and c.stamp is not h.stamp
+    h.stamp.sec = 99
+    h.frame_id = 'other'
+    assert (c.stamp.sec, c.stamp.nanosec, c.frame_id) == (12, 345, 'cam')
+    assert image_io.copy_header(None) == Header()
+
+
+def test_float32_to_image_casts_floats_only() -> None:
+    for dt in (np.float16, np.float32, np.float64):
+        msg = image_io.float32_to_image(np.array([[0.5, np.nan]], dt), None)
+        assert msg.encoding == '32FC1'
+        out = image_io.image_to_array(msg)
+        assert out.dtype == np.float32 and out[0, 0] == 0.5 and np.isnan(out[0, 1])
+    with pytest.raises(ImageConversionError, match='float32_to_image: expected a float array, '
+                       'got int32'):
+        image_io.float32_to_image(np.zeros((1, 1), np.int32), None)

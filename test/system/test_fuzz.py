@@ -31,8 +31,9 @@ from sensor_msgs.msg import Image, PointCloud2, PointField
 from std_msgs.msg import Header
 
 from sdp_ros.messages import image_io, tables
-from sdp_ros.messages.image_io import ENCODINGS, ImageConversionError
+from sdp_ros.messages.image_io import ImageConversionError
 from sdp_ros.messages.sync import ApproximateTimeSynchronizer
+from sdp_ros.tools.testing import RAW_ENCODINGS
 
 pytestmark = pytest.mark.timeout(120)
 
@@ -41,12 +42,16 @@ FUZZ = settings(deadline=None, derandomize=True, database=None,
                                        HealthCheck.large_base_example])
 
 U32 = 2**32 - 1
-ENCODING_NAMES = sorted(ENCODINGS) + ['', 'yuv422', 'BGR8', '32FC3', '64FC1', 'bgr8 ',
-                                      '16SC1', 'nv12']
+# The reference table (not image_io.ENCODINGS) decides which encodings must decode, so an
+# encoding dropped from the converter shows up as "refused" where "decoded" was expected.
+ENCODING_NAMES = sorted(RAW_ENCODINGS) + ['', 'yuv422', 'BGR8', '32FC3', '64FC1', 'bgr8 ',
+                                          '16SC1', 'nv12']
+COLOUR_KINDS = ('bgr', 'rgb', 'bgra', 'rgba', 'mono', 'mono16')
+DEPTH_KINDS = ('mono16', 'depth_mm', 'depth_m')
 
 
 def _bpp(encoding: str) -> int:
-    base, ch = ENCODINGS.get(encoding, ('u1', 1))
+    base, ch, _ = RAW_ENCODINGS.get(encoding, ('u1', 1, ''))
     return np.dtype(base).itemsize * ch
 
 
@@ -77,36 +82,74 @@ def _image(fields: dict[str, Any]) -> Image:
     return Image(**fields)
 
 
-def _check_conversion(fn: Any, msg: Any) -> np.ndarray | None:
-    try:
-        return fn(msg)
-    except ImageConversionError:
-        return None
+def _array_problem(f: dict[str, Any]) -> str | None:
+    """Why ``image_to_array`` must refuse ``f`` (a regex of its message); None: must decode."""
+    enc, h, w, step, n = f['encoding'], f['height'], f['width'], f['step'], len(f['data'])
+    if enc not in RAW_ENCODINGS:
+        return f'unsupported encoding {enc!r}'
+    if h == 0 or w == 0:
+        return f'image has zero size {w}x{h}'
+    if step < w * _bpp(enc):
+        return rf'step {step} < width \* \d+ bytes per pixel'
+    if n < step * h:
+        return f'expected {step * h} bytes of data, got {n}'
+    return None
+
+
+def _reference_array(f: dict[str, Any]) -> np.ndarray:
+    """Row by row from the bytes, the slow obvious way."""
+    base, ch, _ = RAW_ENCODINGS[f['encoding']]
+    dtype = np.dtype(base).newbyteorder('>' if f['is_bigendian'] else '<')
+    row = f['width'] * _bpp(f['encoding'])
+    rows = [np.frombuffer(f['data'][r * f['step']:r * f['step'] + row], dtype)
+            for r in range(f['height'])]
+    shape = (f['height'], f['width']) + ((ch,) if ch > 1 else ())
+    return np.stack(rows).reshape(shape).astype(dtype.newbyteorder('='))
+
+
+def _refused(fn: Any, msg: Any, problem: str) -> None:
+    with pytest.raises(ImageConversionError, match=problem):
+        fn(msg)
 
 
 @settings(FUZZ, max_examples=400)
 @given(fields=image_fields())
-def test_converters_only_raise_image_conversion_error(fields: dict[str, Any]) -> None:
+def test_converters_decode_valid_images_and_refuse_the_rest_with_the_reason(
+        fields: dict[str, Any]) -> None:
     msg = _image(fields)
-    h, w = fields['height'], fields['width']
-    raw = _check_conversion(image_io.image_to_array, msg)
-    if raw is not None:
-        assert raw.shape[:2] == (h, w)
-        assert fields['step'] * h <= len(fields['data'])
-        assert raw.dtype.isnative and not raw.flags.writeable
-    bgr = _check_conversion(image_io.image_to_bgr, msg)
-    if bgr is not None:
+    h, w, enc = fields['height'], fields['width'], fields['encoding']
+    problem = _array_problem(fields)
+    kind = RAW_ENCODINGS.get(enc, ('', 0, ''))[2]
+    if problem is not None:
+        # A depth encoding is refused as colour, a non-depth one as depth, before geometry.
+        _refused(image_io.image_to_array, msg, problem)
+        _refused(image_io.image_to_bgr, msg,
+                 'is depth, not colour' if kind in ('depth_mm', 'depth_m') else problem)
+        _refused(image_io.image_to_depth_m, msg,
+                 problem if kind in DEPTH_KINDS else 'is not a depth encoding')
+        return
+    raw = image_io.image_to_array(msg)
+    np.testing.assert_array_equal(raw, _reference_array(fields))
+    assert raw.dtype.isnative and not raw.flags.writeable
+    if kind in COLOUR_KINDS or (kind.startswith('bayer') and h >= 2 and w >= 2):
+        bgr = image_io.image_to_bgr(msg)
         assert bgr.shape == (h, w, 3) and bgr.dtype == np.uint8
         assert bgr.flags.c_contiguous and bgr.flags.writeable
-    depth = _check_conversion(image_io.image_to_depth_m, msg)
-    if depth is not None:
+    elif kind.startswith('bayer'):
+        _refused(image_io.image_to_bgr, msg, 'too small to demosaic')
+    else:
+        _refused(image_io.image_to_bgr, msg, 'is depth, not colour')
+    if kind in DEPTH_KINDS:
+        depth = image_io.image_to_depth_m(msg)
         assert depth.shape == (h, w) and depth.dtype == np.float32
         with np.errstate(invalid='ignore'):
             assert not (depth <= 0).any() and not np.isinf(depth).any()
-    cap = _check_conversion(lambda m: image_io.image_to_depth_m(m, max_depth_m=1.5), msg)
-    if cap is not None:
+        cap = image_io.image_to_depth_m(msg, max_depth_m=1.5)
         with np.errstate(invalid='ignore'):
             assert not (cap > 1.5).any()
+        np.testing.assert_array_equal(np.isnan(cap), np.isnan(depth) | (depth > 1.5))
+    else:
+        _refused(image_io.image_to_depth_m, msg, 'is not a depth encoding')
 
 
 @settings(FUZZ, max_examples=250)
