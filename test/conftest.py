@@ -8,7 +8,8 @@
 * ``bag_dir``: ``bag_dir('zed_corridor')`` -> committed bag path, or a small generated one
   (tmp) when the committed bag is missing.
 * ``real_stereo_bag`` (session): the Middlebury motorcycle DisparityImage bag, generated into
-  a tmp dir (skips if the stereo generator is unavailable).
+  a tmp dir. Skips only when the stereo generator or scikit-image's copy of the pair is
+  unavailable; an error while building the bag fails the test.
 """
 from __future__ import annotations
 
@@ -76,9 +77,13 @@ def bag_dir(_small_bag_root: Path) -> Callable[[str], Path]:
 def real_stereo_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
     if not testing.synth_available('synth_desk.motorcycle'):
         pytest.skip('sdp_ros.data.synth_desk.motorcycle (real stereo) not available')
+    # The one expected reason to skip: scikit-image cannot provide the Middlebury pair (not
+    # bundled, and pooch missing or offline). Anything going wrong after that is a failure.
+    from skimage import data as skimage_data
+    try:
+        skimage_data.stereo_motorcycle()
+    except (ModuleNotFoundError, ConnectionError) as exc:
+        pytest.skip(f'scikit-image cannot provide the Middlebury motorcycle pair: {exc}')
     from sdp_ros.data import bag_gen
     out = tmp_path_factory.mktemp('real_stereo') / 'bumblebee_motorcycle'
-    try:
-        return bag_gen.make_real_stereo_bag(out, n_frames=3, progress=False)
-    except Exception as exc:  # noqa: BLE001 - e.g. skimage data not downloadable offline
-        pytest.skip(f'cannot build the motorcycle stereo bag: {exc}')
+    return bag_gen.make_real_stereo_bag(out, n_frames=3, progress=False)
