@@ -291,8 +291,9 @@ class Case:
     ``build(stamp) -> (color, depth, info)``; ``counter``: diagnostics key expected to grow by
     ``count`` (None: the frame is valid and must be processed); ``log``: text expected in the
     node's warning; ``kind``: cases of one kind share a throttled warning (default: ``log``);
-    ``same_as_good``: the processed output must equal the good frame's; ``check``: extra check
-    of a processed output.
+    ``same_as_good``: the processed output must equal the good frame's; ``same_as``: builds an
+    equivalent input (sent next) whose output the processed output must equal; ``check``:
+    extra check of a processed output.
     """
 
     name: str
@@ -302,6 +303,7 @@ class Case:
     count: int = 1
     kind: str | None = None
     same_as_good: bool = False
+    same_as: Callable[[int], tuple[Any, Any, Any]] | None = None
     check: Callable[[Any], None] | None = None
     before: Callable[[LiveNode], None] | None = None
     after: Callable[[LiveNode], None] | None = None
@@ -424,13 +426,14 @@ def _disparity_cases() -> list[Case]:
     nan_inf = GOOD_DISP.copy()
     nan_inf[::2, :] = np.nan
     nan_inf[1::4, :] = np.inf
+    holes_nan = np.where(holes > 0, holes, np.nan).astype(np.float32)
     col = good_color
-
-    def holes_are_nan(msg: Any) -> None:
-        pass  # structure checked generally; passthrough depth checked in the test body
     return [
+        # Zero and negative disparities are holes: the node's output equals that of the same
+        # frame with NaN there (the converted depth values: the passthrough test below).
         Case('zero and negative disparities',
-             lambda s: (col(s), disparity_msg(s, holes), None), None, check=holes_are_nan),
+             lambda s: (col(s), disparity_msg(s, holes), None), None,
+             same_as=lambda s: (col(s), disparity_msg(s, holes_nan), None)),
         Case('NaN and Inf disparities',
              lambda s: (col(s), disparity_msg(s, nan_inf), None), None),
         Case('all-zero disparity',
@@ -496,6 +499,10 @@ def run_matrix(ln: LiveNode, cases: list[Case], reference: Any) -> list[str]:
                     assert_same_output(decode_output(out), reference)
                 if case.check is not None:
                     case.check(out)
+                if case.same_as is not None:
+                    s_eq = ln.next_stamp()
+                    ln.publish(*case.same_as(s_eq))
+                    assert_same_output(decode_output(out), decode_output(ln.wait_output(s_eq)))
             except AssertionError as exc:
                 failures.append(f'{case.name}: output not valid: {exc}')
         if case.after is not None:
@@ -549,7 +556,11 @@ def test_bad_input_matrix(ros_env, node: str) -> None:
             c2 = ln.fresh_counters()
             flood_pairs = c2['pairs'] - c1['pairs'] - 1
             assert flood_pairs >= 10, (c1, c2)
-            assert c2['dropped_bad_input'] - c1.get('dropped_bad_input', 0) == flood_pairs
+            # Each flood pair is refused at conversion, or replaced unconverted by a newer pair
+            # when the node is slow (dropped_stale: happens on a loaded machine).
+            refused = c2['dropped_bad_input'] - c1.get('dropped_bad_input', 0)
+            stale = c2.get('dropped_stale', 0) - c1.get('dropped_stale', 0)
+            assert refused + stale == flood_pairs and refused >= 1, (c1, c2)
             assert 1 <= ln.log().count(text) <= 2, ln.log()[-3000:]
             assert ln.proc is not None and ln.proc.running()
             log = ln.log()
@@ -612,5 +623,26 @@ def test_passthrough_values_for_processed_bad_inputs(ros_env) -> None:
             ln.publish(good_color(s), raw_image(s, H, W, '32FC1', padded(GOOD_DEPTH, 3),
                                                 step=W * 4 + 3))
             np.testing.assert_array_equal(depth_of(s), GOOD_DEPTH)
+        finally:
+            ln.stop()
+        # Disparity holes (0, negative, NaN, Inf) are NaN depth; the rest is f * |T| / d.
+        ln = LiveNode(rt, 'passthrough_node', ns + '_disp', mode='disparity')
+        depth_topic = f'{ns}_disp/passthrough_node/depth'
+        depths = testing.OutputCollector(rt.node, {depth_topic: Image}, spin=rt.spin_once)
+        ln.start()
+        try:
+            ln.warm_up()
+            disp = GOOD_DISP.copy()
+            disp[:, :W // 4] = 0.0
+            disp[:, W // 4:W // 2] = -3.0
+            disp[::4, W // 2:] = np.nan
+            disp[1::4, W // 2:] = np.inf
+            s = ln.next_stamp()
+            ln.publish(good_color(s), disparity_msg(s, disp))
+            got = depth_of(s)
+            holes = ~(np.isfinite(disp) & (disp > 0))
+            assert holes.sum() > W * H // 2 and (~holes).sum() > 10
+            assert np.isnan(got[holes]).all()
+            np.testing.assert_allclose(got[~holes], FX * BASELINE / disp[~holes], rtol=1e-6)
         finally:
             ln.stop()
