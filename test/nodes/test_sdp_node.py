@@ -7,6 +7,7 @@ from pathlib import Path
 import time
 from typing import Any
 
+from diagnostic_msgs.msg import DiagnosticArray
 import numpy as np
 import pytest
 from sensor_msgs.msg import CameraInfo, Image, PointCloud2
@@ -43,10 +44,11 @@ MIN_MEAN_AREA_INSIDE_CORRIDOR = 0.75
 MIN_AREA_INSIDE_ANY = 0.5
 ZED_TEST_FRAMES = 6
 # Replay runs at camera rate (rate = 1.0). On a loaded machine the node may drop stale frames
-# (newest-wins mailbox, by design); every frame that comes out must then be complete. With the
-# machine's 2 cores shared by 10+ busy processes, 5-16 of the 16 outdoor 720p frames came out.
-MIN_FRAME_SHARE = 0.25
-QUIET_S = 1.5
+# (newest-wins mailbox, by design), so how many frames come out depends on the load; what does
+# not is the accounting: every frame sent is paired, then processed or dropped as stale, and
+# the last frame of a replay (never replaced) is always processed. Every frame that comes out
+# must be complete. ACCOUNTING_TIMEOUT_S bounds the wait for the node's /diagnostics to show it.
+ACCOUNTING_TIMEOUT_S = 15.0
 
 
 # --------------------------------------------------------------------------- pure parts
@@ -139,10 +141,40 @@ class _Probe:
         self.rt = rt
         self.style = style
         self.in_topics = topics.STYLE_TOPICS[style]
+        self.diag = testing.OutputCollector(rt.node, {'/diagnostics': DiagnosticArray},
+                                            spin=rt.spin_once)
+        self._diag_mark = 0
 
-    def collect(self, bag: Path, with_overlay: bool
+    def new_process(self) -> None:
+        """Forget the diagnostics of a previous node process (same node name)."""
+        self._diag_mark = self.diag.count()
+
+    def counters(self) -> dict[str, int]:
+        """Counters of the newest /diagnostics status of this process's sdp_node."""
+        for m in reversed(self.diag.messages('/diagnostics')[self._diag_mark:]):
+            for st in m.status:
+                if st.hardware_id == NODE:
+                    return {kv.key: int(kv.value) for kv in st.values
+                            if kv.value.lstrip('-').isdigit()}
+        return {}
+
+    def accounting(self, sent: int) -> dict[str, int]:
+        """The node's counters once it has handled ``sent`` frames (in this process): each one
+        received on both inputs, paired, and processed or dropped as stale -- none lost."""
+        def handled(c: dict[str, int]) -> int:
+            return c.get('processed', 0) + c.get('dropped_stale', 0)
+        self.diag.wait_for(lambda _: handled(self.counters()) >= sent,
+                           timeout=ACCOUNTING_TIMEOUT_S)
+        c = self.counters()
+        assert (c.get('received_color'), c.get('received_depth'), c.get('pairs')) == (
+            sent, sent, sent), (sent, c)
+        assert handled(c) == sent, (sent, c)
+        return c
+
+    def collect(self, bag: Path, with_overlay: bool, last_stamp: int
                 ) -> tuple[testing.OutputCollector, dict[int, np.ndarray], int]:
-        """Replay ``bag``; the node's outputs and the input depth decoded like the node does."""
+        """Replay ``bag`` (whose last frame is stamped ``last_stamp``); the node's outputs and
+        the input depth decoded like the node does."""
         outs = {f'{NODE}/{t}': cls for t, cls in OUTPUTS.items()}
         if with_overlay:
             outs[f'{NODE}/debug/overlay'] = Image
@@ -162,12 +194,12 @@ class _Probe:
         stats = replay_bag(node, bag, rate=1.0, topics=list(self.in_topics.values()))
         assert stats.subscribers_ready
         n = stats.published[color_topic]
-        want = {f'{NODE}/rois': n, f'{NODE}/roi_mask': n}
-        if with_overlay:
-            want[f'{NODE}/debug/overlay'] = n
-        # all frames, or (the node dropped stale frames on a loaded machine) a quiet second
-        col.wait_for(lambda c: all(c.count(t) >= k for t, k in want.items())
-                     or time.monotonic() - _last_receive(c) > QUIET_S, timeout=20.0)
+        # The last frame sent is always processed (nothing newer replaces it in the mailbox):
+        # wait for its outputs; earlier frames were processed (or dropped) before it.
+        want = [f'{NODE}/rois', f'{NODE}/roi_mask'] + (
+            [f'{NODE}/debug/overlay'] if with_overlay else [])
+        col.wait_for(lambda c: all(any(stamp_of(m) == last_stamp for m in c.messages(t))
+                                   for t in want), timeout=20.0)
         col_in.wait_for(n, timeout=5.0)
         self.rt.spin_until(lambda: False, timeout=0.3)  # stragglers on the crop topics
         col.destroy()  # keeps the messages; a later run's outputs are not mixed in
@@ -181,11 +213,6 @@ class _Probe:
 
     def get_params(self, *names: str) -> list[Any]:
         return testing.get_parameters(self.rt, NODE, list(names))
-
-
-def _last_receive(col: testing.OutputCollector) -> float:
-    with col._lock:
-        return col.received[-1].recv_time if col.received else time.monotonic()
 
 
 def _grouped(col: testing.OutputCollector, topic: str) -> dict[int, list[Any]]:
@@ -301,7 +328,9 @@ def test_sdp_node_on_zed_bags(ros_env, bag_dir, zed720) -> None:
         #    update (rho = 24, depth crops on) and the outdoor bag with the overlay subscribed
         with testing.NodeProcess('sdp_ros/sdp_node', args=args, namespace=NS,
                                  graph_node=rt.node) as proc_a:
-            col_a1, depth_a1, n_a1 = probe.collect(corridor, with_overlay=False)
+            col_a1, depth_a1, n_a1 = probe.collect(corridor, with_overlay=False,
+                                                 last_stamp=max(truth_c))
+            probe.accounting(n_a1)
             bad_cfg = probe.set_params(min_depth_m=25.0)  # >= max_depth_m
             bad_rho_cfg = probe.set_params(rho=25)  # >= patch_size^2
             bad_rho_range = probe.set_params(rho=-1)
@@ -309,12 +338,17 @@ def test_sdp_node_on_zed_bags(ros_env, bag_dir, zed720) -> None:
             after_bad = probe.get_params('min_depth_m', 'rho', 'nan_policy')
             good = probe.set_params(rho=24, publish_depth_crops=True)
             after_good = probe.get_params('rho', 'publish_depth_crops')
-            col_a2, depth_a2, n_a2 = probe.collect(outdoor, with_overlay=True)
+            col_a2, depth_a2, n_a2 = probe.collect(outdoor, with_overlay=True,
+                                                 last_stamp=max(truth_o))
+            probe.accounting(n_a1 + n_a2)
         log_a = proc_a.output()
         # B) paper defaults, outdoor, overlay subscribed
+        probe.new_process()
         with testing.NodeProcess('sdp_ros/sdp_node', args=args, namespace=NS,
                                  graph_node=rt.node) as proc_b:
-            col_b, depth_b, n_b = probe.collect(outdoor, with_overlay=True)
+            col_b, depth_b, n_b = probe.collect(outdoor, with_overlay=True,
+                                                 last_stamp=max(truth_o))
+            probe.accounting(n_b)
         log_b = proc_b.output()
         rho24 = SdpConfig(rho=24)
         rois_a1 = _check_outputs(col_a1, truth_c, depth_a1, default, depth_crops=False)
@@ -324,17 +358,20 @@ def test_sdp_node_on_zed_bags(ros_env, bag_dir, zed720) -> None:
         overlays_b = col_b.messages(f'{NODE}/debug/overlay')
 
     # At camera rate (15 Hz) the frames come out (all of them unless the machine is loaded:
-    # the node then drops stale frames, counted, never a partial frame).
+    # the node then drops stale frames, counted, never a partial frame; probe.accounting
+    # checked that every frame was processed or dropped as stale). The last frame of each
+    # replay is never replaced, so it is always processed.
     stats_a, stats_b = _stats_from_log(log_a), _stats_from_log(log_b)
     assert n_a1 == len(truth_c) and n_a2 == n_b == len(truth_o)
-    assert len(rois_a1) >= MIN_FRAME_SHARE * n_a1, log_a[-3000:]
-    assert len(rois_a2) >= MIN_FRAME_SHARE * n_a2 and len(rois_b) >= MIN_FRAME_SHARE * n_b
+    assert max(truth_c) in rois_a1 and max(truth_o) in rois_a2 and max(truth_o) in rois_b
     assert stats_a['processed'] == len(rois_a1) + len(rois_a2)
     assert stats_b['processed'] == len(rois_b)
     assert sum(len(r) for r in rois_b.values()) >= len(rois_b)  # SDP found something
 
     # Invalid updates rejected with a reason and change nothing; the valid one takes effect
-    # on the next frames: rho = 24 keeps only patches with 25/25 edge pixels -> fewer ROIs.
+    # on the next frames (every A2 frame equals the core with rho = 24, in _check_outputs):
+    # rho = 24 keeps only patches with 25/25 edge pixels -> fewer ROIs than the defaults give
+    # on the same decoded depth (computed here, so no frame has to survive two lossy runs).
     assert not bad_cfg[0].successful and 'max_depth_m' in bad_cfg[0].reason
     assert not bad_rho_cfg[0].successful and 'rho' in bad_rho_cfg[0].reason
     assert not bad_rho_range[0].successful and 'rho' in bad_rho_range[0].reason
@@ -342,14 +379,14 @@ def test_sdp_node_on_zed_bags(ros_env, bag_dir, zed720) -> None:
     assert after_bad == [0.3, 5, 'hybrid']
     assert all(r.successful for r in good), [r.reason for r in good]
     assert after_good == [24, True]
-    both = set(rois_a2) & set(rois_b)
-    assert len(both) >= 2
+    default_a2 = {s: salient_depth_partitioning(depth_a2[s], default) for s in rois_a2}
 
     def area(rs: list[tuple[int, int, int, int]]) -> int:
         return sum(w * h for _, _, w, h in rs)
-    assert sum(area(rois_a2[s]) for s in both) < 0.5 * sum(area(rois_b[s]) for s in both)
-    assert all(len(rois_a2[s]) <= len(rois_b[s]) or area(rois_a2[s]) < area(rois_b[s])
-               for s in both)
+    assert sum(area(r) for r in rois_a2.values()) < 0.5 * sum(area(r) for r in
+                                                              default_a2.values())
+    assert all(len(rois_a2[s]) <= len(default_a2[s]) or area(rois_a2[s]) < area(default_a2[s])
+               for s in rois_a2)
 
     # Overlay: built only while subscribed (A: only for the second bag), colour header.
     assert stats_a['overlay_published'] == len(rois_a2) == len(overlays_a2)
@@ -392,12 +429,13 @@ def test_sdp_node_on_bumblebee_bag(ros_env, bag_dir) -> None:
         probe = _Probe(rt, 'bumblebee')
         with testing.NodeProcess('sdp_ros/sdp_node', args=args, namespace=NS,
                                  graph_node=rt.node) as proc:
-            col, depth, n = probe.collect(bag, with_overlay=False)
+            col, depth, n = probe.collect(bag, with_overlay=False, last_stamp=max(truth))
+            probe.accounting(n)
         log = proc.output()
         rois = _check_outputs(col, truth, depth, SdpConfig(), depth_crops=False)
     print(f'sdp_node bumblebee: frames out {len(rois)}/{n}, ROIs '
           f'{sum(len(r) for r in rois.values())}')
-    assert n == len(truth) and len(rois) >= MIN_FRAME_SHARE * n, log[-3000:]
+    assert n == len(truth) and max(truth) in rois, log[-3000:]
     assert all(len(r) >= 1 for r in rois.values())  # the desk objects are salient
     stats = _stats_from_log(log)
     assert stats['processed'] == len(rois) and stats.get('overlay_published', 0) == 0
