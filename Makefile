@@ -3,8 +3,10 @@ SHELL := /bin/bash
 # mypy checks every layer but the rclpy nodes (rclpy ships no type stubs).
 TYPED_MODULES := $(shell find sdp_ros -name '*.py' -not -path 'sdp_ros/nodes/*' | sort)
 PYTEST_ARGS ?=
+# `make mutation MODULES=sync`: mutation check of pure modules (tools/mutation.py --list).
+MODULES ?= sync image_io det_metrics saliency_metrics
 
-.PHONY: setup test lint demo bags benchmark clean
+.PHONY: setup test lint demo bags benchmark mutation clean
 
 setup:
 	bash tools/setup.sh
@@ -25,6 +27,10 @@ bags: setup
 
 benchmark: setup
 	source tools/env.sh && sdp-benchmark --out out/benchmark
+
+# Not in CI (minutes per module); results and accepted mutants: docs/results/mutation.md.
+mutation: setup
+	source tools/env.sh && python tools/mutation.py $(MODULES)
 
 clean:
 	rm -rf build install log out
