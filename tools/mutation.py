@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 from dataclasses import dataclass, field
+import json
 import os
 from pathlib import Path
 import re
@@ -201,6 +202,29 @@ def _mutmut(workdir: Path, *args: str, capture: bool = True) -> str:
     return proc.stdout or ''
 
 
+_DIFF_SCRIPT = '''
+import json, sys
+from mutmut.__main__ import find_mutant, get_diff_for_mutant
+out = {}
+for name in json.load(sys.stdin):
+    out[name] = get_diff_for_mutant(name, path=find_mutant(name).path)
+json.dump(out, sys.stdout)
+'''
+
+
+def _diffs(workdir: Path, names: list[str]) -> dict[str, str]:
+    """Diff of every named mutant, from one interpreter (``mutmut show`` per mutant takes
+    seconds each on a loaded machine)."""
+    if not names:
+        return {}
+    proc = subprocess.run([sys.executable, '-c', _DIFF_SCRIPT], cwd=workdir, text=True,
+                          input=json.dumps(names), capture_output=True, check=False)
+    if proc.returncode != 0:
+        raise SystemExit(f'reading mutant diffs failed in {workdir}:\n{proc.stderr[-4000:]}')
+    diffs: dict[str, str] = json.loads(proc.stdout)
+    return diffs
+
+
 def prepare(name: str, module: Module, tests: tuple[str, ...]) -> Path:
     """Fresh work directory for ``name`` with its ``[mutmut]`` configuration."""
     missing = [t for t in (module.path, *tests) if not (ROOT / t).exists()]
@@ -257,8 +281,9 @@ def collect(name: str, module: Module, work: Path, accepted: list[Accepted]) -> 
             survivors_raw.append((m.group(1), status))
     mine = [a for a in accepted if a.module == name]
     used: set[Accepted] = set()
+    diffs = _diffs(work, [m for m, _ in survivors_raw])
     for mutant, status in survivors_raw:
-        diff = _mutmut(work, 'show', mutant)
+        diff = diffs[mutant]
         original, mutated = _changed_lines(diff)
         function = _function_of(mutant, dotted)
         match = next((a for a in mine if (a.function, a.original, a.mutant)

@@ -218,6 +218,10 @@ def test_box_validation_names_the_argument():
         counts_vs_iou([[[0, 0, -1e-9, 1]]], [[[0, 0, 1, 1]]], [0.5])
     with pytest.raises(ValueError, match='boxes must have shape'):
         filter_by_depth([[0, 0, 1]], [1.0], 13.0)
+    with pytest.raises(ValueError, match=r'gt must have shape \(N, 4\)'):
+        iou_matrix([[0, 0, 1, 1]], [[0, 0, 1]])
+    with pytest.raises(ValueError, match=r'pred must have shape \(N, 4\)'):
+        match_frame([[0, 0, 1]], [[0, 0, 1, 1]])
     assert iou_matrix([[0, 0, 0, 5]], [[0, 0, 0, 5]])[0, 0] == 0.0  # zero width is allowed
 
 
@@ -290,3 +294,12 @@ def test_filter_by_depth_boundaries():
     assert keep.tolist() == [False, False, False, True, False]
     _, keep = filter_by_depth(boxes, z, 1e-6)
     assert keep.tolist() == [False] * 5
+
+
+def test_unsigned_integer_boxes_do_not_wrap():
+    # ROI tables decode to uint32 columns: x1 - x0 of disjoint boxes must not wrap around.
+    for dt in (np.uint8, np.uint32):
+        a = np.array([[0, 0, 2, 2]], dt)
+        b = np.array([[5, 5, 2, 2], [1, 1, 2, 2]], dt)
+        np.testing.assert_allclose(iou_matrix(a, b), [[0.0, 1 / 7]])
+        assert match_frame(a, b[:1]) == FrameCounts(0, 1, 1, 0)
