@@ -627,3 +627,24 @@ def test_throttled_warner_zero_and_short_periods() -> None:
     assert logged[-1] == 'a (1 similar suppressed)'
     with pytest.raises(ValueError, match='period_s must be >= 0'):
         ThrottledWarner(period_s=-1e-9)
+
+
+def test_min_period_of_one_nanosecond_still_decides() -> None:
+    # Three streams, stream 0 out of messages 1 ns below the pivot, bound 1 ns: its next
+    # message is at >= the pivot, stream 2 has already moved 30 ms past it, so no later set
+    # can beat the 5 ms spread of the heads: emitted at once (the bound is used even when it
+    # is only 1 ns, and a next message exactly at the pivot counts as "at/after the pivot").
+    p = 100 * MS
+    sync, rec = make_sync(3, slop_s=0.05, min_period_s=1e-9)
+    feed(sync, [(2, p - 5 * MS, 'c'), (2, p + 30 * MS, 'c1'), (1, p, 'b')])
+    assert rec.sets == []
+    sync.add(0, p - 1, 'a')
+    assert rec.sets == [('a', 'b', 'c')]
+
+
+def test_latest_slot_close_twice_counts_once() -> None:
+    slot = LatestSlot()
+    slot.put('x')
+    slot.close()
+    slot.close()
+    assert slot.stats['dropped_closed'] == 1 and slot.get(timeout=0) is None
