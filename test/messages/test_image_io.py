@@ -202,7 +202,8 @@ def test_disparity_rejects_bad_geometry() -> None:
             image_io.disparity_to_depth_m(make_disparity(d, f=f, t=t))
     msg = make_disparity(d)
     msg.image = make_image(np.ones((2, 2), np.uint16), '16UC1')
-    with pytest.raises(ImageConversionError, match='32FC1'):
+    with pytest.raises(ImageConversionError,
+                       match="disparity image encoding must be 32FC1, got '16UC1'"):
         image_io.disparity_to_depth_m(msg)
 
 
@@ -542,7 +543,9 @@ def test_every_encoding_encodes_value_by_value(encoding: str) -> None:
     with pytest.raises(ImageConversionError, match=f'expected dtype {np.dtype(base)}'):
         image_io.array_to_image(arr.astype(other), encoding, None)
     wrong = np.zeros((H_S, W_S, ch + 1), np.dtype(base))
-    with pytest.raises(ImageConversionError, match=f'{encoding!r}: expected array of shape'):
+    want = r'\(H, W\)' if ch == 1 else rf'\(H, W, {ch}\)'
+    with pytest.raises(ImageConversionError, match=f'{encoding!r}: expected array of shape '
+                       rf'{want}, got \({H_S}, {W_S}, {ch + 1}\)'):
         image_io.array_to_image(wrong, encoding, None)
 
 
@@ -668,6 +671,7 @@ def test_data_buffer_kinds() -> None:
     for data, msg in ((arr.astype(np.uint16).ravel(), 'data array must be 1-D uint8, got '
                        'uint16'), (arr, r'data array must be 1-D uint8, got uint8 \(2, 3\)'),
                       (12, 'data of type int is not a byte buffer')):
+        msg = "'mono8' image: " + msg
         fake = type('Fake', (), {**base, 'data': data})()
         with pytest.raises(ImageConversionError, match=msg):
             image_io.image_to_array(fake)  # type: ignore[arg-type]
@@ -692,7 +696,7 @@ def test_intrinsics_boundaries() -> None:
     s = base.scaled(2.0, 0.5)
     assert (s.fx, s.fy, s.cx, s.cy, s.width, s.height) == (200.0, 100.0, 100.0, 20.0, 202, 40)
     assert s.frame_id == 'cam'
-    for sx, sy in ((0.0, 1.0), (1.0, -1.0), (math.inf, 1.0), (1.0, math.nan)):
+    for sx, sy in ((0.0, 1.0), (1.0, 0.0), (1.0, -1.0), (math.inf, 1.0), (1.0, math.nan)):
         with pytest.raises(ImageConversionError, match='scale must be > 0'):
             base.scaled(sx, sy)
     np.testing.assert_array_equal(base.k_matrix(), [[100.0, 0.0, 50.0], [0.0, 200.0, 40.0],
@@ -763,3 +767,41 @@ def test_float32_to_image_casts_floats_only() -> None:
     with pytest.raises(ImageConversionError, match='float32_to_image: expected a float array, '
                        'got int32'):
         image_io.float32_to_image(np.zeros((1, 1), np.int32), None)
+
+
+def test_one_byte_encodings_ignore_is_bigendian_and_stay_zero_copy() -> None:
+    # Byte order only matters for multi-byte channels: a bgr8 / mono8 message flagged
+    # big-endian is the same bytes, still a view of the message (no swap copy).
+    bgr = colour_image()
+    for arr, enc in ((bgr, 'bgr8'), (bgr[:, :, 0], 'mono8')):
+        msg = make_image(arr, enc, big_endian=True)
+        view = image_io.image_to_array(msg)
+        assert np.shares_memory(view, np.frombuffer(msg.data, np.uint8)), enc
+        np.testing.assert_array_equal(view, arr)
+
+
+def test_error_messages_list_the_supported_encodings() -> None:
+    with pytest.raises(ImageConversionError, match=r"unsupported encoding 'nv12' \(supported: "
+                       'rgb8, bgr8, rgba8, bgra8, mono8, mono16, bayer_rggb8'):
+        image_io.image_to_array(Image(height=1, width=1, encoding='nv12', step=1, data=b'a'))
+    with pytest.raises(ImageConversionError, match=r"unsupported encoding 'bayer_rggb8' \(use "
+                       r'bgr8, rgb8, bgra8, rgba8, mono8\)'):
+        image_io.bgr_to_image(colour_image(), None, 'bayer_rggb8')
+
+
+def test_typed_writers_copy_the_header() -> None:
+    h = header('cam_optical')
+    for msg in (image_io.mono8_to_image(np.zeros((2, 2), np.uint8), h),
+                image_io.mono16_to_image(np.zeros((2, 2), np.uint16), h),
+                image_io.float32_to_image(np.zeros((2, 2), np.float32), h),
+                image_io.bgr_to_image(colour_image(), h, 'rgba8')):
+        assert msg.header == h and msg.header is not h
+
+
+def test_crop_camera_info_smallest_crop_and_image() -> None:
+    info = make_info(w=1, h=1)
+    one = image_io.crop_camera_info(info, header(), 0, 0, 1, 1, 1, 1)
+    assert (one.width, one.height, one.roi.width, one.roi.height) == (1, 1, 1, 1)
+    assert not one.roi.do_rectify
+    px = image_io.crop_camera_info(make_info(), header(), 5, 7, 1, 1, 640, 480)
+    assert (px.roi.x_offset, px.roi.y_offset, px.roi.width, px.roi.height) == (5, 7, 1, 1)
