@@ -56,7 +56,9 @@ def test_pr_curve_threshold_boundary_on_the_255_scale() -> None:
     assert (prec[0], rec[0]) == (0.5, 1.0)  # t = 0 keeps everything
     # No ground truth: recall 0 everywhere (precision still defined).
     prec0, rec0 = sm.pr_curve(sal, np.zeros((1, 2), bool))
-    assert not rec0.any() and prec0[0] == 0.0
+    assert rec0.shape == (256,) and not rec0.any() and prec0[0] == 0.0
+    # Same conventions at the adaptive threshold: no ground truth -> recall 0 (and F 0).
+    assert sm.adaptive_prf(sal, np.zeros((1, 2), bool)) == (0.0, 0.0, 0.0)
 
 
 def test_adaptive_threshold_boundary_and_clip() -> None:
@@ -81,7 +83,8 @@ def test_adaptive_threshold_boundary_and_clip() -> None:
 def test_f_measure_eq12_values() -> None:
     assert float(sm.f_measure(1.0, 1.0)) == pytest.approx(1.0)
     assert float(sm.f_measure(0.5, 1.0)) == pytest.approx(1.3 * 0.5 / (0.3 * 0.5 + 1.0))
-    assert float(sm.f_measure(0.0, 0.0)) == 0.0
+    with np.errstate(all='raise'):  # P + R = 0 gives 0 without evaluating 0 / 0
+        assert float(sm.f_measure(0.0, 0.0)) == 0.0
     assert float(sm.f_measure(0.0, 0.5)) == 0.0
     assert float(sm.f_measure(0.5, 0.5, zeta2=1.0)) == pytest.approx(0.5)
     np.testing.assert_allclose(sm.f_measure(np.array([0.2, 0.0]), np.array([0.4, 0.0])),
@@ -95,9 +98,9 @@ def test_mae_eq13_and_input_checks() -> None:
     assert sm.mae(sal, gt) == pytest.approx((0.25 + 0.0 + 0.0 + 0.25) / 4)
     with pytest.raises(ValueError, match=r'saliency shape \(2, 2\) != ground truth shape'):
         sm.mae(sal, gt[:1])
-    with pytest.raises(ValueError, match='empty saliency map'):
+    with pytest.raises(ValueError, match='^empty saliency map$'):
         sm.mae(np.zeros((0, 3)), np.zeros((0, 3), bool))
-    with pytest.raises(ValueError, match='non-finite'):
+    with pytest.raises(ValueError, match='^saliency map has non-finite values$'):
         sm.mae(np.array([[np.inf]]), np.array([[True]]))
 
 
@@ -121,5 +124,20 @@ def test_evaluate_image_and_dataset_exact() -> None:
                                                             res['recall']).max()))
     z1 = sm.evaluate_dataset([(good, gt), (bad, gt)], zeta2=1.0)
     assert z1['f_adaptive'] == pytest.approx(0.5)
-    with pytest.raises(ValueError, match='no images to evaluate'):
+    with pytest.raises(ValueError, match='^no images to evaluate$'):
         sm.aggregate_scores([])
+
+
+def test_zeta2_reaches_every_f_measure() -> None:
+    gt = np.array([[True, True, True, True, False, False, False, False]])
+    sal = np.array([[1.0, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]])  # T_a = 0.75: P 2/3, R 1/2
+    p, r, f = sm.adaptive_prf(sal, gt, zeta2=1.0)
+    assert (p, r) == (pytest.approx(2 / 3), 0.5) and f == pytest.approx(2 * p * r / (p + r))
+    assert sm.evaluate_image(sal, gt, zeta2=1.0).f_adaptive == pytest.approx(f)
+    res = sm.evaluate_dataset([(sal, gt)], zeta2=1.0)
+    assert res['f_adaptive'] == pytest.approx(f) and res['f_adaptive_per_image'] == \
+        pytest.approx(f)
+    assert res['f_max'] == pytest.approx(float(sm.f_measure(res['precision'], res['recall'],
+                                                            1.0).max()))
+    assert res['f_max'] != pytest.approx(float(sm.f_measure(res['precision'],
+                                                            res['recall']).max()))
