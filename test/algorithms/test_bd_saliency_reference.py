@@ -237,14 +237,15 @@ def test_primary_saliency_eqs_1_to_3_match_reference(seed: int, alpha: float) ->
 
 @pytest.mark.parametrize('variant', ['full', 'rs_only', 'bd_only'])
 def test_compute_saliency_region_scores_match_reference_on_its_labels(variant: str) -> None:
-    # Through the whole model: given the segmentation it made, RS, BD and the Eq. 8
+    # Through the whole paper model (BdConfig.paper(): Eqs. 1-8 only; the default 'rgbd'
+    # model adds the depth foreground): given the segmentation it made, RS, BD and the Eq. 8
     # combination (min-max normalised) equal the references.
     rng = np.random.default_rng(7)
     labels0 = random_labels(3)
     rgb = random_colours(labels0, 3)
     bgr = np.ascontiguousarray((rgb[..., ::-1] * 255).round().astype(np.uint8))
     depth = (1.0 + labels0 + rng.uniform(0, 0.01, labels0.shape)).astype(np.float32)
-    cfg = BdConfig.variant(variant, seg_min_size=5)
+    cfg = BdConfig.paper(variant, seg_min_size=5)
     res = compute_saliency(bgr, depth, cfg)
     labels = res.labels
     assert labels.shape == (H, W) and int(labels.max()) >= 2  # no resizing, several regions

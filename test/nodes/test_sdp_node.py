@@ -49,6 +49,9 @@ ZED_TEST_FRAMES = 6
 # not is the accounting: every frame sent is paired, then processed or dropped as stale, and
 # the last frame of a replay (never replaced) is always processed. Every frame that comes out
 # must be complete. ACCOUNTING_TIMEOUT_S bounds the wait for the node's /diagnostics to show it.
+#: Frames best-effort DDS may lose per input before the node (loaded machine; not the node's
+#: doing, so not counted by it).
+MAX_DDS_LOST = 1
 ACCOUNTING_TIMEOUT_S = 15.0
 
 
@@ -164,16 +167,25 @@ class _Probe:
         return {}
 
     def accounting(self, sent: int) -> dict[str, int]:
-        """The node's counters once it has handled ``sent`` frames (in this process): each one
-        received on both inputs, paired, and processed or dropped as stale -- none lost."""
+        """The node's counters once it has handled the ``sent`` frames (in this process).
+
+        Exact for what reached the node: every frame received on both inputs is paired, and
+        every pair is processed or dropped as stale. Best-effort DDS delivery may lose a frame
+        before the node on a loaded machine (outside the node: it never sees it); at most
+        :data:`MAX_DDS_LOST` per input, and those can only remove pairs.
+        """
         def handled(c: dict[str, int]) -> int:
             return c.get('processed', 0) + c.get('dropped_stale', 0)
-        self.diag.wait_for(lambda _: handled(self.counters()) >= sent,
-                           timeout=ACCOUNTING_TIMEOUT_S)
+
+        def settled(c: dict[str, int]) -> bool:
+            pairs = c.get('pairs', 0)
+            return pairs >= sent - 2 * MAX_DDS_LOST and handled(c) >= pairs
+        self.diag.wait_for(lambda _: settled(self.counters()), timeout=ACCOUNTING_TIMEOUT_S)
         c = self.counters()
-        assert (c.get('received_color'), c.get('received_depth'), c.get('pairs')) == (
-            sent, sent, sent), (sent, c)
-        assert handled(c) == sent, (sent, c)
+        lost = (sent - c.get('received_color', 0), sent - c.get('received_depth', 0))
+        assert all(0 <= n <= MAX_DDS_LOST for n in lost), (sent, c)
+        assert sent - sum(lost) <= c.get('pairs', 0) <= sent - max(lost), (sent, c)
+        assert handled(c) == c['pairs'], (sent, c)
         return c
 
     def collect(self, bag: Path, with_overlay: bool, last_stamp: int

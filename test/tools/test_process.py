@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from sdp_ros.data import bag_gen, bags
-from sdp_ros.messages import image_io
+from sdp_ros.messages import detections, image_io
 from sdp_ros.tools import testing
 from sdp_ros.tools.process import Inputs, header_stamp, plan_inputs, process_bag
 
@@ -248,8 +248,9 @@ def test_compressed_db3_gives_the_raw_results(ros_env, tmp_path: Path, realsense
         _same_bytes(raw, comp, f'{p}/depth')
         _assert_images_close(raw, comp, f'{p}/color', 0.02)
     elif node == 'sdp_node':  # partitions from depth only: identical ROIs, masks, crop info
-        for topic in (f'{p}/rois', f'{p}/roi_mask'):
-            _same_bytes(raw, comp, topic)
+        _same_bytes(raw, comp, f'{p}/roi_mask')
+        assert raw[f'{p}/rois'] and [detections.items_of(m) for _, m in raw[f'{p}/rois']] == \
+            [detections.items_of(m) for _, m in comp[f'{p}/rois']]
         rois = [[(m.roi.x_offset, m.roi.y_offset, m.roi.width, m.roi.height)
                  for _, m in sorted(res[f'{p}/crops/camera_info'], key=lambda x: x[0])]
                 for res in (raw, comp)]
