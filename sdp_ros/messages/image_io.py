@@ -26,11 +26,12 @@ them without corrupting the message.
 
 Writing
 -------
-:func:`array_to_image` and the typed wrappers build messages with ``data=arr.tobytes()`` and a
-*copy* of the given header (never restamped).
+:func:`array_to_image` and the typed wrappers build messages with one copy of the array's bytes
+(:func:`set_image_data`) and a *copy* of the given header (never restamped).
 """
 from __future__ import annotations
 
+import array
 from dataclasses import dataclass
 import math
 import sys
@@ -57,6 +58,7 @@ __all__ = [
     'image_to_depth_m',
     'mono16_to_image',
     'mono8_to_image',
+    'set_image_data',
 ]
 
 
@@ -255,16 +257,47 @@ def image_to_depth_m(msg: Image, *, max_depth_m: float | None = None) -> np.ndar
     raw = image_to_array(msg)
     if raw.dtype == np.uint16:
         depth = raw.astype(np.float32)
-        depth[raw == 0] = np.nan
         depth *= np.float32(0.001)
+        with np.errstate(invalid='ignore'):
+            np.divide(depth, raw != 0, out=depth)  # 0 / 0 = NaN, x / 1 = x: branch-free
+        if max_depth_m is None:
+            return depth
     else:
-        depth = np.array(raw, dtype=np.float32, order='C')
-        with np.errstate(invalid='ignore'):
-            depth[~(depth > 0) | ~np.isfinite(depth)] = np.nan
-    if max_depth_m is not None:
-        with np.errstate(invalid='ignore'):
-            depth[depth > max_depth_m] = np.nan
-    return depth
+        depth = raw
+    cap = _FLOAT32_MAX_BITS if max_depth_m is None else _float32_bits(max_depth_m)
+    return _nan_outside(depth, 1, cap)  # NaN, +-Inf, <= 0 and beyond the cap -> NaN
+
+
+_FLOAT32_MAX = float(np.finfo(np.float32).max)
+_FLOAT32_MAX_BITS = int(np.float32(_FLOAT32_MAX).view(np.uint32))
+_NAN_BITS = np.uint32(0x7FC00000)
+
+
+def _float32_bits(value: float) -> int:
+    """IEEE-754 bit pattern of ``value`` as float32 (clamped to the largest finite float32)."""
+    return int(np.float32(min(value, _FLOAT32_MAX)).view(np.uint32))
+
+
+def _nan_outside(values: np.ndarray, lo: int, hi: int,
+                 test: np.ndarray | None = None) -> np.ndarray:
+    """Owned C-contiguous float32 copy of ``values``, NaN where ``test`` is not in ``[lo, hi]``.
+
+    ``lo``, ``hi`` are float32 bit patterns of positive numbers and ``test`` (default
+    ``values``, same shape, float32) is compared by its bit pattern: positive float32 values
+    order like their bits, while -0.0, negative values and negative NaNs have the sign bit set
+    (huge as unsigned) and +Inf and positive NaNs lie above every finite pattern, so with
+    ``lo >= 1`` and ``hi <= bits(max float32)`` everything not a positive finite number in
+    range fails. OR-ing ``0x7FC00000`` into any pattern makes it a NaN. Four branch-free
+    passes: masked assignment (``depth[bad] = nan``) costs 6-10 ms on a 720p map with
+    scattered holes, this about 0.6 ms (``sdp-benchmark`` core ``depth_to_m``).
+    """
+    if hi < lo:
+        return np.full(values.shape, np.nan, dtype=np.float32)
+    out = np.subtract((values if test is None else test).view(np.uint32), np.uint32(lo))
+    bad = np.greater(out, np.uint32(hi - lo))  # below lo wraps around to a huge value
+    np.multiply(bad, _NAN_BITS, out=out)
+    np.bitwise_or(values.view(np.uint32), out, out=out)
+    return out.view(np.float32)
 
 
 def disparity_to_depth_m(msg: Any, *, max_depth_m: float | None = None) -> np.ndarray:
@@ -294,15 +327,12 @@ def disparity_to_depth_m(msg: Any, *, max_depth_m: float | None = None) -> np.nd
             f'disparity image encoding must be 32FC1, got {str(image.encoding)!r}')
     d = image_to_array(image)
     min_d = float(msg.min_disparity)
-    fz = np.float32(f * abs(t))
-    with np.errstate(invalid='ignore', divide='ignore'):
-        valid = np.isfinite(d) & (d > 0)
-        if math.isfinite(min_d):
-            valid &= d >= np.float32(min_d)
-        depth = np.full(d.shape, np.nan, dtype=np.float32)
-        np.divide(fz, d, out=depth, where=valid)
-        if max_depth_m is not None:
-            depth[depth > max_depth_m] = np.nan
+    lo = _float32_bits(min_d) if math.isfinite(min_d) and min_d > 0 else 1
+    with np.errstate(invalid='ignore', divide='ignore', over='ignore'):
+        z = np.divide(np.float32(f * abs(t)), d, dtype=np.float32)
+    depth = _nan_outside(z, max(lo, 1), _FLOAT32_MAX_BITS, test=d)  # d finite, > 0, >= min
+    if max_depth_m is not None:
+        depth = _nan_outside(depth, 1, _float32_bits(max_depth_m))
     return depth
 
 
@@ -424,9 +454,28 @@ def array_to_image(arr: np.ndarray, encoding: str, header: Header | None) -> Ima
     if height == 0 or width == 0:
         raise ImageConversionError(f'{encoding!r}: zero-size array {arr.shape}')
     arr = np.ascontiguousarray(arr, dtype=np.dtype(base).newbyteorder('='))
-    return Image(header=copy_header(header), height=height, width=width, encoding=encoding,
-                 is_bigendian=int(_HOST_BIG_ENDIAN), step=width * arr.dtype.itemsize * channels,
-                 data=arr.tobytes())
+    msg = Image(header=copy_header(header), height=height, width=width, encoding=encoding,
+                is_bigendian=int(_HOST_BIG_ENDIAN), step=width * arr.dtype.itemsize * channels)
+    set_image_data(msg, arr)
+    return msg
+
+
+def set_image_data(msg: Any, arr: np.ndarray) -> None:
+    """Store the bytes of the C-contiguous ``arr`` as ``msg.data`` with a single copy.
+
+    The generated ``data`` setter copies any value into a new ``array.array('B')`` (and
+    ``Image(data=arr.tobytes())`` copies three times: ``tobytes``, the constructor's
+    ``array.array``, the setter). This builds the ``array.array`` once from ``arr``'s buffer and
+    stores it in the field's slot (``_data``, the rosidl-generated storage behind the property
+    since ROS 2 Dashing), which is what the setter would have stored. Falls back to the setter
+    for message classes without that slot.
+    """
+    data = array.array('B')
+    data.frombytes(memoryview(np.ascontiguousarray(arr)).cast('B'))
+    if '_data' in getattr(type(msg), '__slots__', ()):
+        msg._data = data
+    else:
+        msg.data = data
 
 
 _FROM_BGR = {

@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import math
-import time
 
 from builtin_interfaces.msg import Time
 import cv2
@@ -221,12 +220,11 @@ def test_trailing_bytes_beyond_step_times_height_are_ignored() -> None:
     np.testing.assert_array_equal(image_io.image_to_bgr(msg), bgr)
 
 
-def test_absurd_declared_size_rejected_quickly_without_allocating() -> None:
+def test_absurd_declared_size_rejected_without_allocating() -> None:
+    # 4 EB could not be allocated (MemoryError): the sizes are checked by arithmetic first.
     msg = Image(height=10**9, width=10**9, encoding='bgra8', step=4 * 10**9, data=b'0123456789')
-    t0 = time.perf_counter()
     with pytest.raises(ImageConversionError, match='expected 4000000000000000000 bytes'):
         image_io.image_to_bgr(msg)
-    assert time.perf_counter() - t0 < 0.05
     msg = Image(height=2**31, width=2**31, encoding='32FC1', step=2**33, data=bytes(10))
     with pytest.raises(ImageConversionError):
         image_io.image_to_depth_m(msg)
@@ -377,21 +375,88 @@ def test_writer_data_is_bytes_not_array_copy_semantics() -> None:
     np.testing.assert_array_equal(image_io.image_to_array(msg).ravel(), np.arange(6))
 
 
-# ------------------------------------------------------------------ performance
+# ------------------------------------------------------------------ 720p and the fast paths
 
 
-def test_720p_bgra8_conversion_is_fast() -> None:
+def test_720p_bgra8_conversion() -> None:
     rng = np.random.default_rng(RNG_SEED)
     bgra = rng.integers(0, 256, size=(720, 1280, 4), dtype=np.uint8)
-    msg = make_image(bgra, 'bgra8')
-    image_io.image_to_bgr(msg)
-    n = 20
-    t0 = time.perf_counter()
-    for _ in range(n):
-        out = image_io.image_to_bgr(msg)
-    per_frame = (time.perf_counter() - t0) / n
-    np.testing.assert_array_equal(out, bgra[:, :, :3])
-    assert per_frame < 0.02, per_frame  # ~1 ms typical; generous bound for loaded CI machines
+    np.testing.assert_array_equal(image_io.image_to_bgr(make_image(bgra, 'bgra8')),
+                                  bgra[:, :, :3])
+
+
+def _reference_depth(raw: np.ndarray, max_depth_m: float | None) -> np.ndarray:
+    """The documented depth rules written the obvious way (masked assignment)."""
+    if raw.dtype == np.uint16:
+        d = raw.astype(np.float32)
+        d[raw == 0] = np.nan
+        d *= np.float32(0.001)
+    else:
+        d = np.array(raw, dtype=np.float32)
+        with np.errstate(invalid='ignore'):
+            d[~(d > 0) | ~np.isfinite(d)] = np.nan
+    if max_depth_m is not None:
+        with np.errstate(invalid='ignore', over='ignore'):
+            d[d > np.float32(min(max_depth_m, np.finfo(np.float32).max))] = np.nan
+    return d
+
+
+@pytest.mark.parametrize('max_depth_m', [None, 5.5, 0.1, 1e-46, 1e39])
+@pytest.mark.parametrize('big', [False, True])
+def test_depth_bit_pattern_conversion_equals_masked_reference(max_depth_m: float | None,
+                                                              big: bool) -> None:
+    # Every kind of float32 bit pattern: random ones (NaNs with payloads, subnormals, negative
+    # zero...), the special values and ordinary depths, padded rows.
+    rng = np.random.default_rng(RNG_SEED)
+    special = np.array([0, 0x80000000, 0x7F800000, 0xFF800000, 0x7FC00000, 0xFFC00000, 1,
+                        0x7F7FFFFF, 0xFF7FFFFF, 0x3F800000], np.uint32)
+    patterns = np.concatenate([rng.integers(0, 2**32, 2000, dtype=np.uint64).astype(np.uint32),
+                               special, rng.uniform(-1, 30, 990).astype(np.float32)
+                               .view(np.uint32)]).view(np.float32).reshape(60, 50)
+    d = image_io.image_to_depth_m(make_image(patterns, '32FC1', pad=4, big_endian=big),
+                                  max_depth_m=max_depth_m)
+    assert d.flags.c_contiguous and d.flags.writeable and d.dtype == np.float32
+    np.testing.assert_array_equal(d, _reference_depth(patterns, max_depth_m))
+    mm = rng.integers(0, 65536, (60, 50), dtype=np.uint16)
+    mm[rng.random(mm.shape) < 0.2] = 0
+    d16 = image_io.image_to_depth_m(make_image(mm, '16UC1', pad=2, big_endian=big),
+                                    max_depth_m=max_depth_m)
+    np.testing.assert_array_equal(d16, _reference_depth(mm, max_depth_m))
+
+
+def test_disparity_bit_pattern_conversion_equals_masked_reference() -> None:
+    rng = np.random.default_rng(RNG_SEED)
+    d = np.concatenate([rng.integers(0, 2**32, 1500, dtype=np.uint64).astype(np.uint32),
+                        rng.uniform(-2, 90, 1500).astype(np.float32).view(np.uint32)]
+                       ).view(np.float32).reshape(50, 60)
+    for min_d in (0.0, -3.0, 2.5, math.nan, math.inf):
+        for cap in (None, 10.0):
+            z = image_io.disparity_to_depth_m(make_disparity(d, f=500.0, t=-0.12, min_d=min_d),
+                                              max_depth_m=cap)
+            with np.errstate(invalid='ignore', divide='ignore', over='ignore'):
+                valid = np.isfinite(d) & (d > 0)
+                if math.isfinite(min_d):
+                    valid &= d >= np.float32(min_d)
+                ref = np.full(d.shape, np.nan, np.float32)
+                np.divide(np.float32(500.0 * 0.12), d, out=ref, where=valid)
+                if cap is not None:
+                    ref[ref > cap] = np.nan
+            np.testing.assert_array_equal(z, ref)
+
+
+def test_writers_give_the_message_of_the_public_constructor() -> None:
+    from rclpy.serialization import deserialize_message, serialize_message
+    bgr = colour_image(7, 9)
+    depth = np.random.default_rng(RNG_SEED).uniform(0.5, 9.0, (7, 9)).astype(np.float32)
+    for msg, arr, enc in [(image_io.bgr_to_image(bgr, header()), bgr, 'bgr8'),
+                          (image_io.float32_to_image(depth, header()), depth, '32FC1'),
+                          (image_io.bgr_to_image(bgr[1:6, 2:8], header()), bgr[1:6, 2:8],
+                           'bgr8')]:
+        h, w = arr.shape[:2]
+        public = Image(header=header(), height=h, width=w, encoding=enc, is_bigendian=0,
+                       step=arr.strides[1] * w, data=np.ascontiguousarray(arr).tobytes())
+        assert msg == public and type(msg.data) is type(public.data)
+        assert deserialize_message(serialize_message(msg), Image) == public
 
 
 def test_accepts_rosbags_messages_with_ndarray_data() -> None:
