@@ -24,6 +24,7 @@ from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
 import signal
+import sys
 import threading
 import time
 from typing import Any
@@ -42,7 +43,8 @@ from sdp_ros.messages import image_io
 from sdp_ros.messages.sync import ApproximateTimeSynchronizer, LatestSlot, LatestValue
 from sdp_ros.nodes.param_node import DIAGNOSTICS_PARAMS, ParamNode, ParamSpec
 
-__all__ = ['COMMON_PARAMS', 'ParamSpec', 'RgbdFrame', 'RgbdNodeBase', 'run_node', 'stamp_ns']
+__all__ = ['COMMON_PARAMS', 'ParamSpec', 'RgbdFrame', 'RgbdNodeBase', 'keep_image_buffers',
+           'run_node', 'stamp_ns']
 
 #: Parameters every RGB-D node has (synchronisation and input handling).
 COMMON_PARAMS: tuple[ParamSpec, ...] = (
@@ -269,8 +271,40 @@ class RgbdNodeBase(ParamNode):
         super().destroy_node()
 
 
+#: glibc ``mallopt`` settings of :func:`keep_image_buffers` (option -> value in bytes).
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
+MALLOC_SETTINGS = {_M_MMAP_THRESHOLD: 32 << 20, _M_TRIM_THRESHOLD: 256 << 20}
+
+
+def keep_image_buffers() -> bool:
+    """Let glibc reuse freed image-sized buffers instead of mapping fresh pages for each.
+
+    Every frame allocates several multi-megabyte buffers (the two messages rclpy takes, the
+    converted arrays, the output messages). glibc serves requests above its mmap threshold
+    (dynamic, at most the size of the largest freed block) with fresh ``mmap`` pages and
+    returns them on ``free``, so each frame page-faults every byte of every buffer again; on
+    the project's VM that made taking one 720p message cost ~10 ms instead of ~1 ms
+    (docs/results/benchmark.md). This raises the mmap threshold to 32 MiB (glibc's
+    maximum; a 1920x1080 bgra8 or 32FC1 image is 8.3 MB) and the trim threshold to 256 MiB,
+    so freed buffers stay in the heap and the next frame reuses them; the resident set then
+    settles at the peak working set instead of breathing per frame. No-op (False) where the C
+    library has no ``mallopt`` (not glibc).
+    """
+    if not sys.platform.startswith('linux'):
+        return False
+    import ctypes
+    try:
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError):
+        return False
+    mallopt.argtypes, mallopt.restype = [ctypes.c_int, ctypes.c_int], ctypes.c_int
+    return all(mallopt(opt, value) == 1 for opt, value in MALLOC_SETTINGS.items())
+
+
 def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> None:
     """``main()`` body shared by all nodes: init, spin, clean shutdown on SIGINT/SIGTERM.
+
+    First :func:`keep_image_buffers` (the allocator reuses freed image buffers).
 
     SIGINT and SIGTERM only set a flag (rclpy's own handlers are off); the executor spins in
     0.1 s slices and stops at the flag, then the node is destroyed (its worker joined) and the
@@ -278,6 +312,7 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> None
     (rclpy's default signal handling) made rclpy raise from ``take_message`` now and then and
     the process exit 1.
     """
+    keep_image_buffers()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
 
