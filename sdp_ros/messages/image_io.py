@@ -471,7 +471,7 @@ def set_image_data(msg: Any, arr: np.ndarray) -> None:
     for message classes without that slot.
     """
     data = array.array('B')
-    data.frombytes(memoryview(np.ascontiguousarray(arr)).cast('B'))
+    data.frombytes(np.ascontiguousarray(arr).data.cast('B'))
     if '_data' in getattr(type(msg), '__slots__', ()):
         msg._data = data
     else:

@@ -66,6 +66,5 @@ def register(core: dict[str, Callable[[int, int], Callable[[Any], Any]]],
     core['vocus2'] = vocus2_factory
     core['discovery_m4'] = discovery_m4_factory
     if all(n.exe != NODE_EXE for n in nodes):
-        # output_topic is relative to the benchmark's namespace (see sdp_ros.tools.latency)
-        nodes.append(NodeBench(NODE_EXE, f'/{NODE_EXE}/candidates',
-                               'sensor_msgs/msg/PointCloud2'))
+        # output topic and type: sdp_ros.tools.frame_outputs.FRAME_OUTPUTS
+        nodes.append(NodeBench.for_node(NODE_EXE))

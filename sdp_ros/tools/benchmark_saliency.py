@@ -35,6 +35,5 @@ def register(core: dict[str, Callable[[int, int], Callable[[Any], Any]]],
 
     core[CORE_NAME] = core_factory
     if all(n.exe != NODE_EXE for n in nodes):
-        # output_topic is relative to the benchmark's namespace (see sdp_ros.tools.latency)
-        nodes.append(NodeBench(NODE_EXE, f'/{NODE_EXE}/attention',
-                               'sensor_msgs/msg/PointCloud2'))
+        # output topic and type: sdp_ros.tools.frame_outputs.FRAME_OUTPUTS
+        nodes.append(NodeBench.for_node(NODE_EXE))

@@ -1,0 +1,323 @@
+"""The people pipeline end to end: camera -> sdp_node -> people_detector (crops) against
+camera -> people_detector (full frames), live, in one run.
+
+::
+
+    python -m sdp_ros.tools.people_pipeline --seconds 60 --rounds 2 --json
+    sdp-benchmark --people-seconds 60 ...        # the same as a section of the benchmark
+
+This process plays a ZED-style camera (bgra8 + 32FC1 + CameraInfo at ``--rate`` Hz, 15 by
+default, the frames of ``--bag`` (default: the bundled ``bags/zed_corridor`` and
+``bags/zed_outdoor``, 1280x720 with people ground truth) in a loop, stamped with the publish
+time) and runs each configuration in turn, each in its own namespace and node processes
+(``python -m sdp_ros.nodes.<node>``, the code of the checkout, default parameters):
+
+``crops``
+    ``sdp_node`` + ``people_detector input_mode:=crops`` on sdp_node's ``rois``,
+    ``crops/image``, ``crops/camera_info``;
+``full``
+    ``people_detector input_mode:=full`` on the camera's colour image.
+
+``--rounds`` alternates the two (crops, full, full, crops, ...) so that load changes on the
+shared machine hit both. Per configuration, after ``--warmup-s``:
+
+* ``detection_rate_hz``: ``~/detections`` messages per second (frames the detector finished;
+  the rest were dropped as stale by the one-frame queue), ``boxes_per_s``;
+* ``latency_ms``: camera stamp -> ``~/detections`` received here, p50 / p90 / p99;
+* ``cpu_share`` of each node process (CPU time / wall time; 1.0 = one core) and their sum;
+* ``drops``: the nodes' ``dropped_*`` counters from ``/diagnostics``;
+* ``accuracy``: Eq. 4 ACC at IoU 0.5 (Jonker-Volgenant matching, :mod:`sdp_ros.evaluation.
+  det_metrics`) of the frames that were processed, against the bag's ground truth with the
+  rules of ``sdp-evaluate sdp`` (people within 13 m and at least 50 % visible; predictions
+  beyond 13 m by their median depth removed).
+
+``speedup`` = crops ``detection_rate_hz`` / full ``detection_rate_hz`` (goal: >= 1.6 at the
+same accuracy). The output topic and type of the detector come from
+:data:`sdp_ros.tools.frame_outputs.FRAME_OUTPUTS`; :func:`detection_boxes` reads the boxes.
+"""
+from __future__ import annotations
+
+import argparse
+import contextlib
+from dataclasses import dataclass
+import json
+import os
+from pathlib import Path
+import sys
+import threading
+import time
+from typing import Any
+import uuid
+
+import numpy as np
+
+from sdp_ros.tools.frame_outputs import FRAME_OUTPUTS, message_class
+
+#: Node processes of each configuration: (executable, --ros-args extras).
+CONFIGS: dict[str, list[tuple[str, list[str]]]] = {
+    'crops': [('sdp_node', []),
+              ('people_detector', ['-p', 'input_mode:=crops', '-r', 'rois:=sdp_node/rois',
+                                   '-r', 'crops/image:=sdp_node/crops/image',
+                                   '-r', 'crops/camera_info:=sdp_node/crops/camera_info'])],
+    'full': [('people_detector', ['-p', 'input_mode:=full', '-r', 'image:=color/image'])],
+}
+MAX_DEPTH_M, MIN_VISIBLE, IOU = 13.0, 0.5, 0.5
+DETECTOR = 'people_detector'
+
+
+def default_bags() -> list[Path]:
+    from sdp_ros.tools.testing import BAGS_DIR
+    return [p for p in (BAGS_DIR / 'zed_corridor', BAGS_DIR / 'zed_outdoor') if p.exists()]
+
+
+def detection_boxes(msg: Any) -> np.ndarray:
+    """``(N, 4)`` int xywh boxes of a detections message (the people_detector table, or a
+    vision_msgs/Detection2DArray-like message with ``detections[i].bbox``)."""
+    if hasattr(msg, 'detections'):
+        rows = []
+        for d in msg.detections:
+            c, sx, sy = d.bbox.center.position, float(d.bbox.size_x), float(d.bbox.size_y)
+            rows.append((round(c.x - sx / 2), round(c.y - sy / 2), round(sx), round(sy)))
+        return np.asarray(rows, dtype=np.int64).reshape(-1, 4)
+    from sdp_ros.messages import tables
+    cols = tables.decode_table(msg)
+    if not cols or len(cols.get('x', [])) == 0:
+        return np.zeros((0, 4), np.int64)
+    return np.stack([cols[k].astype(np.int64) for k in ('x', 'y', 'width', 'height')], axis=1)
+
+
+@dataclass
+class PipelineFrame:
+    """A camera frame with what the accuracy needs (ground truth, depth)."""
+
+    camera: Any  # latency.CameraFrame
+    gt: np.ndarray
+    depth_m: np.ndarray
+
+
+def load_frames(bags: list[Path]) -> list[PipelineFrame]:
+    """The frames of ``bags`` as camera messages with their evaluation ground truth."""
+    from sdp_ros.data.frames import iter_bag_frames
+    from sdp_ros.evaluation.sdp import frame_ground_truth
+    from sdp_ros.messages.image_io import Intrinsics
+    from sdp_ros.tools.latency import camera_frame
+    out = []
+    for bag in bags:
+        for f in iter_bag_frames(bag):
+            h, w = f.depth_m.shape
+            intr = None if f.intrinsics is None else Intrinsics(*f.intrinsics, w, h)
+            out.append(PipelineFrame(camera_frame(f.color_bgr, f.depth_m, intr, 'zed_optical'),
+                                     frame_ground_truth(f, MAX_DEPTH_M, MIN_VISIBLE),
+                                     f.depth_m))
+    if not out:
+        raise ValueError(f'no frames in {bags}')
+    return out
+
+
+def frame_accuracy(frames: list[PipelineFrame], results: list[tuple[int, np.ndarray]]
+                   ) -> dict[str, Any]:
+    """Eq. 4 ACC at IoU 0.5 of ``(frame index, boxes)`` results (ground truth of the bag)."""
+    from sdp_ros.evaluation.det_metrics import (
+        accuracy,
+        box_median_depth,
+        filter_by_depth,
+        match_frame,
+        sum_counts,
+    )
+    counts = []
+    for k, boxes in results:
+        f = frames[k]
+        z = np.array([box_median_depth(f.depth_m, b) for b in boxes], dtype=np.float64)
+        kept, _ = filter_by_depth(boxes, z, MAX_DEPTH_M)
+        counts.append(match_frame(np.asarray(kept).reshape(-1, 4), f.gt, IOU))
+    c = sum_counts(counts)
+    acc = accuracy(c) if counts else float('nan')
+    return {'acc': None if acc != acc else round(acc, 4), 'frames': len(counts),
+            'tp': c.tp, 'fp': c.fp, 'fn': c.fn, 'tn': c.tn}
+
+
+def run_config(name: str, frames: list[PipelineFrame], seconds: float, rate_hz: float,
+               warmup_s: float = 3.0, progress: bool = False) -> dict[str, Any]:
+    """Run one configuration of :data:`CONFIGS` live and summarize it (module docstring)."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from sdp_ros.tools.latency import CameraFeed, cpu_seconds, ros_probe, summarize_ms
+    from sdp_ros.tools.testing import NodeProcess
+    ns = f'/people_{name}_{uuid.uuid4().hex[:6]}'
+    rel, typ = FRAME_OUTPUTS[DETECTOR]
+    lock = threading.Lock()
+    got: dict[int, tuple[int, np.ndarray]] = {}  # stamp -> (arrival ns, boxes)
+    diag: dict[str, dict[str, str]] = {}
+
+    def on_detections(msg: Any) -> None:
+        now = time.time_ns()
+        st = msg.header.stamp
+        with lock:
+            got.setdefault(int(st.sec) * 1_000_000_000 + int(st.nanosec),
+                           (now, detection_boxes(msg)))
+
+    def on_diag(msg: Any) -> None:
+        for s in msg.status:
+            with lock:
+                diag[s.name.split(':')[0]] = {kv.key: kv.value for kv in s.values}
+
+    n_warm = int(round(warmup_s * rate_hz))
+    n_timed = max(1, int(round(seconds * rate_hz)))
+    res: dict[str, Any] = {'config': name, 'nodes': [exe for exe, _ in CONFIGS[name]]}
+    with ros_probe('sdp_people_pipeline') as (node, _ctx):
+        feed = CameraFeed(node, ns, [f.camera for f in frames])
+        node.create_subscription(message_class(typ), f'{ns}/{DETECTOR}/{rel}', on_detections,
+                                 100)
+        node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 50)
+        procs: dict[str, Any] = {}
+        with contextlib.ExitStack() as stack:
+            for exe, extra in CONFIGS[name]:
+                proc = NodeProcess(f'sdp_ros.nodes.{exe}', args=['-r', f'__ns:={ns}', *extra],
+                                   namespace=ns, node_name=exe, graph_node=node,
+                                   ready_timeout=60.0)
+                stack.enter_context(proc)
+                procs[exe] = proc
+            if not feed.wait_for_subscribers(20.0, depth=name == 'crops'):
+                res['error'] = 'the pipeline never subscribed to the camera'
+                return res
+            deadline = time.monotonic() + 10.0  # the detector's subscriptions match too
+            while time.monotonic() < deadline and not all(
+                    p.running() for p in procs.values()):
+                time.sleep(0.05)
+            time.sleep(1.0)
+            cpu0: dict[str, float] = {}
+            t_warm: list[float] = []
+
+            def on_frame(i: int, stamp: int, k: int) -> None:
+                if i == n_warm:
+                    t_warm.append(time.monotonic())
+                    for exe, p in procs.items():
+                        cpu0[exe] = cpu_seconds(p.proc.pid)
+                if progress and i % int(10 * rate_hz) == 0:
+                    with lock:
+                        n = len(got)
+                    print(f'[people] {name}: frame {i}/{n_warm + n_timed}, {n} detection '
+                          f'messages', file=sys.stderr, flush=True)
+            stamps = feed.run(n_timed, rate_hz, n_warm, on_frame,
+                              lambda: all(p.running() for p in procs.values()))
+            wall = time.monotonic() - t_warm[0] if t_warm else float('nan')
+            cpu = {exe: round((cpu_seconds(p.proc.pid) - cpu0.get(exe, 0.0)) / wall, 4)
+                   for exe, p in procs.items()}
+            time.sleep(1.0)  # the last outputs
+            crashed = [exe for exe, p in procs.items() if not p.running()]
+            time.sleep(2.5)  # a diagnostics period (2 s by default)
+    with lock:
+        outputs = dict(got)
+        diags = {k: dict(v) for k, v in diag.items()}
+    timed = [s for s in stamps if s in outputs]
+    lat = [(outputs[s][0] - s) / 1e6 for s in timed]
+    n_boxes = sum(outputs[s][1].shape[0] for s in timed)
+    res.update({
+        'frames_sent': len(stamps), 'camera_rate_hz': rate_hz, 'seconds': round(wall, 2),
+        'detection_messages': len(timed),
+        'detection_rate_hz': round(len(timed) / wall, 3) if wall > 0 else None,
+        'boxes_per_s': round(n_boxes / wall, 3) if wall > 0 else None,
+        'latency_ms': {q: (None if v is None else round(v, 2)) for q, v in
+                       zip(('p50', 'p90', 'p99'), summarize_ms(lat).values(), strict=True)},
+        'cpu_share': cpu, 'cpu_share_total': round(sum(cpu.values()), 4),
+        'drops': {exe: {k: int(v) for k, v in diags.get(exe, {}).items()
+                        if k.startswith('dropped_') and v.isdigit() and int(v)}
+                  for exe in procs},
+        'accuracy': frame_accuracy(frames, [(feed.sent[s], outputs[s][1]) for s in timed]),
+        'crashed': crashed,
+    })
+    return res
+
+
+def run(bags: list[Path] | None = None, seconds: float = 60.0, rate_hz: float = 15.0,
+        rounds: int = 1, warmup_s: float = 3.0, progress: bool = False) -> dict[str, Any]:
+    """Both configurations, ``rounds`` times alternated; per-configuration totals and the
+    speedup of crops over full frames (module docstring)."""
+    from sdp_ros.nodes.rgbd_base import keep_image_buffers
+    keep_image_buffers()  # the camera side allocates like a node
+    bags = bags or default_bags()
+    frames = load_frames(bags)
+    order = []
+    for r in range(rounds):
+        order += ['crops', 'full'] if r % 2 == 0 else ['full', 'crops']
+    runs = []
+    for name in order:
+        if progress:
+            print(f'[people] {name} ({len(frames)} frames looped at {rate_hz} Hz, '
+                  f'{seconds} s)', file=sys.stderr, flush=True)
+        runs.append(run_config(name, frames, seconds, rate_hz, warmup_s, progress))
+    totals = {}
+    for name in CONFIGS:
+        mine = [r for r in runs if r['config'] == name and 'error' not in r]
+        if not mine:
+            continue
+        secs = sum(r['seconds'] for r in mine)
+        totals[name] = {
+            'detection_rate_hz': round(sum(r['detection_messages'] for r in mine) / secs, 3),
+            'latency_p50_ms': [r['latency_ms']['p50'] for r in mine],
+            'cpu_share_total': [r['cpu_share_total'] for r in mine],
+            'acc': [r['accuracy']['acc'] for r in mine],
+        }
+    speedup = None
+    if 'crops' in totals and 'full' in totals and totals['full']['detection_rate_hz']:
+        speedup = round(totals['crops']['detection_rate_hz']
+                        / totals['full']['detection_rate_hz'], 3)
+    h, w = frames[0].depth_m.shape
+    return {'bags': [str(b) for b in bags], 'frames_looped': len(frames), 'width': w,
+            'height': h, 'rate_hz': rate_hz, 'seconds_per_run': seconds, 'rounds': rounds,
+            'runs': runs, 'totals': totals, 'speedup': speedup, 'speedup_goal': 1.6,
+            'load_average': list(os.getloadavg())}
+
+
+def print_summary(result: dict[str, Any]) -> None:
+    print(f"people pipeline ({result['width']}x{result['height']} at {result['rate_hz']} Hz, "
+          f"{result['frames_looped']} frames of {', '.join(Path(b).name for b in result['bags'])}"
+          f" looped; {result['seconds_per_run']} s per run):")
+    print(f"  {'config':6s} {'det/s':>6s} {'boxes/s':>7s} {'p50':>7s} {'p90':>7s} {'p99':>7s} "
+          f"{'ACC@.5':>6s}  cpu share per node (1.0 = one core); drops")
+    for r in result['runs']:
+        if 'error' in r:
+            print(f"  {r['config']:6s} error: {r['error']}")
+            continue
+        lat, acc = r['latency_ms'], r['accuracy']['acc']
+        cpu = ', '.join(f'{k} {v:.2f}' for k, v in r['cpu_share'].items())
+        print(f"  {r['config']:6s} {r['detection_rate_hz']:6.2f} {r['boxes_per_s']:7.2f} "
+              f"{lat['p50'] or 0:7.1f} {lat['p90'] or 0:7.1f} {lat['p99'] or 0:7.1f} "
+              f"{'-' if acc is None else format(acc, '.3f'):>6s}  {cpu} (sum "
+              f"{r['cpu_share_total']:.2f}); {r['drops']}"
+              + (f" CRASHED {r['crashed']}" if r['crashed'] else ''))
+    print(f"  speedup (crops / full detections per second): {result['speedup']} "
+          f"(goal >= {result['speedup_goal']})")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog='python -m sdp_ros.tools.people_pipeline',
+                                     description=__doc__.split('\n')[0])
+    parser.add_argument('--bag', type=Path, nargs='+', default=None,
+                        help='ZED-style bags with ground truth (default: the bundled ZED bags)')
+    parser.add_argument('--seconds', type=float, default=60.0, help='timed seconds per run')
+    parser.add_argument('--rate', type=float, default=15.0, help='camera rate, Hz')
+    parser.add_argument('--rounds', type=int, default=2, help='crops/full alternations')
+    parser.add_argument('--warmup-s', type=float, default=3.0)
+    parser.add_argument('--json', action='store_true', help='print exactly one JSON object')
+    parser.add_argument('--out', type=Path, default=None, help='write people_pipeline.json here')
+    args = parser.parse_args(argv)
+    from sdp_ros.tools import testing
+    env = testing.ros_environment()
+    if os.environ.get('ROS_DOMAIN_ID'):
+        env['ROS_DOMAIN_ID'] = os.environ['ROS_DOMAIN_ID']
+    with testing.patched_environ(env):
+        result = run(args.bag, args.seconds, args.rate, args.rounds, args.warmup_s,
+                     progress=not args.json)
+    if args.out:
+        args.out.mkdir(parents=True, exist_ok=True)
+        (args.out / 'people_pipeline.json').write_text(json.dumps(result, indent=2))
+    if args.json:
+        print(json.dumps(result))
+    else:
+        print_summary(result)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
