@@ -235,8 +235,8 @@ def print_report(report: dict[str, Any]) -> None:
         print('\nnode end-to-end latency (camera stamp -> first output received; floor = bare '
               'subscriber, pair delivered):')
         print(f"  {'node':22s} {'res':>9s} {'median':>8s} {'p90':>8s} {'recv':>7s} "
-              f"{'x floor':>7s} {'x pass':>7s} {'cpu/fr':>7s} | {'inputs':>7s} {'handoff':>7s} "
-              f"{'convert':>7s} {'process':>7s} {'output':>7s}  (ms)")
+              f"{'x floor':>7s} {'x pass':>7s} {'cpu/fr':>7s} | {'camera':>7s} {'inputs':>7s} "
+              f"{'handoff':>7s} {'convert':>7s} {'process':>7s} {'output':>7s}  (ms)")
         for res, per_node in nodes.items():
             for exe, s in per_node.items():
                 if s.get('median_ms') is None:
@@ -249,7 +249,8 @@ def print_report(report: dict[str, Any]) -> None:
                       f" {_fmt(s.get('ratio_to_passthrough'), '6.2f')}x "
                       f"{_fmt(s.get('cpu_ms_per_frame'), '7.1f')} | "
                       + ' '.join(_fmt(b.get(k), '7.2f') for k in
-                                 ('inputs', 'handoff', 'convert', 'process', 'output')))
+                                 ('camera', 'inputs', 'handoff', 'convert', 'process',
+                                  'output')))
     people = report.get('people')
     if people:
         from sdp_ros.tools.people_pipeline import print_summary
@@ -308,7 +309,8 @@ def plot_report(report: dict[str, Any], path: str | pathlib.Path) -> pathlib.Pat
         ax.set_ylabel('median time, ms (log)')
         ax.set_yscale('log')
         ax.grid(True, which='both', alpha=0.3)
-        ax.legend(fontsize=7)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7)
     m = report['machine']
     return save_figure(fig, path, f"sdp-benchmark on {m['cpu']} ({m['cores']} cores), load "
                                   f"average {m.get('load_average')}", dpi=90)
@@ -348,7 +350,9 @@ def main(argv: list[str] | None = None) -> int:
             if name not in keep:
                 del CORE_BENCHES[name]
         NODE_BENCHES[:] = [NODE_BENCHES[0]] + [n for n in NODE_BENCHES[1:] if n.exe in keep]
+    from sdp_ros.nodes.rgbd_base import keep_image_buffers
     from sdp_ros.tools import testing
+    keep_image_buffers()  # the camera and the receiver here allocate like a node
     env = testing.ros_environment()
     if os.environ.get('ROS_DOMAIN_ID'):
         env['ROS_DOMAIN_ID'] = os.environ['ROS_DOMAIN_ID']

@@ -32,6 +32,7 @@ from sdp_ros.tools.frame_outputs import message_class
 
 #: Per-frame stage differences reported by :func:`breakdown` (name, from stage, to stage).
 BREAKDOWN: tuple[tuple[str, str, str], ...] = (
+    ('camera', 'stamp', 'camera_published'),  # this process publishing colour + depth
     ('inputs', 'stamp', 'pair'),            # camera publish + DDS + take/deserialize both
     ('handoff', 'pair', 'start'),           # mailbox -> worker thread
     ('convert', 'start', 'converted'),      # message -> arrays (image_io)
@@ -123,6 +124,7 @@ class CameraFeed:
         self.depth_pub = node.create_publisher(Image, f'{ns}/depth/image', qos)
         self.info_pub = node.create_publisher(CameraInfo, f'{ns}/color/camera_info', qos)
         self.sent: dict[int, int] = {}  # stamp -> frame index (in the loop)
+        self.publish_ns: dict[int, int] = {}  # stamp -> when the last publish call returned
         self._count = 0
 
     def wait_for_subscribers(self, timeout_s: float = 20.0, count: int = 1,
@@ -153,6 +155,9 @@ class CameraFeed:
             self.info_pub.publish(f.info)
         self.color_pub.publish(f.color)
         self.depth_pub.publish(f.depth)
+        self.publish_ns[stamp] = time.time_ns()
+        if len(self.publish_ns) > 100_000:
+            self.publish_ns.pop(next(iter(self.publish_ns)))
         return stamp, k
 
     def run(self, n_frames: int, rate_hz: float, warmup_frames: int = 0,
@@ -358,6 +363,8 @@ def _run_probe_process(cli_args: list[str], node_name: str, ns: str, frames: lis
                 os.unlink(proc.log_path)
         result['sent'] = len(stamps)
         result['stamps'] = stamps
+        result['camera_publish_ns'] = {st: feed.publish_ns[st] for st in stamps
+                                       if st in feed.publish_ns}
         result['received_times'] = {t: times.get(t) for t in outputs}
         if 'Traceback' in log:
             result['error'] = 'traceback in the node log: ' + log[log.index('Traceback'):][:2000]
@@ -443,7 +450,10 @@ def _latency_result(raw: dict[str, Any], topic: str) -> dict[str, Any]:
     for key in ('cpu_share', 'cpu_ms_per_frame', 'error', 'exit_code'):
         if key in raw:
             out[key] = raw[key]
-    stages, parts = breakdown(raw.get('stage_times', {}), received, stamps)
+    stage_times = raw.get('stage_times', {})
+    for st, t in raw.get('camera_publish_ns', {}).items():
+        stage_times.setdefault(st, {})['camera_published'] = t
+    stages, parts = breakdown(stage_times, received, stamps)
     out['stages_ms'] = stages
     out['breakdown_ms'] = parts
     return out

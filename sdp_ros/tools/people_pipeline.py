@@ -156,10 +156,14 @@ def run_config(name: str, frames: list[PipelineFrame], seconds: float, rate_hz: 
             got.setdefault(int(st.sec) * 1_000_000_000 + int(st.nanosec),
                            (now, detection_boxes(msg)))
 
+    diag_at: dict[str, float] = {}
+
     def on_diag(msg: Any) -> None:
         for s in msg.status:
             with lock:
-                diag[s.name.split(':')[0]] = {kv.key: kv.value for kv in s.values}
+                name = s.name.split(':')[0]
+                diag[name] = {kv.key: kv.value for kv in s.values}
+                diag_at[name] = time.monotonic()
 
     n_warm = int(round(warmup_s * rate_hz))
     n_timed = max(1, int(round(seconds * rate_hz)))
@@ -184,7 +188,7 @@ def run_config(name: str, frames: list[PipelineFrame], seconds: float, rate_hz: 
             while time.monotonic() < deadline and not all(
                     p.running() for p in procs.values()):
                 time.sleep(0.05)
-            time.sleep(1.0)
+            time.sleep(0.5)
             cpu0: dict[str, float] = {}
             t_warm: list[float] = []
 
@@ -203,9 +207,15 @@ def run_config(name: str, frames: list[PipelineFrame], seconds: float, rate_hz: 
             wall = time.monotonic() - t_warm[0] if t_warm else float('nan')
             cpu = {exe: round((cpu_seconds(p.proc.pid) - cpu0.get(exe, 0.0)) / wall, 4)
                    for exe, p in procs.items()}
-            time.sleep(1.0)  # the last outputs
+            t_end = time.monotonic()
+            time.sleep(0.5)  # the last outputs
             crashed = [exe for exe, p in procs.items() if not p.running()]
-            time.sleep(2.5)  # a diagnostics period (2 s by default)
+            deadline = t_end + 3.0  # a /diagnostics status after the last frame (2 s period)
+            while time.monotonic() < deadline:
+                with lock:
+                    if all(diag_at.get(exe, 0.0) > t_end for exe in procs):
+                        break
+                time.sleep(0.05)
     with lock:
         outputs = dict(got)
         diags = {k: dict(v) for k, v in diag.items()}
@@ -230,13 +240,16 @@ def run_config(name: str, frames: list[PipelineFrame], seconds: float, rate_hz: 
 
 
 def run(bags: list[Path] | None = None, seconds: float = 60.0, rate_hz: float = 15.0,
-        rounds: int = 1, warmup_s: float = 3.0, progress: bool = False) -> dict[str, Any]:
+        rounds: int = 1, warmup_s: float = 3.0, progress: bool = False,
+        frames: list[PipelineFrame] | None = None) -> dict[str, Any]:
     """Both configurations, ``rounds`` times alternated; per-configuration totals and the
-    speedup of crops over full frames (module docstring)."""
+    speedup of crops over full frames (module docstring). ``frames`` replaces the bags."""
     from sdp_ros.nodes.rgbd_base import keep_image_buffers
     keep_image_buffers()  # the camera side allocates like a node
-    bags = bags or default_bags()
-    frames = load_frames(bags)
+    if frames is None:
+        bags = bags or default_bags()
+        frames = load_frames(bags)
+    bags = bags or []
     order = []
     for r in range(rounds):
         order += ['crops', 'full'] if r % 2 == 0 else ['full', 'crops']
