@@ -13,7 +13,9 @@
    bare rclpy subscriber of :mod:`sdp_ros.tools.probes`: the same two messages delivered into a
    process that does nothing with them; ``bare_subscriber_raw`` also skips deserialization) and
    the pass-through node, with ratios to both, each node's CPU time per frame and where its
-   time goes (inputs delivered, hand-off to the worker, conversion, processing, output hop);
+   time goes (camera publish, inputs delivered, hand-off to the worker, conversion, algorithm
+   up to the first output, output hop), and the ratio to the pass-through without the
+   algorithm's own time;
 4. optionally (``--people-seconds``) the people pipeline of :mod:`sdp_ros.tools.people_pipeline`.
 
 It prints tables, writes ``benchmark.json`` and ``benchmark.png`` (time against megapixels for
@@ -201,14 +203,26 @@ def bench_nodes(resolutions: list[str], n_frames: int, rate_hz: float, floor: bo
             if progress:
                 print(f'[sdp-benchmark] {nb.exe} {res}', file=sys.stderr, flush=True)
             per_node[nb.exe] = measure_node_latency(nb, cam, n_frames=n_frames, rate_hz=rate_hz)
-        floor_ms = per_node.get(FLOOR, {}).get('median_ms')
-        base_ms = per_node.get(NODE_BENCHES[0].exe, {}).get('median_ms')
-        for stats in per_node.values():
-            med = stats.get('median_ms')
-            stats['ratio_to_floor'] = (med / floor_ms) if (med and floor_ms) else None
-            stats['ratio_to_passthrough'] = (med / base_ms) if (med and base_ms) else None
+        add_ratios(per_node, NODE_BENCHES[0].exe)
         results[res] = per_node
     return results
+
+
+def add_ratios(per_node: dict[str, Any], baseline: str = BASELINE) -> None:
+    """``ratio_to_floor``, ``ratio_to_passthrough`` and ``ratio_to_passthrough_excl_algorithm``
+    (the node's latency without its ``algorithm`` time, i.e. the stage from converted arrays to
+    its first output's publish call, over the pass-through's whole latency: what the node's
+    plumbing costs next to the pass-through's) for every entry of ``per_node``."""
+    floor_ms = per_node.get(FLOOR, {}).get('median_ms')
+    base_ms = per_node.get(baseline, {}).get('median_ms')
+    for exe, stats in per_node.items():
+        med = stats.get('median_ms')
+        stats['ratio_to_floor'] = (med / floor_ms) if (med and floor_ms) else None
+        stats['ratio_to_passthrough'] = (med / base_ms) if (med and base_ms) else None
+        alg = stats.get('breakdown_ms', {}).get('algorithm')
+        stats['ratio_to_passthrough_excl_algorithm'] = (
+            (med - alg) / base_ms if (med and base_ms and alg is not None
+                                      and not exe.startswith(FLOOR)) else None)
 
 
 # --------------------------------------------------------------------------- report
@@ -234,9 +248,11 @@ def print_report(report: dict[str, Any]) -> None:
     if nodes:
         print('\nnode end-to-end latency (camera stamp -> first output received; floor = bare '
               'subscriber, pair delivered):')
+        print('  x pass-alg: (latency - algorithm) / pass-through latency; cpu/fr: node CPU ms '
+              'per frame; then medians of the per-frame stages (ms)')
         print(f"  {'node':22s} {'res':>9s} {'median':>8s} {'p90':>8s} {'recv':>7s} "
-              f"{'x floor':>7s} {'x pass':>7s} {'cpu/fr':>7s} | {'camera':>7s} {'inputs':>7s} "
-              f"{'handoff':>7s} {'convert':>7s} {'process':>7s} {'output':>7s}  (ms)")
+              f"{'x floor':>7s} {'x pass':>7s} {'x p-alg':>7s} {'cpu/fr':>7s} | {'camera':>7s} "
+              f"{'inputs':>7s} {'handoff':>7s} {'convert':>7s} {'algor.':>7s} {'output':>7s}")
         for res, per_node in nodes.items():
             for exe, s in per_node.items():
                 if s.get('median_ms') is None:
@@ -247,9 +263,10 @@ def print_report(report: dict[str, Any]) -> None:
                       f"{s['received']:3d}/{s['sent']:<3d} "
                       f"{_fmt(s.get('ratio_to_floor'), '6.2f')}x"
                       f" {_fmt(s.get('ratio_to_passthrough'), '6.2f')}x "
+                      f"{_fmt(s.get('ratio_to_passthrough_excl_algorithm'), '6.2f')}x "
                       f"{_fmt(s.get('cpu_ms_per_frame'), '7.1f')} | "
                       + ' '.join(_fmt(b.get(k), '7.2f') for k in
-                                 ('camera', 'inputs', 'handoff', 'convert', 'process',
+                                 ('camera', 'inputs', 'handoff', 'convert', 'algorithm',
                                   'output')))
     people = report.get('people')
     if people:
@@ -270,6 +287,8 @@ def plot_report(report: dict[str, Any], path: str | pathlib.Path) -> pathlib.Pat
     cores = report.get('cores') or {}
     nodes = report.get('nodes') or {}
     fig, axes = plt.subplots(1, 3, figsize=(16, 5.2))
+    for ax in axes:
+        ax.set_prop_cycle(color=plt.get_cmap('tab10').colors[:7] + plt.get_cmap('Dark2').colors)
     passthrough = [(_megapixels(r), per[BASELINE]['median_ms']) for r, per in nodes.items()
                    if per.get(BASELINE, {}).get('median_ms')]
 

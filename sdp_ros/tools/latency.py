@@ -36,8 +36,9 @@ BREAKDOWN: tuple[tuple[str, str, str], ...] = (
     ('inputs', 'stamp', 'pair'),            # camera publish + DDS + take/deserialize both
     ('handoff', 'pair', 'start'),           # mailbox -> worker thread
     ('convert', 'start', 'converted'),      # message -> arrays (image_io)
-    ('process', 'converted', 'done'),       # algorithm + building and publishing outputs
-    ('output', 'first_publish', 'received'),  # first output: DDS + deserialize here
+    ('algorithm', 'converted', 'first_publish'),  # up to the first output's publish call
+    ('output', 'first_publish', 'received'),  # first output: publish, DDS, deserialize here
+    ('process', 'converted', 'done'),       # all of process(): algorithm + every output
 )
 
 

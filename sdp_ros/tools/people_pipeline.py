@@ -8,7 +8,8 @@ camera -> people_detector (full frames), live, in one run.
 
 This process plays a ZED-style camera (bgra8 + 32FC1 + CameraInfo at ``--rate`` Hz, 15 by
 default, the frames of ``--bag`` (default: the bundled ``bags/zed_corridor`` and
-``bags/zed_outdoor``, 1280x720 with people ground truth) in a loop, stamped with the publish
+``bags/zed_outdoor``, 1280x720 with people ground truth; the same frames generated when the
+checkout's bags are not found) in a loop, stamped with the publish
 time) and runs each configuration in turn, each in its own namespace and node processes
 (``python -m sdp_ros.nodes.<node>``, the code of the checkout, default parameters):
 
@@ -95,20 +96,36 @@ class PipelineFrame:
     depth_m: np.ndarray
 
 
+def _synthetic_eval_frames(n_per_scene: int = 16) -> list[Any]:
+    """What the bundled ZED bags hold, generated (corridor + outdoor, seed 0, 1280x720)."""
+    from sdp_ros.data import synth_zed
+    from sdp_ros.data.frames import EvalFrame
+    out = []
+    for scene in ('corridor', 'outdoor'):
+        cam, gen = synth_zed.generate(scene, n_frames=n_per_scene, seed=0, width=1280,
+                                      height=720)
+        for f in gen:
+            out.append(EvalFrame(str(f.stamp_ns), f.color_bgr, f.depth_m,
+                                 (cam.fx, cam.fy, cam.cx, cam.cy), None, None,
+                                 meta={'objects': f.objects}))
+    return out
+
+
 def load_frames(bags: list[Path]) -> list[PipelineFrame]:
-    """The frames of ``bags`` as camera messages with their evaluation ground truth."""
+    """The frames of ``bags`` (none: generated ZED frames) as camera messages with their
+    evaluation ground truth."""
     from sdp_ros.data.frames import iter_bag_frames
     from sdp_ros.evaluation.sdp import frame_ground_truth
     from sdp_ros.messages.image_io import Intrinsics
     from sdp_ros.tools.latency import camera_frame
     out = []
-    for bag in bags:
-        for f in iter_bag_frames(bag):
-            h, w = f.depth_m.shape
-            intr = None if f.intrinsics is None else Intrinsics(*f.intrinsics, w, h)
-            out.append(PipelineFrame(camera_frame(f.color_bgr, f.depth_m, intr, 'zed_optical'),
-                                     frame_ground_truth(f, MAX_DEPTH_M, MIN_VISIBLE),
-                                     f.depth_m))
+    source = [f for bag in bags for f in iter_bag_frames(bag)] if bags else \
+        _synthetic_eval_frames()
+    for f in source:
+        h, w = f.depth_m.shape
+        intr = None if f.intrinsics is None else Intrinsics(*f.intrinsics, w, h)
+        out.append(PipelineFrame(camera_frame(f.color_bgr, f.depth_m, intr, 'zed_optical'),
+                                 frame_ground_truth(f, MAX_DEPTH_M, MIN_VISIBLE), f.depth_m))
     if not out:
         raise ValueError(f'no frames in {bags}')
     return out

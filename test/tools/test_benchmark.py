@@ -149,8 +149,19 @@ def test_breakdown_uses_per_frame_differences() -> None:
     received = {0: 10 * ms, 100 * ms: 113 * ms}
     at, parts = latency.breakdown(stages, received, stamps)
     assert at['pair'] == 6.0 and at['received'] == 11.5  # medians since the stamp
-    assert parts == {'inputs': 6.0, 'handoff': 1.0, 'convert': 2.0, 'process': 1.0,
-                     'output': 2.25}
+    assert parts == {'inputs': 6.0, 'handoff': 1.0, 'convert': 2.0, 'algorithm': 0.25,
+                     'output': 2.25, 'process': 1.0}
+    # the ratios: to the floor, to the pass-through, and without the algorithm's own time
+    per = {'bare_subscriber': {'median_ms': 5.0, 'breakdown_ms': {}},
+           'passthrough_node': {'median_ms': 10.0, 'breakdown_ms': {'algorithm': 0.5}},
+           'sdp_node': {'median_ms': 15.0, 'breakdown_ms': {'algorithm': 6.0}},
+           'broken_node': {'median_ms': None}}
+    benchmark.add_ratios(per)
+    assert per['sdp_node']['ratio_to_floor'] == 3.0
+    assert per['sdp_node']['ratio_to_passthrough'] == 1.5
+    assert per['sdp_node']['ratio_to_passthrough_excl_algorithm'] == pytest.approx(0.9)
+    assert per['bare_subscriber']['ratio_to_passthrough_excl_algorithm'] is None
+    assert per['broken_node']['ratio_to_passthrough'] is None
 
 
 def test_stage_recorder_and_cdr_stamp() -> None:
@@ -192,6 +203,6 @@ def test_floor_and_passthrough_account_for_every_frame(ros_env: dict[str, str]) 
     assert max(st['color'], st['depth']) <= st['pair']
     assert [st[k] for k in chain] == sorted(st[k] for k in chain)
     assert st['first_publish'] <= st['last_publish'] <= st['done']
-    assert set(res['breakdown_ms']) == {'camera', 'inputs', 'handoff', 'convert', 'process',
-                                        'output'}
+    assert set(res['breakdown_ms']) == {'camera', 'inputs', 'handoff', 'convert', 'algorithm',
+                                        'output', 'process'}
     assert res['cpu_share'] > 0 and res['cpu_ms_per_frame'] > 0
