@@ -27,6 +27,7 @@ from __future__ import annotations
 import argparse
 from collections.abc import Callable
 from dataclasses import dataclass
+import functools
 import json
 import os
 import pathlib
@@ -184,25 +185,43 @@ def bench_cores(resolutions: list[str], repeats: int, budget_s: float | None = N
 
 
 def bench_nodes(resolutions: list[str], n_frames: int, rate_hz: float, floor: bool = True,
-                progress: bool = False) -> dict[str, Any]:
-    """Floor probes, pass-through and every node of NODE_BENCHES, per resolution."""
-    from sdp_ros.tools.latency import camera_frame, measure_floor, measure_node_latency
+                progress: bool = False, rounds: int = 2) -> dict[str, Any]:
+    """Floor probes, pass-through and every node of NODE_BENCHES, per resolution.
+
+    Each resolution runs ``rounds`` rounds of every probe and node, the order reversed every
+    other round, ``n_frames / rounds`` timed frames each; the frames are pooled per node, so
+    a load change on the shared machine hits all of them alike.
+    """
+    from sdp_ros.tools.latency import (
+        camera_frame,
+        combine_runs,
+        floor_run,
+        latency_result,
+        node_run,
+    )
 
     results: dict[str, Any] = {}
+    rounds = max(1, int(rounds))
+    per_round = max(1, int(round(n_frames / rounds)))
     for res in resolutions:
         w, h = RESOLUTIONS[res]
         frame = synthetic_frame(w, h)
         cam = [camera_frame(frame.color_bgr, frame.depth_m)]
-        per_node: dict[str, Any] = {}
+        jobs: list[tuple[str, Callable[[], dict[str, Any]]]] = []
         if floor:
-            for name, raw in ((FLOOR, False), (FLOOR_RAW, True)):
+            jobs += [(FLOOR, functools.partial(floor_run, cam, per_round, rate_hz)),
+                     (FLOOR_RAW, functools.partial(floor_run, cam, per_round, rate_hz,
+                                                   raw=True))]
+        jobs += [(nb.exe, functools.partial(node_run, nb, cam, per_round, rate_hz))
+                 for nb in NODE_BENCHES]
+        runs: dict[str, list[dict[str, Any]]] = {name: [] for name, _ in jobs}
+        for r in range(rounds):
+            for name, job in (jobs if r % 2 == 0 else jobs[::-1]):
                 if progress:
-                    print(f'[sdp-benchmark] {name} {res}', file=sys.stderr, flush=True)
-                per_node[name] = measure_floor(cam, n_frames=n_frames, rate_hz=rate_hz, raw=raw)
-        for nb in NODE_BENCHES:
-            if progress:
-                print(f'[sdp-benchmark] {nb.exe} {res}', file=sys.stderr, flush=True)
-            per_node[nb.exe] = measure_node_latency(nb, cam, n_frames=n_frames, rate_hz=rate_hz)
+                    print(f'[sdp-benchmark] {name} {res} (round {r + 1}/{rounds})',
+                          file=sys.stderr, flush=True)
+                runs[name].append(job())
+        per_node = {name: latency_result(combine_runs(rs)) for name, rs in runs.items()}
         add_ratios(per_node, NODE_BENCHES[0].exe)
         results[res] = per_node
     return results
@@ -342,7 +361,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--repeats', type=int, default=200, help='core calls per resolution')
     parser.add_argument('--core-budget-s', type=float, default=10.0,
                         help='stop timing a core after this many seconds (at least 5 calls)')
-    parser.add_argument('--frames', type=int, default=60, help='frames sent to each node')
+    parser.add_argument('--frames', type=int, default=100,
+                        help='timed frames sent to each node (split over --node-rounds)')
+    parser.add_argument('--node-rounds', type=int, default=2,
+                        help='interleaved rounds of the node runs (order reversed every other '
+                             'round; frames pooled)')
     parser.add_argument('--rate', type=float, default=10.0, help='frame rate sent to nodes, Hz')
     parser.add_argument('--no-nodes', action='store_true', help='only time core functions')
     parser.add_argument('--no-cores', action='store_true', help='only time nodes')
@@ -378,6 +401,7 @@ def main(argv: list[str] | None = None) -> int:
     progress = not args.quiet
     report: dict[str, Any] = {'machine': machine_description(), 'cores': {}, 'nodes': {},
                               'settings': {'repeats': args.repeats, 'frames': args.frames,
+                                           'node_rounds': args.node_rounds,
                                            'rate_hz': args.rate,
                                            'resolutions': args.resolutions}}
     with testing.patched_environ(env):
@@ -386,7 +410,8 @@ def main(argv: list[str] | None = None) -> int:
                                           steps=not args.no_steps, progress=progress)
         if not args.no_nodes:
             report['nodes'] = bench_nodes(args.resolutions, args.frames, args.rate,
-                                          floor=not args.no_floor, progress=progress)
+                                          floor=not args.no_floor, progress=progress,
+                                          rounds=args.node_rounds)
         if args.people_seconds > 0:
             from sdp_ros.tools import people_pipeline
             report['people'] = people_pipeline.run(seconds=args.people_seconds,

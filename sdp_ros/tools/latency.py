@@ -353,10 +353,8 @@ def _run_probe_process(cli_args: list[str], node_name: str, ns: str, frames: lis
             for topic in outputs:
                 times.wait_for(topic, stamps, settle_s)
             if 't0' in cpu:
-                wall = time.monotonic() - cpu['t0']
-                used = cpu_seconds(pid) - cpu['c0']
-                result['cpu_share'] = round(used / wall, 4) if wall > 0 else None
-                result['cpu_ms_per_frame'] = round(1e3 * used / max(len(stamps), 1), 3)
+                result['cpu_wall_s'] = time.monotonic() - cpu['t0']
+                result['cpu_used_s'] = cpu_seconds(pid) - cpu['c0']
         finally:
             result['exit_code'] = proc.stop()
             log = proc.output()
@@ -367,6 +365,7 @@ def _run_probe_process(cli_args: list[str], node_name: str, ns: str, frames: lis
         result['camera_publish_ns'] = {st: feed.publish_ns[st] for st in stamps
                                        if st in feed.publish_ns}
         result['received_times'] = {t: times.get(t) for t in outputs}
+        result['exit_codes'] = [result['exit_code']]
         if 'Traceback' in log:
             result['error'] = 'traceback in the node log: ' + log[log.index('Traceback'):][:2000]
     try:
@@ -385,6 +384,82 @@ def _frames_of(frame: Any) -> list[CameraFrame]:
     if isinstance(frame, list):
         return frame
     return [camera_frame(frame.color_bgr, frame.depth_m)]
+
+
+def node_run(bench: Any, frame: Any, n_frames: int = 60, rate_hz: float = 10.0,
+             warmup_frames: int = 5, settle_s: float = 5.0) -> dict[str, Any]:
+    """One run of ``bench.exe`` (stages noted): the raw per-frame record for
+    :func:`latency_result` / :func:`combine_runs` (outputs under ``received_times['out']``)."""
+    ns = '/bench_' + uuid.uuid4().hex[:8]
+    out_topic = ns + bench.output_topic
+    raw = _run_probe_process(['stages', node_module(bench.exe)], bench.exe, ns,
+                             _frames_of(frame), n_frames, rate_hz, warmup_frames,
+                             {out_topic: message_class(bench.output_type)}, bench.params,
+                             settle_s)
+    raw['received_times'] = {'out': raw.get('received_times', {}).get(out_topic, {})}
+    return raw
+
+
+def floor_run(frame: Any, n_frames: int = 60, rate_hz: float = 10.0, warmup_frames: int = 5,
+              raw: bool = False) -> dict[str, Any]:
+    """One run of the bare subscriber; a pair counts as delivered (``received_times['out']``)
+    when its later message arrived."""
+    ns = '/bench_' + uuid.uuid4().hex[:8]
+    cli = ['floor', '--raw'] if raw else ['floor']
+    res = _run_probe_process(cli, 'bare_subscriber', ns, _frames_of(frame), n_frames, rate_hz,
+                             warmup_frames, {}, (), 0.0)
+    pairs = {}
+    for s, v in res.get('stage_times', {}).items():
+        if 'color' in v and 'depth' in v:
+            v['pair'] = pairs[s] = max(v['color'], v['depth'])
+    res['received_times'] = {'out': pairs}
+    return res
+
+
+def combine_runs(runs: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """Pool the frames of several runs of the same probe (e.g. rounds interleaved with other
+    nodes so that load changes hit every node alike)."""
+    out: dict[str, Any] = {'sent': 0, 'stamps': [], 'received_times': {'out': {}},
+                           'stage_times': {}, 'camera_publish_ns': {}, 'exit_codes': []}
+    for r in runs:
+        out['sent'] += r.get('sent', 0)
+        out['stamps'] += r.get('stamps', [])
+        out['received_times']['out'].update(r.get('received_times', {}).get('out', {}))
+        out['stage_times'].update(r.get('stage_times', {}))
+        out['camera_publish_ns'].update(r.get('camera_publish_ns', {}))
+        out['exit_codes'] += r.get('exit_codes', [])
+        for key in ('cpu_wall_s', 'cpu_used_s'):
+            if key in r:
+                out[key] = out.get(key, 0.0) + r[key]
+        if 'error' in r and 'error' not in out:
+            out['error'] = r['error']
+    return out
+
+
+def latency_result(raw: dict[str, Any]) -> dict[str, Any]:
+    """Summary of a (combined) raw record: the keys of :func:`measure_node_latency`."""
+    stamps = raw.get('stamps', [])
+    received = raw.get('received_times', {}).get('out', {})
+    lat = [(received[s] - s) / 1e6 for s in stamps if s in received]
+    out: dict[str, Any] = {'sent': raw.get('sent', 0), 'received': len(lat)}
+    out.update({k: (round(v, 3) if v is not None else None)
+                for k, v in summarize_ms(lat).items()})
+    wall, used = raw.get('cpu_wall_s'), raw.get('cpu_used_s')
+    if wall and used is not None:
+        out['cpu_share'] = round(used / wall, 4)
+        out['cpu_ms_per_frame'] = round(1e3 * used / max(len(stamps), 1), 3)
+    codes = raw.get('exit_codes', [])
+    if codes:
+        out['exit_code'] = next((c for c in codes if c), codes[0])
+    if 'error' in raw:
+        out['error'] = raw['error']
+    stage_times = {k: dict(v) for k, v in raw.get('stage_times', {}).items()}
+    for st, t in raw.get('camera_publish_ns', {}).items():
+        stage_times.setdefault(st, {})['camera_published'] = t
+    stages, parts = breakdown(stage_times, received, stamps)
+    out['stages_ms'] = stages
+    out['breakdown_ms'] = parts
+    return out
 
 
 def measure_node_latency(bench: Any, frame: Any, n_frames: int = 60, rate_hz: float = 10.0,
@@ -411,50 +486,18 @@ def measure_node_latency(bench: Any, frame: Any, n_frames: int = 60, rate_hz: fl
         ``sent``, ``cpu_share`` (node process CPU time / wall time over the timed frames;
         1.0 = one core), ``cpu_ms_per_frame``, ``stages_ms`` (median time since the stamp
         of each stage of :mod:`sdp_ros.tools.probes`) and ``breakdown_ms`` (medians of the
-        per-frame :data:`BREAKDOWN` differences), ``error`` when something failed.
+        per-frame :data:`BREAKDOWN` differences), ``exit_code``, ``error`` when something
+        failed.
     """
-    ns = '/bench_' + uuid.uuid4().hex[:8]
-    out_topic = ns + bench.output_topic
-    raw = _run_probe_process(['stages', node_module(bench.exe)], bench.exe, ns,
-                             _frames_of(frame), n_frames, rate_hz, warmup_frames,
-                             {out_topic: message_class(bench.output_type)}, bench.params,
-                             min(timeout_s, 5.0))
-    return _latency_result(raw, out_topic)
+    return latency_result(node_run(bench, frame, n_frames, rate_hz, warmup_frames,
+                                   min(timeout_s, 5.0)))
 
 
 def measure_floor(frame: Any, n_frames: int = 60, rate_hz: float = 10.0,
                   warmup_frames: int = 5, raw: bool = False) -> dict[str, Any]:
     """The bare subscriber's latency (later of colour / depth arrival - stamp).
 
-    Same keys as :func:`measure_node_latency`; ``stages_ms`` has ``color`` and ``depth``.
+    Same keys as :func:`measure_node_latency`; ``stages_ms`` has ``color``, ``depth``,
+    ``pair``.
     """
-    ns = '/bench_' + uuid.uuid4().hex[:8]
-    cli = ['floor', '--raw'] if raw else ['floor']
-    res = _run_probe_process(cli, 'bare_subscriber', ns, _frames_of(frame), n_frames, rate_hz,
-                             warmup_frames, {}, (), 0.0)
-    # a pair is delivered when its later message arrived
-    pairs = {}
-    for s, v in res.get('stage_times', {}).items():
-        if 'color' in v and 'depth' in v:
-            v['pair'] = pairs[s] = max(v['color'], v['depth'])
-    res['received_times'] = {'pair': pairs}
-    return _latency_result(res, 'pair')
-
-
-def _latency_result(raw: dict[str, Any], topic: str) -> dict[str, Any]:
-    stamps = raw.get('stamps', [])
-    received = raw.get('received_times', {}).get(topic, {})
-    lat = [(received[s] - s) / 1e6 for s in stamps if s in received]
-    out: dict[str, Any] = {'sent': raw.get('sent', 0), 'received': len(lat)}
-    out.update({k: (round(v, 3) if v is not None else None)
-                for k, v in summarize_ms(lat).items()})
-    for key in ('cpu_share', 'cpu_ms_per_frame', 'error', 'exit_code'):
-        if key in raw:
-            out[key] = raw[key]
-    stage_times = raw.get('stage_times', {})
-    for st, t in raw.get('camera_publish_ns', {}).items():
-        stage_times.setdefault(st, {})['camera_published'] = t
-    stages, parts = breakdown(stage_times, received, stamps)
-    out['stages_ms'] = stages
-    out['breakdown_ms'] = parts
-    return out
+    return latency_result(floor_run(frame, n_frames, rate_hz, warmup_frames, raw))

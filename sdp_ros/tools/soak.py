@@ -42,7 +42,6 @@ from __future__ import annotations
 import argparse
 from dataclasses import dataclass, field
 import json
-import math
 import os
 from pathlib import Path
 import sys
@@ -101,11 +100,9 @@ def stack_nodes(names: list[str] | tuple[str, ...] = STACK_NODES,
 
 def percentile(values: list[float], q: float) -> float:
     """``q``-th percentile (0..100, nearest rank on the sorted values); NaN if empty."""
-    if not values:
-        return float('nan')
-    s = sorted(values)
-    k = min(len(s) - 1, max(0, int(math.ceil(q / 100.0 * len(s))) - 1))
-    return float(s[k])
+    from sdp_ros.tools.latency import percentile as nearest_rank
+    v = nearest_rank(values, q)
+    return float('nan') if v is None else v
 
 
 def synthetic_frames(width: int, height: int, n: int = 30,
