@@ -273,7 +273,7 @@ class RgbdNodeBase(ParamNode):
 
 #: glibc ``mallopt`` settings of :func:`keep_image_buffers` (option -> value in bytes).
 _M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
-MALLOC_SETTINGS = {_M_MMAP_THRESHOLD: 32 << 20, _M_TRIM_THRESHOLD: 256 << 20}
+MALLOC_SETTINGS = {_M_MMAP_THRESHOLD: 32 << 20, _M_TRIM_THRESHOLD: 64 << 20}
 
 
 def keep_image_buffers() -> bool:
@@ -285,10 +285,11 @@ def keep_image_buffers() -> bool:
     returns them on ``free``, so each frame page-faults every byte of every buffer again; on
     the project's VM that made taking one 720p message cost ~10 ms instead of ~1 ms
     (docs/results/benchmark.md). This raises the mmap threshold to 32 MiB (glibc's
-    maximum; a 1920x1080 bgra8 or 32FC1 image is 8.3 MB) and the trim threshold to 256 MiB,
-    so freed buffers stay in the heap and the next frame reuses them; the resident set then
-    settles at the peak working set instead of breathing per frame. No-op (False) where the C
-    library has no ``mallopt`` (not glibc).
+    maximum; a 1920x1080 bgra8 or 32FC1 image is 8.3 MB) and the trim threshold to 64 MiB
+    (more than a 1080p frame's buffers), so freed buffers stay in the heap and the next frame
+    reuses them; the resident set then settles at the peak working set instead of breathing
+    per frame (sdp_node at 720p: 164 MB flat instead of 152-158 MB; 256 MiB kept 166-171 MB
+    for the same CPU time). No-op (False) where the C library has no ``mallopt`` (not glibc).
     """
     if not sys.platform.startswith('linux'):
         return False
