@@ -22,7 +22,7 @@ the publish time), and measures per node
 own process as ``ros2 run`` would: ``sdp_node``, ``people_detector`` on sdp_node's crops
 (``input_mode:=crops``), ``saliency_node`` and ``discovery_node`` (``--stack-nodes`` picks).
 The summary then has one entry per node under ``nodes`` plus the load average before and
-after.
+after; ``--nice NODE=N`` runs a node at a lower scheduling priority.
 
 It prints a summary (``--json``: exactly one JSON object on stdout) and exits 1 if a node's RSS
 grew by more than ``--max-rss-growth-mb`` (default 10) after warm-up or a node died, 2 on setup
@@ -74,6 +74,7 @@ class SoakNode:
     exe: str
     params: list[str] = field(default_factory=list)  # NAME:=VALUE
     remaps: list[str] = field(default_factory=list)  # FROM:=TO
+    nice: int = 0  # scheduling niceness of the process (> 0: yields the CPU to the others)
 
     @property
     def output(self) -> tuple[str, str]:
@@ -81,8 +82,14 @@ class SoakNode:
 
 
 def stack_nodes(names: list[str] | tuple[str, ...] = STACK_NODES,
-                params: list[str] | None = None) -> list[SoakNode]:
-    """The :class:`SoakNode` s of ``--stack`` (people_detector wired to sdp_node's crops)."""
+                params: list[str] | None = None,
+                nice: dict[str, int] | None = None) -> list[SoakNode]:
+    """The :class:`SoakNode` s of ``--stack`` (people_detector wired to sdp_node's crops;
+    ``nice``: niceness per node)."""
+    nice = dict(nice or {})
+    unknown = set(nice) - set(names)
+    if unknown:
+        raise SoakError(f'--nice for nodes not in the stack: {sorted(unknown)}')
     out = []
     for name in names:
         if name == 'people_detector':
@@ -95,6 +102,22 @@ def stack_nodes(names: list[str] | tuple[str, ...] = STACK_NODES,
             out.append(SoakNode(name, list(params or [])))
         else:
             raise SoakError(f'unknown stack node {name!r}; known: {list(STACK_NODES)}')
+        out[-1].nice = int(nice.get(name, 0))
+    return out
+
+
+def parse_nice(items: list[str]) -> dict[str, int]:
+    """``['discovery_node=10', ...]`` -> ``{'discovery_node': 10}`` (SoakError if malformed)."""
+    out = {}
+    for item in items:
+        name, sep, value = item.partition('=')
+        try:
+            level = int(value)
+        except ValueError:
+            level = None
+        if not sep or level is None or not 0 <= level <= 19:
+            raise SoakError(f'--nice expects NODE=N with 0 <= N <= 19, got {item!r}')
+        out[name] = level
     return out
 
 
@@ -289,6 +312,9 @@ def run_stack(specs: list[SoakNode], frames: int, rate: float, width: int, heigh
                                     ) from None
                 p = _Proc(spec, proc)
                 procs.append(p)
+                if spec.nice:
+                    import psutil
+                    psutil.Process(p.pid).nice(spec.nice)
                 rel, typ = spec.output
                 rt.node.create_subscription(message_class(typ), f'{NAMESPACE}/{spec.exe}/{rel}',
                                             p.on_output, out_qos)
@@ -362,6 +388,7 @@ def run_stack(specs: list[SoakNode], frames: int, rate: float, width: int, heigh
             stop.set()
             spinner.join(timeout=2.0)
         diags = collector.messages('/diagnostics')
+    summary['nice'] = {s.exe: s.nice for s in specs if s.nice}
     summary.update({'frames_sent': len(sent), 'send_duration_s': round(send_s, 2),
                     'achieved_rate_hz': round(len(sent) / max(send_s, 1e-9), 2),
                     'load_average_end': _loadavg(), 'max_rss_growth_mb': max_rss_growth_mb})
@@ -469,6 +496,9 @@ def build_parser() -> argparse.ArgumentParser:
                        help=f'all of --stack-nodes at once (default {" ".join(STACK_NODES)})')
     p.add_argument('--stack-nodes', nargs='+', default=list(STACK_NODES),
                    choices=list(STACK_NODES))
+    p.add_argument('--nice', action='append', default=[], metavar='NODE=N',
+                   help='--stack: run NODE at niceness N (0-19; e.g. discovery_node=10 lets '
+                        'sdp_node and the detector have the CPU first; repeatable)')
     p.add_argument('--frames', type=int, default=10000, help='frames to send (default 10000)')
     p.add_argument('--rate', type=float, default=15.0, help='camera rate, Hz (default 15)')
     p.add_argument('--width', type=int, default=1280)
@@ -513,7 +543,8 @@ def main(argv: list[str] | None = None) -> int:
                           max_rss_growth_mb=args.max_rss_growth_mb, progress=not args.quiet,
                           encoding=args.encoding)
             if args.stack:
-                summary = run_stack(stack_nodes(args.stack_nodes, args.param), args.frames,
+                summary = run_stack(stack_nodes(args.stack_nodes, args.param,
+                                                parse_nice(args.nice)), args.frames,
                                     args.rate, args.width, args.height, window_s=args.window_s,
                                     **common)  # type: ignore[arg-type]
             else:

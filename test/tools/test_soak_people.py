@@ -41,6 +41,14 @@ def test_stack_wires_the_detector_to_sdp_crops() -> None:
     assert by['people_detector'].output == ('detections', 'sensor_msgs/msg/PointCloud2')
     with pytest.raises(soak.SoakError, match='needs sdp_node'):
         soak.stack_nodes(['people_detector'])
+    niced = soak.stack_nodes(['sdp_node', 'discovery_node'],
+                             nice=soak.parse_nice(['discovery_node=10']))
+    assert [(n.exe, n.nice) for n in niced] == [('sdp_node', 0), ('discovery_node', 10)]
+    for bad in (['discovery_node'], ['discovery_node=x'], ['discovery_node=25']):
+        with pytest.raises(soak.SoakError, match='NODE=N'):
+            soak.parse_nice(bad)
+    with pytest.raises(soak.SoakError, match='not in the stack'):
+        soak.stack_nodes(['sdp_node'], nice={'saliency_node': 5})
 
 
 @pytest.mark.timeout(150)
