@@ -105,6 +105,7 @@ def _synthetic_eval_frames(n_per_scene: int = 16) -> list[Any]:
         cam, gen = synth_zed.generate(scene, n_frames=n_per_scene, seed=0, width=1280,
                                       height=720)
         for f in gen:
+            assert f.depth_m is not None  # ZED frames have metric depth
             out.append(EvalFrame(str(f.stamp_ns), f.color_bgr, f.depth_m,
                                  (cam.fx, cam.fy, cam.cx, cam.cy), None, None,
                                  meta={'objects': f.objects}))
@@ -123,7 +124,10 @@ def load_frames(bags: list[Path]) -> list[PipelineFrame]:
         _synthetic_eval_frames()
     for f in source:
         h, w = f.depth_m.shape
-        intr = None if f.intrinsics is None else Intrinsics(*f.intrinsics, w, h)
+        intr = None
+        if f.intrinsics is not None:
+            fx, fy, cx, cy = f.intrinsics
+            intr = Intrinsics(fx, fy, cx, cy, w, h)
         out.append(PipelineFrame(camera_frame(f.color_bgr, f.depth_m, intr, 'zed_optical'),
                                  frame_ground_truth(f, MAX_DEPTH_M, MIN_VISIBLE), f.depth_m))
     if not out:
