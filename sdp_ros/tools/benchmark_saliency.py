@@ -79,9 +79,8 @@ def register(core: dict[str, Callable[[int, int], Callable[[Any], Any]]],
     core[TRACKED_NAME] = tracked_factory
     core[PAPER_NAME] = paper_factory
     if all(n.exe != NODE_EXE for n in nodes):
-        # output_topic is relative to the benchmark's namespace (see sdp_ros.tools.latency)
-        nodes.append(NodeBench(NODE_EXE, f'/{NODE_EXE}/attention',
-                               'vision_msgs/msg/Detection2DArray'))
+        # output topic and type: sdp_ros.tools.frame_outputs.FRAME_OUTPUTS
+        nodes.append(NodeBench.for_node(NODE_EXE))
 
 
 def side_by_side(frames: list[Any], width: int, height: int, repeats: int
