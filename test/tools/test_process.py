@@ -245,7 +245,11 @@ def test_compressed_db3_gives_the_raw_results(ros_env, tmp_path: Path, realsense
     # Depth is lossless (16UC1 PNG), colour is JPEG q90 (mean error 0.0095 of the range, about
     # 2.4 grey levels, measured on these frames).
     if node == 'passthrough_node':
-        _same_bytes(raw, comp, f'{p}/depth')
+        # identical depth values; NaN bit patterns may differ (the raw 16UC1 path makes NaN
+        # by 0 / 0, the PNG decoder writes numpy's NaN)
+        assert raw[f'{p}/depth'] and len(raw[f'{p}/depth']) == len(comp[f'{p}/depth'])
+        for (_, a), (_, b) in zip(raw[f'{p}/depth'], comp[f'{p}/depth'], strict=True):
+            np.testing.assert_array_equal(image_io.image_to_array(a), image_io.image_to_array(b))
         _assert_images_close(raw, comp, f'{p}/color', 0.02)
     elif node == 'sdp_node':  # partitions from depth only: identical ROIs, masks, crop info
         _same_bytes(raw, comp, f'{p}/roi_mask')
