@@ -9,11 +9,29 @@ Pure module (no rclpy):
   grow over neighbouring points that fit the seed's plane model (normal angle and point-plane
   distance), refit the plane once and regrow, repeat until every point is in a patch or noise
   (patches smaller than ``min_patch_px`` grid cells are noise);
+* :func:`fill_gaps` -- points left as noise join a surface-continuous neighbouring patch
+  (``SurfaceClusterConfig.fill_gaps``; not in the paper, see below);
+* :func:`convex_groups` -- object hypotheses from patches: adjacent patches whose connection
+  is convex (or nearly flat) are merged, concave connections (an object standing on the table,
+  one box on another) separate, in the spirit of the local-convexity criterion of LCCP
+  (Stein et al., CVPR 2014); with a colour term for M3;
+* :func:`surface_segmentation` -- M2 in one pass: the patches and their convex groups;
 * :func:`supervoxels` -- method **M3**: RGB-D early fusion, a VCCS-like (Papon et al. [22])
   clustering of colour (CIELab), 3D position and normal, implemented with ``skimage`` SLIC on
   a stacked, weighted feature image (VCCS itself works on a voxel octree; this is a 2.5D
-  stand-in, see the config for the weights);
+  stand-in, see the config for the weights); :func:`supervoxel_segmentation` adds their
+  colour-aware convex groups;
 * :func:`convexity_3d` -- the 3D convexity measure of Eqs. (1)-(2) (after Potapova et al. [23]).
+
+**Curved objects (departure from the paper, measured).** The planar model of [26] covers a
+cup, can or bowl only in narrow strips: at the 4x grid their surface curvature is above the
+seeding threshold, so a third of such an object stayed unlabelled (0) on the mOSD frames.
+With ``fill_gaps`` (default) every such point joins the neighbouring patch it continues
+smoothly (distance along the patch normal below the continuity tolerance), and
+:func:`convex_groups` joins the strips of one cylinder (their connections are convex). On
+``mosd_dev`` + ``mosd_clutter_dev`` this raised the share of object pixels with an M2 label
+from 0.69 to 0.97 (docs/results/discovery.md); ``fill_gaps=False`` and
+``convex_groups=False`` give the paper's patches.
 
 Both segmentations run on a coarse grid (``grid`` x downsampled depth, nearest sampling, so
 no depth is averaged across discontinuities) and the labels are up-sampled by nearest
@@ -21,7 +39,7 @@ neighbour to the requested output shape; pixels without depth get label 0 (= no 
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import math
 
 import cv2
@@ -31,12 +49,17 @@ from scipy.spatial import ConvexHull, QhullError
 __all__ = [
     'SupervoxelConfig',
     'SurfaceClusterConfig',
+    'SurfaceSegmentation',
     'backproject',
+    'convex_groups',
     'convexity_3d',
+    'fill_gaps',
     'normals_and_curvature',
     'subsample_depth',
+    'supervoxel_segmentation',
     'supervoxels',
     'surface_patches',
+    'surface_segmentation',
     'upsample_labels',
 ]
 
@@ -166,6 +189,8 @@ def upsample_labels(labels: np.ndarray, out_shape: tuple[int, int], factor: int)
     """
     gh, gw = labels.shape
     oh, ow = out_shape
+    if gh == 0 or gw == 0 or oh == 0 or ow == 0:  # nothing to sample (frames under a cell)
+        return np.zeros((oh, ow), np.int32)
     # input (depth) size is approximately grid * factor; map output pixel centres to grid
     iy = np.minimum((np.arange(oh) + 0.5) * (gh / oh), gh - 1).astype(np.intp)
     ix = np.minimum((np.arange(ow) + 0.5) * (gw / ow), gw - 1).astype(np.intp)
@@ -193,6 +218,24 @@ class SurfaceClusterConfig:
         Patches with fewer grid cells are noise.
     max_patches : int
         Safety cap on seeding iterations.
+    fill_gaps : bool
+        Let noise points join a surface-continuous neighbouring patch (:func:`fill_gaps`;
+        default True; False = the paper's patches, curved surfaces partly unlabelled).
+    fill_iters : int
+        Grid cells a patch may grow into the noise by :func:`fill_gaps`.
+    jump_a_m, jump_b_per_m : float
+        Surface continuity tolerance ``a + b * Z**2`` metres between neighbouring cells,
+        measured along the surface normal (a step larger than this is an occlusion edge);
+        used by :func:`fill_gaps` and :func:`convex_groups`.
+    convex_groups : bool
+        Also build the convex groups of the patches (object hypotheses, :func:`convex_groups`;
+        M2 then glues both the patches and the groups with the salient regions, and every
+        group is a candidate of its own).
+    concavity_tol_deg : float
+        Connections between patches whose normals differ by less than this are treated as
+        convex even if slightly concave (sensor noise; LCCP's concavity tolerance).
+    min_boundary_px : int
+        Adjacent cell pairs (4-neighbours at distance 1 and 2) a connection needs.
     """
 
     grid: int = 4
@@ -203,6 +246,13 @@ class SurfaceClusterConfig:
     max_seed_curvature: float = 0.05
     min_patch_px: int = 6
     max_patches: int = 400
+    fill_gaps: bool = True
+    fill_iters: int = 4
+    jump_a_m: float = 0.01
+    jump_b_per_m: float = 0.01
+    convex_groups: bool = True
+    concavity_tol_deg: float = 10.0
+    min_boundary_px: int = 3
 
     def __post_init__(self) -> None:
         if self.grid < 1:
@@ -215,6 +265,13 @@ class SurfaceClusterConfig:
             raise ValueError('dist_a_m must be > 0 and dist_b_per_m >= 0')
         if self.min_patch_px < 1 or self.max_patches < 1:
             raise ValueError('min_patch_px and max_patches must be >= 1')
+        if self.fill_iters < 0 or self.min_boundary_px < 1:
+            raise ValueError('fill_iters must be >= 0 and min_boundary_px >= 1')
+        if self.jump_a_m <= 0 or self.jump_b_per_m < 0:
+            raise ValueError('jump_a_m must be > 0 and jump_b_per_m >= 0')
+        if not 0 <= self.concavity_tol_deg < 90:
+            raise ValueError(f'concavity_tol_deg must be in [0, 90), got '
+                             f'{self.concavity_tol_deg}')
 
 
 def _flood(ok: np.ndarray, seed: tuple[int, int]) -> np.ndarray:
@@ -296,6 +353,250 @@ def _grow_patches(xyz: np.ndarray, normals: np.ndarray, curv: np.ndarray,
         # else: the points are identified as noise (label 0, never reseeded)
 
 
+def _patch_normals(labels: np.ndarray, normals: np.ndarray, n_labels: int) -> np.ndarray:
+    """Mean unit normal per label, ``(n_labels, 3)`` (row 0 and empty labels: zeros)."""
+    lab = labels.ravel()
+    nrm = np.where(np.isfinite(normals), normals, 0.0).reshape(-1, 3).astype(np.float64)
+    pn = np.stack([np.bincount(lab, nrm[:, k], n_labels) for k in range(3)], axis=1)
+    mag = np.linalg.norm(pn, axis=1, keepdims=True)
+    return np.where(mag > 0, pn / np.maximum(mag, 1e-12), 0.0)
+
+
+def _neighbour_pairs(shape: tuple[int, int],
+                     shifts: tuple[int, ...]) -> list[tuple[tuple[slice, slice],
+                                                         tuple[slice, slice]]]:
+    """Slices ``(a, b)`` selecting every pair of cells ``shift`` apart along rows and
+    columns (``b`` is below / right of ``a``)."""
+    h, w = shape
+    out = []
+    for sh in shifts:
+        if h > sh:
+            out.append(((slice(0, h - sh), slice(None)), (slice(sh, None), slice(None))))
+        if w > sh:
+            out.append(((slice(None), slice(0, w - sh)), (slice(None), slice(sh, None))))
+    return out
+
+
+def fill_gaps(labels: np.ndarray, xyz: np.ndarray, normals: np.ndarray, iters: int = 4,
+              jump_a_m: float = 0.01, jump_b_per_m: float = 0.01) -> np.ndarray:
+    """Unlabelled valid cells join a surface-continuous labelled 4-neighbour.
+
+    In each of ``iters`` rounds, a cell with label 0 and a valid point takes the label of a
+    4-neighbour when the step between them along that patch's mean normal is below
+    ``jump_a_m + jump_b_per_m * Z**2`` (so occlusion edges are not crossed). This covers the
+    curved parts of cups, cans and bowls that the planar model of [26] leaves as noise.
+
+    Parameters
+    ----------
+    labels : (h, w) int
+        Patch labels on the grid, 0 = none.
+    xyz : (h, w, 3) float32
+        Grid cloud (NaN invalid), metres.
+    normals : (h, w, 3) float32
+        Cell normals (NaN undefined), used for the patches' mean normals.
+    iters : int
+        Rounds (cells a patch can grow by).
+    jump_a_m, jump_b_per_m : float
+        Continuity tolerance, metres and 1/metres.
+
+    Returns
+    -------
+    (h, w) int32
+        Labels with the gaps filled (a copy).
+    """
+    lab = np.asarray(labels, dtype=np.int32).copy()
+    h, w = lab.shape
+    if h == 0 or w == 0 or iters <= 0 or lab.max() <= 0:
+        return lab
+    pn = _patch_normals(lab, normals, int(lab.max()) + 1)
+    pts = xyz.reshape(-1, 3)
+    z = pts[:, 2]
+    valid = np.isfinite(z)
+    tol = jump_a_m + jump_b_per_m * np.where(valid, z, 0.0) ** 2
+    flat = lab.ravel()
+    free = np.flatnonzero(valid & (flat == 0))
+    for _ in range(iters):
+        if free.size == 0:
+            break
+        r, c = np.divmod(free, w)
+        take = np.zeros(free.size, np.int32)
+        for ok, off in ((c > 0, -1), (c < w - 1, 1), (r > 0, -w), (r < h - 1, w)):
+            nb = np.where(ok, free + off, free)
+            src = flat[nb]
+            cand = ok & (take == 0) & (src > 0)
+            if not cand.any():
+                continue
+            ci = np.flatnonzero(cand)
+            step = np.abs(((pts[free[ci]] - pts[nb[ci]]) * pn[src[ci]]).sum(axis=1))
+            good = step < tol[free[ci]]
+            take[ci[good]] = src[ci[good]]
+        got = take > 0
+        if not got.any():
+            break
+        flat[free[got]] = take[got]
+        free = free[~got]
+    return lab
+
+
+def convex_groups(labels: np.ndarray, xyz: np.ndarray, normals: np.ndarray,
+                  concavity_tol_deg: float = 10.0, min_boundary_px: int = 3,
+                  jump_a_m: float = 0.01, jump_b_per_m: float = 0.01,
+                  colour: np.ndarray | None = None,
+                  max_colour_dist: float = float('inf')) -> np.ndarray:
+    """Merge adjacent segments connected convexly: object hypotheses (local convexity).
+
+    Two segments A, B are *adjacent* where cells of A and B are 1 or 2 cells apart along a
+    row or column and their step along the mean normal is within the continuity tolerance
+    (no occlusion edge). Over all such cell pairs ``(a, b)`` the connection's convexity is the
+    mean of ``(n_A - n_B) . (p_a - p_b) / |p_a - p_b|`` (mean unit normals ``n``, oriented
+    towards the camera): positive for a convex edge (two faces of a box, the strips of a
+    cylinder), negative for a concave one (an object standing on the table, a box on a box).
+    A connection with at least ``min_boundary_px`` pairs is merged when it is convex or its
+    normals differ by less than ``concavity_tol_deg`` (LCCP's tolerance for noisy, nearly flat
+    connections), and, with ``colour``, when the segments' mean colours are closer than
+    ``max_colour_dist``. Groups are the connected components of the merged connections.
+
+    Parameters
+    ----------
+    labels : (h, w) int
+        Segment labels on the grid, 0 = none (never merged).
+    xyz : (h, w, 3) float32
+        Grid cloud, metres (NaN invalid).
+    normals : (h, w, 3) float32
+        Cell normals towards the camera (NaN undefined).
+    concavity_tol_deg : float
+    min_boundary_px : int
+    jump_a_m, jump_b_per_m : float
+        Continuity tolerance ``a + b Z^2`` along the normal, metres.
+    colour : (h, w, 3) float, optional
+        Per-cell colour (e.g. CIELab) for the colour condition (M3).
+    max_colour_dist : float
+        Largest Euclidean distance of the segments' mean colours for a merge.
+
+    Returns
+    -------
+    (h, w) int32
+        Group labels 1..G (0 where ``labels`` is 0).
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    lab = np.asarray(labels, dtype=np.int32)
+    h, w = lab.shape
+    nl = int(lab.max()) + 1 if lab.size else 1
+    if nl <= 2:
+        return (lab > 0).astype(np.int32) if nl == 2 else np.zeros((h, w), np.int32)
+    pn = _patch_normals(lab, normals, nl)
+    z = xyz[..., 2]
+    tol = jump_a_m + jump_b_per_m * np.where(np.isfinite(z), z, 0.0) ** 2
+    keys: list[np.ndarray] = []
+    vals: list[np.ndarray] = []
+    for a, b in _neighbour_pairs((h, w), (1, 2)):
+        la, lb = lab[a], lab[b]
+        ok = (la != lb) & (la > 0) & (lb > 0)
+        if not ok.any():
+            continue
+        A, B = la[ok], lb[ok]
+        d = (xyz[a][ok] - xyz[b][ok]).astype(np.float64)
+        nm = pn[A] + pn[B]
+        nm /= np.maximum(np.linalg.norm(nm, axis=1, keepdims=True), 1e-12)
+        cont = np.abs((d * nm).sum(axis=1)) < np.minimum(tol[a][ok], tol[b][ok])
+        dn = np.linalg.norm(d, axis=1)
+        good = cont & (dn > 0)
+        if not good.any():
+            continue
+        A, B, d, dn = A[good], B[good], d[good], dn[good]
+        conv = ((pn[A] - pn[B]) * d).sum(axis=1) / dn
+        lo, hi = np.minimum(A, B), np.maximum(A, B)
+        keys.append(lo.astype(np.int64) * nl + hi)
+        vals.append(conv)
+    if not keys:
+        _, out = np.unique(lab, return_inverse=True)
+        return out.reshape(h, w).astype(np.int32)
+    key = np.concatenate(keys)
+    uk, inv = np.unique(key, return_inverse=True)
+    cnt = np.bincount(inv)
+    mean_conv = np.bincount(inv, np.concatenate(vals)) / cnt
+    A, B = uk // nl, uk % nl
+    flat = (pn[A] * pn[B]).sum(axis=1) > math.cos(math.radians(concavity_tol_deg))
+    merge = (cnt >= min_boundary_px) & ((mean_conv > 0) | flat)
+    if colour is not None and math.isfinite(max_colour_dist):
+        c = np.asarray(colour, dtype=np.float64).reshape(-1, colour.shape[-1])
+        area = np.maximum(np.bincount(lab.ravel(), minlength=nl), 1)
+        mc = np.stack([np.bincount(lab.ravel(), c[:, k], nl) for k in range(c.shape[1])],
+                      axis=1) / area[:, None]
+        merge &= np.linalg.norm(mc[A] - mc[B], axis=1) < max_colour_dist
+    graph = coo_matrix((np.ones(int(merge.sum())), (A[merge], B[merge])), shape=(nl, nl))
+    _, comp = connected_components(graph, directed=False)
+    grp = comp[lab] + 1
+    grp[lab == 0] = 0
+    _, dense = np.unique(grp, return_inverse=True)
+    dense = dense.reshape(h, w).astype(np.int32)
+    return dense if (grp == 0).any() else dense + 1
+
+
+@dataclass(frozen=True)
+class SurfaceSegmentation:
+    """M2 output of :func:`surface_segmentation`.
+
+    Attributes
+    ----------
+    patches : (h, w) int32
+        Planar patches (gaps filled with ``fill_gaps``), 0 = no depth / noise.
+    groups : (h, w) int32 or None
+        Their convex groups (``convex_groups``), 0 where ``patches`` is 0.
+    """
+
+    patches: np.ndarray
+    groups: np.ndarray | None
+
+
+def _grid_geometry(depth_m: np.ndarray, intrinsics: Intrinsics, grid: int,
+                   normal_win: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    d, intr = subsample_depth(depth_m, intrinsics, grid)
+    xyz = backproject(d, intr)
+    normals, curv = normals_and_curvature(xyz, normal_win)
+    return xyz, normals, curv
+
+
+def surface_segmentation(depth_m: np.ndarray, intrinsics: Intrinsics,
+                         cfg: SurfaceClusterConfig | None = None,
+                         out_shape: tuple[int, int] | None = None) -> SurfaceSegmentation:
+    """Method M2 in one pass: planar patches (paper Sec. III-B.2) and their convex groups.
+
+    Parameters
+    ----------
+    depth_m : (H, W) float32
+        Depth in metres, NaN invalid.
+    intrinsics : (fx, fy, cx, cy)
+        Of ``depth_m``.
+    cfg : SurfaceClusterConfig, optional
+    out_shape : (h, w), optional
+        Shape of the returned label images (default ``depth_m.shape``).
+
+    Returns
+    -------
+    SurfaceSegmentation
+        Patches (and groups unless ``cfg.convex_groups`` is False) at ``out_shape``.
+    """
+    cfg = cfg or SurfaceClusterConfig()
+    out_shape = out_shape or (int(depth_m.shape[0]), int(depth_m.shape[1]))
+    xyz, normals, curv = _grid_geometry(depth_m, intrinsics, cfg.grid, cfg.normal_win)
+    eligible = np.isfinite(curv)
+    labels = np.zeros(curv.shape, np.int32)
+    if eligible.any():
+        _grow_patches(xyz, normals, curv, eligible, labels, cfg)
+    if cfg.fill_gaps:
+        labels = fill_gaps(labels, xyz, normals, cfg.fill_iters, cfg.jump_a_m, cfg.jump_b_per_m)
+    groups = None
+    if cfg.convex_groups:
+        g = convex_groups(labels, xyz, normals, cfg.concavity_tol_deg, cfg.min_boundary_px,
+                          cfg.jump_a_m, cfg.jump_b_per_m)
+        groups = _mask_invalid(upsample_labels(g, out_shape, cfg.grid), depth_m, out_shape)
+    patches = _mask_invalid(upsample_labels(labels, out_shape, cfg.grid), depth_m, out_shape)
+    return SurfaceSegmentation(patches, groups)
+
+
 def surface_patches(depth_m: np.ndarray, intrinsics: Intrinsics,
                     cfg: SurfaceClusterConfig | None = None,
                     out_shape: tuple[int, int] | None = None) -> np.ndarray:
@@ -308,6 +609,7 @@ def surface_patches(depth_m: np.ndarray, intrinsics: Intrinsics,
     intrinsics : (fx, fy, cx, cy)
         Of ``depth_m``.
     cfg : SurfaceClusterConfig, optional
+        (``fill_gaps`` applies; the convex groups are :func:`surface_segmentation`'s.)
     out_shape : (h, w), optional
         Shape of the returned label image (default ``depth_m.shape``).
 
@@ -317,17 +619,8 @@ def surface_patches(depth_m: np.ndarray, intrinsics: Intrinsics,
         Patch labels 1..K; 0 = no depth or noise.
     """
     cfg = cfg or SurfaceClusterConfig()
-    out_shape = out_shape or (int(depth_m.shape[0]), int(depth_m.shape[1]))
-    d, intr = subsample_depth(depth_m, intrinsics, cfg.grid)
-    xyz = backproject(d, intr)
-    normals, curv = normals_and_curvature(xyz, cfg.normal_win)
-    eligible = np.isfinite(curv)
-    gh, gw = d.shape
-    labels = np.zeros((gh, gw), np.int32)
-    if eligible.any():
-        _grow_patches(xyz, normals, curv, eligible, labels, cfg)
-    out = upsample_labels(labels, out_shape, cfg.grid)
-    return _mask_invalid(out, depth_m, out_shape)
+    return surface_segmentation(depth_m, intrinsics,
+                                replace(cfg, convex_groups=False), out_shape).patches
 
 
 def _mask_invalid(labels: np.ndarray, depth_m: np.ndarray,
@@ -353,20 +646,34 @@ class SupervoxelConfig:
     grid : int
         Subsampling factor of the feature image.
     n_segments : int
-        Approximate number of supervoxels (skimage SLIC ``n_segments``).
+        Approximate number of supervoxels (skimage SLIC ``n_segments``; 400: a few per
+        tabletop object at 640x480, so that few straddle an object's outline).
     compactness : float
-        SLIC image-plane compactness.
+        SLIC image-plane compactness (0.05: weak, so that colour, position and normal
+        edges, not the image grid, shape the supervoxels; with 0.5 they were nearly regular
+        cells that ignored the objects' outlines).
     color_scale, spatial_scale_m, normal_scale : float
         Feature normalisers (see above).
+    normal_win : int
+        Normal window on the grid, cells (odd).
+    convex_groups : bool
+        Also build object-sized groups of the supervoxels (:func:`convex_groups` with the
+        colour condition; default True). The supervoxels alone are a few centimetres across,
+        far smaller than an object, so gluing them with the salient regions recovers few
+        objects (M3 covered 0.67 of the cluttered mOSD objects with any candidate).
+    max_colour_dist : float
+        Largest CIELab distance of two supervoxels' mean colours for a merge.
     """
 
     grid: int = 4
-    n_segments: int = 200
-    compactness: float = 0.5
+    n_segments: int = 400
+    compactness: float = 0.05
     color_scale: float = 10.0
     spatial_scale_m: float = 0.03
     normal_scale: float = 0.5
     normal_win: int = 5
+    convex_groups: bool = True
+    max_colour_dist: float = 20.0
 
     def __post_init__(self) -> None:
         if self.grid < 1 or self.n_segments < 1:
@@ -374,6 +681,64 @@ class SupervoxelConfig:
         if min(self.compactness, self.color_scale, self.spatial_scale_m,
                self.normal_scale) <= 0:
             raise ValueError('compactness and feature scales must be > 0')
+        if self.normal_win < 3 or self.normal_win % 2 == 0:
+            raise ValueError(f'normal_win must be odd and >= 3, got {self.normal_win}')
+        if not self.max_colour_dist > 0:
+            raise ValueError(f'max_colour_dist must be > 0, got {self.max_colour_dist}')
+
+
+def supervoxel_segmentation(bgr: np.ndarray, depth_m: np.ndarray, intrinsics: Intrinsics,
+                            cfg: SupervoxelConfig | None = None,
+                            out_shape: tuple[int, int] | None = None
+                            ) -> SurfaceSegmentation:
+    """Method M3 in one pass: RGB-D supervoxels (Sec. III-B.3) and their convex groups.
+
+    Parameters
+    ----------
+    bgr : (H, W, 3) uint8
+    depth_m : (H, W) float32
+        Metres, NaN invalid; registered to ``bgr``.
+    intrinsics : (fx, fy, cx, cy)
+    cfg : SupervoxelConfig, optional
+    out_shape : (h, w), optional
+
+    Returns
+    -------
+    SurfaceSegmentation
+        ``patches`` = the supervoxels (labels 1..K, 0 where there is no depth), ``groups`` =
+        their colour-aware convex groups (None with ``convex_groups=False``).
+    """
+    from skimage.segmentation import slic
+
+    cfg = cfg or SupervoxelConfig()
+    out_shape = out_shape or (int(depth_m.shape[0]), int(depth_m.shape[1]))
+    xyz, normals, _ = _grid_geometry(depth_m, intrinsics, cfg.grid, cfg.normal_win)
+    gh, gw = xyz.shape[:2]
+    valid = np.isfinite(xyz[..., 2])
+    if not valid.any():
+        empty = np.zeros(out_shape, np.int32)
+        return SurfaceSegmentation(empty, empty.copy() if cfg.convex_groups else None)
+    off = cfg.grid // 2
+    col = np.ascontiguousarray(bgr[off::cfg.grid, off::cfg.grid][:gh, :gw])
+    lab = cv2.cvtColor(col.astype(np.float32) / 255.0, cv2.COLOR_BGR2Lab)
+    nrm = np.where(np.isfinite(normals), normals, 0.0)
+    feat = np.dstack([
+        lab / cfg.color_scale,
+        np.where(valid[..., None], xyz, 0.0) / cfg.spatial_scale_m,
+        nrm / cfg.normal_scale,
+    ]).astype(np.float64)
+    labels = np.asarray(slic(feat, n_segments=cfg.n_segments, compactness=cfg.compactness,
+                             channel_axis=-1, convert2lab=False, start_label=1, mask=valid,
+                             enforce_connectivity=True), dtype=np.int32)
+    groups = None
+    if cfg.convex_groups:
+        dflt = SurfaceClusterConfig()
+        g = convex_groups(labels, xyz, normals, dflt.concavity_tol_deg, dflt.min_boundary_px,
+                          dflt.jump_a_m, dflt.jump_b_per_m, colour=lab,
+                          max_colour_dist=cfg.max_colour_dist)
+        groups = _mask_invalid(upsample_labels(g, out_shape, cfg.grid), depth_m, out_shape)
+    patches = _mask_invalid(upsample_labels(labels, out_shape, cfg.grid), depth_m, out_shape)
+    return SurfaceSegmentation(patches, groups)
 
 
 def supervoxels(bgr: np.ndarray, depth_m: np.ndarray, intrinsics: Intrinsics,
@@ -395,32 +760,9 @@ def supervoxels(bgr: np.ndarray, depth_m: np.ndarray, intrinsics: Intrinsics,
     (h, w) int32
         Supervoxel labels 1..K, 0 where there is no depth.
     """
-    from skimage.segmentation import slic
-
     cfg = cfg or SupervoxelConfig()
-    out_shape = out_shape or (int(depth_m.shape[0]), int(depth_m.shape[1]))
-    d, intr = subsample_depth(depth_m, intrinsics, cfg.grid)
-    gh, gw = d.shape
-    off = cfg.grid // 2
-    col = np.ascontiguousarray(bgr[off::cfg.grid, off::cfg.grid][:gh, :gw])
-    lab = cv2.cvtColor(col.astype(np.float32) / 255.0, cv2.COLOR_BGR2Lab)
-    xyz = backproject(d, intr)
-    normals, _ = normals_and_curvature(xyz, cfg.normal_win)
-    valid = np.isfinite(xyz[..., 2])
-    if not valid.any():
-        return np.zeros(out_shape, np.int32)
-    nrm = np.where(np.isfinite(normals), normals, 0.0)
-    feat = np.dstack([
-        lab / cfg.color_scale,
-        np.where(valid[..., None], xyz, 0.0) / cfg.spatial_scale_m,
-        nrm / cfg.normal_scale,
-    ]).astype(np.float64)
-    labels = slic(feat, n_segments=cfg.n_segments, compactness=cfg.compactness,
-                  channel_axis=-1, convert2lab=False, start_label=1, mask=valid,
-                  enforce_connectivity=True)
-    labels = np.asarray(labels, dtype=np.int32)
-    out = upsample_labels(labels, out_shape, cfg.grid)
-    return _mask_invalid(out, depth_m, out_shape)
+    return supervoxel_segmentation(bgr, depth_m, intrinsics, replace(cfg, convex_groups=False),
+                                   out_shape).patches
 
 
 def convexity_3d(points: np.ndarray, max_points: int = 128) -> float:
