@@ -1,129 +1,702 @@
-"""Training of the R3 candidate-ranking SVM (ICRA 2015 object discovery, Sec. III-D).
+"""Training of the R3 candidate-ranking SVM (ICRA 2015 object discovery, Sec. III-D) and the
+scene-disjoint cross-validation that measures it.
 
 Evaluation-side: it needs labelled frames and scikit-learn. The model it writes is read by
 :class:`sdp_ros.algorithms.discovery_ranking.SvmModel` (format documented there).
 
 Training CLI (evaluation data only; tests never need it)::
 
-    python -m sdp_ros.evaluation.discovery_training train --frames ../shared/data/mosd_dev \\
+    python -m sdp_ros.evaluation.discovery_training train \\
+        --frames ../shared/data/mosd_dev ../shared/data/mosd_clutter_dev \\
         --out config/discovery_svm.json
 
-uses frames with an even index (``learn0, learn2, ...``) for training and keeps the odd ones
-for evaluation (``--split even|odd|all``). A candidate is a positive example when its mask
-IoU with some ground-truth object is > 0.5.
+trains on every frame of the given folders; the command line, the frames, the label rule and
+the scene groups are written into the model's ``meta``. Its cross-validated recall comes from
+``sdp-evaluate discovery --cv`` (:mod:`sdp_ros.evaluation.discovery`), which retrains the same
+way on the folds. ``... discovery_training groups --frames ...`` prints the scene groups.
+
+* **Labels** are the evaluation's criterion: a candidate is positive when the IoU of its
+  bounding box with a ground-truth object's box is > 0.5 (the paper's Pascal rule on
+  boxes).
+* **Samples**: the candidates of every source (M1, M2, M3) of every frame, with the
+  :data:`~sdp_ros.algorithms.discovery_ranking.DEFAULT_FEATURE_NAMES` (or ``--features
+  paper`` for the paper's 12). Negatives are subsampled to as many as there are positives
+  (``--max-neg-ratio 1``), uniformly at random (seed 0): they are plentiful and similar; the
+  balanced set halves the support vectors (2.8k instead of 5k), i.e. the ranking time per
+  frame, and its cross-validated recall was not lower (docs/results/discovery.md).
+* **Scenes** (:func:`scene_groups`): frames are grouped by the camera pose relative to the
+  support surface. In mOSD the camera stayed put while the objects were rearranged, and the
+  learn and test splits were recorded from the same poses (e.g. ``learn27-29`` and ``test0,
+  2, 4, 8, 10, 14``), so a fold split by frame index or by split would put one scene on both
+  sides. The table plane (label 1) of each frame is fitted in the camera frame; two frames
+  whose planes differ by < 1 deg and < 1 cm belong to the same scene, and the groups are the
+  connected components (single linkage: a chain of small differences joins, the
+  conservative side). On ``mosd_dev`` + ``mosd_clutter_dev`` this gives 9 groups of 1-22
+  frames; every cross-validation fold holds out one group (leave one scene group out).
+  Frames without a support label form one group per folder.
+* **Probability**: Platt scaling (logistic regression of the label on the SVM decision
+  value) fitted on scene-disjoint out-of-fold decision values (up to 5 group folds); the
+  fold models of the cross-validation are not calibrated (ranking only needs the order).
 """
 from __future__ import annotations
 
 import argparse
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+import json
+import math
 from pathlib import Path
+import shlex
 import sys
+import time
 from typing import Any
 
+import cv2
 import numpy as np
 
-from sdp_ros.algorithms.discovery import DiscoveryConfig, discover_objects
-from sdp_ros.algorithms.discovery_ranking import FEATURE_NAMES, SvmModel
-from sdp_ros.evaluation.discovery_metrics import load_frames, mask_iou_matrix
+from sdp_ros.algorithms.discovery import (
+    CandidatePool,
+    DiscoveryConfig,
+    box_iou,
+    fuse_ranking,
+    generate_candidates,
+)
+from sdp_ros.algorithms.discovery_ranking import (
+    DEFAULT_FEATURE_NAMES,
+    PAPER_FEATURE_NAMES,
+    SvmModel,
+)
+from sdp_ros.data.frames import EvalFrame, FramesError, iter_frames_folder
 
-__all__ = ['main', 'train', 'train_from_frames']
+__all__ = [
+    'FEATURE_SETS',
+    'FramePools',
+    'PackedMasks',
+    'collect_pools',
+    'cross_validate_scores',
+    'fit_model',
+    'choose_fusion_offset',
+    'fit_svm',
+    'ranked_recall_curve',
+    'label_boxes',
+    'main',
+    'scene_groups',
+    'support_plane',
+    'train',
+    'train_from_frames',
+]
+
+#: ``--features`` choices.
+FEATURE_SETS = {'default': DEFAULT_FEATURE_NAMES, 'paper': PAPER_FEATURE_NAMES}
+#: Sources whose candidates train the model.
+TRAIN_SOURCES = ('M1', 'M2', 'M3')
+IOU = 0.5
 
 
-def train(features: np.ndarray, labels: np.ndarray, c: float = 1.0,
-          class_weight: str | None = 'balanced', seed: int = 0,
-          meta: Any = None) -> tuple[SvmModel, Any, Any]:
-    """Fit ``StandardScaler`` + ``SVC(kernel='rbf', gamma='scale', probability=True)``.
+# --------------------------------------------------------------------------- scenes
+
+def support_plane(depth_m: np.ndarray, support: np.ndarray,
+                  intrinsics: Sequence[float]) -> tuple[np.ndarray, float] | None:
+    """Least-squares plane ``n . X = d`` of the support pixels in the camera frame.
 
     Parameters
     ----------
-    features : (n, 12) float
-    labels : (n,) int
-        1 = object (IoU > 0.5 with a ground-truth object), 0 = not.
+    depth_m : (H, W) float32
+        Metres, NaN invalid.
+    support : (H, W) bool
+        Pixels of the support surface.
+    intrinsics : (fx, fy, cx, cy)
 
     Returns
     -------
-    (SvmModel, scaler, svc)
-        The numpy model and the fitted scikit-learn objects.
+    (normal, d) or None
+        Unit normal (``n_y < 0``: pointing up in the camera's y-down frame) and offset in
+        metres; None with fewer than 100 valid support pixels.
     """
+    fx, fy, cx, cy = (float(v) for v in intrinsics)
+    v, u = np.nonzero(support & np.isfinite(depth_m) & (depth_m > 0))
+    if v.size < 100:
+        return None
+    z = depth_m[v, u].astype(np.float64)
+    pts = np.stack([(u - cx) * z / fx, (v - cy) * z / fy, z], axis=1)
+    c = pts.mean(axis=0)
+    _, _, vt = np.linalg.svd(pts - c, full_matrices=False)
+    n = vt[2]
+    if n[1] > 0:
+        n = -n
+    return n, float(n @ c)
+
+
+def scene_groups(planes: Sequence[tuple[np.ndarray, float] | None], folders: Sequence[str],
+                 angle_deg: float = 1.0, dist_m: float = 0.01) -> list[int]:
+    """Scene group of every frame: connected components of "same camera pose" (see the
+    module docstring), numbered 0.. in order of first appearance.
+
+    Parameters
+    ----------
+    planes : sequence of (normal, d) or None
+        Support plane per frame (:func:`support_plane`).
+    folders : sequence of str
+        Frames folder of each frame (frames without a plane are grouped per folder).
+    angle_deg, dist_m : float
+        Largest normal angle and offset difference of one pose.
+    """
+    n = len(planes)
+    parent = list(range(n))
+
+    def find(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    cos_t = math.cos(math.radians(angle_deg))
+    for i in range(n):
+        for j in range(i + 1, n):
+            pi, pj = planes[i], planes[j]
+            if pi is None or pj is None:
+                same = pi is None and pj is None and folders[i] == folders[j]
+            else:
+                same = float(pi[0] @ pj[0]) > cos_t and abs(pi[1] - pj[1]) < dist_m
+            if same:
+                ri, rj = find(i), find(j)
+                if ri != rj:
+                    parent[max(ri, rj)] = min(ri, rj)
+    ids: dict[int, int] = {}
+    return [ids.setdefault(find(i), len(ids)) for i in range(n)]
+
+
+# --------------------------------------------------------------------------- candidates
+
+@dataclass
+class FramePools:
+    """Candidate pools of one labelled frame (:func:`collect_pools`).
+
+    Attributes
+    ----------
+    folder, name : str
+        Frames folder (its name) and frame name.
+    gt_boxes : (k, 4) float64
+        Inclusive ``(x0, y0, x1, y1)`` ground-truth boxes.
+    gt_masks : list of (H, W) bool
+    pools : dict
+        Method ('M4', 'M3', ...) -> :class:`CandidatePool` (an M4 pool holds M1 and M2).
+    plane : (normal, d) or None
+        Support plane (scene grouping).
+    cpu_ms, wall_ms : dict
+        Per method, time of :func:`generate_candidates`.
+    """
+
+    folder: str
+    name: str
+    gt_boxes: np.ndarray
+    gt_masks: list[np.ndarray]
+    pools: dict[str, CandidatePool]
+    plane: tuple[np.ndarray, float] | None = None
+    cpu_ms: dict[str, float] = field(default_factory=dict)
+    wall_ms: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def key(self) -> str:
+        return f'{self.folder}/{self.name}'
+
+
+def _support_mask(frames_dir: Path | None, name: str) -> np.ndarray | None:
+    if frames_dir is None:
+        return None
+    p = frames_dir / f'{name}_label_objects.png'
+    if not p.is_file():
+        return None
+    lab = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
+    return None if lab is None else lab == 1
+
+
+def gt_boxes_of(instance_mask: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]:
+    """Inclusive boxes and masks of every instance id >= 1."""
+    ids = [int(k) for k in np.unique(instance_mask) if k > 0]
+    masks = [instance_mask == k for k in ids]
+    boxes = np.zeros((len(ids), 4))
+    for i, m in enumerate(masks):
+        ys = np.flatnonzero(m.any(axis=1))
+        xs = np.flatnonzero(m.any(axis=0))
+        boxes[i] = (xs[0], ys[0], xs[-1], ys[-1])
+    return boxes, masks
+
+
+class PackedMasks(Sequence[np.ndarray]):
+    """Read-only list of equal-shape boolean masks stored bit-packed (8x less memory)."""
+
+    def __init__(self, masks: Sequence[np.ndarray]) -> None:
+        self.shape = (tuple(masks[0].shape) if len(masks) else (0, 0))
+        self._packed = [np.packbits(m) for m in masks]
+
+    def __len__(self) -> int:
+        return len(self._packed)
+
+    def __getitem__(self, i: Any) -> Any:
+        if isinstance(i, slice):
+            return [self[j] for j in range(*i.indices(len(self)))]
+        n = self.shape[0] * self.shape[1]
+        return np.unpackbits(self._packed[i], count=n).view(bool).reshape(self.shape)
+
+
+def collect_pools(frames: Iterable[tuple[Path | None, EvalFrame]], cfg: DiscoveryConfig,
+                  methods: Sequence[str] = ('M4', 'M3'),
+                  feature_names: Sequence[str] = DEFAULT_FEATURE_NAMES,
+                  progress: Any = None, pack: bool = False) -> list[FramePools]:
+    """Candidate pools (with R3 features) of every labelled frame.
+
+    Parameters
+    ----------
+    frames : iterable of (frames_dir or None, EvalFrame)
+        Frames with ground-truth instances, metric depth and intrinsics.
+    cfg : DiscoveryConfig
+        Pipeline parameters (``method`` is replaced by each of ``methods``).
+    methods : sequence of str
+        Pools to generate per frame ('M4' holds the M1 and M2 candidates).
+    feature_names : sequence of str
+    progress : callable, optional
+        ``progress(frame_pools)`` after each frame (progress bars).
+    pack : bool
+        Store the masks bit-packed (:class:`PackedMasks`) and drop the full-size saliency:
+        an evaluation of many frames then fits in a few hundred MB.
+    """
+    from dataclasses import replace
+
+    out: list[FramePools] = []
+    for frames_dir, fr in frames:
+        if fr.instance_mask is None:
+            continue
+        if fr.intrinsics is None or not fr.metric_depth:
+            raise FramesError(f'frame {fr.name}: discovery needs metric depth and intrinsics')
+        boxes, masks = gt_boxes_of(fr.instance_mask)
+        sup = _support_mask(frames_dir, fr.name)
+        plane = None if sup is None else support_plane(fr.depth_m, sup, fr.intrinsics)
+        fp = FramePools(frames_dir.name if frames_dir is not None else '', fr.name, boxes,
+                        masks, {}, plane)
+        for m in methods:
+            c = replace(cfg, method=m)
+            t0, c0 = time.perf_counter(), time.process_time()
+            fp.pools[m] = generate_candidates(fr.color_bgr, fr.depth_m, fr.intrinsics, c,
+                                              feature_names=feature_names)
+            fp.wall_ms[m] = (time.perf_counter() - t0) * 1e3
+            fp.cpu_ms[m] = (time.process_time() - c0) * 1e3
+            if pack:
+                pool = fp.pools[m]
+                pool.masks = PackedMasks(pool.masks)  # type: ignore[assignment]
+                pool.saliency = pool.saliency_work
+        out.append(fp)
+        if progress is not None:
+            progress(fp)
+    return out
+
+
+def label_boxes(boxes: np.ndarray, gt_boxes: np.ndarray, iou: float = IOU) -> np.ndarray:
+    """1 where a candidate box overlaps some ground-truth box by IoU > ``iou``."""
+    if len(boxes) == 0 or len(gt_boxes) == 0:
+        return np.zeros(len(boxes), np.int64)
+    return (box_iou(boxes, gt_boxes).max(axis=1) > iou).astype(np.int64)
+
+
+def _samples(fps: Sequence[FramePools], sources: Sequence[str]
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Features, box-IoU labels, frame index and source of every candidate of ``sources``
+    (each source taken from the first pool of a frame that has it)."""
+    xs, ys, gs, ss = [], [], [], []
+    for k, fp in enumerate(fps):
+        seen: set[str] = set()
+        for pool in fp.pools.values():
+            for src in sources:
+                if src in seen or src not in pool.sources:
+                    continue
+                seen.add(src)
+                sub = pool.subset((src,))
+                if not len(sub) or sub.features is None:
+                    continue
+                xs.append(sub.features)
+                ys.append(label_boxes(sub.boxes, fp.gt_boxes))
+                gs.append(np.full(len(sub), k))
+                ss.append(np.full(len(sub), src))
+    if not xs:
+        raise ValueError('no candidates to train on')
+    return np.vstack(xs), np.concatenate(ys), np.concatenate(gs), np.concatenate(ss)
+
+
+# --------------------------------------------------------------------------- SVM
+
+def _subsample(y: np.ndarray, max_neg_ratio: float | None, seed: int) -> np.ndarray:
+    idx = np.arange(y.size)
+    if max_neg_ratio is None:
+        return idx
+    pos, neg = idx[y == 1], idx[y == 0]
+    keep = int(math.ceil(max_neg_ratio * max(pos.size, 1)))
+    if neg.size > keep:
+        rng = np.random.default_rng(seed)
+        neg = np.sort(rng.choice(neg, keep, replace=False))
+    return np.sort(np.concatenate([pos, neg]))
+
+
+def fit_svm(features: np.ndarray, labels: np.ndarray, groups: np.ndarray | None = None,
+            feature_names: Sequence[str] = DEFAULT_FEATURE_NAMES, c: float = 1.0,
+            calibrate: bool = True, max_neg_ratio: float | None = 1.0, seed: int = 0,
+            meta: Any = None) -> SvmModel:
+    """``StandardScaler`` + ``SVC(kernel='rbf', gamma='scale', class_weight='balanced')``.
+
+    Parameters
+    ----------
+    features : (n, d) float
+    labels : (n,) int
+        1 = object (box IoU > 0.5 with a ground-truth object), 0 = not.
+    groups : (n,) int, optional
+        Scene group of each sample: the Platt calibration uses scene-disjoint folds.
+    feature_names : sequence of str
+        Names of the ``d`` columns.
+    c : float
+        SVM ``C``.
+    calibrate : bool
+        Fit the probability sigmoid on out-of-fold decision values (else ``P = 1 / (1 +
+        exp(-f))``, order only).
+    max_neg_ratio : float or None
+        Negatives kept per positive (random subsample); None keeps all.
+    seed : int
+    meta : any
+        Stored in the model.
+
+    Returns
+    -------
+    SvmModel
+        Format version 2 (``probability='sigmoid'``).
+    """
+    from sklearn.linear_model import LogisticRegression
+    from sklearn.model_selection import GroupKFold, StratifiedKFold
     from sklearn.preprocessing import StandardScaler
     from sklearn.svm import SVC
 
     x = np.asarray(features, np.float64)
     y = np.asarray(labels, np.int64)
-    if x.ndim != 2 or x.shape[1] != len(FEATURE_NAMES):
-        raise ValueError(f'features must be (n, {len(FEATURE_NAMES)}), got {x.shape}')
+    if x.ndim != 2 or x.shape[1] != len(feature_names):
+        raise ValueError(f'features must be (n, {len(feature_names)}), got {x.shape}')
     if set(np.unique(y).tolist()) != {0, 1}:
         raise ValueError('labels must contain both classes 0 and 1')
-    scaler = StandardScaler().fit(x)
-    svc = SVC(kernel='rbf', C=c, gamma='scale', probability=True,
-              class_weight=class_weight, random_state=seed)
-    svc.fit(scaler.transform(x), y)
-    return SvmModel.from_sklearn(scaler, svc, meta=meta), scaler, svc
+    keep = _subsample(y, max_neg_ratio, seed)
+    x, y = x[keep], y[keep]
+    g = None if groups is None else np.asarray(groups)[keep]
 
+    def fit(xa: np.ndarray, ya: np.ndarray) -> tuple[Any, Any]:
+        sc = StandardScaler().fit(xa)
+        svc = SVC(kernel='rbf', C=c, gamma='scale', class_weight='balanced',
+                  random_state=seed)
+        return sc, svc.fit(sc.transform(xa), ya)
 
-def _frame_index(name: str) -> int:
-    digits = ''.join(ch for ch in name if ch.isdigit())
-    return int(digits) if digits else 0
-
-
-def train_from_frames(frames_dir: str | Path, split: str = 'even',
-                      methods: Sequence[str] = ('M1', 'M2', 'M3'),
-                      iou: float = 0.5, verbose: bool = True) -> SvmModel:
-    """Collect candidate features from a frames folder and train the R3 SVM.
-
-    Candidates of all ``methods`` (each with R1 ranking, all candidates kept) are labelled
-    positive if their mask IoU with a ground-truth object is > ``iou``.
-    """
-    frames = load_frames(frames_dir)
-    if split == 'even':
-        frames = [f for f in frames if _frame_index(f.name) % 2 == 0]
-    elif split == 'odd':
-        frames = [f for f in frames if _frame_index(f.name) % 2 == 1]
-    elif split != 'all':
-        raise ValueError(f'split must be even, odd or all, got {split!r}')
-    xs: list[np.ndarray] = []
-    ys: list[int] = []
-    for fr in frames:
-        for meth in methods:
-            cfg = DiscoveryConfig(method=meth, ranking='R1', top_n=100000,
-                                  return_features=True)
-            res = discover_objects(fr.bgr, fr.depth_m, fr.intrinsics, cfg)
-            if not res.candidates:
+    scaler, svc = fit(x, y)
+    sig = (-1.0, 0.0)
+    if calibrate:
+        oof = np.zeros(y.size)
+        if g is not None and np.unique(g).size >= 2:
+            splits = GroupKFold(n_splits=min(5, int(np.unique(g).size))).split(x, y, g)
+        else:
+            splits = StratifiedKFold(n_splits=3, shuffle=True, random_state=seed).split(x, y)
+        for tr, te in splits:
+            if np.unique(y[tr]).size < 2:
                 continue
-            ious = mask_iou_matrix([c.mask for c in res.candidates], fr.gt_masks)
-            best = ious.max(axis=1) if ious.size else np.zeros(len(res.candidates))
-            for cand, b in zip(res.candidates, best, strict=True):
-                assert cand.features is not None
-                xs.append(cand.features)
-                ys.append(int(b > iou))
+            sc, sv = fit(x[tr], y[tr])
+            oof[te] = sv.decision_function(sc.transform(x[te]))
+        lr = LogisticRegression(C=1e4).fit(oof[:, None], y)
+        sig = (-float(lr.coef_[0, 0]), -float(lr.intercept_[0]))
+    return SvmModel.from_sklearn(scaler, svc, meta=meta, feature_names=feature_names,
+                                 sigmoid=sig)
+
+
+def train(features: np.ndarray, labels: np.ndarray, c: float = 1.0, seed: int = 0,
+          meta: Any = None, feature_names: Sequence[str] = PAPER_FEATURE_NAMES,
+          calibrate: bool = True) -> SvmModel:
+    """:func:`fit_svm` on all samples (no negative subsampling, no groups)."""
+    return fit_svm(features, labels, None, feature_names, c, calibrate, None, seed, meta)
+
+
+#: Candidate M1 decision offsets of the late-fusion interleaving (M2's is 0).
+OFFSET_GRID = tuple(float(v) for v in np.round(np.arange(-6.0, 6.0001, 0.25), 2))
+#: Cut-offs at which the late fusion must not be worse than its parts (the evaluation's).
+FUSION_KS = (1, 5, 10, 20, 50)
+
+
+def _sigmoid(t: np.ndarray) -> np.ndarray:
+    e = np.exp(-np.abs(t))
+    return np.where(t >= 0, 1.0 / (1.0 + e), e / (1.0 + e))
+
+
+def ranked_recall_curve(fps: Sequence[FramePools], decisions: Sequence[np.ndarray | None],
+                        sources: Sequence[str] = ('M1', 'M2'), offset_m1: float = 0.0,
+                        sigmoid: tuple[float, float] = (-1.0, 0.0),
+                        min_score: float = 0.0, max_n: int = 50,
+                        nms_iou: float = 0.5) -> np.ndarray:
+    """Pooled box recall for n = 1..max_n of the ``fusion='nms'`` ranking of the M4 pools'
+    candidates of ``sources``: scores ``1 / (1 + exp(a (f + o) + b))`` of the decision values
+    ``f`` (``o = offset_m1`` for M1 candidates, ``(a, b) = sigmoid``), plausibility floor
+    ``min_score``.
+
+    Parameters
+    ----------
+    fps : sequence of FramePools
+        Frames with an 'M4' pool.
+    decisions : sequence of (n,) float or None
+        Decision values of each frame's M4 pool (None: frame skipped).
+    """
+    a, b = sigmoid
+    found = np.zeros(max_n)
+    n_gt = 0
+    for fp, d in zip(fps, decisions, strict=True):
+        pool = fp.pools.get('M4')
+        if pool is None or d is None:
+            continue
+        n_gt += len(fp.gt_boxes)
+        src = np.asarray(pool.sources)
+        idx = np.flatnonzero(np.isin(src, list(sources)))
+        if not idx.size or not len(fp.gt_boxes):
+            continue
+        f = d[idx] + np.where(src[idx] == 'M1', offset_m1, 0.0)
+        first, rest = fuse_ranking(pool.boxes[idx], _sigmoid(-(a * f + b)), nms_iou, min_score)
+        order = idx[(first + rest)[:max_n]]
+        hit = box_iou(pool.boxes[order], fp.gt_boxes) > IOU
+        first_hit = np.where(hit.any(axis=0), hit.argmax(axis=0), max_n)
+        found += np.cumsum(np.bincount(first_hit[first_hit < max_n], minlength=max_n))
+    return found / max(n_gt, 1)
+
+
+def choose_fusion_offset(fps: Sequence[FramePools], decisions: Sequence[np.ndarray | None],
+                         sigmoid: tuple[float, float] = (-1.0, 0.0), min_score: float = 0.0,
+                         grid: Sequence[float] = OFFSET_GRID,
+                         ks: Sequence[int] = FUSION_KS) -> tuple[float, dict[str, float]]:
+    """The M1 offset of the late-fusion interleaving: on (out-of-fold) decision values, the
+    offset whose M4 ranking is least worse -- best *worst margin* -- than the better of M1
+    and M2 alone over the cut-offs ``ks``; ties by the M4 mean recall over 1..max(ks), then
+    by the smallest magnitude. ``sigmoid`` and ``min_score`` as in
+    :func:`ranked_recall_curve`.
+
+    Returns
+    -------
+    (offset, info)
+        ``info``: the chosen offset's worst margin and M4 mean recall.
+    """
+    n = max(ks)
+    r1 = ranked_recall_curve(fps, decisions, ('M1',), 0.0, sigmoid, min_score, n)
+    r2 = ranked_recall_curve(fps, decisions, ('M2',), 0.0, sigmoid, min_score, n)
+    best_part = np.maximum(r1, r2)
+    kk = np.asarray(ks) - 1
+    best: tuple[float, float, float] | None = None
+    chosen = 0.0
+    for o in grid:
+        r4 = ranked_recall_curve(fps, decisions, ('M1', 'M2'), o, sigmoid, min_score, n)
+        key = (round(float((r4[kk] - best_part[kk]).min()), 9), round(float(r4.mean()), 9),
+               -abs(o))
+        if best is None or key > best:
+            best, chosen = key, float(o)
+    assert best is not None
+    return chosen, {'worst_margin': best[0], 'm4_mean_recall': best[1]}
+
+
+def fit_model(fps: Sequence[FramePools], groups: Sequence[int],
+              feature_names: Sequence[str] = DEFAULT_FEATURE_NAMES,
+              sources: Sequence[str] = TRAIN_SOURCES, c: float = 1.0,
+              max_neg_ratio: float | None = 1.0, seed: int = 0, inner_folds: int = 4,
+              calibrate: bool = True, fusion_offsets: bool = True, meta: Any = None,
+              progress: Any = None, min_score: float | None = None) -> SvmModel:
+    """Train the R3 model on labelled frames, with its calibration and fusion offsets.
+
+    The SVM is fitted on all candidates of ``sources`` (:func:`fit_svm`). Out-of-fold
+    decision values come from ``inner_folds`` scene-disjoint folds (``GroupKFold`` over
+    ``groups``); on them the M1 offset of the late-fusion interleaving is chosen
+    (:func:`choose_fusion_offset`), and the Platt sigmoid is fitted to the offset values.
+
+    Parameters
+    ----------
+    fps : sequence of FramePools
+    groups : sequence of int
+        Scene group of each frame.
+    feature_names : sequence of str
+    sources : sequence of str
+        Sources whose candidates train the SVM.
+    c, max_neg_ratio, seed
+        See :func:`fit_svm`.
+    inner_folds : int
+        Scene-disjoint folds for the out-of-fold decision values (<= number of groups).
+    calibrate : bool
+        Fit the probability sigmoid (else ``P = 1 / (1 + exp(-f))``).
+    fusion_offsets : bool
+        Choose the M1 offset (else none).
+    meta : any
+    progress : callable, optional
+        ``progress(message)`` per fitted SVM.
+    min_score : float, optional
+        Plausibility floor of the fusion rule the offset is chosen for (default
+        ``DiscoveryConfig().min_score``).
+
+    Returns
+    -------
+    SvmModel
+    """
+    from dataclasses import replace
+
+    from sklearn.linear_model import LogisticRegression
+    from sklearn.model_selection import GroupKFold
+
+    if min_score is None:
+        min_score = DiscoveryConfig().min_score
+    g = np.asarray(groups)
+    x, y, frame_of, src_of = _samples(fps, sources)
+    final = fit_svm(x, y, None, feature_names, c, False, max_neg_ratio, seed, meta)
+    if progress is not None:
+        progress(f'model: {final.support_vectors.shape[0]} support vectors')
+    n_groups = int(np.unique(g).size)
+    if not (calibrate or fusion_offsets) or n_groups < 2:
+        return final
+    oof = np.zeros(y.size)
+    dec: list[np.ndarray | None] = [None] * len(fps)
+    frame_groups = g
+    folds = GroupKFold(n_splits=min(inner_folds, n_groups)).split(
+        np.zeros(len(fps)), None, frame_groups)
+    for tr_frames, te_frames in folds:
+        tr = np.isin(frame_of, tr_frames)
+        if np.unique(y[tr]).size < 2:
+            continue
+        m = fit_svm(x[tr], y[tr], None, feature_names, c, False, max_neg_ratio, seed)
+        te = ~tr
+        oof[te] = m.decision_function(x[te])
+        for k in te_frames.tolist():
+            pool = fps[k].pools.get('M4')
+            if pool is not None and len(pool) and pool.features is not None:
+                dec[k] = m.decision_function(pool.features)
+        if progress is not None:
+            progress(f'inner fold: {len(tr_frames)} frames, {m.support_vectors.shape[0]} SVs')
+    def platt(f: np.ndarray) -> tuple[float, float]:
+        lr = LogisticRegression(C=1e4).fit(f[:, None], y)
+        return -float(lr.coef_[0, 0]), -float(lr.intercept_[0])
+
+    sig = platt(oof) if calibrate else (-1.0, 0.0)
+    offsets: dict[str, float] = {}
+    if fusion_offsets and any(d is not None for d in dec):
+        off, info = choose_fusion_offset(fps, dec, sig, min_score if calibrate else 0.0)
+        offsets = {'M1': off}
+        if progress is not None:
+            progress(f'fusion offset M1 {off:+.2f} (out-of-fold worst margin '
+                     f"{info['worst_margin']:+.4f}, M4 mean recall {info['m4_mean_recall']:.4f})")
+        if calibrate:
+            sig = platt(oof + np.where(src_of == 'M1', off, 0.0))
+    return replace(final, prob_a=sig[0], prob_b=sig[1], probability='sigmoid',
+                   source_offsets=offsets)
+
+
+def cross_validate_scores(fps: Sequence[FramePools], groups: Sequence[int],
+                          feature_names: Sequence[str] = DEFAULT_FEATURE_NAMES,
+                          sources: Sequence[str] = TRAIN_SOURCES, c: float = 1.0,
+                          max_neg_ratio: float | None = 1.0, seed: int = 0,
+                          fusion_offsets: bool = True, progress: Any = None
+                          ) -> tuple[list[dict[str, np.ndarray]], dict[int, dict[str, float]]]:
+    """Scene-disjoint R3 scores: every frame scored by the model trained (as :func:`fit_model`,
+    inner folds, calibration and fusion offset included) without its scene group.
+
+    Returns, per frame and pool method, the fused object probabilities (with the fold model's
+    source offsets) of that pool's candidates, and the offsets chosen per held-out group.
+    """
+    g = np.asarray(groups)
+    out: list[dict[str, np.ndarray]] = [{} for _ in fps]
+    chosen: dict[int, dict[str, float]] = {}
+    for grp in np.unique(g):
+        tr = [k for k in range(len(fps)) if g[k] != grp]
+        model = fit_model([fps[k] for k in tr], g[tr].tolist(), feature_names, sources, c,
+                          max_neg_ratio, seed, fusion_offsets=fusion_offsets)
+        chosen[int(grp)] = dict(model.source_offsets)
+        for k in np.flatnonzero(g == grp).tolist():
+            for m, pool in fps[k].pools.items():
+                out[k][m] = (model.predict_proba(pool.features, pool.sources)
+                             if len(pool) and pool.features is not None else np.zeros(0))
+        if progress is not None:
+            progress(int(grp), len(tr), int(model.support_vectors.shape[0]))
+    return out, chosen
+
+
+# --------------------------------------------------------------------------- CLI
+
+def iter_folders(dirs: Sequence[str | Path]) -> Iterable[tuple[Path, EvalFrame]]:
+    """(folder, frame) of every frame of the given frames folders, in order."""
+    for d in dirs:
+        p = Path(d)
+        for fr in iter_frames_folder(p):
+            yield p, fr
+
+
+def train_from_frames(frames_dirs: Sequence[str | Path], features: str = 'default',
+                      c: float = 1.0, max_neg_ratio: float | None = 1.0,
+                      command: str = '', verbose: bool = True,
+                      cfg: DiscoveryConfig | None = None) -> SvmModel:
+    """Collect the candidates of every frame of ``frames_dirs`` and train the R3 SVM."""
+    cfg = cfg or DiscoveryConfig()
+    names = FEATURE_SETS[features]
+
+    def report(fp: FramePools) -> None:
         if verbose:
-            print(f'{fr.name}: {len(ys)} samples, {sum(ys)} positive', file=sys.stderr)
-    x = np.asarray(xs, np.float64)
-    y = np.asarray(ys, np.int64)
+            n = sum(len(p) for p in fp.pools.values())
+            print(f'{fp.key}: {n} candidates', file=sys.stderr)
+
+    fps = collect_pools(iter_folders(frames_dirs), cfg, ('M4', 'M3'), names, report,
+                        pack=True)
+    groups = scene_groups([fp.plane for fp in fps], [fp.folder for fp in fps])
+    x, y, _, _ = _samples(fps, TRAIN_SOURCES)
     meta = {
-        'frames_dir': str(frames_dir), 'split': split, 'methods': list(methods),
-        'n_samples': int(y.size), 'n_positive': int(y.sum()), 'iou': iou,
-        'frames': [f.name for f in frames],
+        'command': command,
+        'frames_dirs': [Path(d).name for d in frames_dirs],
+        'frames': [fp.key for fp in fps],
+        'scene_groups': {fp.key: int(gi) for fp, gi in zip(fps, groups, strict=True)},
+        'sources': list(TRAIN_SOURCES), 'label': f'box IoU > {IOU} with a ground-truth box',
+        'feature_set': features, 'C': c, 'max_neg_ratio': max_neg_ratio,
+        'n_samples': int(y.size), 'n_positive': int(y.sum()),
+        'cross_validated_recall': 'sdp-evaluate discovery --cv (docs/results/discovery.md)',
     }
-    model, _, _ = train(x, y, meta=meta)
-    return model
+
+    def say(msg: str) -> None:
+        if verbose:
+            print(msg, file=sys.stderr)
+
+    return fit_model(fps, groups, names, TRAIN_SOURCES, c, max_neg_ratio, 0, 5, True, True,
+                     meta, say)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog='python -m sdp_ros.evaluation.discovery_training',
                                  description='Train the R3 candidate-ranking SVM.')
     sub = ap.add_subparsers(dest='cmd', required=True)
-    t = sub.add_parser('train', help='train on a frames folder (see shared/data/README.md)')
-    t.add_argument('--frames', required=True, help='frames folder, e.g. .../mosd_dev')
+    t = sub.add_parser('train', help='train on frames folders (see shared/data/README.md)')
+    t.add_argument('--frames', nargs='+', required=True,
+                   help='frames folders, e.g. .../mosd_dev .../mosd_clutter_dev')
     t.add_argument('--out', required=True, help='output JSON, e.g. config/discovery_svm.json')
-    t.add_argument('--split', default='even', choices=('even', 'odd', 'all'))
-    t.add_argument('--methods', default='M1,M2,M3')
+    t.add_argument('--features', choices=sorted(FEATURE_SETS), default='default')
+    t.add_argument('--c', type=float, default=1.0, help='SVM C (default 1)')
+    t.add_argument('--max-neg-ratio', type=float, default=1.0,
+                   help='negatives kept per positive (default 1; 0 = all)')
+    g = sub.add_parser('groups', help='print the scene groups (cross-validation folds)')
+    g.add_argument('--frames', nargs='+', required=True)
     args = ap.parse_args(argv)
-    model = train_from_frames(args.frames, split=args.split,
-                              methods=tuple(m.strip() for m in args.methods.split(',')))
+    cv2.setNumThreads(1)
+    if args.cmd == 'groups':
+        names, planes, folders = [], [], []
+        for d, fr in iter_folders(args.frames):
+            sup = _support_mask(d, fr.name)
+            planes.append(None if sup is None or fr.intrinsics is None
+                          else support_plane(fr.depth_m, sup, fr.intrinsics))
+            names.append(f'{d.name}/{fr.name}')
+            folders.append(d.name)
+        groups = scene_groups(planes, folders)
+        for gi in sorted(set(groups)):
+            print(f'{gi}: ' + ' '.join(n for n, x in zip(names, groups, strict=True) if x == gi))
+        return 0
+    cmd = 'python -m sdp_ros.evaluation.discovery_training ' + ' '.join(
+        shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))
+    ratio = args.max_neg_ratio if args.max_neg_ratio > 0 else None
+    model = train_from_frames(args.frames, args.features, args.c, ratio, cmd)
     model.save(args.out)
+    short = {k: v for k, v in model.meta.items() if k not in ('frames', 'scene_groups')}
     print(f'saved {args.out}: {model.support_vectors.shape[0]} support vectors, '
-          f'meta={model.meta}', file=sys.stderr)
+          f'{json.dumps(short)}', file=sys.stderr)
     return 0
 
 
