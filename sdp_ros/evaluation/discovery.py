@@ -1,4 +1,4 @@
-"""Object-discovery evaluation: precision / recall vs number of candidates, AUC (M1-M4, R1-R3).
+"""Object-discovery evaluation: recall / precision vs number of candidates, AUC (M1-M4, R1-R3).
 
 Pure module (no rclpy); the ``discovery`` subcommand of ``sdp-evaluate``
 (:mod:`sdp_ros.evaluation.cli`). Protocol of Sec. IV of the ICRA 2015 late-fusion paper, on the
@@ -6,14 +6,16 @@ metrics of :mod:`sdp_ros.evaluation.discovery_metrics`:
 
 * a candidate is **correct** if its IoU with a ground-truth object is > 0.5 (Pascal); the
   paper fits a bounding rectangle to every candidate mask (the Washington ground truth is
-  boxes), which is the main criterion here (``methods``, ``rankings``); the same numbers with
-  mask IoU are under ``mask``;
+  boxes), which is the main criterion here (``methods``, ``rankings``, ``buckets``); the same
+  numbers with mask IoU are under ``mask``;
 * for the top ``n`` candidates of every frame: precision@n = correct / candidates considered,
   recall@n = objects matched by at least one of them / objects; pooled over frames;
   ``auc`` = mean recall over n = 1..``--max-n`` (50), in [0, 1] (the paper prints x 100);
 * ``methods``: M1 colour, M2 depth, M3 RGB-D, M4 late fusion, each ranked with ``--ranking``
   (default R3, the paper's best); ``rankings``: R1, R2, R3, each with ``--rankings-method``
   (default M4), as in the paper's Fig. 6;
+* ``buckets``: the same per number of objects in the frame (2-3, 4-7, 8+), where clutter
+  makes the difference;
 * ``over_time`` (sequences: bags, or ``--sequence``): objects discovered over time as in
   Fig. 9 right -- after frame t, the number of distinct ground-truth instances (ids kept
   across the sequence) matched by some top-``max_n`` candidate in frames 0..t.
@@ -21,27 +23,40 @@ metrics of :mod:`sdp_ros.evaluation.discovery_metrics`:
 Ground truth: every instance of ``EvalFrame.instance_mask`` (frames folders: labels >= 2;
 bags: ``/ground_truth/instance_mask``, the occluding hand of the desk bag included).
 
-**Training / evaluation split.** The shipped R3 model (``config/discovery_svm.json``) was
-trained on the *even* frames of mOSD (``learn0, learn2, ...``). ``--split auto`` (default)
-therefore evaluates only the *odd* frames of a frames folder whose name contains ``mosd``
-and all frames otherwise; ``--split odd|even|all`` overrides (the index is the number in the
-frame name; bag frames are numbered 0, 1, ... in order).
+**R3 is never scored on its training frames.** The shipped model (``config/discovery_svm.json``)
+names the frames it was trained on in its ``meta``. ``--cv auto`` (default) therefore
+cross-validates whenever an evaluated frame is one of them: the frames are grouped into
+scenes by camera pose (:func:`sdp_ros.evaluation.discovery_training.scene_groups`), and every
+frame is ranked by an SVM trained exactly like the shipped one on the other scene groups
+(leave one scene group out). ``--cv on`` forces it, ``--cv off`` uses the model and refuses
+its training frames. Several frames folders are evaluated together with ``--extra-frames``
+(e.g. ``--frames mosd_dev --extra-frames mosd_clutter_dev``). ``--paper`` evaluates the paper's
+pipeline instead of the defaults (plain pool merge, planar patches only, no object
+hypotheses, the paper's 12 R3 features).
 
 Output of :func:`run` (one JSON object): ``frames``, ``objects``, ``split``, ``source``,
-``iou``, ``criterion``, ``max_n``, ``methods`` and ``rankings`` (per entry: ``recall_at`` and
-``precision_at`` with keys ``"1" "5" "10" "20" "50"``, ``auc``, ``mask`` (the same with mask
-IoU), ``mean_candidates``, ``wall_ms_median``, ``cpu_ms_median``, ``config``) and, for
-sequences, ``over_time``. With ``--out DIR`` also ``discovery_curves.json`` (recall and
-precision for n = 1..max_n) and ``discovery_recall.png``.
+``iou``, ``criterion``, ``max_n``, ``r3`` (how R3 was scored: ``model`` or ``cross-validated``
+with the folds), ``config`` (``default`` or ``paper``), ``methods`` and ``rankings`` (per
+entry: ``recall_at`` and ``precision_at`` with keys ``"1" "5" "10" "20" "50"``, ``auc``,
+``mask`` (the same with mask IoU), ``mean_candidates``, ``wall_ms_median``,
+``cpu_ms_median`` (the candidate generation of the pool it came from -- M1 and M2 share the M4
+pool -- plus its ranking), ``config``), ``buckets`` (``frames``, ``objects`` and ``methods``
+per bucket), ``worst_frames`` and, for sequences, ``over_time``. A progress bar with ETA runs
+on stderr, and a summary table is printed there at the end. With ``--out DIR`` also
+``discovery_curves.json`` (recall and precision for n = 1..max_n, per method and bucket),
+``discovery_recall.png`` and ``worst_frames/*.png`` (the ``--worst`` frames with the lowest
+recall@20 of M4, or of the first method without M4: ground-truth boxes green when found, red
+when missed, and the top-20 candidate contours coloured by source with their ranks).
 """
 from __future__ import annotations
 
 import argparse
-from collections.abc import Iterable, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Iterable, Iterator, Sequence
+from dataclasses import dataclass, field, replace
 import math
 from pathlib import Path
 import re
+import sys
 import time
 from typing import Any
 
@@ -50,19 +65,29 @@ import numpy as np
 from sdp_ros.algorithms.discovery import (
     METHODS,
     RANKINGS,
+    SOURCES,
     DiscoveryConfig,
-    discover_objects,
+    rank_candidates,
 )
-from sdp_ros.algorithms.discovery_ranking import resolve_svm_model_path
-from sdp_ros.data.frames import EvalFrame, FramesError
+from sdp_ros.algorithms.discovery_ranking import SvmModel, resolve_svm_model_path
+from sdp_ros.data.frames import EvalFrame, FramesError, iter_frames_folder
 from sdp_ros.evaluation.common import output_dir, pyplot, save_figure, write_json
-from sdp_ros.evaluation.common import progress as progress_line
 from sdp_ros.evaluation.discovery_metrics import box_iou_matrix, mask_iou_matrix
+from sdp_ros.evaluation.discovery_training import (
+    FEATURE_SETS,
+    FramePools,
+    collect_pools,
+    cross_validate_scores,
+    scene_groups,
+)
 
 __all__ = [
+    'BUCKETS',
     'KS',
     'add_arguments',
+    'bucket_of',
     'evaluate_frames',
+    'paper_config',
     'plot_results',
     'pooled_curves',
     'resolve_svm_model_path',
@@ -72,14 +97,27 @@ __all__ = [
 
 KS = (1, 5, 10, 20, 50)
 IOU = 0.5
+#: Object-count buckets: name -> (min, max) objects in the frame.
+BUCKETS = {'2-3': (2, 3), '4-7': (4, 7), '8+': (8, 10 ** 9)}
+#: Candidates per frame in the worst-frame overlays (and their ranking criterion).
+WORST_K = 20
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``sdp-evaluate discovery`` (besides the common ones)."""
-    parser.add_argument('--split', choices=('auto', 'odd', 'even', 'all'), default='auto',
-                        help="frames evaluated by index parity; 'auto' = odd for a frames "
-                             "folder named like mosd (the R3 SVM was trained on the even "
-                             "mOSD frames), else all")
+    parser.add_argument('--extra-frames', nargs='+', type=Path, default=[],
+                        help='more frames folders evaluated together with --frames')
+    parser.add_argument('--split', choices=('all', 'odd', 'even'), default='all',
+                        help='frames evaluated by the parity of the number in their name '
+                             '(bags: position); default all')
+    parser.add_argument('--cv', choices=('auto', 'on', 'off'), default='auto',
+                        help="R3 scoring: 'on' = scene-disjoint cross-validation (an SVM per "
+                             "held-out scene group), 'off' = the model (refused on its "
+                             "training frames), 'auto' = 'on' exactly when some frame trained "
+                             'the model')
+    parser.add_argument('--paper', action='store_true',
+                        help="the paper's pipeline: plain pool merge, planar patches only, no "
+                             'object hypotheses, the 12 paper features (R3 cross-validated)')
     parser.add_argument('--methods', nargs='+', choices=METHODS, default=list(METHODS),
                         help='segmentations compared (default M1 M2 M3 M4)')
     parser.add_argument('--ranking', choices=RANKINGS, default='R3',
@@ -98,14 +136,29 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--svm-model', default='',
                         help="R3 model JSON (default '': the installed package's "
                              'config/discovery_svm.json, else the source tree)')
+    parser.add_argument('--worst', type=int, default=6,
+                        help='overlays of this many worst frames under --out (default 6)')
     parser.add_argument('--threads', type=int, default=1,
                         help='cv2.setNumThreads for the run (default 1: one core)')
 
 
 # --------------------------------------------------------------------------- pieces
 
+def paper_config(cfg: DiscoveryConfig | None = None) -> DiscoveryConfig:
+    """The paper's pipeline: ``fusion='pool'``, no object hypotheses, planar M2 patches
+    without gap filling, plain M3 supervoxels."""
+    cfg = cfg or DiscoveryConfig()
+    return replace(cfg, fusion='pool', segment_candidates=False,
+                   surface=replace(cfg.surface, fill_gaps=False, convex_groups=False),
+                   supervoxel=replace(cfg.supervoxel, convex_groups=False))
 
 
+def bucket_of(n_objects: int) -> str | None:
+    """Name of the :data:`BUCKETS` entry for a frame with ``n_objects`` (None: 0-1)."""
+    for name, (lo, hi) in BUCKETS.items():
+        if lo <= n_objects <= hi:
+            return name
+    return None
 
 
 def _frame_index(name: str, position: int) -> int:
@@ -114,7 +167,7 @@ def _frame_index(name: str, position: int) -> int:
 
 
 def select_split(frames: Iterable[EvalFrame], split: str, bag: bool = False
-                 ) -> Iterable[EvalFrame]:
+                 ) -> Iterator[EvalFrame]:
     """Frames of ``split`` ('odd', 'even', 'all'); the index is the last number in the name
     (frames folders) or the position in the bag."""
     if split == 'all':
@@ -125,52 +178,6 @@ def select_split(frames: Iterable[EvalFrame], split: str, bag: bool = False
         idx = pos if bag else _frame_index(f.name, pos)
         if idx % 2 == want:
             yield f
-
-
-def resolve_split(split: str, frames_dir: Path | None) -> str:
-    """``'auto'`` -> ``'odd'`` for a frames folder whose name contains 'mosd', else 'all'."""
-    if split != 'auto':
-        return split
-    if frames_dir is not None and 'mosd' in Path(frames_dir).resolve().name.lower():
-        return 'odd'
-    return 'all'
-
-
-def _gt_instances(frame: EvalFrame) -> tuple[list[int], list[np.ndarray]]:
-    inst = frame.instance_mask
-    if inst is None:
-        return [], []
-    ids = [int(k) for k in np.unique(inst) if k > 0]
-    return ids, [inst == k for k in ids]
-
-
-def _xyxy(box_xywh: Sequence[int]) -> tuple[int, int, int, int]:
-    x, y, w, h = (int(v) for v in box_xywh)
-    return (x, y, x + w - 1, y + h - 1)
-
-
-def _gt_box(mask: np.ndarray) -> tuple[int, int, int, int]:
-    ys = np.flatnonzero(mask.any(axis=1))
-    xs = np.flatnonzero(mask.any(axis=0))
-    return (int(xs[0]), int(ys[0]), int(xs[-1]), int(ys[-1]))
-
-
-@dataclass
-class _FrameIoU:
-    """Per frame and configuration: IoU matrices (candidates x GT objects)."""
-
-    box: np.ndarray
-    mask: np.ndarray
-    gt_ids: list[int]
-
-
-@dataclass
-class _Acc:
-    cfg: DiscoveryConfig
-    frames: list[_FrameIoU] = field(default_factory=list)
-    wall_ms: list[float] = field(default_factory=list)
-    cpu_ms: list[float] = field(default_factory=list)
-    n_cands: list[int] = field(default_factory=list)
 
 
 def pooled_curves(ious: Sequence[np.ndarray], n_gt: int, max_n: int,
@@ -206,6 +213,25 @@ def _block(ious: Sequence[np.ndarray], n_gt: int, max_n: int) -> dict[str, Any]:
             'curve_recall': rec, 'curve_precision': prec}
 
 
+@dataclass
+class _FrameIoU:
+    """Per frame and configuration: IoU matrices (candidates x GT objects)."""
+
+    box: np.ndarray
+    mask: np.ndarray
+    gt_ids: list[int]
+
+
+@dataclass
+class _Acc:
+    cfg: DiscoveryConfig
+    frames: list[_FrameIoU] = field(default_factory=list)
+    wall_ms: list[float] = field(default_factory=list)
+    cpu_ms: list[float] = field(default_factory=list)
+    n_cands: list[int] = field(default_factory=list)
+    ranked: list[list[Any]] = field(default_factory=list)
+
+
 def _over_time(acc: _Acc, max_n: int) -> dict[str, Any]:
     seen: set[int] = set()
     found: set[int] = set()
@@ -224,76 +250,200 @@ def _label(cfg: DiscoveryConfig) -> str:
     return f'{cfg.method}+{cfg.ranking}'
 
 
-def evaluate_frames(frames: Iterable[EvalFrame], methods: Sequence[str] = METHODS,
-                    ranking: str = 'R3', rankings: Sequence[str] = RANKINGS,
-                    rankings_method: str = 'M4', max_n: int = 50,
-                    sequence: bool = False, progress: bool = False,
-                    svm_model_path: str = '') -> dict[str, Any]:
+def _xyxy(box_xywh: Sequence[int]) -> tuple[int, int, int, int]:
+    x, y, w, h = (int(v) for v in box_xywh)
+    return (x, y, x + w - 1, y + h - 1)
+
+
+def _progress_bar(total: int | None, desc: str, unit: str = 'frame') -> Any:
+    from tqdm import tqdm
+    return tqdm(total=total, desc=desc, unit=unit, file=sys.stderr, dynamic_ncols=True,
+                leave=True, mininterval=0.5)
+
+
+def _model_frames(model: SvmModel | None) -> set[str]:
+    meta = model.meta if model is not None and isinstance(model.meta, dict) else {}
+    return set(meta.get('frames', []))
+
+
+def evaluate_frames(frames: Iterable[tuple[Path | None, EvalFrame]],
+                    methods: Sequence[str] = METHODS, ranking: str = 'R3',
+                    rankings: Sequence[str] = RANKINGS, rankings_method: str = 'M4',
+                    max_n: int = 50, sequence: bool = False, progress: bool = False,
+                    svm_model_path: str = '', cv: str = 'auto', paper: bool = False,
+                    total: int | None = None) -> dict[str, Any]:
     """Run every configuration on every frame and compute the Sec. IV numbers.
 
-    Returns the result of :func:`run` plus the curves (``curve_recall``, ``curve_precision``
-    arrays in every block).
+    Parameters
+    ----------
+    frames : iterable of (frames folder or None, EvalFrame)
+        The folder names the frame for the model's training list and its support labels.
+    methods, ranking, rankings, rankings_method, max_n, sequence
+        See ``sdp-evaluate discovery --help``.
+    progress : bool
+        Progress bars (tqdm, stderr).
+    svm_model_path : str
+        R3 model ('' = the shipped one).
+    cv : str
+        'auto', 'on' or 'off' (see the module docstring).
+    paper : bool
+        Evaluate :func:`paper_config` (and the paper's R3 features).
+    total : int, optional
+        Number of frames, for the progress bar's ETA.
+
+    Returns
+    -------
+    dict
+        The result of :func:`run` plus the curves (``curve_recall``, ``curve_precision``
+        arrays in every block) and the ranked candidates (``_ranked``, ``_pools``).
     """
     if max_n < 1:
         raise ValueError(f'max_n must be >= 1, got {max_n}')
-    model = resolve_svm_model_path(svm_model_path) or None
+    if cv not in ('auto', 'on', 'off'):
+        raise ValueError(f"cv must be 'auto', 'on' or 'off', got {cv!r}")
+    path = resolve_svm_model_path(svm_model_path) or None
+    keys = [(m, ranking) for m in methods] + [(rankings_method, r) for r in rankings]
+    need_r3 = any(r == 'R3' for _, r in keys)
+    model = SvmModel.load(path) if (need_r3 and path and Path(path).is_file()) else None
+    base = paper_config() if paper else DiscoveryConfig()
+    names = FEATURE_SETS['paper' if paper else 'default']
+    if model is not None and not paper and cv != 'on':
+        names = model.feature_names
+    pool_methods = sorted({'M3' if m == 'M3' else 'M4' for m, _ in keys})
+    bar = _progress_bar(total, 'discovery: candidates') if progress else None
+
+    def tick(fp: FramePools) -> None:
+        if bar is not None:
+            bar.set_postfix_str(fp.key, refresh=False)
+            bar.update(1)
+
+    n_skipped = 0
+
+    def checked() -> Iterator[tuple[Path | None, EvalFrame]]:
+        nonlocal n_skipped
+        for frames_dir, frame in frames:
+            if frame.instance_mask is None:
+                n_skipped += 1
+                continue
+            if frame.intrinsics is None or not frame.metric_depth:
+                raise FramesError(f'frame {frame.name}: discovery needs metric depth and '
+                                  'intrinsics (object-format frames folder or bag)')
+            yield frames_dir, frame
+
+    fps = collect_pools(checked(), replace(base, ranking='R1', top_n=max_n), pool_methods,
+                        names if need_r3 else (), tick, pack=True)
+    if bar is not None:
+        bar.close()
+    if not fps:
+        raise FramesError('no frames with ground-truth object instances to evaluate')
+    trained_on = _model_frames(model)
+    overlap = [fp.key for fp in fps if fp.key in trained_on]
+    use_cv = need_r3 and (cv == 'on' or paper or (cv == 'auto' and bool(overlap)))
+    if need_r3 and not use_cv and overlap:
+        raise FramesError(f'{len(overlap)} of these frames trained the R3 model {path} '
+                          f'(e.g. {overlap[0]}): use --cv on (or auto) for held-out numbers')
+    if need_r3 and not use_cv and model is None:
+        raise FramesError('R3 ranking needs the SVM model config/discovery_svm.json '
+                          '(or --svm-model, or --cv on)')
+    groups = scene_groups([fp.plane for fp in fps], [fp.folder for fp in fps])
+    r3_scores: list[dict[str, np.ndarray]] = []
+    r3_info: dict[str, Any] = {'scoring': 'model', 'model': path}
+    if use_cv:
+        n_groups = len(set(groups))
+        if n_groups < 2:
+            raise FramesError('cross-validation needs frames of at least 2 scene groups')
+        fbar = _progress_bar(n_groups, 'discovery: R3 folds', 'fold') if progress else None
+
+        def fold_tick(grp: int, n_train: int, n_sv: int) -> None:
+            if fbar is not None:
+                fbar.set_postfix_str(f'group {grp}: {n_train} training frames, {n_sv} SVs',
+                                     refresh=False)
+                fbar.update(1)
+
+        t0 = time.perf_counter()
+        r3_scores, offsets = cross_validate_scores(fps, groups, names,
+                                                   fusion_offsets=not paper,
+                                                   progress=fold_tick)
+        if fbar is not None:
+            fbar.close()
+        r3_info = {'scoring': 'cross-validated, leave one scene group out',
+                   'features': 'paper' if paper else 'default', 'n_groups': n_groups,
+                   'groups': {fp.key: int(g) for fp, g in zip(fps, groups, strict=True)},
+                   'fusion_offsets': {str(g): o for g, o in offsets.items()},
+                   'train_s': round(time.perf_counter() - t0, 1)}
+    elif need_r3:
+        assert model is not None
+        for fp in fps:
+            r3_scores.append({m: model.predict_proba(p.features, p.sources) if len(p) and
+                              p.features is not None else np.zeros(0)
+                              for m, p in fp.pools.items()})
+
     configs: dict[tuple[str, str], _Acc] = {}
-    for key in [(m, ranking) for m in methods] + [(rankings_method, r) for r in rankings]:
+    for key in keys:
         if key not in configs:
-            configs[key] = _Acc(DiscoveryConfig(method=key[0], ranking=key[1], top_n=max_n,
-                                                svm_model_path=model))
-    n_frames = n_objects = 0
-    skipped = 0
-    for frame in frames:
-        if frame.instance_mask is None:
-            skipped += 1
-            continue
-        if frame.intrinsics is None or not frame.metric_depth:
-            raise FramesError(f'frame {frame.name}: discovery needs metric depth and '
-                              'intrinsics (object-format frames folder or bag)')
-        ids, gts = _gt_instances(frame)
-        gt_boxes = [_gt_box(g) for g in gts]
-        n_frames += 1
-        n_objects += len(ids)
-        line = []
-        for acc in configs.values():
+            configs[key] = _Acc(replace(base, method=key[0], ranking=key[1], top_n=max_n,
+                                        svm_model_path=path))
+    n_objects = 0
+    for k, fp in enumerate(fps):
+        n_objects += len(fp.gt_masks)
+        ids = list(range(1, len(fp.gt_masks) + 1))
+        gt_boxes = [(int(b[0]), int(b[1]), int(b[2]), int(b[3])) for b in fp.gt_boxes]
+        for (m, r), acc in configs.items():
+            pm = 'M3' if m == 'M3' else 'M4'
+            pool = fp.pools[pm]
+            sub = pool.subset(SOURCES[m]) if m in ('M1', 'M2') else pool
+            sel = [i for i, s in enumerate(pool.sources) if s in SOURCES[m]]
             t0, c0 = time.perf_counter(), time.process_time()
-            res = discover_objects(frame.color_bgr, frame.depth_m, frame.intrinsics, acc.cfg)
-            acc.wall_ms.append((time.perf_counter() - t0) * 1e3)
-            acc.cpu_ms.append((time.process_time() - c0) * 1e3)
+            scores = r3_scores[k][pm][sel] if r == 'R3' else None
+            res = rank_candidates(sub, acc.cfg, scores=scores)
+            acc.wall_ms.append(fp.wall_ms[pm] + (time.perf_counter() - t0) * 1e3)
+            acc.cpu_ms.append(fp.cpu_ms[pm] + (time.process_time() - c0) * 1e3)
             cands = res.candidates
             acc.n_cands.append(len(cands))
             box = box_iou_matrix([_xyxy(c.bbox_xywh) for c in cands], gt_boxes)
-            mask = mask_iou_matrix(cands, gts)
+            mask = mask_iou_matrix(cands, fp.gt_masks)
             acc.frames.append(_FrameIoU(box.reshape(len(cands), len(ids)),
                                         mask.reshape(len(cands), len(ids)), ids))
-            if progress:
-                hit = int((box[:10] > IOU).any(axis=0).sum()) if box.size else 0
-                line.append(f'{_label(acc.cfg)} {hit}/{len(ids)}')
-        if progress:
-            progress_line('discovery',
-                          f'{n_frames:3d} {frame.name}: recall@10 ' + ', '.join(line))
-    if n_frames == 0:
-        raise FramesError('no frames with ground-truth object instances to evaluate')
+            acc.ranked.append(cands[:WORST_K])
 
-    def entry(acc: _Acc) -> dict[str, Any]:
-        d = _block([f.box for f in acc.frames], n_objects, max_n)
-        d['mask'] = _block([f.mask for f in acc.frames], n_objects, max_n)
-        d['mean_candidates'] = float(np.mean(acc.n_cands))
-        d['wall_ms_median'] = float(np.median(acc.wall_ms))
-        d['cpu_ms_median'] = float(np.median(acc.cpu_ms))
+    def entry(acc: _Acc, sel: Sequence[int] | None = None) -> dict[str, Any]:
+        idx = range(len(acc.frames)) if sel is None else sel
+        n_gt = sum(len(acc.frames[i].gt_ids) for i in idx)
+        d = _block([acc.frames[i].box for i in idx], n_gt, max_n)
+        d['mask'] = _block([acc.frames[i].mask for i in idx], n_gt, max_n)
+        d['mean_candidates'] = float(np.mean([acc.n_cands[i] for i in idx]))
+        if sel is None:
+            d['wall_ms_median'] = float(np.median(acc.wall_ms))
+            d['cpu_ms_median'] = float(np.median(acc.cpu_ms))
         d['config'] = _label(acc.cfg)
         return d
 
+    buckets: dict[str, Any] = {}
+    for name in BUCKETS:
+        sel = [i for i, fp in enumerate(fps) if bucket_of(len(fp.gt_masks)) == name]
+        if sel:
+            buckets[name] = {
+                'frames': len(sel), 'objects': sum(len(fps[i].gt_masks) for i in sel),
+                'methods': {m: entry(configs[(m, ranking)], sel) for m in methods}}
+    main = 'M4' if 'M4' in methods else (methods[0] if methods else None)
+    first = configs[(main, ranking)] if main else next(iter(configs.values()))
+    r20 = []
+    for i, f in enumerate(first.frames):
+        hit = (f.box[:WORST_K] > IOU).any(axis=0) if f.box.size else np.zeros(0, bool)
+        r20.append((float(hit.mean()) if len(f.gt_ids) else 1.0, -len(f.gt_ids), i))
+    worst = [{'frame': fps[i].key, 'objects': len(fps[i].gt_masks),
+              f'recall_at_{WORST_K}': rec, 'method': _label(first.cfg)}
+             for rec, _, i in sorted(r20)]
     out: dict[str, Any] = {
-        'frames': n_frames, 'frames_without_gt': skipped, 'objects': n_objects,
+        'frames': len(fps), 'frames_without_gt': n_skipped, 'objects': n_objects,
         'iou': IOU, 'criterion': 'box IoU > 0.5 (boxes fitted to the masks); mask: mask IoU',
-        'max_n': max_n,
+        'max_n': max_n, 'config': 'paper' if paper else 'default', 'r3': r3_info,
         'methods': {m: entry(configs[(m, ranking)]) for m in methods},
         'rankings': {r: entry(configs[(rankings_method, r)]) for r in rankings},
+        'buckets': buckets, 'worst_frames': worst,
+        '_ranked': first.ranked, '_pools': fps,
     }
     if sequence:
-        first = next(iter(configs.values()))
         out['over_time'] = {
             'objects_total': _over_time(first, max_n)['objects_total'],
             'candidates_per_frame': max_n,
@@ -305,10 +455,11 @@ def evaluate_frames(frames: Iterable[EvalFrame], methods: Sequence[str] = METHOD
 
 
 def _strip(result: dict[str, Any]) -> dict[str, Any]:
-    """The result without the curve arrays, floats rounded (what stdout gets)."""
+    """The result without the curve arrays and private keys, floats rounded (stdout)."""
     def clean(obj: Any) -> Any:
         if isinstance(obj, dict):
-            return {k: clean(v) for k, v in obj.items() if not k.startswith('curve_')}
+            return {k: clean(v) for k, v in obj.items()
+                    if not k.startswith('curve_') and not k.startswith('_')}
         if isinstance(obj, list):
             return [clean(v) for v in obj]
         if isinstance(obj, float):
@@ -317,31 +468,70 @@ def _strip(result: dict[str, Any]) -> dict[str, Any]:
     return clean(result)
 
 
+def _curve_entry(d: dict[str, Any]) -> dict[str, Any]:
+    return {'n': list(range(1, len(d['curve_recall']) + 1)),
+            'recall': [round(float(v), 6) for v in d['curve_recall']],
+            'precision': [round(float(v), 6) for v in d['curve_precision']],
+            'mask_recall': [round(float(v), 6) for v in d['mask']['curve_recall']],
+            'mask_precision': [round(float(v), 6) for v in d['mask']['curve_precision']]}
+
+
 def _curves(result: dict[str, Any]) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for group in ('methods', 'rankings'):
-        out[group] = {}
-        for name, d in result[group].items():
-            out[group][name] = {
-                'n': list(range(1, len(d['curve_recall']) + 1)),
-                'recall': [round(float(v), 6) for v in d['curve_recall']],
-                'precision': [round(float(v), 6) for v in d['curve_precision']],
-                'mask_recall': [round(float(v), 6) for v in d['mask']['curve_recall']],
-                'mask_precision': [round(float(v), 6) for v in d['mask']['curve_precision']]}
+        out[group] = {name: _curve_entry(d) for name, d in result[group].items()}
+    out['buckets'] = {b: {name: _curve_entry(d) for name, d in v['methods'].items()}
+                      for b, v in result.get('buckets', {}).items()}
     return out
 
 
+def summary_table(result: dict[str, Any]) -> str:
+    """Plain-text table of recall@k and AUC per method, ranking and bucket."""
+    ks = [k for k in KS if k <= result['max_n']]
+    head = f"{'':16s}" + ''.join(f'{"R@" + str(k):>7s}' for k in ks) + f'{"AUC":>7s}' + \
+        f'{"ms":>7s}'
+    lines = [f"discovery: {result['frames']} frames, {result['objects']} objects, box IoU > "
+             f"0.5, {result['config']} config, R3 {result['r3']['scoring']}", head]
+
+    def row(name: str, d: dict[str, Any]) -> str:
+        ms = d.get('cpu_ms_median')
+        return f'{name:16s}' + ''.join(f"{d['recall_at'][str(k)]:7.3f}" for k in ks) + \
+            f"{d['auc']:7.3f}" + (f'{ms:7.0f}' if ms is not None else '')
+
+    for d in result['methods'].values():
+        lines.append(row(d['config'], d))
+    for d in result['rankings'].values():
+        lines.append(row(d['config'] + ' (rank)', d))
+    for b, v in result.get('buckets', {}).items():
+        lines.append(f"objects {b}: {v['frames']} frames, {v['objects']} objects")
+        for d in v['methods'].values():
+            lines.append(row('  ' + d['config'], d))
+    worst = result.get('worst_frames', [])[:5]
+    if worst:
+        lines.append('worst frames (recall@20 of ' + worst[0]['method'] + '): ' + ', '.join(
+            f"{w['frame']} {w['recall_at_20']:.2f} ({w['objects']} obj.)" for w in worst))
+    return '\n'.join(lines)
+
+
 def plot_results(result: dict[str, Any], path: str | Path, title: str = '') -> Path:
-    """Recall / precision vs number of candidates (paper Figs. 6, 8, 9) as one PNG."""
+    """Recall / precision vs number of candidates (paper Figs. 6, 8, 9) and recall per
+    object-count bucket, as one PNG."""
     plt = pyplot()
 
-    panels = 4 if 'over_time' in result else 3
+    buckets = result.get('buckets', {})
+    panels = 3 + len(buckets) + (1 if 'over_time' in result else 0)
     fig, axes = plt.subplots(1, panels, figsize=(4.1 * panels, 3.6), dpi=80)
+    axes = np.atleast_1d(axes)
     n = np.arange(1, result['max_n'] + 1)
-    for ax, group, key, ylab in ((axes[0], 'methods', 'curve_recall', 'recall'),
-                                 (axes[1], 'methods', 'curve_precision', 'precision'),
-                                 (axes[2], 'rankings', 'curve_recall', 'recall')):
-        for name, d in result[group].items():
+    spec = [(axes[0], result['methods'], 'curve_recall', 'recall', 'recall, box IoU > 0.5'),
+            (axes[1], result['methods'], 'curve_precision', 'precision',
+             'precision, box IoU > 0.5'),
+            (axes[2], result['rankings'], 'curve_recall', 'recall', 'rankings (recall)')]
+    for j, (b, v) in enumerate(buckets.items()):
+        spec.append((axes[3 + j], v['methods'], 'curve_recall', 'recall',
+                     f"{b} objects ({v['frames']} frames)"))
+    for ax, group, key, ylab, ttl in spec:
+        for name, d in group.items():
             lw = 2.2 if name in ('M4', 'R3') else 1.3
             ax.plot(n, d[key], lw=lw, label=f"{d['config']} (AUC {100 * d['auc']:.0f})")
         ax.set_xlabel('number of candidates')
@@ -349,12 +539,11 @@ def plot_results(result: dict[str, Any], path: str | Path, title: str = '') -> P
         ax.set_ylim(0, 1.02)
         ax.set_xlim(1, result['max_n'])
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=7, loc='lower right' if ylab == 'recall' else 'upper right')
-    axes[0].set_title('recall, box IoU > 0.5', fontsize=9)
-    axes[1].set_title('precision, box IoU > 0.5', fontsize=9)
-    axes[2].set_title('rankings (recall)', fontsize=9)
+        if group:
+            ax.legend(fontsize=7, loc='lower right' if ylab == 'recall' else 'upper right')
+        ax.set_title(ttl, fontsize=9)
     if 'over_time' in result:
-        ax = axes[3]
+        ax = axes[-1]
         ot = result['over_time']
         styles = {'M1': '--', 'M2': ':', 'M3': '-.', 'M4': '-'}
         for name, d in ot['methods'].items():  # equal curves stay visible by line style
@@ -372,37 +561,136 @@ def plot_results(result: dict[str, Any], path: str | Path, title: str = '') -> P
     return save_figure(fig, path, title)
 
 
+_SOURCE_BGR = {'M1': (0, 165, 255), 'M2': (255, 255, 0), 'M3': (255, 0, 255)}
+
+
+def draw_worst_frame(bgr: np.ndarray, gt_boxes: np.ndarray, cands: Sequence[Any],
+                     title: str) -> np.ndarray:
+    """Overlay: ground-truth boxes (green found by a top candidate, red missed), candidate
+    contours coloured by source (M1 orange, M2 cyan, M3 magenta) with their ranks."""
+    import cv2
+
+    out = bgr.copy()
+    gtb = [(int(b[0]), int(b[1]), int(b[2]), int(b[3])) for b in gt_boxes]
+    found: list[bool] = [False] * len(gtb)
+    if len(cands) and gtb:
+        iou = box_iou_matrix([_xyxy(c.bbox_xywh) for c in cands], gtb)
+        found = np.asarray((iou > IOU).any(axis=0)).tolist()
+    for c in reversed(list(cands)):
+        m = np.ascontiguousarray(c.mask, dtype=np.uint8)
+        cnts, _ = cv2.findContours(m, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+        cv2.drawContours(out, cnts, -1, _SOURCE_BGR.get(c.source, (0, 255, 0)), 1,
+                         cv2.LINE_AA)
+    for c in cands:
+        x, y, _, _ = c.bbox_xywh
+        cv2.putText(out, str(c.rank), (int(x) + 2, int(y) + 12), cv2.FONT_HERSHEY_SIMPLEX,
+                    0.4, (255, 255, 255), 2, cv2.LINE_AA)
+        cv2.putText(out, str(c.rank), (int(x) + 2, int(y) + 12), cv2.FONT_HERSHEY_SIMPLEX,
+                    0.4, (0, 0, 0), 1, cv2.LINE_AA)
+    for b, f in zip(gt_boxes, found, strict=True):
+        cv2.rectangle(out, (int(b[0]), int(b[1])), (int(b[2]), int(b[3])),
+                      (0, 200, 0) if f else (0, 0, 255), 2)
+    cv2.rectangle(out, (0, 0), (out.shape[1], 18), (0, 0, 0), -1)
+    cv2.putText(out, title, (4, 13), cv2.FONT_HERSHEY_SIMPLEX, 0.42, (255, 255, 255), 1,
+                cv2.LINE_AA)
+    return out
+
+
+def _write_worst(result: dict[str, Any], frames: dict[str, np.ndarray], out_dir: Path,
+                 n: int) -> list[str]:
+    import cv2
+
+    fps = {fp.key: (i, fp) for i, fp in enumerate(result['_pools'])}
+    d = out_dir / 'worst_frames'
+    d.mkdir(parents=True, exist_ok=True)
+    written = []
+    for rank, w in enumerate(result['worst_frames'][:n], start=1):
+        i, fp = fps[w['frame']]
+        bgr = frames.get(w['frame'])
+        if bgr is None:
+            continue
+        title = (f"{w['frame']}: {w['method']} recall@{WORST_K} {w['recall_at_20']:.2f} "
+                 f"of {w['objects']} objects (green found, red missed)")
+        img = draw_worst_frame(bgr, fp.gt_boxes, result['_ranked'][i], title)
+        p = d / f"{rank:02d}_{w['frame'].replace('/', '_')}.png"
+        cv2.imwrite(str(p), img)
+        written.append(str(p))
+    return written
+
+
+def _count_frames(dirs: Sequence[Path], limit: int | None, split: str) -> int | None:
+    total = 0
+    for d in dirs:
+        names = [p.name[:-len('_rgb.png')] for p in Path(d).glob('*_rgb.png')]
+        if limit is not None:
+            names = sorted(names)[:limit]
+        if split != 'all':
+            want = 1 if split == 'odd' else 0
+            names = [n for k, n in enumerate(names) if _frame_index(n, k) % 2 == want]
+        total += len(names)
+    return total
+
+
 def run(args: argparse.Namespace, frames: Iterable[EvalFrame]) -> dict[str, Any]:
     """``sdp-evaluate discovery``: evaluate, write curves / plot to ``--out``, return scalars."""
     import cv2
 
     frames_dir = getattr(args, 'frames', None)
+    extra = [Path(p) for p in (getattr(args, 'extra_frames', None) or [])]
     bag = getattr(args, 'bag', None)
-    split = resolve_split(getattr(args, 'split', 'auto'), frames_dir)
+    split = getattr(args, 'split', 'all')
+    if split == 'auto':
+        split = 'all'
     sequence = getattr(args, 'sequence', None)
     if sequence is None:
         sequence = bag is not None
+    max_n = int(getattr(args, 'max_n', 50))
+    if max_n < 1:
+        raise ValueError(f'max_n must be >= 1, got {max_n}')
+    limit = getattr(args, 'limit', None)
+    keep: dict[str, np.ndarray] = {}  # colour images, for the worst-frame overlays
+
+    def tagged() -> Iterator[tuple[Path | None, EvalFrame]]:
+        main_dir = Path(frames_dir) if frames_dir is not None else None
+        for f in select_split(frames, split, bag=bag is not None):
+            keep[f'{main_dir.name if main_dir else ""}/{f.name}'] = f.color_bgr
+            yield main_dir, f
+        for d in extra:
+            for f in select_split(iter_frames_folder(d, limit), split):
+                keep[f'{d.name}/{f.name}'] = f.color_bgr
+                yield d, f
+
+    total = None
+    if bag is None and frames_dir is not None:
+        total = _count_frames([Path(frames_dir)] + extra, limit, split)
     old_threads = cv2.getNumThreads()
     cv2.setNumThreads(int(getattr(args, 'threads', 1)))
     try:
         result = evaluate_frames(
-            select_split(frames, split, bag=bag is not None),
-            methods=list(getattr(args, 'methods', None) or METHODS),
+            tagged(), methods=list(getattr(args, 'methods', None) or METHODS),
             ranking=getattr(args, 'ranking', 'R3'),
             rankings=list(getattr(args, 'rankings', RANKINGS)),
             rankings_method=getattr(args, 'rankings_method', 'M4'),
-            max_n=int(getattr(args, 'max_n', 50)), sequence=bool(sequence), progress=True,
-            svm_model_path=str(getattr(args, 'svm_model', '') or ''))
+            max_n=max_n, sequence=bool(sequence), progress=True,
+            svm_model_path=str(getattr(args, 'svm_model', '') or ''),
+            cv=getattr(args, 'cv', 'auto'), paper=bool(getattr(args, 'paper', False)),
+            total=total)
     finally:
         cv2.setNumThreads(old_threads)
     src = bag if bag is not None else frames_dir
     result['split'] = split
-    result['source'] = str(src) if src is not None else None
+    result['source'] = [str(src)] + [str(p) for p in extra] if extra else (
+        str(src) if src is not None else None)
     out_dir = output_dir(args)
     if out_dir is not None:
         write_json(out_dir / 'discovery_curves.json',
                    {'source': result['source'], 'frames': result['frames'], **_curves(result)})
+        names = ', '.join(Path(str(s)).name for s in ([src] + extra))
         plot_results(result, out_dir / 'discovery_recall.png',
-                     f'{Path(str(src)).name}: {result["frames"]} frames ({split}), '
-                     f'{result["objects"]} objects')
+                     f'{names}: {result["frames"]} frames ({split}), '
+                     f'{result["objects"]} objects, {result["config"]} config')
+        result['worst_frame_overlays'] = _write_worst(result, keep, out_dir,
+                                                      int(getattr(args, 'worst', 6)))
+    print(summary_table(result), file=sys.stderr)
     return _strip(result)
+
