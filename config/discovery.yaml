@@ -1,5 +1,6 @@
 # Parameters of discovery_node (sdp_ros/nodes/discovery_node.py); defaults = the code's
-# (DiscoveryConfig = the ICRA 2015 paper's values, except top_n 20 instead of 50). Usage:
+# (DiscoveryConfig: the ICRA 2015 paper's values where they measured best on the real mOSD
+# frames, docs/results/discovery.md; top_n 20 instead of 50). Usage:
 #   ros2 run sdp_ros discovery_node --ros-args --params-file config/discovery.yaml \
 #     -r color/image:=/camera/left/image_rect_color -p depth_mode:=disparity \
 #     -r color/camera_info:=/camera/left/camera_info -r disparity:=/camera/disparity
@@ -17,9 +18,16 @@ discovery_node:
     felz_sigma: 0.5               # pre-smoothing, px (segmentation resolution)
     felz_min_size: 20             # min segment size, px (segmentation resolution)
     felz_scale: 0.25              # segmentation resolution / input
-    # salient blobs and candidates
-    work_scale: 0.25              # blob / mask resolution / input
-    dedup_iou: 0.9                # drop a candidate with IoU > this vs a better one
+    # working resolution, salient blobs and candidates
+    work_width: 640               # wider frames are processed at this width, px
+    work_scale: 0.25              # blob / mask resolution / working frame
+    segment_candidates: true      # M2/M3 convex groups (object hypotheses) as candidates
+    # late fusion (docs/results/discovery.md): nms = duplicates (box IoU > nms_iou with a
+    # better one) after the distinct candidates; pool = the paper's merged pool
+    fusion: nms
+    nms_iou: 0.5                  # box IoU of a duplicate
+    min_score: 0.1                # R3: distinct candidates below this rank among duplicates
+    dedup_iou: 0.9                # fusion pool: drop a candidate with mask IoU > this
     min_seed_saliency: 0.05       # min saliency of a seed maximum
     max_seeds: 150                # most salient maxima grown
     min_candidate_frac: 0.0002    # min candidate area / image area

@@ -7,9 +7,10 @@ image's header** (never restamped):
 
 ``~/candidates`` (sensor_msgs/PointCloud2 table, :mod:`sdp_ros.messages.tables`)
     One row per candidate, best first, columns :data:`CANDIDATE_COLUMNS`: ``rank`` uint32
-    (1 = best), ``score`` float32 (ranking score, higher = better: R1 saliency x sqrt(area),
-    R2 ``-kappa`` in metres (the lowest finite float32 without measurable 3D convexity), R3
-    SVM object probability),
+    (1 = best), ``score`` float32 (ranking score, higher = better, non-increasing: R1
+    saliency x sqrt(area), R2 ``-kappa`` in metres (the lowest finite float32 without
+    measurable 3D convexity), R3 SVM object probability of the late fusion; a demoted
+    duplicate reports at most the score of the candidate ranked before it),
     ``x``, ``y``, ``width``, ``height`` uint32 (bounding box of the mask, pixels, x/y
     top-left, inclusive pixel bounds), ``area_px`` uint32 (mask pixels), ``source`` uint8
     (segmentation that produced it, :data:`SOURCE_CODES`: 1 = M1 colour, 2 = M2 depth,
@@ -34,6 +35,11 @@ Intrinsics: from ``color/camera_info`` or the DisparityImage's focal length (see
 ``intrinsics_fallback`` and uses ``fx = fy = fallback_focal_factor * W``,
 ``cx = (W - 1) / 2``, ``cy = (H - 1) / 2``.
 
+Working resolution: frames wider than ``work_width`` (640) are processed at that width, as
+saliency_node does (:class:`~sdp_ros.algorithms.discovery.DiscoveryConfig`); the outputs keep
+the input size (masks up-sampled by nearest neighbour, only when ``~/candidate_masks`` or the
+overlay is subscribed; the table's boxes and areas are exact without them).
+
 Parameters: :data:`PARAMS` (the :class:`~sdp_ros.algorithms.discovery.DiscoveryConfig` fields with
 its defaults except ``top_n`` = 20 instead of 50, mask bandwidth) and the common RGB-D ones. All
 of :data:`PARAMS` can be changed at runtime (taken by the next frame); a value outside its
@@ -50,6 +56,7 @@ import numpy as np
 from sensor_msgs.msg import Image, PointCloud2
 
 from sdp_ros.algorithms.discovery import (
+    FUSIONS,
     METHODS,
     RANKINGS,
     Candidate,
@@ -92,9 +99,23 @@ PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('felz_scale', _D.felz_scale, 'M1 segmentation resolution relative to the '
               'input, (0, 1]', 0.0, 1.0),
     ParamSpec('work_scale', _D.work_scale, 'resolution of salient blobs and candidate masks '
-              'relative to the input, (0, 1] (output masks are up-sampled)', 0.0, 1.0),
-    ParamSpec('dedup_iou', _D.dedup_iou, 'a candidate whose mask IoU with a better one '
-              'exceeds this is dropped, (0, 1] (1 = keep all)', 0.0, 1.0),
+              'relative to the working frame, (0, 1] (output masks are up-sampled)', 0.0, 1.0),
+    ParamSpec('work_width', _D.work_width, 'frames wider than this many pixels are processed '
+              'at this width (aspect kept) and the masks mapped back to the input size',
+              16, 8192),
+    ParamSpec('fusion', _D.fusion, "ranking of the candidates: 'nms' = candidates whose box "
+              'IoU with a better-ranked one exceeds nms_iou move behind all distinct ones '
+              "(default), 'pool' = the paper's merged pool sorted by score",
+              choices=FUSIONS),
+    ParamSpec('nms_iou', _D.nms_iou, "box IoU above which a candidate duplicates a better "
+              "one (fusion 'nms'), (0, 1]", 0.0, 1.0),
+    ParamSpec('min_score', _D.min_score, "R3 with fusion 'nms': distinct candidates whose "
+              'object probability is below this are ranked among the duplicates, [0, 1]',
+              0.0, 1.0),
+    ParamSpec('dedup_iou', _D.dedup_iou, "fusion 'pool': a candidate whose mask IoU with a "
+              'better one exceeds this is dropped, (0, 1] (1 = keep all)', 0.0, 1.0),
+    ParamSpec('segment_candidates', _D.segment_candidates, 'M2 / M3 also use the convex '
+              'groups of their segments (object hypotheses) as candidates'),
     ParamSpec('min_seed_saliency', _D.min_seed_saliency, 'minimum saliency of a local '
               'maximum to seed a region, [0, 1)', 0.0, 1.0),
     ParamSpec('max_seeds', _D.max_seeds, 'at most this many (most salient) maxima are grown',
@@ -170,7 +191,10 @@ def make_discovery_config(values: dict[str, Any]) -> DiscoveryConfig:
         overlap=float(values['overlap']), felz_k=float(values['felz_k']),
         felz_sigma=float(values['felz_sigma']), felz_min_size=int(values['felz_min_size']),
         felz_scale=float(values['felz_scale']), work_scale=float(values['work_scale']),
+        work_width=int(values['work_width']), fusion=str(values['fusion']),
+        nms_iou=float(values['nms_iou']), min_score=float(values['min_score']),
         dedup_iou=float(values['dedup_iou']),
+        segment_candidates=bool(values['segment_candidates']),
         min_seed_saliency=float(values['min_seed_saliency']),
         max_seeds=int(values['max_seeds']),
         min_candidate_frac=float(values['min_candidate_frac']), vocus2=vocus, surface=surface,
@@ -193,7 +217,7 @@ def candidate_columns(cands: list[Candidate]) -> dict[str, np.ndarray]:
         'y': [c.bbox_xywh[1] for c in cands],
         'width': [c.bbox_xywh[2] for c in cands],
         'height': [c.bbox_xywh[3] for c in cands],
-        'area_px': [int(np.count_nonzero(c.mask)) for c in cands],
+        'area_px': [c.area_px for c in cands],
         'source': [SOURCE_CODES.get(c.source, 0) for c in cands],
         'mask_index': list(range(len(cands))),
     }
