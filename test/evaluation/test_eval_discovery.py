@@ -15,7 +15,9 @@ from sdp_ros.evaluation import cli as evaluate
 from sdp_ros.evaluation import discovery as ed
 from sdp_ros.evaluation.discovery_metrics import precision_recall_at
 
-MOSD = Path(__file__).resolve().parents[3] / 'shared' / 'data' / 'mosd_dev'
+DATA = Path(__file__).resolve().parents[3] / 'shared' / 'data'
+MOSD = DATA / 'mosd_dev'
+CLUTTER = DATA / 'mosd_clutter_dev'
 KEYS = ('1', '5', '10', '20', '50')
 
 
@@ -67,6 +69,18 @@ def test_command_on_generated_bag_returns_contract(desk_result) -> None:
             assert 0 < d['mean_candidates'] <= 50
     assert res['methods']['M4']['config'] == 'M4+R3'
     assert res['rankings']['R1']['config'] == 'M4+R1'
+    # the bag did not train the shipped model: it ranks (no cross-validation)
+    assert res['r3']['scoring'] == 'model' and res['config'] == 'default'
+    # per object-count bucket the same blocks; the buckets hold every frame
+    assert set(res['buckets']) <= {'2-3', '4-7', '8+'}
+    assert sum(b['frames'] for b in res['buckets'].values()) == res['frames']
+    for b in res['buckets'].values():
+        assert set(b['methods']) == {'M1', 'M2', 'M3', 'M4'}
+        for d in b['methods'].values():
+            _check_block(d)
+    assert len(res['worst_frames']) == 6 and res['worst_frames'][0]['method'] == 'M4+R3'
+    worst = [w['recall_at_20'] for w in res['worst_frames']]
+    assert worst == sorted(worst)
     # R3 with M4 is the same configuration in both groups
     assert res['rankings']['R3']['recall_at'] == res['methods']['M4']['recall_at']
     # a bag is a sequence: objects discovered over time, cumulative and bounded
@@ -86,6 +100,9 @@ def test_command_on_generated_bag_returns_contract(desk_result) -> None:
                                                    abs=1e-4)
     png = out / 'discovery_recall.png'
     assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and png.stat().st_size < 300_000
+    assert set(curves['buckets']) == set(res['buckets'])
+    overlays = sorted((out / 'worst_frames').glob('*.png'))
+    assert len(overlays) == 6 and overlays[0].read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
 
 
 def test_late_fusion_recalls_at_least_m1_and_m2_on_desk(desk_result) -> None:
@@ -165,11 +182,7 @@ def _frame(name: str) -> EvalFrame:
                      (4.0, 4.0, 1.5, 1.5), np.zeros((4, 4), np.int32), None)
 
 
-def test_split_selection() -> None:
-    assert ed.resolve_split('auto', Path('/data/mosd_dev')) == 'odd'
-    assert ed.resolve_split('auto', Path('/data/other')) == 'all'
-    assert ed.resolve_split('auto', None) == 'all'
-    assert ed.resolve_split('even', Path('/data/mosd_dev')) == 'even'
+def test_split_selection_and_buckets() -> None:
     frames = [_frame(f'learn{i}') for i in (0, 1, 2, 3, 10, 11)]
     assert [f.name for f in ed.select_split(frames, 'odd')] == ['learn1', 'learn3', 'learn11']
     assert [f.name for f in ed.select_split(frames, 'even')] == ['learn0', 'learn2', 'learn10']
@@ -177,6 +190,68 @@ def test_split_selection() -> None:
     stamps = [_frame(str(1_700_000_000_000_000_000 + 7 * i)) for i in range(4)]
     assert [f.name for f in ed.select_split(stamps, 'odd', bag=True)] == \
         [stamps[1].name, stamps[3].name]  # bags: by position, not by the stamp's digits
+    assert [ed.bucket_of(n) for n in (0, 1, 2, 3, 4, 7, 8, 16)] == \
+        [None, None, '2-3', '2-3', '4-7', '4-7', '8+', '8+']
+
+
+def test_scene_groups_by_support_plane() -> None:
+    from sdp_ros.evaluation.discovery_training import scene_groups, support_plane
+
+    def plane(tilt_deg: float, d: float) -> tuple[np.ndarray, float]:
+        a = np.radians(tilt_deg)
+        return np.array([0.0, -np.cos(a), -np.sin(a)]), d
+
+    planes = [plane(40.0, 0.59), plane(40.6, 0.592), plane(41.2, 0.594),  # a chain: one scene
+              plane(45.0, 0.59), None, None, plane(40.0, 0.65)]
+    folders = ['a', 'a', 'b', 'a', 'a', 'b', 'b']
+    assert scene_groups(planes, folders) == [0, 0, 0, 1, 2, 3, 4]
+    # the fitted plane of a synthetic table
+    h, w = 60, 80
+    fx = fy = 80.0
+    cx, cy = 39.5, 29.5
+    n, d0 = plane(40.0, -0.6)  # n points up (n_y < 0), the table is below: n . X < 0
+    v, u = np.mgrid[0:h, 0:w]
+    ray = np.stack([(u - cx) / fx, (v - cy) / fy, np.ones((h, w))], -1)
+    depth = (d0 / (ray @ n)).astype(np.float32)  # n . (z ray) = d
+    depth[depth <= 0] = np.nan
+    got = support_plane(depth, np.isfinite(depth), (fx, fy, cx, cy))
+    assert got is not None
+    assert float(got[0] @ n) > 0.9999 and got[1] == pytest.approx(d0, abs=1e-4)
+    assert support_plane(depth, np.zeros((h, w), bool), (fx, fy, cx, cy)) is None
+
+
+def test_fusion_offset_choice_prefers_never_worse() -> None:
+    """On toy frames where depth finds both objects and colour only wrong candidates with
+    higher scores, the chosen offset puts the colour candidates behind the depth ones."""
+    from sdp_ros.algorithms.discovery import CandidatePool
+    from sdp_ros.evaluation.discovery_training import (
+        FramePools,
+        choose_fusion_offset,
+        ranked_recall_curve,
+    )
+
+    fps, dec = [], []
+    for k in range(4):
+        gt = np.array([[10, 10, 29, 29], [40, 10, 59, 29]], np.float64)
+        boxes = np.array([[10, 10, 29, 29], [40, 10, 59, 29],           # M2: both objects
+                          [0, 35, 19, 54], [60, 35, 79, 54]], np.float64)  # M1: wrong
+        blank = np.zeros((60, 80), np.float32)
+        pool = CandidatePool((60, 80), blank, blank, None, [blank > 0] * 4,
+                             ['M2', 'M2', 'M1', 'M1'], [1] * 4, boxes, None)
+        fps.append(FramePools('f', str(k), gt, [], {'M4': pool}))
+        dec.append(np.array([0.5, 0.4, 1.5, 1.4]))
+    off, info = choose_fusion_offset(fps, dec)
+    assert off < -1.0 and info['worst_margin'] == 0.0
+    assert ranked_recall_curve(fps, dec, ('M1', 'M2'), off, max_n=2).tolist() == [0.5, 1.0]
+    assert ranked_recall_curve(fps, dec, ('M1', 'M2'), 0.0, max_n=2).tolist() == [0.0, 0.0]
+
+
+def test_summary_table_lists_methods_and_buckets(desk_result) -> None:
+    _, res, _ = desk_result
+    text = ed.summary_table(res)
+    assert 'M4+R3' in text and 'R@20' in text and 'worst frames' in text
+    for b in res['buckets']:
+        assert f'objects {b}' in text
 
 
 def test_over_time_counts_distinct_instances() -> None:
@@ -195,32 +270,38 @@ def test_frames_without_depth_or_gt_are_errors() -> None:
     f = _frame('a')
     f.instance_mask = None
     with pytest.raises(FramesError, match='no frames'):
-        ed.evaluate_frames([f], methods=['M1'], rankings=[])
+        ed.evaluate_frames([(None, f)], methods=['M1'], rankings=[])
     g = _frame('b')
     g.intrinsics = None
     with pytest.raises(FramesError, match='intrinsics'):
-        ed.evaluate_frames([g], methods=['M1'], rankings=[])
+        ed.evaluate_frames([(None, g)], methods=['M1'], rankings=[])
+    with pytest.raises(ValueError, match='cv'):
+        ed.evaluate_frames([(None, g)], methods=['M1'], rankings=[], cv='maybe')
     with pytest.raises(ValueError, match='max_n'):
         ed.run(argparse.Namespace(max_n=0, methods=['M1'], rankings=[]), [])
 
 
 @pytest.mark.slow
 @pytest.mark.timeout(300)
-def test_mosd_dev_odd_frames() -> None:
-    if not MOSD.is_dir():
-        pytest.skip(f'{MOSD} not available')
-    rc, res = _run(['discovery', '--frames', str(MOSD), '--json', '--methods', 'M1', 'M2',
-                    'M4', '--rankings'])
+def test_mosd_cross_validated_run(tmp_path: Path) -> None:
+    """Six frames of each real set: R3 is cross-validated (these frames trained the shipped
+    model); with ``--cv off`` the command refuses them."""
+    if not (MOSD.is_dir() and CLUTTER.is_dir()):
+        pytest.skip(f'{MOSD} / {CLUTTER} not available')
+    rc, res = _run(['discovery', '--frames', str(MOSD), '--extra-frames', str(CLUTTER),
+                    '--limit', '6', '--json', '--methods', 'M1', 'M2', 'M4', '--rankings',
+                    '--out', str(tmp_path)])
     assert rc == 0
-    # held-out split: the shipped SVM was trained on the even frames
-    assert res['split'] == 'odd' and res['frames'] == 22 and 'over_time' not in res
-    m = res['methods']
-    # measured (docs/results/discovery.md), box IoU recall@50: M1 1.00, M2 0.93, M4 1.00;
-    # mask IoU: M1 0.89, M2 0.82, M4 0.95; AUC M4 0.90
-    for crit in ('box', 'mask'):
-        get = (lambda d: d['recall_at']['50']) if crit == 'box' else \
-            (lambda d: d['mask']['recall_at']['50'])
-        assert get(m['M4']) >= get(m['M1']) and get(m['M4']) >= get(m['M2']), crit
-    assert m['M4']['recall_at']['50'] >= 0.9
-    assert m['M4']['mask']['recall_at']['50'] >= 0.85
-    assert m['M4']['auc'] >= 0.8
+    assert res['frames'] == 12 and res['r3']['scoring'].startswith('cross-validated')
+    groups = res['r3']['groups']
+    assert set(groups) == {f'mosd_dev/learn{i}' for i in range(6)} | {
+        f'mosd_clutter_dev/test{i}' for i in (0, 2, 4, 6, 8, 10)}
+    assert groups['mosd_dev/learn0'] == groups['mosd_dev/learn1']  # one camera pose
+    assert groups['mosd_clutter_dev/test0'] != groups['mosd_dev/learn0']
+    assert res['methods']['M4']['recall_at']['20'] >= 0.8
+    assert len(list((tmp_path / 'worst_frames').glob('*.png'))) == 6
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf), contextlib.redirect_stderr(io.StringIO()):
+        rc = evaluate.main(['discovery', '--frames', str(MOSD), '--limit', '2', '--cv', 'off',
+                            '--methods', 'M4', '--rankings', '--json'])
+    assert rc == 2  # refused: these frames trained the model
