@@ -484,7 +484,9 @@ def _grow_regions(sal: np.ndarray, thresholds: tuple[float, ...], min_seed_salie
     if max_seeds is not None:
         seeds = seeds[:max_seeds]
     out: list[_Region] = []
-    seen: set[bytes] = set()
+    # duplicates (another seed of the same plateau, or t = 0.6 and 0.7 filling alike) have
+    # the same rectangle and area; only then are the pixels compared
+    seen: dict[tuple[int, int, int, int, int], list[bytes]] = {}
     flags = 8 | cv2.FLOODFILL_FIXED_RANGE | cv2.FLOODFILL_MASK_ONLY | (1 << 8)
     mask = np.zeros((h + 2, w + 2), np.uint8)
     for r, c in seeds:
@@ -492,19 +494,19 @@ def _grow_regions(sal: np.ndarray, thresholds: tuple[float, ...], min_seed_salie
         if v <= 0:
             continue
         for t in thresholds:
-            _, _, _, rect = cv2.floodFill(s, mask, (int(c), int(r)), 0.0, (1.0 - t) * v, 0.0,
-                                          flags)
+            area, _, _, rect = cv2.floodFill(s, mask, (int(c), int(r)), 0.0, (1.0 - t) * v,
+                                             0.0, flags)
             x0, y0, rw, rh = (int(q) for q in rect)
             win = mask[1 + y0:1 + y0 + rh, 1 + x0:1 + x0 + rw]
             crop = win > 0
             win[:] = 0  # the fill only touched this rectangle: mask is clean again
-            ys, xs = np.nonzero(crop)
-            idx = (ys + y0) * w + (xs + x0)
-            key = idx.tobytes()
-            if key in seen:
+            key = (x0, y0, rw, rh, int(area))
+            raw = crop.tobytes()
+            same = seen.setdefault(key, [])
+            if raw in same:
                 continue
-            seen.add(key)
-            out.append(_Region(y0, x0, crop, idx))
+            same.append(raw)
+            out.append(_Region(y0, x0, crop))
     return out
 
 
@@ -985,10 +987,13 @@ def generate_candidates(bgr: np.ndarray, depth_m: np.ndarray, intrinsics: Sequen
 
     sy, sx = h / wh, w / ww
     boxes = np.zeros((len(masks), 4), np.float64)
-    for i, m in enumerate(masks):
-        ys = np.flatnonzero(m.any(axis=1))
-        xs = np.flatnonzero(m.any(axis=0))
-        boxes[i] = (xs[0] * sx, ys[0] * sy, (xs[-1] + 1) * sx - 1, (ys[-1] + 1) * sy - 1)
+    if masks:
+        stack = np.stack(masks)
+        rows: np.ndarray = np.asarray(stack.any(axis=2))
+        cols: np.ndarray = np.asarray(stack.any(axis=1))
+        y0, x0 = rows.argmax(axis=1), cols.argmax(axis=1)
+        y1, x1 = wh - rows[:, ::-1].argmax(axis=1), ww - cols[:, ::-1].argmax(axis=1)
+        boxes = np.column_stack([x0 * sx, y0 * sy, x1 * sx - 1, y1 * sy - 1])
     xyz_w: np.ndarray | None = None
     if cfg.ranking == 'R2' or names:
         psy, psx = ph / wh, pw / ww
