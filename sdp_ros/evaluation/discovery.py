@@ -653,7 +653,7 @@ def run(args: argparse.Namespace, frames: Iterable[EvalFrame]) -> dict[str, Any]
     def tagged() -> Iterator[tuple[Path | None, EvalFrame]]:
         main_dir = Path(frames_dir) if frames_dir is not None else None
         for f in select_split(frames, split, bag=bag is not None):
-            keep[f'{main_dir.name if main_dir else ""}/{f.name}'] = f.color_bgr
+            keep[f'{main_dir.name}/{f.name}' if main_dir else f.name] = f.color_bgr
             yield main_dir, f
         for d in extra:
             for f in select_split(iter_frames_folder(d, limit), split):
@@ -694,3 +694,105 @@ def run(args: argparse.Namespace, frames: Iterable[EvalFrame]) -> dict[str, Any]
     print(summary_table(result), file=sys.stderr)
     return _strip(result)
 
+
+
+# --------------------------------------------------------------------------- segments figure
+
+def _frame_intrinsics(folder: Path, frame: EvalFrame) -> tuple[float, float, float, float]:
+    """The frame's intrinsics, else the folder's per-frame ``camera.json``, else the nodes'
+    fallback ``fx = fy = 0.8 W``."""
+    import json
+
+    if frame.intrinsics is not None:
+        return frame.intrinsics
+    cam = folder / 'camera.json'
+    if cam.is_file():
+        d = json.loads(cam.read_text()).get(frame.name)
+        if d:
+            return (float(d['fx']), float(d['fy']), float(d['cx']), float(d['cy']))
+    h, w = frame.depth_m.shape
+    return (0.8 * w, 0.8 * w, (w - 1) / 2.0, (h - 1) / 2.0)
+
+
+def segments_figure(items: Sequence[tuple[Path, EvalFrame]], path: str | Path,
+                    cfg: DiscoveryConfig | None = None, width: int = 256) -> Path:
+    """Rows of: colour with the 10 best M4 candidates, M1 segments, M2 convex groups, M3
+    supervoxels and their groups (random colours, black = no segment), each ``width`` px
+    wide. Works on unlabelled frames (e.g. the RealSense tabletop set)."""
+    import cv2
+
+    from sdp_ros.algorithms.discovery import _segmentations, discover_objects
+    from sdp_ros.algorithms.segmentation3d import supervoxel_segmentation
+
+    cfg = cfg or DiscoveryConfig()
+
+    def colours(lab: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+        lut = np.random.default_rng(1).integers(40, 255, (int(lab.max()) + 1, 3)).astype(
+            np.uint8)
+        lut[0] = 0
+        return cv2.resize(lut[lab], (shape[1], shape[0]), interpolation=cv2.INTER_NEAREST)
+
+    def titled(img: np.ndarray, text: str) -> np.ndarray:
+        h = int(round(img.shape[0] * width / img.shape[1]))
+        out = cv2.resize(img, (width, h), interpolation=cv2.INTER_AREA)
+        cv2.rectangle(out, (0, 0), (width, 16), (0, 0, 0), -1)
+        cv2.putText(out, text, (3, 12), cv2.FONT_HERSHEY_SIMPLEX, 0.38, (255, 255, 255), 1,
+                    cv2.LINE_AA)
+        return out
+
+    rows = []
+    for folder, fr in items:
+        intr = _frame_intrinsics(folder, fr)
+        bgr, depth = fr.color_bgr, fr.depth_m
+        h, w = bgr.shape[:2]
+        work = (max(1, round(h * cfg.work_scale)), max(1, round(w * cfg.work_scale)))
+        res = discover_objects(bgr, depth, intr, replace(cfg, top_n=10))
+        top = draw_worst_frame(bgr, np.zeros((0, 4)), res.candidates, '')
+        segs = {s.source: s for s in _segmentations(('M1', 'M2'), bgr, depth, intr, cfg, work)}
+        m3 = supervoxel_segmentation(bgr, depth, intr, cfg.supervoxel, out_shape=work)
+        tiles = [titled(top, f'{folder.name}/{fr.name}: top 10 M4 candidates'),
+                 titled(colours(segs['M1'].glue[0], (h, w)),
+                        f"M1 Felzenszwalb: {int(segs['M1'].glue[0].max())} segments")]
+        g2 = segs['M2'].single[0] if segs['M2'].single else segs['M2'].glue[0]
+        tiles.append(titled(colours(g2, (h, w)), f'M2 convex groups: {len(np.unique(g2)) - 1}'))
+        tiles.append(titled(colours(m3.patches, (h, w)),
+                            f'M3 supervoxels: {len(np.unique(m3.patches)) - 1}'))
+        if m3.groups is not None:
+            tiles.append(titled(colours(m3.groups, (h, w)),
+                                f'M3 groups: {len(np.unique(m3.groups)) - 1}'))
+        rows.append(np.hstack(tiles))
+    widest = max(r.shape[1] for r in rows)
+    img = np.vstack([np.pad(r, ((0, 0), (0, widest - r.shape[1]), (0, 0))) for r in rows])
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    cv2.imwrite(str(path), img)
+    return path
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m sdp_ros.evaluation.discovery segments --frames DIR[:name,...] ... --out
+    PNG``: the :func:`segments_figure` of the named (default: first two) frames of each
+    folder."""
+    import cv2
+
+    ap = argparse.ArgumentParser(prog='python -m sdp_ros.evaluation.discovery')
+    sub = ap.add_subparsers(dest='cmd', required=True)
+    s = sub.add_parser('segments', help='figure of the segmentations and the best candidates')
+    s.add_argument('--frames', nargs='+', required=True,
+                   help='frames folders, each optionally with :name1,name2 (frame names)')
+    s.add_argument('--out', type=Path, required=True)
+    args = ap.parse_args(argv)
+    cv2.setNumThreads(1)
+    items = []
+    for spec in args.frames:
+        folder, _, names = spec.partition(':')
+        want = [n for n in names.split(',') if n]
+        got = [f for f in iter_frames_folder(Path(folder))
+               if (f.name in want if want else True)]
+        items += [(Path(folder), f) for f in (got if want else got[:2])]
+    print(segments_figure(items, args.out))
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

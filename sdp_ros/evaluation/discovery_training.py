@@ -198,7 +198,7 @@ class FramePools:
 
     @property
     def key(self) -> str:
-        return f'{self.folder}/{self.name}'
+        return f'{self.folder}/{self.name}' if self.folder else self.name
 
 
 def _support_mask(frames_dir: Path | None, name: str) -> np.ndarray | None:
