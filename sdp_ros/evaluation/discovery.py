@@ -40,7 +40,8 @@ with the folds), ``config`` (``default`` or ``paper``), ``methods`` and ``rankin
 entry: ``recall_at`` and ``precision_at`` with keys ``"1" "5" "10" "20" "50"``, ``auc``,
 ``mask`` (the same with mask IoU), ``mean_candidates``, ``wall_ms_median``,
 ``cpu_ms_median`` (the candidate generation of the pool it came from -- M1 and M2 share the M4
-pool -- plus its ranking), ``config``), ``buckets`` (``frames``, ``objects`` and ``methods``
+pool -- plus its ranking), ``config``; with ``--max-n`` above 50 also the recall at
+``max_n``, e.g. the recall of the whole pool with ``--max-n 400``), ``buckets`` (``frames``, ``objects`` and ``methods``
 per bucket), ``worst_frames`` and, for sequences, ``over_time``. A progress bar with ETA runs
 on stderr, and a summary table is printed there at the end. With ``--out DIR`` also
 ``discovery_curves.json`` (recall and precision for n = 1..max_n, per method and bucket),
@@ -206,7 +207,7 @@ def pooled_curves(ious: Sequence[np.ndarray], n_gt: int, max_n: int,
 
 def _block(ious: Sequence[np.ndarray], n_gt: int, max_n: int) -> dict[str, Any]:
     prec, rec = pooled_curves(ious, n_gt, max_n)
-    ks = [k for k in KS if k <= max_n]
+    ks = [k for k in KS if k <= max_n] + ([max_n] if max_n not in KS else [])
     return {'recall_at': {str(k): float(rec[k - 1]) for k in ks},
             'precision_at': {str(k): float(prec[k - 1]) for k in ks},
             'auc': float(rec.mean()),
@@ -347,7 +348,8 @@ def evaluate_frames(frames: Iterable[tuple[Path | None, EvalFrame]],
                           '(or --svm-model, or --cv on)')
     groups = scene_groups([fp.plane for fp in fps], [fp.folder for fp in fps])
     r3_scores: list[dict[str, np.ndarray]] = []
-    r3_info: dict[str, Any] = {'scoring': 'model', 'model': path}
+    r3_info: dict[str, Any] = ({'scoring': 'model', 'model': path} if need_r3
+                               else {'scoring': 'not used'})
     if use_cv:
         n_groups = len(set(groups))
         if n_groups < 2:
