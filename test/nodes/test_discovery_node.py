@@ -356,3 +356,24 @@ def test_discovery_node_on_zed_bag_overlay_update_fallback(ros_env, bag_dir) -> 
         assert m.encoding == 'bgr8' and (m.width, m.height) == (cam.width, cam.height)
         ov = image_io.image_to_bgr(m).astype(int)
         assert ((ov[..., 2] > 200) & (ov[..., 1] < 60) & (ov[..., 0] < 60)).any()
+
+
+def test_labels_painted_at_working_resolution_equal_the_full_resolution_masks() -> None:
+    """1280x720 is processed at 640x360: the label image painted from the working masks and
+    up-sampled once is the image the up-sampled masks paint (pixel for pixel)."""
+    h, w = 720, 1280
+    img = np.full((h, w, 3), 90, np.uint8)
+    depth = np.full((h, w), 1.6, np.float32)
+    for (y0, y1, x0, x1, col, z) in ((100, 300, 150, 420, (200, 40, 30), 1.0),
+                                     (250, 520, 600, 900, (30, 200, 60), 1.2),
+                                     (400, 650, 300, 520, (20, 60, 210), 1.1)):
+        img[y0:y1, x0:x1] = col
+        depth[y0:y1, x0:x1] = z
+    res = discover_objects(img, depth, (900.0, 900.0, 639.5, 359.5),
+                           DiscoveryConfig(top_n=20, ranking='R1'))
+    cands = res.candidates
+    assert len(cands) >= 3 and all(c.work_mask is not None for c in cands)
+    fast = dn.candidate_labels(cands, (h, w))
+    slow = label_images.label_image([c.mask for c in cands], [c.rank for c in cands], (h, w))
+    np.testing.assert_array_equal(fast, slow)
+    assert len(np.unique(fast)) > 2
