@@ -46,6 +46,8 @@
     fallback_focal_factor: 0.8
     # debug overlay
     overlay_max_candidates: 10    # candidates drawn on ~/debug/overlay
+    # BLAS threads of the process (R3 SVM); 0 = library default (one per core)
+    blas_threads: 1
     # input synchronisation (sdp_ros/nodes/rgbd_base.py)
     queue_size: 10                # synchronizer queue per stream, messages
     slop_s: 0.05                  # largest colour/depth stamp difference, s

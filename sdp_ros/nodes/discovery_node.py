@@ -59,6 +59,7 @@ from typing import Any
 import cv2
 import numpy as np
 from sensor_msgs.msg import Image
+import threadpoolctl
 from vision_msgs.msg import Detection2DArray
 
 from sdp_ros.algorithms.discovery import (
@@ -143,6 +144,8 @@ PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('fallback_focal_factor', 0.8, 'without CameraInfo / disparity f: fx = fy = '
               'factor * image width, pixels', 0.05, 10.0),
     ParamSpec('overlay_max_candidates', 10, 'candidates drawn on ~/debug/overlay', 0, 1000),
+    ParamSpec('blas_threads', 1, 'threads of the BLAS library (the R3 SVM kernel product) in '
+              'this process; 0 = the library default (one per core)', 0, 256),
 )
 
 
@@ -196,6 +199,19 @@ def make_discovery_config(values: dict[str, Any]) -> DiscoveryConfig:
         max_seeds=int(values['max_seeds']),
         min_candidate_frac=float(values['min_candidate_frac']), vocus2=vocus, surface=surface,
         svm_model_path=path or None)
+
+
+def set_blas_threads(n: int) -> None:
+    """Limit the process's BLAS thread pools to ``n`` threads (0: restore the default)."""
+    global _BLAS_LIMIT
+    if _BLAS_LIMIT is not None:
+        _BLAS_LIMIT.restore_original_limits()
+        _BLAS_LIMIT = None
+    if n > 0:
+        _BLAS_LIMIT = threadpoolctl.threadpool_limits(limits=n, user_api='blas')
+
+
+_BLAS_LIMIT: threadpoolctl.threadpool_limits | None = None
 
 
 def fallback_intrinsics(width: int, height: int,
@@ -304,8 +320,18 @@ class DiscoveryNode(RgbdNodeBase):
         self._pub_saliency = self.output_publisher(Image, '~/saliency')
         self._pub_overlay = self.output_publisher(Image, '~/debug/overlay')
 
+        self._apply_blas_threads(int(self._values['blas_threads']))
+
     def make_config(self, values: dict[str, Any]) -> DiscoveryConfig:
         return make_discovery_config(values)
+
+    def on_config_changed(self, values: dict[str, Any]) -> None:
+        self._apply_blas_threads(int(values['blas_threads']))
+
+    def _apply_blas_threads(self, n: int) -> None:
+        # A second OpenBLAS thread on a busy core makes the 100 x 4000 kernel product wait
+        # (measured 24-32 ms instead of 0.3 ms, docs/results/benchmark.md#discovery_node).
+        set_blas_threads(n)
 
     def _intrinsics(self, frame: RgbdFrame) -> tuple[float, float, float, float]:
         if frame.intrinsics is not None:

@@ -13,10 +13,10 @@ Pure module (no rclpy). :func:`register` is called by
 ``python -m sdp_ros.tools.benchmark_discovery [--frames DIR ...]`` times the same core calls
 with both wall and CPU time (``time.process_time``: the honest figure on a shared machine),
 one OpenCV thread, on the synthetic frame at each ``--resolutions`` and on every frame of the
-given frames folders (median over the frames of the per-frame median). For the one-core
-figure run it with ``OPENBLAS_NUM_THREADS=1``: NumPy's OpenBLAS otherwise starts a second
-thread for the SVM's kernel matrix, which on a loaded 2-core machine costs more than it
-saves (docs/results/benchmark.md).
+given frames folders (median over the frames of the per-frame median). ``discovery_m4`` runs
+with one BLAS thread, as the node does by default (``blas_threads``): NumPy's OpenBLAS
+otherwise starts a second thread for the SVM's kernel matrix, which on a loaded 2-core
+machine costs more than it saves (docs/results/benchmark.md).
 
 Targets (docs/results/benchmark.md): VOCUS2 <= 10 ms and M4 <= 100 ms median at 640x480 on
 one core.
@@ -67,12 +67,17 @@ def _m4_config() -> DiscoveryConfig:
 
 
 def discovery_m4_factory(width: int, height: int) -> Callable[[Any], Any]:
-    """``fn(frame)`` running the whole M4 + R3 pipeline on the frame."""
+    """``fn(frame)`` running the whole M4 + R3 pipeline on the frame, with one BLAS thread
+    as ``discovery_node`` runs it (its ``blas_threads`` default)."""
+    import threadpoolctl
+
     cfg = _m4_config()
     intr = _intrinsics(width, height)
+    controller = threadpoolctl.ThreadpoolController()
 
     def run(frame: Any) -> Any:
-        return discover_objects(frame.color_bgr, frame.depth_m, intr, cfg)
+        with controller.limit(limits=1, user_api='blas'):
+            return discover_objects(frame.color_bgr, frame.depth_m, intr, cfg)
 
     return run
 
@@ -119,13 +124,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument('--frame-repeats', type=int, default=3,
                     help='calls per frames-folder frame (default 3)')
     ap.add_argument('--out', type=Path, default=None, help='write benchmark_discovery.json')
+    ap.add_argument('--blas-threads', type=int, default=1,
+                    help="BLAS threads (default 1, as discovery_node's blas_threads; 0 = the "
+                         'library default)')
     args = ap.parse_args(argv)
     cv2.setNumThreads(1)
+    if args.blas_threads > 0:
+        import threadpoolctl
+        threadpoolctl.threadpool_limits(limits=args.blas_threads, user_api='blas')
     cfg = _m4_config()
     vcfg = Vocus2Config.cluttered_indoor()
     report: dict[str, Any] = {
         'machine': machine_description(), 'load_average': list(os.getloadavg()),
         'openblas_num_threads': os.environ.get('OPENBLAS_NUM_THREADS', '(default)'),
+        'blas_threads': args.blas_threads or '(library default)',
         'synthetic': {}, 'frames': {}}
     def m4(bgr: Any, depth: Any, intr: Any) -> Callable[[], Any]:
         return lambda: discover_objects(bgr, depth, intr, cfg)
@@ -156,8 +168,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 'discovery_m4_cpu_ms_max': max(p['cpu_ms_median'] for p in per)}
     m = report['machine']
     print(f"machine: {m['cpu']} ({m['cores']} cores), load average "
-          f"{' '.join(f'{v:.1f}' for v in report['load_average'])}, OPENBLAS_NUM_THREADS "
-          f"{report['openblas_num_threads']}, one OpenCV thread")
+          f"{' '.join(f'{v:.1f}' for v in report['load_average'])}, BLAS threads "
+          f"{report['blas_threads']}, one OpenCV thread")
     for res, d in report['synthetic'].items():
         for name, s in d.items():
             print(f"  {name:14s} synthetic {res:>9s}  wall {s['wall_ms_median']:7.1f} ms  "

@@ -377,3 +377,22 @@ def test_labels_painted_at_working_resolution_equal_the_full_resolution_masks() 
     slow = label_images.label_image([c.mask for c in cands], [c.rank for c in cands], (h, w))
     np.testing.assert_array_equal(fast, slow)
     assert len(np.unique(fast)) > 2
+
+
+def test_blas_threads_limits_and_restores_the_blas_pools() -> None:
+    import threadpoolctl
+
+    def blas_threads() -> list[int]:
+        return [p['num_threads'] for p in threadpoolctl.threadpool_info()
+                if p['user_api'] == 'blas']
+
+    before = blas_threads()
+    if not before:
+        pytest.skip('numpy has no BLAS thread pool threadpoolctl can see')
+    try:
+        dn.set_blas_threads(1)
+        assert blas_threads() == [1] * len(before)
+        dn.set_blas_threads(0)
+        assert blas_threads() == before
+    finally:
+        dn.set_blas_threads(0)
