@@ -20,6 +20,12 @@ Usage::
     python tools/mutation.py --list               # modules and their tests
     python tools/mutation.py det_metrics --tests test/evaluation/test_det_metrics.py
     python tools/mutation.py sync --report-only   # re-read the last run's results
+    python tools/mutation.py discovery_rules --functions fuse_ranking box_iou
+
+A module entry may name the functions it is restricted to (``discovery_rules``: the overlap and
+fusion rules of ``discovery.py``, whose whole file takes hours); ``--functions`` overrides that
+(exact names as the summary prints them: ``func`` or ``Class.method``). Only those functions'
+mutants are run and counted; the others stay unchecked.
 
 Output: a summary line per module (mutants, killed, timeouts, survivors, accepted, kill rate)
 and ``out/mutation/<module>/survivors.md`` with the diff of every survivor, accepted or not.
@@ -51,6 +57,8 @@ class Module:
 
     path: str
     tests: tuple[str, ...]
+    #: Functions to mutate (``func`` or ``Class.method``); empty = the whole file.
+    functions: tuple[str, ...] = ()
 
 
 #: Pure modules (algorithms, messages, evaluation metrics) and their tests. Tests of other
@@ -74,6 +82,29 @@ MODULES: dict[str, Module] = {
     'discovery': Module('sdp_ros/algorithms/discovery.py',
                         ('test/algorithms/test_discovery.py',
                          'test/algorithms/test_discovery_overlap_reference.py')),
+    # Eqs. 1-8 of the BD model and the attention order built on them (the segmentation, depth
+    # foreground and guided-filter refinement are the rest of the file: module bd_saliency).
+    'bd_equations': Module('sdp_ros/algorithms/bd_saliency.py',
+                           ('test/algorithms/test_bd_saliency.py',
+                            'test/algorithms/test_bd_saliency_reference.py'),
+                           ('region_perimeters', 'region_stats', 'roundness',
+                            'boundary_connectivity', 'center_distance',
+                            'background_distribution', 'color_delegation',
+                            'color_distance_matrix', 'primary_saliency', '_minmax',
+                            'combine_terms', '_attention')),
+    # Sec. III-C overlap rule (30 %) and the late-fusion ranking (NMS fusion, dedup).
+    'discovery_rules': Module('sdp_ros/algorithms/discovery.py',
+                              ('test/algorithms/test_discovery.py',
+                               'test/algorithms/test_discovery_overlap_reference.py'),
+                              ('select_segments', 'candidates_from_regions', '_candidates',
+                               '_region_matrix', '_candidates_multi', 'nms_masks', 'box_iou',
+                               'fuse_ranking', 'rank_candidates')),
+    # The calibrated interleaving of the sources in the NMS fusion (decision offsets).
+    'discovery_offsets': Module('sdp_ros/algorithms/discovery_ranking.py',
+                                ('test/algorithms/test_discovery.py',),
+                                ('SvmModel.offsets', 'SvmModel.decision_function')),
+    'focus_tracking': Module('sdp_ros/algorithms/focus_tracking.py',
+                             ('test/algorithms/test_focus_tracking.py',)),
     'vocus2': Module('sdp_ros/algorithms/vocus2.py', ('test/algorithms/test_vocus2.py',)),
 }
 
@@ -257,9 +288,18 @@ def prepare(name: str, module: Module, tests: tuple[str, ...]) -> Path:
     return work
 
 
-def run(work: Path, max_children: int) -> None:
+def _mutant_pattern(dotted_module: str, function: str) -> str:
+    """mutmut name pattern of every mutant of ``func`` / ``Class.method`` (see
+    :func:`_function_of`)."""
+    if '.' in function:
+        cls, meth = function.split('.', 1)
+        return f'{dotted_module}.x\u01c1{cls}\u01c1{meth}__mutmut_*'
+    return f'{dotted_module}.x_{function}__mutmut_*'
+
+
+def run(work: Path, max_children: int, patterns: tuple[str, ...] = ()) -> None:
     log = work / 'mutmut.log'
-    args = ['run', '--max-children', str(max_children)]
+    args = ['run', '--max-children', str(max_children), *patterns]
     if sys.stdout.isatty():
         _mutmut(work, *args, capture=False)
     else:
@@ -267,13 +307,16 @@ def run(work: Path, max_children: int) -> None:
 
 
 def collect(name: str, module: Module, work: Path, accepted: list[Accepted]) -> ModuleResult:
-    """Parse ``mutmut results`` and the survivors' diffs; match them to the accepted table."""
+    """Parse ``mutmut results`` and the survivors' diffs; match them to the accepted table
+    (only the mutants of ``module.functions`` when it names some)."""
     dotted = module.path[:-3].replace('/', '.')
     result = ModuleResult(name)
     survivors_raw = []
     for line in _mutmut(work, 'results', '--all', 'true').splitlines():
         m = re.match(r'\s*(\S+): (.+)$', line)
         if not m or not m.group(1).startswith(dotted + '.'):
+            continue
+        if module.functions and _function_of(m.group(1), dotted) not in module.functions:
             continue
         status = m.group(2).strip()
         result.counts[status] = result.counts.get(status, 0) + 1
@@ -327,6 +370,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--list', action='store_true', help='list the modules and their tests')
     ap.add_argument('--tests', nargs='+', help='test files / node ids instead of the defaults '
                     '(only with one module)')
+    ap.add_argument('--functions', nargs='+',
+                    help="mutate only these functions ('func' or 'Class.method'; only with one "
+                    "module; default: the entry's own restriction, if any)")
     ap.add_argument('--max-children', type=int, default=max(1, os.cpu_count() or 1),
                     help='parallel mutant workers (default: CPU count)')
     ap.add_argument('--report-only', action='store_true',
@@ -337,23 +383,30 @@ def main(argv: list[str] | None = None) -> int:
     if args.list or not args.modules:
         for name, mod in MODULES.items():
             print(f'{name:18s} {mod.path}\n{"":18s} tests: {" ".join(mod.tests)}')
+            if mod.functions:
+                print(f'{"":18s} functions: {" ".join(mod.functions)}')
         return 0 if args.list else 2
     unknown = [m for m in args.modules if m not in MODULES]
     if unknown:
         ap.error(f'unknown module(s) {", ".join(unknown)}; choose from {", ".join(MODULES)}')
-    if args.tests and len(args.modules) != 1:
-        ap.error('--tests needs exactly one module')
+    if (args.tests or args.functions) and len(args.modules) != 1:
+        ap.error('--tests and --functions need exactly one module')
     accepted = read_accepted()
     results = []
     for name in args.modules:
         module = MODULES[name]
+        if args.functions:
+            module = Module(module.path, module.tests, tuple(args.functions))
         tests = tuple(args.tests) if args.tests else module.tests
         work = OUT / name
         if not args.report_only:
-            print(f'[mutation] {name}: mutating {module.path}; tests: {" ".join(tests)}',
+            only = f' (functions: {" ".join(module.functions)})' if module.functions else ''
+            print(f'[mutation] {name}: mutating {module.path}{only}; tests: {" ".join(tests)}',
                   flush=True)
             work = prepare(name, module, tests)
-            run(work, args.max_children)
+            dotted = module.path[:-3].replace('/', '.')
+            run(work, args.max_children,
+                tuple(_mutant_pattern(dotted, f) for f in module.functions))
         elif not (work / 'mutants').is_dir():
             raise SystemExit(f'{name}: no previous run in {work}')
         result = collect(name, module, work, accepted)
