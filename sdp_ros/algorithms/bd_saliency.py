@@ -1209,7 +1209,9 @@ def _attention(labels: np.ndarray, rows: np.ndarray, cols: np.ndarray, score: np
     flat = labels.ravel()
     area = np.bincount(flat, weights=np.outer(nr, nc).ravel(), minlength=r)
     min_area = max(1.0, cfg.min_region_area_frac * h * w)
-    cand = np.flatnonzero((area >= min_area - 0.5) & (score >= cfg.min_saliency))
+    # Areas are exact pixel counts; the relative tolerance only absorbs the rounding of
+    # frac * h * w (a region of exactly that many pixels enters, one pixel less does not).
+    cand = np.flatnonzero((area >= min_area * (1.0 - 1e-9)) & (score >= cfg.min_saliency))
     if cand.size == 0 or cfg.max_foci == 0:
         return []
     cand = cand[np.argsort(-score[cand], kind='stable')][:cfg.max_foci]

@@ -15,14 +15,21 @@ import math
 import numpy as np
 import pytest
 
+from sdp_ros.algorithms import bd_saliency
 from sdp_ros.algorithms.bd_saliency import (
     BdConfig,
+    RegionStats,
+    RegionTerms,
     background_distribution,
+    boundary_connectivity,
     color_delegation,
     color_distance_matrix,
+    combine_terms,
     compute_saliency,
     primary_saliency,
+    region_perimeters,
     region_stats,
+    roundness,
 )
 
 H, W = 24, 32
@@ -264,3 +271,287 @@ def test_compute_saliency_region_scores_match_reference_on_its_labels(variant: s
         np.testing.assert_allclose(res.bd, bd, atol=1e-6)
     np.testing.assert_allclose(res.region_scores, want, atol=1e-6)
     np.testing.assert_allclose(res.saliency, want[labels], atol=1e-6)
+
+
+# --------------------------------------------------------------------------- edge cases
+
+
+def ref_geometry_n(labels: np.ndarray, n_regions: int) -> dict[str, np.ndarray]:
+    """:func:`ref_geometry` for ``n_regions`` >= R regions; regions without pixels have area,
+    border, perimeter 0 and centroid (0, 0)."""
+    full = {k: np.zeros(n_regions) for k in ('area', 'cx', 'cy', 'border', 'perimeter')}
+    present = ref_geometry(labels)
+    for k in range(int(labels.max()) + 1):
+        if present['area'][k] == 0:
+            continue
+        for key in full:
+            full[key][k] = present[key][k]
+    return full
+
+
+def specked_labels(seed: int) -> np.ndarray:
+    """:func:`random_labels` plus single-pixel regions in a corner, in the last row and in the
+    second column only (the border rules and the ``max(A, 1)`` guards see 1-pixel regions)."""
+    lab = random_labels(seed).copy()
+    r = int(lab.max()) + 1
+    for k, (y, x) in enumerate(((0, 0), (H - 1, W // 2), (H // 2, 1), (H // 3, W // 3))):
+        lab[y, x] = r + k
+    _, lab = np.unique(lab, return_inverse=True)
+    return lab.reshape(H, W)
+
+
+@pytest.mark.parametrize('seed', range(3))
+def test_region_stats_single_pixel_and_empty_regions_match_pixel_loops(seed: int) -> None:
+    labels = specked_labels(seed)
+    r = int(labels.max()) + 1
+    assert np.bincount(labels.ravel()).min() == 1
+    for n in (None, r + 2):  # two trailing regions without pixels
+        st = region_stats(labels, n)
+        g = ref_geometry_n(labels, r if n is None else n)
+        np.testing.assert_array_equal(st.area, g['area'])
+        np.testing.assert_allclose(st.centroid, np.stack([g['cx'], g['cy']], 1), rtol=1e-12)
+        np.testing.assert_array_equal(st.boundary_px, g['border'])
+        np.testing.assert_allclose(st.perimeter, g['perimeter'], rtol=1e-12)
+        np.testing.assert_allclose(region_perimeters(labels, n), g['perimeter'], rtol=1e-12)
+    # BD (Eqs. 4-7) of 1-pixel regions: BC = L_b / sqrt(1) (not sqrt(2)).
+    bc = boundary_connectivity(np.array([1.0, 0.0]), np.array([1.0, 1.0]))
+    np.testing.assert_array_equal(bc, [1.0, 0.0])
+    np.testing.assert_allclose(background_distribution(region_stats(labels), 1.5),
+                               ref_bd(labels, 1.5), rtol=1e-12, atol=1e-15)
+
+
+def test_roundness_eq5_contour_length_zero_and_just_above() -> None:
+    # L_c == 0 (a region without pixels) gives rd = 1, also for A == 0; any L_c > 0, however
+    # small, uses 4 pi A / L_c^2 (clipped to 1); integer inputs are fine.
+    rd = roundness(np.array([0.0, 5.0, 0.01, 0.0]), np.array([0.0, 0.0, 0.5, 0.5]))
+    np.testing.assert_allclose(rd, [1.0, 1.0, 4 * math.pi * 0.01 / 0.25, 0.0], rtol=1e-12)
+    np.testing.assert_allclose(roundness(np.array([100, 50]), np.array([40, 100])),
+                               [4 * math.pi * 100 / 1600, 4 * math.pi * 50 / 10000], rtol=1e-12)
+
+
+def _stats(area: list[float], centroid: list[tuple[float, float]], border: list[float],
+           perimeter: list[float]) -> RegionStats:
+    return RegionStats(area=np.array(area), centroid=np.array(centroid),
+                       perimeter=np.array(perimeter), boundary_px=np.array(border))
+
+
+def test_eq6_deltas_are_the_maxima_or_one_when_the_maximum_is_zero() -> None:
+    beta = 1.5
+    per = [40.0, 40.0]  # rd = 4 pi 100 / 1600
+    e_rd = math.exp(-beta * 4 * math.pi * 100 / 1600)
+    # No region on the image border (BC = 0 everywhere): delta_BC = 1, omega = 1 - e^-(DC/dDC).
+    st = _stats([100.0, 100.0], [(0.5, 0.7), (0.5, 0.6)], [0.0, 0.0], per)
+    np.testing.assert_allclose(background_distribution(st, beta),
+                               [(1 - math.exp(-1.0)) * e_rd, (1 - math.exp(-0.5)) * e_rd],
+                               rtol=1e-12)
+    # Every centroid at the centre (DC = 0): delta_DC = 1. A maximum BC below 1 (0.5) is
+    # still the delta (not replaced by 1).
+    st = _stats([100.0, 100.0], [(0.5, 0.5), (0.5, 0.5)], [5.0, 2.5], per)
+    np.testing.assert_allclose(background_distribution(st, beta),
+                               [(1 - math.exp(-1.0)) * e_rd, (1 - math.exp(-0.5)) * e_rd],
+                               rtol=1e-12)
+    # A one-region image: BC > 0, DC = 0.
+    one = np.zeros((H, W), np.int64)
+    np.testing.assert_allclose(background_distribution(region_stats(one), beta),
+                               ref_bd(one, beta), rtol=1e-12)
+    assert np.isfinite(background_distribution(region_stats(one), beta)).all()
+
+
+def test_color_delegation_float32_single_pixel_and_empty_regions() -> None:
+    # float32 colour at a bin edge: quantised as its exact value (5/6 - 3e-8 in bin 4 of 6),
+    # not as the float32 product (which rounds up to 5.0).
+    v = np.float32(5 / 6)
+    assert float(v) * 6 < 5 and int(v * np.float32(6)) == 5
+    rgb32 = np.full((2, 3, 3), v, np.float32)
+    labels = np.array([[0, 0, 0], [0, 0, 1]])
+    d32 = color_delegation(rgb32, labels, 6, 0.75)
+    d64 = color_delegation(rgb32.astype(np.float64), labels, 6, 0.75)
+    assert d32.bin.tolist() == d64.bin.tolist() == [(4 * 6 + 4) * 6 + 4] * 2
+    # The 1-pixel region 1: its only colour has frequency 1.
+    np.testing.assert_array_equal(d64.region, [0, 1])
+    np.testing.assert_allclose(d64.freq, [1.0, 1.0])
+    # Regions without pixels (n_regions beyond labels.max() + 1): no delegated colour, zero
+    # rows and columns of D_c (Eq. 2), the others as without them.
+    rgb = random_colours(specked_labels(0), 0)
+    lab = specked_labels(0)
+    r = int(lab.max()) + 1
+    d = color_delegation(rgb, lab, 8, 0.75, r + 2)
+    assert set(d.region.tolist()) == set(range(r))
+    dc = color_distance_matrix(d, r + 2)
+    assert dc.shape == (r + 2, r + 2) and not dc[r:].any() and not dc[:, r:].any()
+    np.testing.assert_allclose(dc[:r, :r], color_distance_matrix(
+        color_delegation(rgb, lab, 8, 0.75), r), rtol=1e-12)
+
+
+def test_color_distance_eq2_more_delegated_colours_than_one_chunk() -> None:
+    # phi = 1 and 16 levels per channel on noise: ~1000 delegated colours, more than the 512
+    # rows color_distance_matrix takes at a time.
+    rng = np.random.default_rng(3)
+    labels = np.zeros((32, 40), np.int64)
+    labels[:, 25:] = 1
+    labels[10:20, 5:15] = 2
+    rgb = rng.uniform(0.0, 1.0, (32, 40, 3))
+    deleg = color_delegation(rgb, labels, 16, 1.0)
+    assert deleg.region.size > 2 * 512
+    ref = ref_delegation(rgb, labels, 16, 1.0)
+    want = np.array([[sum(fp * fq * math.dist(cp, cq) for cp, fp in ref[i]
+                          for cq, fq in ref[j]) for j in range(3)] for i in range(3)])
+    np.testing.assert_allclose(color_distance_matrix(deleg, 3), want, rtol=1e-10)
+
+
+def _terms(rs: list[float], bd: list[float], fg: list[float] | None = None,
+           conf: list[float] | None = None) -> RegionTerms:
+    n = len(rs)
+    lab = np.arange(n).reshape(1, n)
+    return RegionTerms(labels=lab, rows=np.arange(1), cols=np.arange(n),
+                       stats=region_stats(lab), rs=np.array(rs), bd=np.array(bd),
+                       fg=None if fg is None else np.array(fg),
+                       fg_conf=None if conf is None else np.array(conf))
+
+
+def test_combine_terms_eq8_with_partial_depth_confidence() -> None:
+    # 'rgbd': P = (1 - w c) RS + w c DF, BD' = BD (1 - g c DF), with c strictly inside (0, 1).
+    rs, bdv = np.array([0.9, 0.2, 0.5, 0.0]), np.array([0.1, 0.8, 0.3, 1.0])
+    fg, conf = np.array([0.0, 0.9, 0.6, 0.2]), np.array([0.5, 0.25, 0.8, 0.0])
+    cfg = BdConfig(fg_weight=0.6, fg_bd_gate=0.4)
+    terms = _terms(list(rs), list(bdv), list(fg), list(conf))
+    wc = cfg.fg_weight * conf
+    p = (1 - wc) * rs + wc * fg
+    want = minmax(p * np.exp(-cfg.gamma * bdv * (1 - cfg.fg_bd_gate * conf * fg)))
+    np.testing.assert_allclose(combine_terms(terms, cfg), want, atol=1e-6)
+    # The paper model ignores a depth foreground even when the terms carry one.
+    np.testing.assert_allclose(combine_terms(terms, BdConfig.paper()),
+                               minmax(rs * np.exp(-2.5 * bdv)), atol=1e-6)
+    assert combine_terms(_terms(list(rs), list(bdv), None, list(conf)), cfg) == \
+        pytest.approx(minmax(rs * np.exp(-cfg.gamma * bdv)), abs=1e-6)
+
+
+@pytest.mark.parametrize('rs, want', [
+    ([0.5, 0.5, 0.5], [0.0, 0.0, 0.0]),        # constant (not 0): all 0
+    ([0.7], [0.0]),                            # one region
+    ([1e-12, 0.0], [0.0, 0.0]),                # spread at the 1e-12 tolerance: constant
+    ([2e-12, 0.0], [1.0, 0.0]),                # just above: normalised
+])
+def test_combine_terms_min_max_normalisation_of_constant_scores(rs: list[float],
+                                                                want: list[float]) -> None:
+    got = combine_terms(_terms(rs, [0.0] * len(rs)), BdConfig.paper('rs_only'))
+    assert got.shape == (len(rs),) and got.dtype == np.float32
+    np.testing.assert_array_equal(got, np.array(want, np.float32))
+
+
+# --------------------------------------------------------------------------- attention order
+
+
+def ref_attention(full: np.ndarray, score: np.ndarray, cfg: BdConfig
+                  ) -> list[tuple[int, int, float, float, tuple[int, int, int, int]]]:
+    """(label, area, cx, cy, bbox) of the foci: regions of at least min_region_area_frac of
+    the image (and 1 px) with a score >= min_saliency, by descending score (ties: label),
+    at most max_foci; centroid and box in full-resolution pixels."""
+    h, w = full.shape
+    min_area = max(1.0, cfg.min_region_area_frac * h * w)
+    cand = []
+    for k in range(score.size):
+        ys, xs = np.nonzero(full == k)
+        if xs.size >= min_area and score[k] >= cfg.min_saliency:
+            cand.append((-float(score[k]), k, ys, xs))
+    out = []
+    for _, k, ys, xs in sorted(cand, key=lambda c: (c[0], c[1]))[:cfg.max_foci]:
+        box = (int(xs.min()), int(ys.min()), int(xs.max() - xs.min() + 1),
+               int(ys.max() - ys.min() + 1))
+        out.append((k, int(xs.size), float(xs.mean()), float(ys.mean()), box))
+    return out
+
+
+def _upsampling(h: int, w: int, wh: int, ww: int) -> tuple[np.ndarray, np.ndarray]:
+    """The rows / cols maps of :class:`RegionTerms` (nearest, as region_terms builds them)."""
+    rows = np.minimum(((np.arange(h) + 0.5) * wh / h).astype(np.intp), wh - 1)
+    cols = np.minimum(((np.arange(w) + 0.5) * ww / w).astype(np.intp), ww - 1)
+    return rows, cols
+
+
+def _foci(labels: np.ndarray, rows: np.ndarray, cols: np.ndarray, score: np.ndarray,
+          cfg: BdConfig) -> list[tuple[int, int, float, float, tuple[int, int, int, int]]]:
+    got = bd_saliency._attention(labels, rows, cols, score, cfg)
+    assert [f.rank for f in got] == list(range(1, len(got) + 1))
+    for f in got:
+        assert f.score == float(score[f.label])
+    return [(f.label, f.area_px, *f.centroid_xy, f.bbox_xywh) for f in got]
+
+
+def _check_foci(got: list, want: list) -> None:
+    assert [g[0] for g in got] == [x[0] for x in want]
+    for g, x in zip(got, want, strict=True):
+        assert g[1] == x[1] and g[4] == x[4], (g, x)
+        assert g[2:4] == pytest.approx(x[2:4], rel=1e-12)
+
+
+@pytest.mark.parametrize('seed', range(4))
+def test_attention_order_matches_full_resolution_reference(seed: int) -> None:
+    # Working-resolution labels upsampled (nearest) to a full size that is not a multiple:
+    # area, centroid and box are those of the full-resolution region.
+    rng = np.random.default_rng(seed)
+    labels = specked_labels(seed)
+    r = int(labels.max()) + 1
+    h, w = 24 * 3 + 5, 32 * 3 - 7
+    rows, cols = _upsampling(h, w, H, W)
+    full = labels[rows[:, None], cols[None, :]]
+    score = rng.uniform(0.0, 1.0, r)
+    score[rng.integers(r)] = 1.0
+    for cfg in (BdConfig(), BdConfig(min_region_area_frac=0.0, min_saliency=0.0),
+                BdConfig(min_region_area_frac=0.01, min_saliency=0.5, max_foci=3)):
+        _check_foci(_foci(labels, rows, cols, score, cfg), ref_attention(full, score, cfg))
+    # Without downsampling (the maps are the identity).
+    rows1, cols1 = _upsampling(H, W, H, W)
+    cfg = BdConfig(min_region_area_frac=0.0, min_saliency=0.0, max_foci=100)
+    _check_foci(_foci(labels, rows1, cols1, score, cfg), ref_attention(labels, score, cfg))
+
+
+def test_attention_gates_at_just_below_and_above_their_thresholds() -> None:
+    # Regions of 9, 10 and 11 px in a 20 x 25 image (500 px) and min_region_area_frac 0.02:
+    # the minimum area is exactly 10 px.
+    labels = np.zeros((20, 25), np.int64)
+    for k, n in ((1, 9), (2, 10), (3, 11)):
+        labels[2 * k, :n] = k
+    rows, cols = _upsampling(20, 25, 20, 25)
+    s = np.array([0.9, 0.8, 0.7, 0.6])
+
+    def got(score: np.ndarray = s, **kw: float) -> list[int]:
+        cfg = BdConfig(**{'min_saliency': 0.0, **kw})  # type: ignore[arg-type]
+        want = [x[0] for x in ref_attention(labels, score, cfg)]
+        out = [f.label for f in bd_saliency._attention(labels, rows, cols, score, cfg)]
+        assert out == want, (kw, out, want)
+        return out
+    assert got(min_region_area_frac=0.02) == [0, 2, 3]      # 10 px in, 9 px out
+    assert got(min_region_area_frac=0.022) == [0, 3]        # 11 px needed
+    assert got(min_region_area_frac=0.018) == [0, 1, 2, 3]  # 9 px needed
+    assert got(min_region_area_frac=0.0208) == [0, 3]       # 10.4 px: 10 px are too few
+    # A 1-px region enters when the area gate is off (minimum 1 px) and has its exact centre.
+    labels[19, 24] = 4
+    s5 = np.array([0.9, 0.8, 0.7, 0.6, 1.0])
+    assert got(s5, min_region_area_frac=0.0) == [4, 0, 1, 2, 3]
+    (first,) = bd_saliency._attention(labels, rows, cols, s5, BdConfig(
+        min_region_area_frac=0.0, max_foci=1))
+    assert (first.label, first.area_px, first.centroid_xy, first.bbox_xywh) == \
+        (4, 1, (24.0, 19.0), (24, 19, 1, 1))
+    labels[19, 24] = 0
+    # min_saliency: a score exactly at the threshold enters, one ulp below does not.
+    at = np.array([0.9, np.nextafter(0.3, 0.0), 0.3, 0.31])
+    assert got(at, min_saliency=0.3) == [0, 3, 2]
+    # max_foci 0, 1, 2.
+    assert got(max_foci=0) == []
+    assert got(max_foci=1) == [0]
+    assert got(max_foci=2) == [0, 1]
+
+
+def test_attention_equal_scores_keep_label_order() -> None:
+    # 40 regions of one score: the order is by label (a stable sort), also beyond the small
+    # arrays numpy sorts by insertion.
+    labels = np.repeat(np.arange(40), 6).reshape(12, 20)
+    rows, cols = _upsampling(12, 20, 12, 20)
+    rng = np.random.default_rng(0)
+    score = np.full(40, 0.5)
+    score[rng.choice(40, 10, replace=False)] = 0.8
+    cfg = BdConfig(min_region_area_frac=0.0, max_foci=40)
+    got = [f.label for f in bd_saliency._attention(labels, rows, cols, score, cfg)]
+    assert got == [x[0] for x in ref_attention(labels, score, cfg)]
+    assert got == sorted(range(40), key=lambda k: (-score[k], k))
