@@ -81,7 +81,8 @@ MODULES: dict[str, Module] = {
                            'test/algorithms/test_bd_saliency_reference.py')),
     'discovery': Module('sdp_ros/algorithms/discovery.py',
                         ('test/algorithms/test_discovery.py',
-                         'test/algorithms/test_discovery_overlap_reference.py')),
+                         'test/algorithms/test_discovery_overlap_reference.py',
+                         'test/algorithms/test_discovery_fusion_reference.py')),
     # Eqs. 1-8 of the BD model and the attention order built on them (the segmentation, depth
     # foreground and guided-filter refinement are the rest of the file: module bd_saliency).
     'bd_equations': Module('sdp_ros/algorithms/bd_saliency.py',
@@ -95,13 +96,15 @@ MODULES: dict[str, Module] = {
     # Sec. III-C overlap rule (30 %) and the late-fusion ranking (NMS fusion, dedup).
     'discovery_rules': Module('sdp_ros/algorithms/discovery.py',
                               ('test/algorithms/test_discovery.py',
-                               'test/algorithms/test_discovery_overlap_reference.py'),
+                               'test/algorithms/test_discovery_overlap_reference.py',
+                               'test/algorithms/test_discovery_fusion_reference.py'),
                               ('select_segments', 'candidates_from_regions', '_candidates',
                                '_region_matrix', '_candidates_multi', 'nms_masks', 'box_iou',
                                'fuse_ranking', 'rank_candidates')),
     # The calibrated interleaving of the sources in the NMS fusion (decision offsets).
     'discovery_offsets': Module('sdp_ros/algorithms/discovery_ranking.py',
-                                ('test/algorithms/test_discovery.py',),
+                                ('test/algorithms/test_discovery.py',
+                                 'test/algorithms/test_discovery_fusion_reference.py'),
                                 ('SvmModel.offsets', 'SvmModel.decision_function')),
     'focus_tracking': Module('sdp_ros/algorithms/focus_tracking.py',
                              ('test/algorithms/test_focus_tracking.py',)),

@@ -16,6 +16,8 @@ import pytest
 
 from sdp_ros.algorithms.discovery import (
     DiscoveryConfig,
+    _candidates_multi,
+    _Region,
     candidates_from_regions,
     select_segments,
 )
@@ -146,3 +148,70 @@ def test_config_overlap_range_boundaries() -> None:
     for bad in (0.0, -0.1, 1.0 + 1e-9):
         with pytest.raises(ValueError, match=r'overlap must be in \(0, 1\]'):
             DiscoveryConfig(overlap=bad)
+
+
+def test_defaults_are_the_papers_thirty_percent_and_one_pixel() -> None:
+    labels, region = _segments_with_inside([29, 30, 31])
+    sel = select_segments(labels, region)
+    assert sel.shape == (4,) and _as_set(sel) == {2, 3}
+    one = np.zeros((3, 3), np.int32)
+    one[1, 1] = 1  # a 1-px segment fully inside: a 1-px candidate, kept by default
+    (cand,) = candidates_from_regions(one, [one == 1])
+    np.testing.assert_array_equal(cand, one == 1)
+    (cand,) = candidates_from_regions(labels, [region])
+    np.testing.assert_array_equal(cand, (labels == 2) | (labels == 3))
+
+
+def test_absent_label_ids_are_never_selected_and_not_counted() -> None:
+    # Labels 0, 1, 3 (2 and 4 absent, e.g. after a working-resolution resize): an absent id
+    # has no pixel inside, so it is not selected, and a candidate counts only real segments.
+    labels = np.zeros((10, 20), np.int32)
+    labels[:, 5:10] = 1
+    labels[:, 10:] = 3
+    region = np.zeros(labels.shape, bool)
+    region[:, 4:12] = True
+    sel = select_segments(labels, region, 0.3)
+    assert sel.shape == (4,) and _as_set(sel) == {1}
+    sel = select_segments(labels, region, 0.3, seg_area=np.bincount(labels.ravel()))
+    assert _as_set(sel) == {1}
+    (masks,), (counts,) = _candidates_multi([labels], [_Region(0, 0, region)], 0.3, 1)
+    assert counts == [1] and np.array_equal(masks[0], labels == 1)
+
+
+def test_candidate_rule_one_pixel_overlap_and_min_area_boundary() -> None:
+    labels, region = _segments_with_inside([0, 1, 0])
+    # overlap -> 0: a single pixel inside selects its segment (100 px)
+    (cand,) = candidates_from_regions(labels, [region], 1e-9)
+    np.testing.assert_array_equal(cand, labels == 2)
+    # min_area_px at the candidate's area keeps it, one more drops it
+    assert len(candidates_from_regions(labels, [region], 1e-9, min_area_px=100)) == 1
+    assert candidates_from_regions(labels, [region], 1e-9, min_area_px=101) == []
+    assert ref_candidates(labels, [region], 1e-9, 101) == []
+
+
+def test_candidates_of_several_segmentations_and_many_labels() -> None:
+    # 257 segments (ids up to 256: more than a uint8 lookup table holds), one segmentation
+    # without any candidate before one with candidates, a 1-pixel image, no segmentation.
+    h, w = 16, 20
+    many = np.arange(1, h * w + 1, dtype=np.int32).reshape(h, w)
+    many[many > 256] = 256
+    assert int(many.max()) == 256
+    rng = np.random.default_rng(1)
+    yy, xx = np.mgrid[0:h, 0:w]
+    regions = [(yy - rng.uniform(0, h)) ** 2 + (xx - rng.uniform(0, w)) ** 2 <= 9.0
+               for _ in range(5)]
+    got = candidates_from_regions(many, regions, 0.3)
+    want = ref_candidates(many, regions, 0.3, 1)
+    assert len(got) == len(want) == 5
+    for a, b in zip(got, want, strict=True):
+        np.testing.assert_array_equal(a, b)
+    none = np.zeros((h, w), np.int32)  # only label 0: nothing to select
+    regs = [_Region(0, 0, r) for r in regions]
+    outs, counts = _candidates_multi([none, many], regs, 0.3, 1)
+    assert outs[0] == [] and counts[0] == []
+    assert len(outs[1]) == 5
+    for a, b in zip(outs[1], want, strict=True):
+        np.testing.assert_array_equal(a, b)
+    (tiny,) = candidates_from_regions(np.ones((1, 1), np.int32), [np.ones((1, 1), bool)])
+    assert tiny.shape == (1, 1) and tiny[0, 0]
+    assert _candidates_multi([], regs, 0.3, 1) == ([], [])
