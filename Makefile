@@ -3,8 +3,10 @@ SHELL := /bin/bash
 # mypy checks every layer but the rclpy nodes (rclpy ships no type stubs).
 TYPED_MODULES := $(shell find sdp_ros -name '*.py' -not -path 'sdp_ros/nodes/*' | sort)
 PYTEST_ARGS ?=
-# `make mutation MODULES=sync`: mutation check of pure modules (tools/mutation.py --list).
-MODULES ?= sync image_io det_metrics saliency_metrics
+# `make mutation MODULES=sync`: mutation check of pure modules (tools/mutation.py --list);
+# FUNCTIONS='fuse_ranking box_iou' restricts one module to those functions.
+MODULES ?= sync image_io det_metrics saliency_metrics bd_equations discovery_rules focus_tracking
+FUNCTIONS ?=
 
 .PHONY: setup test lint demo bags benchmark mutation clean
 
@@ -30,7 +32,7 @@ benchmark: setup
 
 # Not in CI (minutes per module); results and accepted mutants: docs/results/mutation.md.
 mutation: setup
-	source tools/env.sh && python tools/mutation.py $(MODULES)
+	source tools/env.sh && python tools/mutation.py $(MODULES) $(if $(FUNCTIONS),--functions $(FUNCTIONS))
 
 clean:
 	rm -rf build install log out

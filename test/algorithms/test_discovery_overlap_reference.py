@@ -199,10 +199,12 @@ def test_candidates_of_several_segmentations_and_many_labels() -> None:
     rng = np.random.default_rng(1)
     yy, xx = np.mgrid[0:h, 0:w]
     regions = [(yy - rng.uniform(0, h)) ** 2 + (xx - rng.uniform(0, w)) ** 2 <= 9.0
-               for _ in range(5)]
+               for _ in range(4)]
+    regions.append(yy >= 13)  # 60 of the 65 px of segment 256: selects it
     got = candidates_from_regions(many, regions, 0.3)
     want = ref_candidates(many, regions, 0.3, 1)
     assert len(got) == len(want) == 5
+    assert want[-1][15, 19] and not want[-1][12, 0]
     for a, b in zip(got, want, strict=True):
         np.testing.assert_array_equal(a, b)
     none = np.zeros((h, w), np.int32)  # only label 0: nothing to select
@@ -215,3 +217,5 @@ def test_candidates_of_several_segmentations_and_many_labels() -> None:
     (tiny,) = candidates_from_regions(np.ones((1, 1), np.int32), [np.ones((1, 1), bool)])
     assert tiny.shape == (1, 1) and tiny[0, 0]
     assert _candidates_multi([], regs, 0.3, 1) == ([], [])
+    # an empty image with an (empty) region: no candidate, no error
+    assert candidates_from_regions(np.zeros((0, 4), np.int32), [np.zeros((0, 4), bool)]) == []
