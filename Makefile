@@ -5,7 +5,8 @@ TYPED_MODULES := $(shell find sdp_ros -name '*.py' -not -path 'sdp_ros/nodes/*' 
 PYTEST_ARGS ?=
 # `make mutation MODULES=sync`: mutation check of pure modules (tools/mutation.py --list);
 # FUNCTIONS='fuse_ranking box_iou' restricts one module to those functions.
-MODULES ?= sync image_io det_metrics saliency_metrics bd_equations discovery_rules focus_tracking
+MODULES ?= sync image_io det_metrics saliency_metrics bd_equations discovery_rules \
+  discovery_offsets focus_tracking
 FUNCTIONS ?=
 
 .PHONY: setup test lint demo bags benchmark mutation clean

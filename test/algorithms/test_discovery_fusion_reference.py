@@ -326,3 +326,23 @@ def test_rank_candidates_r3_uses_the_given_model_and_its_source_offsets() -> Non
                                z + np.where(np.array(sources) == 'M2', 1.5, 0.0), rtol=1e-12)
     np.testing.assert_array_equal(model.offsets(sources, 6), [0, 1.5, 0, 1.5, 0, 1.5])
     np.testing.assert_array_equal(model.offsets(None, 6), np.zeros(6))
+
+
+def test_decision_function_matches_the_rbf_sum_over_many_rows() -> None:
+    # More rows than two 256-row blocks, some of them on a support vector (distance 0):
+    # sum_i dual_i exp(-gamma |z - sv_i|^2) + intercept + offset, in float64 loops.
+    rng = np.random.default_rng(2)
+    names = ('area_norm', 'mean_saliency', 'perimeter_norm')
+    mean, scale = np.array([0.5, -1.0, 2.0]), np.array([2.0, 0.5, 1.5])
+    sv = rng.normal(size=(5, 3))
+    model = SvmModel(mean=mean, scale=scale, support_vectors=sv,
+                     dual_coef=rng.normal(size=5), intercept=-0.3, gamma=0.4, prob_a=-1.0,
+                     prob_b=0.2, feature_names=names, probability='sigmoid',
+                     source_offsets={'M3': -0.7})
+    x = rng.normal(size=(600, 3)) * 2.0
+    x[[0, 300, 599]] = sv[[0, 1, 2]] * scale + mean  # z exactly on support vectors 0, 1, 2
+    sources = ['M3' if i % 3 == 0 else 'M1' for i in range(600)]
+    want = [sum(model.dual_coef[j] * math.exp(-0.4 * sum((((x[i, d] - mean[d]) / scale[d])
+                                                          - sv[j, d]) ** 2 for d in range(3)))
+                for j in range(5)) - 0.3 - (0.7 if i % 3 == 0 else 0.0) for i in range(600)]
+    np.testing.assert_allclose(model.decision_function(x, sources), want, atol=2e-5)
