@@ -1,8 +1,12 @@
 """Shared pytest fixtures for sdp_ros (see :mod:`sdp_ros.tools.testing`).
 
 * ``ros_env`` (module): isolated local ROS 2 environment in ``os.environ`` -- localhost
-  discovery, a random ``ROS_DOMAIN_ID`` per test module, the repo Fast DDS profile, the
+  discovery, a random ``ROS_DOMAIN_ID`` per test module (drawn from this pytest-xdist worker's
+  own ids, :func:`sdp_ros.tools.testing.worker_domain_ids`), the repo Fast DDS profile, the
   colcon install on ``AMENT_PREFIX_PATH`` if present. Returns the dict of variables set.
+* ``_session_ros_env`` (session, autouse): such a ``ROS_DOMAIN_ID`` (and localhost discovery)
+  for the whole session, so that a test starting ROS without ``ros_env`` never shares domain
+  0 with another worker.
 * ``ros_context``: a :class:`sdp_ros.tools.testing.RosTestContext` (private rclpy context, node
   ``ros_context.node``, executor) for one test; depends on ``ros_env``.
 * ``bag_dir``: ``bag_dir('zed_corridor')`` -> committed bag path, or a small generated one
@@ -19,6 +23,14 @@ from pathlib import Path
 import pytest
 
 from sdp_ros.tools import testing
+
+
+@pytest.fixture(scope='session', autouse=True)
+def _session_ros_env() -> Iterator[None]:
+    values = testing.ros_environment()
+    keys = ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')
+    with testing.patched_environ({k: values[k] for k in keys}):
+        yield
 
 
 @pytest.fixture(scope='module')

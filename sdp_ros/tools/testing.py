@@ -4,8 +4,9 @@ output collection, tiny synthetic scenes.
 The pytest fixtures live in ``test/conftest.py`` and are thin wrappers around this module:
 
 * ``ros_env`` (module scope): :func:`ros_environment` -- localhost discovery, a random
-  ``ROS_DOMAIN_ID`` per test module, the repo's Fast DDS profile, the colcon install (if any)
-  on ``AMENT_PREFIX_PATH``.
+  ``ROS_DOMAIN_ID`` per test module (disjoint between pytest-xdist workers), the repo's Fast
+  DDS profile, the colcon install (if any) on ``AMENT_PREFIX_PATH``. A session-wide default
+  from the same function covers tests that start ROS without the fixture.
 * ``ros_node``: an rclpy node in a private context (:class:`RosTestContext`).
 * ``bag_dir(name)`` / ``real_stereo_bag``: committed or freshly generated bags.
 
@@ -40,18 +41,39 @@ BAGS_DIR = REPO_ROOT / 'bags'
 # --------------------------------------------------------------------------- environment
 
 
+#: ``ROS_DOMAIN_ID`` values the tests draw from (Fast DDS's port formula allows up to 232).
+TEST_DOMAIN_IDS = range(1, 101)
+
+
+def worker_domain_ids() -> list[int]:
+    """The :data:`TEST_DOMAIN_IDS` of this pytest-xdist worker: disjoint between workers.
+
+    Worker ``gwK`` of ``N`` (``PYTEST_XDIST_WORKER`` / ``PYTEST_XDIST_WORKER_COUNT``) gets the
+    ids ``d`` with ``d % N == K``, so two test modules running at the same time in different
+    workers never share a DDS graph. Outside xdist: all of them.
+    """
+    worker = os.environ.get('PYTEST_XDIST_WORKER', '')
+    count = int(os.environ.get('PYTEST_XDIST_WORKER_COUNT', '1') or '1')
+    if not worker.startswith('gw') or count <= 1:
+        return list(TEST_DOMAIN_IDS)
+    k = int(worker[2:]) % count
+    return [d for d in TEST_DOMAIN_IDS if d % count == k]
+
+
 def ros_environment(domain_id: int | None = None) -> dict[str, str]:
     """Environment variables for an isolated local ROS 2 graph.
 
-    ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, ``ROS_DOMAIN_ID`` (random 1..100 unless
-    given), ``FASTRTPS_DEFAULT_PROFILES_FILE`` = the repo profile, ``AMENT_PREFIX_PATH`` with
+    ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, ``ROS_DOMAIN_ID`` (random from
+    :func:`worker_domain_ids` unless given), ``FASTRTPS_DEFAULT_PROFILES_FILE`` = the repo
+    profile, ``AMENT_PREFIX_PATH`` with
     ``<repo>/install/sdp_ros`` prepended when it exists, ``PYTHONPATH`` with the repo root
     (so ``python -m sdp_ros...`` works from the source tree) and the install's
     ``site-packages`` (as sourcing ``install/setup.bash`` would), ``PYTHONUNBUFFERED=1``.
     """
     env: dict[str, str] = {
         'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
-        'ROS_DOMAIN_ID': str(domain_id if domain_id is not None else random.randint(1, 100)),
+        'ROS_DOMAIN_ID': str(domain_id if domain_id is not None
+                             else random.choice(worker_domain_ids())),
         'PYTHONUNBUFFERED': '1',
     }
     if FASTDDS_PROFILE.is_file():
@@ -524,12 +546,183 @@ def replay_into_node(rt: RosTestContext, bag: str | Path, outputs: dict[str, Any
     return col, int(stats.published[in_topics['color/image']])
 
 
+class InputTap:
+    """Subscriptions beside a node's to the colour and depth (or disparity) inputs of a
+    ``style`` camera: what the node received, decoded as the node decodes it, by stamp (to run
+    the core on the same input), and re-sent with later stamps (to observe a runtime parameter
+    change on frames the node has seen before: its synchronizer refuses older stamps)."""
+
+    def __init__(self, rt: RosTestContext, style: str) -> None:
+        from sensor_msgs.msg import Image
+        from stereo_msgs.msg import DisparityImage
+
+        from sdp_ros.messages import topics
+        self.rt = rt
+        in_topics = topics.STYLE_TOPICS[style]
+        self.color_topic = in_topics['color/image']
+        self.disparity = 'depth/image' not in in_topics
+        self.topic = in_topics['disparity'] if self.disparity else in_topics['depth/image']
+        self.depth_type = DisparityImage if self.disparity else Image
+        self.collector = OutputCollector(
+            rt.node, {self.color_topic: Image, self.topic: self.depth_type}, spin=rt.spin_once)
+        self._pubs: tuple[Any, Any] | None = None
+
+    def wait_node_subscribed(self, timeout: float = 10.0) -> bool:
+        """Wait until the node subscribes both inputs (this tap must not stand in for it)."""
+        node = self.rt.node
+        return self.rt.spin_until(lambda: node.count_subscribers(self.color_topic) >= 2
+                                  and node.count_subscribers(self.topic) >= 2, timeout)
+
+    def wait(self, n: int, timeout: float = 5.0) -> bool:
+        """Wait until ``n`` frames (both inputs) were received here."""
+        return self.collector.wait_for({self.color_topic: n, self.topic: n}, timeout=timeout)
+
+    def depth_by_stamp(self) -> dict[int, np.ndarray]:
+        """``{stamp: depth (m, NaN invalid)}`` of the depth messages received so far."""
+        from sdp_ros.messages import image_io
+        conv = image_io.disparity_to_depth_m if self.disparity else image_io.image_to_depth_m
+        return {stamp_of(m): conv(m) for m in self.collector.messages(self.topic)}
+
+    def color_by_stamp(self) -> dict[int, np.ndarray]:
+        """``{stamp: BGR image}`` of the colour messages received so far."""
+        from sdp_ros.messages import image_io
+        return {stamp_of(m): image_io.image_to_bgr(m)
+                for m in self.collector.messages(self.color_topic)}
+
+    def resend(self, stamp: int, new_stamp: int, timeout: float = 5.0) -> None:
+        """Publish the received frame ``stamp`` again (both inputs), stamped ``new_stamp``;
+        returns once this tap has received the copies too (so the ``*_by_stamp`` maps have
+        them)."""
+        import copy
+
+        from rclpy.qos import QoSProfile
+        if self._pubs is None:
+            from sensor_msgs.msg import Image
+            node, qos = self.rt.node, QoSProfile(depth=5)  # reliable: matches every reader
+            pubs = (node.create_publisher(Image, self.color_topic, qos),
+                    node.create_publisher(self.depth_type, self.topic, qos))
+            self.rt.spin_until(lambda: all(p.get_subscription_count() >= 2 for p in pubs),
+                               timeout=10.0)
+            self.rt.spin_until(lambda: False, timeout=0.5)  # the node's side of the match
+            self._pubs = pubs
+        sec, nsec = divmod(int(new_stamp), 1_000_000_000)
+        for pub, topic in zip(self._pubs, (self.color_topic, self.topic), strict=True):
+            msg = copy.deepcopy(next(m for m in self.collector.messages(topic)
+                                     if stamp_of(m) == stamp))
+            for h in [msg.header] + ([msg.image.header] if hasattr(msg, 'image') else []):
+                h.stamp.sec, h.stamp.nanosec = sec, nsec
+            pub.publish(msg)
+        assert self.collector.wait_for(
+            lambda c: all(any(stamp_of(m) == new_stamp for m in c.messages(t))
+                          for t in (self.color_topic, self.topic)), timeout=timeout)
+
+    def destroy(self) -> None:
+        """Stop listening (keeps what was received)."""
+        self.collector.destroy()
+
+
 def stats_from_log(log: str, node_name: str) -> dict[str, int]:
     """The last ``<node_name> stats: key=value ...`` line a node logged on shutdown."""
     import re
     m = re.findall(rf'{re.escape(node_name)} stats: (.*)', log)
     assert m, log[-3000:]
     return {k: int(v) for k, v in (kv.split('=') for kv in m[-1].split())}
+
+
+# --------------------------------------------------------------------------- frame accounting
+
+#: Frames best-effort DDS may lose per input stream before a node on a loaded machine. They never
+#: reach the node, so it cannot count them; everything that does reach it is counted.
+MAX_DDS_LOST = 1
+#: An RGB-D node's counters (:class:`sdp_ros.nodes.rgbd_base.RgbdNodeBase`) for a synchronized
+#: pair that was not processed: replaced in the one-slot mailbox by a newer pair, refused while
+#: converting, or failed in ``process()``.
+PAIR_DROPS = ('dropped_stale', 'dropped_frame_id_mismatch', 'dropped_bad_input',
+              'dropped_size_mismatch', 'dropped_processing_error')
+
+
+def pairs_handled(counters: dict[str, int]) -> int:
+    """``processed`` + every :data:`PAIR_DROPS` counter: the pairs the node is done with."""
+    return counters.get('processed', 0) + sum(counters.get(k, 0) for k in PAIR_DROPS)
+
+
+def accounting_problems(counters: dict[str, int], sent: int,
+                        max_lost: int = MAX_DDS_LOST) -> list[str]:
+    """What is wrong with an RGB-D node's counters after ``sent`` colour + depth frames.
+
+    Exact for what reached the node: every frame received on both inputs is paired (a bag
+    replay sends both streams of every frame), and every pair is processed or dropped under
+    one of :data:`PAIR_DROPS` -- ``processed + dropped_stale (+ the other drops) == pairs``.
+    Best-effort DDS may lose up to ``max_lost`` frames per input before the node (outside the
+    node); those can only remove pairs. Empty list: all accounted for.
+    """
+    problems = []
+    got = (counters.get('received_color', 0), counters.get('received_depth', 0))
+    lost = [sent - g for g in got]
+    if not all(0 <= n <= max_lost for n in lost):
+        problems.append(f'received colour/depth {got} of {sent} sent (at most {max_lost} lost)')
+    pairs = counters.get('pairs', 0)
+    if not sent - sum(lost) <= pairs <= sent - max(lost):
+        problems.append(f'{pairs} pairs from {got} received frames')
+    if pairs_handled(counters) != pairs:
+        problems.append(f'processed + drops = {pairs_handled(counters)} != {pairs} pairs')
+    return problems
+
+
+class NodeDiagnostics:
+    """The ``/diagnostics`` statuses of one node (``hardware_id`` = its fully qualified name).
+
+    Subscribes on ``rt``'s node when created; keep it for the whole test (several node
+    processes of the same name: call :meth:`new_process` between them).
+    """
+
+    def __init__(self, rt: RosTestContext, node_fqn: str) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray
+        self.rt = rt
+        self.node_fqn = node_fqn
+        self.collector = OutputCollector(rt.node, {'/diagnostics': DiagnosticArray},
+                                         spin=rt.spin_once)
+        self._mark = 0
+
+    def new_process(self) -> None:
+        """Forget the statuses of a previous node process (same node name)."""
+        self._mark = self.collector.count()
+
+    def statuses(self) -> list[tuple[float, dict[str, str]]]:
+        """``(receive time, {key: value})`` of this process's statuses, oldest first."""
+        out = []
+        for rec in self.collector.by_topic['/diagnostics'][self._mark:]:
+            for st in rec.msg.status:
+                if st.hardware_id == self.node_fqn:
+                    out.append((rec.recv_time, {kv.key: kv.value for kv in st.values}))
+        return out
+
+    def counters(self, back: int = 1) -> dict[str, int]:
+        """The integer values of the newest status (``back=2``: the one before; {} if none)."""
+        st = self.statuses()
+        if len(st) < back:
+            return {}
+        return {k: int(v) for k, v in st[-back][1].items() if v.lstrip('-').isdigit()}
+
+    def wait_accounted(self, sent: int, timeout: float = 15.0,
+                       max_lost: int = MAX_DDS_LOST) -> dict[str, int]:
+        """Wait until the counters account for ``sent`` frames (:func:`accounting_problems`,
+        asserted) and stay the same over one more status (nothing still in flight), then
+        return them."""
+        keys = ('received_color', 'received_depth', 'pairs', 'processed', *PAIR_DROPS)
+
+        def settled(_: Any) -> bool:
+            c, before = self.counters(), self.counters(2)
+            return not accounting_problems(c, sent, max_lost) and \
+                all(c.get(k, 0) == before.get(k, 0) for k in keys)
+        self.collector.wait_for(settled, timeout=timeout)
+        c = self.counters()
+        problems = accounting_problems(c, sent, max_lost)
+        assert not problems, (problems, sent, c)
+        return c
+
+    def destroy(self) -> None:
+        self.collector.destroy()
 
 
 #: Key of every ``config/*.yaml``: all node names, so a renamed node still gets its values.
