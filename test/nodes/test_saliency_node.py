@@ -1,8 +1,8 @@
 """saliency_node: pure helpers, parameter file, and live node processes fed by replayed bags."""
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
-import time
 from typing import Any
 
 import numpy as np
@@ -175,38 +175,55 @@ def test_benchmark_and_demo_registration() -> None:
 
 
 class _Probe:
-    """A test-side ROS context with a collector for the node's outputs and service clients."""
+    """A test-side ROS context: collectors for the node's outputs, its input disparity and its
+    /diagnostics, and service clients."""
 
     def __init__(self, rt: testing.RosTestContext) -> None:
         self.rt = rt
         self.main = {f'{NODE}/saliency': Image, f'{NODE}/saliency_raw': Image,
                      f'{NODE}/regions': Image, f'{NODE}/attention': Detection2DArray}
+        self.diag = testing.NodeDiagnostics(rt, NODE)
 
     def collect(self, bag: Path, style: str, with_overlay: bool
-                ) -> tuple[testing.OutputCollector, int]:
+                ) -> tuple[testing.OutputCollector, int, dict[int, np.ndarray], dict[str, int]]:
+        """Replay ``bag`` into the node: its outputs, the number of frames sent, the input
+        depth decoded as the node does (by stamp) and the node's counters once every frame
+        that reached it is accounted for (:meth:`testing.NodeDiagnostics.wait_accounted`)."""
         topics_ = dict(self.main)
         if with_overlay:
             topics_[f'{NODE}/debug/overlay'] = Image
-        # Slower than the camera so that a loaded machine processes every frame: 5 Hz for
-        # small frames, 2.5 Hz for the 1024x768 committed bag.
+        in_topics = topics.STYLE_TOPICS[style]
+        tap = testing.InputTap(self.rt, style)
+        assert tap.wait_node_subscribed()
+        # Slower than the camera so that the node usually keeps up: 5 Hz for small frames,
+        # 2.5 Hz for the 1024x768 committed bag (on a loaded machine it drops stale frames, by
+        # design: the accounting below holds either way).
         width = bags.read_ground_truth(bag).camera.width
         rate = 0.5 if width <= 640 else 0.25
-        col, n = testing.replay_into_node(self.rt, bag, topics_, topics.STYLE_TOPICS[style],
-                                          rate=rate)
-        # all outputs, or quiet for 5 s (frames the node skipped as stale never come)
-        deadline = time.monotonic() + 60.0
-        while time.monotonic() < deadline and any(col.count(t) < n for t in topics_):
-            last = max((r.recv_time for r in col.received), default=time.monotonic())
-            if time.monotonic() - last > 5.0:
-                break
-            self.rt.spin_once(0.05)
-        return col, n
+        col, n = testing.replay_into_node(self.rt, bag, topics_, in_topics, rate=rate)
+        last = max(bags.read_ground_truth(bag).stamps)
+        # The last frame is never replaced in the node's mailbox: its outputs always come.
+        col.wait_for(lambda c: all(any(stamp_of(m) == last for m in c.messages(t))
+                                   for t in topics_), timeout=60.0)
+        counters = self.diag.wait_accounted(n)
+        tap.wait(n)
+        tap.destroy()
+        depth = tap.depth_by_stamp()
+        self.rt.spin_until(lambda: False, timeout=0.3)  # stragglers of other topics
+        col.destroy()
+        return col, n, depth, counters
 
     def set_params(self, **values: Any) -> Any:
         return testing.set_parameters(self.rt, NODE, values)
 
     def get_params(self, *names: str) -> list[Any]:
         return testing.get_parameters(self.rt, NODE, list(names))
+
+
+def _core_saliency(color: np.ndarray, depth: np.ndarray, cfg: BdConfig) -> BdResult:
+    """What the node computes for one frame (before tracking): the core on the same input."""
+    res = compute_saliency(color, depth, cfg)
+    return replace(res, saliency=np.clip(res.saliency, 0.0, 1.0).astype(np.float32))
 
 
 def _by_stamp(msgs: list[Any]) -> dict[int, Any]:
@@ -285,7 +302,8 @@ def test_saliency_node_on_bumblebee_desk_bag(ros_env, bag_dir) -> None:
         # A) paper defaults, nobody subscribes to the overlay
         with testing.NodeProcess('sdp_ros/saliency_node', args=args, namespace=NS,
                                  graph_node=rt.node) as proc_a:
-            col_a, n_a = probe.collect(bag, 'bumblebee', with_overlay=False)
+            col_a, n_a, depth_a, counters_a = probe.collect(bag, 'bumblebee',
+                                                            with_overlay=False)
             # invalid runtime updates are rejected with a reason and change nothing
             bad_range = probe.set_params(gamma=-1.0)
             bad_cfg = probe.set_params(phi=0.0)
@@ -296,21 +314,47 @@ def test_saliency_node_on_bumblebee_desk_bag(ros_env, bag_dir) -> None:
         out_a = _check_frame_outputs(col_a, cam.frame_id, (cam.width, cam.height))
         col_a.destroy()
         # B) valid runtime update (before the frames arrive), overlay subscribed
+        probe.diag.new_process()
         with testing.NodeProcess('sdp_ros/saliency_node', args=args, namespace=NS,
                                  graph_node=rt.node) as proc_b:
             good = probe.set_params(max_foci=1, variant='rs_only', track_foci=False)
             after_good = probe.get_params('max_foci', 'variant', 'track_foci')
-            col_b, n_b = probe.collect(bag, 'bumblebee', with_overlay=True)
+            col_b, n_b, depth_b, counters_b = probe.collect(bag, 'bumblebee',
+                                                            with_overlay=True)
         log_b = proc_b.output()
         out_b = _check_frame_outputs(col_b, cam.frame_id, (cam.width, cam.height),
                                      tracked=False)
         overlays = col_b.messages(f'{NODE}/debug/overlay')
 
-    # Output stamps are the bag's. Below camera rate every frame is processed unless the
-    # machine is overloaded (the node then skips stale frames by design): allow 20 %.
+    # Output stamps are the bag's. Every frame that reached the node was processed or dropped
+    # as stale (probe.collect checked the counters), the last one always processed, and each
+    # processed frame gave one message per output.
     assert n_a == n_b == len(truth)
     assert set(out_a) <= set(truth) and set(out_b) <= set(truth)
-    assert len(out_a) >= 0.8 * n_a and len(out_b) >= 0.8 * n_b, log_a[-3000:]
+    assert max(truth) in out_a and max(truth) in out_b
+    assert counters_a['processed'] == len(out_a) and counters_b['processed'] == len(out_b)
+
+    # Content: every output equals the core on the same decoded input (A: paper defaults,
+    # tracked -- the map and the number of foci; B: rs_only, max_foci 1, untracked -- the map
+    # and the region image, ids = ranks).
+    cfg_a = sn.make_bd_config({s.name: s.default for s in sn.PARAMS})
+    cfg_b = sn.make_bd_config({**{s.name: s.default for s in sn.PARAMS}, 'max_foci': 1,
+                               'variant': 'rs_only'})
+    for s, o in out_a.items():
+        core = _core_saliency(truth[s].color_bgr, depth_a[s], cfg_a)
+        np.testing.assert_allclose(o['sal'], core.saliency, rtol=0, atol=1e-6)
+        assert len(o['cols']['rank']) == len(core.attention)
+    changed = 0
+    for s, o in out_b.items():
+        core = _core_saliency(truth[s].color_bgr, depth_b[s], cfg_b)
+        np.testing.assert_allclose(o['sal'], core.saliency, rtol=0, atol=1e-6)
+        ids = sn.message_ids(len(core.attention), None)
+        np.testing.assert_array_equal(o['labels'],
+                                      sn.region_image(core.labels, core.attention, ids))
+        # the update changed the map: the defaults give another one on the same input
+        changed += not np.allclose(core.saliency, _core_saliency(
+            truth[s].color_bgr, depth_b[s], cfg_a).saliency)
+    assert changed >= 1
 
     # First focus on a GT salient object; the map scores well against the salient masks.
     on_gt = []
@@ -354,7 +398,6 @@ def test_saliency_node_on_bumblebee_desk_bag(ros_env, bag_dir) -> None:
     assert all(r.successful for r in good), [r.reason for r in good]
     assert after_good == [1, 'rs_only', False]
     assert all(len(o['cols']['rank']) <= 1 for o in out_b.values())
-    assert any(not np.allclose(out_b[s]['sal'], out_a[s]['sal']) for s in out_b if s in out_a)
 
 
 @pytest.mark.ros
@@ -368,14 +411,14 @@ def test_saliency_node_on_real_stereo_bag(ros_env, real_stereo_bag) -> None:
         probe = _Probe(rt)
         with testing.NodeProcess('sdp_ros/saliency_node', args=args, namespace=NS,
                                  graph_node=rt.node) as proc:
-            col, n = probe.collect(bag, 'bumblebee', with_overlay=True)
+            col, n, _, counters = probe.collect(bag, 'bumblebee', with_overlay=True)
             log = proc.output()
         frame = next(iter(truth.values()))
         h, w = frame.color_bgr.shape[:2]
         out = _check_frame_outputs(col, gt.camera.frame_id, (w, h))
         overlays = col.messages(f'{NODE}/debug/overlay')
     assert n == len(truth) and set(out) <= set(truth)
-    assert len(out) >= max(1, n - 1), log[-3000:]
+    assert max(truth) in out and counters['processed'] == len(out), log[-3000:]
     assert len(overlays) == len(out)
     for o in out.values():
         sal = o['sal']

@@ -7,12 +7,10 @@ from pathlib import Path
 import time
 from typing import Any
 
-from diagnostic_msgs.msg import DiagnosticArray
 import numpy as np
 import pytest
 from sensor_msgs.msg import CameraInfo, Image
 from std_msgs.msg import Header
-from stereo_msgs.msg import DisparityImage
 from vision_msgs.msg import Detection2DArray
 
 from sdp_ros.algorithms.sdp import SdpConfig, rois_to_mask, salient_depth_partitioning, sdp_debug
@@ -49,9 +47,6 @@ ZED_TEST_FRAMES = 6
 # not is the accounting: every frame sent is paired, then processed or dropped as stale, and
 # the last frame of a replay (never replaced) is always processed. Every frame that comes out
 # must be complete. ACCOUNTING_TIMEOUT_S bounds the wait for the node's /diagnostics to show it.
-#: Frames best-effort DDS may lose per input before the node (loaded machine; not the node's
-#: doing, so not counted by it).
-MAX_DDS_LOST = 1
 ACCOUNTING_TIMEOUT_S = 15.0
 
 
@@ -149,44 +144,17 @@ class _Probe:
         self.rt = rt
         self.style = style
         self.in_topics = topics.STYLE_TOPICS[style]
-        self.diag = testing.OutputCollector(rt.node, {'/diagnostics': DiagnosticArray},
-                                            spin=rt.spin_once)
-        self._diag_mark = 0
+        self.diag = testing.NodeDiagnostics(rt, NODE)
 
     def new_process(self) -> None:
         """Forget the diagnostics of a previous node process (same node name)."""
-        self._diag_mark = self.diag.count()
-
-    def counters(self) -> dict[str, int]:
-        """Counters of the newest /diagnostics status of this process's sdp_node."""
-        for m in reversed(self.diag.messages('/diagnostics')[self._diag_mark:]):
-            for st in m.status:
-                if st.hardware_id == NODE:
-                    return {kv.key: int(kv.value) for kv in st.values
-                            if kv.value.lstrip('-').isdigit()}
-        return {}
+        self.diag.new_process()
 
     def accounting(self, sent: int) -> dict[str, int]:
-        """The node's counters once it has handled the ``sent`` frames (in this process).
-
-        Exact for what reached the node: every frame received on both inputs is paired, and
-        every pair is processed or dropped as stale. Best-effort DDS delivery may lose a frame
-        before the node on a loaded machine (outside the node: it never sees it); at most
-        :data:`MAX_DDS_LOST` per input, and those can only remove pairs.
-        """
-        def handled(c: dict[str, int]) -> int:
-            return c.get('processed', 0) + c.get('dropped_stale', 0)
-
-        def settled(c: dict[str, int]) -> bool:
-            pairs = c.get('pairs', 0)
-            return pairs >= sent - 2 * MAX_DDS_LOST and handled(c) >= pairs
-        self.diag.wait_for(lambda _: settled(self.counters()), timeout=ACCOUNTING_TIMEOUT_S)
-        c = self.counters()
-        lost = (sent - c.get('received_color', 0), sent - c.get('received_depth', 0))
-        assert all(0 <= n <= MAX_DDS_LOST for n in lost), (sent, c)
-        assert sent - sum(lost) <= c.get('pairs', 0) <= sent - max(lost), (sent, c)
-        assert handled(c) == c['pairs'], (sent, c)
-        return c
+        """The node's counters once it has handled the ``sent`` frames (in this process):
+        every frame that reached it processed or dropped as stale
+        (:func:`sdp_ros.tools.testing.accounting_problems`)."""
+        return self.diag.wait_accounted(sent, timeout=ACCOUNTING_TIMEOUT_S)
 
     def collect(self, bag: Path, with_overlay: bool, last_stamp: int
                 ) -> tuple[testing.OutputCollector, dict[int, np.ndarray], int]:
@@ -197,32 +165,24 @@ class _Probe:
             outs[f'{NODE}/debug/overlay'] = Image
         node = self.rt.node
         col = testing.OutputCollector(node, outs, spin=self.rt.spin_once)
-        depth_topic = self.in_topics.get('depth/image') or self.in_topics['disparity']
-        zed = self.style == 'zed'
-        col_in = testing.OutputCollector(node, {depth_topic: Image if zed else DisparityImage},
-                                         spin=self.rt.spin_once)
-        color_topic = self.in_topics['color/image']
-        # the node's own input subscriptions (our depth subscription must not stand in)
-        ok = self.rt.spin_until(lambda: node.count_subscribers(color_topic) >= 1
-                                and node.count_subscribers(depth_topic) >= 2, timeout=10.0)
-        assert ok
+        tap = testing.InputTap(self.rt, self.style)
+        assert tap.wait_node_subscribed()
         assert col.wait_for_publishers(timeout=10.0, executor=self.rt.executor)
         time.sleep(0.5)  # let the node's graph see the (new) subscriptions
         stats = replay_bag(node, bag, rate=1.0, topics=list(self.in_topics.values()))
         assert stats.subscribers_ready
-        n = stats.published[color_topic]
+        n = stats.published[tap.color_topic]
         # The last frame sent is always processed (nothing newer replaces it in the mailbox):
         # wait for its outputs; earlier frames were processed (or dropped) before it.
         want = [f'{NODE}/rois', f'{NODE}/roi_mask'] + (
             [f'{NODE}/debug/overlay'] if with_overlay else [])
         col.wait_for(lambda c: all(any(stamp_of(m) == last_stamp for m in c.messages(t))
                                    for t in want), timeout=20.0)
-        col_in.wait_for(n, timeout=5.0)
+        tap.wait(n)
+        tap.destroy()
+        depth = tap.depth_by_stamp()
         self.rt.spin_until(lambda: False, timeout=0.3)  # stragglers on the crop topics
         col.destroy()  # keeps the messages; a later run's outputs are not mixed in
-        col_in.destroy()
-        conv = image_io.image_to_depth_m if zed else image_io.disparity_to_depth_m
-        depth = {stamp_of(m): conv(m) for m in col_in.messages(depth_topic)}
         return col, depth, n
 
     def set_params(self, **values: Any) -> Any:
