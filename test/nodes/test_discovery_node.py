@@ -2,8 +2,8 @@
 bags."""
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
-import time
 from typing import Any
 
 import numpy as np
@@ -173,36 +173,70 @@ def test_overlay_draws_ranked_contours() -> None:
 
 
 class _Probe:
+    """Test side: collectors for the node's outputs, its inputs and its /diagnostics."""
+
     def __init__(self, rt: testing.RosTestContext) -> None:
         self.rt = rt
         self.main = {f'{NODE}/candidates': Detection2DArray, f'{NODE}/candidate_masks': Image,
                      f'{NODE}/labels': Image, f'{NODE}/saliency': Image}
+        self.diag = testing.NodeDiagnostics(rt, NODE)
+        self.tap: testing.InputTap | None = None
 
     def collect(self, bag: Path, style: str, with_overlay: bool, rate: float
-                ) -> tuple[testing.OutputCollector, int]:
+                ) -> tuple[testing.OutputCollector, int, dict[str, int]]:
+        """Replay ``bag``: the outputs (still collecting), the frames sent, and the node's
+        counters once every frame that reached it is accounted for. ``self.tap`` keeps the
+        inputs the node received."""
         topics_ = dict(self.main)
         if with_overlay:
             topics_[f'{NODE}/debug/overlay'] = Image
+        self.tap = testing.InputTap(self.rt, style)
+        assert self.tap.wait_node_subscribed()
         col, n = testing.replay_into_node(self.rt, bag, topics_, topics.STYLE_TOPICS[style],
                                           rate=rate)
-        # until every frame's outputs arrived, or nothing new came for 5 s (a dropped frame)
-        last = [time.monotonic(), col.count()]
-
-        def done(c: testing.OutputCollector) -> bool:
-            if all(c.count(t) >= n for t in topics_):
-                return True
-            if c.count() != last[1]:
-                last[:] = [time.monotonic(), c.count()]
-            return time.monotonic() - last[0] > 5.0
-        col.wait_for(done, timeout=30.0)
+        # The last frame is never replaced in the node's mailbox: its outputs always come.
+        last = max(bags.read_ground_truth(bag).stamps)
+        assert self.wait_frame(col, last, timeout=60.0)
+        counters = self.diag.wait_accounted(n)
+        assert self.tap.wait(n)
         self.rt.spin_until(lambda: False, timeout=0.3)
-        return col, n
+        return col, n, counters
+
+    def wait_frame(self, col: testing.OutputCollector, stamp: int,
+                   timeout: float = 30.0) -> bool:
+        """Wait for frame ``stamp`` on each of the main outputs."""
+        return col.wait_for(lambda c: all(any(stamp_of(m) == stamp for m in c.messages(t))
+                                          for t in self.main), timeout=timeout)
 
     def set_params(self, **values: Any) -> Any:
         return testing.set_parameters(self.rt, NODE, values)
 
     def get_params(self, *names: str) -> list[Any]:
         return testing.get_parameters(self.rt, NODE, list(names))
+
+
+def _check_against_core(col: testing.OutputCollector, tap: testing.InputTap, stamp: int,
+                        intrinsics: tuple[float, float, float, float], cfg: DiscoveryConfig,
+                        decoded: list[tuple[int, float, np.ndarray]]) -> list[Candidate]:
+    """The node's frame ``stamp`` (``~/saliency``, ``~/candidates`` and their masks, decoded
+    by :func:`_decode_frames`) equals :func:`discover_objects` on the same decoded input."""
+    res = discover_objects(tap.color_by_stamp()[stamp], tap.depth_by_stamp()[stamp],
+                           intrinsics, cfg)
+    sal = next(m for m in col.messages(f'{NODE}/saliency') if stamp_of(m) == stamp)
+    np.testing.assert_array_equal(image_io.image_to_array(sal),
+                                  np.rint(np.clip(res.saliency, 0.0, 1.0) * 255.0)
+                                  .astype(np.uint8))
+    dets = next(m for m in col.messages(f'{NODE}/candidates') if stamp_of(m) == stamp)
+    items = detections.items_of(dets)
+    cands = res.candidates
+    assert [it.box for it in items] == [c.bbox_xywh for c in cands]
+    assert [it.class_id for it in items] == [c.source for c in cands]
+    np.testing.assert_allclose([it.score for it in items], [c.score for c in cands],
+                               rtol=1e-12)
+    assert [r for r, _, _ in decoded] == [c.rank for c in cands]
+    for (_, _, mask), c in zip(decoded, cands, strict=True):
+        np.testing.assert_array_equal(mask, c.mask)
+    return cands
 
 
 def _decode_frames(col: testing.OutputCollector, frame_id: str, size: tuple[int, int]
@@ -260,19 +294,33 @@ def _replay_rate(bag: Path) -> float:
     return float(1.0 / (fps * period))
 
 
+#: Runtime updates of the bumblebee test, each observed on the last frame re-sent after it:
+#: (parameters, what the DiscoveryConfig of the core becomes).
+UPDATES: list[tuple[dict[str, Any], dict[str, Any]]] = [
+    ({'ranking': 'R1', 'svm_model_path': '/nonexistent/svm.json', 'top_n': 7},
+     {'ranking': 'R1', 'top_n': 7}),
+    ({'fusion': 'pool', 'dedup_iou': 0.5}, {'fusion': 'pool', 'dedup_iou': 0.5}),
+    ({'fusion': 'nms', 'nms_iou': 0.2}, {'fusion': 'nms', 'nms_iou': 0.2}),
+]
+
+
 @pytest.mark.ros
-@pytest.mark.timeout(110)
+@pytest.mark.timeout(150)
 def test_discovery_node_on_bumblebee_desk_bag(ros_env, bag_dir) -> None:
     bag = bag_dir('bumblebee_desk')
     cam = bags.read_ground_truth(bag).camera
     truth = {f.stamp_ns: f for f in bags.iter_frames(bag)}
+    intr = (cam.fx, cam.fy, cam.cx, cam.cy)  # what the bag's CameraInfo says
     args = topics.camera_ros_args('bumblebee') + ['-r', f'__ns:={NS}']
+    last = max(truth)
     with testing.RosTestContext('disc_probe') as rt:
         probe = _Probe(rt)
         with testing.NodeProcess('sdp_ros/discovery_node', args=args, namespace=NS,
                                  graph_node=rt.node) as proc:
-            col, n = probe.collect(bag, 'bumblebee', with_overlay=False,
-                                   rate=_replay_rate(bag))
+            col, n, counters = probe.collect(bag, 'bumblebee', with_overlay=False,
+                                             rate=_replay_rate(bag))
+            tap = probe.tap
+            assert tap is not None
             bad_range = probe.set_params(top_n=0)
             bad_cfg = probe.set_params(overlap=0.0)
             bad_choice = probe.set_params(method='M9')
@@ -280,42 +328,66 @@ def test_discovery_node_on_bumblebee_desk_bag(ros_env, bag_dir) -> None:
             bad_pair = probe.set_params(vocus2_center_sigma=9.0)  # > surround 6
             after_bad = probe.get_params('top_n', 'overlap', 'method', 'svm_model_path',
                                          'vocus2_center_sigma')
-            good = probe.set_params(ranking='R1', svm_model_path='/nonexistent/svm.json',
-                                    top_n=7)
-            after_good = probe.get_params('ranking', 'top_n')
+            # each valid update, then the last frame again (later stamp): the output changes
+            # as documented, and equals the core with the new configuration
+            updates = []
+            for k, (values, _) in enumerate(UPDATES, start=1):
+                res = probe.set_params(**values)
+                got = probe.get_params(*values)
+                stamp = last + k * 1_000_000_000
+                tap.resend(last, stamp)
+                assert probe.wait_frame(col, stamp), (k, values)
+                updates.append((res, got, stamp))
         log = proc.output()
+        tap.destroy()
         out = _decode_frames(col, cam.frame_id, (cam.width, cam.height))
+        # content = the core on the same decoded input: the last replayed frame (defaults)
+        # and each re-sent one (after its update)
+        cfg = dn.make_discovery_config(_defaults())
+        default_last = _check_against_core(col, tap, last, intr, cfg, out[last])
+        per_update = []
+        for (res, got, stamp), (values, cfg_change) in zip(updates, UPDATES, strict=True):
+            cfg = replace(cfg, **cfg_change)
+            assert all(r.successful for r in res), (values, [r.reason for r in res])
+            assert got == list(values.values())
+            per_update.append(_check_against_core(col, tap, stamp, intr, cfg, out[stamp]))
         col.destroy()
 
     committed = (testing.BAGS_DIR / 'bumblebee_desk') == bag
-    # every processed frame belongs to the bag; small bag: every frame processed
-    assert set(out) <= set(truth)
-    assert len(out) >= (len(truth) if not committed else (len(truth) + 1) // 2), log[-3000:]
-    assert n == len(truth)
+    replayed = {s: v for s, v in out.items() if s in truth}
+    assert n == len(truth) and last in replayed
+    # every frame that reached the node was processed or dropped as stale (probe.collect)
+    assert counters['processed'] == len(replayed)
     stats = _stats_from_log(log)
-    assert stats['processed'] == len(out) and stats.get('overlay_published', 0) == 0
+    assert stats['processed'] == len(out) == len(replayed) + len(UPDATES)
+    assert stats.get('overlay_published', 0) == 0
     assert stats.get('dropped_processing_error', 0) == 0
     assert stats.get('intrinsics_fallback', 0) == 0  # CameraInfo used
-    assert all(len(c) <= dn.DEFAULT_TOP_N for c in out.values())
-    assert any(len(c) >= 10 for c in out.values())
+    assert all(len(c) <= dn.DEFAULT_TOP_N for c in replayed.values())
+    assert any(len(c) >= 10 for c in replayed.values())
     # GT objects among the top 10 (box IoU > 0.5, as the paper)
-    stamps = sorted(out)
+    stamps = sorted(replayed)
     gts = [[truth[s].instance_mask == k for k in np.unique(truth[s].instance_mask) if k > 0]
            for s in stamps]
     recall10 = precision_recall_at([[m for _, _, m in out[s]] for s in stamps], gts,
                                    ks=(10,))[10][1]
-    print(f'recall@10 {recall10:.3f} over {len(out)} of {len(truth)} frames')
+    print(f'recall@10 {recall10:.3f} over {len(replayed)} of {len(truth)} frames')
     assert recall10 >= MIN_RECALL_AT_10['committed' if committed else 'small'], recall10
 
-    # parameter updates: refused with the reason, nothing changed; a valid one accepted
+    # parameter updates: refused with the reason, nothing changed; valid ones accepted and
+    # observed: R1 + top_n 7 -> at most 7 candidates in another order than the defaults' R3;
+    # fusion 'pool' / nms_iou 0.2 -> other lists than the update before them
     assert not bad_range[0].successful and 'top_n' in bad_range[0].reason
     assert not bad_cfg[0].successful and 'overlap' in bad_cfg[0].reason
     assert not bad_choice[0].successful and 'method' in bad_choice[0].reason
     assert not bad_model[0].successful and 'svm_model_path' in bad_model[0].reason
     assert not bad_pair[0].successful and 'sigma' in bad_pair[0].reason
     assert after_bad == [dn.DEFAULT_TOP_N, 0.3, 'M4', '', 2.0]
-    assert all(r.successful for r in good), [r.reason for r in good]
-    assert after_good == ['R1', 7]
+    r1, pool, nms = per_update
+    assert len(default_last) > 7 and len(r1) == 7
+    assert [c.bbox_xywh for c in r1] != [c.bbox_xywh for c in default_last[:7]]
+    assert [c.bbox_xywh for c in pool] != [c.bbox_xywh for c in r1]
+    assert [c.bbox_xywh for c in nms] != [c.bbox_xywh for c in pool]
 
 
 @pytest.mark.ros
@@ -333,16 +405,23 @@ def test_discovery_node_on_zed_bag_overlay_update_fallback(ros_env, bag_dir) -> 
         with testing.NodeProcess('sdp_ros/discovery_node', args=args, namespace=NS,
                                  graph_node=rt.node) as proc:
             good = probe.set_params(method='M1', top_n=5)
-            col, n = probe.collect(bag, 'zed', with_overlay=True, rate=_replay_rate(bag))
+            col, n, counters = probe.collect(bag, 'zed', with_overlay=True,
+                                             rate=_replay_rate(bag))
         log = proc.output()
+        assert probe.tap is not None
+        probe.tap.destroy()
         out = _decode_frames(col, cam.frame_id, (cam.width, cam.height))
+        # content = the core with the update and the fallback intrinsics, on the same input
+        cfg = dn.make_discovery_config({**_defaults(), 'method': 'M1', 'top_n': 5})
+        intr = dn.fallback_intrinsics(cam.width, cam.height, _defaults()['fallback_focal_factor'])
+        _check_against_core(col, probe.tap, max(truth), intr, cfg, out[max(truth)])
         dets_ = {stamp_of(m): detections.items_of(m)
                  for m in col.messages(f'{NODE}/candidates')}
         overlays = col.messages(f'{NODE}/debug/overlay')
     assert all(r.successful for r in good), [r.reason for r in good]
-    committed = (testing.BAGS_DIR / 'zed_corridor') == bag
-    assert set(out) <= truth and n == len(truth)
-    assert len(out) >= (len(truth) if not committed else (len(truth) + 1) // 2), log[-3000:]
+    assert set(out) <= truth and n == len(truth) and max(truth) in out
+    # every frame that reached the node was processed or dropped as stale (probe.collect)
+    assert counters['processed'] == len(out), log[-3000:]
     stats = _stats_from_log(log)
     assert stats['processed'] == len(out) == stats['overlay_published'] == len(overlays)
     assert stats['intrinsics_fallback'] == len(out)
