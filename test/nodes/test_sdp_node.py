@@ -145,6 +145,7 @@ class _Probe:
         self.style = style
         self.in_topics = topics.STYLE_TOPICS[style]
         self.diag = testing.NodeDiagnostics(rt, NODE)
+        self.tap: testing.InputTap | None = None
 
     def new_process(self) -> None:
         """Forget the diagnostics of a previous node process (same node name)."""
@@ -165,6 +166,8 @@ class _Probe:
             outs[f'{NODE}/debug/overlay'] = Image
         node = self.rt.node
         col = testing.OutputCollector(node, outs, spin=self.rt.spin_once)
+        if self.tap is not None:
+            self.tap.destroy()
         tap = testing.InputTap(self.rt, self.style)
         assert tap.wait_node_subscribed()
         assert col.wait_for_publishers(timeout=10.0, executor=self.rt.executor)
@@ -179,11 +182,16 @@ class _Probe:
         col.wait_for(lambda c: all(any(stamp_of(m) == last_stamp for m in c.messages(t))
                                    for t in want), timeout=20.0)
         tap.wait(n)
-        tap.destroy()
         depth = tap.depth_by_stamp()
+        self.tap = tap  # still listening: resend() needs it
         self.rt.spin_until(lambda: False, timeout=0.3)  # stragglers on the crop topics
         col.destroy()  # keeps the messages; a later run's outputs are not mixed in
         return col, depth, n
+
+    def resend(self, stamp: int, new_stamp: int) -> None:
+        """Send the received frame ``stamp`` of the last replay again as ``new_stamp``."""
+        assert self.tap is not None
+        self.tap.resend(stamp, new_stamp)
 
     def set_params(self, **values: Any) -> Any:
         return testing.set_parameters(self.rt, NODE, values)
@@ -316,6 +324,19 @@ def test_sdp_node_on_zed_bags(ros_env, bag_dir, zed720) -> None:
             col_a2, depth_a2, n_a2 = probe.collect(outdoor, with_overlay=True,
                                                  last_stamp=max(truth_o))
             probe.accounting(n_a1 + n_a2)
+            # eq1_shifted_grid off, then the last outdoor frame again (later stamp): the ROIs
+            # are the core's with it off (on that frame 2 ROIs instead of 3 with rho = 24)
+            shifted_off = probe.set_params(eq1_shifted_grid=False)
+            col_r = testing.OutputCollector(rt.node, {f'{NODE}/rois': Detection2DArray},
+                                            spin=rt.spin_once)
+            assert col_r.wait_for_publishers(timeout=10.0, executor=rt.executor)
+            resent = max(truth_o) + 1_000_000_000
+            probe.resend(max(truth_o), resent)
+            assert col_r.wait_for(lambda c: any(stamp_of(m) == resent for m in
+                                                c.messages(f'{NODE}/rois')), timeout=20.0)
+            rois_resent = sn.detection_rois(col_r.messages(f'{NODE}/rois')[-1])
+            probe.accounting(n_a1 + n_a2 + 1)
+            col_r.destroy()
         log_a = proc_a.output()
         # B) paper defaults, outdoor, overlay subscribed
         probe.new_process()
@@ -339,7 +360,7 @@ def test_sdp_node_on_zed_bags(ros_env, bag_dir, zed720) -> None:
     stats_a, stats_b = _stats_from_log(log_a), _stats_from_log(log_b)
     assert n_a1 == len(truth_c) and n_a2 == n_b == len(truth_o)
     assert max(truth_c) in rois_a1 and max(truth_o) in rois_a2 and max(truth_o) in rois_b
-    assert stats_a['processed'] == len(rois_a1) + len(rois_a2)
+    assert stats_a['processed'] == len(rois_a1) + len(rois_a2) + 1
     assert stats_b['processed'] == len(rois_b)
     assert sum(len(r) for r in rois_b.values()) >= len(rois_b)  # SDP found something
 
@@ -363,8 +384,14 @@ def test_sdp_node_on_zed_bags(ros_env, bag_dir, zed720) -> None:
     assert all(len(rois_a2[s]) <= len(default_a2[s]) or area(rois_a2[s]) < area(default_a2[s])
                for s in rois_a2)
 
+    assert shifted_off[0].successful
+    want = salient_depth_partitioning(depth_a2[max(truth_o)],
+                                      SdpConfig(rho=24, eq1_shifted_grid=False))
+    assert rois_resent == want != rois_a2[max(truth_o)]
+
     # Overlay: built only while subscribed (A: only for the second bag), colour header.
-    assert stats_a['overlay_published'] == len(rois_a2) == len(overlays_a2)
+    assert stats_a['overlay_published'] in (len(rois_a2), len(rois_a2) + 1)
+    assert len(rois_a2) == len(overlays_a2)
     assert stats_b['overlay_published'] == len(rois_b) == len(overlays_b)
     for stats in (stats_a, stats_b):
         assert stats.get('dropped_processing_error', 0) == 0
