@@ -334,18 +334,21 @@ def test_saliency_node_on_bumblebee_desk_bag(ros_env, bag_dir) -> None:
     assert max(truth) in out_a and max(truth) in out_b
     assert counters_a['processed'] == len(out_a) and counters_b['processed'] == len(out_b)
 
-    # Content: every output equals the core on the same decoded input (A: paper defaults,
+    # Content: the outputs equal the core on the same decoded input (A: paper defaults,
     # tracked -- the map and the number of foci; B: rs_only, max_foci 1, untracked -- the map
-    # and the region image, ids = ranks).
+    # and the region image, ids = ranks). On the first two and the last frame of each run
+    # (the core costs ~0.3 s a frame at 1024x768; every frame would add ~20 s of CPU).
     cfg_a = sn.make_bd_config({s.name: s.default for s in sn.PARAMS})
     cfg_b = sn.make_bd_config({**{s.name: s.default for s in sn.PARAMS}, 'max_foci': 1,
                                'variant': 'rs_only'})
-    for s, o in out_a.items():
+    for s in sorted(out_a)[:2] + [max(out_a)]:
+        o = out_a[s]
         core = _core_saliency(truth[s].color_bgr, depth_a[s], cfg_a)
         np.testing.assert_allclose(o['sal'], core.saliency, rtol=0, atol=1e-6)
         assert len(o['cols']['rank']) == len(core.attention)
     changed = 0
-    for s, o in out_b.items():
+    for s in sorted(out_b)[:2] + [max(out_b)]:
+        o = out_b[s]
         core = _core_saliency(truth[s].color_bgr, depth_b[s], cfg_b)
         np.testing.assert_allclose(o['sal'], core.saliency, rtol=0, atol=1e-6)
         ids = sn.message_ids(len(core.attention), None)
