@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-import time
+from typing import Any
 
 import numpy as np
 import pytest
@@ -234,8 +234,17 @@ def _set_param(rt, node_path: str, name: str, value) -> tuple[bool, str]:
     return bool(res.successful), str(res.reason)
 
 
+#: Valid runtime updates of the crops-mode test, applied in this order; on the first committed
+#: zed_corridor frame each one changes the detections (measured with detect_frame: 1 person box
+#: -> 1 larger window box -> 2 boxes without HOG grouping -> 7 without NMS (nms_iou 1.0; the
+#: default 0.45 keeps 2) -> 4 with the coarser hog_scale -> 0 with the Haar cascade).
+RUNTIME_UPDATES: list[tuple[str, Any]] = [
+    ('box_mode', 'window'), ('hog_group_threshold', 0), ('nms_iou', 1.0), ('hog_scale', 1.2),
+    ('detector', 'haar')]
+
+
 @pytest.mark.ros
-@pytest.mark.timeout(120)
+@pytest.mark.timeout(150)
 def test_crops_mode_matches_detect_in_rois(ros_env, bag_dir) -> None:
     bag = bag_dir('zed_corridor')
     frames = [f for _, f in zip(range(3), bags.iter_frames(bag), strict=False)]
@@ -285,7 +294,6 @@ def test_crops_mode_matches_detect_in_rois(ros_env, bag_dir) -> None:
             log = proc.output()
             # runtime parameter validation: ranges, detector-specific rules, read-only
             node_path = f'{ns}/people_detector'
-            assert _set_param(rt, node_path, 'hog_scale', 1.2) == (True, '')
             ok, why = _set_param(rt, node_path, 'hog_scale', 0.5)
             assert not ok and ('minimum' in why or 'out of range' in why)
             ok, why = _set_param(rt, node_path, 'hog_win_stride_px', 12)
@@ -294,9 +302,26 @@ def test_crops_mode_matches_detect_in_rois(ros_env, bag_dir) -> None:
             assert not ok
             ok, why = _set_param(rt, node_path, 'detector', 'yolo')
             assert not ok and 'not one of' in why
-            assert _set_param(rt, node_path, 'detector', 'haar')[0]
+            # each valid update, then the first frame again (a later stamp): its detections
+            # are detect_frame with the new configuration
+            f0 = frames[0]
+            rois0 = salient_depth_partitioning(f0.depth_m, cfg)
+            values = dict(DEFAULTS)
+            updated = {}
+            for k, (name, value) in enumerate(RUNTIME_UPDATES, start=1):
+                assert _set_param(rt, node_path, name, value) == (True, ''), name
+                values[name] = value
+                stamp = empty_stamp + k * 1000
+                header = bags_header(stamp, cam.frame_id)
+                pub_t.publish(roi_table(header, rois0))
+                for img, info in crop_msgs(header, f0.color_bgr, rois0, intr):
+                    pub_i.publish(img)
+                    pub_c.publish(info)
+                assert col.wait_for(lambda c, s=stamp: any(stamp_of(m) == s
+                                                           for m in c.messages(out)), 60.0)
+                updated[stamp] = (name, detect_frame(make_config(values), f0.color_bgr, rois0))
         msgs = {stamp_of(m): m for m in col.messages(out)}
-    assert set(msgs) == set(sent) | {empty_stamp}, log
+    assert set(msgs) == set(sent) | {empty_stamp} | set(updated), log
     assert _boxes(msgs[empty_stamp])[0].shape == (0, 4)
     n_boxes = 0
     for stamp in sent:
@@ -306,8 +331,19 @@ def test_crops_mode_matches_detect_in_rois(ros_env, bag_dir) -> None:
         np.testing.assert_allclose(scores, want_s, rtol=1e-12)
         assert msgs[stamp].header.frame_id == frames[0].intrinsics.frame_id
         n_boxes += boxes.shape[0]
+    previous = expected[frames[0].stamp_ns]
+    changed = []
+    for stamp, (name, (want_b, want_s)) in sorted(updated.items()):
+        boxes, scores, _ = _boxes(msgs[stamp])
+        np.testing.assert_array_equal(boxes, want_b, err_msg=name)
+        np.testing.assert_allclose(scores, want_s, rtol=1e-12, err_msg=name)
+        if not (np.array_equal(want_b, previous[0]) and np.array_equal(want_s, previous[1])):
+            changed.append(name)
+        previous = (want_b, want_s)
     if frames[0].color_bgr.shape[1] >= 1280:
         assert n_boxes > 0  # the comparison is not vacuous on the committed bag
+        # and the updates change the output on it (each one after its predecessor)
+        assert changed == [name for name, _ in RUNTIME_UPDATES], changed
 
 
 @pytest.mark.ros
@@ -322,13 +358,15 @@ def test_sdp_node_and_people_detector_end_to_end(ros_env, bag_dir) -> None:
     margin = 64
     ns = '/pd_e2e'
     sdp_args = topics.camera_ros_args('zed') + ['-r', f'__ns:={ns}', '-p',
-                                                f'margin_px:={margin}']
+                                                f'margin_px:={margin}',
+                                                '-p', 'diagnostics_period_s:=0.2']
     sdp = f'{ns}/sdp_node'
     pd_args = ['-r', f'__ns:={ns}', '-p', 'input_mode:=crops', '-p', 'queue_size:=100',
                '-r', f'rois:={sdp}/rois', '-r', f'crops/image:={sdp}/crops/image',
                '-r', f'crops/camera_info:={sdp}/crops/camera_info']
     pr_args = ['-r', f'__ns:={ns}', '-r', '__node:=people_rois', '-p', 'input_mode:=rois',
-               '-p', 'queue_size:=100', '-r', f'rois:={sdp}/rois', '-r', f'image:={ZED_IMAGE}']
+               '-p', 'queue_size:=100', '-p', 'diagnostics_period_s:=0.2',
+               '-r', f'rois:={sdp}/rois', '-r', f'image:={ZED_IMAGE}']
     out = f'{ns}/people_detector/detections'
     out_r = f'{ns}/people_rois/detections'
     rois_topic = f'{sdp}/rois'
@@ -336,6 +374,8 @@ def test_sdp_node_and_people_detector_end_to_end(ros_env, bag_dir) -> None:
         col = testing.OutputCollector(rt.node, {out: Detection2DArray, out_r: Detection2DArray,
                                                 rois_topic: Detection2DArray},
                                       spin=rt.spin_once)
+        diag_sdp = testing.NodeDiagnostics(rt, sdp)
+        diag_pr = testing.NodeDiagnostics(rt, f'{ns}/people_rois')
         with testing.NodeProcess('sdp_ros/sdp_node', args=sdp_args, namespace=ns,
                                  graph_node=rt.node) as p_sdp, \
                 testing.NodeProcess('sdp_ros/people_detector', args=pd_args, namespace=ns,
@@ -350,29 +390,41 @@ def test_sdp_node_and_people_detector_end_to_end(ros_env, bag_dir) -> None:
             stats = replay_bag(rt.node, bag, rate=0.5,
                                topics=list(topics.STYLE_TOPICS['zed'].values()))
             assert stats.subscribers_ready
-            # sdp_node may skip frames when the machine is loaded (newest-frame policy);
-            # every ROI list it publishes must give one detection message per detector.
-            last = [-1, time.monotonic()]
+            n = stats.published[ZED_IMAGE]
+            # sdp_node may skip frames when the machine is loaded (newest-frame policy), all
+            # counted; its last frame is never replaced, so its ROI list always comes. Every
+            # ROI list it publishes gives one detection message per detector (crops: reliable
+            # all the way; rois: the image may be lost best-effort, counted by the detector).
+            assert col.wait_for(lambda c: any(stamp_of(m) == max(truth)
+                                              for m in c.messages(rois_topic)), timeout=60.0)
+            c_sdp = diag_sdp.wait_accounted(n)
+            assert col.wait_for(lambda c: c.count(rois_topic) >= c_sdp['processed']
+                                and c.count(out) >= c_sdp['processed'], timeout=60.0), \
+                (c_sdp, col.count(rois_topic), col.count(out), p_pd.output()[-3000:])
 
-            def settled(c) -> bool:
-                n = c.count(rois_topic)
-                if n != last[0]:
-                    last[:] = [n, time.monotonic()]
-                return (n > 0 and c.count(out) >= n and c.count(out_r) >= n
-                        and time.monotonic() - last[1] > 2.0)
-            col.wait_for(settled, timeout=60.0)
+            def rois_settled(_: Any) -> bool:
+                c, before = diag_pr.counters(), diag_pr.counters(2)
+                keys = ('received_image', 'received_rois', 'received', 'processed')
+                return (c.get('received_rois', 0) >= c_sdp['processed']
+                        and all(c.get(k) == before.get(k) for k in keys)
+                        and c.get('received', 0) == testing.pairs_handled(c))
+            assert diag_pr.collector.wait_for(rois_settled, timeout=30.0), diag_pr.counters()
+            c_pr = diag_pr.counters()
+            rt.spin_until(lambda: False, timeout=0.3)
         log = p_sdp.output()[-2000:] + p_pd.output()[-2000:] + p_pr.output()[-2000:]
         msgs = {stamp_of(m): m for m in col.messages(out)}
         msgs_r = {stamp_of(m): m for m in col.messages(out_r)}
         rois_in = {stamp_of(m): m for m in col.messages(rois_topic)}
-    assert len(rois_in) >= len(truth) // 2, log
+    assert len(rois_in) == c_sdp['processed'] and max(truth) in rois_in, log
     assert set(msgs) == set(rois_in), log
     # rois mode reads the camera image best-effort (sensor-data QoS, like every node's camera
     # input): on a loaded machine a 720p image can be lost there although sdp_node got it, and
-    # that frame has no partner. Every frame that comes out must be right.
-    # (The ROI lists are reliable, but sdp_node may publish the first ones before it has matched
-    # people_rois' reader on a loaded machine, as for any late-joining volatile reader.)
-    assert set(msgs_r) <= set(rois_in) and len(msgs_r) >= len(rois_in) // 2, log
+    # that frame has no partner -- at most MAX_DDS_LOST of them. Every pair it formed was
+    # processed or dropped (counted), and every frame that comes out must be right.
+    lost = n - c_pr['received_image']
+    assert 0 <= lost <= testing.MAX_DDS_LOST, (n, c_pr)
+    assert c_pr['received'] >= len(rois_in) - lost, (len(rois_in), c_pr)
+    assert set(msgs_r) <= set(rois_in) and len(msgs_r) == c_pr['processed'], (c_pr, log)
     assert 'people_rois stats:' in p_pr.output() and 'people_detector stats:' in p_pd.output()
     det_cfg = make_config(DEFAULTS)
     cfg = SdpConfig(margin_px=margin)
