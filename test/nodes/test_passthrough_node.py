@@ -21,26 +21,33 @@ def test_passthrough_replays_bag(ros_env, bag_dir, name: str) -> None:
     gt = bags.read_ground_truth(bag)
     truth = {f.stamp_ns: f for f in bags.iter_frames(bag)}
     ns = f'/pt_{name}'
-    args = topics.camera_ros_args(gt.style) + ['-r', f'__ns:={ns}']
+    args = topics.camera_ros_args(gt.style) + ['-r', f'__ns:={ns}',
+                                               '-p', 'diagnostics_period_s:=0.2']
     with testing.RosTestContext('pt_probe') as rt:
         out_color, out_depth = f'{ns}/passthrough_node/color', f'{ns}/passthrough_node/depth'
         collector = testing.OutputCollector(rt.node, {out_color: Image, out_depth: Image},
                                             spin=rt.spin_once)
+        diag = testing.NodeDiagnostics(rt, f'{ns}/passthrough_node')
+        last = max(truth)
         with testing.NodeProcess('sdp_ros/passthrough_node', args=args, namespace=ns,
                                  graph_node=rt.node) as proc:
             stats = replay_bag(rt.node, bag, rate=0.5,
                                topics=list(topics.STYLE_TOPICS[gt.style].values()))
             assert stats.subscribers_ready
-            collector.wait_for({out_color: len(truth), out_depth: len(truth)}, timeout=10.0)
+            # the last frame is never replaced in the one-slot mailbox: it always comes out
+            collector.wait_for(lambda c: any(testing.stamp_of(m) == last
+                                             for m in c.messages(out_depth)), timeout=20.0)
+            counters = diag.wait_accounted(len(truth))
+            rt.spin_until(lambda: False, timeout=0.3)
             log = proc.output()
         colors = collector.messages(out_color)
         depths = collector.messages(out_depth)
-    # At half camera rate the pass-through keeps up on an idle machine. It subscribes
-    # best-effort and processes the newest pair (drops stale ones), so on a loaded 2-core box
-    # frames may be dropped: require most of them, no duplicates, and every output exact.
-    need = (len(truth) * 3) // 4
-    assert need <= len(colors) <= len(truth), log
-    assert need <= len(depths) <= len(truth), log
+    # The pass-through subscribes best-effort and processes the newest pair (drops stale
+    # ones), so on a loaded 2-core box frames may be dropped -- counted: every frame that
+    # reached it was processed or dropped (diag.wait_accounted); each processed frame comes
+    # out once, exact.
+    assert len(colors) == len(depths) == counters['processed'], (counters, log[-3000:])
+    assert last in {testing.stamp_of(m) for m in colors}
     assert len({(m.header.stamp.sec, m.header.stamp.nanosec) for m in colors}) == len(colors)
     for msg in colors:
         stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec

@@ -306,23 +306,32 @@ def test_replay_into_passthrough_node(ros_context: testing.RosTestContext, tiny_
     if not (testing.REPO_ROOT / 'sdp_ros' / 'nodes' / 'passthrough_node.py').is_file():
         pytest.skip('passthrough_node not available')
     rt = ros_context
-    col = testing.OutputCollector(rt.node, {'/pt/color': Image, '/pt/depth': Image},
-                                  qos=qos_profile_sensor_data)
+    # reliable, like the node's output publishers: nothing is lost between node and test
+    col = testing.OutputCollector(rt.node, {'/pt/color': Image, '/pt/depth': Image})
+    diag = testing.NodeDiagnostics(rt, '/pt')
     remaps = ['-r', '__node:=pt', '-r', f'color/image:={ZT["color"]}', '-r',
               f'depth/image:={ZT["depth"]}', '-r', f'color/camera_info:={ZT["color_info"]}',
-              '-r', '~/color:=/pt/color', '-r', '~/depth:=/pt/depth']
+              '-r', '~/color:=/pt/color', '-r', '~/depth:=/pt/depth',
+              '-p', 'diagnostics_period_s:=0.2']
+    expected = _bag_stamps(tiny_zed, ZT['color'])
     with testing.NodeProcess('sdp_ros.nodes.passthrough_node', args=remaps,
                              graph_node=rt.node, log_path=tmp_path / 'pt.log') as proc:
         assert col.wait_for_publishers(timeout=10, executor=rt.executor), proc.output()
         with _Replayer(rt, tiny_zed, rate=1.0, topics=[ZT['color'], ZT['depth'],
                                                        ZT['color_info']]) as rp:
-            col.wait_for({'/pt/color': 16, '/pt/depth': 16}, timeout=15, executor=rt.executor)
+            # the last frame is never replaced in the node's one-slot mailbox: it comes out
+            col.wait_for(lambda c: any(_stamp(m) == expected[-1]
+                                       for m in c.messages('/pt/depth')),
+                         timeout=15, executor=rt.executor)
         rp.join()
+        counters = diag.wait_accounted(len(expected))
         rt.spin_until(lambda: False, 0.3)
-    expected = _bag_stamps(tiny_zed, ZT['color'])
     got = [_stamp(m) for m in col.messages('/pt/color')]
-    # the node runs a latest-frame worker and may skip a frame under load, never reorder
-    assert len(got) >= len(expected) - 2, (got, proc.output()[-2000:])
+    # the node runs a latest-frame worker and may skip (count) a frame under load, never
+    # reorder: every frame that reached it is processed or dropped as stale, each processed
+    # one comes out
+    assert counters['processed'] == len(got) and got[-1] == expected[-1], \
+        (counters, got, proc.output()[-2000:])
     assert got == sorted(got) and set(got) <= set(expected)
     assert [_stamp(m) for m in col.messages('/pt/depth')] == got
     assert col.messages('/pt/color')[0].encoding == 'bgr8'
