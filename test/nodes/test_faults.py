@@ -292,10 +292,18 @@ def check_load_burst(ln: LiveNode) -> None:
     assert last <= 3.0 * one + 0.5, (last, singles)
 
 
+#: A node must exit this soon after SIGINT / SIGTERM: ros2 launch's default ``sigterm_timeout``,
+#: after which it escalates (SIGTERM, then SIGKILL). By design a node exits within the 2 s it
+#: gives its worker to finish the frame in hand (``RgbdNodeBase.destroy_node``) plus teardown;
+#: on the loaded 2-core CI machine discovery_node mid-720p-frame measured 2.55 s, so 2 s itself
+#: is not a bound that holds there. A hang, or a join without timeout on a stuck worker, fails.
+SHUTDOWN_BOUND_S = 5.0
+
+
 def signal_and_check(ln: LiveNode, sig: int,
                      forbidden: tuple[str, ...] = ('Traceback',)) -> None:
-    """Send ``sig`` to the node; it must exit cleanly within 2 s with none of ``forbidden``
-    in its log."""
+    """Send ``sig`` to the node; it must exit cleanly within :data:`SHUTDOWN_BOUND_S` with none
+    of ``forbidden`` in its log."""
     try:
         proc = ln.proc.proc  # type: ignore[union-attr]
         assert proc is not None
@@ -306,7 +314,7 @@ def signal_and_check(ln: LiveNode, sig: int,
     finally:
         ln.stop()
     log = ln.log()
-    assert took < 2.0, (took, log[-2000:])
+    assert took < SHUTDOWN_BOUND_S, (took, log[-2000:])
     assert code in (0, -sig, 128 + sig), (code, log[-6000:])
     for bad in forbidden:
         assert bad not in log, log[-3000:]
