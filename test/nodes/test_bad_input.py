@@ -668,3 +668,30 @@ def test_passthrough_values_for_processed_bad_inputs(ros_env) -> None:
             np.testing.assert_allclose(got[~holes], FX * BASELINE / disp[~holes], rtol=1e-6)
         finally:
             ln.stop()
+
+
+@pytest.mark.timeout(120)
+def test_exact_sync_pairs_only_identical_stamps(ros_env) -> None:
+    """``exact_sync: true`` in a live node: colour and depth 1 ms apart (well inside the default
+    50 ms slop, so paired without it) are never paired -- both dropped as unmatched once the
+    next identically stamped pair is formed -- and that pair is processed."""
+    node = 'passthrough_node' if 'passthrough_node' in RGBD_NODES else RGBD_NODES[0]
+    with testing.RosTestContext('exact_probe') as rt:
+        ln = LiveNode(rt, node, f'/exact_{os.getpid()}', extra_params=['exact_sync:=true'])
+        ln.start()
+        try:
+            ln.warm_up()
+            c0 = ln.fresh_counters()
+            s = ln.next_stamp()
+            ln.publish(good_color(s), good_depth(s + 1_000_000))
+            s2 = ln.good_pair()
+            ln.wait_output(s2)
+            c1 = ln.fresh_counters()
+            outputs = [stamp_of(m) for m in ln.collector.messages(ln.out_topic)]
+        finally:
+            ln.stop()
+    assert s not in outputs and s + 1_000_000 not in outputs
+    grew = {k: c1.get(k, 0) - c0.get(k, 0) for k in
+            ('received_color', 'received_depth', 'pairs', 'processed', 'sync_dropped_unmatched')}
+    assert grew == {'received_color': 2, 'received_depth': 2, 'pairs': 1, 'processed': 1,
+                    'sync_dropped_unmatched': 2}, (c0, c1)
