@@ -695,3 +695,42 @@ def test_exact_sync_pairs_only_identical_stamps(ros_env) -> None:
             ('received_color', 'received_depth', 'pairs', 'processed', 'sync_dropped_unmatched')}
     assert grew == {'received_color': 2, 'received_depth': 2, 'pairs': 1, 'processed': 1,
                     'sync_dropped_unmatched': 2}, (c0, c1)
+
+
+@pytest.mark.timeout(120)
+def test_diagnostics_rate_and_latency_match_the_input(ros_env) -> None:
+    """The ``/diagnostics`` values, not only their keys: ``input_rate_hz`` equals the rate the
+    test sends frames at (~10 Hz for 3 s, 1 s window), and ``latency_median_ms`` (pair formed ->
+    outputs published, inside the node) lies within the publish -> receive times the test
+    measures for the same frames."""
+    node = 'passthrough_node' if 'passthrough_node' in RGBD_NODES else RGBD_NODES[0]
+    fq = f'/diag_{os.getpid()}/{node}'
+    with testing.RosTestContext('diag_probe') as rt:
+        ln = LiveNode(rt, node, f'/diag_{os.getpid()}',
+                      extra_params=['diagnostics_window_s:=1.0'])
+        ln.start()
+        try:
+            ln.warm_up()
+            sent: dict[int, float] = {}
+            t0 = time.monotonic()
+            while time.monotonic() - t0 < 3.0:
+                s = ln.good_pair()
+                sent[s] = time.monotonic()
+                rt.spin_until(lambda: False, timeout=0.1)  # ~10 Hz, collecting meanwhile
+            t_end = time.monotonic()
+            ln.wait_output(s)
+        finally:
+            ln.stop()
+    rate = (len(sent) - 1) / (max(sent.values()) - min(sent.values()))
+    out_at = {stamp_of(r.msg): r.recv_time for r in ln.collector.by_topic[ln.out_topic]}
+    e2e_ms = [1e3 * (out_at[s] - t) for s, t in sent.items() if s in out_at]
+    # statuses whose 1 s window lies inside the stream (and after the warm-up frames)
+    inside = [{kv.key: kv.value for kv in st.values}
+              for r in ln.collector.by_topic['/diagnostics'] if t0 + 1.3 <= r.recv_time <= t_end
+              for st in r.msg.status if st.hardware_id == fq]
+    assert len(inside) >= 5, len(inside)
+    rates = [float(v['input_rate_hz']) for v in inside]
+    assert abs(float(np.median(rates)) - rate) <= 0.25 * rate, (rates, rate)
+    latencies = [float(v['latency_median_ms']) for v in inside]
+    assert len(e2e_ms) >= 0.8 * len(sent)
+    assert all(0.0 < v <= max(e2e_ms) for v in latencies), (latencies, sorted(e2e_ms))
