@@ -3,6 +3,11 @@ SHELL := /bin/bash
 # mypy checks every layer but the rclpy nodes (rclpy ships no type stubs).
 TYPED_MODULES := $(shell find sdp_ros -name '*.py' -not -path 'sdp_ros/nodes/*' | sort)
 PYTEST_ARGS ?=
+# pytest-xdist workers for `make test`: the node tests mostly wait on DDS and replays (the
+# serial suite used 43 % of one core), so two workers on the 2-core CI machine roughly halve the
+# wall time; each worker has its own ROS domain ids (sdp_ros.tools.testing.worker_domain_ids).
+# TEST_WORKERS=0 runs in one process.
+TEST_WORKERS ?= 2
 # `make mutation MODULES=sync`: mutation check of pure modules (tools/mutation.py --list).
 MODULES ?= sync image_io det_metrics saliency_metrics
 
@@ -17,7 +22,7 @@ lint: setup
 	source tools/env.sh && python tools/check_layers.py
 
 test: lint
-	source tools/env.sh && python -m pytest test -p no:cacheprovider $(PYTEST_ARGS)
+	source tools/env.sh && python -m pytest test -p no:cacheprovider -n $(TEST_WORKERS) $(PYTEST_ARGS)
 
 demo: setup
 	source tools/env.sh && python -m sdp_ros.tools.demo --out out/demo
