@@ -594,7 +594,19 @@ class InputTap:
         returns once this tap has received the copies too (so the ``*_by_stamp`` maps have
         them)."""
         import copy
+        sec, nsec = divmod(int(new_stamp), 1_000_000_000)
+        msgs = []
+        for topic in (self.color_topic, self.topic):
+            msg = copy.deepcopy(next(m for m in self.collector.messages(topic)
+                                     if stamp_of(m) == stamp))
+            for h in [msg.header] + ([msg.image.header] if hasattr(msg, 'image') else []):
+                h.stamp.sec, h.stamp.nanosec = sec, nsec
+            msgs.append(msg)
+        self.publish(msgs[0], msgs[1], timeout)
 
+    def publish(self, color: Any, depth: Any, timeout: float = 5.0) -> None:
+        """Publish a colour and a depth (or disparity) message of one stamp to the node's
+        inputs; returns once this tap has received both."""
         from rclpy.qos import QoSProfile
         if self._pubs is None:
             from sensor_msgs.msg import Image
@@ -605,15 +617,11 @@ class InputTap:
                                timeout=10.0)
             self.rt.spin_until(lambda: False, timeout=0.5)  # the node's side of the match
             self._pubs = pubs
-        sec, nsec = divmod(int(new_stamp), 1_000_000_000)
-        for pub, topic in zip(self._pubs, (self.color_topic, self.topic), strict=True):
-            msg = copy.deepcopy(next(m for m in self.collector.messages(topic)
-                                     if stamp_of(m) == stamp))
-            for h in [msg.header] + ([msg.image.header] if hasattr(msg, 'image') else []):
-                h.stamp.sec, h.stamp.nanosec = sec, nsec
-            pub.publish(msg)
+        stamp = stamp_of(color)
+        self._pubs[0].publish(color)
+        self._pubs[1].publish(depth)
         assert self.collector.wait_for(
-            lambda c: all(any(stamp_of(m) == new_stamp for m in c.messages(t))
+            lambda c: all(any(stamp_of(m) == stamp for m in c.messages(t))
                           for t in (self.color_topic, self.topic)), timeout=timeout)
 
     def destroy(self) -> None:

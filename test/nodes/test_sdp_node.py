@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from collections import defaultdict
-from dataclasses import fields
+from dataclasses import fields, replace
 from pathlib import Path
 import time
 from typing import Any
@@ -193,11 +193,33 @@ class _Probe:
         assert self.tap is not None
         self.tap.resend(stamp, new_stamp)
 
+    def publish(self, bgr: np.ndarray, depth_m: np.ndarray, stamp: int, frame_id: str) -> None:
+        """Send one frame of arrays (zed style: bgr8 + 32FC1) to the node."""
+        assert self.tap is not None
+        sec, nsec = divmod(stamp, 1_000_000_000)
+        header = Header(frame_id=frame_id)
+        header.stamp.sec, header.stamp.nanosec = sec, nsec
+        self.tap.publish(image_io.bgr_to_image(bgr, header),
+                         image_io.float32_to_image(depth_m, header))
+
     def set_params(self, **values: Any) -> Any:
         return testing.set_parameters(self.rt, NODE, values)
 
     def get_params(self, *names: str) -> list[Any]:
         return testing.get_parameters(self.rt, NODE, list(names))
+
+
+def _nested_frame() -> tuple[np.ndarray, np.ndarray]:
+    """256x192: two boxes side by side above one wide box spanning both (an XY cut needs a
+    row sweep, then a column sweep of the top part)."""
+    depth = np.full((192, 256), 8.0, np.float32)
+    depth[10:80, 20:90] = 2.0
+    depth[10:80, 130:200] = 2.5
+    depth[110:180, 20:200] = 3.0
+    return np.full((192, 256, 3), 90, np.uint8), depth
+
+
+_NESTED_BGR, _NESTED_DEPTH = _nested_frame()
 
 
 def _grouped(col: testing.OutputCollector, topic: str) -> dict[int, list[Any]]:
@@ -335,7 +357,21 @@ def test_sdp_node_on_zed_bags(ros_env, bag_dir, zed720) -> None:
             assert col_r.wait_for(lambda c: any(stamp_of(m) == resent for m in
                                                 c.messages(f'{NODE}/rois')), timeout=20.0)
             rois_resent = sn.detection_rois(col_r.messages(f'{NODE}/rois')[-1])
-            probe.accounting(n_a1 + n_a2 + 1)
+            # recursive_split: on a frame where one column + one row sweep leave two boxes
+            # side by side in one part (3 ROIs recursive, 2 with one pass; defaults but small
+            # minimum sizes, so that the 256x192 boxes count)
+            assert all(r.successful for r in probe.set_params(
+                rho=5, min_height_px=16, min_width_px=16, eq1_shifted_grid=True))
+            nested = []
+            for k, recursive in enumerate((True, False), start=2):
+                assert probe.set_params(recursive_split=recursive)[0].successful
+                stamp = max(truth_o) + k * 1_000_000_000
+                probe.publish(_NESTED_BGR, _NESTED_DEPTH, stamp, truth_o[max(truth_o)]
+                              .intrinsics.frame_id)
+                assert col_r.wait_for(lambda c, s=stamp: any(
+                    stamp_of(m) == s for m in c.messages(f'{NODE}/rois')), timeout=20.0)
+                nested.append(sn.detection_rois(col_r.messages(f'{NODE}/rois')[-1]))
+            probe.accounting(n_a1 + n_a2 + 3)
             col_r.destroy()
         log_a = proc_a.output()
         # B) paper defaults, outdoor, overlay subscribed
@@ -360,7 +396,7 @@ def test_sdp_node_on_zed_bags(ros_env, bag_dir, zed720) -> None:
     stats_a, stats_b = _stats_from_log(log_a), _stats_from_log(log_b)
     assert n_a1 == len(truth_c) and n_a2 == n_b == len(truth_o)
     assert max(truth_c) in rois_a1 and max(truth_o) in rois_a2 and max(truth_o) in rois_b
-    assert stats_a['processed'] == len(rois_a1) + len(rois_a2) + 1
+    assert stats_a['processed'] == len(rois_a1) + len(rois_a2) + 3
     assert stats_b['processed'] == len(rois_b)
     assert sum(len(r) for r in rois_b.values()) >= len(rois_b)  # SDP found something
 
@@ -388,9 +424,13 @@ def test_sdp_node_on_zed_bags(ros_env, bag_dir, zed720) -> None:
     want = salient_depth_partitioning(depth_a2[max(truth_o)],
                                       SdpConfig(rho=24, eq1_shifted_grid=False))
     assert rois_resent == want != rois_a2[max(truth_o)]
+    small = SdpConfig(min_height_px=16, min_width_px=16)
+    assert nested == [salient_depth_partitioning(_NESTED_DEPTH, replace(small, recursive_split=r))
+                      for r in (True, False)]
+    assert [len(r) for r in nested] == [3, 2]
 
     # Overlay: built only while subscribed (A: only for the second bag), colour header.
-    assert stats_a['overlay_published'] in (len(rois_a2), len(rois_a2) + 1)
+    assert len(rois_a2) <= stats_a['overlay_published'] <= len(rois_a2) + 3
     assert len(rois_a2) == len(overlays_a2)
     assert stats_b['overlay_published'] == len(rois_b) == len(overlays_b)
     for stats in (stats_a, stats_b):
