@@ -242,9 +242,12 @@ def test_node_process_lifecycle(ros_context: testing.RosTestContext, tmp_path: P
         'print("talker up", flush=True)\n'
         'p = n.create_publisher(String, "chatter", 10)\n'
         'n.create_timer(0.05, lambda: p.publish(String(data="hi")))\n'
+        'from rclpy.executors import ExternalShutdownException\n'
         'try:\n'
         '    rclpy.spin(n)\n'
-        'except KeyboardInterrupt:\n'
+        # rclpy's default SIGINT handling: KeyboardInterrupt, or -- when the signal shuts the
+        # context down while the executor waits -- ExternalShutdownException (seen under load)
+        'except (KeyboardInterrupt, ExternalShutdownException):\n'
         '    print("talker got SIGINT", flush=True)\n'
     )
     from std_msgs.msg import String
