@@ -217,6 +217,14 @@ def test_full_mode_detects_people_on_zed_bag(ros_env, bag_dir) -> None:
         total += large.shape[0]
     if gt.camera.width >= 1280 and total:
         assert hits / total >= MIN_LARGE_PERSON_HIT_RATE, (hits, total)
+    # content = the detector on the same image (first and last frame: HOG at 720p costs ~1 s)
+    det_cfg = make_config(DEFAULTS)
+    by_stamp = {stamp_of(m): m for m in msgs}
+    for stamp in (min(truth), max(truth)):
+        want_b, want_s = detect_frame(det_cfg, truth[stamp].color_bgr)
+        boxes, scores, _ = _boxes(by_stamp[stamp])
+        np.testing.assert_array_equal(boxes, want_b)
+        np.testing.assert_allclose(scores, want_s, rtol=1e-12)
 
 
 def _publish_contract(node, frames, cfg: SdpConfig, ns: str):
