@@ -677,6 +677,11 @@ def accounting_problems(counters: dict[str, int], sent: int,
     return problems
 
 
+#: Node arguments for a /diagnostics status every 0.25 s (the default is 1 s):
+#: :meth:`NodeDiagnostics.wait_accounted` waits for two statuses made after it is called.
+FAST_DIAGNOSTICS = ['-p', 'diagnostics_period_s:=0.25']
+
+
 class NodeDiagnostics:
     """The ``/diagnostics`` statuses of one node (``hardware_id`` = its fully qualified name).
 
@@ -696,18 +701,23 @@ class NodeDiagnostics:
         """Forget the statuses of a previous node process (same node name)."""
         self._mark = self.collector.count()
 
-    def statuses(self) -> list[tuple[float, dict[str, str]]]:
-        """``(receive time, {key: value})`` of this process's statuses, oldest first."""
+    def statuses(self, since: float | None = None) -> list[tuple[float, dict[str, str]]]:
+        """``(stamp, {key: value})`` of this process's statuses, oldest first; ``stamp`` is
+        the header stamp (the node's wall clock when it made the status, s). ``since``: only
+        those made at or after this ``time.time()``."""
         out = []
         for rec in self.collector.by_topic['/diagnostics'][self._mark:]:
+            made = rec.msg.header.stamp.sec + rec.msg.header.stamp.nanosec * 1e-9
+            if since is not None and made < since:
+                continue
             for st in rec.msg.status:
                 if st.hardware_id == self.node_fqn:
-                    out.append((rec.recv_time, {kv.key: kv.value for kv in st.values}))
+                    out.append((made, {kv.key: kv.value for kv in st.values}))
         return out
 
-    def counters(self, back: int = 1) -> dict[str, int]:
+    def counters(self, back: int = 1, since: float | None = None) -> dict[str, int]:
         """The integer values of the newest status (``back=2``: the one before; {} if none)."""
-        st = self.statuses()
+        st = self.statuses(since)
         if len(st) < back:
             return {}
         return {k: int(v) for k, v in st[-back][1].items() if v.lstrip('-').isdigit()}
@@ -715,16 +725,18 @@ class NodeDiagnostics:
     def wait_accounted(self, sent: int, timeout: float = 15.0,
                        max_lost: int = MAX_DDS_LOST) -> dict[str, int]:
         """Wait until the counters account for ``sent`` frames (:func:`accounting_problems`,
-        asserted) and stay the same over one more status (nothing still in flight), then
-        return them."""
+        asserted), in two consecutive statuses the node made after this call (a status made
+        earlier, or delivered late by a starved executor, may predate the last frame), then
+        return them. Call it once the outputs of the last frame have arrived."""
         keys = ('received_color', 'received_depth', 'pairs', 'processed', *PAIR_DROPS)
+        t0 = time.time()
 
         def settled(_: Any) -> bool:
-            c, before = self.counters(), self.counters(2)
-            return not accounting_problems(c, sent, max_lost) and \
+            c, before = self.counters(since=t0), self.counters(2, since=t0)
+            return bool(before) and not accounting_problems(c, sent, max_lost) and \
                 all(c.get(k, 0) == before.get(k, 0) for k in keys)
         self.collector.wait_for(settled, timeout=timeout)
-        c = self.counters()
+        c = self.counters(since=t0)
         problems = accounting_problems(c, sent, max_lost)
         assert not problems, (problems, sent, c)
         return c

@@ -19,7 +19,7 @@ from sdp_ros.messages import detections, image_io, label_images, topics
 from sdp_ros.nodes import discovery_node as dn
 from sdp_ros.nodes.rgbd_base import COMMON_PARAMS
 from sdp_ros.tools import testing
-from sdp_ros.tools.testing import stamp_of
+from sdp_ros.tools.testing import FAST_DIAGNOSTICS, stamp_of
 
 REPO = Path(__file__).resolve().parents[2]
 NS = '/d'
@@ -311,7 +311,7 @@ def test_discovery_node_on_bumblebee_desk_bag(ros_env, bag_dir) -> None:
     cam = bags.read_ground_truth(bag).camera
     truth = {f.stamp_ns: f for f in bags.iter_frames(bag)}
     intr = (cam.fx, cam.fy, cam.cx, cam.cy)  # what the bag's CameraInfo says
-    args = topics.camera_ros_args('bumblebee') + ['-r', f'__ns:={NS}']
+    args = topics.camera_ros_args('bumblebee') + ['-r', f'__ns:={NS}', *FAST_DIAGNOSTICS]
     last = max(truth)
     with testing.RosTestContext('disc_probe') as rt:
         probe = _Probe(rt)
@@ -398,7 +398,7 @@ def test_discovery_node_on_zed_bag_overlay_update_fallback(ros_env, bag_dir) -> 
     cam = bags.read_ground_truth(bag).camera
     truth = {f.stamp_ns for f in bags.iter_frames(bag)}
     # the camera's topics except its CameraInfo (the first matching remap rule wins)
-    args = ['-r', 'color/camera_info:=/no_camera_info', '-r', f'__ns:={NS}']
+    args = ['-r', 'color/camera_info:=/no_camera_info', '-r', f'__ns:={NS}', *FAST_DIAGNOSTICS]
     args += topics.camera_ros_args('zed')
     with testing.RosTestContext('disc_probe_zed') as rt:
         probe = _Probe(rt)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+import time
 from typing import Any
 
 import numpy as np
@@ -410,14 +411,16 @@ def test_sdp_node_and_people_detector_end_to_end(ros_env, bag_dir) -> None:
                                 and c.count(out) >= c_sdp['processed'], timeout=60.0), \
                 (c_sdp, col.count(rois_topic), col.count(out), p_pd.output()[-3000:])
 
-            def rois_settled(_: Any) -> bool:
-                c, before = diag_pr.counters(), diag_pr.counters(2)
+            t_pr = time.time()
+
+            def rois_settled(_: Any) -> bool:  # two statuses made from now on agree
+                c, before = diag_pr.counters(since=t_pr), diag_pr.counters(2, since=t_pr)
                 keys = ('received_image', 'received_rois', 'received', 'processed')
-                return (c.get('received_rois', 0) >= c_sdp['processed']
+                return (bool(before) and c.get('received_rois', 0) >= c_sdp['processed']
                         and all(c.get(k) == before.get(k) for k in keys)
                         and c.get('received', 0) == testing.pairs_handled(c))
             assert diag_pr.collector.wait_for(rois_settled, timeout=30.0), diag_pr.counters()
-            c_pr = diag_pr.counters()
+            c_pr = diag_pr.counters(since=t_pr)
             rt.spin_until(lambda: False, timeout=0.3)
         log = p_sdp.output()[-2000:] + p_pd.output()[-2000:] + p_pr.output()[-2000:]
         msgs = {stamp_of(m): m for m in col.messages(out)}

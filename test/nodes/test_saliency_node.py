@@ -19,7 +19,7 @@ from sdp_ros.messages import image_io, topics
 from sdp_ros.nodes import saliency_node as sn
 from sdp_ros.nodes.rgbd_base import COMMON_PARAMS
 from sdp_ros.tools import testing
-from sdp_ros.tools.testing import stamp_of
+from sdp_ros.tools.testing import FAST_DIAGNOSTICS, stamp_of
 
 REPO = Path(__file__).resolve().parents[2]
 NS = '/x'
@@ -294,7 +294,7 @@ def test_saliency_node_on_bumblebee_desk_bag(ros_env, bag_dir) -> None:
     gt = bags.read_ground_truth(bag)
     cam = gt.camera
     truth = {f.stamp_ns: f for f in bags.iter_frames(bag)}
-    args = topics.camera_ros_args('bumblebee') + ['-r', f'__ns:={NS}']
+    args = topics.camera_ros_args('bumblebee') + ['-r', f'__ns:={NS}', *FAST_DIAGNOSTICS]
     # The synchronizer refuses stamps older than those it has used, so each replay of the bag
     # gets a fresh node process.
     with testing.RosTestContext('sal_probe') as rt:
@@ -409,7 +409,7 @@ def test_saliency_node_on_real_stereo_bag(ros_env, real_stereo_bag) -> None:
     bag = real_stereo_bag
     gt = bags.read_ground_truth(bag)
     truth = {f.stamp_ns: f for f in bags.iter_frames(bag)}
-    args = topics.camera_ros_args('bumblebee') + ['-r', f'__ns:={NS}']
+    args = topics.camera_ros_args('bumblebee') + ['-r', f'__ns:={NS}', *FAST_DIAGNOSTICS]
     with testing.RosTestContext('sal_probe_real') as rt:
         probe = _Probe(rt)
         with testing.NodeProcess('sdp_ros/saliency_node', args=args, namespace=NS,

@@ -20,7 +20,7 @@ from sdp_ros.nodes import sdp_node as sn
 from sdp_ros.nodes.rgbd_base import COMMON_PARAMS
 from sdp_ros.tools import testing
 from sdp_ros.tools.replay import replay_bag
-from sdp_ros.tools.testing import stamp_of
+from sdp_ros.tools.testing import FAST_DIAGNOSTICS, stamp_of
 
 REPO = Path(__file__).resolve().parents[2]
 NS = '/x'
@@ -325,7 +325,7 @@ def test_sdp_node_on_zed_bags(ros_env, bag_dir, zed720) -> None:
     truth_c = {f.stamp_ns: f for f in bags.iter_frames(corridor)}
     truth_o = {f.stamp_ns: f for f in bags.iter_frames(outdoor)}
     assert max(truth_c) < min(truth_o)  # outdoor is 'later': one node can take both
-    args = topics.camera_ros_args('zed') + ['-r', f'__ns:={NS}']
+    args = topics.camera_ros_args('zed') + ['-r', f'__ns:={NS}', *FAST_DIAGNOSTICS]
     default = SdpConfig()
     with testing.RosTestContext('sdp_probe_zed') as rt:
         probe = _Probe(rt, 'zed')
@@ -466,7 +466,7 @@ def test_sdp_node_on_zed_bags(ros_env, bag_dir, zed720) -> None:
 def test_sdp_node_on_bumblebee_bag(ros_env, bag_dir) -> None:
     bag = bag_dir('bumblebee_desk')
     truth = {f.stamp_ns: f for f in bags.iter_frames(bag)}
-    args = topics.camera_ros_args('bumblebee') + ['-r', f'__ns:={NS}']
+    args = topics.camera_ros_args('bumblebee') + ['-r', f'__ns:={NS}', *FAST_DIAGNOSTICS]
     with testing.RosTestContext('sdp_probe_bb') as rt:
         probe = _Probe(rt, 'bumblebee')
         with testing.NodeProcess('sdp_ros/sdp_node', args=args, namespace=NS,
