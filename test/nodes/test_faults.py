@@ -269,15 +269,24 @@ def check_load_burst(ln: LiveNode) -> None:
         c, d = pair(s)
         ln.publish(c, d)
         singles.append(latency(s, time.monotonic()))
-    c0 = ln.fresh_counters()
-    msgs = []
-    for _ in range(10):
-        s = ln.next_stamp()
-        msgs.append((s, *pair(s)))
-    t_pub = 0.0
-    for _, c, d in msgs:
-        ln.publish(c, d)
-        t_pub = time.monotonic()
+    for attempt in range(2):
+        c0 = ln.fresh_counters()
+        msgs = []
+        for _ in range(10):
+            s = ln.next_stamp()
+            msgs.append((s, *pair(s)))
+        t_pub = 0.0
+        for _, c, d in msgs:
+            ln.publish(c, d)
+            t_pub = time.monotonic()
+        # The last frame is never replaced in the mailbox, so it comes out -- unless
+        # best-effort DDS lost it before the node (10 x 2.7 MB back to back on a loaded
+        # machine), which the node's counters show; then the burst is sent once more.
+        if ln.collector.wait_for(lambda c, s=msgs[-1][0]: bool(ln.outputs(s)), timeout=30.0):
+            break
+        c = ln.fresh_counters()
+        assert attempt == 0 and (c['received_color'] - c0['received_color'] < 10
+                                 or c['received_depth'] - c0['received_depth'] < 10), (c0, c)
     last = latency(msgs[-1][0], t_pub)
     c1 = ln.fresh_counters()
     pairs = c1['pairs'] - c0['pairs']
