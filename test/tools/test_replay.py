@@ -234,21 +234,26 @@ def test_replay_starts_once_the_subscribed_topics_are_known(
 @pytest.mark.timeout(60)
 def test_node_process_lifecycle(ros_context: testing.RosTestContext, tmp_path: Path) -> None:
     script = tmp_path / 'talker.py'
+    # SIGINT handled like sdp_ros' run_node (a flag, rclpy's handlers off): with rclpy's
+    # default handling the signal can shut the context down while the executor waits, and
+    # rclpy then raises one of several exceptions instead of KeyboardInterrupt (seen under load)
     script.write_text(
-        'import rclpy, sys\n'
+        'import signal, sys, threading\n'
+        'import rclpy\n'
+        'from rclpy.signals import SignalHandlerOptions\n'
         'from std_msgs.msg import String\n'
-        'rclpy.init(args=sys.argv)\n'
+        'rclpy.init(args=sys.argv, signal_handler_options=SignalHandlerOptions.NO)\n'
+        'stop = threading.Event()\n'
+        'signal.signal(signal.SIGINT, lambda *a: stop.set())\n'
         'n = rclpy.create_node("talker")\n'
         'print("talker up", flush=True)\n'
         'p = n.create_publisher(String, "chatter", 10)\n'
         'n.create_timer(0.05, lambda: p.publish(String(data="hi")))\n'
-        'from rclpy.executors import ExternalShutdownException\n'
-        'try:\n'
-        '    rclpy.spin(n)\n'
-        # rclpy's default SIGINT handling: KeyboardInterrupt, or -- when the signal shuts the
-        # context down while the executor waits -- ExternalShutdownException (seen under load)
-        'except (KeyboardInterrupt, ExternalShutdownException):\n'
-        '    print("talker got SIGINT", flush=True)\n'
+        'while not stop.is_set():\n'
+        '    rclpy.spin_once(n, timeout_sec=0.1)\n'
+        'print("talker got SIGINT", flush=True)\n'
+        'n.destroy_node()\n'
+        'rclpy.shutdown()\n'
     )
     from std_msgs.msg import String
     rt = ros_context
