@@ -171,7 +171,23 @@ class _Probe:
         tap = testing.InputTap(self.rt, self.style)
         assert tap.wait_node_subscribed()
         assert col.wait_for_publishers(timeout=10.0, executor=self.rt.executor)
+        # The camera's CameraInfo before its first frame, as a live camera keeps publishing
+        # it: the replay sends each frame's CameraInfo on its own topic, and on a loaded
+        # machine the first one can arrive after the first pair was processed (crops without
+        # intrinsics; the node uses the newest CameraInfo it has).
+        first = next(bags.iter_frames(bag))
+        cam = first.intrinsics
+        intr = image_io.Intrinsics(cam.fx, cam.fy, cam.cx, cam.cy, cam.width, cam.height,
+                                   cam.frame_id)
+        header = Header(frame_id=cam.frame_id)
+        header.stamp.sec, header.stamp.nanosec = divmod(first.stamp_ns, 1_000_000_000)
+        info_pub = node.create_publisher(CameraInfo, self.in_topics['color/camera_info'], 5)
+        assert self.rt.spin_until(lambda: info_pub.get_subscription_count() >= 1, 10.0)
         time.sleep(0.5)  # let the node's graph see the (new) subscriptions
+        info_pub.publish(image_io.crop_camera_info(intr, header, 0, 0, cam.width, cam.height,
+                                                   cam.width, cam.height))
+        self.rt.spin_until(lambda: False, timeout=0.2)
+        node.destroy_publisher(info_pub)
         stats = replay_bag(node, bag, rate=1.0, topics=list(self.in_topics.values()))
         assert stats.subscribers_ready
         n = stats.published[tap.color_topic]
