@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from sdp_ros.tools import benchmark, frame_outputs, latency, probes
+from sdp_ros.tools import benchmark, frame_outputs, latency, probes, testing
 
 rclpy = pytest.importorskip('rclpy')
 
@@ -188,7 +188,9 @@ def test_floor_and_passthrough_account_for_every_frame(ros_env: dict[str, str]) 
     cam = [latency.camera_frame(frame.color_bgr, frame.depth_m)]
     floor = latency.measure_floor(cam, n_frames=8, rate_hz=20.0, warmup_frames=2)
     assert 'error' not in floor, floor
-    assert floor['sent'] == 8 and floor['received'] == 8
+    # the floor is the bare best-effort transport (no node to count a loss): on a loaded
+    # machine it may lose what the node tests allow for, testing.MAX_DDS_LOST per stream
+    assert floor['sent'] == 8 and 8 - 2 * testing.MAX_DDS_LOST <= floor['received'] <= 8, floor
     assert floor['stages_ms']['pair'] == floor['median_ms']
     assert floor['stages_ms']['color'] <= floor['stages_ms']['pair']
     assert floor['stages_ms']['camera_published'] <= floor['stages_ms']['pair']
