@@ -269,15 +269,24 @@ def check_load_burst(ln: LiveNode) -> None:
         c, d = pair(s)
         ln.publish(c, d)
         singles.append(latency(s, time.monotonic()))
-    c0 = ln.fresh_counters()
-    msgs = []
-    for _ in range(10):
-        s = ln.next_stamp()
-        msgs.append((s, *pair(s)))
-    t_pub = 0.0
-    for _, c, d in msgs:
-        ln.publish(c, d)
-        t_pub = time.monotonic()
+    for attempt in range(2):
+        c0 = ln.fresh_counters()
+        msgs = []
+        for _ in range(10):
+            s = ln.next_stamp()
+            msgs.append((s, *pair(s)))
+        t_pub = 0.0
+        for _, c, d in msgs:
+            ln.publish(c, d)
+            t_pub = time.monotonic()
+        # The last frame is never replaced in the mailbox, so it comes out -- unless
+        # best-effort DDS lost it before the node (10 x 2.7 MB back to back on a loaded
+        # machine), which the node's counters show; then the burst is sent once more.
+        if ln.collector.wait_for(lambda c, s=msgs[-1][0]: bool(ln.outputs(s)), timeout=30.0):
+            break
+        c = ln.fresh_counters()
+        assert attempt == 0 and (c['received_color'] - c0['received_color'] < 10
+                                 or c['received_depth'] - c0['received_depth'] < 10), (c0, c)
     last = latency(msgs[-1][0], t_pub)
     c1 = ln.fresh_counters()
     pairs = c1['pairs'] - c0['pairs']
@@ -292,10 +301,18 @@ def check_load_burst(ln: LiveNode) -> None:
     assert last <= 3.0 * one + 0.5, (last, singles)
 
 
+#: A node must exit this soon after SIGINT / SIGTERM: ros2 launch's default ``sigterm_timeout``,
+#: after which it escalates (SIGTERM, then SIGKILL). By design a node exits within the 2 s it
+#: gives its worker to finish the frame in hand (``RgbdNodeBase.destroy_node``) plus teardown;
+#: on the loaded 2-core CI machine discovery_node mid-720p-frame measured 2.55 s, so 2 s itself
+#: is not a bound that holds there. A hang, or a join without timeout on a stuck worker, fails.
+SHUTDOWN_BOUND_S = 5.0
+
+
 def signal_and_check(ln: LiveNode, sig: int,
                      forbidden: tuple[str, ...] = ('Traceback',)) -> None:
-    """Send ``sig`` to the node; it must exit cleanly within 2 s with none of ``forbidden``
-    in its log."""
+    """Send ``sig`` to the node; it must exit cleanly within :data:`SHUTDOWN_BOUND_S` with none
+    of ``forbidden`` in its log."""
     try:
         proc = ln.proc.proc  # type: ignore[union-attr]
         assert proc is not None
@@ -306,7 +323,7 @@ def signal_and_check(ln: LiveNode, sig: int,
     finally:
         ln.stop()
     log = ln.log()
-    assert took < 2.0, (took, log[-2000:])
+    assert took < SHUTDOWN_BOUND_S, (took, log[-2000:])
     assert code in (0, -sig, 128 + sig), (code, log[-6000:])
     for bad in forbidden:
         assert bad not in log, log[-3000:]

@@ -2,17 +2,15 @@
 from __future__ import annotations
 
 from collections import defaultdict
-from dataclasses import fields
+from dataclasses import fields, replace
 from pathlib import Path
 import time
 from typing import Any
 
-from diagnostic_msgs.msg import DiagnosticArray
 import numpy as np
 import pytest
 from sensor_msgs.msg import CameraInfo, Image
 from std_msgs.msg import Header
-from stereo_msgs.msg import DisparityImage
 from vision_msgs.msg import Detection2DArray
 
 from sdp_ros.algorithms.sdp import SdpConfig, rois_to_mask, salient_depth_partitioning, sdp_debug
@@ -22,7 +20,7 @@ from sdp_ros.nodes import sdp_node as sn
 from sdp_ros.nodes.rgbd_base import COMMON_PARAMS
 from sdp_ros.tools import testing
 from sdp_ros.tools.replay import replay_bag
-from sdp_ros.tools.testing import stamp_of
+from sdp_ros.tools.testing import FAST_DIAGNOSTICS, stamp_of
 
 REPO = Path(__file__).resolve().parents[2]
 NS = '/x'
@@ -49,9 +47,6 @@ ZED_TEST_FRAMES = 6
 # not is the accounting: every frame sent is paired, then processed or dropped as stale, and
 # the last frame of a replay (never replaced) is always processed. Every frame that comes out
 # must be complete. ACCOUNTING_TIMEOUT_S bounds the wait for the node's /diagnostics to show it.
-#: Frames best-effort DDS may lose per input before the node (loaded machine; not the node's
-#: doing, so not counted by it).
-MAX_DDS_LOST = 1
 ACCOUNTING_TIMEOUT_S = 15.0
 
 
@@ -149,44 +144,18 @@ class _Probe:
         self.rt = rt
         self.style = style
         self.in_topics = topics.STYLE_TOPICS[style]
-        self.diag = testing.OutputCollector(rt.node, {'/diagnostics': DiagnosticArray},
-                                            spin=rt.spin_once)
-        self._diag_mark = 0
+        self.diag = testing.NodeDiagnostics(rt, NODE)
+        self.tap: testing.InputTap | None = None
 
     def new_process(self) -> None:
         """Forget the diagnostics of a previous node process (same node name)."""
-        self._diag_mark = self.diag.count()
-
-    def counters(self) -> dict[str, int]:
-        """Counters of the newest /diagnostics status of this process's sdp_node."""
-        for m in reversed(self.diag.messages('/diagnostics')[self._diag_mark:]):
-            for st in m.status:
-                if st.hardware_id == NODE:
-                    return {kv.key: int(kv.value) for kv in st.values
-                            if kv.value.lstrip('-').isdigit()}
-        return {}
+        self.diag.new_process()
 
     def accounting(self, sent: int) -> dict[str, int]:
-        """The node's counters once it has handled the ``sent`` frames (in this process).
-
-        Exact for what reached the node: every frame received on both inputs is paired, and
-        every pair is processed or dropped as stale. Best-effort DDS delivery may lose a frame
-        before the node on a loaded machine (outside the node: it never sees it); at most
-        :data:`MAX_DDS_LOST` per input, and those can only remove pairs.
-        """
-        def handled(c: dict[str, int]) -> int:
-            return c.get('processed', 0) + c.get('dropped_stale', 0)
-
-        def settled(c: dict[str, int]) -> bool:
-            pairs = c.get('pairs', 0)
-            return pairs >= sent - 2 * MAX_DDS_LOST and handled(c) >= pairs
-        self.diag.wait_for(lambda _: settled(self.counters()), timeout=ACCOUNTING_TIMEOUT_S)
-        c = self.counters()
-        lost = (sent - c.get('received_color', 0), sent - c.get('received_depth', 0))
-        assert all(0 <= n <= MAX_DDS_LOST for n in lost), (sent, c)
-        assert sent - sum(lost) <= c.get('pairs', 0) <= sent - max(lost), (sent, c)
-        assert handled(c) == c['pairs'], (sent, c)
-        return c
+        """The node's counters once it has handled the ``sent`` frames (in this process):
+        every frame that reached it processed or dropped as stale
+        (:func:`sdp_ros.tools.testing.accounting_problems`)."""
+        return self.diag.wait_accounted(sent, timeout=ACCOUNTING_TIMEOUT_S)
 
     def collect(self, bag: Path, with_overlay: bool, last_stamp: int
                 ) -> tuple[testing.OutputCollector, dict[int, np.ndarray], int]:
@@ -197,39 +166,76 @@ class _Probe:
             outs[f'{NODE}/debug/overlay'] = Image
         node = self.rt.node
         col = testing.OutputCollector(node, outs, spin=self.rt.spin_once)
-        depth_topic = self.in_topics.get('depth/image') or self.in_topics['disparity']
-        zed = self.style == 'zed'
-        col_in = testing.OutputCollector(node, {depth_topic: Image if zed else DisparityImage},
-                                         spin=self.rt.spin_once)
-        color_topic = self.in_topics['color/image']
-        # the node's own input subscriptions (our depth subscription must not stand in)
-        ok = self.rt.spin_until(lambda: node.count_subscribers(color_topic) >= 1
-                                and node.count_subscribers(depth_topic) >= 2, timeout=10.0)
-        assert ok
+        if self.tap is not None:
+            self.tap.destroy()
+        tap = testing.InputTap(self.rt, self.style)
+        assert tap.wait_node_subscribed()
         assert col.wait_for_publishers(timeout=10.0, executor=self.rt.executor)
+        # The camera's CameraInfo before its first frame, as a live camera keeps publishing
+        # it: the replay sends each frame's CameraInfo on its own topic, and on a loaded
+        # machine the first one can arrive after the first pair was processed (crops without
+        # intrinsics; the node uses the newest CameraInfo it has).
+        first = next(bags.iter_frames(bag))
+        cam = first.intrinsics
+        intr = image_io.Intrinsics(cam.fx, cam.fy, cam.cx, cam.cy, cam.width, cam.height,
+                                   cam.frame_id)
+        header = Header(frame_id=cam.frame_id)
+        header.stamp.sec, header.stamp.nanosec = divmod(first.stamp_ns, 1_000_000_000)
+        info_pub = node.create_publisher(CameraInfo, self.in_topics['color/camera_info'], 5)
+        assert self.rt.spin_until(lambda: info_pub.get_subscription_count() >= 1, 10.0)
         time.sleep(0.5)  # let the node's graph see the (new) subscriptions
+        info_pub.publish(image_io.crop_camera_info(intr, header, 0, 0, cam.width, cam.height,
+                                                   cam.width, cam.height))
+        self.rt.spin_until(lambda: False, timeout=0.2)
+        node.destroy_publisher(info_pub)
         stats = replay_bag(node, bag, rate=1.0, topics=list(self.in_topics.values()))
         assert stats.subscribers_ready
-        n = stats.published[color_topic]
+        n = stats.published[tap.color_topic]
         # The last frame sent is always processed (nothing newer replaces it in the mailbox):
         # wait for its outputs; earlier frames were processed (or dropped) before it.
         want = [f'{NODE}/rois', f'{NODE}/roi_mask'] + (
             [f'{NODE}/debug/overlay'] if with_overlay else [])
         col.wait_for(lambda c: all(any(stamp_of(m) == last_stamp for m in c.messages(t))
                                    for t in want), timeout=20.0)
-        col_in.wait_for(n, timeout=5.0)
+        tap.wait(n)
+        depth = tap.depth_by_stamp()
+        self.tap = tap  # still listening: resend() needs it
         self.rt.spin_until(lambda: False, timeout=0.3)  # stragglers on the crop topics
         col.destroy()  # keeps the messages; a later run's outputs are not mixed in
-        col_in.destroy()
-        conv = image_io.image_to_depth_m if zed else image_io.disparity_to_depth_m
-        depth = {stamp_of(m): conv(m) for m in col_in.messages(depth_topic)}
         return col, depth, n
+
+    def resend(self, stamp: int, new_stamp: int) -> None:
+        """Send the received frame ``stamp`` of the last replay again as ``new_stamp``."""
+        assert self.tap is not None
+        self.tap.resend(stamp, new_stamp)
+
+    def publish(self, bgr: np.ndarray, depth_m: np.ndarray, stamp: int, frame_id: str) -> None:
+        """Send one frame of arrays (zed style: bgr8 + 32FC1) to the node."""
+        assert self.tap is not None
+        sec, nsec = divmod(stamp, 1_000_000_000)
+        header = Header(frame_id=frame_id)
+        header.stamp.sec, header.stamp.nanosec = sec, nsec
+        self.tap.publish(image_io.bgr_to_image(bgr, header),
+                         image_io.float32_to_image(depth_m, header))
 
     def set_params(self, **values: Any) -> Any:
         return testing.set_parameters(self.rt, NODE, values)
 
     def get_params(self, *names: str) -> list[Any]:
         return testing.get_parameters(self.rt, NODE, list(names))
+
+
+def _nested_frame() -> tuple[np.ndarray, np.ndarray]:
+    """256x192: two boxes side by side above one wide box spanning both (an XY cut needs a
+    row sweep, then a column sweep of the top part)."""
+    depth = np.full((192, 256), 8.0, np.float32)
+    depth[10:80, 20:90] = 2.0
+    depth[10:80, 130:200] = 2.5
+    depth[110:180, 20:200] = 3.0
+    return np.full((192, 256, 3), 90, np.uint8), depth
+
+
+_NESTED_BGR, _NESTED_DEPTH = _nested_frame()
 
 
 def _grouped(col: testing.OutputCollector, topic: str) -> dict[int, list[Any]]:
@@ -335,7 +341,7 @@ def test_sdp_node_on_zed_bags(ros_env, bag_dir, zed720) -> None:
     truth_c = {f.stamp_ns: f for f in bags.iter_frames(corridor)}
     truth_o = {f.stamp_ns: f for f in bags.iter_frames(outdoor)}
     assert max(truth_c) < min(truth_o)  # outdoor is 'later': one node can take both
-    args = topics.camera_ros_args('zed') + ['-r', f'__ns:={NS}']
+    args = topics.camera_ros_args('zed') + ['-r', f'__ns:={NS}', *FAST_DIAGNOSTICS]
     default = SdpConfig()
     with testing.RosTestContext('sdp_probe_zed') as rt:
         probe = _Probe(rt, 'zed')
@@ -356,6 +362,33 @@ def test_sdp_node_on_zed_bags(ros_env, bag_dir, zed720) -> None:
             col_a2, depth_a2, n_a2 = probe.collect(outdoor, with_overlay=True,
                                                  last_stamp=max(truth_o))
             probe.accounting(n_a1 + n_a2)
+            # eq1_shifted_grid off, then the last outdoor frame again (later stamp): the ROIs
+            # are the core's with it off (on that frame 2 ROIs instead of 3 with rho = 24)
+            shifted_off = probe.set_params(eq1_shifted_grid=False)
+            col_r = testing.OutputCollector(rt.node, {f'{NODE}/rois': Detection2DArray},
+                                            spin=rt.spin_once)
+            assert col_r.wait_for_publishers(timeout=10.0, executor=rt.executor)
+            resent = max(truth_o) + 1_000_000_000
+            probe.resend(max(truth_o), resent)
+            assert col_r.wait_for(lambda c: any(stamp_of(m) == resent for m in
+                                                c.messages(f'{NODE}/rois')), timeout=20.0)
+            rois_resent = sn.detection_rois(col_r.messages(f'{NODE}/rois')[-1])
+            # recursive_split: on a frame where one column + one row sweep leave two boxes
+            # side by side in one part (3 ROIs recursive, 2 with one pass; defaults but small
+            # minimum sizes, so that the 256x192 boxes count)
+            assert all(r.successful for r in probe.set_params(
+                rho=5, min_height_px=16, min_width_px=16, eq1_shifted_grid=True))
+            nested = []
+            for k, recursive in enumerate((True, False), start=2):
+                assert probe.set_params(recursive_split=recursive)[0].successful
+                stamp = max(truth_o) + k * 1_000_000_000
+                probe.publish(_NESTED_BGR, _NESTED_DEPTH, stamp, truth_o[max(truth_o)]
+                              .intrinsics.frame_id)
+                assert col_r.wait_for(lambda c, s=stamp: any(
+                    stamp_of(m) == s for m in c.messages(f'{NODE}/rois')), timeout=20.0)
+                nested.append(sn.detection_rois(col_r.messages(f'{NODE}/rois')[-1]))
+            probe.accounting(n_a1 + n_a2 + 3)
+            col_r.destroy()
         log_a = proc_a.output()
         # B) paper defaults, outdoor, overlay subscribed
         probe.new_process()
@@ -379,7 +412,7 @@ def test_sdp_node_on_zed_bags(ros_env, bag_dir, zed720) -> None:
     stats_a, stats_b = _stats_from_log(log_a), _stats_from_log(log_b)
     assert n_a1 == len(truth_c) and n_a2 == n_b == len(truth_o)
     assert max(truth_c) in rois_a1 and max(truth_o) in rois_a2 and max(truth_o) in rois_b
-    assert stats_a['processed'] == len(rois_a1) + len(rois_a2)
+    assert stats_a['processed'] == len(rois_a1) + len(rois_a2) + 3
     assert stats_b['processed'] == len(rois_b)
     assert sum(len(r) for r in rois_b.values()) >= len(rois_b)  # SDP found something
 
@@ -403,8 +436,18 @@ def test_sdp_node_on_zed_bags(ros_env, bag_dir, zed720) -> None:
     assert all(len(rois_a2[s]) <= len(default_a2[s]) or area(rois_a2[s]) < area(default_a2[s])
                for s in rois_a2)
 
+    assert shifted_off[0].successful
+    want = salient_depth_partitioning(depth_a2[max(truth_o)],
+                                      SdpConfig(rho=24, eq1_shifted_grid=False))
+    assert rois_resent == want != rois_a2[max(truth_o)]
+    small = SdpConfig(min_height_px=16, min_width_px=16)
+    assert nested == [salient_depth_partitioning(_NESTED_DEPTH, replace(small, recursive_split=r))
+                      for r in (True, False)]
+    assert [len(r) for r in nested] == [3, 2]
+
     # Overlay: built only while subscribed (A: only for the second bag), colour header.
-    assert stats_a['overlay_published'] == len(rois_a2) == len(overlays_a2)
+    assert len(rois_a2) <= stats_a['overlay_published'] <= len(rois_a2) + 3
+    assert len(rois_a2) == len(overlays_a2)
     assert stats_b['overlay_published'] == len(rois_b) == len(overlays_b)
     for stats in (stats_a, stats_b):
         assert stats.get('dropped_processing_error', 0) == 0
@@ -439,7 +482,7 @@ def test_sdp_node_on_zed_bags(ros_env, bag_dir, zed720) -> None:
 def test_sdp_node_on_bumblebee_bag(ros_env, bag_dir) -> None:
     bag = bag_dir('bumblebee_desk')
     truth = {f.stamp_ns: f for f in bags.iter_frames(bag)}
-    args = topics.camera_ros_args('bumblebee') + ['-r', f'__ns:={NS}']
+    args = topics.camera_ros_args('bumblebee') + ['-r', f'__ns:={NS}', *FAST_DIAGNOSTICS]
     with testing.RosTestContext('sdp_probe_bb') as rt:
         probe = _Probe(rt, 'bumblebee')
         with testing.NodeProcess('sdp_ros/sdp_node', args=args, namespace=NS,
