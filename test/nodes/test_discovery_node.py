@@ -219,9 +219,14 @@ def _check_against_core(col: testing.OutputCollector, tap: testing.InputTap, sta
                         intrinsics: tuple[float, float, float, float], cfg: DiscoveryConfig,
                         decoded: list[tuple[int, float, np.ndarray]]) -> list[Candidate]:
     """The node's frame ``stamp`` (``~/saliency``, ``~/candidates`` and their masks, decoded
-    by :func:`_decode_frames`) equals :func:`discover_objects` on the same decoded input."""
-    res = discover_objects(tap.color_by_stamp()[stamp], tap.depth_by_stamp()[stamp],
-                           intrinsics, cfg)
+    by :func:`_decode_frames`) equals :func:`discover_objects` on the same decoded input,
+    run with the node's one BLAS thread (its ``blas_threads`` default): the SVM's sums then
+    add in the same order, so the scores agree to the last bits."""
+    import threadpoolctl
+
+    with threadpoolctl.threadpool_limits(limits=1, user_api='blas'):
+        res = discover_objects(tap.color_by_stamp()[stamp], tap.depth_by_stamp()[stamp],
+                               intrinsics, cfg)
     sal = next(m for m in col.messages(f'{NODE}/saliency') if stamp_of(m) == stamp)
     np.testing.assert_array_equal(image_io.image_to_array(sal),
                                   np.rint(np.clip(res.saliency, 0.0, 1.0) * 255.0)
