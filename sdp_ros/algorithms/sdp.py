@@ -443,48 +443,143 @@ def _prepare_inplace(z: np.ndarray, cfg: SdpConfig
     """
     if z.size == 0:
         return None, None
-    unknown = np.logical_not(np.greater(z, 0.0))  # NaN and <= 0 (incl. -inf)
-    n_unknown = int(np.count_nonzero(unknown))
+    known = np.greater(z, 0.0)  # False for NaN and <= 0 (incl. -inf)
+    n_unknown = z.size - np.count_nonzero(known)
     if n_unknown:
         neg = np.equal(z, -np.inf)  # ZED "too close" is a valid near value
-        if neg.any():
-            unknown &= ~neg
-            n_unknown = int(np.count_nonzero(unknown))
+        n_neg = np.count_nonzero(neg)
+        if n_neg:
+            np.logical_or(known, neg, out=known)
+            n_unknown -= n_neg
     np.clip(z, cfg.min_depth_m, cfg.max_depth_m, out=z)  # +inf -> max, -inf -> min; NaN stays
     if n_unknown == 0:
         return z, None
-    if n_unknown == unknown.size:
+    if n_unknown == z.size:
         return None, None
+    unknown = np.logical_not(known, out=known)
     band = None
-    if cfg.border_band_frac > 0 and (unknown[:, 0].any() or unknown[:, -1].any()):
+    if cfg.border_band_frac > 0:
         band = _border_bands(z, unknown, cfg.border_band_frac)
-        if band is not None and not unknown.any():
+        if band is not None and not cv2.countNonZero(unknown.view(np.uint8)):
             return z, band
     if cfg.nan_policy == 'far':
         _fill_constant(z, unknown, cfg.max_depth_m)
         return z, band
+    weights = None
+    w_levels: list[np.ndarray] = []
     if cfg.nan_policy == 'hybrid':
-        # Opening of the unknown mask by a k x k square: erosion first, and the dilation only
-        # when some square fits (most frames of indoor RGB-D cameras have none).
-        k = np.ones((cfg.far_hole_size, cfg.far_hole_size), np.uint8)
-        u8 = unknown.view(np.uint8)
-        big = cv2.erode(u8, k, borderType=cv2.BORDER_REPLICATE)
-        if cv2.countNonZero(big):
-            cv2.dilate(big, k, dst=big, borderType=cv2.BORDER_REPLICATE)
-            cv2.bitwise_and(big, u8, dst=big)  # the replicated border may overshoot
-            _fill_constant(z, big.view(bool), cfg.max_depth_m)
-            unknown &= ~big.view(bool)
-            if not unknown.any():
+        weights = _known_weights(unknown)
+        if _hybrid_far(z, unknown, weights, cfg.far_hole_size, cfg.max_depth_m, w_levels):
+            if not cv2.countNonZero(unknown.view(np.uint8)):
                 return z, band
-    return _push_pull_fill(z, unknown), band
+            weights, w_levels = None, []  # the unknown mask changed
+    return _push_pull_fill(z, unknown, weights, w_levels), band
+
+
+def _known_weights(unknown: np.ndarray) -> np.ndarray:
+    """``1 - unknown`` as float32 (0.0 / 1.0), a fresh array (push-pull's finest weights)."""
+    return np.logical_not(unknown).astype(np.float32)
+
+
+def _hybrid_far(z: np.ndarray, unknown: np.ndarray, weights: np.ndarray, k: int,
+                far: float, w_levels: list[np.ndarray]) -> bool:
+    """``'hybrid'``: make the unknown regions that contain a ``k x k`` square far.
+
+    The regions are the opening of the unknown mask by a ``k x k`` square (erosion with the
+    centred anchor and replicated borders, then dilation, limited to the unknown mask); they
+    are set to ``far`` in ``z`` and cleared from ``unknown``. Returns whether any was found.
+
+    The erosion is skipped when it must be empty (most frames of indoor RGB-D cameras and
+    of the ZED): see :func:`_no_square_fits`. ``w_levels`` receives the push-pull weight
+    levels that test computed (valid while ``unknown`` is unchanged).
+    """
+    if _no_square_fits(weights, k, w_levels):
+        return False
+    kernel = np.ones((k, k), np.uint8)
+    u8 = unknown.view(np.uint8)
+    big = cv2.erode(u8, kernel, borderType=cv2.BORDER_REPLICATE)
+    if not cv2.countNonZero(big):
+        return False
+    cv2.dilate(big, kernel, dst=big, borderType=cv2.BORDER_REPLICATE)
+    cv2.bitwise_and(big, u8, dst=big)  # the replicated border may overshoot
+    _fill_constant(z, big.view(bool), far)
+    np.subtract(u8, big, out=u8)  # big is a subset of unknown
+    return True
+
+
+@functools.lru_cache(maxsize=256)
+def _cell_radius(k: int, cell: int) -> int:
+    """Radius ``r`` of the cell-grid erosion that :func:`_no_square_fits` may use (-1: none).
+
+    With replicated borders the erosion at a pixel is the minimum over its ``k x k`` window
+    clipped to the image (anchor ``a = k // 2``). Along one axis an unclipped window (k
+    pixels, any offset) contains at least ``c_in`` whole cells of the grid of ``cell``-pixel
+    cells starting at 0; a window clipped by the first (last) border starts (ends) on a cell
+    boundary and contains at least ``c_border`` whole cells, the first (last) of the axis.
+    Either way the whole cells in the window contain a ``(2 r + 1)``-cell window, clipped in
+    the same way, of some cell, when ``2 r + 1 <= c_in`` and ``r + 1 <= c_border``.
+    """
+    a = k // 2
+    c_in = min((y0 + k) // cell - -(-y0 // cell) for y0 in range(cell))
+    c_border = min((k - a) // cell, (a + 1) // cell)
+    return min(c_border - 1, (c_in - 1) // 2)
+
+
+def _no_square_fits(weights: np.ndarray, k: int, w_levels: list[np.ndarray]) -> bool:
+    """True when no clipped ``k x k`` erosion window is entirely unknown (an exact test).
+
+    Cells of ``2 x 2`` or ``4 x 4`` pixels are entirely unknown where the first or second
+    push-pull level of ``weights`` is 0 (exact 2 x 2 area averages when the map's sides are
+    multiples of 2 or 4; a cell with any known pixel averages > 0). An entirely unknown
+    window holds a ``(2 r + 1)``-cell window of entirely unknown cells (:func:`_cell_radius`),
+    so if the cell map eroded the same way is empty, so is the pixel erosion. False means
+    "maybe" (the exact erosion decides). The levels computed are appended to ``w_levels``.
+    """
+    h, w = weights.shape
+    if h < k or w < k:
+        return False
+    for n in (2, 1):
+        r = _cell_radius(k, 1 << n)
+        if r >= 0 and h % (1 << n) == 0 and w % (1 << n) == 0:
+            break
+    else:
+        return False
+    lvl = weights
+    for i in range(n):
+        if len(w_levels) <= i:
+            hh, ww = lvl.shape
+            size = (ww // 2, hh // 2)
+            w_levels.append(cv2.resize(lvl, size, dst=_scratch('pp_w', (size[1], size[0])),
+                                       interpolation=cv2.INTER_AREA))
+        lvl = w_levels[i]
+    if cv2.countNonZero(lvl) == lvl.size:
+        return True
+    if r == 0:
+        return False
+    empty = cv2.compare(lvl, 0.0, cv2.CMP_EQ)
+    cv2.erode(empty, np.ones((2 * r + 1, 2 * r + 1), np.uint8), dst=empty,
+              borderType=cv2.BORDER_REPLICATE)
+    return not cv2.countNonZero(empty)
 
 
 def _fill_constant(z: np.ndarray, mask: np.ndarray, value: float) -> None:
     """``z[mask] = value`` in place (``cv2.copyTo``: several times faster than numpy's
     masked assignment on a 320 x 180 map)."""
-    c = _scratch('const', z.shape)
-    c.fill(value)
-    cv2.copyTo(c, mask.view(np.uint8), z)
+    cv2.copyTo(_constant(value, z.shape), mask.view(np.uint8), z)
+
+
+def _constant(value: float, shape: tuple[int, int]) -> np.ndarray:
+    """A per-thread float32 array of ``shape`` filled with ``value`` (read-only use)."""
+    consts = getattr(_WORKSPACE, 'consts', None)
+    if consts is None:
+        consts = _WORKSPACE.consts = {}
+    key = (float(value), shape)
+    c = consts.get(key)
+    if c is None:
+        if len(consts) > 16:  # many different image sizes / values: start over
+            consts.clear()
+        c = consts[key] = np.full(shape, value, dtype=np.float32)
+    return c
 
 
 def _border_bands(z: np.ndarray, unknown: np.ndarray, frac: float) -> np.ndarray | None:
@@ -496,33 +591,42 @@ def _border_bands(z: np.ndarray, unknown: np.ndarray, frac: float) -> np.ndarray
     """
     h, w = z.shape
     m = min(int(frac * w), w - 1) + 1  # slab width: runs up to m - 1 px can be a band
-    u8 = unknown.view(np.uint8)
     if m < 2:
+        return None
+    u8 = unknown.view(np.uint8)
+    if not (np.count_nonzero(u8[:, 0]) or np.count_nonzero(u8[:, w - 1])):
         return None
     row_known = cv2.reduce(u8, 1, cv2.REDUCE_MIN)[:, 0] == 0
     n_rows = int(np.count_nonzero(row_known))
     if n_rows == 0:
         return None
-    rows = np.arange(h)
+    need = _BAND_SHARE * n_rows
+    rows, cols = _band_indices(h, m)
+    # the slab copied next to a known (0) column: argmin = the leading unknown run, m when the
+    # whole slab row is unknown
+    ext = _scratch('band_ext', (h, m + 1), np.uint8)
+    ext[:, m] = 0
     out: np.ndarray | None = None
     for side in (0, 1):
         slab = u8[:, :m] if side == 0 else u8[:, w - m:]
-        outer = slab[:, 0] if side == 0 else slab[:, -1]
-        if np.count_nonzero(outer) < _BAND_SHARE * n_rows:  # neither rule can hold
+        outer = slab[:, 0] if side == 0 else slab[:, m - 1]
+        if np.count_nonzero(outer) < need:  # neither rule can hold
             continue
-        # leading run of unknown pixels from the border (m = the run fills the slab)
-        run = np.argmin(slab if side == 0 else slab[:, ::-1], axis=1)
-        run[(run == 0) & (outer == 1)] = m
-        has = row_known & (run > 0) & (run < m)
+        np.copyto(ext[:, :m], slab if side == 0 else slab[:, ::-1])
+        run = np.argmin(ext, axis=1)  # leading run of unknown pixels from the border
+        has = (run > 0) & (run < m)
+        has &= row_known
         end = run if side == 0 else w - 1 - run
-        z_end = z[rows, np.minimum(end, w - 1)]  # depth where the run ends
+        if m >= w:  # (w <= 2) a run may fill the row
+            end = np.minimum(end, w - 1)
+        z_end = z[rows, end]  # depth where the run ends
         n_has = int(np.count_nonzero(has))
         stereo = False
-        if n_has >= _BAND_SHARE * n_rows:
+        if n_has >= need:
             r_h, z_h = run[has], z_end[has]
             f_b = float(np.partition(r_h * z_h, n_has // 2)[n_has // 2])  # f * B / gamma
             n_fit = int(np.count_nonzero(np.abs(r_h - f_b / z_h) <= 1.0 + 0.1 * r_h))
-            stereo = n_fit >= _BAND_SHARE * n_rows
+            stereo = n_fit >= need
         if stereo:
             width = np.where(has, run, 0)
         else:  # a fixed strip of columns unknown in (nearly) every row with data
@@ -536,18 +640,28 @@ def _border_bands(z: np.ndarray, unknown: np.ndarray, frac: float) -> np.ndarray
             width = np.where(has, np.minimum(run, n_strip), 0)
         if not width.any():
             continue
-        cols = np.arange(m)[None, :]
         band = cols < width[:, None] if side == 0 else cols >= (m - width)[:, None]
         z_slab = z[:, :m] if side == 0 else z[:, w - m:]
         np.copyto(z_slab, z_end[:, None], where=band)
-        slab &= ~band.view(np.uint8)
+        np.subtract(slab, band, out=slab)  # the band lies in the leading unknown run
         if out is None:
             out = np.zeros((h, w), dtype=bool)
-        (out[:, :m] if side == 0 else out[:, w - m:])[band] = True
+        out_slab = out[:, :m] if side == 0 else out[:, w - m:]
+        np.logical_or(out_slab, band, out=out_slab)
     return out
 
 
-def _push_pull_fill(z: np.ndarray, unknown: np.ndarray) -> np.ndarray:
+@functools.lru_cache(maxsize=16)
+def _band_indices(h: int, m: int) -> tuple[np.ndarray, np.ndarray]:
+    """Row indices ``(h,)`` and slab column indices ``(1, m)`` (cached, read-only)."""
+    rows, cols = np.arange(h), np.arange(m)[None, :]
+    rows.flags.writeable = False
+    cols.flags.writeable = False
+    return rows, cols
+
+
+def _push_pull_fill(z: np.ndarray, unknown: np.ndarray, weights: np.ndarray | None = None,
+                    w_levels: list[np.ndarray] | None = None) -> np.ndarray:
     """Fill the ``unknown`` pixels of ``z`` from their neighbours by push-pull interpolation.
 
     Push: build a half-resolution pyramid of area averages of ``valid * z`` and ``valid``
@@ -555,28 +669,45 @@ def _push_pull_fill(z: np.ndarray, unknown: np.ndarray) -> np.ndarray:
     fine, each level becomes ``zw + (1 - w) * upsampled(coarser)`` (normalised), which keeps
     valid pixels exactly and fills holes with a smooth blend of the surrounding depths (at the
     finest level, where w is 0 or 1, holes simply take the upsampled value).
-    ``z`` is modified (its unknown pixels are overwritten) and returned.
+    ``z`` is modified (its unknown pixels are overwritten) and returned; ``weights`` is
+    ``1 - unknown`` as float32 and ``w_levels`` its first pyramid levels, if the caller has
+    them. Intermediates live in per-thread scratch buffers (one per level shape).
     """
     u8 = unknown.view(np.uint8)
-    w = np.subtract(np.float32(1.0), u8, dtype=np.float32)
+    w = weights if weights is not None else _known_weights(unknown)
+    w_levels = w_levels if w_levels is not None else []
     _fill_constant(z, unknown, 0.0)  # z * w: 0 in the holes whatever z held there
     zw = z
     levels: list[tuple[np.ndarray, np.ndarray]] = []
+    i = 0
     while True:
         h, wd = w.shape
         size = (max(1, (wd + 1) // 2), max(1, (h + 1) // 2))
-        zw = cv2.resize(zw, size, interpolation=cv2.INTER_AREA)
-        w = cv2.resize(w, size, interpolation=cv2.INTER_AREA)
+        shape = (size[1], size[0])
+        zw = cv2.resize(zw, size, dst=_scratch('pp_zw', shape), interpolation=cv2.INTER_AREA)
+        if i < len(w_levels):
+            w = w_levels[i]
+        else:
+            w = cv2.resize(w, size, dst=_scratch('pp_w', shape), interpolation=cv2.INTER_AREA)
+        i += 1
         if cv2.countNonZero(w) == w.size or size == (1, 1):
             break
         levels.append((zw, w))
-    val = cv2.divide(zw, np.maximum(w, np.float32(1e-12)))
+    # numpy's float32 arithmetic is IEEE single precision like OpenCV's (same results, less
+    # call overhead on these small arrays)
+    val = np.maximum(w, np.float32(1e-12), out=_scratch('pp_val', zw.shape))
+    np.divide(zw, val, out=val)
     for zw_l, w_l in reversed(levels):
-        up = cv2.resize(val, (w_l.shape[1], w_l.shape[0]), interpolation=cv2.INTER_LINEAR)
+        shape = w_l.shape
+        up = cv2.resize(val, (shape[1], shape[0]), dst=_scratch('pp_up', shape),
+                        interpolation=cv2.INTER_LINEAR)
         # zw_l = w_l * (mean of the valid pixels under this cell): blend it with the coarse
         # estimate in proportion to the missing fraction.
-        val = cv2.add(zw_l, cv2.subtract(up, cv2.multiply(w_l, up)))
-    up = cv2.resize(val, (z.shape[1], z.shape[0]), interpolation=cv2.INTER_LINEAR)
+        val = np.multiply(w_l, up, out=_scratch('pp_val', shape))
+        np.subtract(up, val, out=val)
+        np.add(zw_l, val, out=val)
+    up = cv2.resize(val, (z.shape[1], z.shape[0]), dst=_scratch('pp_up', z.shape),
+                    interpolation=cv2.INTER_LINEAR)
     cv2.copyTo(up, u8, z)
     return z
 
@@ -649,9 +780,13 @@ def _grid_sums(integral: np.ndarray, patch: int, off: int) -> np.ndarray:
     ``(ceil((h + off) / patch), ceil((w + off) / patch))``.
     """
     h, w = integral.shape[0] - 1, integral.shape[1] - 1
-    rb, cb = _grid_bounds(h, w, patch, off)
-    j = integral[rb][:, cb]
-    return j[1:, 1:] - j[:-1, 1:] - j[1:, :-1] + j[:-1, :-1]
+    if off == 0 and h % patch == 0 and w % patch == 0:
+        j = integral[::patch, ::patch]  # a view: the boundaries are every patch-th line
+    else:
+        rb, cb = _grid_bounds(h, w, patch, off)
+        j = integral[rb[:, None], cb]
+    a = j[1:] - j[:-1]
+    return a[:, 1:] - a[:, :-1]
 
 
 @functools.lru_cache(maxsize=64)
@@ -703,28 +838,54 @@ def filter_patches(edges: np.ndarray, patch: int = 5, rho: int = 5,
         raise ValueError(f'edges must be 2-D, got shape {e.shape}')
     if e.size == 0:
         return e.copy()
+    return _filter_patches(e, patch, rho, shifted_grid)
+
+
+def _filter_patches(e: np.ndarray, patch: int, rho: int, shifted_grid: bool) -> np.ndarray:
+    """:func:`filter_patches` of a non-empty C-contiguous bool map (a fresh array).
+
+    The literal grid is applied to the whole map; the shifted grid only decides the (few)
+    edge pixels the literal grid erased, from the same integral image.
+    """
     e8 = e.view(np.uint8)
     integral = cv2.integral(e8)
-    out = _keep_grid(e8, _grid_sums(integral, patch, 0) > rho, patch, 0)
+    out = _keep_grid(e8, _grid_sums(integral, patch, 0) > rho, patch)
     off = patch // 2
     if shifted_grid and off > 0:
-        out = out | _keep_grid(e8, _grid_sums(integral, patch, off) > rho, patch, off)
-    return np.ascontiguousarray(out)
+        erased = np.flatnonzero(np.greater(e, out))
+        if erased.size:
+            h, w = e.shape
+            keep = _grid_sums(integral, patch, off) > rho
+            ri, ci = _grid_index(h, w, patch, off)
+            r, c = np.divmod(erased, w)
+            out.ravel()[erased[keep[ri[r], ci[c]]]] = True
+    return out
 
 
-def _keep_grid(e8: np.ndarray, keep: np.ndarray, patch: int, off: int) -> np.ndarray:
-    """Edge pixels of ``e8`` whose patch (grid starting at ``-off``) is kept, bool (h, w)."""
+@functools.lru_cache(maxsize=64)
+def _grid_index(h: int, w: int, patch: int, off: int) -> tuple[np.ndarray, np.ndarray]:
+    """Patch row of every pixel row and patch column of every pixel column, for the grid
+    starting at ``-off`` (cached, read-only)."""
+    ri, ci = (np.arange(h) + off) // patch, (np.arange(w) + off) // patch
+    ri.flags.writeable = False
+    ci.flags.writeable = False
+    return ri, ci
+
+
+def _keep_grid(e8: np.ndarray, keep: np.ndarray, patch: int) -> np.ndarray:
+    """Edge pixels of ``e8`` whose patch of the literal grid is kept: a fresh C-contiguous
+    bool (h, w) array."""
     h, w = e8.shape
     nr, nc = keep.shape
     hh, ww = nr * patch, nc * patch
-    if off == 0 and (hh, ww) == (h, w):
+    if (hh, ww) == (h, w):
         src = e8
     else:
-        src = cv2.copyMakeBorder(e8, off, hh - h - off, off, ww - w - off,
-                                 cv2.BORDER_CONSTANT, value=0)
+        src = cv2.copyMakeBorder(e8, 0, hh - h, 0, ww - w, cv2.BORDER_CONSTANT, value=0)
     keep_cols = np.repeat(keep, patch, axis=1)  # (nr, ww): each patch row, pixel columns
     out = np.logical_and(src.view(bool).reshape(nr, patch, ww), keep_cols[:, None, :])
-    return out.reshape(hh, ww)[off:off + h, off:off + w]
+    out = out.reshape(hh, ww)
+    return out if (hh, ww) == (h, w) else np.ascontiguousarray(out[:h, :w])
 
 
 # --------------------------------------------------------------------------------------------
@@ -739,11 +900,26 @@ def bounding_roi(mask: np.ndarray) -> Bounds | None:
     m = np.asarray(mask)
     if m.ndim != 2:
         raise ValueError(f'mask must be 2-D, got shape {m.shape}')
-    rows = np.flatnonzero(m.any(axis=1))
-    if rows.size == 0:
+    if m.size == 0:
         return None
-    cols = np.flatnonzero(m[rows[0]:rows[-1] + 1].any(axis=0))
-    return int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1
+    return _bounds(_mask_u8(m))
+
+
+def _mask_u8(m: np.ndarray) -> np.ndarray:
+    """A 2-D mask as a uint8 array OpenCV can read (a view for bool / uint8 masks)."""
+    if m.dtype == np.bool_ or m.dtype == np.uint8:
+        if m.strides[1] != 1 or m.strides[0] < 1:
+            m = np.ascontiguousarray(m)
+        return m.view(np.uint8)
+    return (m != 0).view(np.uint8)
+
+
+def _bounds(m8: np.ndarray, r0: int = 0, c0: int = 0) -> Bounds | None:
+    """Eq. 2 of a non-empty uint8 mask (``cv2.boundingRect``), offset by ``(r0, c0)``."""
+    x, y, bw, bh = cv2.boundingRect(m8)
+    if bw == 0:
+        return None
+    return r0 + y, r0 + y + bh, c0 + x, c0 + x + bw
 
 
 def subpartition(profile_nonzero: npt.ArrayLike, T: float) -> list[tuple[int, int]]:
@@ -825,7 +1001,8 @@ def _xy_cut(mask: np.ndarray, roi: Bounds, t_rows: float, t_cols: float, gamma: 
             stack.append(((r0, r1, c0, c1), cell, 1 - axis, left - 1, streak + 1))
             continue
         sub = mask[r0:r1, c0:c1]
-        segs = _segments(np.flatnonzero(sub.any(axis=1 - axis)), t)
+        prof = cv2.reduce(sub, 1 - axis, cv2.REDUCE_MAX)  # occupancy of the columns / rows
+        segs = _segments(np.flatnonzero(prof), t)
         if len(segs) <= 1:
             stack.append(((r0, r1, c0, c1), cell, 1 - axis, left - 1, streak + 1))
             continue
@@ -836,12 +1013,12 @@ def _xy_cut(mask: np.ndarray, roi: Bounds, t_rows: float, t_cols: float, gamma: 
             a0 = lo_full if k == 0 else _mid_full(offset, segs[k - 1][1], s, gamma)
             a1 = hi_full if k == len(segs) - 1 else _mid_full(offset, e, segs[k + 1][0], gamma)
             if axis == 1:
-                occ = np.flatnonzero(sub[:, s:e].any(axis=1))
-                bounds = (r0 + int(occ[0]), r0 + int(occ[-1]) + 1, offset + s, offset + e)
+                _, y, _, bh = cv2.boundingRect(sub[:, s:e])
+                bounds = (r0 + y, r0 + y + bh, offset + s, offset + e)
                 new_cell = (cell[0], cell[1], a0, a1)
             else:
-                occ = np.flatnonzero(sub[s:e, :].any(axis=0))
-                bounds = (offset + s, offset + e, c0 + int(occ[0]), c0 + int(occ[-1]) + 1)
+                x, _, bw, _ = cv2.boundingRect(sub[s:e, :])
+                bounds = (offset + s, offset + e, c0 + x, c0 + x + bw)
                 new_cell = (a0, a1, cell[2], cell[3])
             items.append((bounds, new_cell, 1 - axis, left - 1, 0))
         stack.extend(reversed(items))  # pop in increasing order
@@ -891,16 +1068,24 @@ def support_bottom(inv_depth: np.ndarray, filtered: np.ndarray, part: Bounds, to
     h, w = inv_depth.shape
     if r1 >= h or max_rows <= 0:
         return r1
+    return _support_bottom(inv_depth, _mask_u8(np.asarray(filtered)), part, tol, max_rows)
+
+
+def _support_bottom(inv: np.ndarray, f8: np.ndarray, part: Bounds, tol: float,
+                    max_rows: int) -> int:
+    """:func:`support_bottom` with ``f8`` the filtered map as uint8, ``r1 < h``."""
+    r0, r1, c0, c1 = part
+    h, w = inv.shape
     lo = max(r1 - _SUPPORT_ROWS, r0)
-    cols = np.flatnonzero(filtered[lo:r1, c0:c1].any(axis=0))
-    if cols.size == 0:
+    x, _, bw, _ = cv2.boundingRect(f8[lo:r1, c0:c1])
+    if bw == 0:
         return r1
-    a, b = c0 + int(cols[0]), c0 + int(cols[-1]) + 1
+    a, b = c0 + x, c0 + x + bw
     a0, a1 = max(a - 1, 0), min(b + 1, w)
-    nearest = inv_depth[lo:r1, a0:a1].max(axis=0)[None, :]
+    nearest = cv2.reduce(inv[lo:r1, a0:a1], 0, cv2.REDUCE_MAX)  # (1, a1 - a0)
     nearest = cv2.dilate(nearest, _KERNEL_1X3, borderType=cv2.BORDER_REPLICATE)
     near = nearest[0, a - a0:b - a0] + np.float32(tol)
-    below = inv_depth[r1:min(r1 + max_rows, h), a:b]
+    below = inv[r1:min(r1 + max_rows, h), a:b]
     hit = below > near
     found = hit.any(axis=0)
     if not found.any():
@@ -937,28 +1122,30 @@ def sdp_debug(depth_m: np.ndarray, cfg: SdpConfig | None = None) -> SdpDebug:
         return SdpDebug(g, filled, empty, empty.copy(), None)
     edges = _edges_prepared(z, cfg)
     if band is not None:
-        edges &= ~band
-    filtered = filter_patches(edges, cfg.patch_size, cfg.rho, cfg.eq1_shifted_grid)
-    roi = bounding_roi(filtered)
+        np.greater(edges, band, out=edges)  # no edge in the band
+    filtered = _filter_patches(edges, cfg.patch_size, cfg.rho, cfg.eq1_shifted_grid)
+    f8 = filtered.view(np.uint8)
+    roi = _bounds(f8)
     dbg = SdpDebug(g, z, edges, filtered, roi, band)
     if roi is None:
         return dbg
     m = cfg.margin_px
-    parts = _xy_cut(filtered, roi, cfg.min_height_px / g, cfg.min_width_px / g, g, (H, W),
+    parts = _xy_cut(f8, roi, cfg.min_height_px / g, cfg.min_width_px / g, g, (H, W),
                     cfg.recursive_split, (cfg.min_height_px, cfg.min_width_px))
     support = cfg.roi_mode == 'support'
     if support:  # inverse depth: the 'inverse' edge map left it in its scratch buffer
         inv = (_scratch('edge_f', z.shape) if cfg.edge_mode == 'inverse'
                else np.divide(np.float32(1.0), z))
         max_rows = int(round(cfg.support_search_px / g))
+        h_small = z.shape[0]
     pad = g - 1 if support else 0  # the sampling step (module docstring)
     rois: list[Rect] = []
     extra: list[int] = []
     for (r0, r1, c0, c1), (cy0, cy1, cx0, cx1) in parts:
         r1s = r1
-        if support and cy1 - cy0 >= cfg.min_height_px and cx1 - cx0 >= cfg.min_width_px:
-            r1s = support_bottom(inv, filtered, (r0, r1, c0, c1), cfg.edge_threshold_m,
-                                 max_rows)
+        if (support and r1 < h_small and max_rows > 0 and cy1 - cy0 >= cfg.min_height_px
+                and cx1 - cx0 >= cfg.min_width_px):
+            r1s = _support_bottom(inv, f8, (r0, r1, c0, c1), cfg.edge_threshold_m, max_rows)
         y0, y1 = max(r0 * g - m - pad, cy0, 0), min(r1s * g + m, cy1, H)
         x0, x1 = max(c0 * g - m - pad, cx0, 0), min(c1 * g + m, cx1, W)
         if y1 - y0 < cfg.min_height_px or x1 - x0 < cfg.min_width_px:
