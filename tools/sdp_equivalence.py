@@ -1,12 +1,14 @@
 """Check that the SDP core gives bit-identical results to a reference revision of it.
 
 Loads ``sdp_ros/algorithms/sdp.py`` as it was at ``--ref`` (default: the merge base of HEAD and
-``main``) next to the working tree's module and runs both on every depth frame of the given
-frames folders and bags, plus variants of each frame (mirrored: the blind band on the other
-side; resized to 1280x720 by nearest neighbour; float64; +inf / -inf / 0 / NaN injected), for a
-grid of configurations (default and paper mode x rho x margin, plus every other option value).
-Every field of :class:`SdpDebug` is compared exactly (arrays bit for bit, lists and bounds by
-value), as are the public stage functions. Prints the counts and exits 1 on the first mismatch.
+``main``) next to the working tree's file (loaded from this checkout by path, never the colcon
+``install/`` copy that ``tools/env.sh`` puts first on ``PYTHONPATH``) and runs both on every
+depth frame of the given frames folders and bags, plus variants of each frame (mirrored: the
+blind band on the other side; resized to 1280x720 by nearest neighbour; float64; +inf / -inf /
+0 / NaN injected), for a grid of configurations (default and paper mode x rho x margin, plus
+every other option value). Every field of :class:`SdpDebug` is compared exactly (arrays bit
+for bit, lists and bounds by value), as are the public stage functions. Prints the counts and
+exits 1 on the first mismatch.
 
     python tools/sdp_equivalence.py --data /work/shared/data --bags bags
 """
@@ -26,24 +28,38 @@ from typing import Any
 import cv2
 import numpy as np
 
-from sdp_ros.algorithms import sdp as new
 from sdp_ros.data.frames import load_frames
 
 REAL_SETS = ('mosd_dev', 'mosd_clutter_dev', 'uois_realsense_tabletop', 'pcl_no_people',
              'rgbd_sod_dev')
 BAGS = ('zed_corridor', 'zed_outdoor', 'bumblebee_desk', 'realsense_desk', 'kinect_corridor')
+SDP_PATH = 'sdp_ros/algorithms/sdp.py'
+WORKTREE_SDP = Path(__file__).resolve().parents[1] / SDP_PATH
+
+
+def _module(name: str, src: str, origin: str) -> ModuleType:
+    spec = importlib.util.spec_from_loader(name, loader=None)
+    assert spec is not None
+    mod = importlib.util.module_from_spec(spec)
+    mod.__file__ = origin
+    sys.modules[name] = mod  # dataclasses resolve annotations through sys.modules
+    exec(compile(src, origin, 'exec'), mod.__dict__)
+    return mod
 
 
 def load_reference(ref: str) -> ModuleType:
     """``sdp_ros/algorithms/sdp.py`` at git revision ``ref`` as a module named ``sdp_ref``."""
-    src = subprocess.run(['git', 'show', f'{ref}:sdp_ros/algorithms/sdp.py'], check=True,
+    src = subprocess.run(['git', 'show', f'{ref}:{SDP_PATH}'], check=True,
                          capture_output=True, text=True).stdout
-    spec = importlib.util.spec_from_loader('sdp_ref', loader=None)
-    assert spec is not None
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules['sdp_ref'] = mod  # dataclasses resolve annotations through sys.modules
-    exec(compile(src, f'{ref}:sdp.py', 'exec'), mod.__dict__)
-    return mod
+    return _module('sdp_ref', src, f'{ref}:{SDP_PATH}')
+
+
+def load_worktree() -> ModuleType:
+    """This checkout's ``sdp_ros/algorithms/sdp.py`` as a module named ``sdp_new``."""
+    return _module('sdp_new', WORKTREE_SDP.read_text(), str(WORKTREE_SDP))
+
+
+new = load_worktree()
 
 
 def configs(mod: ModuleType, full: bool) -> list[tuple[str, Any]]:
@@ -222,9 +238,9 @@ def main(argv: list[str] | None = None) -> int:
                 print('\n'.join(failures[:20]))
                 print(f'FAILED after {n_calls} comparisons')
                 return 1
-    print(f'identical to {ref_rev[:10]}: {n_frames} frames, {n_inputs} inputs (with '
-          f'variants), {len(cfg_pairs)} configurations, {n_calls} sdp_debug comparisons '
-          f'({rois} ROIs), {time.perf_counter() - t0:.0f} s')
+    print(f'{WORKTREE_SDP} identical to {ref_rev[:10]}: {n_frames} frames, {n_inputs} '
+          f'inputs (with variants), {len(cfg_pairs)} configurations, {n_calls} sdp_debug '
+          f'comparisons ({rois} ROIs), {time.perf_counter() - t0:.0f} s')
     return 0
 
 
