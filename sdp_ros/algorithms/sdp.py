@@ -175,23 +175,56 @@ _WORKSPACE = threading.local()
 _KERNEL_1X3 = np.ones((1, 3), np.uint8)
 
 
-def _scratch(name: str, shape: tuple[int, ...], dtype: type = np.float32) -> np.ndarray:
-    """Per-thread reusable scratch array (never returned to callers).
+class _Workspace:
+    """Per-thread reusable buffers for one downscaled map shape (never returned to callers).
 
     Fresh ~0.2 MB temporaries are served by ``mmap`` and page-faulted on every call, which
-    costs as much as the arithmetic on a 320 x 180 map; reusing them roughly halves the
-    run time. Thread-local, so concurrent callers (multi-threaded executors) are safe.
+    costs as much as the arithmetic on a 320 x 180 map, and every lookup is Python overhead
+    on a ~0.5 ms call: the buffers of all stages, and the push-pull pyramid's level sizes, are
+    allocated once per shape and thread (multi-threaded executors are safe).
     """
-    bufs = getattr(_WORKSPACE, 'bufs', None)
-    if bufs is None:
-        bufs = _WORKSPACE.bufs = {}
-    key = (name, shape, dtype)
-    b = bufs.get(key)
-    if b is None:
-        if len(bufs) > 64:  # many different image sizes: start over
-            bufs.clear()
-        b = bufs[key] = np.empty(shape, dtype=dtype)
-    return b
+
+    def __init__(self, shape: tuple[int, int]) -> None:
+        h, w = shape
+        self.shape = shape
+        self.f = np.empty(shape, np.float32)  # 1 / Z (edges, support extension)
+        self.gx = np.empty(shape, np.float32)  # Sobel x; before it the push-pull's last level
+        self.gy = np.empty(shape, np.float32)  # Sobel y; before it the known weights
+        sizes: list[tuple[int, int]] = []  # push-pull levels as cv2 (width, height)
+        while True:
+            w, h = max(1, (w + 1) // 2), max(1, (h + 1) // 2)
+            sizes.append((w, h))
+            if (w, h) == (1, 1):
+                break
+        self.sizes = sizes
+        self.zw = [np.empty((sh, sw), np.float32) for sw, sh in sizes]
+        self.w = [np.empty((sh, sw), np.float32) for sw, sh in sizes]
+        self.val = [np.empty((sh, sw), np.float32) for sw, sh in sizes]
+        self.up = [np.empty((sh, sw), np.float32) for sw, sh in sizes]
+        self.consts: dict[float, np.ndarray] = {}
+        self.band_ext: dict[int, np.ndarray] = {}
+
+    def constant(self, value: float) -> np.ndarray:
+        """A float32 map filled with ``value`` (read-only use)."""
+        c = self.consts.get(value)
+        if c is None:
+            if len(self.consts) > 8:
+                self.consts.clear()
+            c = self.consts[value] = np.full(self.shape, value, dtype=np.float32)
+        return c
+
+
+def _workspace(shape: tuple[int, int]) -> _Workspace:
+    """The calling thread's :class:`_Workspace` for ``shape``."""
+    spaces = getattr(_WORKSPACE, 'spaces', None)
+    if spaces is None:
+        spaces = _WORKSPACE.spaces = {}
+    ws = spaces.get(shape)
+    if ws is None:
+        if len(spaces) > 8:  # many different image sizes: start over
+            spaces.clear()
+        ws = spaces[shape] = _Workspace(shape)
+    return ws
 
 
 def auto_gamma(width: int) -> int:
@@ -457,32 +490,35 @@ def _prepare_inplace(z: np.ndarray, cfg: SdpConfig
     if n_unknown == z.size:
         return None, None
     unknown = np.logical_not(known, out=known)
+    ws = _workspace(z.shape)
     band = None
     if cfg.border_band_frac > 0:
-        band = _border_bands(z, unknown, cfg.border_band_frac)
+        band = _border_bands(z, unknown, cfg.border_band_frac, ws)
         if band is not None and not cv2.countNonZero(unknown.view(np.uint8)):
             return z, band
     if cfg.nan_policy == 'far':
-        _fill_constant(z, unknown, cfg.max_depth_m)
+        _fill_constant(z, unknown, cfg.max_depth_m, ws)
         return z, band
     weights = None
     w_levels: list[np.ndarray] = []
     if cfg.nan_policy == 'hybrid':
-        weights = _known_weights(unknown)
-        if _hybrid_far(z, unknown, weights, cfg.far_hole_size, cfg.max_depth_m, w_levels):
+        weights = _known_weights(unknown, ws)
+        if _hybrid_far(z, unknown, weights, cfg.far_hole_size, cfg.max_depth_m, w_levels, ws):
             if not cv2.countNonZero(unknown.view(np.uint8)):
                 return z, band
             weights, w_levels = None, []  # the unknown mask changed
-    return _push_pull_fill(z, unknown, weights, w_levels), band
+    return _push_pull_fill(z, unknown, ws, weights, w_levels), band
 
 
-def _known_weights(unknown: np.ndarray) -> np.ndarray:
-    """``1 - unknown`` as float32 (0.0 / 1.0), a fresh array (push-pull's finest weights)."""
-    return np.logical_not(unknown).astype(np.float32)
+def _known_weights(unknown: np.ndarray, ws: _Workspace) -> np.ndarray:
+    """``1 - unknown`` as float32 (0.0 / 1.0): push-pull's finest weights, in a workspace
+    buffer shared with the edge detector (which runs after the push-pull)."""
+    np.logical_not(unknown, out=ws.gy, casting='unsafe')
+    return ws.gy
 
 
 def _hybrid_far(z: np.ndarray, unknown: np.ndarray, weights: np.ndarray, k: int,
-                far: float, w_levels: list[np.ndarray]) -> bool:
+                far: float, w_levels: list[np.ndarray], ws: _Workspace) -> bool:
     """``'hybrid'``: make the unknown regions that contain a ``k x k`` square far.
 
     The regions are the opening of the unknown mask by a ``k x k`` square (erosion with the
@@ -493,7 +529,7 @@ def _hybrid_far(z: np.ndarray, unknown: np.ndarray, weights: np.ndarray, k: int,
     of the ZED): see :func:`_no_square_fits`. ``w_levels`` receives the push-pull weight
     levels that test computed (valid while ``unknown`` is unchanged).
     """
-    if _no_square_fits(weights, k, w_levels):
+    if _no_square_fits(weights, k, w_levels, ws):
         return False
     kernel = np.ones((k, k), np.uint8)
     u8 = unknown.view(np.uint8)
@@ -502,7 +538,7 @@ def _hybrid_far(z: np.ndarray, unknown: np.ndarray, weights: np.ndarray, k: int,
         return False
     cv2.dilate(big, kernel, dst=big, borderType=cv2.BORDER_REPLICATE)
     cv2.bitwise_and(big, u8, dst=big)  # the replicated border may overshoot
-    _fill_constant(z, big.view(bool), far)
+    _fill_constant(z, big.view(bool), far, ws)
     np.subtract(u8, big, out=u8)  # big is a subset of unknown
     return True
 
@@ -525,7 +561,8 @@ def _cell_radius(k: int, cell: int) -> int:
     return min(c_border - 1, (c_in - 1) // 2)
 
 
-def _no_square_fits(weights: np.ndarray, k: int, w_levels: list[np.ndarray]) -> bool:
+def _no_square_fits(weights: np.ndarray, k: int, w_levels: list[np.ndarray],
+                    ws: _Workspace) -> bool:
     """True when no clipped ``k x k`` erosion window is entirely unknown (an exact test).
 
     Cells of ``2 x 2`` or ``4 x 4`` pixels are entirely unknown where the first or second
@@ -545,11 +582,9 @@ def _no_square_fits(weights: np.ndarray, k: int, w_levels: list[np.ndarray]) -> 
     else:
         return False
     lvl = weights
-    for i in range(n):
+    for i in range(n):  # the sides are even: ws.sizes[i] halves them exactly
         if len(w_levels) <= i:
-            hh, ww = lvl.shape
-            size = (ww // 2, hh // 2)
-            w_levels.append(cv2.resize(lvl, size, dst=_scratch('pp_w', (size[1], size[0])),
+            w_levels.append(cv2.resize(lvl, ws.sizes[i], dst=ws.w[i],
                                        interpolation=cv2.INTER_AREA))
         lvl = w_levels[i]
     if cv2.countNonZero(lvl) == lvl.size:
@@ -562,27 +597,14 @@ def _no_square_fits(weights: np.ndarray, k: int, w_levels: list[np.ndarray]) -> 
     return not cv2.countNonZero(empty)
 
 
-def _fill_constant(z: np.ndarray, mask: np.ndarray, value: float) -> None:
+def _fill_constant(z: np.ndarray, mask: np.ndarray, value: float, ws: _Workspace) -> None:
     """``z[mask] = value`` in place (``cv2.copyTo``: several times faster than numpy's
     masked assignment on a 320 x 180 map)."""
-    cv2.copyTo(_constant(value, z.shape), mask.view(np.uint8), z)
+    cv2.copyTo(ws.constant(value), mask.view(np.uint8), z)
 
 
-def _constant(value: float, shape: tuple[int, int]) -> np.ndarray:
-    """A per-thread float32 array of ``shape`` filled with ``value`` (read-only use)."""
-    consts = getattr(_WORKSPACE, 'consts', None)
-    if consts is None:
-        consts = _WORKSPACE.consts = {}
-    key = (float(value), shape)
-    c = consts.get(key)
-    if c is None:
-        if len(consts) > 16:  # many different image sizes / values: start over
-            consts.clear()
-        c = consts[key] = np.full(shape, value, dtype=np.float32)
-    return c
-
-
-def _border_bands(z: np.ndarray, unknown: np.ndarray, frac: float) -> np.ndarray | None:
+def _border_bands(z: np.ndarray, unknown: np.ndarray, frac: float, ws: _Workspace
+                  ) -> np.ndarray | None:
     """Find the blind band along the left/right border, fill it, clear it from ``unknown``.
 
     Band rules: module docstring ("Invalid depth"). ``z`` and ``unknown`` are modified in
@@ -601,19 +623,20 @@ def _border_bands(z: np.ndarray, unknown: np.ndarray, frac: float) -> np.ndarray
     if n_rows == 0:
         return None
     need = _BAND_SHARE * n_rows
-    rows, cols = _band_indices(h, m)
+    rows, prefix = _band_tables(h, m)
     # the slab copied next to a known (0) column: argmin = the leading unknown run, m when the
     # whole slab row is unknown
-    ext = _scratch('band_ext', (h, m + 1), np.uint8)
-    ext[:, m] = 0
+    ext = ws.band_ext.get(m)
+    if ext is None:
+        ext = ws.band_ext[m] = np.zeros((h, m + 1), np.uint8)  # column m stays 0
     out: np.ndarray | None = None
     for side in (0, 1):
         slab = u8[:, :m] if side == 0 else u8[:, w - m:]
-        outer = slab[:, 0] if side == 0 else slab[:, m - 1]
-        if np.count_nonzero(outer) < need:  # neither rule can hold
+        outer = slab[:, :1] if side == 0 else slab[:, m - 1:]
+        if cv2.countNonZero(outer) < need:  # neither rule can hold
             continue
         np.copyto(ext[:, :m], slab if side == 0 else slab[:, ::-1])
-        run = np.argmin(ext, axis=1)  # leading run of unknown pixels from the border
+        run = ext.view(bool).argmin(axis=1)  # leading unknown run (bool: a fast path)
         has = (run > 0) & (run < m)
         has &= row_known
         end = run if side == 0 else w - 1 - run
@@ -624,7 +647,9 @@ def _border_bands(z: np.ndarray, unknown: np.ndarray, frac: float) -> np.ndarray
         stereo = False
         if n_has >= need:
             r_h, z_h = run[has], z_end[has]
-            f_b = float(np.partition(r_h * z_h, n_has // 2)[n_has // 2])  # f * B / gamma
+            prod = r_h * z_h
+            prod.partition(n_has // 2)
+            f_b = float(prod[n_has // 2])  # the median of w Z: f * B / gamma
             n_fit = int(np.count_nonzero(np.abs(r_h - f_b / z_h) <= 1.0 + 0.1 * r_h))
             stereo = n_fit >= need
         if stereo:
@@ -634,13 +659,15 @@ def _border_bands(z: np.ndarray, unknown: np.ndarray, frac: float) -> np.ndarray
             strip = n_unknown - (h - n_rows) >= _STRIP_SHARE * n_rows  # rows without data
             if side == 1:
                 strip = strip[::-1]
-            n_strip = int(np.argmin(strip)) if not strip.all() else m
+            n_strip = int(strip.argmin()) if not strip.all() else m
             if n_strip == 0:
                 continue
             width = np.where(has, np.minimum(run, n_strip), 0)
         if not width.any():
             continue
-        band = cols < width[:, None] if side == 0 else cols >= (m - width)[:, None]
+        band = prefix[width]  # (h, m): the first width[r] pixels of row r
+        if side == 1:
+            band = band[:, ::-1]
         z_slab = z[:, :m] if side == 0 else z[:, w - m:]
         np.copyto(z_slab, z_end[:, None], where=band)
         np.subtract(slab, band, out=slab)  # the band lies in the leading unknown run
@@ -652,15 +679,17 @@ def _border_bands(z: np.ndarray, unknown: np.ndarray, frac: float) -> np.ndarray
 
 
 @functools.lru_cache(maxsize=16)
-def _band_indices(h: int, m: int) -> tuple[np.ndarray, np.ndarray]:
-    """Row indices ``(h,)`` and slab column indices ``(1, m)`` (cached, read-only)."""
-    rows, cols = np.arange(h), np.arange(m)[None, :]
+def _band_tables(h: int, m: int) -> tuple[np.ndarray, np.ndarray]:
+    """Row indices ``(h,)`` and the prefix masks ``(m + 1, m)`` (row k: the first k of m
+    pixels), cached and read-only."""
+    rows, prefix = np.arange(h), np.arange(m)[None, :] < np.arange(m + 1)[:, None]
     rows.flags.writeable = False
-    cols.flags.writeable = False
-    return rows, cols
+    prefix.flags.writeable = False
+    return rows, prefix
 
 
-def _push_pull_fill(z: np.ndarray, unknown: np.ndarray, weights: np.ndarray | None = None,
+def _push_pull_fill(z: np.ndarray, unknown: np.ndarray, ws: _Workspace,
+                    weights: np.ndarray | None = None,
                     w_levels: list[np.ndarray] | None = None) -> np.ndarray:
     """Fill the ``unknown`` pixels of ``z`` from their neighbours by push-pull interpolation.
 
@@ -670,44 +699,37 @@ def _push_pull_fill(z: np.ndarray, unknown: np.ndarray, weights: np.ndarray | No
     valid pixels exactly and fills holes with a smooth blend of the surrounding depths (at the
     finest level, where w is 0 or 1, holes simply take the upsampled value).
     ``z`` is modified (its unknown pixels are overwritten) and returned; ``weights`` is
-    ``1 - unknown`` as float32 and ``w_levels`` its first pyramid levels, if the caller has
-    them. Intermediates live in per-thread scratch buffers (one per level shape).
+    ``1 - unknown`` as float32 and ``w_levels`` its first pyramid levels (``ws.w[i]``), if
+    the caller has them. The pyramid lives in the workspace ``ws``.
     """
     u8 = unknown.view(np.uint8)
-    w = weights if weights is not None else _known_weights(unknown)
-    w_levels = w_levels if w_levels is not None else []
-    _fill_constant(z, unknown, 0.0)  # z * w: 0 in the holes whatever z held there
+    w = weights if weights is not None else _known_weights(unknown, ws)
+    n_given = len(w_levels) if w_levels is not None else 0
+    _fill_constant(z, unknown, 0.0, ws)  # z * w: 0 in the holes whatever z held there
     zw = z
-    levels: list[tuple[np.ndarray, np.ndarray]] = []
+    sizes = ws.sizes
     i = 0
     while True:
-        h, wd = w.shape
-        size = (max(1, (wd + 1) // 2), max(1, (h + 1) // 2))
-        shape = (size[1], size[0])
-        zw = cv2.resize(zw, size, dst=_scratch('pp_zw', shape), interpolation=cv2.INTER_AREA)
-        if i < len(w_levels):
-            w = w_levels[i]
-        else:
-            w = cv2.resize(w, size, dst=_scratch('pp_w', shape), interpolation=cv2.INTER_AREA)
-        i += 1
+        size = sizes[i]
+        zw = cv2.resize(zw, size, dst=ws.zw[i], interpolation=cv2.INTER_AREA)
+        w = ws.w[i] if i < n_given else cv2.resize(w, size, dst=ws.w[i],
+                                                  interpolation=cv2.INTER_AREA)
         if cv2.countNonZero(w) == w.size or size == (1, 1):
             break
-        levels.append((zw, w))
+        i += 1
     # numpy's float32 arithmetic is IEEE single precision like OpenCV's (same results, less
     # call overhead on these small arrays)
-    val = np.maximum(w, np.float32(1e-12), out=_scratch('pp_val', zw.shape))
+    val = np.maximum(w, np.float32(1e-12), out=ws.val[i])
     np.divide(zw, val, out=val)
-    for zw_l, w_l in reversed(levels):
-        shape = w_l.shape
-        up = cv2.resize(val, (shape[1], shape[0]), dst=_scratch('pp_up', shape),
-                        interpolation=cv2.INTER_LINEAR)
-        # zw_l = w_l * (mean of the valid pixels under this cell): blend it with the coarse
+    for j in range(i - 1, -1, -1):
+        # zw_j = w_j * (mean of the valid pixels under this cell): blend it with the coarse
         # estimate in proportion to the missing fraction.
-        val = np.multiply(w_l, up, out=_scratch('pp_val', shape))
+        up = cv2.resize(val, sizes[j], dst=ws.up[j], interpolation=cv2.INTER_LINEAR)
+        val = np.multiply(ws.w[j], up, out=ws.val[j])
         np.subtract(up, val, out=val)
-        np.add(zw_l, val, out=val)
-    up = cv2.resize(val, (z.shape[1], z.shape[0]), dst=_scratch('pp_up', z.shape),
-                    interpolation=cv2.INTER_LINEAR)
+        np.add(ws.zw[j], val, out=val)
+    up = cv2.resize(val, (z.shape[1], z.shape[0]), dst=ws.gx,
+                    interpolation=cv2.INTER_LINEAR)  # (the edge detector's buffer: free now)
     cv2.copyTo(up, u8, z)
     return z
 
@@ -732,24 +754,21 @@ def depth_edges(depth_small: np.ndarray, cfg: SdpConfig) -> np.ndarray:
     z, band = _prepare_inplace(np.array(depth_small, dtype=np.float32), cfg)
     if z is None:
         return np.zeros(np.shape(depth_small), dtype=bool)
-    edges = _edges_prepared(z, cfg)
+    edges = _edges_prepared(z, cfg, _workspace(z.shape))
     if band is not None:
         edges &= ~band
     return edges
 
 
-def _edges_prepared(z: np.ndarray, cfg: SdpConfig) -> np.ndarray:
-    shape = z.shape
+def _edges_prepared(z: np.ndarray, cfg: SdpConfig, ws: _Workspace) -> np.ndarray:
     if cfg.edge_mode == 'inverse':
-        f = np.divide(np.float32(1.0), z, out=_scratch('edge_f', shape))
+        f = np.divide(np.float32(1.0), z, out=ws.f)
     elif cfg.edge_mode == 'log':
-        f = np.log(z, out=_scratch('edge_f', shape))
+        f = np.log(z, out=ws.f)
     else:
         f = z
-    gx = cv2.Sobel(f, cv2.CV_32F, 1, 0, dst=_scratch('edge_gx', shape), ksize=3,
-                   borderType=cv2.BORDER_REPLICATE)
-    gy = cv2.Sobel(f, cv2.CV_32F, 0, 1, dst=_scratch('edge_gy', shape), ksize=3,
-                   borderType=cv2.BORDER_REPLICATE)
+    gx = cv2.Sobel(f, cv2.CV_32F, 1, 0, dst=ws.gx, ksize=3, borderType=cv2.BORDER_REPLICATE)
+    gy = cv2.Sobel(f, cv2.CV_32F, 0, 1, dst=ws.gy, ksize=3, borderType=cv2.BORDER_REPLICATE)
     cv2.multiply(gx, gx, dst=gx)
     cv2.multiply(gy, gy, dst=gy)
     cv2.add(gx, gy, dst=gx)
@@ -852,7 +871,7 @@ def _filter_patches(e: np.ndarray, patch: int, rho: int, shifted_grid: bool) -> 
     out = _keep_grid(e8, _grid_sums(integral, patch, 0) > rho, patch)
     off = patch // 2
     if shifted_grid and off > 0:
-        erased = np.flatnonzero(np.greater(e, out))
+        erased = np.greater(e, out).ravel().nonzero()[0]
         if erased.size:
             h, w = e.shape
             keep = _grid_sums(integral, patch, off) > rho
@@ -958,7 +977,7 @@ def _segments(nz: np.ndarray, T: float) -> list[tuple[int, int]]:
     first, last = int(nz[0]), int(nz[-1])
     if last - first + 1 - n <= T:  # fewer empty entries than a cut needs: one part
         return [(first, last + 1)]
-    cut = np.flatnonzero(np.diff(nz) > T + 1).tolist()  # gap of > T empty entries
+    cut = ((nz[1:] - nz[:-1]) > T + 1).nonzero()[0].tolist()  # gaps of > T empty entries
     if not cut:
         return [(first, last + 1)]
     idx = nz.tolist()
@@ -1002,7 +1021,7 @@ def _xy_cut(mask: np.ndarray, roi: Bounds, t_rows: float, t_cols: float, gamma: 
             continue
         sub = mask[r0:r1, c0:c1]
         prof = cv2.reduce(sub, 1 - axis, cv2.REDUCE_MAX)  # occupancy of the columns / rows
-        segs = _segments(np.flatnonzero(prof), t)
+        segs = _segments(prof.view(bool).ravel().nonzero()[0], t)  # 0/1 values
         if len(segs) <= 1:
             stack.append(((r0, r1, c0, c1), cell, 1 - axis, left - 1, streak + 1))
             continue
@@ -1087,10 +1106,10 @@ def _support_bottom(inv: np.ndarray, f8: np.ndarray, part: Bounds, tol: float,
     near = nearest[0, a - a0:b - a0] + np.float32(tol)
     below = inv[r1:min(r1 + max_rows, h), a:b]
     hit = below > near
-    found = hit.any(axis=0)
-    if not found.any():
+    if not hit.any():
         return r1
-    return min(h, r1 + int(hit.argmax(axis=0)[found].max()) + 1)
+    # the lowest first hit (columns without one give row 0, never more than a real hit)
+    return min(h, r1 + int(hit.argmax(axis=0).max()) + 1)
 
 
 # --------------------------------------------------------------------------------------------
@@ -1120,7 +1139,8 @@ def sdp_debug(depth_m: np.ndarray, cfg: SdpConfig | None = None) -> SdpDebug:
         empty = np.zeros(small.shape, dtype=bool)
         filled = np.full(small.shape, np.float32(cfg.max_depth_m), dtype=np.float32)
         return SdpDebug(g, filled, empty, empty.copy(), None)
-    edges = _edges_prepared(z, cfg)
+    ws = _workspace(z.shape)
+    edges = _edges_prepared(z, cfg, ws)
     if band is not None:
         np.greater(edges, band, out=edges)  # no edge in the band
     filtered = _filter_patches(edges, cfg.patch_size, cfg.rho, cfg.eq1_shifted_grid)
@@ -1133,9 +1153,8 @@ def sdp_debug(depth_m: np.ndarray, cfg: SdpConfig | None = None) -> SdpDebug:
     parts = _xy_cut(f8, roi, cfg.min_height_px / g, cfg.min_width_px / g, g, (H, W),
                     cfg.recursive_split, (cfg.min_height_px, cfg.min_width_px))
     support = cfg.roi_mode == 'support'
-    if support:  # inverse depth: the 'inverse' edge map left it in its scratch buffer
-        inv = (_scratch('edge_f', z.shape) if cfg.edge_mode == 'inverse'
-               else np.divide(np.float32(1.0), z))
+    if support:  # inverse depth: the 'inverse' edge map left it in the workspace
+        inv = ws.f if cfg.edge_mode == 'inverse' else np.divide(np.float32(1.0), z)
         max_rows = int(round(cfg.support_search_px / g))
         h_small = z.shape[0]
     pad = g - 1 if support else 0  # the sampling step (module docstring)
