@@ -5,23 +5,29 @@ saliency, salient blobs, segmentations M1-M4, candidates, ranking R1-R3) on ever
 colour + depth pair (or colour + stereo_msgs/DisparityImage) and publishes, all with the **colour
 image's header** (never restamped):
 
-``~/candidates`` (sensor_msgs/PointCloud2 table, :mod:`sdp_ros.messages.tables`)
-    One row per candidate, best first, columns :data:`CANDIDATE_COLUMNS`: ``rank`` uint32
-    (1 = best), ``score`` float32 (ranking score, higher = better: R1 saliency x sqrt(area),
-    R2 ``-kappa`` in metres (the lowest finite float32 without measurable 3D convexity), R3
-    SVM object probability),
-    ``x``, ``y``, ``width``, ``height`` uint32 (bounding box of the mask, pixels, x/y
-    top-left, inclusive pixel bounds), ``area_px`` uint32 (mask pixels), ``source`` uint8
-    (segmentation that produced it, :data:`SOURCE_CODES`: 1 = M1 colour, 2 = M2 depth,
-    3 = M3 RGB-D) and ``mask_index`` uint32 (block of ``~/candidate_masks`` holding the mask;
-    equal to ``rank - 1``). **The table is the authority** on the number of candidates N.
+``~/candidates`` (vision_msgs/Detection2DArray, conventions of :mod:`sdp_ros.messages.detections`)
+    One detection per candidate, best first: ``id = str(rank)`` (1 = best; the candidate's
+    value in ``~/labels``), ``results[0].hypothesis.class_id`` = the segmentation that produced
+    it (``'M1'`` colour, ``'M2'`` depth, ``'M3'`` RGB-D; discovery is class-agnostic),
+    ``score`` = the ranking score (higher = better: R1 saliency x sqrt(area), R2 ``-kappa`` in
+    metres (the lowest finite float32 without measurable 3D convexity), R3 SVM object
+    probability of the late fusion; non-increasing: a demoted duplicate reports at most the
+    score of the candidate ranked before it), ``bbox`` = the mask's bounding box (integer
+    pixels: top-left ``(x, y)``, size ``w x h``, ``center = (x + w/2, y + h/2)``). Published
+    last of the frame's outputs; **the authority on the number of candidates N**.
+``~/labels`` (sensor_msgs/Image ``mono16``, full resolution)
+    Label image (:mod:`sdp_ros.messages.label_images`): pixel = ``id`` (rank) of the
+    best-ranked candidate whose mask covers it, 0 where none does; ``labels == rank`` is the
+    exact mask of every candidate no better candidate overlaps. Viewable in rviz / rqt (16-bit
+    grey).
 ``~/candidate_masks`` (sensor_msgs/Image ``mono8``, built only while subscribed)
-    The N masks, lossless, stacked vertically in rank order: an ``(N * H) x W`` image whose
-    rows ``[i * H, (i + 1) * H)`` are the mask of table row ``mask_index == i`` (255 inside,
-    0 outside); ``H = height / N``. With N = 0 it is still published (so every frame has one
-    message per topic) with ``height = 0``, ``width = W``, empty ``data``: decode it with
-    :func:`decode_candidate_masks`, not with a generic converter. Bandwidth is
-    ``N * H * W`` bytes per frame (20 VGA masks: 6.1 MB), hence "only while subscribed".
+    Every candidate's own mask, also where better candidates overlap it: the masks cropped to
+    their boxes, stacked top to bottom in rank order, left-aligned, 255 inside (the *mask
+    atlas* of :mod:`sdp_ros.messages.label_images`; ``sum(h)`` rows x ``max(w)`` columns, a
+    ``height = 0`` image when N = 0). Decode with
+    :func:`sdp_ros.messages.label_images.decode_mask_atlas` (or by the rule: rows
+    ``[o_k, o_k + h_k)``, columns ``[0, w_k)`` of detection k, ``o_k`` = sum of the heights
+    before it).
 ``~/saliency`` (sensor_msgs/Image ``mono8``)
     VOCUS2 saliency map ``round(255 * sal)``, ``sal`` in [0, 1].
 ``~/debug/overlay`` (sensor_msgs/Image ``bgr8``, built only while subscribed)
@@ -33,6 +39,11 @@ Intrinsics: from ``color/camera_info`` or the DisparityImage's focal length (see
 :mod:`sdp_ros.nodes.rgbd_base`); without either the node warns (throttled), counts
 ``intrinsics_fallback`` and uses ``fx = fy = fallback_focal_factor * W``,
 ``cx = (W - 1) / 2``, ``cy = (H - 1) / 2``.
+
+Working resolution: frames wider than ``work_width`` (640) are processed at that width, as
+saliency_node does (:class:`~sdp_ros.algorithms.discovery.DiscoveryConfig`); the outputs keep
+the input size (masks up-sampled by nearest neighbour, only when ``~/candidate_masks`` or the
+overlay is subscribed; the table's boxes and areas are exact without them).
 
 Parameters: :data:`PARAMS` (the :class:`~sdp_ros.algorithms.discovery.DiscoveryConfig` fields with
 its defaults except ``top_n`` = 20 instead of 50, mask bandwidth) and the common RGB-D ones. All
@@ -47,9 +58,12 @@ from typing import Any
 
 import cv2
 import numpy as np
-from sensor_msgs.msg import Image, PointCloud2
+from sensor_msgs.msg import Image
+import threadpoolctl
+from vision_msgs.msg import Detection2DArray
 
 from sdp_ros.algorithms.discovery import (
+    FUSIONS,
     METHODS,
     RANKINGS,
     Candidate,
@@ -59,14 +73,14 @@ from sdp_ros.algorithms.discovery import (
 from sdp_ros.algorithms.discovery_ranking import SvmModel, resolve_svm_model_path
 from sdp_ros.algorithms.segmentation3d import SurfaceClusterConfig
 from sdp_ros.algorithms.vocus2 import Vocus2Config
-from sdp_ros.messages import image_io, tables
+from sdp_ros.messages import detections, image_io, label_images
 from sdp_ros.nodes.rgbd_base import ParamSpec, RgbdFrame, RgbdNodeBase, run_node
 
 _D = DiscoveryConfig()
 _V = Vocus2Config.cluttered_indoor()
 _S = SurfaceClusterConfig()
 
-#: Node default number of candidates (DiscoveryConfig: 50; see ``~/candidate_masks`` size).
+#: Node default number of candidates (DiscoveryConfig: 50).
 DEFAULT_TOP_N = 20
 
 #: Model parameters (names, defaults, ranges, units).
@@ -92,9 +106,23 @@ PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('felz_scale', _D.felz_scale, 'M1 segmentation resolution relative to the '
               'input, (0, 1]', 0.0, 1.0),
     ParamSpec('work_scale', _D.work_scale, 'resolution of salient blobs and candidate masks '
-              'relative to the input, (0, 1] (output masks are up-sampled)', 0.0, 1.0),
-    ParamSpec('dedup_iou', _D.dedup_iou, 'a candidate whose mask IoU with a better one '
-              'exceeds this is dropped, (0, 1] (1 = keep all)', 0.0, 1.0),
+              'relative to the working frame, (0, 1] (output masks are up-sampled)', 0.0, 1.0),
+    ParamSpec('work_width', _D.work_width, 'frames wider than this many pixels are processed '
+              'at this width (aspect kept) and the masks mapped back to the input size',
+              16, 8192),
+    ParamSpec('fusion', _D.fusion, "ranking of the candidates: 'nms' = candidates whose box "
+              'IoU with a better-ranked one exceeds nms_iou move behind all distinct ones '
+              "(default), 'pool' = the paper's merged pool sorted by score",
+              choices=FUSIONS),
+    ParamSpec('nms_iou', _D.nms_iou, "box IoU above which a candidate duplicates a better "
+              "one (fusion 'nms'), (0, 1]", 0.0, 1.0),
+    ParamSpec('min_score', _D.min_score, "R3 with fusion 'nms': distinct candidates whose "
+              'object probability is below this are ranked among the duplicates, [0, 1]',
+              0.0, 1.0),
+    ParamSpec('dedup_iou', _D.dedup_iou, "fusion 'pool': a candidate whose mask IoU with a "
+              'better one exceeds this is dropped, (0, 1] (1 = keep all)', 0.0, 1.0),
+    ParamSpec('segment_candidates', _D.segment_candidates, 'M2 / M3 also use the convex '
+              'groups of their segments (object hypotheses) as candidates'),
     ParamSpec('min_seed_saliency', _D.min_seed_saliency, 'minimum saliency of a local '
               'maximum to seed a region, [0, 1)', 0.0, 1.0),
     ParamSpec('max_seeds', _D.max_seeds, 'at most this many (most salient) maxima are grown',
@@ -116,17 +144,10 @@ PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('fallback_focal_factor', 0.8, 'without CameraInfo / disparity f: fx = fy = '
               'factor * image width, pixels', 0.05, 10.0),
     ParamSpec('overlay_max_candidates', 10, 'candidates drawn on ~/debug/overlay', 0, 1000),
+    ParamSpec('blas_threads', 1, 'threads of the BLAS library (the R3 SVM kernel product) in '
+              'this process; 0 = the library default (one per core)', 0, 256),
 )
 
-#: Columns of the ``~/candidates`` table, in order, with their dtypes.
-CANDIDATE_COLUMNS: tuple[tuple[str, Any], ...] = (
-    ('rank', np.uint32), ('score', np.float32), ('x', np.uint32), ('y', np.uint32),
-    ('width', np.uint32), ('height', np.uint32), ('area_px', np.uint32),
-    ('source', np.uint8), ('mask_index', np.uint32),
-)
-
-#: ``source`` column values.
-SOURCE_CODES: dict[str, int] = {'M1': 1, 'M2': 2, 'M3': 3}
 
 #: Overlay contour colours (BGR) per source.
 _SOURCE_BGR = {'M1': (0, 165, 255), 'M2': (255, 255, 0), 'M3': (255, 0, 255)}
@@ -170,11 +191,27 @@ def make_discovery_config(values: dict[str, Any]) -> DiscoveryConfig:
         overlap=float(values['overlap']), felz_k=float(values['felz_k']),
         felz_sigma=float(values['felz_sigma']), felz_min_size=int(values['felz_min_size']),
         felz_scale=float(values['felz_scale']), work_scale=float(values['work_scale']),
+        work_width=int(values['work_width']), fusion=str(values['fusion']),
+        nms_iou=float(values['nms_iou']), min_score=float(values['min_score']),
         dedup_iou=float(values['dedup_iou']),
+        segment_candidates=bool(values['segment_candidates']),
         min_seed_saliency=float(values['min_seed_saliency']),
         max_seeds=int(values['max_seeds']),
         min_candidate_frac=float(values['min_candidate_frac']), vocus2=vocus, surface=surface,
         svm_model_path=path or None)
+
+
+def set_blas_threads(n: int) -> None:
+    """Limit the process's BLAS thread pools to ``n`` threads (0: restore the default)."""
+    global _BLAS_LIMIT
+    if _BLAS_LIMIT is not None:
+        _BLAS_LIMIT.restore_original_limits()
+        _BLAS_LIMIT = None
+    if n > 0:
+        _BLAS_LIMIT = threadpoolctl.threadpool_limits(limits=n, user_api='blas')
+
+
+_BLAS_LIMIT: threadpoolctl.threadpool_limits | None = None
 
 
 def fallback_intrinsics(width: int, height: int,
@@ -184,67 +221,35 @@ def fallback_intrinsics(width: int, height: int,
     return (f, f, (width - 1) / 2.0, (height - 1) / 2.0)
 
 
-def candidate_columns(cands: list[Candidate]) -> dict[str, np.ndarray]:
-    """Columns of the ``~/candidates`` table (see :data:`CANDIDATE_COLUMNS`)."""
-    values: dict[str, list[Any]] = {
-        'rank': [c.rank for c in cands],
-        'score': [c.score for c in cands],
-        'x': [c.bbox_xywh[0] for c in cands],
-        'y': [c.bbox_xywh[1] for c in cands],
-        'width': [c.bbox_xywh[2] for c in cands],
-        'height': [c.bbox_xywh[3] for c in cands],
-        'area_px': [int(np.count_nonzero(c.mask)) for c in cands],
-        'source': [SOURCE_CODES.get(c.source, 0) for c in cands],
-        'mask_index': list(range(len(cands))),
-    }
-    return {name: np.asarray(values[name], dtype) for name, dtype in CANDIDATE_COLUMNS}
+def candidate_detections(header: Any, cands: list[Candidate]) -> Detection2DArray:
+    """The ``~/candidates`` message: rank order, ``id = str(rank)``, class = source."""
+    return detections.detection_array(header, [
+        detections.Item(c.bbox_xywh, c.source, float(c.score), str(c.rank)) for c in cands])
 
 
-def stack_masks(cands: list[Candidate], shape: tuple[int, int]) -> np.ndarray:
-    """``(N * H, W) uint8`` image of the masks in list order, 255 inside (N may be 0)."""
-    h, w = shape
-    out = np.zeros((len(cands) * h, w), np.uint8)
-    for i, c in enumerate(cands):
-        out[i * h:(i + 1) * h][np.asarray(c.mask, dtype=bool)] = 255
-    return out
+def candidate_labels(cands: list[Candidate], shape: tuple[int, int]) -> np.ndarray:
+    """The ``~/labels`` image: ``(H, W) uint16``, best-ranked covering candidate's rank.
 
-
-def masks_to_image(stacked: np.ndarray, width: int, header: Any) -> Image:
-    """mono8 Image of a stacked mask array; a ``height = 0`` image when there are none."""
-    if stacked.shape[0] == 0:
-        return Image(header=image_io.copy_header(header), height=0, width=int(width),
-                     encoding='mono8', is_bigendian=0, step=int(width), data=b'')
-    return image_io.mono8_to_image(stacked, header)
-
-
-def decode_candidate_masks(table: PointCloud2, masks: Image) -> list[tuple[int, float,
-                                                                         np.ndarray]]:
-    """Consumer side: ``[(rank, score, mask (H, W) bool), ...]`` in table order.
-
-    ``table`` and ``masks`` must be the ``~/candidates`` and ``~/candidate_masks`` messages of
-    the same frame (same ``header.stamp``). Raises ``ValueError`` if they do not fit together.
+    When every candidate holds its mask at working resolution with the frame's shared
+    up-sampling maps, the label image is painted there and up-sampled once (the same image
+    as painting the up-sampled masks, without building them).
     """
-    cols = tables.decode_table(table)
-    n = len(cols['rank'])
-    if masks.header.stamp != table.header.stamp:
-        raise ValueError('candidate table and masks are from different frames')
-    if n == 0:
-        if int(masks.height) != 0:
-            raise ValueError(f'table has no rows but the mask image has height {masks.height}')
-        return []
-    if masks.encoding != 'mono8' or int(masks.height) % n:
-        raise ValueError(f'mask image {masks.encoding} {masks.width}x{masks.height} does not '
-                         f'hold {n} stacked masks')
-    stacked = image_io.image_to_array(masks)
-    h = stacked.shape[0] // n
-    out = []
-    for i in range(n):
-        k = int(cols['mask_index'][i])
-        if not 0 <= k < n:
-            raise ValueError(f'mask_index {k} out of range for {n} masks')
-        out.append((int(cols['rank'][i]), float(cols['score'][i]),
-                    stacked[k * h:(k + 1) * h] > 127))
-    return out
+    ranks = [c.rank for c in cands]
+    maps = cands[0].work_maps if cands else None
+    if maps is not None and all(c.work_maps is maps and c.work_mask is not None
+                                for c in cands):
+        rows, cols = maps
+        small = label_images.label_image([c.work_mask for c in cands], ranks,
+                                         (len(rows), len(cols)))
+        out = small.repeat(rows, axis=0).repeat(cols, axis=1)
+        if out.shape == tuple(shape):
+            return out
+    return label_images.label_image([c.mask for c in cands], ranks, shape)
+
+
+def candidate_atlas(cands: list[Candidate]) -> np.ndarray:
+    """The ``~/candidate_masks`` atlas: masks cropped to their boxes, in rank order."""
+    return label_images.mask_atlas([c.mask for c in cands], [c.bbox_xywh for c in cands])
 
 
 def _label_anchor(mask: np.ndarray, bbox: tuple[int, int, int, int]) -> tuple[int, int]:
@@ -307,15 +312,26 @@ class DiscoveryNode(RgbdNodeBase):
 
     PARAMS = PARAMS
 
-    def __init__(self) -> None:
-        super().__init__('discovery_node')
-        self._pub_candidates = self.output_publisher(PointCloud2, '~/candidates')
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__('discovery_node', **kwargs)
+        self._pub_candidates = self.output_publisher(Detection2DArray, '~/candidates')
+        self._pub_labels = self.output_publisher(Image, '~/labels')
         self._pub_masks = self.output_publisher(Image, '~/candidate_masks')
         self._pub_saliency = self.output_publisher(Image, '~/saliency')
         self._pub_overlay = self.output_publisher(Image, '~/debug/overlay')
 
+        self._apply_blas_threads(int(self._values['blas_threads']))
+
     def make_config(self, values: dict[str, Any]) -> DiscoveryConfig:
         return make_discovery_config(values)
+
+    def on_config_changed(self, values: dict[str, Any]) -> None:
+        self._apply_blas_threads(int(values['blas_threads']))
+
+    def _apply_blas_threads(self, n: int) -> None:
+        # A second OpenBLAS thread on a busy core makes the 100 x 4000 kernel product wait
+        # (measured 24-32 ms instead of 0.3 ms, docs/results/benchmark.md#discovery_node).
+        set_blas_threads(n)
 
     def _intrinsics(self, frame: RgbdFrame) -> tuple[float, float, float, float]:
         if frame.intrinsics is not None:
@@ -334,8 +350,10 @@ class DiscoveryNode(RgbdNodeBase):
         res = discover_objects(frame.color_bgr, frame.depth_m, self._intrinsics(frame), cfg)
         h, w = frame.color_bgr.shape[:2]
         cands = res.candidates
+        self._pub_labels.publish(
+            image_io.mono16_to_image(candidate_labels(cands, (h, w)), header))
         if self.wanted(self._pub_masks):
-            self._pub_masks.publish(masks_to_image(stack_masks(cands, (h, w)), w, header))
+            self._pub_masks.publish(label_images.atlas_to_image(candidate_atlas(cands), header))
             self.stats['masks_published'] += 1
         sal = np.clip(res.saliency, 0.0, 1.0)
         self._pub_saliency.publish(
@@ -345,15 +363,9 @@ class DiscoveryNode(RgbdNodeBase):
                 draw_overlay(frame.color_bgr, cands,
                              int(self._values['overlay_max_candidates'])), header))
             self.stats['overlay_published'] += 1
-        # the table last: when it arrives, the frame's other outputs have been sent
-        self._pub_candidates.publish(tables.encode_table(header, candidate_columns(cands)))
+        # the detections last: when they arrive, the frame's other outputs have been sent
+        self._pub_candidates.publish(candidate_detections(header, cands))
         self.stats['candidates_total'] += len(cands)
-
-    def destroy_node(self) -> None:
-        logger = self.get_logger()
-        super().destroy_node()  # stops the worker first, so the counts are final
-        stats = ' '.join(f'{k}={v}' for k, v in sorted(self.stats.items()))
-        logger.info(f'discovery_node stats: {stats}')
 
 
 def main(args: list[str] | None = None) -> None:

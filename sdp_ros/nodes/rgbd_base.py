@@ -32,6 +32,7 @@ from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
 import signal
+import sys
 import threading
 import time
 from typing import Any
@@ -48,10 +49,10 @@ from stereo_msgs.msg import DisparityImage
 
 from sdp_ros.messages import image_io, topics
 from sdp_ros.messages.sync import ApproximateTimeSynchronizer, LatestSlot, LatestValue
-from sdp_ros.nodes.param_node import DIAGNOSTICS_PARAMS, ParamNode, ParamSpec
+from sdp_ros.nodes.param_node import DIAGNOSTICS_PARAMS, ParamNode, ParamSpec, window_stats
 
 __all__ = ['COMMON_PARAMS', 'ImageInput', 'ParamSpec', 'RgbdFrame', 'RgbdNodeBase', 'image_input',
-           'run_node', 'stamp_ns']
+           'keep_image_buffers', 'run_node', 'stamp_ns']
 
 #: Parameters every RGB-D node has (synchronisation and input handling).
 COMMON_PARAMS: tuple[ParamSpec, ...] = (
@@ -159,7 +160,6 @@ class RgbdNodeBase(ParamNode):
     def __init__(self, node_name: str, **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
         values = self._values
-        self._latency_ms: list[float] = []
         self._camera_info = LatestValue()
         self._slot = LatestSlot()
         self._sync = ApproximateTimeSynchronizer(
@@ -280,23 +280,21 @@ class RgbdNodeBase(ParamNode):
 
     # ----------------------------------------------------------------- diagnostics
     def diagnostic_values(self) -> dict[str, str]:
-        """Key/values of the node's DiagnosticStatus (input rate, latency, drops by reason)."""
-        rate = self.input_rate_hz('received_color')
-        lat = sorted(self._latency_ms[-200:])
-        values = {'input_rate_hz': f'{rate:.2f}',
-                  'latency_median_ms': f'{lat[len(lat) // 2]:.2f}' if lat else 'nan',
-                  'latency_p90_ms': f'{lat[int(0.9 * (len(lat) - 1))]:.2f}' if lat else 'nan'}
+        """Input rate and pair-formed -> published latency over the diagnostics window."""
+        return {'input_rate_hz': f'{self.input_rate_hz("received_color"):.2f}',
+                **window_stats(self.latency, 'latency')}
+
+    def diagnostic_counts(self) -> dict[str, int]:
+        """The stats counters, ``dropped_stale`` and the synchronizer's drops."""
         counts = Counter(self.stats)
         counts['dropped_stale'] = self._slot.stats.get('dropped_stale', 0)
         for key, val in self._sync.stats.items():
             if key.startswith('dropped_') or key == 'time_resets':
                 counts[f'sync_{key}'] = val
-        for key in sorted(counts):
-            values[key] = str(counts[key])
-        return values
+        return dict(counts)
 
-    def diagnostic_drops(self, values: dict[str, str]) -> int:
-        return sum(int(v) for k, v in values.items()
+    def diagnostic_drops(self, counts: dict[str, int]) -> int:
+        return sum(int(v) for k, v in counts.items()
                    if 'dropped' in k and k != 'sync_dropped_unmatched')
 
     # ----------------------------------------------------------------- worker
@@ -312,9 +310,7 @@ class RgbdNodeBase(ParamNode):
                     continue
                 self.process(frame)
                 self.stats['processed'] += 1
-                self._latency_ms.append((time.monotonic_ns() - received_ns) / 1e6)
-                if len(self._latency_ms) > 1000:
-                    del self._latency_ms[:500]
+                self.latency.add((time.monotonic_ns() - received_ns) / 1e6)
             except Exception as exc:  # a bad frame must never kill the node
                 if not self._running or not self.context.ok():
                     return  # shutting down (SIGINT / SIGTERM shut the context down first)
@@ -328,8 +324,41 @@ class RgbdNodeBase(ParamNode):
         super().destroy_node()
 
 
+#: glibc ``mallopt`` settings of :func:`keep_image_buffers` (option -> value in bytes).
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
+MALLOC_SETTINGS = {_M_MMAP_THRESHOLD: 32 << 20, _M_TRIM_THRESHOLD: 64 << 20}
+
+
+def keep_image_buffers() -> bool:
+    """Let glibc reuse freed image-sized buffers instead of mapping fresh pages for each.
+
+    Every frame allocates several multi-megabyte buffers (the two messages rclpy takes, the
+    converted arrays, the output messages). glibc serves requests above its mmap threshold
+    (dynamic, at most the size of the largest freed block) with fresh ``mmap`` pages and
+    returns them on ``free``, so each frame page-faults every byte of every buffer again; on
+    the project's VM that made taking one 720p message cost ~10 ms instead of ~1 ms
+    (docs/results/benchmark.md). This raises the mmap threshold to 32 MiB (glibc's
+    maximum; a 1920x1080 bgra8 or 32FC1 image is 8.3 MB) and the trim threshold to 64 MiB
+    (more than a 1080p frame's buffers), so freed buffers stay in the heap and the next frame
+    reuses them; the resident set then settles at the peak working set instead of breathing
+    per frame (sdp_node at 720p: 164 MB flat instead of 152-158 MB; 256 MiB kept 166-171 MB
+    for the same CPU time). No-op (False) where the C library has no ``mallopt`` (not glibc).
+    """
+    if not sys.platform.startswith('linux'):
+        return False
+    import ctypes
+    try:
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError):
+        return False
+    mallopt.argtypes, mallopt.restype = [ctypes.c_int, ctypes.c_int], ctypes.c_int
+    return all(mallopt(opt, value) == 1 for opt, value in MALLOC_SETTINGS.items())
+
+
 def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> None:
     """``main()`` body shared by all nodes: init, spin, clean shutdown on SIGINT/SIGTERM.
+
+    First :func:`keep_image_buffers` (the allocator reuses freed image buffers).
 
     SIGINT and SIGTERM only set a flag (rclpy's own handlers are off); the executor spins in
     0.1 s slices and stops at the flag, then the node is destroyed (its worker joined) and the
@@ -337,6 +366,7 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> None
     (rclpy's default signal handling) made rclpy raise from ``take_message`` now and then and
     the process exit 1.
     """
+    keep_image_buffers()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
 
@@ -349,6 +379,9 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> None
     node = None
     try:
         node = factory()
+        log_topics = getattr(node, 'log_topics', None)
+        if log_topics is not None:
+            log_topics()
         executor.add_node(node)
         while not stop.is_set() and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)

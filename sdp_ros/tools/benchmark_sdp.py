@@ -7,11 +7,10 @@ Pure module (no rclpy). :func:`register` is called by
   configuration (``SdpConfig()``, gamma = 4 at 1280x720) on the frame's metric depth, and
   ``sdp_core_paper`` with :meth:`SdpConfig.paper <sdp_ros.algorithms.sdp.SdpConfig.paper>` (the
   paper's literal algorithm);
-* reference ``depth_copy``: one copy of the frame's float32 depth map (``ndarray.copy``), timed
-  right before every core at the same resolution; the table prints each core's
-  ``ratio_to_depth_copy`` (issue 15: the SDP core should cost <= 2 copies of its input);
-* node ``sdp_node``: end-to-end latency (input stamp -> received) of its ``~/rois`` table, the
-  first message the node publishes for a frame.
+  (the harness prints each core's ``ratio_to_copy_720p``, the ratio to one copy of a 720p
+  float32 depth frame measured in the same run: the SDP core should cost <= 2 copies);
+* node ``sdp_node``: end-to-end latency (input stamp -> received) of its ``~/rois``
+  (Detection2DArray), the first message the node publishes for a frame.
 """
 from __future__ import annotations
 
@@ -22,7 +21,6 @@ from sdp_ros.algorithms.sdp import SdpConfig, salient_depth_partitioning
 
 CORE_NAME = 'sdp_core'
 PAPER_CORE_NAME = 'sdp_core_paper'
-COPY_NAME = 'depth_copy'
 NODE_EXE = 'sdp_node'
 
 
@@ -42,19 +40,6 @@ def paper_core_factory(width: int, height: int) -> Callable[[Any], Any]:
     return core_factory(width, height, SdpConfig.paper())
 
 
-def copy_factory(width: int, height: int) -> Callable[[Any], Any]:
-    """``fn(frame)`` copying ``frame.depth_m`` (the reference an SDP call is compared with)."""
-
-    def run(frame: Any) -> Any:
-        return frame.depth_m.copy()
-
-    return run
-
-
-def references() -> dict[str, Callable[[int, int], Callable[[Any], Any]]]:
-    """Reference operations for ``sdp-benchmark`` (:data:`REFERENCE_BENCHES`)."""
-    return {COPY_NAME: copy_factory}
-
 
 def register(core: dict[str, Callable[[int, int], Callable[[Any], Any]]],
              nodes: list[Any]) -> None:
@@ -64,5 +49,5 @@ def register(core: dict[str, Callable[[int, int], Callable[[Any], Any]]],
     core[CORE_NAME] = core_factory
     core[PAPER_CORE_NAME] = paper_core_factory
     if all(n.exe != NODE_EXE for n in nodes):
-        # output_topic is relative to the benchmark's namespace (see sdp_ros.tools.latency)
-        nodes.append(NodeBench(NODE_EXE, f'/{NODE_EXE}/rois', 'sensor_msgs/msg/PointCloud2'))
+        # output topic and type: sdp_ros.tools.frame_outputs.FRAME_OUTPUTS
+        nodes.append(NodeBench.for_node(NODE_EXE))

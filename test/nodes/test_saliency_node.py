@@ -7,13 +7,15 @@ from typing import Any
 
 import numpy as np
 import pytest
-from sensor_msgs.msg import Image, PointCloud2
+from sensor_msgs.msg import Image
 from std_msgs.msg import Header
+from vision_msgs.msg import Detection2DArray
 
 from sdp_ros.algorithms.bd_saliency import BdConfig, BdResult, Focus, compute_saliency
+from sdp_ros.algorithms.focus_tracking import TrackerConfig
 from sdp_ros.data import bags
 from sdp_ros.evaluation.saliency_metrics import evaluate_dataset
-from sdp_ros.messages import image_io, tables, topics
+from sdp_ros.messages import image_io, topics
 from sdp_ros.nodes import saliency_node as sn
 from sdp_ros.nodes.rgbd_base import COMMON_PARAMS
 from sdp_ros.tools import testing
@@ -22,10 +24,12 @@ from sdp_ros.tools.testing import stamp_of
 REPO = Path(__file__).resolve().parents[2]
 NS = '/x'
 NODE = f'{NS}/saliency_node'
-# Measured on the Bumblebee-style desk bags (committed 24 x 1024x768 and the 6 x 256x192 test
-# fallback): first focus on a GT object in 23/24 and 6/6 frames, dataset adaptive F 0.76-0.78.
+# Measured with sdp-evaluate (docs/results/saliency.md) on the committed desk bag (24 x
+# 1024x768): tracked first focus on a GT object in 24/24 frames, adaptive F 0.79; on the
+# 6 x 256x192 test fallback 6/6 and F 0.70.
 MIN_FIRST_FOCUS_ON_GT = 0.75
 MIN_F_ADAPTIVE = 0.6
+MIN_FIRST_ID_KEPT = 0.8
 
 
 # --------------------------------------------------------------------------- pure parts
@@ -36,18 +40,37 @@ def test_yaml_defaults_equal_param_specs() -> None:
                              sn.PARAMS)
 
 
-def test_param_defaults_are_bdconfig_defaults_and_ranges_accept_them() -> None:
-    d = BdConfig()
+def test_param_defaults_are_config_defaults_and_ranges_accept_them() -> None:
+    d, t = BdConfig(), TrackerConfig()
     for spec in sn.PARAMS:
         assert spec.check(spec.default) is None, spec.name
-        if spec.name != 'variant':
+        if spec.name.startswith('track_'):
+            if spec.name != 'track_foci':
+                assert getattr(t, spec.name[len('track_'):]) == spec.default, spec.name
+        elif spec.name != 'variant':
             assert getattr(d, spec.name) == spec.default, spec.name
         assert spec.description
+    assert set(sn.CONFIG_FIELDS) | {'use_rs', 'use_bd'} == set(BdConfig.__dataclass_fields__)
+    assert set(sn.TRACKER_FIELDS) == set(TrackerConfig.__dataclass_fields__)
     values = {s.name: s.default for s in sn.PARAMS}
-    assert sn.make_bd_config(values) == d
+    assert sn.make_node_config(values) == sn.NodeConfig(d, t)
     assert sn.make_bd_config({**values, 'variant': 'rs_only'}) == BdConfig.variant('rs_only')
+    assert sn.make_node_config({**values, 'track_foci': False}).tracker is None
+    paper = {**values, **{k: v for k, v in BdConfig.paper().__dict__.items()
+                          if k in sn.CONFIG_FIELDS}}
+    assert sn.make_bd_config(paper) == BdConfig.paper()
     with pytest.raises(ValueError, match='phi'):
         sn.make_bd_config({**values, 'phi': 0.0})
+    with pytest.raises(ValueError, match='iou_min'):
+        sn.make_node_config({**values, 'track_iou_min': 0.0})
+
+
+def test_paper_params_file_is_the_paper_model() -> None:
+    import yaml
+    doc = yaml.safe_load((REPO / 'config' / 'saliency_paper.yaml').read_text())
+    values = {s.name: s.default for s in sn.PARAMS}
+    values.update(doc['/**']['ros__parameters'])
+    assert sn.make_bd_config(values) == BdConfig.paper()
 
 
 def _toy_result() -> tuple[np.ndarray, BdResult]:
@@ -59,32 +82,55 @@ def _toy_result() -> tuple[np.ndarray, BdResult]:
     return img, compute_saliency(img, depth)
 
 
-def test_table_and_region_image_round_trip() -> None:
+def _att_cols(msg: Detection2DArray) -> dict[str, np.ndarray]:
+    """The ``~/attention`` detections as columns: rank (array order), label (= id), score,
+    top-left box."""
+    dets = msg.detections
+    return {
+        'rank': np.arange(1, len(dets) + 1),
+        'label': np.array([int(d.id) for d in dets], np.int64),
+        'score': np.array([d.results[0].hypothesis.score for d in dets]),
+        'class_id': [d.results[0].hypothesis.class_id for d in dets],
+        'bbox_x': np.array([d.bbox.center.position.x - d.bbox.size_x / 2 for d in dets]),
+        'bbox_y': np.array([d.bbox.center.position.y - d.bbox.size_y / 2 for d in dets]),
+        'bbox_w': np.array([d.bbox.size_x for d in dets]),
+        'bbox_h': np.array([d.bbox.size_y for d in dets]),
+    }
+
+
+def test_attention_detections_and_region_image_round_trip() -> None:
     img, res = _toy_result()
     assert res.attention
-    regions, focus_labels = sn.region_image(res.labels, res.attention)
-    assert regions.dtype == np.uint16
-    np.testing.assert_array_equal(regions, res.labels)
-    msg = tables.encode_table(Header(frame_id='f'), sn.attention_columns(res.attention,
-                                                                         focus_labels))
-    cols = tables.decode_table(msg)
-    assert list(cols) == [name for name, _ in sn.ATTENTION_COLUMNS]
-    for i, f in enumerate(res.attention):
-        assert cols['rank'][i] == f.rank and cols['label'][i] == f.label
-        assert cols['centroid_x'][i] == f.centroid_xy[0]  # float64: lossless
-        assert cols['score'][i] == f.score and cols['area_px'][i] == f.area_px
-        assert tuple(int(cols[k][i]) for k in ('bbox_x', 'bbox_y', 'bbox_w', 'bbox_h')) \
-            == f.bbox_xywh
+    k = len(res.attention)
+    for tracked in ([7 + i for i in range(k)], None):
+        ids = sn.message_ids(k, tracked)
+        assert ids == (tracked if tracked is not None else list(range(1, k + 1)))
+        regions = sn.region_image(res.labels, res.attention, ids)
+        assert regions.dtype == np.uint16
+        msg = sn.attention_detections(Header(frame_id='f'), res.attention, ids)
+        cols = _att_cols(msg)
+        assert cols['class_id'] == ['salient_region'] * k
+        for i, f in enumerate(res.attention):
+            assert cols['rank'][i] == f.rank and cols['label'][i] == ids[i]
+            assert msg.detections[i].id == str(ids[i])
+            # the id is the focus's value in the label image: its exact region mask
+            np.testing.assert_array_equal(regions == ids[i], res.labels == f.label)
+            assert cols['score'][i] == f.score  # float64: lossless
+            assert tuple(int(cols[c][i]) for c in ('bbox_x', 'bbox_y', 'bbox_w', 'bbox_h')) \
+                == f.bbox_xywh
+        focus_px = np.isin(res.labels, [f.label for f in res.attention])
+        assert (regions[~focus_px] == 0).all()
 
 
-def test_region_image_renumbers_beyond_uint16() -> None:
+def test_ids_wrap_into_the_label_range() -> None:
+    assert sn.message_ids(3, [1, 65535, 65536]) == [1, 65535, 1]
+    assert sn.message_ids(2, [131071, 5]) == [1, 5]
     labels = np.arange(70000, dtype=np.int32).reshape(280, 250)
     foci = [Focus(1, 69999, (0.0, 0.0), 1.0, 1, (0, 0, 1, 1)),
             Focus(2, 5, (0.0, 0.0), 0.5, 1, (0, 0, 1, 1))]
-    img, lab = sn.region_image(labels, foci)
-    np.testing.assert_array_equal(lab, [0, 1])
-    assert img[labels == 69999].tolist() == [0] and img[labels == 5].tolist() == [1]
-    assert (img[(labels != 69999) & (labels != 5)] == sn.OTHER_REGION).all()
+    img = sn.region_image(labels, foci, [65535, 3])
+    assert img[labels == 69999].tolist() == [65535] and img[labels == 5].tolist() == [3]
+    assert (img[(labels != 69999) & (labels != 5)] == 0).all()
 
 
 def test_overlay_draws_numbered_foci() -> None:
@@ -97,6 +143,8 @@ def test_overlay_draws_numbered_foci() -> None:
     red = (patch[:, 2] > 200) & (patch[:, 0] < 60) & (patch[:, 1] < 60)
     white = (patch > 200).all(axis=1)
     assert red.any() and white.any()  # the red '1' with its white outline
+    with_ids = sn.draw_overlay(img, res, [42] * len(res.attention))
+    assert (with_ids != out).any()  # the '#42' tags
 
 
 def test_benchmark_and_demo_registration() -> None:
@@ -108,10 +156,15 @@ def test_benchmark_and_demo_registration() -> None:
     saliency_bench.register(core, nodes)  # idempotent
     assert [n.exe for n in nodes] == ['passthrough_node', 'saliency_node']
     assert (nodes[1].output_topic, nodes[1].output_type) == (
-        '/saliency_node/attention', 'sensor_msgs/msg/PointCloud2')
+        '/saliency_node/attention', 'vision_msgs/msg/Detection2DArray')
     frame = synthetic_frame(160, 120)
     res = core['bd_saliency_full'](160, 120)(frame)
     assert res.saliency.shape == (120, 160) and res.attention
+    paper = core['bd_saliency_paper'](160, 120)(frame)
+    assert paper.fg is None and res.fg is not None
+    tracked = core['bd_saliency_tracked'](160, 120)
+    first, second = tracked(frame), tracked(frame)
+    assert [t.focus_id for t in first] == [t.focus_id for t in second] != []
     from sdp_ros.tools.demo import DEMO_NODES
     spec = next(d for d in DEMO_NODES if d.exe == 'saliency_node')
     assert set(spec.styles) == {'zed', 'bumblebee', 'realsense', 'kinect'}
@@ -127,7 +180,7 @@ class _Probe:
     def __init__(self, rt: testing.RosTestContext) -> None:
         self.rt = rt
         self.main = {f'{NODE}/saliency': Image, f'{NODE}/saliency_raw': Image,
-                     f'{NODE}/regions': Image, f'{NODE}/attention': PointCloud2}
+                     f'{NODE}/regions': Image, f'{NODE}/attention': Detection2DArray}
 
     def collect(self, bag: Path, style: str, with_overlay: bool
                 ) -> tuple[testing.OutputCollector, int]:
@@ -161,8 +214,9 @@ def _by_stamp(msgs: list[Any]) -> dict[int, Any]:
 
 
 def _check_frame_outputs(col: testing.OutputCollector, frame_id: str,
-                         size: tuple[int, int]) -> dict[int, dict[str, Any]]:
-    """Per stamp: headers copied, sizes/encodings, mono8 == raw, table rows == region image."""
+                         size: tuple[int, int], tracked: bool = True
+                         ) -> dict[int, dict[str, Any]]:
+    """Per stamp: headers copied, sizes/encodings, mono8 == raw, foci == region image."""
     w, h = size
     per = {t: _by_stamp(col.messages(f'{NODE}/{t}'))
            for t in ('saliency', 'saliency_raw', 'regions', 'attention')}
@@ -184,21 +238,30 @@ def _check_frame_outputs(col: testing.OutputCollector, frame_id: str,
         labels = image_io.image_to_array(reg)
         assert np.isfinite(sr).all() and sr.min() >= 0.0 and sr.max() <= 1.0
         np.testing.assert_array_equal(s8, np.rint(sr * 255.0).astype(np.uint8))
-        cols = tables.decode_table(att)
-        assert att.header.stamp == raw.header.stamp and att.height == 1
-        assert list(cols) == [name for name, _ in sn.ATTENTION_COLUMNS]
+        cols = _att_cols(att)
+        assert att.header.stamp == raw.header.stamp
+        assert all(d.header == att.header for d in att.detections)
         k = len(cols['rank'])
         np.testing.assert_array_equal(cols['rank'], np.arange(1, k + 1))
-        assert (np.diff(cols['score']) <= 0).all()
+        ids = cols['label']
+        assert (ids > 0).all() and len(set(ids.tolist())) == k  # one id per focus
+        assert set(np.unique(labels).tolist()) <= {0, *ids.tolist()}
+        if not tracked:  # per-frame order: by score, ids = ranks
+            assert (np.diff(cols['score']) <= 0).all()
+            np.testing.assert_array_equal(ids, np.arange(1, k + 1))
+        dev = []
         for i in range(k):
             mask = labels == cols['label'][i]
             ys, xs = np.nonzero(mask)
-            assert mask.sum() == cols['area_px'][i]
+            assert mask.any()
             assert (xs.min(), ys.min(), xs.max() - xs.min() + 1, ys.max() - ys.min() + 1) == \
                 tuple(int(cols[c][i]) for c in ('bbox_x', 'bbox_y', 'bbox_w', 'bbox_h'))
-            assert abs(xs.mean() - cols['centroid_x'][i]) < 1e-6 * w
-            assert abs(ys.mean() - cols['centroid_y'][i]) < 1e-6 * h
-            np.testing.assert_allclose(sr[mask], cols['score'][i], atol=1e-6)
+            # the refined map follows image edges (neighbours of the same grey bleed in);
+            # on the region it stays near the score
+            assert abs(float(np.median(sr[mask])) - cols['score'][i]) < 0.25
+            dev.append(np.abs(sr[mask] - cols['score'][i]))
+        if dev:
+            assert float(np.concatenate(dev).mean()) < 0.1
         out[s] = {'sal': sr, 'labels': labels, 'cols': cols}
     return out
 
@@ -235,11 +298,12 @@ def test_saliency_node_on_bumblebee_desk_bag(ros_env, bag_dir) -> None:
         # B) valid runtime update (before the frames arrive), overlay subscribed
         with testing.NodeProcess('sdp_ros/saliency_node', args=args, namespace=NS,
                                  graph_node=rt.node) as proc_b:
-            good = probe.set_params(max_foci=1, variant='rs_only')
-            after_good = probe.get_params('max_foci', 'variant')
+            good = probe.set_params(max_foci=1, variant='rs_only', track_foci=False)
+            after_good = probe.get_params('max_foci', 'variant', 'track_foci')
             col_b, n_b = probe.collect(bag, 'bumblebee', with_overlay=True)
         log_b = proc_b.output()
-        out_b = _check_frame_outputs(col_b, cam.frame_id, (cam.width, cam.height))
+        out_b = _check_frame_outputs(col_b, cam.frame_id, (cam.width, cam.height),
+                                     tracked=False)
         overlays = col_b.messages(f'{NODE}/debug/overlay')
 
     # Output stamps are the bag's. Below camera rate every frame is processed unless the
@@ -261,6 +325,13 @@ def test_saliency_node_on_bumblebee_desk_bag(ros_env, bag_dir) -> None:
     ev = evaluate_dataset((o['sal'], truth[s].salient_mask) for s, o in out_a.items())
     assert ev['f_adaptive'] >= MIN_F_ADAPTIVE, ev['f_adaptive']
     assert any(len(o['cols']['rank']) > 1 for o in out_a.values())
+    # Stable attention: with the static camera of the occlusion sequence the first focus keeps
+    # its id (measured: 7 of 7 consecutive pairs); ids are never reused for another object.
+    occl = sorted(s for s in out_a if (truth[s].meta or {}).get('sequence') == 'occlusion')
+    first_ids = [int(out_a[s]['cols']['label'][0]) for s in occl if
+                 len(out_a[s]['cols']['rank'])]
+    kept = [a == b for a, b in zip(first_ids[:-1], first_ids[1:], strict=True)]
+    assert kept and np.mean(kept) >= MIN_FIRST_ID_KEPT, first_ids
 
     # Overlay: built only while subscribed (A: none), with the colour header, numbered foci.
     stats_a, stats_b = _stats_from_log(log_a), _stats_from_log(log_b)
@@ -281,7 +352,7 @@ def test_saliency_node_on_bumblebee_desk_bag(ros_env, bag_dir) -> None:
     assert not bad_type[0].successful
     assert after_bad == [2.5, 0.75, 'full', 10]
     assert all(r.successful for r in good), [r.reason for r in good]
-    assert after_good == [1, 'rs_only']
+    assert after_good == [1, 'rs_only', False]
     assert all(len(o['cols']['rank']) <= 1 for o in out_b.values())
     assert any(not np.allclose(out_b[s]['sal'], out_a[s]['sal']) for s in out_b if s in out_a)
 
@@ -312,4 +383,4 @@ def test_saliency_node_on_real_stereo_bag(ros_env, real_stereo_bag) -> None:
         assert sal.std() > 0.05 and len(np.unique(sal)) > 5
         assert 0.01 < (sal > 0.5).mean() < 0.6
         assert len(o['cols']['rank']) >= 1
-        assert len(np.unique(o['labels'])) > 5
+        assert len(np.unique(o['labels'])) == len(o['cols']['rank']) + 1  # the foci + 0

@@ -1,13 +1,13 @@
-"""``sdp-benchmark`` for the SDP core prints its ratio to a copy of the input frame (issue 15).
+"""``sdp-benchmark`` for the SDP cores prints their ratio to a copy of a 720p frame (issue 15).
 
 No timing is asserted (benchmarks only): the test checks that the copy reference is measured in
-the same run and that every SDP core row reports its ratio to it.
+the same run and that both SDP core rows (default and paper) report their ratio to it.
 """
 from __future__ import annotations
 
 import json
 
-from sdp_ros.tools import benchmark, benchmark_sdp
+from sdp_ros.tools import benchmark
 
 
 def test_sdp_cores_report_their_ratio_to_a_frame_copy(tmp_path, capsys) -> None:
@@ -16,11 +16,10 @@ def test_sdp_cores_report_their_ratio_to_a_frame_copy(tmp_path, capsys) -> None:
                            '--out', str(tmp_path)]) == 0
     out = capsys.readouterr().out
     rows = [ln for ln in out.splitlines() if ln.strip().startswith('sdp_core')]
-    assert len(rows) == 2 and all('x depth_copy' in ln for ln in rows), out
+    assert len(rows) == 2 and all('x copy' in ln for ln in rows), out
     report = json.loads((tmp_path / 'benchmark.json').read_text())
+    copy = report['cores'][benchmark.COPY_NAME][benchmark.COPY_RES]['median_ms']
+    assert copy > 0
     for name in ('sdp_core', 'sdp_core_paper'):
         stats = report['cores'][name]['320x240']
-        assert stats['ratio_to_depth_copy'] > 0 and stats['depth_copy_median_ms'] > 0
-        assert stats['ratio_to_depth_copy'] == stats['median_ms'] / stats[
-            'depth_copy_median_ms']
-    assert benchmark_sdp.COPY_NAME in benchmark.REFERENCE_BENCHES
+        assert stats['ratio_to_copy_720p'] == stats['median_ms'] / copy
