@@ -591,7 +591,7 @@ def _no_square_fits(weights: np.ndarray, k: int, w_levels: list[np.ndarray],
         return True
     if r == 0:
         return False
-    empty = cv2.compare(lvl, 0.0, cv2.CMP_EQ)
+    empty = np.equal(lvl, 0).view(np.uint8)  # 1: an entirely unknown cell
     cv2.erode(empty, np.ones((2 * r + 1, 2 * r + 1), np.uint8), dst=empty,
               borderType=cv2.BORDER_REPLICATE)
     return not cv2.countNonZero(empty)
