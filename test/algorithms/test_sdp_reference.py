@@ -669,3 +669,205 @@ def test_rois_to_mask_at_the_image_corner_and_clipped():
     assert m[:3, :2].all() and m[8:, 9].all() and m[5, 0] == 255
     assert m.sum() == 255 * (6 + 2 + 1)
 
+
+
+# ------------------------------------------------------------------------------------------
+# Edge modes at the image border, tiny maps
+# ------------------------------------------------------------------------------------------
+def test_edge_modes_differ_where_the_docstring_says():
+    # A ramp of 0.05 m/px at 10 m: metric 0.05 > 0.01 (edge), log 0.005 < 0.01 (none),
+    # inverse 0.0005 (none). At 1 m, 0.02 m/px: all three respond.
+    xx = np.arange(40, dtype=np.float32)[None, :].repeat(12, axis=0)
+    far = (10.0 + 0.05 * (xx - 20)).astype(np.float32)
+    near = (1.0 + 0.02 * (xx - 20)).astype(np.float32)
+    for mode, far_edge in (('metric', True), ('log', False), ('inverse', False)):
+        cfg = SdpConfig(edge_mode=mode, border_band_frac=0.0)
+        assert sdp_mod.depth_edges(far, cfg)[:, 15:25].all() == far_edge, mode
+        assert not sdp_mod.depth_edges(far, cfg)[:, 15:25].any() or far_edge, mode
+        assert sdp_mod.depth_edges(near, cfg)[:, 15:25].all(), mode
+    # log: 0.15 m/px at 10 m (0.015 > 0.01) is an edge, inverse (0.0015) is not
+    steep = (10.0 + 0.15 * (xx - 20)).astype(np.float32)
+    assert sdp_mod.depth_edges(steep, SdpConfig(edge_mode='log'))[:, 15:25].all()
+    assert not sdp_mod.depth_edges(steep, SdpConfig(edge_mode='inverse'))[:, 15:25].any()
+
+
+def test_sobel_replicates_the_border():
+    # A step between the first and second column (row): with replicated borders both pixels
+    # beside it respond, the border pixel included (a reflected border would cancel it).
+    cfg = SdpConfig(edge_mode='metric', border_band_frac=0.0)
+    z = np.full((10, 12), 6.0, np.float32)
+    z[:, 0] = 3.0
+    e = sdp_mod.depth_edges(z, cfg)
+    assert e[:, 0].all() and e[:, 1].all() and not e[:, 2:].any()
+    e = sdp_mod.depth_edges(np.ascontiguousarray(z.T), cfg)
+    assert e[0].all() and e[1].all() and not e[2:].any()
+
+
+def test_tiny_maps_and_single_unknown_pixels():
+    one = prepare_depth(np.array([[2.0]], np.float32), SdpConfig())
+    assert one is not None and one.tolist() == [[2.0]]
+    z = np.full((6, 7), 2.5, np.float32)
+    z[3, 4] = np.nan
+    out = prepare_depth(z, SdpConfig())
+    assert out is not None and np.isfinite(out).all() and out[3, 4] == pytest.approx(2.5)
+    for shape in ((1, 40), (40, 1), (1, 1)):
+        d = np.full(shape, 3.0, np.float32)
+        assert salient_depth_partitioning(d) == []
+        dbg = sdp_debug(d)
+        assert dbg.edges.shape == dbg.filtered.shape == downscale_depth(d, dbg.gamma).shape
+
+
+def test_all_invalid_debug_intermediates():
+    d = np.full((40, 64), np.nan, np.float32)
+    for cfg in (SdpConfig(), SdpConfig(gamma=2, max_depth_m=13.0)):
+        dbg = sdp_debug(d, cfg)
+        g = cfg.gamma_for(64)
+        assert dbg.gamma == g and dbg.roi is None and dbg.rois == [] and dbg.band is None
+        shape = (-(-40 // g), -(-64 // g))
+        assert dbg.depth_small.shape == shape and dbg.depth_small.dtype == np.float32
+        assert (dbg.depth_small == np.float32(cfg.max_depth_m)).all()
+        for m in (dbg.edges, dbg.filtered):
+            assert m.shape == shape and m.dtype == bool and not m.any()
+        assert dbg.filtered is not dbg.edges
+
+
+# ------------------------------------------------------------------------------------------
+# 'hybrid': what is inpainted after the far regions
+# ------------------------------------------------------------------------------------------
+def test_hybrid_inpaints_the_rest_with_the_far_regions_as_data():
+    rng = np.random.default_rng(26)
+    z = rng.uniform(1.0, 5.0, (32, 64)).astype(np.float32)
+    unknown = rng.random(z.shape) < 0.1
+    unknown[4:20, 8:30] = True  # far (holds 9 x 9)
+    unknown[24:28, 40:44] = True  # small: inpainted
+    zin = z.copy()
+    zin[unknown] = np.nan
+    out = prepare_depth(zin, SdpConfig(far_hole_size=9, border_band_frac=0.0))
+    far = _far_reference(unknown, 9)
+    assert far.any() and out is not None
+    z_far = z.copy()
+    z_far[far] = 20.0
+    rest = unknown & ~far
+    np.testing.assert_array_equal(out[far], 20.0)
+    np.testing.assert_allclose(out, _push_pull_reference(z_far, rest), rtol=0, atol=1e-4)
+
+
+# ------------------------------------------------------------------------------------------
+# Algorithm 1 / XY-cut details
+# ------------------------------------------------------------------------------------------
+def test_row_sweeps_use_the_height_threshold_and_column_sweeps_the_width_one():
+    m = np.zeros((60, 60), bool)
+    m[0:10, 0:10] = m[20:30, 0:10] = True  # a row gap of 10
+    m[40:50, 0:5] = m[40:50, 15:20] = True  # below: a column gap of 10
+    parts = lambda h, w: sorted(p for p, _ in _xy_parts(  # noqa: E731
+        m, SdpConfig(min_height_px=h, min_width_px=w)))
+    assert len(parts(32, 8)) == 1  # 10 > T_cols = 8 but the column gap is hidden, 10 < 32
+    assert len(parts(8, 32)) == 3  # row gaps cut (10 > 8), then no column cut (10 < 32)
+    assert len(parts(8, 8)) == 4
+    assert len(parts(32, 32)) == 1
+
+
+def test_a_part_exactly_long_enough_for_one_gap_is_split():
+    # Length floor(T) + 3 is the shortest part that can hold a gap of more than T entries.
+    for T, length in ((4, 7), (4.5, 7), (1, 4), (0, 3)):
+        for axis in (0, 1):
+            m = np.zeros((12, 12), bool)
+            idx = (slice(2, 3), slice(1, 1 + length)) if axis else (slice(1, 1 + length),
+                                                                    slice(2, 3))
+            m[idx] = True
+            gap = slice(1, length - 1)  # all but the first and last entries empty
+            if axis:
+                m[2, 1:1 + length][gap] = False
+            else:
+                m[1:1 + length, 2][gap] = False
+            parts = sdp_mod._xy_cut(m.view(np.uint8), bounding_roi(m), T, T, 1, (12, 12), True)
+            assert len(parts) == 2, (T, length, axis)
+
+
+def test_unsplit_column_sweep_is_followed_by_a_row_sweep():
+    m = np.zeros((60, 30), bool)
+    m[0:10, 5:20] = m[30:40, 5:20] = True  # stacked: columns do not split, rows do
+    for recursive in (True, False):
+        cfg = SdpConfig(min_height_px=5, min_width_px=5, recursive_split=recursive)
+        assert sorted(p for p, _ in _xy_parts(m, cfg)) == [(0, 10, 5, 20), (30, 40, 5, 20)]
+
+
+def test_cells_smaller_than_the_detector_are_not_split_further():
+    # Column cut at the middle of the gap 4..39 (21.5): left cell 22 wide. Its two blobs have
+    # a row gap; with min width 23 the cell cannot hold a detection and is not split.
+    m = np.zeros((60, 60), bool)
+    m[0:5, 0:4] = m[30:35, 0:4] = True
+    m[0:40, 40:60] = True
+    roi = bounding_roi(m)
+
+    def n_parts(min_h: int, min_w: int) -> int:
+        return len(sdp_mod._xy_cut(m.view(np.uint8), roi, 4.0, 4.0, 1, (60, 60), True,
+                                   (min_h, min_w)))
+    assert n_parts(1, 22) == 3  # left cell 22 >= 22: its rows are cut
+    assert n_parts(1, 23) == 2  # 22 < 23: the left part is kept whole (and dropped later)
+    assert n_parts(60, 1) == 3  # cells 60 high: cut
+    assert n_parts(61, 1) == 1  # the image itself is too small: nothing is cut
+
+
+def test_vertical_cells_keep_margins_apart_and_clip_at_the_image():
+    d = np.full((720, 1280), 8.0, np.float32)
+    top, bottom = (406, 106, 120, 160), (406, 466, 80, 160)  # same x, lower one narrower
+    for x, y, w, h in (top, bottom):
+        d[y:y + h, x:x + w] = 3.0
+    cfg = SdpConfig.paper(min_height_px=32, min_width_px=16, margin_px=200)
+    dbg = sdp_debug(d, cfg)
+    assert len(dbg.rois) == 2
+    (x0, y0, w0, h0), (x1, y1, w1, h1) = dbg.rois
+    assert x0 == x1 and y0 < y1  # sorted by (x, y): top first although narrower is second
+    assert y0 + h0 <= y1  # the margins stop at the cell border between them
+    assert y0 == 0 and y1 + h1 == 720  # and at the image
+    assert dbg.parts_small[0][0] < dbg.parts_small[1][0] and len(dbg.support_rows) == 2
+
+
+def test_dropped_parts_are_listed_and_do_not_stop_the_rest():
+    d = np.full((720, 1280), 8.0, np.float32)
+    d[206:246, 106:146] = 3.0  # small, left: first in XY-cut order
+    d[206:466, 606:726] = 3.0  # detector-sized
+    d[306:346, 1006:1046] = 3.0  # small, right
+    dbg = sdp_debug(d, SdpConfig.paper())
+    assert len(dbg.rois) == 1 and dbg.rois[0][0] <= 606 and len(dbg.dropped_small) == 2
+    for r0, r1, c0, c1 in dbg.dropped_small:
+        assert (r1 - r0) * 4 < 128 and dbg.filtered[r0:r1, c0:c1].any()
+    (r0, r1, c0, c1), = dbg.parts_small
+    assert dbg.rois[0] == (c0 * 4, r0 * 4, (c1 - c0) * 4, (r1 - r0) * 4)
+
+
+# ------------------------------------------------------------------------------------------
+# Support extension end to end: the same rule as support_bottom, in every edge mode
+# ------------------------------------------------------------------------------------------
+def _standing(shape: tuple[int, int], z_obj: float = 3.0) -> np.ndarray:
+    """A floor (level camera 1 m high, f_y 700) to a 12 m wall, a box standing on it."""
+    h, w = shape
+    v = np.arange(h, dtype=np.float64)[:, None] - h / 2.0
+    with np.errstate(divide='ignore'):
+        d = np.minimum(np.where(v > 0, 700.0 / np.maximum(v, 1e-9), np.inf), 12.0)
+    d = np.repeat(d, w, axis=1).astype(np.float32)
+    bottom = int(round(h / 2 + 700.0 / z_obj))
+    top = int(round(h / 2 + 700.0 * (1.0 - 1.2) / z_obj))
+    x = w // 2 - 60
+    d[top:bottom, x:x + 120] = z_obj
+    return d
+
+
+@pytest.mark.parametrize('mode', ['inverse', 'log', 'metric'])
+@pytest.mark.parametrize('shape,search', [((720, 1280), 64), ((720, 1280), 4),
+                                          ((720, 1280), 8), ((1280, 720), 64)])
+def test_support_extension_is_support_bottom_on_the_inverse_depth(mode, shape, search):
+    d = _standing(shape)
+    cfg = SdpConfig(edge_mode=mode, support_search_px=search, border_band_frac=0.0,
+                    min_height_px=64, min_width_px=32)
+    dbg = sdp_debug(d, cfg)
+    assert dbg.parts_small
+    inv = np.float32(1.0) / dbg.depth_small
+    max_rows = int(round(search / dbg.gamma))
+    for (r0, r1s, c0, c1), extra in zip(dbg.parts_small, dbg.support_rows, strict=True):
+        r1 = r1s - extra
+        assert r1s == support_bottom(inv, dbg.filtered, (r0, r1, c0, c1), cfg.edge_threshold_m,
+                                     max_rows)
+    if search == 64 and mode == 'inverse':  # (the other modes see the floor's gradient)
+        assert max(dbg.support_rows) > 0
