@@ -144,15 +144,18 @@ def _split_row(line: str) -> list[str]:
 
 
 def read_accepted(doc: Path = ACCEPTED_DOC) -> list[Accepted]:
-    """Rows of the accepted-mutants table: module | function | original | mutant | why."""
+    """Rows of the accepted-mutants tables: module | function | original | mutant | why.
+
+    Every table between a pair of markers counts (one per section of the doc, so that
+    modules reviewed on different branches merge without touching each other's table)."""
     if not doc.is_file():
         return []
     text = doc.read_text(encoding='utf-8')
     if BEGIN not in text or END not in text:
         raise SystemExit(f'{doc}: missing the {BEGIN} ... {END} markers')
-    body = text.split(BEGIN, 1)[1].split(END, 1)[0]
+    bodies = [part.split(END, 1)[0] for part in text.split(BEGIN)[1:]]
     rows = []
-    for line in body.splitlines():
+    for line in '\n'.join(bodies).splitlines():
         if not line.strip().startswith('|'):
             continue
         cells = _split_row(line)
