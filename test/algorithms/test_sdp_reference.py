@@ -871,3 +871,76 @@ def test_support_extension_is_support_bottom_on_the_inverse_depth(mode, shape, s
                                      max_rows)
     if search == 64 and mode == 'inverse':  # (the other modes see the floor's gradient)
         assert max(dbg.support_rows) > 0
+
+
+def _band_reference(z: np.ndarray, band_rows: np.ndarray, run: int, side: str) -> np.ndarray:
+    """``z`` with the first (last) ``run`` pixels of ``band_rows`` set to the row's first
+    valid depth next to them."""
+    out = z.copy()
+    for r in np.flatnonzero(band_rows):
+        if side == 'left':
+            out[r, :run] = z[r, run]
+        else:
+            out[r, -run:] = z[r, -run - 1]
+    return out
+
+
+@pytest.mark.parametrize('side', ['left', 'right'])
+def test_band_fill_changes_exactly_the_band_pixels(side):
+    # The first valid pixel (2.0) differs from the ones after it (2.5, then 6.0): the band
+    # takes exactly that pixel's depth, nothing else in the slab changes.
+    z = np.full((50, 200), 6.0, np.float32)
+    z[:, 10] = 2.0
+    z[:, 11:30] = 2.5
+    z[:40, :10] = np.nan
+    if side == 'right':
+        z = np.ascontiguousarray(z[:, ::-1])
+    dbg = sdp_debug(z, SdpConfig(gamma=1, nan_policy='far'))
+    rows = np.arange(50) < 40
+    assert dbg.band is not None
+    ref_band = np.zeros(z.shape, bool)
+    ref_band[:40, :10] = True
+    if side == 'right':
+        ref_band = ref_band[:, ::-1]
+    np.testing.assert_array_equal(dbg.band, ref_band)
+    np.testing.assert_array_equal(dbg.depth_small, _band_reference(np.nan_to_num(z), rows, 10,
+                                                                   side))
+
+
+@pytest.mark.parametrize('side', ['left', 'right'])
+def test_strip_band_on_either_side_is_the_leading_strip_only(side):
+    z = np.full((40, 120), 4.0, np.float32)
+    z[:, 6:30] = np.linspace(1.0, 5.0, 40)[:, None]
+    z[:, :6] = np.nan
+    z[:5, 6:9] = np.nan  # a few rows with a longer run: the strip is still 6 columns
+    if side == 'right':
+        z = np.ascontiguousarray(z[:, ::-1])
+    dbg = sdp_debug(z, SdpConfig(gamma=1, nan_policy='far'))
+    assert dbg.band is not None
+    cols = slice(0, 6) if side == 'left' else slice(114, 120)
+    assert dbg.band[:, cols].all() and dbg.band.sum() == 40 * 6
+    first = 6 if side == 'left' else 113
+    np.testing.assert_array_equal(dbg.depth_small[5:, cols], np.repeat(
+        z[5:, first:first + 1], 6, axis=1))
+
+
+def test_band_on_a_two_column_map():
+    # width 2, frac 0.5: the slab is the whole row; rows without data are not counted and a
+    # fully unknown row must not be read past the image
+    z = np.full((20, 2), 3.0, np.float32)
+    z[:, 0] = np.nan
+    z[15:, :] = np.nan
+    dbg = sdp_debug(z, SdpConfig(gamma=1, nan_policy='far', border_band_frac=0.5))
+    assert dbg.band is not None and dbg.band[:15, 0].all() and not dbg.band[:, 1].any()
+    np.testing.assert_array_equal(dbg.depth_small[:15], 3.0)
+    assert np.isfinite(dbg.depth_small).all()
+
+
+def test_rows_without_a_leading_run_do_not_vote_for_the_band():
+    # 29 fitting rows + 1 row unknown across the whole slab (the border test passes: 30 rows)
+    # + 20 rows known at the border whose depth there is far: they have no run and must not
+    # count as fitting w = F / Z (0 px vs 20 / 20 = 1 px would be within 1 px).
+    z = _band_map(29)
+    z[29, :41] = np.nan
+    z[30:, :] = 20.0
+    assert _band(z) is None
