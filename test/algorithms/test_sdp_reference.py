@@ -944,3 +944,56 @@ def test_rows_without_a_leading_run_do_not_vote_for_the_band():
     z[29, :41] = np.nan
     z[30:, :] = 20.0
     assert _band(z) is None
+
+
+@pytest.mark.parametrize('shape,k', [((26, 30), 9), ((25, 31), 9), ((24, 32), 9),
+                                     ((128, 128), 32), ((130, 126), 32), ((129, 131), 32)])
+def test_far_pre_test_never_misses_a_square_that_just_fits(shape, k):
+    # A single k x k hole (the smallest far region) at every alignment to the 2- and 4-pixel
+    # cells of the pre-test, on maps whose sides are multiples of 4, of 2 only, or odd.
+    rng = np.random.default_rng(k + shape[0])
+    for dy in range(4):
+        for dx in range(4):
+            unknown = rng.random(shape) < 0.03
+            unknown[3 + dy:3 + dy + k, 5 + dx:5 + dx + k] = True
+            z = np.full(shape, 2.0, np.float32)
+            z[unknown] = np.nan
+            out = prepare_depth(z, SdpConfig(far_hole_size=k, border_band_frac=0.0))
+            assert out is not None
+            ref = _far_reference(unknown, k)
+            assert ref.any()
+            np.testing.assert_array_equal(out == 20.0, ref, err_msg=f'{dy} {dx}')
+
+
+def test_xy_cut_column_gap_hidden_above_is_cut_after_the_row_cut():
+    # Columns do not split (the top part spans them); rows split; the lower part then splits
+    # by columns in recursive mode only (single pass: one column + one row sweep).
+    m = np.zeros((60, 60), bool)
+    m[0:10, 0:50] = True
+    m[30:40, 0:10] = m[30:40, 40:50] = True
+    cfg = dict(min_height_px=5, min_width_px=5)
+    rec = sorted(p for p, _ in _xy_parts(m, SdpConfig(recursive_split=True, **cfg)))
+    one = sorted(p for p, _ in _xy_parts(m, SdpConfig(recursive_split=False, **cfg)))
+    assert rec == [(0, 10, 0, 50), (30, 40, 0, 10), (30, 40, 40, 50)]
+    assert one == [(0, 10, 0, 50), (30, 40, 0, 50)]
+
+
+@pytest.mark.parametrize('flip', ['columns', 'rows'])
+def test_small_cells_away_from_the_origin_are_not_split_either(flip):
+    # test_cells_smaller_than_the_detector_are_not_split_further, mirrored so that the small
+    # cell does not start at 0 (its size is its extent, not its end coordinate).
+    m = np.zeros((60, 60), bool)
+    m[0:5, 0:4] = m[30:35, 0:4] = True
+    m[0:40, 40:60] = True
+    m = np.ascontiguousarray(m[:, ::-1] if flip == 'columns' else m.T[::-1])
+    roi = bounding_roi(m)
+
+    def n_parts(min_a: int) -> int:
+        min_hw = (1, min_a) if flip == 'columns' else (min_a, 1)
+        return len(sdp_mod._xy_cut(m.view(np.uint8), roi, 4.0, 4.0, 1, (60, 60), True, min_hw))
+    assert n_parts(22) == 3 and n_parts(23) == 2
+
+
+def test_patch_counts_are_integers_even_when_empty():
+    assert sdp_mod.patch_counts(np.zeros((0, 4), bool), 5).dtype.kind == 'i'
+    assert sdp_mod.patch_counts(np.ones((7, 7), bool), 5).dtype.kind == 'i'
