@@ -997,3 +997,97 @@ def test_small_cells_away_from_the_origin_are_not_split_either(flip):
 def test_patch_counts_are_integers_even_when_empty():
     assert sdp_mod.patch_counts(np.zeros((0, 4), bool), 5).dtype.kind == 'i'
     assert sdp_mod.patch_counts(np.ones((7, 7), bool), 5).dtype.kind == 'i'
+
+
+@pytest.mark.parametrize('side', ['left', 'right'])
+def test_one_pixel_band_on_either_border(side):
+    z = _band_map(40, run=1, z_beside=20.0, side=side)  # w Z = 20, a 1-px band
+    band = _band(z)
+    col = 0 if side == 'left' else -1
+    assert band is not None and band[:40, col].all() and band.sum() == 40
+
+
+def test_band_of_a_single_row_with_data():
+    z = np.full((5, 50), np.nan, np.float32)
+    z[0, 5:] = 2.0
+    band = _band(z)
+    assert band is not None and band[0, :5].all() and band.sum() == 5
+
+
+def test_band_constant_is_the_median_of_w_z():
+    # 30 rows fit F = 20 (10 px at 2 m), 20 rows have w Z = 10 (5 px at 2 m): the median is
+    # 20 and 30 rows (60 %) fit it; a lower quantile (10) would fit only 20 rows.
+    z = _band_map(50)
+    z[30:, :10] = 6.0
+    z[30:, 5:10] = 2.0
+    z[30:, :5] = np.nan
+    band = _band(z)
+    assert band is not None and band[:30, :10].all() and band[30:, :5].all()
+
+
+def test_strip_share_counts_rows_without_data_once():
+    z = np.full((50, 120), 4.0, np.float32)
+    z[:, 6:30] = np.linspace(1.0, 5.0, 50)[:, None]
+    z[:, :6] = np.nan
+    z[37:40, :6] = 4.0  # 37 of the 40 rows with data: 92.5 % < 95 %
+    z[40:, :] = np.nan  # 10 rows without data
+    assert _band(z) is None
+    z[37:39, :6] = np.nan  # 39 of 40
+    assert _band(z) is not None
+
+
+def test_one_column_strip_is_a_band():
+    # beside it 0.3 m and 20 m alternate: F = median(w Z) = 20 fits only half the rows, so
+    # the stereo rule fails and the strip rule (1 column unknown in every row) decides
+    z = np.full((40, 120), 4.0, np.float32)
+    z[:, 1] = np.where(np.arange(40) % 2 == 0, 0.3, 20.0)
+    z[:, 0] = np.nan
+    band = _band(z)
+    assert band is not None and band[:, 0].all() and band.sum() == 40
+
+
+@pytest.mark.parametrize('left', ['no_fit', 'too_wide'])
+def test_right_band_is_found_after_the_left_side_fails(left):
+    z = _band_map(50, side='right')
+    if left == 'no_fit':  # unknown border pixels in 60 % of the rows, runs fit nothing
+        for r in range(30):
+            z[r, :1 + r % 7] = np.nan
+            z[r, 1 + r % 7] = 1.0 + 0.37 * r
+    else:  # a far region wider than the slab along the whole left border
+        z[:, :60] = np.nan
+    band = _band(z)
+    assert band is not None and band[:, 190:].all() and not band[:, :100].any()
+
+
+def test_single_pass_row_sweep_runs_after_a_part_too_narrow_for_a_column_gap():
+    m = np.zeros((60, 20), bool)
+    m[0:10, 5:8] = m[30:40, 5:8] = True  # 3 columns wide (< int(T) + 3), a row gap
+    for recursive in (True, False):
+        cfg = SdpConfig(min_height_px=5, min_width_px=5, recursive_split=recursive)
+        assert len(_xy_parts(m, cfg)) == 2
+
+
+def test_no_edge_inside_the_band_even_where_its_fill_changes():
+    # Band rows next to 2 m (10 px) and 4 m (5 px) alternate in blocks: the fill steps from
+    # 2 to 4 m between the blocks, inside the band, which must still give no edge.
+    z = np.full((60, 200), 6.0, np.float32)
+    for r0 in range(0, 60, 10):
+        zb, run = (2.0, 10) if (r0 // 10) % 2 == 0 else (4.0, 5)
+        z[r0:r0 + 10, run:run + 20] = zb
+        z[r0:r0 + 10, :run] = np.nan
+    dbg = sdp_debug(z, SdpConfig(gamma=1, nan_policy='far'))
+    assert dbg.band is not None and dbg.band.sum() == 30 * 10 + 30 * 5
+    assert not (dbg.edges & dbg.band).any()
+    e = sdp_mod.depth_edges(dbg.depth_small, SdpConfig(gamma=1))
+    assert (e & dbg.band).any()  # the filled band itself does have steps
+
+
+def test_rois_are_sorted_by_x_then_y_not_in_xy_cut_order():
+    d = np.full((720, 1280), 8.0, np.float32)
+    d[46:246, 406:526] = 3.0  # left column, top, x = 406
+    d[466:666, 306:426] = 3.0  # left column, bottom, x = 306 (XY-cut visits it second)
+    d[206:466, 1006:1126] = 3.0  # right column
+    dbg = sdp_debug(d, SdpConfig.paper(min_height_px=32, min_width_px=16))
+    xs = [r[0] for r in dbg.rois]
+    assert len(xs) == 3 and xs == sorted(xs) and dbg.rois[0][1] > dbg.rois[1][1]
+    assert [p[2] * 4 for p in dbg.parts_small] == xs  # the parts follow the same order
