@@ -133,14 +133,17 @@ with it people down to ``min_height_px - 2 * margin_px`` high are kept.
 row i * gamma only, so an object whose first sampled row is i may begin up to gamma - 1 rows
 higher (the bottom and right bounds are exact: the block of the last sampled row is included).
 
-*Speed.* ``sdp-benchmark`` prints the core's time and its ratio to one copy of its input
-frame, measured in the same run (``docs/results/sdp.md``, "Speed"): ~0.9 ms at 1280x720 on
-one core of the loaded project machine, about 7-8 copies. The time hardly depends on the image
-size (~0.9 ms at 320x240 too): it is the Python overhead of ~100 numpy / OpenCV calls on a
-320 x 180 map (the border-band test and the push-pull inpainting are the largest parts), not the
-arithmetic. Masked writes go through ``cv2.copyTo`` (several times faster than numpy's masked
-assignment), Eq. 1 through one integral image, and float temporaries live in per-thread scratch
-buffers (fresh 0.2 MB arrays would be page-faulted on every call).
+*Speed.* ``sdp-benchmark`` prints the core's time and its ratio to one copy of a 720p depth
+frame, measured in the same run (``docs/results/sdp.md``, "Speed"): ~0.75 ms at 1280x720 on
+one core of the loaded project machine, 6.2-6.5 copies (main before the issue-15 speed work:
+0.87-0.93 ms, 7.7-7.8 copies, interleaved in the same session). The time hardly depends on
+the image size: it is the Python overhead of ~90 numpy / OpenCV calls on a 320 x 180 map (the
+border-band test and the push-pull inpainting are the largest parts), not the arithmetic.
+Masked writes go through ``cv2.copyTo`` (several times faster than numpy's masked
+assignment), Eq. 1 through one integral image, the far-hole erosion is skipped when an exact
+test on the push-pull weight levels shows no square fits, and float buffers live in one
+per-thread workspace per map shape (fresh 0.2 MB arrays would be page-faulted on every call).
+``tools/sdp_equivalence.py`` checks that speed work leaves every result bit-identical.
 
 *Non-overlap.* XY-cut parts are disjoint. Each part owns a cell whose borders lie in the
 middle of the cut gaps; the support extension, the sampling pad and the optional ``margin_px``
