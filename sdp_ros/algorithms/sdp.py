@@ -134,9 +134,9 @@ row i * gamma only, so an object whose first sampled row is i may begin up to ga
 higher (the bottom and right bounds are exact: the block of the last sampled row is included).
 
 *Speed.* ``sdp-benchmark`` prints the core's time and its ratio to one copy of a 720p depth
-frame, measured in the same run (``docs/results/sdp.md``, "Speed"): ~0.75 ms at 1280x720 on
-one core of the loaded project machine, 6.2-6.5 copies (main before the issue-15 speed work:
-0.87-0.93 ms, 7.7-7.8 copies, interleaved in the same session). The time hardly depends on
+frame, measured in the same run (``docs/results/sdp.md``, "Speed"): 0.68-0.77 ms at 1280x720
+on one core of the loaded project machine, 6.2-7.5 copies (main before the issue-15 speed
+work: 0.86-0.93 ms, 7.7-8.5 copies, interleaved in the same sessions). The time hardly depends on
 the image size: it is the Python overhead of ~90 numpy / OpenCV calls on a 320 x 180 map (the
 border-band test and the push-pull inpainting are the largest parts), not the arithmetic.
 Masked writes go through ``cv2.copyTo`` (several times faster than numpy's masked
