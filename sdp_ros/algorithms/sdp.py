@@ -524,8 +524,9 @@ def _hybrid_far(z: np.ndarray, unknown: np.ndarray, weights: np.ndarray, k: int,
                 far: float, w_levels: list[np.ndarray], ws: _Workspace) -> bool:
     """``'hybrid'``: make the unknown regions that contain a ``k x k`` square far.
 
-    The regions are the opening of the unknown mask by a ``k x k`` square (erosion with the
-    centred anchor and replicated borders, then dilation, limited to the unknown mask); they
+    The regions are the opening of the unknown mask by a ``k x k`` square (erosion with
+    OpenCV's anchor ``k // 2`` and replicated borders, then dilation by the reflected square,
+    limited to the unknown mask: every pixel of a ``k x k`` all-unknown square); they
     are set to ``far`` in ``z`` and cleared from ``unknown``. Returns whether any was found.
 
     The erosion is skipped when it must be empty (most frames of indoor RGB-D cameras and
@@ -539,7 +540,12 @@ def _hybrid_far(z: np.ndarray, unknown: np.ndarray, weights: np.ndarray, k: int,
     big = cv2.erode(u8, kernel, borderType=cv2.BORDER_REPLICATE)
     if not cv2.countNonZero(big):
         return False
-    cv2.dilate(big, kernel, dst=big, borderType=cv2.BORDER_REPLICATE)
+    # The opening's dilation uses the reflected square: OpenCV's default anchor k // 2 is the
+    # centre only for odd k; for even k the erosion's window is [p - k//2, p + k - 1 - k//2],
+    # so the dilation must take [p - (k - 1 - k//2), p + k//2] (anchor k - 1 - k//2), or the
+    # opening is shifted by one pixel and a k x k hole keeps its first row and column.
+    a = k - 1 - k // 2
+    cv2.dilate(big, kernel, dst=big, anchor=(a, a), borderType=cv2.BORDER_REPLICATE)
     cv2.bitwise_and(big, u8, dst=big)  # the replicated border may overshoot
     _fill_constant(z, big.view(bool), far, ws)
     np.subtract(u8, big, out=u8)  # big is a subset of unknown

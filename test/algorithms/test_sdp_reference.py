@@ -182,23 +182,28 @@ def test_push_pull_single_valid_pixel_fills_everything_with_it():
 # Invalid depth: 'hybrid' far regions against a brute-force opening
 # ------------------------------------------------------------------------------------------
 def _far_reference(unknown: np.ndarray, k: int) -> np.ndarray:
-    """Erosion then dilation of ``unknown`` by the k x k square, both with anchor k // 2 and
-    windows clipped to the image (replicated borders), restricted to ``unknown``: the
-    'hybrid' far region as implemented (the opening for odd k; for even k see
-    :func:`test_hybrid_even_far_hole_size_makes_the_whole_square_far`)."""
+    """The opening of ``unknown`` by the k x k square, restricted to ``unknown``: every pixel
+    of some k x k window (clipped to the image, as replicated borders make it) that is
+    entirely unknown. Erosion over the window ``[p - a, p - a + k)`` (anchor ``a = k // 2``),
+    dilation over the reflected window ``[p - (k - 1 - a), p + a]``."""
     h, w = unknown.shape
     a = k // 2
-    r_lo, r_hi = np.clip(np.arange(h) - a, 0, h), np.clip(np.arange(h) - a + k, 0, h)
-    c_lo, c_hi = np.clip(np.arange(w) - a, 0, w), np.clip(np.arange(w) - a + k, 0, w)
+    b = k - 1 - a
 
-    def window_sums(m: np.ndarray) -> np.ndarray:  # sum of m over each clipped window
+    def ranges(n: int, lo_off: int) -> tuple[np.ndarray, np.ndarray]:
+        lo = np.arange(n) - lo_off
+        return np.clip(lo, 0, n), np.clip(lo + k, 0, n)
+
+    def window_sums(m: np.ndarray, off: int) -> tuple[np.ndarray, np.ndarray]:
+        (r_lo, r_hi), (c_lo, c_hi) = ranges(h, off), ranges(w, off)
         s = np.zeros((h + 1, w + 1), np.int64)
         s[1:, 1:] = m.astype(np.int64).cumsum(0).cumsum(1)
-        return (s[r_hi][:, c_hi] - s[r_lo][:, c_hi] - s[r_hi][:, c_lo] + s[r_lo][:, c_lo])
+        area = (r_hi - r_lo)[:, None] * (c_hi - c_lo)[None, :]
+        return (s[r_hi][:, c_hi] - s[r_lo][:, c_hi] - s[r_hi][:, c_lo] + s[r_lo][:, c_lo]), area
 
-    area = (r_hi - r_lo)[:, None] * (c_hi - c_lo)[None, :]
-    ero = window_sums(unknown) == area
-    dil = window_sums(ero) > 0
+    sums, area = window_sums(unknown, a)
+    ero = sums == area
+    dil = window_sums(ero, b)[0] > 0
     return dil & unknown
 
 
@@ -244,13 +249,12 @@ def test_hybrid_square_of_exactly_far_hole_size_is_far_one_less_is_inpainted(k):
         np.testing.assert_allclose(_square_hole(k, k - 1), 3.0, atol=1e-5)
 
 
-@pytest.mark.xfail(strict=True, reason='even far_hole_size (default 32): the dilation uses the '
-                   'erosion anchor instead of the reflected one, so the first row and column '
-                   'of a k x k unknown square stay inpainted (a shifted opening); reported, '
-                   'not fixed here (a fix changes results)')
-@pytest.mark.parametrize('k', [4, 32])
+@pytest.mark.parametrize('k', [2, 4, 32])
 def test_hybrid_even_far_hole_size_makes_the_whole_square_far(k):
+    """Even k (the default is 32): the dilation takes the reflected square, so the whole
+    k x k hole is far, and one pixel less is inpainted."""
     assert (_square_hole(k, k) == 20.0).all()
+    np.testing.assert_allclose(_square_hole(k, k - 1), 3.0, atol=1e-5)
 
 
 # ------------------------------------------------------------------------------------------
