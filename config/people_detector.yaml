@@ -18,8 +18,9 @@
     hog_padding_px: 8            # detectMultiScale padding, px
     hog_scale: 1.05              # pyramid scale step
     hog_hit_threshold: 0.0       # SVM decision threshold
-    hog_aligned_crops: true      # crops mode: HOG on the full frame's pyramid, restricted to
-                                 #   the crops (the full frame's windows, docs/results/sdp.md)
+    hog_aligned_crops: false     # rois/crops: detectMultiScale per region (both cores); true =
+                                 #   the full frame's pyramid restricted to the regions (one
+                                 #   core); measured: docs/results/benchmark.md#final-run
     hog_group_threshold: 2       # rectangle grouping (0 = none)
     # Haar full-body cascade
     haar_scale_factor: 1.1       # pyramid scale step

@@ -107,9 +107,11 @@ PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('hog_padding_px', 8, 'HOG detectMultiScale padding, px', 0, 64),
     ParamSpec('hog_scale', 1.05, 'HOG pyramid scale step', 1.01, 2.0),
     ParamSpec('hog_hit_threshold', 0.0, 'HOG SVM decision threshold', -10.0, 10.0),
-    ParamSpec('hog_aligned_crops', True, "crops mode: run HOG on the full frame's pyramid "
-              'restricted to the crops (every window sees the pixels it sees on the full frame) '
-              'instead of on each crop separately'),
+    ParamSpec('hog_aligned_crops', False, "rois / crops modes: true = HOG on the full frame's "
+              'pyramid restricted to the regions (every window sees the pixels it sees on the '
+              'full frame; one core), false = detectMultiScale on each region (default: 2.0x '
+              'the full-frame rate at the same ACC behind sdp_node margin_px 64, '
+              'docs/results/benchmark.md)'),
     ParamSpec('hog_group_threshold', 2, 'HOG rectangle-grouping threshold (0 = no grouping)',
               0, 20),
     ParamSpec('haar_scale_factor', 1.1, 'Haar pyramid scale step', 1.01, 2.0),
@@ -186,7 +188,7 @@ def make_config(values: dict[str, Any]) -> DetectorConfig:
     """:class:`DetectorConfig` from parameter values (ValueError if invalid)."""
     return DetectorConfig(values['detector'], build_detector(values), float(values['nms_iou']),
                           float(values['min_score']), values['box_mode'],
-                          bool(values.get('hog_aligned_crops', True)))
+                          bool(values.get('hog_aligned_crops', False)))
 
 
 def detect_frame(cfg: DetectorConfig, bgr: np.ndarray,

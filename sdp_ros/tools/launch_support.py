@@ -25,6 +25,11 @@ from typing import Any
 
 from sdp_ros.messages.topics import CAMERA_PRESETS
 
+#: ``sdp_node``'s ``margin_px`` when a people detector runs behind it: the context HOG needs
+#: around a person at 1280x720 (docs/nodes/people_detector.md#context-around-the-crops;
+#: measured with it: docs/results/benchmark.md, people pipeline).
+DETECTOR_MARGIN_PX = 64
+
 __all__ = ['ARGUMENTS', 'LaunchArgument', 'NodeSpec', 'PARAM_FILES', 'launch_description',
            'node_specs']
 
@@ -108,6 +113,8 @@ def node_specs(executables: tuple[str, ...], values: dict[str, str],
         params: list[Any] = [os.path.join(share_dir, 'config', PARAM_FILES[exe])]
         if exe in _RGBD_NODES:
             params.append({'depth_mode': preset.depth_mode})
+            if exe == 'sdp_node' and 'people_detector' in executables:
+                params.append({'margin_px': DETECTOR_MARGIN_PX})
             remaps = sorted(camera.items())
         elif v['detector_input'] == 'rois':
             params.append({'input_mode': 'rois'})

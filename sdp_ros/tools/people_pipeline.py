@@ -11,10 +11,12 @@ default, the frames of ``--bag`` (default: the bundled ``bags/zed_corridor`` and
 ``bags/zed_outdoor``, 1280x720 with people ground truth; the same frames generated when the
 checkout's bags are not found) in a loop, stamped with the publish
 time) and runs each configuration in turn, each in its own namespace and node processes
-(``python -m sdp_ros.nodes.<node>``, the code of the checkout, default parameters):
+(``python -m sdp_ros.nodes.<node>``, the code of the checkout, default parameters except
+``sdp_node``'s ``margin_px``):
 
 ``crops``
-    ``sdp_node`` + ``people_detector input_mode:=crops`` on sdp_node's ``rois``,
+    ``sdp_node -p margin_px:=64`` (``--margin-px``, the documented context in front of a
+    detector) + ``people_detector input_mode:=crops`` on sdp_node's ``rois``,
     ``crops/image``, ``crops/camera_info``;
 ``full``
     ``people_detector input_mode:=full`` on the camera's colour image.
@@ -53,11 +55,17 @@ import uuid
 import numpy as np
 
 from sdp_ros.messages import detections
+from sdp_ros.tools import launch_support
 from sdp_ros.tools.frame_outputs import FRAME_OUTPUTS, message_class
+
+#: ``sdp_node``'s ``margin_px`` in the crops configuration, as the launch files set it: the
+#: context the README and docs/nodes/people_detector.md recommend in front of HOG at 1280x720
+#: (the crops are all the detector sees; with the default 0 they cut people at the ROI border).
+DETECTOR_MARGIN_PX = launch_support.DETECTOR_MARGIN_PX
 
 #: Node processes of each configuration: (executable, --ros-args extras).
 CONFIGS: dict[str, list[tuple[str, list[str]]]] = {
-    'crops': [('sdp_node', []),
+    'crops': [('sdp_node', ['-p', f'margin_px:={DETECTOR_MARGIN_PX}']),
               ('people_detector', ['-p', 'input_mode:=crops', '-r', 'rois:=sdp_node/rois',
                                    '-r', 'crops/image:=sdp_node/crops/image',
                                    '-r', 'crops/camera_info:=sdp_node/crops/camera_info'])],
@@ -148,8 +156,16 @@ def frame_accuracy(frames: list[PipelineFrame], results: list[tuple[int, np.ndar
             'tp': c.tp, 'fp': c.fp, 'fn': c.fn, 'tn': c.tn}
 
 
+def config_nodes(name: str, margin_px: int = DETECTOR_MARGIN_PX
+                 ) -> list[tuple[str, list[str]]]:
+    """:data:`CONFIGS` ``[name]`` with ``sdp_node``'s ``margin_px`` set to ``margin_px``."""
+    return [(exe, [f'margin_px:={margin_px}' if a == f'margin_px:={DETECTOR_MARGIN_PX}' else a
+                   for a in extra]) for exe, extra in CONFIGS[name]]
+
+
 def run_config(name: str, frames: list[PipelineFrame], seconds: float, rate_hz: float,
-               warmup_s: float = 3.0, progress: bool = False) -> dict[str, Any]:
+               warmup_s: float = 3.0, progress: bool = False,
+               margin_px: int = DETECTOR_MARGIN_PX) -> dict[str, Any]:
     """Run one configuration of :data:`CONFIGS` live and summarize it (module docstring)."""
     from diagnostic_msgs.msg import DiagnosticArray
 
@@ -179,7 +195,9 @@ def run_config(name: str, frames: list[PipelineFrame], seconds: float, rate_hz: 
 
     n_warm = int(round(warmup_s * rate_hz))
     n_timed = max(1, int(round(seconds * rate_hz)))
-    res: dict[str, Any] = {'config': name, 'nodes': [exe for exe, _ in CONFIGS[name]]}
+    nodes = config_nodes(name, margin_px)
+    res: dict[str, Any] = {'config': name, 'nodes': [exe for exe, _ in nodes],
+                           'node_args': {exe: extra for exe, extra in nodes}}
     with ros_probe('sdp_people_pipeline') as (node, _ctx):
         feed = CameraFeed(node, ns, [f.camera for f in frames])
         node.create_subscription(message_class(typ), f'{ns}/{DETECTOR}/{rel}', on_detections,
@@ -187,7 +205,7 @@ def run_config(name: str, frames: list[PipelineFrame], seconds: float, rate_hz: 
         node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 50)
         procs: dict[str, Any] = {}
         with contextlib.ExitStack() as stack:
-            for exe, extra in CONFIGS[name]:
+            for exe, extra in nodes:
                 proc = NodeProcess(f'sdp_ros.nodes.{exe}', args=['-r', f'__ns:={ns}', *extra],
                                    namespace=ns, node_name=exe, graph_node=node,
                                    ready_timeout=60.0)
@@ -253,7 +271,8 @@ def run_config(name: str, frames: list[PipelineFrame], seconds: float, rate_hz: 
 
 def run(bags: list[Path] | None = None, seconds: float = 60.0, rate_hz: float = 15.0,
         rounds: int = 1, warmup_s: float = 3.0, progress: bool = False,
-        frames: list[PipelineFrame] | None = None) -> dict[str, Any]:
+        frames: list[PipelineFrame] | None = None,
+        margin_px: int = DETECTOR_MARGIN_PX) -> dict[str, Any]:
     """Both configurations, ``rounds`` times alternated; per-configuration totals and the
     speedup of crops over full frames (module docstring). ``frames`` replaces the bags."""
     from sdp_ros.nodes.rgbd_base import keep_image_buffers
@@ -270,7 +289,7 @@ def run(bags: list[Path] | None = None, seconds: float = 60.0, rate_hz: float = 
         if progress:
             print(f'[people] {name} ({len(frames)} frames looped at {rate_hz} Hz, '
                   f'{seconds} s)', file=sys.stderr, flush=True)
-        runs.append(run_config(name, frames, seconds, rate_hz, warmup_s, progress))
+        runs.append(run_config(name, frames, seconds, rate_hz, warmup_s, progress, margin_px))
     totals = {}
     for name in CONFIGS:
         mine = [r for r in runs if r['config'] == name and 'error' not in r]
@@ -290,6 +309,7 @@ def run(bags: list[Path] | None = None, seconds: float = 60.0, rate_hz: float = 
     h, w = frames[0].depth_m.shape
     return {'bags': [str(b) for b in bags], 'frames_looped': len(frames), 'width': w,
             'height': h, 'rate_hz': rate_hz, 'seconds_per_run': seconds, 'rounds': rounds,
+            'margin_px': margin_px,
             'runs': runs, 'totals': totals, 'speedup': speedup, 'speedup_goal': 1.6,
             'load_average': list(os.getloadavg())}
 
@@ -297,7 +317,8 @@ def run(bags: list[Path] | None = None, seconds: float = 60.0, rate_hz: float = 
 def print_summary(result: dict[str, Any]) -> None:
     print(f"people pipeline ({result['width']}x{result['height']} at {result['rate_hz']} Hz, "
           f"{result['frames_looped']} frames of {', '.join(Path(b).name for b in result['bags'])}"
-          f" looped; {result['seconds_per_run']} s per run):")
+          f" looped; {result['seconds_per_run']} s per run; crops with sdp_node margin_px "
+          f"{result['margin_px']}):")
     print(f"  {'config':6s} {'det/s':>6s} {'boxes/s':>7s} {'p50':>7s} {'p90':>7s} {'p99':>7s} "
           f"{'ACC@.5':>6s}  cpu share per node (1.0 = one core); drops")
     for r in result['runs']:
@@ -324,6 +345,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--rate', type=float, default=15.0, help='camera rate, Hz')
     parser.add_argument('--rounds', type=int, default=2, help='crops/full alternations')
     parser.add_argument('--warmup-s', type=float, default=3.0)
+    parser.add_argument('--margin-px', type=int, default=DETECTOR_MARGIN_PX,
+                        help=f"sdp_node's margin_px in the crops configuration (default "
+                             f'{DETECTOR_MARGIN_PX})')
     parser.add_argument('--json', action='store_true', help='print exactly one JSON object')
     parser.add_argument('--out', type=Path, default=None, help='write people_pipeline.json here')
     args = parser.parse_args(argv)
@@ -333,7 +357,7 @@ def main(argv: list[str] | None = None) -> int:
         env['ROS_DOMAIN_ID'] = os.environ['ROS_DOMAIN_ID']
     with testing.patched_environ(env):
         result = run(args.bag, args.seconds, args.rate, args.rounds, args.warmup_s,
-                     progress=not args.json)
+                     progress=not args.json, margin_px=args.margin_px)
     if args.out:
         args.out.mkdir(parents=True, exist_ok=True)
         (args.out / 'people_pipeline.json').write_text(json.dumps(result, indent=2))

@@ -199,6 +199,9 @@ def test_launched_nodes_match_their_declared_topics(launch_api: None, ros_env: A
             else:
                 assert values_now['depth_mode'] == preset.depth_mode
                 assert set(subs) == set(cam_topics.values())
+            if n.executable == 'sdp_node':  # context for the detector behind it, if any
+                behind = any(m.executable == 'people_detector' for m in nodes)
+                assert values_now['margin_px'] == (64 if behind else 0)
 
 
 @pytest.mark.ros

@@ -131,3 +131,11 @@ def test_people_pipeline_runs_both_configurations(ros_env: dict[str, str]) -> No
     assert result['speedup'] == pytest.approx(result['totals']['crops']['detection_rate_hz']
                                               / result['totals']['full']['detection_rate_hz'],
                                               rel=1e-2)
+
+
+def test_crops_configuration_runs_sdp_node_with_the_documented_detector_margin() -> None:
+    crops = dict(people_pipeline.config_nodes('crops'))
+    assert crops['sdp_node'] == ['-p', f'margin_px:={people_pipeline.DETECTOR_MARGIN_PX}']
+    assert people_pipeline.DETECTOR_MARGIN_PX == 64  # README / people_detector.md advice
+    assert dict(people_pipeline.config_nodes('crops', 0))['sdp_node'] == ['-p', 'margin_px:=0']
+    assert people_pipeline.config_nodes('full', 0) == people_pipeline.CONFIGS['full']
