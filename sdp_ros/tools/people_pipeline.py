@@ -65,7 +65,7 @@ DETECTOR_MARGIN_PX = launch_support.DETECTOR_MARGIN_PX
 
 #: Node processes of each configuration: (executable, --ros-args extras).
 CONFIGS: dict[str, list[tuple[str, list[str]]]] = {
-    'crops': [('sdp_node', ['-p', f'margin_px:={DETECTOR_MARGIN_PX}']),
+    'crops': [('sdp_node', []),  # + margin_px (config_nodes)
               ('people_detector', ['-p', 'input_mode:=crops', '-r', 'rois:=sdp_node/rois',
                                    '-r', 'crops/image:=sdp_node/crops/image',
                                    '-r', 'crops/camera_info:=sdp_node/crops/camera_info'])],
@@ -159,8 +159,8 @@ def frame_accuracy(frames: list[PipelineFrame], results: list[tuple[int, np.ndar
 def config_nodes(name: str, margin_px: int = DETECTOR_MARGIN_PX
                  ) -> list[tuple[str, list[str]]]:
     """:data:`CONFIGS` ``[name]`` with ``sdp_node``'s ``margin_px`` set to ``margin_px``."""
-    return [(exe, [f'margin_px:={margin_px}' if a == f'margin_px:={DETECTOR_MARGIN_PX}' else a
-                   for a in extra]) for exe, extra in CONFIGS[name]]
+    return [(exe, ['-p', f'margin_px:={margin_px}', *extra] if exe == 'sdp_node' else extra)
+            for exe, extra in CONFIGS[name]]
 
 
 def run_config(name: str, frames: list[PipelineFrame], seconds: float, rate_hz: float,
