@@ -9,47 +9,94 @@
 # namespaced one (-r __ns:=/front) still gets these values.
 /**:
   ros__parameters:
-    # pipeline (paper Sec. III)
-    method: M4                    # M1 colour | M2 depth | M3 RGB-D | M4 late fusion M1+M2
-    ranking: R3                   # R1 saliency*sqrt(area) | R2 3D convexity | R3 SVM
-    top_n: 20                     # candidates per frame (best first)
-    thresholds: '0.6,0.7'         # region-growing fractions t of the seed saliency
-    overlap: 0.3                  # min fraction of a segment inside the salient region
-    # M1 Felzenszwalb-Huttenlocher
-    felz_k: 200.0                 # threshold k
-    felz_sigma: 0.5               # pre-smoothing, px (segmentation resolution)
-    felz_min_size: 20             # min segment size, px (segmentation resolution)
-    felz_scale: 0.25              # segmentation resolution / input
-    # working resolution, salient blobs and candidates
-    work_width: 640               # wider frames are processed at this width, px
-    work_scale: 0.25              # blob / mask resolution / working frame
-    segment_candidates: true      # M2/M3 convex groups (object hypotheses) as candidates
-    # late fusion (docs/results/discovery.md): nms = duplicates (box IoU > nms_iou with a
-    # better one) after the distinct candidates; pool = the paper's merged pool
+    # --- discovery_node
+    # segmentation: 'M1' colour (Felzenszwalb), 'M2' depth (surface patches), 'M3' RGB-D
+    #   supervoxels, 'M4' late fusion of M1 and M2 (one of M1, M2, M3, M4)
+    method: M4
+    # ranking: 'R1' saliency x sqrt(area), 'R2' 3D convexity (Eqs. 1-2), 'R3' SVM object
+    #   probability (needs svm_model_path) (one of R1, R2, R3)
+    ranking: R3
+    # candidates published per frame (best first) (range [1, 1000])
+    top_n: 20
+    # comma-separated region-growing fractions t of the seed saliency, each in (0, 1) (paper:
+    #   0.6,0.7)
+    thresholds: '0.6,0.7'
+    # minimum fraction of a segment inside a salient region for it to join the candidate, (0, 1]
+    #   (paper: 0.3) (range [0, 1])
+    overlap: 0.3
+    # M1 Felzenszwalb threshold k, > 0 (paper: 200) (range [0, 1e+06])
+    felz_k: 200.0
+    # M1 Gaussian pre-smoothing, pixels of the segmentation resolution (range [0, 20])
+    felz_sigma: 0.5
+    # M1 minimum segment size, pixels of the segmentation resolution (range [1, 1e+06])
+    felz_min_size: 20
+    # M1 segmentation resolution relative to the input, (0, 1] (range [0, 1])
+    felz_scale: 0.25
+    # resolution of salient blobs and candidate masks relative to the working frame, (0, 1]
+    #   (output masks are up-sampled) (range [0, 1])
+    work_scale: 0.25
+    # frames wider than this many pixels are processed at this width (aspect kept) and the masks
+    #   mapped back to the input size (range [16, 8192])
+    work_width: 640
+    # ranking of the candidates: 'nms' = candidates whose box IoU with a better-ranked one
+    #   exceeds nms_iou move behind all distinct ones (default), 'pool' = the paper's merged
+    #   pool sorted by score (one of nms, pool)
     fusion: nms
-    nms_iou: 0.5                  # box IoU of a duplicate
-    min_score: 0.1                # R3: distinct candidates below this rank among duplicates
-    dedup_iou: 0.9                # fusion pool: drop a candidate with mask IoU > this
-    min_seed_saliency: 0.05       # min saliency of a seed maximum
-    max_seeds: 150                # most salient maxima grown
-    min_candidate_frac: 0.0002    # min candidate area / image area
-    # VOCUS2 saliency (cluttered-indoor preset)
-    vocus2_center_sigma: 2.0      # px
-    vocus2_surround_sigma: 6.0    # px
-    # M2 surface patches
-    surface_max_angle_deg: 20.0   # normal vs patch plane, degrees
-    surface_dist_a_m: 0.004       # plane distance tolerance a + b Z^2: a, m
-    surface_dist_b_per_m: 0.006   # b, 1/m
-    # R3 model; '' = <share>/sdp_ros/config/discovery_svm.json, else the source tree's
+    # box IoU above which a candidate duplicates a better one (fusion 'nms'), (0, 1] (range [0,
+    #   1])
+    nms_iou: 0.5
+    # R3 with fusion 'nms': distinct candidates whose object probability is below this are
+    #   ranked among the duplicates, [0, 1] (range [0, 1])
+    min_score: 0.1
+    # fusion 'pool': a candidate whose mask IoU with a better one exceeds this is dropped, (0,
+    #   1] (1 = keep all) (range [0, 1])
+    dedup_iou: 0.9
+    # M2 / M3 also use the convex groups of their segments (object hypotheses) as candidates
+    segment_candidates: true
+    # minimum saliency of a local maximum to seed a region, [0, 1) (range [0, 1])
+    min_seed_saliency: 0.05
+    # at most this many (most salient) maxima are grown (range [1, 100000])
+    max_seeds: 150
+    # minimum candidate area, fraction of the image, [0, 1) (range [0, 1])
+    min_candidate_frac: 0.0002
+    # VOCUS2 centre smoothing, pixels of each octave (cluttered-indoor preset: 2) (range [0,
+    #   100])
+    vocus2_center_sigma: 2.0
+    # VOCUS2 surround smoothing, pixels, > vocus2_center_sigma (preset: 6) (range [0, 1000])
+    vocus2_surround_sigma: 6.0
+    # M2 max angle between a point normal and its patch plane, degrees, (0, 90) (range [0, 90])
+    surface_max_angle_deg: 20.0
+    # M2 point-to-plane tolerance a + b Z^2: constant a, metres, > 0 (range [0, 1])
+    surface_dist_a_m: 0.004
+    # M2 point-to-plane tolerance: quadratic b, 1/metres (range [0, 1])
+    surface_dist_b_per_m: 0.006
+    # R3 model JSON; '' = <share>/sdp_ros/config/discovery_svm.json of the installed package,
+    #   else the source tree
     svm_model_path: ''
-    # intrinsics fallback without CameraInfo / disparity f: fx = fy = factor * width
+    # without CameraInfo / disparity f: fx = fy = factor * image width, pixels (range [0.05,
+    #   10])
     fallback_focal_factor: 0.8
-    # debug overlay
-    overlay_max_candidates: 10    # candidates drawn on ~/debug/overlay
-    # BLAS threads of the process (R3 SVM); 0 = library default (one per core)
+    # candidates drawn on ~/debug/overlay (range [0, 1000])
+    overlay_max_candidates: 10
+    # threads of the BLAS library (the R3 SVM kernel product) in this process; 0 = the library
+    #   default (one per core) (range [0, 256])
     blas_threads: 1
-    # input synchronisation (sdp_ros/nodes/rgbd_base.py)
-    queue_size: 10                # synchronizer queue per stream, messages
-    slop_s: 0.05                  # largest colour/depth stamp difference, s
-    exact_sync: false             # pair only identical stamps
-    require_same_frame_id: true   # drop pairs with different frame_id
+    # --- common RGB-D inputs and diagnostics (docs/nodes/common.md)
+    # synchronizer queue length per stream (messages) (range [1, 1000]; read-only)
+    queue_size: 10
+    # largest stamp difference of a colour/depth pair, seconds (range [0, 10])
+    slop_s: 0.05
+    # pair only messages with identical stamps (read-only)
+    exact_sync: false
+    # lower bound on the stamp step of consecutive colour (and of depth) messages, s: > 0 lets a
+    #   colour/depth pair with different stamps be formed as soon as it is provably the best one
+    #   instead of one message later (message_filters' inter-message lower bound); 0 assumes
+    #   nothing (range [0, 10]; read-only)
+    sync_min_period_s: 0.0
+    # drop pairs whose colour and depth header.frame_id differ
+    require_same_frame_id: true
+    # period of the /diagnostics status, s (range [0.1, 60]; read-only)
+    diagnostics_period_s: 1.0
+    # the /diagnostics status reports the drops, rates and latencies of the last this many
+    #   seconds (a drop makes it WARN for this long), s (range [0.1, 3600])
+    diagnostics_window_s: 10.0

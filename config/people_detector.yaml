@@ -10,31 +10,59 @@
 # namespaced one (-r __ns:=/front) still gets these values.
 /**:
   ros__parameters:
-    detector: hog                # hog (HOG + linear SVM) | haar (full-body cascade)
-    input_mode: full             # full (subscribe image) | crops (sdp_node's rois + crops)
-    color_transport: raw         # full mode: raw (image) | compressed (image/compressed)
-    # HOG (OpenCV default people detector, 64 x 128 window)
-    hog_win_stride_px: 8         # sliding-window step, px (multiple of 8)
-    hog_padding_px: 8            # detectMultiScale padding, px
-    hog_scale: 1.05              # pyramid scale step
-    hog_hit_threshold: 0.0       # SVM decision threshold
-    hog_aligned_crops: false     # rois/crops: detectMultiScale per region (both cores); true =
-                                 #   the full frame's pyramid restricted to the regions (one
-                                 #   core); measured: docs/results/benchmark.md#final-run
-    hog_group_threshold: 2       # rectangle grouping (0 = none)
-    # Haar full-body cascade
-    haar_scale_factor: 1.1       # pyramid scale step
-    haar_min_neighbors: 3        # neighbouring raw detections required
-    haar_min_width_px: 32        # smallest object, px
+    # --- people_detector
+    # detector: 'hog' (OpenCV HOG + linear SVM) or 'haar' (OpenCV full-body cascade) (one of
+    #   hog, haar)
+    detector: hog
+    # 'full' (subscribe image), 'rois' (image + a Detection2DArray of regions on rois, paired by
+    #   stamp) or 'crops' (sdp_node's rois, crops/image, crops/camera_info) (one of full, rois,
+    #   crops; read-only)
+    input_mode: full
+    # full and rois modes: 'raw' (sensor_msgs/Image on image) or 'compressed'
+    #   (sensor_msgs/CompressedImage, JPEG/PNG, on <image>/compressed) (one of raw, compressed;
+    #   read-only)
+    color_transport: raw
+    # HOG sliding-window step, px (multiple of 8) (range [8, 64])
+    hog_win_stride_px: 8
+    # HOG detectMultiScale padding, px (range [0, 64])
+    hog_padding_px: 8
+    # HOG pyramid scale step (range [1.01, 2])
+    hog_scale: 1.05
+    # HOG SVM decision threshold (range [-10, 10])
+    hog_hit_threshold: 0.0
+    # rois / crops modes: true = HOG on the full frame's pyramid restricted to the regions
+    #   (every window sees the pixels it sees on the full frame; one core), false =
+    #   detectMultiScale on each region (default: 2.0x the full-frame rate at the same ACC
+    #   behind sdp_node margin_px 64, docs/results/benchmark.md)
+    hog_aligned_crops: false
+    # HOG rectangle-grouping threshold (0 = no grouping) (range [0, 20])
+    hog_group_threshold: 2
+    # Haar pyramid scale step (range [1.01, 2])
+    haar_scale_factor: 1.1
+    # Haar neighbouring raw detections required (range [0, 50])
+    haar_min_neighbors: 3
+    # Haar smallest object width, px (range [1, 4096])
+    haar_min_width_px: 32
+    # Haar smallest object height, px (range [1, 4096])
     haar_min_height_px: 64
-    haar_equalize_hist: false    # histogram-equalise the grey image first
-    # merging and output
-    nms_iou: 0.45                # NMS IoU (across crops in crops mode)
-    min_score: 0.0               # drop detections scoring below this
-    box_mode: person             # person (box inside the detector window) | window (raw)
-    # processing
-    queue_size: 1                # frames waiting for the detector (1 = newest only)
-    crops_timeout_s: 1.0         # crops mode: drop a frame incomplete for this long, s
-    max_pending_frames: 8        # crops mode: incomplete frames buffered at most
-    diagnostics_period_s: 1.0    # /diagnostics period, s
-    diagnostics_window_s: 10.0   # /diagnostics reports (and WARNs on drops in) this window, s
+    # Haar: histogram-equalise the grey image first
+    haar_equalize_hist: false
+    # IoU above which NMS suppresses the lower-scored box (range [0, 1])
+    nms_iou: 0.45
+    # drop detections scoring below this (range [-100, 100])
+    min_score: 0.0
+    # 'person' (person box inside the detector window) or 'window' (raw detector window) (one of
+    #   person, window)
+    box_mode: person
+    # frames waiting for the detector (1 = newest only) (range [1, 1000]; read-only)
+    queue_size: 1
+    # crops mode: drop a frame incomplete for this long, s (range [0.01, 60])
+    crops_timeout_s: 1.0
+    # crops mode: incomplete frames buffered at most (range [1, 1000]; read-only)
+    max_pending_frames: 8
+    # --- diagnostics
+    # period of the /diagnostics status, s (range [0.1, 60]; read-only)
+    diagnostics_period_s: 1.0
+    # the /diagnostics status reports the drops, rates and latencies of the last this many
+    #   seconds (a drop makes it WARN for this long), s (range [0.1, 3600])
+    diagnostics_window_s: 10.0

@@ -18,66 +18,121 @@
 # namespaced one (-r __ns:=/front) still gets these values.
 /**:
   ros__parameters:
-    # model (PLOS ONE 2017, Eqs. 1-8, plus the measured departures of the 'rgbd' model)
-    model: rgbd                  # rgbd | paper (Eqs. 1-8 only; fg_* and refine_* ignored)
-    variant: full                # full | rs_only | bd_only
-    n_bins: 8                    # N, levels per RGB channel of the colour delegation (paper)
-    phi: 0.75                    # area fraction covered by the delegated colours (paper)
-    alpha: 3.0                   # spatial distance strength, Eq. 3 (paper)
-    beta: 1.5                    # roundness strength, Eq. 4 (paper)
-    gamma: 2.5                   # background distribution range, Eq. 8 (paper)
-    # graph-based segmentation (working resolution)
-    seg_k: 100.0                 # Felzenszwalb k; chosen of 100/150/250 (best J with 150:
-                                 # -0.002, 250: -0.015)
-    seg_sigma: 0.5               # pre-smoothing, px (not searched)
-    seg_min_size: 40             # minimum segment size, px; chosen of 20/40 (20: -0.003;
-                                 # 40 is the design limit)
-    depth_weight: 0.0            # depth in the segmentation graph; chosen of 0/1 (the paper's
-                                 # 1.0: -0.029; 8-bit and Kinect depth cut floors and tables
-                                 # into bands)
-    depth_sigma: 0.0             # extra depth smoothing of the segmentation, px (0 = off)
-    work_width: 160              # working width, px; chosen of 120/160 (120: -0.021); not
-                                 # searched wider: the 50 ms budget (docs/results/benchmark.md)
-    # depth foreground (departure; fg_weight 0 and fg_bd_gate 0 turn it off: J -0.155)
-    fg_weight: 0.9               # weight w of DF in P = (1 - w c) RS + w c DF; chosen of
-                                 # 0.5/0.7/0.9 (0.7: -0.015; 0.9 is the design limit)
-    fg_radius_frac: 0.2          # opening radius, fraction of the working height; chosen of
-                                 # 0.1/0.15/0.2 (0.15: -0.003)
-    fg_tau: 0.015                # relative nearness at which DF saturates; chosen of
-                                 # 0.015/0.03/0.06 (0.03: -0.004; 0.015 is the design limit)
-    fg_sigma: 1.0                # inverse-depth smoothing, px; chosen of 0.5/1.0 (0.5: -0.002)
-    fg_min_valid: 0.25           # share of valid depth for a working pixel (not searched)
-    fg_line_factor: 2.0          # horizontal segment (x radius) also bounding the background;
-                                 # by design, not searched (dev sets: 0 gives -0.001; on the
-                                 # desk bag the table's near part protrudes without it)
-    fg_bd_gate: 0.5              # BD (1 - g c DF); chosen of 0/0.25/0.5 (0: -0.002)
-    # edge-aware refinement (departure; 0 = constant per region as in the paper)
-    refine_radius_frac: 0.0      # guided-filter radius, fraction of the image height; chosen
-                                 # of 0/0.005/0.01/0.02 for the stage-1 choice: off (all
-                                 # within 0.003 of each other)
-    refine_eps: 0.001            # guided-filter regularisation (used when the radius is > 0)
-    # attention-shift order
-    min_region_area_frac: 0.003  # minimum focus area, fraction of the image
-    min_saliency: 0.3            # minimum normalised region saliency of a focus
-    max_foci: 10                 # maximum number of foci
-    # stable attention (FocusTracker; not tuned on the real sets, which have no sequences:
-    # values by design, their effect on the desk bag in docs/results/saliency.md)
-    track_foci: true             # stable order + focus ids (false: per-frame order, id 0)
-    track_width: 160             # tracker image width, px
-    track_iou_min: 0.2           # region IoU associating a focus with a track
-    track_center_dist_max: 1.0   # then: centroids within this many region diameters
-    track_max_misses: 2          # frames a track survives unseen
-    track_score_smoothing: 0.5   # weight of the current score in the smoothed score
-    track_switch_margin: 0.2     # smoothed-score lead needed to pass a higher focus
-    track_switch_frames: 2       # frames of lead before the first focus changes
-    track_motion: true           # compensate the global image shift (phase correlation)
-    track_min_response: 0.05     # phase-correlation peak below it = scene change
-    track_min_matched: 0.3       # scene change below this share of matched score
-    track_max_brightness_ratio: 1.25  # scene change when the mean grey level changes more
-    track_settle_frames: 3       # frames without hysteresis after a scene change
-    track_max_gap_s: 2.0         # larger stamp gaps (or time going back) restart the tracker
-    # input synchronisation (sdp_ros/nodes/rgbd_base.py)
-    queue_size: 10               # synchronizer queue per stream, messages
-    slop_s: 0.05                 # largest colour/depth stamp difference, s
-    exact_sync: false            # pair only identical stamps
-    require_same_frame_id: true  # drop pairs with different frame_id
+    # --- saliency_node
+    # 'rgbd': the paper's model with the measured departures (depth foreground, refinement;
+    #   docs/nodes/saliency_node.md); 'paper': Eqs. 1-8 only (the fg_* and refine_* parameters
+    #   are then ignored) (one of rgbd, paper)
+    model: rgbd
+    # model: 'full' (Sal = P exp(-gamma BD), Eq. 8), 'rs_only' (primary term, Eqs. 1-3) or
+    #   'bd_only' (exp(-gamma BD), Eqs. 4-7) (one of full, rs_only, bd_only)
+    variant: full
+    # N, quantisation levels per RGB channel of the colour delegation histogram (N^3 bins)
+    #   (range [2, 64])
+    n_bins: 8
+    # area fraction of a region covered by its delegated colours, (0, 1] (range [0, 1])
+    phi: 0.75
+    # strength of the spatial distance in the primary saliency (Eq. 3), 1 / normalised image
+    #   units (range [0, 100])
+    alpha: 3.0
+    # strength of the region roundness in the background distribution (Eq. 4) (range [0, 100])
+    beta: 1.5
+    # range of the background distribution in the combination (Eq. 8) (range [0, 100])
+    gamma: 2.5
+    # Felzenszwalb threshold k of the RGB-D segmentation, 8-bit colour units, > 0 (range [0,
+    #   100000])
+    seg_k: 100.0
+    # Gaussian pre-smoothing of the segmentation, working-resolution pixels (range [0, 20])
+    seg_sigma: 0.5
+    # minimum segment size, working-resolution pixels (range [1, 1e+06])
+    seg_min_size: 40
+    # weight of the normalised depth relative to colour in the segmentation edge weight (0 =
+    #   colour only) (range [0, 100])
+    depth_weight: 0.0
+    # extra Gaussian smoothing of the depth channel of the segmentation, working-resolution
+    #   pixels (0 = off) (range [0, 50])
+    depth_sigma: 0.0
+    # width of the working resolution, pixels (narrower images run at full resolution) (range
+    #   [16, 8192])
+    work_width: 160
+    # weight of the depth foreground in the primary term P = (1 - w c) RS + w c DF (0 = off),
+    #   [0, 1] (range [0, 1])
+    fg_weight: 0.9
+    # radius of the depth foreground opening (about the half-size of the largest protruding
+    #   object), fraction of the working height, > 0 (range [0, 1])
+    fg_radius_frac: 0.2
+    # relative nearness to the background surface at which the depth foreground saturates, > 0
+    #   (range [0, 1])
+    fg_tau: 0.015
+    # Gaussian smoothing of the inverse depth before the opening, working-resolution pixels (0 =
+    #   off) (range [0, 20])
+    fg_sigma: 1.0
+    # share of valid depth a working pixel needs to count, [0, 1] (range [0, 1])
+    fg_min_valid: 0.25
+    # half-length, in opening radii, of the horizontal segment that also bounds the background
+    #   (keeps table edges from protruding; 0 = disc only) (range [0, 20])
+    fg_line_factor: 2.0
+    # BD of a region becomes BD (1 - g c DF), [0, 1] (range [0, 1])
+    fg_bd_gate: 0.5
+    # guided-filter refinement radius, fraction of the image height (0 = off: constant per
+    #   region) (range [0, 0.5])
+    refine_radius_frac: 0.0
+    # guided-filter regularisation, squared grey levels in [0, 1], > 0 (range [0, 1])
+    refine_eps: 0.001
+    # minimum region area to enter the attention order, fraction of the image, [0, 1) (range [0,
+    #   1])
+    min_region_area_frac: 0.003
+    # minimum normalised region saliency to enter the attention order (range [0, 1])
+    min_saliency: 0.3
+    # maximum number of foci in the attention order (range [0, 1000])
+    max_foci: 10
+    # track the foci over frames: stable order (hysteresis) and focus ids; off = per-frame
+    #   order, focus_id 0
+    track_foci: true
+    # width of the tracker images, pixels (range [16, 4096])
+    track_width: 160
+    # smallest region IoU associating a focus with a track, (0, 1] (range [0, 1])
+    track_iou_min: 0.2
+    # second association of what the IoU left: centroids at most this many region diameters
+    #   apart (0 = off) (range [0, 100])
+    track_center_dist_max: 1.0
+    # frames a track survives unseen (range [0, 1000])
+    track_max_misses: 2
+    # weight of the current score in the smoothed score, (0, 1] (1 = none) (range [0, 1])
+    track_score_smoothing: 0.5
+    # smoothed-score lead needed to pass a higher focus in the order (range [0, 1])
+    track_switch_margin: 0.2
+    # frames of lead before the first focus changes (range [1, 1000])
+    track_switch_frames: 2
+    # compensate the global image shift (phase correlation) before associating
+    track_motion: true
+    # phase-correlation peak below which the frames count as unrelated (scene change), [0, 1]
+    #   (range [0, 1])
+    track_min_response: 0.05
+    # scene change below this share of the previous foci's score matched again, [0, 1] (range
+    #   [0, 1])
+    track_min_matched: 0.3
+    # scene change when the mean grey level changes by more than this factor (range [1, 100])
+    track_max_brightness_ratio: 1.25
+    # frames without hysteresis after a scene change (range [1, 1000])
+    track_settle_frames: 3
+    # a larger stamp gap (or time going back) restarts the tracker, s (range [0.001, 3600])
+    track_max_gap_s: 2.0
+    # --- common RGB-D inputs and diagnostics (docs/nodes/common.md)
+    # synchronizer queue length per stream (messages) (range [1, 1000]; read-only)
+    queue_size: 10
+    # largest stamp difference of a colour/depth pair, seconds (range [0, 10])
+    slop_s: 0.05
+    # pair only messages with identical stamps (read-only)
+    exact_sync: false
+    # lower bound on the stamp step of consecutive colour (and of depth) messages, s: > 0 lets a
+    #   colour/depth pair with different stamps be formed as soon as it is provably the best one
+    #   instead of one message later (message_filters' inter-message lower bound); 0 assumes
+    #   nothing (range [0, 10]; read-only)
+    sync_min_period_s: 0.0
+    # drop pairs whose colour and depth header.frame_id differ
+    require_same_frame_id: true
+    # period of the /diagnostics status, s (range [0.1, 60]; read-only)
+    diagnostics_period_s: 1.0
+    # the /diagnostics status reports the drops, rates and latencies of the last this many
+    #   seconds (a drop makes it WARN for this long), s (range [0.1, 3600])
+    diagnostics_window_s: 10.0

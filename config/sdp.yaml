@@ -11,36 +11,76 @@
 # namespaced one (-r __ns:=/front) still gets these values.
 /**:
   ros__parameters:
-    # Sec. III-A: downscale and depth edges
-    gamma: 0                     # downscale factor; 0 = auto round(width / 320) (4 at 720p)
-    edge_threshold_m: 0.01       # depth step per downscaled px at 1 m range, m
-    edge_mode: inverse           # inverse (1/Z, ~Z^2) | log (ln Z, ~Z) | metric (Z)
-    nan_policy: hybrid           # unknown depth: hybrid | inpaint | far
-    far_hole_size: 32            # hybrid: unknown square side (downscaled px) that is 'far'
-                                 #   (paper preset 5; 32 inpaints speckle and textureless
-                                 #   holes: Bumblebee desk 0.70 -> 0.50 of the pixels kept)
-    border_band_frac: 0.2        # widest left/right blind band (share of the width), 0 = off
-    max_depth_m: 20.0            # far limit, m
-    min_depth_m: 0.3             # near limit, m
-    # Sec. III-B: Eq. 1 patch filter
-    patch_size: 5                # patch side, downscaled px
-    rho: 5                       # patches with <= rho edge pixels are erased (< patch_size^2)
-    eq1_shifted_grid: true       # not in the paper: also a half-patch-shifted grid (keeps
-                                 #   straight edges on a patch border; docs/results/sdp.md)
-    # Sec. III-C: Eq. 2 ROI, Algorithm 1 subpartitioning
-    min_height_px: 128           # detector's minimum height T, full-res px (HOG 64x128)
-    min_width_px: 64             # detector's minimum width, full-res px
-    margin_px: 0                 # context around each partition, full-res px
-    recursive_split: true        # alternate column/row sweeps until stable
-    roi_mode: support            # support (extend partitions to the support) | paper
-    support_search_px: 64        # support: base searched this far below a partition, px
-    # outputs
-    publish_depth_crops: false   # also publish ~/crops/depth (32FC1 m)
-    debug_overlay_edges: true    # tint the filtered edge map in ~/debug/overlay
-    # input synchronisation (sdp_ros/nodes/rgbd_base.py)
-    queue_size: 10               # synchronizer queue per stream, messages
-    slop_s: 0.05                 # largest colour/depth stamp difference, s
-    exact_sync: false            # pair only identical stamps
-    require_same_frame_id: true  # drop pairs whose colour/depth frame_id differ
-    diagnostics_period_s: 1.0    # /diagnostics period, s
-    diagnostics_window_s: 10.0   # /diagnostics reports (and WARNs on drops in) this window, s
+    # --- sdp_node
+    # downscale factor gamma of the depth map (Sec. III-A); 0 = auto: round(width / 320), i.e. 4
+    #   at 1280x720 (the paper), 2 at 640x480 (range [0, 64])
+    gamma: 0
+    # depth-edge threshold, metres of depth change per downscaled pixel at 1 m range (scaled
+    #   with depth per edge_mode), > 0 (range [1e-06, 100])
+    edge_threshold_m: 0.01
+    # edge measure: 'inverse' (Sobel on 1/Z, threshold grows ~Z^2 like stereo noise), 'log' (ln
+    #   Z, ~Z) or 'metric' (Z, constant) (one of inverse, log, metric)
+    edge_mode: inverse
+    # unknown depth (NaN / <= 0): 'hybrid' (large holes far, small holes inpainted), 'inpaint'
+    #   or 'far' (one of hybrid, inpaint, far)
+    nan_policy: hybrid
+    # 'hybrid': side of the square (downscaled px) an unknown region must contain to count as
+    #   far (range [1, 1000])
+    far_hole_size: 32
+    # side of the Eq. 1 patches, downscaled pixels (range [1, 64])
+    patch_size: 5
+    # Eq. 1 edge sensitivity: patches with <= rho edge pixels are erased; must be < patch_size^2
+    #   (range [0, 4095])
+    rho: 5
+    # detector's minimum object height T, full-resolution pixels (Algorithm 1 row gap and
+    #   minimum ROI height) (range [1, 100000])
+    min_height_px: 128
+    # detector's minimum object width, full-resolution pixels (Algorithm 1 column gap and
+    #   minimum ROI width) (range [1, 100000])
+    min_width_px: 64
+    # context added around each partition inside its cell, full-resolution pixels (ROIs never
+    #   overlap) (range [0, 100000])
+    margin_px: 0
+    # far limit: beyond it (and +inf) depth is 'far', metres; must be > min_depth_m (range
+    #   [0.001, 1e+06])
+    max_depth_m: 20.0
+    # near limit: below it (and -inf) depth is 'near', metres, > 0 (range [1e-06, 1e+06])
+    min_depth_m: 0.3
+    # Algorithm 1: alternate column/row sweeps until stable (true) or one column + one row sweep
+    #   (false)
+    recursive_split: true
+    # not in the paper: also run Eq. 1 on a half-patch-shifted grid (keeps straight edges lying
+    #   on a patch border)
+    eq1_shifted_grid: true
+    # 'support' (partitions extended down to the support their objects stand on) or 'paper'
+    #   (Algorithm 1 partitions as printed) (one of support, paper)
+    roi_mode: support
+    # widest invalid band along the left/right border recognised as the stereo / RGB-D blind
+    #   band, share of the image width (0 = off) (range [0, 0.5])
+    border_band_frac: 0.2
+    # 'support': how far below a partition its object's base is searched for, full-resolution
+    #   pixels (range [0, 100000])
+    support_search_px: 64
+    # also publish ~/crops/depth (32FC1 metres) for every ROI
+    publish_depth_crops: false
+    # tint the Eq. 1-filtered edge map in ~/debug/overlay
+    debug_overlay_edges: true
+    # --- common RGB-D inputs and diagnostics (docs/nodes/common.md)
+    # synchronizer queue length per stream (messages) (range [1, 1000]; read-only)
+    queue_size: 10
+    # largest stamp difference of a colour/depth pair, seconds (range [0, 10])
+    slop_s: 0.05
+    # pair only messages with identical stamps (read-only)
+    exact_sync: false
+    # lower bound on the stamp step of consecutive colour (and of depth) messages, s: > 0 lets a
+    #   colour/depth pair with different stamps be formed as soon as it is provably the best one
+    #   instead of one message later (message_filters' inter-message lower bound); 0 assumes
+    #   nothing (range [0, 10]; read-only)
+    sync_min_period_s: 0.0
+    # drop pairs whose colour and depth header.frame_id differ
+    require_same_frame_id: true
+    # period of the /diagnostics status, s (range [0.1, 60]; read-only)
+    diagnostics_period_s: 1.0
+    # the /diagnostics status reports the drops, rates and latencies of the last this many
+    #   seconds (a drop makes it WARN for this long), s (range [0.1, 3600])
+    diagnostics_window_s: 10.0

@@ -123,7 +123,7 @@ def write_zed_frame(bag: BagWriter, camera: SynthCamera, frame: SynthFrame) -> N
     if depth is None:
         if frame.disparity_px is None:
             raise ValueError('ZED frame needs depth_m or disparity_px')
-        from sdp_ros.data.bags import disparity_to_depth
+        from sdp_ros.algorithms.camera import disparity_to_depth
         depth = disparity_to_depth(frame.disparity_px, camera.fx, camera.baseline_m)
     bag.write_image(ZED_TOPICS['depth'], np.asarray(depth, dtype=np.float32), '32FC1', s, fid)
     bag.write_camera_info(ZED_TOPICS['depth_info'], camera, s)
@@ -214,7 +214,7 @@ def write_rgbd16_frame(bag: BagWriter, camera: SynthCamera, frame: SynthFrame, s
     layout = STYLE_TOPICS[style]
     s, fid = frame.stamp_ns, camera.frame_id
     if frame.disparity_px is not None:
-        from sdp_ros.data.bags import disparity_to_depth
+        from sdp_ros.algorithms.camera import disparity_to_depth
         depth = disparity_to_depth(frame.disparity_px, camera.fx, camera.baseline_m)
     elif frame.depth_m is not None:
         depth = frame.depth_m

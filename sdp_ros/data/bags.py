@@ -110,7 +110,7 @@ __all__ = [
     'BagError', 'BagWriter', 'BagFrame', 'GroundTruth', 'FrameTruth', 'TYPESTORE',
     'GT_FILENAME', 'GT_FORMAT', 'ZED_TOPICS', 'BUMBLEBEE_TOPICS', 'GT_INSTANCE_TOPIC',
     'GT_SALIENT_TOPIC', 'image_msg', 'camera_info_msg', 'disparity_msg', 'clock_msg',
-    'header_msg', 'image_to_array', 'disparity_to_depth', 'read_ground_truth', 'iter_frames',
+    'header_msg', 'image_to_array', 'read_ground_truth', 'iter_frames',
     'read_messages', 'bag_info', 'BagInfo', 'check_bag', 'ZED_FRAME_ID', 'BUMBLEBEE_FRAME_ID',
     'stamp_to_ns', 'color_to_bgr', 'deserialize', 'detect_layout', 'REALSENSE_TOPICS',
     'KINECT_TOPICS',
@@ -381,25 +381,6 @@ def color_to_bgr(msg: Any) -> np.ndarray:
 _COLOR_DECODERS = {IMAGE: image_io.image_to_bgr, COMPRESSED: image_io.compressed_to_bgr}
 _DEPTH_DECODERS = {IMAGE: image_io.image_to_depth_m,
                    COMPRESSED: image_io.compressed_depth_to_depth_m}
-
-
-def disparity_to_depth(
-    disparity_px: np.ndarray, f_px: float, baseline_m: float, min_disparity: float = 0.0,
-) -> np.ndarray:
-    """Depth ``Z = f * T / d`` in metres; NaN where ``d <= max(min_disparity, 0)`` or non-finite.
-
-    Parameters
-    ----------
-    disparity_px : ndarray, shape (H, W)
-        Disparity in pixels.
-    f_px, baseline_m : float
-        Focal length (pixels) and stereo baseline ``T`` (metres).
-    """
-    d = np.asarray(disparity_px, dtype=np.float32)
-    valid = np.isfinite(d) & (d > max(float(min_disparity), 0.0))
-    depth = np.full(d.shape, np.nan, dtype=np.float32)
-    depth[valid] = np.float32(f_px * baseline_m) / d[valid]
-    return depth
 
 
 # --------------------------------------------------------------------------- writer
@@ -932,7 +913,7 @@ def iter_frames(bag_path: str | Path) -> Iterator[BagFrame]:
         elif key == 'disparity':
             disp = image_to_array(msg.image).astype(np.float32)
             parts['disparity'] = disp
-            parts['depth'] = disparity_to_depth(disp, msg.f, msg.t, msg.min_disparity)
+            parts['depth'] = _bag_error(image_io.disparity_to_depth_m, msg)
         elif msgtype == COMPRESSED:
             parts[key] = _bag_error(image_io.compressed_to_array, msg)
         else:

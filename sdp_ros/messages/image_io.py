@@ -41,7 +41,6 @@ those functions; every malformed payload raises :class:`ImageConversionError`.
 from __future__ import annotations
 
 import array
-from dataclasses import dataclass
 import math
 import struct
 import sys
@@ -51,6 +50,14 @@ import cv2
 import numpy as np
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 from std_msgs.msg import Header
+
+from sdp_ros.algorithms.camera import (
+    FLOAT32_MAX_BITS,
+    Intrinsics,
+    disparity_to_depth,
+    float32_bits,
+    nan_outside,
+)
 
 __all__ = [
     'COLOR_TRANSPORTS',
@@ -285,50 +292,16 @@ def image_to_depth_m(msg: Image, *, max_depth_m: float | None = None) -> np.ndar
             return depth
     else:
         depth = raw
-    cap = _FLOAT32_MAX_BITS if max_depth_m is None else _float32_bits(max_depth_m)
-    return _nan_outside(depth, 1, cap)  # NaN, +-Inf, <= 0 and beyond the cap -> NaN
-
-
-_FLOAT32_MAX = float(np.finfo(np.float32).max)
-_FLOAT32_MAX_BITS = int(np.float32(_FLOAT32_MAX).view(np.uint32))
-_NAN_BITS = np.uint32(0x7FC00000)
-
-
-def _float32_bits(value: float) -> int:
-    """IEEE-754 bit pattern of ``value`` as float32 (clamped to the largest finite float32)."""
-    return int(np.float32(min(value, _FLOAT32_MAX)).view(np.uint32))
-
-
-def _nan_outside(values: np.ndarray, lo: int, hi: int,
-                 test: np.ndarray | None = None) -> np.ndarray:
-    """Owned C-contiguous float32 copy of ``values``, NaN where ``test`` is not in ``[lo, hi]``.
-
-    ``lo``, ``hi`` are float32 bit patterns of positive numbers and ``test`` (default
-    ``values``, same shape, float32) is compared by its bit pattern: positive float32 values
-    order like their bits, while -0.0, negative values and negative NaNs have the sign bit set
-    (huge as unsigned) and +Inf and positive NaNs lie above every finite pattern, so with
-    ``lo >= 1`` and ``hi <= bits(max float32)`` everything not a positive finite number in
-    range fails. OR-ing ``0x7FC00000`` into any pattern makes it a NaN. Four branch-free
-    passes: masked assignment (``depth[bad] = nan``) costs 6-10 ms on a 720p map with
-    scattered holes, this about 0.6 ms (``sdp-benchmark`` core ``depth_to_m``).
-    """
-    if hi < lo:
-        return np.full(values.shape, np.nan, dtype=np.float32)
-    out = np.subtract((values if test is None else test).view(np.uint32), np.uint32(lo))
-    bad = np.greater(out, np.uint32(hi - lo))  # below lo wraps around to a huge value
-    np.multiply(bad, _NAN_BITS, out=out)
-    np.bitwise_or(values.view(np.uint32), out, out=out)
-    return out.view(np.float32)
+    cap = FLOAT32_MAX_BITS if max_depth_m is None else float32_bits(max_depth_m)
+    return nan_outside(depth, 1, cap)  # NaN, +-Inf, <= 0 and beyond the cap -> NaN
 
 
 def disparity_to_depth_m(msg: Any, *, max_depth_m: float | None = None) -> np.ndarray:
     """``stereo_msgs/DisparityImage`` -> ``(H, W) float32`` depth in metres, NaN invalid.
 
-    ``Z = f * |T| / d`` (message definition). Some drivers publish the baseline ``t`` with a
-    negative sign (right-camera convention), so its absolute value is used. A disparity is
-    invalid (NaN) where it is non-finite, ``d <= 0``, or ``d < min_disparity`` (the message
-    definition: "any disparity less than min_disparity is invalid"; stereo_image_proc writes
-    ``min_disparity - 1`` into holes).
+    :func:`sdp_ros.algorithms.camera.disparity_to_depth` of the message's 32FC1 image with its
+    ``f``, ``t`` and ``min_disparity`` (``Z = f * |T| / d``; ``d < min_disparity``, ``d <= 0``
+    and non-finite ``d`` invalid; stereo_image_proc writes ``min_disparity - 1`` into holes).
 
     Raises
     ------
@@ -336,81 +309,20 @@ def disparity_to_depth_m(msg: Any, *, max_depth_m: float | None = None) -> np.nd
         Image not 32FC1 / bad geometry, or ``f <= 0``, ``|T| == 0`` or non-finite ``f``/``T``.
     """
     _check_max_depth(max_depth_m)
-    f = float(msg.f)
-    t = float(msg.t)
-    if not (math.isfinite(f) and f > 0):
-        raise ImageConversionError(f'disparity image: focal length f must be > 0, got {f}')
-    if not (math.isfinite(t) and t != 0):
-        raise ImageConversionError(f'disparity image: baseline T must be non-zero, got {t}')
     image = msg.image
     if str(image.encoding) != '32FC1':
         raise ImageConversionError(
             f'disparity image encoding must be 32FC1, got {str(image.encoding)!r}')
-    d = image_to_array(image)
-    min_d = float(msg.min_disparity)
-    lo = _float32_bits(min_d) if math.isfinite(min_d) and min_d > 0 else 1
-    with np.errstate(invalid='ignore', divide='ignore', over='ignore'):
-        z = np.divide(np.float32(f * abs(t)), d, dtype=np.float32)
-    depth = _nan_outside(z, max(lo, 1), _FLOAT32_MAX_BITS, test=d)  # d finite, > 0, >= min
-    if max_depth_m is not None:
-        depth = _nan_outside(depth, 1, _float32_bits(max_depth_m))
-    return depth
+    try:
+        return disparity_to_depth(image_to_array(image), float(msg.f), float(msg.t),
+                                  float(msg.min_disparity), max_depth_m=max_depth_m)
+    except ImageConversionError:
+        raise
+    except ValueError as exc:
+        raise ImageConversionError(f'disparity image: {exc}') from exc
 
 
 # --------------------------------------------------------------------------- intrinsics
-
-
-@dataclass(frozen=True)
-class Intrinsics:
-    """Pinhole intrinsics of an image (pixels).
-
-    Attributes
-    ----------
-    fx, fy : float
-        Focal lengths in pixels (> 0).
-    cx, cy : float
-        Principal point in pixels.
-    width, height : int
-        Image size the intrinsics refer to; ``0, 0`` means unknown.
-    frame_id : str
-        Optical frame id.
-    """
-
-    fx: float
-    fy: float
-    cx: float
-    cy: float
-    width: int
-    height: int
-    frame_id: str = ''
-
-    def __post_init__(self) -> None:
-        for name in ('fx', 'fy'):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0):
-                raise ImageConversionError(f'intrinsics: {name} must be finite and > 0, got {v}')
-        for name in ('cx', 'cy'):
-            if not math.isfinite(getattr(self, name)):
-                raise ImageConversionError(f'intrinsics: {name} must be finite')
-        if self.width < 0 or self.height < 0:
-            raise ImageConversionError(
-                f'intrinsics: size must be >= 0, got {self.width}x{self.height}')
-
-    def scaled(self, sx: float, sy: float) -> Intrinsics:
-        """Intrinsics of the image resized by ``sx`` horizontally and ``sy`` vertically.
-
-        Follows image_proc's resize convention: ``fx, cx`` times ``sx``; ``fy, cy`` times ``sy``;
-        size rounded to the nearest pixel.
-        """
-        if not (math.isfinite(sx) and sx > 0 and math.isfinite(sy) and sy > 0):
-            raise ImageConversionError(f'intrinsics: scale must be > 0, got {sx}, {sy}')
-        return Intrinsics(self.fx * sx, self.fy * sy, self.cx * sx, self.cy * sy,
-                          int(round(self.width * sx)), int(round(self.height * sy)),
-                          self.frame_id)
-
-    def k_matrix(self) -> np.ndarray:
-        """The 3x3 camera matrix ``K`` (float64)."""
-        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
 
 
 def camera_info_to_intrinsics(msg: CameraInfo) -> Intrinsics:
@@ -427,8 +339,11 @@ def camera_info_to_intrinsics(msg: CameraInfo) -> Intrinsics:
     k = [float(v) for v in msg.k]
     if len(k) != 9:
         raise ImageConversionError(f'camera_info: K must have 9 entries, got {len(k)}')
-    return Intrinsics(k[0], k[4], k[2], k[5], int(msg.width), int(msg.height),
-                      str(msg.header.frame_id))
+    try:
+        return Intrinsics(k[0], k[4], k[2], k[5], int(msg.width), int(msg.height),
+                          str(msg.header.frame_id))
+    except ValueError as exc:
+        raise ImageConversionError(f'camera_info: {exc}') from exc
 
 
 # --------------------------------------------------------------------------- writing

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 from collections import Counter, deque
 from collections.abc import Sequence
-from dataclasses import dataclass
 import re
 import time
 from typing import Any
@@ -32,7 +31,11 @@ from rcl_interfaces.msg import (
 )
 from rclpy.node import Node
 
+from sdp_ros.algorithms.params import ParamSpec
 from sdp_ros.messages.sync import ThrottledWarner
+
+__all__ = ['DIAGNOSTICS_PARAMS', 'ParamNode', 'ParamSpec', 'SlidingWindow', 'descriptor',
+           'window_stats']
 
 #: Numbers in a drop message; removing them gives the message's kind (throttling key).
 _NUMBERS = re.compile(r'[0-9]+')
@@ -47,52 +50,20 @@ _PTYPE = {
 }
 
 
-@dataclass(frozen=True)
-class ParamSpec:
-    """One ROS parameter: name (with its unit, e.g. ``max_depth_m``), default and limits."""
-
-    name: str
-    default: bool | int | float | str
-    description: str
-    min: float | None = None
-    max: float | None = None
-    choices: tuple[str, ...] | None = None
-    read_only: bool = False
-
-    def descriptor(self) -> ParameterDescriptor:
-        ptype = _PTYPE[type(self.default)]
-        d = ParameterDescriptor(
-            name=self.name, type=ptype, description=self.description, read_only=self.read_only
-        )
-        if self.choices:
-            d.additional_constraints = 'one of: ' + ', '.join(self.choices)
-        if ptype == ParameterType.PARAMETER_INTEGER and (self.min is not None):
-            d.integer_range = [
-                IntegerRange(from_value=int(self.min), to_value=int(self.max), step=1)
-            ]
-        elif ptype == ParameterType.PARAMETER_DOUBLE and (self.min is not None):
-            d.floating_point_range = [
-                FloatingPointRange(from_value=float(self.min), to_value=float(self.max), step=0.0)
-            ]
-        return d
-
-    def check(self, value: Any) -> str | None:
-        """Return a reason string if ``value`` is not acceptable, else None."""
-        want = type(self.default)
-        if want is float and isinstance(value, int) and not isinstance(value, bool):
-            value = float(value)
-        if not isinstance(value, want) or (want is int and isinstance(value, bool)):
-            return f'{self.name}: expected {want.__name__}, got {type(value).__name__}'
-        if want in (int, float):
-            if not np.isfinite(value):
-                return f'{self.name}: must be finite'
-            if self.min is not None and value < self.min:
-                return f'{self.name}: {value} < minimum {self.min}'
-            if self.max is not None and value > self.max:
-                return f'{self.name}: {value} > maximum {self.max}'
-        if self.choices is not None and value not in self.choices:
-            return f'{self.name}: {value!r} not one of {self.choices}'
-        return None
+def descriptor(spec: ParamSpec) -> ParameterDescriptor:
+    """The rcl_interfaces ``ParameterDescriptor`` of ``spec`` (type, description, range,
+    choices as ``additional_constraints``, read-only)."""
+    ptype = _PTYPE[type(spec.default)]
+    d = ParameterDescriptor(
+        name=spec.name, type=ptype, description=spec.description, read_only=spec.read_only)
+    if spec.choices:
+        d.additional_constraints = 'one of: ' + ', '.join(spec.choices)
+    if ptype == ParameterType.PARAMETER_INTEGER and spec.min is not None:
+        d.integer_range = [IntegerRange(from_value=int(spec.min), to_value=int(spec.max), step=1)]
+    elif ptype == ParameterType.PARAMETER_DOUBLE and spec.min is not None:
+        d.floating_point_range = [
+            FloatingPointRange(from_value=float(spec.min), to_value=float(spec.max), step=0.0)]
+    return d
 
 
 #: Parameters every node has.
@@ -172,7 +143,7 @@ class ParamNode(Node):
         super().__init__(node_name, **kwargs)
         self._specs = {s.name: s for s in (*self.COMMON, *self.PARAMS)}
         for spec in self._specs.values():
-            self.declare_parameter(spec.name, spec.default, spec.descriptor())
+            self.declare_parameter(spec.name, spec.default, descriptor(spec))
         values = {n: self.get_parameter(n).value for n in self._specs}
         for name, value in values.items():
             reason = self._specs[name].check(value)

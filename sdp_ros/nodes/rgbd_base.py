@@ -265,7 +265,7 @@ class RgbdNodeBase(ParamNode):
                 f = float(depth_msg.f)
                 intrinsics = image_io.Intrinsics(f, f, (w - 1) / 2.0, (h - 1) / 2.0, w, h,
                                                  depth_header.frame_id)
-        except image_io.ImageConversionError as exc:
+        except ValueError as exc:  # ImageConversionError, or Intrinsics refusing f
             self.drop('bad_input', str(exc))
             return None
         if color.shape[:2] != depth.shape:

@@ -749,21 +749,6 @@ class NodeDiagnostics:
 PARAM_FILE_KEY = '/**'
 
 
-def check_param_file(path: str | Path, node_name: str, common: Any, params: Any) -> None:
-    """Assert a ``config/*.yaml`` (of ``node_name``) is keyed :data:`PARAM_FILE_KEY` only and
-    lists every one of ``params`` (ParamSpecs) and only known parameters (``common`` +
-    ``params``), each with the code's default value and type."""
-    import yaml
-    doc = yaml.safe_load(Path(path).read_text())
-    assert list(doc) == [PARAM_FILE_KEY], f'{path} ({node_name}): keys {list(doc)}'
-    values = doc[PARAM_FILE_KEY]['ros__parameters']
-    specs = {s.name: s for s in (*common, *params)}
-    assert {s.name for s in params} <= set(values)
-    for name, value in values.items():
-        assert name in specs, name
-        assert value == specs[name].default and type(value) is type(specs[name].default), name
-
-
 # --------------------------------------------------------------------------- tiny scenes
 
 

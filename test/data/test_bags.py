@@ -10,6 +10,7 @@ import sys
 import numpy as np
 import pytest
 
+from sdp_ros.algorithms.camera import disparity_to_depth
 from sdp_ros.data import bag_gen, bags
 from sdp_ros.data.synth_common import SynthCamera
 from sdp_ros.tools import testing
@@ -95,11 +96,12 @@ def test_image_msg_validation() -> None:
         bags.image_msg(np.zeros((2, 2), np.uint8), 'yuv422', 0, 'f')
 
 
-def test_disparity_to_depth() -> None:
-    d = np.array([[0.0, -1.0, np.nan, np.inf], [0.5, 1.0, 8.4, 84.0]], np.float32)
-    z = bags.disparity_to_depth(d, 700.0, 0.12, min_disparity=0.5)
-    assert np.isnan(z[0]).all() and np.isnan(z[1, 0])  # holes and d <= min_disparity
-    np.testing.assert_allclose(z[1, 1:], [84.0, 10.0, 1.0], rtol=1e-6)
+def test_disparity_read_from_a_bag_like_live() -> None:
+    """The bag reader converts a DisparityImage with the live rule (message definition)."""
+    d = np.array([[0.0, -1.0, np.nan, np.inf], [0.4, 0.5, 8.4, 84.0]], np.float32)
+    z = disparity_to_depth(d, 700.0, -0.12, min_disparity=0.5)
+    assert np.isnan(z[0]).all() and np.isnan(z[1, 0])  # holes and d < min_disparity
+    np.testing.assert_allclose(z[1, 1:], [168.0, 10.0, 1.0], rtol=1e-6)  # d == min is valid
 
 
 def test_ground_truth_sidecar_round_trip(tmp_path: Path) -> None:

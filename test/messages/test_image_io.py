@@ -282,10 +282,10 @@ def test_camera_info_to_intrinsics_and_scaled() -> None:
     intr = image_io.camera_info_to_intrinsics(make_info())
     assert intr == Intrinsics(500.0, 510.0, 320.5, 240.5, 640, 480, 'cam_optical')
     half = intr.scaled(0.5, 0.5)
-    assert (half.fx, half.fy, half.cx, half.cy) == (250.0, 255.0, 160.25, 120.25)
+    assert (half.fx, half.fy, half.cx, half.cy) == (250.0, 255.0, 160.0, 120.0)  # centres
     assert (half.width, half.height) == (320, 240) and half.frame_id == 'cam_optical'
     np.testing.assert_array_equal(intr.k_matrix()[0], [500.0, 0.0, 320.5])
-    with pytest.raises(ImageConversionError):
+    with pytest.raises(ValueError):
         intr.scaled(0.0, 1.0)
 
 
@@ -755,23 +755,23 @@ def test_intrinsics_boundaries() -> None:
     ok = Intrinsics(1e-9, 1e-9, -5.0, 1e6, 0, 0)
     assert ok.width == 0 and ok.frame_id == ''
     for kw in ({'fx': 0.0}, {'fy': -1e-9}, {'fx': math.inf}, {'fy': math.nan}):
-        with pytest.raises(ImageConversionError, match=f'{next(iter(kw))} must be finite and '
+        with pytest.raises(ValueError, match=f'{next(iter(kw))} must be finite and '
                            '> 0'):
             Intrinsics(**{'fx': 1.0, 'fy': 1.0, 'cx': 0.0, 'cy': 0.0, 'width': 1,
                           'height': 1, **kw})
     for kw in ({'cx': math.nan}, {'cy': math.inf}):
-        with pytest.raises(ImageConversionError, match=f'{next(iter(kw))} must be finite'):
+        with pytest.raises(ValueError, match=f'{next(iter(kw))} must be finite'):
             Intrinsics(**{'fx': 1.0, 'fy': 1.0, 'cx': 0.0, 'cy': 0.0, 'width': 1,
                           'height': 1, **kw})
     for w, h in ((-1, 0), (0, -1)):
-        with pytest.raises(ImageConversionError, match=f'size must be >= 0, got {w}x{h}'):
+        with pytest.raises(ValueError, match=f'size must be >= 0, got {w}x{h}'):
             Intrinsics(1.0, 1.0, 0.0, 0.0, w, h)
     base = Intrinsics(100.0, 200.0, 50.0, 40.0, 101, 81, 'cam')
     s = base.scaled(2.0, 0.5)
-    assert (s.fx, s.fy, s.cx, s.cy, s.width, s.height) == (200.0, 100.0, 100.0, 20.0, 202, 40)
+    assert (s.fx, s.fy, s.cx, s.cy, s.width, s.height) == (200.0, 100.0, 100.5, 19.75, 202, 40)
     assert s.frame_id == 'cam'
     for sx, sy in ((0.0, 1.0), (1.0, 0.0), (1.0, -1.0), (math.inf, 1.0), (1.0, math.nan)):
-        with pytest.raises(ImageConversionError, match='scale must be > 0'):
+        with pytest.raises(ValueError, match='scale must be > 0'):
             base.scaled(sx, sy)
     np.testing.assert_array_equal(base.k_matrix(), [[100.0, 0.0, 50.0], [0.0, 200.0, 40.0],
                                                     [0.0, 0.0, 1.0]])

@@ -17,7 +17,6 @@ from sdp_ros.data import bags
 from sdp_ros.evaluation.discovery_metrics import precision_recall_at
 from sdp_ros.messages import detections, image_io, label_images, topics
 from sdp_ros.nodes import discovery_node as dn
-from sdp_ros.nodes.rgbd_base import COMMON_PARAMS
 from sdp_ros.tools import testing
 from sdp_ros.tools.testing import FAST_DIAGNOSTICS, stamp_of
 
@@ -35,11 +34,6 @@ def _defaults() -> dict[str, Any]:
 
 
 # --------------------------------------------------------------------------- pure parts
-
-
-def test_yaml_defaults_equal_param_specs() -> None:
-    testing.check_param_file(REPO / 'config' / 'discovery.yaml', 'discovery_node', COMMON_PARAMS,
-                             dn.PARAMS)
 
 
 def test_param_defaults_are_config_defaults() -> None:

@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 from sensor_msgs.msg import CameraInfo, Image
 from vision_msgs.msg import Detection2DArray
-import yaml
 
 from sdp_ros.algorithms.sdp import SdpConfig, salient_depth_partitioning
 from sdp_ros.data import bags
@@ -42,15 +41,6 @@ def _boxes(msg: Detection2DArray) -> tuple[np.ndarray, np.ndarray, list[str]]:
 
 
 # ------------------------------------------------------------------------------ pure parts
-def test_config_yaml_has_the_code_defaults() -> None:
-    data = yaml.safe_load((REPO / 'config' / 'people_detector.yaml').read_text())
-    assert list(data) == [testing.PARAM_FILE_KEY]
-    params = data[testing.PARAM_FILE_KEY]['ros__parameters']
-    assert params == DEFAULTS
-    for name, value in params.items():
-        assert type(value) is type(DEFAULTS[name]), name
-
-
 def _header(stamp_ns: int, frame_id: str = 'cam'):
     return bags_header(stamp_ns, frame_id)
 

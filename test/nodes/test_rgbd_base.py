@@ -6,6 +6,7 @@ import pytest
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import GetParameters, SetParameters
 
+from sdp_ros.nodes.param_node import descriptor
 from sdp_ros.nodes.rgbd_base import COMMON_PARAMS, ParamSpec
 from sdp_ros.tools import testing
 
@@ -28,7 +29,7 @@ def test_param_spec_checks() -> None:
     assert 'finite' in spec.check(float('nan'))
     choice = ParamSpec('depth_mode', 'depth', 'x', choices=('depth', 'disparity'))
     assert choice.check('disparity') is None and choice.check('lidar') is not None
-    d = spec.descriptor()
+    d = descriptor(spec)
     assert d.floating_point_range[0].to_value == 10.0
     assert {p.name for p in COMMON_PARAMS} >= {'queue_size', 'slop_s', 'exact_sync'}
 

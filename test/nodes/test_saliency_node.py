@@ -17,7 +17,6 @@ from sdp_ros.data import bags
 from sdp_ros.evaluation.saliency_metrics import evaluate_dataset
 from sdp_ros.messages import image_io, topics
 from sdp_ros.nodes import saliency_node as sn
-from sdp_ros.nodes.rgbd_base import COMMON_PARAMS
 from sdp_ros.tools import testing
 from sdp_ros.tools.testing import FAST_DIAGNOSTICS, stamp_of
 
@@ -33,11 +32,6 @@ MIN_FIRST_ID_KEPT = 0.8
 
 
 # --------------------------------------------------------------------------- pure parts
-
-
-def test_yaml_defaults_equal_param_specs() -> None:
-    testing.check_param_file(REPO / 'config' / 'saliency.yaml', 'saliency_node', COMMON_PARAMS,
-                             sn.PARAMS)
 
 
 def test_param_defaults_are_config_defaults_and_ranges_accept_them() -> None:

@@ -53,8 +53,7 @@ ACCOUNTING_TIMEOUT_S = 15.0
 # --------------------------------------------------------------------------- pure parts
 
 
-def test_yaml_defaults_equal_param_specs_equal_sdpconfig() -> None:
-    testing.check_param_file(REPO / 'config' / 'sdp.yaml', 'sdp_node', COMMON_PARAMS, sn.PARAMS)
+def test_param_specs_equal_sdpconfig() -> None:
     specs = {s.name: s for s in (*COMMON_PARAMS, *sn.PARAMS)}
     d = SdpConfig()
     for f in fields(SdpConfig):
