@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 
 from sdp_ros.algorithms.bd_saliency import (
-    PAPER_DEFAULTS,
+    PRE_TUNING_SEGMENTATION,
     BdConfig,
     RegionTerms,
     combine_terms,
@@ -111,7 +111,7 @@ DEPARTURES: dict[str, dict[str, Any]] = {
     'depth in the segmentation (depth_weight 1)': {'depth_weight': 1.0},
     "the package's old segmentation (k 150, min size 20, 160 px)": {
         'seg_k': 150.0, 'seg_min_size': 20, 'work_width': 160},
-    'paper model (BdConfig.paper())': {'model': 'paper', **PAPER_DEFAULTS},
+    'paper model (BdConfig.paper())': {'model': 'paper', **PRE_TUNING_SEGMENTATION},
 }
 
 

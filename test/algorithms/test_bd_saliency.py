@@ -61,7 +61,7 @@ def test_config_defaults_keep_the_paper_values() -> None:
     assert c.use_rs and c.use_bd and c.model == 'rgbd' and c.uses_depth_foreground
     p = BdConfig.paper()
     assert p.model == 'paper' and not p.uses_depth_foreground and not p.refines
-    assert {k: getattr(p, k) for k in bd.PAPER_DEFAULTS} == bd.PAPER_DEFAULTS
+    assert {k: getattr(p, k) for k in bd.PRE_TUNING_SEGMENTATION} == bd.PRE_TUNING_SEGMENTATION
     assert BdConfig.paper('rs_only', seg_k=99.0).use_bd is False
     assert BdConfig.paper(seg_k=99.0).seg_k == 99.0
 
