@@ -77,6 +77,12 @@ MODULES: dict[str, Module] = {
                                 'test/evaluation/test_saliency_baselines.py')),
     'sdp': Module('sdp_ros/algorithms/sdp.py',
                   ('test/algorithms/test_sdp.py', 'test/algorithms/test_sdp_reference.py')),
+    'bd_segmentation': Module('sdp_ros/algorithms/bd_segmentation.py',
+                              ('test/algorithms/test_bd_saliency.py',
+                               'test/algorithms/test_bd_saliency_reference.py')),
+    'bd_depth': Module('sdp_ros/algorithms/bd_depth.py',
+                       ('test/algorithms/test_bd_saliency.py',
+                        'test/algorithms/test_bd_saliency_reference.py')),
     'bd_saliency': Module('sdp_ros/algorithms/bd_saliency.py',
                           ('test/algorithms/test_bd_saliency.py',
                            'test/algorithms/test_bd_saliency_reference.py')),
@@ -84,16 +90,18 @@ MODULES: dict[str, Module] = {
                         ('test/algorithms/test_discovery.py',
                          'test/algorithms/test_discovery_overlap_reference.py',
                          'test/algorithms/test_discovery_fusion_reference.py')),
-    # Eqs. 1-8 of the BD model and the attention order built on them (the segmentation, depth
-    # foreground and guided-filter refinement are the rest of the file: module bd_saliency).
+    # Eqs. 1-8 of the BD model and the attention order built on them: region geometry and BD
+    # (Eqs. 4-7), colour delegation and RS (Eqs. 1-3), the combination (Eq. 8) and the order.
+    'bd_regions': Module('sdp_ros/algorithms/bd_regions.py',
+                         ('test/algorithms/test_bd_saliency.py',
+                          'test/algorithms/test_bd_saliency_reference.py')),
+    'bd_color': Module('sdp_ros/algorithms/bd_color.py',
+                       ('test/algorithms/test_bd_saliency.py',
+                        'test/algorithms/test_bd_saliency_reference.py')),
     'bd_equations': Module('sdp_ros/algorithms/bd_saliency.py',
                            ('test/algorithms/test_bd_saliency.py',
                             'test/algorithms/test_bd_saliency_reference.py'),
-                           ('region_perimeters', 'region_stats', 'roundness',
-                            'boundary_connectivity', 'center_distance',
-                            'background_distribution', 'color_delegation',
-                            'color_distance_matrix', 'primary_saliency', '_minmax',
-                            'combine_terms', '_attention')),
+                           ('_minmax', 'combine_terms', '_attention')),
     # Sec. III-C overlap rule (30 %) and the late-fusion ranking (NMS fusion, dedup).
     'discovery_rules': Module('sdp_ros/algorithms/discovery.py',
                               ('test/algorithms/test_discovery.py',

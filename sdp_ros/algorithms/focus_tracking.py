@@ -2,10 +2,9 @@
 
 Pure module (no rclpy). The attention-shift order of
 :func:`sdp_ros.algorithms.bd_saliency.compute_saliency` is computed frame by frame; on a video
-stream two objects of similar saliency swap places from one frame to the next (on the desk bag
-the first focus stayed on the same object in only 0.57 of consecutive frames), so a robot acting
-on "the first focus" would re-target half the time. :class:`FocusTracker` turns the per-frame
-orders into a stable one:
+stream two objects of similar saliency swap places from one frame to the next, so a robot acting
+on "the first focus" would re-target often (measured: ``docs/results/saliency.md``).
+:class:`FocusTracker` turns the per-frame orders into a stable one:
 
 1. **Ego-motion.** The global image shift between the previous and the current frame is
    estimated by phase correlation of the grey images at the tracker's width
@@ -46,6 +45,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from sdp_ros.algorithms.bd_saliency import Focus
+from sdp_ros.algorithms.params import param
 
 __all__ = ['FocusTracker', 'TrackedFocus', 'TrackerConfig', 'TrackerState', 'estimate_shift',
            'shift_mask']
@@ -55,52 +55,49 @@ __all__ = ['FocusTracker', 'TrackedFocus', 'TrackerConfig', 'TrackerState', 'est
 class TrackerConfig:
     """Parameters of :class:`FocusTracker`.
 
-    Attributes
-    ----------
-    width : int
-        Width of the tracker's images (labels subsampled, grey image area-averaged), pixels.
-    iou_min : float
-        Smallest region IoU that associates a focus with a track, in (0, 1].
-    center_dist_max : float
-        Second association of what the IoU left unmatched: centroids (after the shift) at most
-        this many equivalent region diameters apart, areas within a factor 2 (0 = off).
-    max_misses : int
-        Frames a track survives without a matching focus (>= 0).
-    score_smoothing : float
-        ``a`` in (0, 1]: weight of the current score in the smoothed score (1 = no smoothing).
-    switch_margin : float
-        Smoothed-score lead (scores in [0, 1]) a lower track needs to pass a higher one, >= 0.
-    switch_frames : int
-        Consecutive frames a challenger must lead the first track by ``switch_margin`` before
-        it takes the first place (>= 1).
-    motion : bool
-        Compensate the global image shift (phase correlation) before associating.
-    min_response : float
-        Phase-correlation peak below which the frames count as unrelated (scene change), [0, 1].
-    min_matched : float
-        Scene change when less than this share of the previous frame's smoothed score is
-        matched again, [0, 1].
-    max_brightness_ratio : float
-        Scene change when the mean grey level changes by more than this factor (>= 1).
-    settle_frames : int
-        Frames without hysteresis after a scene change (>= 1), the change frame included.
-    max_gap_s : float
-        A stamp gap larger than this, or a stamp going backwards, resets the tracker (s, > 0).
+    Every field is a ROS parameter of ``saliency_node`` (as ``track_<field>``); its
+    description (the ``param`` declaration below) is its documentation.
     """
 
-    width: int = 160
-    iou_min: float = 0.2
-    center_dist_max: float = 1.0
-    max_misses: int = 2
-    score_smoothing: float = 0.5
-    switch_margin: float = 0.2
-    switch_frames: int = 2
-    motion: bool = True
-    min_response: float = 0.05
-    min_matched: float = 0.3
-    max_brightness_ratio: float = 1.25
-    settle_frames: int = 3
-    max_gap_s: float = 2.0
+    width: int = param(
+        160, "width of the tracker's images (labels subsampled, grey image area-averaged), "
+        'pixels', min=16, max=4096)
+    iou_min: float = param(
+        0.2, 'smallest region IoU (after the shift) associating a focus with a track, (0, 1]',
+        min=0.0, max=1.0)
+    center_dist_max: float = param(
+        1.0, 'then, for what the IoU left unmatched: centroids (after the shift) at most this '
+        'many equivalent region diameters apart, areas within a factor 2 (0 = off)',
+        min=0.0, max=100.0)
+    max_misses: int = param(
+        2, 'frames a track survives unseen (a focus over its last region takes its id again)',
+        min=0, max=1000)
+    score_smoothing: float = param(
+        0.5, 'a, weight of the current score in the smoothed score s <- (1 - a) s + a score, '
+        '(0, 1] (1 = no smoothing)', min=0.0, max=1.0)
+    switch_margin: float = param(
+        0.2, 'smoothed-score lead (scores in [0, 1]) a lower focus needs to pass a higher one',
+        min=0.0, max=1.0)
+    switch_frames: int = param(
+        2, 'consecutive frames a challenger must lead the first focus by switch_margin before '
+        'it takes the first place', min=1, max=1000)
+    motion: bool = param(
+        True, 'compensate the global image shift (phase correlation) before associating')
+    min_response: float = param(
+        0.05, 'phase-correlation peak below which the frames count as unrelated (scene '
+        'change), [0, 1]', min=0.0, max=1.0)
+    min_matched: float = param(
+        0.3, "scene change when less than this share of the previous foci's smoothed score is "
+        'matched again, [0, 1]', min=0.0, max=1.0)
+    max_brightness_ratio: float = param(
+        1.25, 'scene change when the mean grey level changes by more than this factor',
+        min=1.0, max=100.0)
+    settle_frames: int = param(
+        3, 'frames after a scene change (the change frame included) in which the order follows '
+        'the restarted smoothed scores without hysteresis', min=1, max=1000)
+    max_gap_s: float = param(
+        2.0, 'a larger stamp gap, or time going back (a bag restarting), restarts the tracker, '
+        's', min=0.001, max=3600.0)
 
     def __post_init__(self) -> None:
         if self.width < 16:

@@ -45,110 +45,39 @@ import numpy as np
 from sensor_msgs.msg import Image
 from vision_msgs.msg import Detection2DArray
 
-from sdp_ros.algorithms.bd_saliency import BdConfig, BdResult, Focus, compute_saliency
+from sdp_ros.algorithms.bd_saliency import VARIANTS, BdConfig, BdResult, Focus, compute_saliency
 from sdp_ros.algorithms.focus_tracking import FocusTracker, TrackedFocus, TrackerConfig
+from sdp_ros.algorithms.params import config_params, spec_of
 from sdp_ros.messages import detections, image_io
 from sdp_ros.nodes.rgbd_base import ParamSpec, RgbdFrame, RgbdNodeBase, run_node, stamp_ns
 
-_D = BdConfig()
-_T = TrackerConfig()
+#: The ablation of the combination (:meth:`BdConfig.variant`); node-only, it sets
+#: ``use_rs`` / ``use_bd``.
+VARIANT_PARAM = ParamSpec(
+    'variant', 'full', "'full' (Sal = P exp(-gamma BD'), Eq. 8), 'rs_only' (primary term P: "
+    "Eqs. 1-3 + DF) or 'bd_only' (exp(-gamma BD), Eqs. 4-7 without the depth gate)",
+    choices=VARIANTS)
 
-#: Model parameters (names, defaults = :class:`BdConfig` defaults, ranges, units).
+#: Model parameters: the :class:`BdConfig` fields (``model`` first), then ``variant``.
 MODEL_PARAMS: tuple[ParamSpec, ...] = (
-    ParamSpec('model', _D.model, "'rgbd': the paper's model with the measured departures "
-              "(depth foreground, refinement; docs/nodes/saliency_node.md); 'paper': Eqs. 1-8 "
-              'only (the fg_* and refine_* parameters are then ignored)',
-              choices=('rgbd', 'paper')),
-    ParamSpec('variant', 'full', "model: 'full' (Sal = P exp(-gamma BD), Eq. 8), 'rs_only' "
-              "(primary term, Eqs. 1-3) or 'bd_only' (exp(-gamma BD), Eqs. 4-7)",
-              choices=('full', 'rs_only', 'bd_only')),
-    ParamSpec('n_bins', _D.n_bins, 'N, quantisation levels per RGB channel of the colour '
-              'delegation histogram (N^3 bins)', 2, 64),
-    ParamSpec('phi', _D.phi, 'area fraction of a region covered by its delegated colours, '
-              '(0, 1]', 0.0, 1.0),
-    ParamSpec('alpha', _D.alpha, 'strength of the spatial distance in the primary saliency '
-              '(Eq. 3), 1 / normalised image units', 0.0, 100.0),
-    ParamSpec('beta', _D.beta, 'strength of the region roundness in the background '
-              'distribution (Eq. 4)', 0.0, 100.0),
-    ParamSpec('gamma', _D.gamma, 'range of the background distribution in the combination '
-              '(Eq. 8)', 0.0, 100.0),
-    ParamSpec('seg_k', _D.seg_k, 'Felzenszwalb threshold k of the RGB-D segmentation, 8-bit '
-              'colour units, > 0', 0.0, 100000.0),
-    ParamSpec('seg_sigma', _D.seg_sigma, 'Gaussian pre-smoothing of the segmentation, '
-              'working-resolution pixels', 0.0, 20.0),
-    ParamSpec('seg_min_size', _D.seg_min_size, 'minimum segment size, working-resolution '
-              'pixels', 1, 1000000),
-    ParamSpec('depth_weight', _D.depth_weight, 'weight of the normalised depth relative to '
-              'colour in the segmentation edge weight (0 = colour only)', 0.0, 100.0),
-    ParamSpec('depth_sigma', _D.depth_sigma, 'extra Gaussian smoothing of the depth channel '
-              'of the segmentation, working-resolution pixels (0 = off)', 0.0, 50.0),
-    ParamSpec('work_width', _D.work_width, 'width of the working resolution, pixels (narrower '
-              'images run at full resolution)', 16, 8192),
-    ParamSpec('fg_weight', _D.fg_weight, 'weight of the depth foreground in the primary term '
-              'P = (1 - w c) RS + w c DF (0 = off), [0, 1]', 0.0, 1.0),
-    ParamSpec('fg_radius_frac', _D.fg_radius_frac, 'radius of the depth foreground opening '
-              '(about the half-size of the largest protruding object), fraction of the '
-              'working height, > 0', 0.0, 1.0),
-    ParamSpec('fg_tau', _D.fg_tau, 'relative nearness to the background surface at which the '
-              'depth foreground saturates, > 0', 0.0, 1.0),
-    ParamSpec('fg_sigma', _D.fg_sigma, 'Gaussian smoothing of the inverse depth before the '
-              'opening, working-resolution pixels (0 = off)', 0.0, 20.0),
-    ParamSpec('fg_min_valid', _D.fg_min_valid, 'share of valid depth a working pixel needs '
-              'to count, [0, 1]', 0.0, 1.0),
-    ParamSpec('fg_line_factor', _D.fg_line_factor, 'half-length, in opening radii, of the '
-              'horizontal segment that also bounds the background (keeps table edges from '
-              'protruding; 0 = disc only)', 0.0, 20.0),
-    ParamSpec('fg_bd_gate', _D.fg_bd_gate, 'BD of a region becomes BD (1 - g c DF), [0, 1]',
-              0.0, 1.0),
-    ParamSpec('refine_radius_frac', _D.refine_radius_frac, 'guided-filter refinement radius, '
-              'fraction of the image height (0 = off: constant per region)', 0.0, 0.5),
-    ParamSpec('refine_eps', _D.refine_eps, 'guided-filter regularisation, squared grey levels '
-              'in [0, 1], > 0', 0.0, 1.0),
-    ParamSpec('min_region_area_frac', _D.min_region_area_frac, 'minimum region area to enter '
-              'the attention order, fraction of the image, [0, 1)', 0.0, 1.0),
-    ParamSpec('min_saliency', _D.min_saliency, 'minimum normalised region saliency to enter '
-              'the attention order', 0.0, 1.0),
-    ParamSpec('max_foci', _D.max_foci, 'maximum number of foci in the attention order', 0,
-              1000),
-)
+    spec_of(BdConfig, 'model'), VARIANT_PARAM, *config_params(BdConfig, exclude=('model',)))
 
-#: Tracker parameters (``track_<TrackerConfig field>``, defaults = :class:`TrackerConfig`).
+#: Prefix of the parameters that set :class:`TrackerConfig` fields.
+TRACK_PREFIX = 'track_'
+
+#: Tracker parameters: ``track_foci`` (node-only) and ``track_<TrackerConfig field>``.
 TRACK_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('track_foci', True, 'track the foci over frames: stable order (hysteresis) and '
-              'focus ids; off = per-frame order, focus_id 0'),
-    ParamSpec('track_width', _T.width, 'width of the tracker images, pixels', 16, 4096),
-    ParamSpec('track_iou_min', _T.iou_min, 'smallest region IoU associating a focus with a '
-              'track, (0, 1]', 0.0, 1.0),
-    ParamSpec('track_center_dist_max', _T.center_dist_max, 'second association of what the '
-              'IoU left: centroids at most this many region diameters apart (0 = off)', 0.0,
-              100.0),
-    ParamSpec('track_max_misses', _T.max_misses, 'frames a track survives unseen', 0, 1000),
-    ParamSpec('track_score_smoothing', _T.score_smoothing, 'weight of the current score in '
-              'the smoothed score, (0, 1] (1 = none)', 0.0, 1.0),
-    ParamSpec('track_switch_margin', _T.switch_margin, 'smoothed-score lead needed to pass a '
-              'higher focus in the order', 0.0, 1.0),
-    ParamSpec('track_switch_frames', _T.switch_frames, 'frames of lead before the first focus '
-              'changes', 1, 1000),
-    ParamSpec('track_motion', _T.motion, 'compensate the global image shift (phase '
-              'correlation) before associating'),
-    ParamSpec('track_min_response', _T.min_response, 'phase-correlation peak below which the '
-              'frames count as unrelated (scene change), [0, 1]', 0.0, 1.0),
-    ParamSpec('track_min_matched', _T.min_matched, 'scene change below this share of the '
-              "previous foci's score matched again, [0, 1]", 0.0, 1.0),
-    ParamSpec('track_max_brightness_ratio', _T.max_brightness_ratio, 'scene change when the '
-              'mean grey level changes by more than this factor', 1.0, 100.0),
-    ParamSpec('track_settle_frames', _T.settle_frames, 'frames without hysteresis after a '
-              'scene change', 1, 1000),
-    ParamSpec('track_max_gap_s', _T.max_gap_s, 'a larger stamp gap (or time going back) '
-              'restarts the tracker, s', 0.001, 3600.0),
+              'focus ids; off = per-frame order, id = rank'),
+    *(replace(spec, name=TRACK_PREFIX + spec.name) for spec in config_params(TrackerConfig)),
 )
 
 PARAMS: tuple[ParamSpec, ...] = MODEL_PARAMS + TRACK_PARAMS
 
 #: BdConfig fields set from parameters of the same name.
-CONFIG_FIELDS: tuple[str, ...] = tuple(p.name for p in MODEL_PARAMS if p.name != 'variant')
+CONFIG_FIELDS: tuple[str, ...] = tuple(p.name for p in MODEL_PARAMS if p is not VARIANT_PARAM)
 #: TrackerConfig fields set from ``track_<field>`` parameters.
-TRACKER_FIELDS: tuple[str, ...] = tuple(p.name[len('track_'):] for p in TRACK_PARAMS
+TRACKER_FIELDS: tuple[str, ...] = tuple(p.name[len(TRACK_PREFIX):] for p in TRACK_PARAMS
                                         if p.name != 'track_foci')
 
 #: ``results[0].hypothesis.class_id`` of every ``~/attention`` detection.
@@ -175,7 +104,7 @@ def make_tracker_config(values: dict[str, Any]) -> TrackerConfig | None:
     """:class:`TrackerConfig` from the ``track_*`` values (None when ``track_foci`` is off)."""
     if not values['track_foci']:
         return None
-    return TrackerConfig(**{name: values[f'track_{name}'] for name in TRACKER_FIELDS})
+    return TrackerConfig(**{name: values[TRACK_PREFIX + name] for name in TRACKER_FIELDS})
 
 
 def make_node_config(values: dict[str, Any]) -> NodeConfig:
