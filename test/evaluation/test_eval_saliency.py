@@ -11,6 +11,7 @@ from sdp_ros.algorithms.bd_saliency import BdResult, Focus
 from sdp_ros.data.frames import EvalFrame, FramesError
 from sdp_ros.evaluation import cli as evaluate
 from sdp_ros.evaluation import saliency as es
+from sdp_ros.evaluation import saliency_robot as robot
 from sdp_ros.evaluation.saliency_metrics import evaluate_dataset, evaluate_image
 
 DEV = Path(__file__).resolve().parents[3] / 'shared' / 'data' / 'rgbd_sod_dev'
@@ -120,11 +121,11 @@ def test_aggregate_equals_evaluate_dataset() -> None:
 
 
 def test_kendall_tau() -> None:
-    assert es.kendall_tau([1, 2, 3], [1, 2, 3]) == 1.0
-    assert es.kendall_tau([1, 2, 3], [3, 2, 1]) == -1.0
-    assert es.kendall_tau([1, 2, 3], [2, 1, 3]) == pytest.approx(1 / 3)
-    assert es.kendall_tau([1, 2, 5], [2, 7, 1]) == -1.0  # common items only
-    assert es.kendall_tau([1], [1, 2]) is None
+    assert robot.kendall_tau([1, 2, 3], [1, 2, 3]) == 1.0
+    assert robot.kendall_tau([1, 2, 3], [3, 2, 1]) == -1.0
+    assert robot.kendall_tau([1, 2, 3], [2, 1, 3]) == pytest.approx(1 / 3)
+    assert robot.kendall_tau([1, 2, 5], [2, 7, 1]) == -1.0  # common items only
+    assert robot.kendall_tau([1], [1, 2]) is None
 
 
 def _result(labels: np.ndarray, order: list[int]) -> BdResult:
@@ -150,14 +151,14 @@ def test_focus_instances_and_robot_stats() -> None:
     inst[0:3, 26:29] = 3      # a non-salient instance (e.g. the occluding hand)
     salient = (inst == 1) | (inst == 2)
     r = _result(labels, [2, 3, 1])
-    assert es.focus_instances(r, inst, salient) == [2, 0, 1]
+    assert robot.focus_instances(r, inst, salient) == [2, 0, 1]
     sc = evaluate_image(salient.astype(float), salient)
-    mk = es._RobotFrame
+    mk = robot.RobotFrame
     frames = [mk('viewpoint', 'bright', 0, [2, 0, 1], 2, sc),
               mk('viewpoint', 'bright', 1, [2, 1], 2, sc),
               mk('viewpoint', 'bright', 2, [1, 2], 2, sc),
               mk('viewpoint', 'bright', 3, [0, 1], 2, sc)]
-    out = es.robot_analysis(frames)['sequences']['viewpoint']
+    out = robot.robot_analysis(frames)['sequences']['viewpoint']
     assert out['first_focus_on_object'] == 0.75
     assert out['first_focus_same_instance'] == pytest.approx(1 / 3)
     # orders [2,1] [2,1] [1,2] [1] -> tau 1, -1 (the last pair has one common item)
@@ -167,9 +168,9 @@ def test_focus_instances_and_robot_stats() -> None:
 
 def test_stability_analysis_segments_latency_and_ids() -> None:
     sc = evaluate_image(np.ones((4, 4)), np.ones((4, 4), bool))
-    mk = es._RobotFrame
+    mk = robot.RobotFrame
 
-    def fr(seq: str, illum: str, pf: int, tr: int, fid: int) -> es._RobotFrame:
+    def fr(seq: str, illum: str, pf: int, tr: int, fid: int) -> robot.RobotFrame:
         return mk(seq, illum, None, [pf], 1, sc, [tr], [fid])
 
     frames = [fr('viewpoint', 'bright', 1, 1, 7), fr('viewpoint', 'bright', 2, 1, 7),
@@ -179,7 +180,7 @@ def test_stability_analysis_segments_latency_and_ids() -> None:
               fr('illumination', 'bright', 2, 2, 9), fr('illumination', 'bright', 2, 2, 9),
               # change: object 3 never comes first in the tracked stream
               fr('illumination', 'dim', 3, 2, 9), fr('illumination', 'dim', 3, 2, 9)]
-    st = es.stability_analysis(frames)
+    st = robot.stability_analysis(frames)
     assert [(g['start'], g['end'], g['target']) for g in st['segments']] == [
         (0, 3, 1), (3, 7, 2), (7, 9, 3)]
     pf, tr = st['per_frame'], st['tracked']
@@ -192,13 +193,13 @@ def test_stability_analysis_segments_latency_and_ids() -> None:
     assert tr['id_changed'] == 1.0 and tr['id_changed_pairs'] == 1
     # without tracking only the per-frame block
     plain = [mk(f.sequence, f.illumination, None, f.foci, 1, sc) for f in frames]
-    assert 'tracked' not in es.stability_analysis(plain)
+    assert 'tracked' not in robot.stability_analysis(plain)
     # with scores the target is the most salient object on average, not the most often first:
     # object 2 is first in 2 of 3 frames by a hair, object 1 is far ahead in the third
     scored = [mk('s', 'bright', None, [2, 1], 1, sc, focus_scores=[1.0, 0.97]),
               mk('s', 'bright', None, [2, 1], 1, sc, focus_scores=[1.0, 0.96]),
               mk('s', 'bright', None, [1, 2], 1, sc, focus_scores=[1.0, 0.5])]
-    assert es.stability_analysis(scored)['segments'][0]['target'] == 1
+    assert robot.stability_analysis(scored)['segments'][0]['target'] == 1
 
 
 def test_worst_frames_order() -> None:
