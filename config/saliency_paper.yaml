@@ -1,6 +1,7 @@
 # saliency_node as the paper's literal model (Eqs. 1-8: depth only assists the segmentation,
-# the map is constant per region) with the parameters this package used before they were chosen
-# on real data: BdConfig.paper() (a test checks it). Everything not set here keeps the default
+# the map is constant per region) with the segmentation this package used before it was chosen
+# on real data (PRE_TUNING_SEGMENTATION of sdp_ros/algorithms/bd_config.py): BdConfig.paper()
+# (a test checks it). Everything not set here keeps the default
 # of config/saliency.yaml / the code. Usage:
 #   ros2 run sdp_ros saliency_node --ros-args --params-file config/saliency_paper.yaml ...
 /**:

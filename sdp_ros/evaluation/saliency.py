@@ -121,7 +121,7 @@ def aggregate(scores: Sequence[ImageScores], zeta2: float = ZETA2) -> dict[str, 
 
 
 @dataclass
-class _Acc:
+class _MethodAccumulator:
     """Per-method accumulators."""
 
     scores: list[ImageScores] = field(default_factory=list)
@@ -187,7 +187,7 @@ def evaluate_frames(frames: Iterable[EvalFrame], methods: Sequence[str] = METHOD
         if m not in METHODS:
             raise ValueError(f'unknown method {m!r}; choose from {METHODS}')
     args = argparse.Namespace(robot=robot)
-    acc = {m: _Acc() for m in methods}
+    acc = {m: _MethodAccumulator() for m in methods}
     trackers = {m: FocusTracker() for m in methods if m in BD_METHODS}
     configs = {m: bd_config(m) for m in methods if m in BD_METHODS}
     per_image: list[dict[str, Any]] = []
