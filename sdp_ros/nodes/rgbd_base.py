@@ -48,6 +48,7 @@ from std_msgs.msg import Header
 from stereo_msgs.msg import DisparityImage
 
 from sdp_ros.messages import image_io, topics
+from sdp_ros.messages.stamps import stamp_ns
 from sdp_ros.messages.sync import ApproximateTimeSynchronizer, LatestSlot, LatestValue
 from sdp_ros.nodes.param_node import DIAGNOSTICS_PARAMS, ParamNode, ParamSpec, window_stats
 
@@ -139,11 +140,6 @@ def image_input(node: Node, base: str, transport: str, kind: str = 'color') -> I
     if node.resolve_topic_name(name) == node.resolve_topic_name(name, only_expand=True):
         name = topics.transport_topic(node.resolve_topic_name(base), transport)
     return ImageInput(CompressedImage, name, decoders[transport])
-
-
-def stamp_ns(header: Header) -> int:
-    """Header stamp in integer nanoseconds."""
-    return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
 
 
 class RgbdNodeBase(ParamNode):

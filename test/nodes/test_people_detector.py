@@ -1,4 +1,4 @@
-"""people_detector: config file, crop reassembly, live full / crops modes, sdp_node end to end
+"""people_detector: config file, live full / crops modes, sdp_node end to end
 (crops and rois modes side by side)."""
 from __future__ import annotations
 
@@ -17,11 +17,8 @@ from sdp_ros.evaluation.det_metrics import iou_matrix
 from sdp_ros.messages import detections, image_io, topics
 from sdp_ros.nodes.people_detector import (
     DEFAULTS,
-    CropAssembler,
-    CropFrame,
     detect_frame,
     make_config,
-    paste_crops,
     person_detections,
     roi_boxes,
 )
@@ -68,70 +65,6 @@ def crop_msgs(header, bgr: np.ndarray, rois, intr: image_io.Intrinsics):
         info = image_io.crop_camera_info(intr, header, int(x), int(y), int(w), int(h), W, H)
         out.append((img, info))
     return out
-
-
-def test_crop_assembler_groups_by_stamp_and_drops_incomplete() -> None:
-    rng = np.random.default_rng(0)
-    bgr = rng.integers(0, 255, (60, 80, 3), dtype=np.uint8)
-    intr = image_io.Intrinsics(50.0, 50.0, 40.0, 30.0, 80, 60, 'cam')
-    rois = [(0, 0, 20, 30), (30, 10, 40, 50)]
-    now = [0.0]
-    asm = CropAssembler(timeout_s=1.0, max_pending=3, clock=lambda: now[0])
-    # Frame 1: crops before the ROI list, infos before images.
-    h1 = _header(1_000)
-    msgs = crop_msgs(h1, bgr, rois, intr)
-    for _, info in msgs:
-        assert asm.add_info(info) == []
-    assert asm.add_image(msgs[1][0]) == []
-    assert asm.add_image(msgs[0][0]) == []
-    done = asm.add_rois(roi_table(h1, rois))
-    assert len(done) == 1
-    f = done[0]
-    assert isinstance(f, CropFrame) and (f.width, f.height) == (80, 60)
-    assert f.rois == rois and stamp_of(f) == 1_000 and f.header.frame_id == 'cam'
-    canvas = paste_crops(f)
-    for x, y, w, h in rois:
-        np.testing.assert_array_equal(canvas[y:y + h, x:x + w], bgr[y:y + h, x:x + w])
-    assert canvas[0:10, 21:29].sum() == 0  # between the crops: black
-    # Late duplicate of a finished frame is ignored.
-    assert asm.add_image(msgs[0][0]) == [] and asm.stats['late_messages'] == 1
-    # Empty ROI list: complete at once.
-    z = asm.add_rois(roi_table(_header(2_000), []))
-    assert len(z) == 1 and z[0].rois == [] and z[0].crops == []
-    # Frame 3 incomplete (one crop missing), frame 4 completes -> 3 dropped as superseded.
-    h3, h4 = _header(3_000), _header(4_000)
-    asm.add_rois(roi_table(h3, rois))
-    m3 = crop_msgs(h3, bgr, rois, intr)
-    asm.add_image(m3[0][0])
-    asm.add_info(m3[0][1])
-    # An empty ROI list may overtake frame 3's crops (other topic): it completes, 3 stays.
-    assert len(asm.add_rois(roi_table(_header(3_500), []))) == 1
-    assert asm.pending() == 1
-    asm.add_rois(roi_table(h4, rois[:1]))
-    m4 = crop_msgs(h4, bgr, rois[:1], intr)
-    asm.add_image(m4[0][0])
-    assert len(asm.add_info(m4[0][1])) == 1
-    assert asm.stats['dropped_incomplete_superseded'] == 1 and asm.pending() == 0
-    # Frame 5 never completes -> dropped by the timeout.
-    asm.add_rois(roi_table(_header(5_000), rois))
-    now[0] = 0.5
-    assert asm.expire() == 0
-    now[0] = 2.0
-    assert asm.expire() == 1 and asm.stats['dropped_incomplete_timeout'] == 1
-    # Overflow: more than max_pending incomplete frames -> the oldest goes.
-    for k in range(5):
-        asm.add_rois(roi_table(_header(10_000 + k), rois))
-    assert asm.pending() == 3 and asm.stats['dropped_incomplete_overflow'] == 2
-    # Crops that do not match the ROI boxes -> dropped as a mismatch.
-    h9 = _header(9_000_000)
-    asm2 = CropAssembler()
-    asm2.add_rois(roi_table(h9, rois[:1]))
-    other = crop_msgs(h9, bgr, rois[1:], intr)[0]
-    asm2.add_image(other[0])
-    asm2.add_info(other[1])
-    asm2.add_info(crop_msgs(h9, bgr, rois[:1], intr)[0][1])
-    assert asm2.stats['dropped_mismatch'] == 1 and asm2.pending() == 0
-    assert asm.stats['complete'] == 4
 
 
 def test_person_detections_message() -> None:
