@@ -72,6 +72,7 @@ from sdp_ros.algorithms.discovery import (
     rank_candidates,
 )
 from sdp_ros.algorithms.discovery_ranking import SvmModel, resolve_svm_model_path
+from sdp_ros.algorithms.drawing import outlined_text
 from sdp_ros.data.frames import EvalFrame, FramesError, iter_frames_folder
 from sdp_ros.evaluation.common import output_dir, pyplot, save_figure, write_json
 from sdp_ros.evaluation.discovery_metrics import box_iou_matrix, mask_iou_matrix
@@ -586,10 +587,8 @@ def draw_worst_frame(bgr: np.ndarray, gt_boxes: np.ndarray, cands: Sequence[Any]
                          cv2.LINE_AA)
     for c in cands:
         x, y, _, _ = c.bbox_xywh
-        cv2.putText(out, str(c.rank), (int(x) + 2, int(y) + 12), cv2.FONT_HERSHEY_SIMPLEX,
-                    0.4, (255, 255, 255), 2, cv2.LINE_AA)
-        cv2.putText(out, str(c.rank), (int(x) + 2, int(y) + 12), cv2.FONT_HERSHEY_SIMPLEX,
-                    0.4, (0, 0, 0), 1, cv2.LINE_AA)
+        outlined_text(out, str(c.rank), (int(x) + 2, int(y) + 12), 0.4, (0, 0, 0), 1,
+                      outline=(255, 255, 255), outline_px=1)
     for b, f in zip(gt_boxes, found, strict=True):
         cv2.rectangle(out, (int(b[0]), int(b[1])), (int(b[2]), int(b[3])),
                       (0, 200, 0) if f else (0, 0, 255), 2)

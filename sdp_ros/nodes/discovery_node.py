@@ -71,9 +71,11 @@ from sdp_ros.algorithms.discovery import (
     discover_objects,
 )
 from sdp_ros.algorithms.discovery_ranking import SvmModel, resolve_svm_model_path
+from sdp_ros.algorithms.drawing import outlined_text
 from sdp_ros.algorithms.segmentation3d import SurfaceClusterConfig
 from sdp_ros.algorithms.vocus2 import Vocus2Config
 from sdp_ros.messages import detections, image_io, label_images
+from sdp_ros.messages.unit_maps import unit_map_to_mono8
 from sdp_ros.nodes.rgbd_base import ParamSpec, RgbdFrame, RgbdNodeBase, run_node
 
 _D = DiscoveryConfig()
@@ -300,10 +302,7 @@ def draw_overlay(bgr: np.ndarray, cands: list[Candidate], max_candidates: int = 
         y0 = int(min(max(y0, 0), max(h - th - 1, 0)))
         placed.append((x0, y0, x0 + tw, y0 + th))
         org = (x0, y0 + th)
-        cv2.putText(out, text, org, cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255),
-                    thick + 2, cv2.LINE_AA)
-        cv2.putText(out, text, org, cv2.FONT_HERSHEY_SIMPLEX, scale, (0, 0, 255), thick,
-                    cv2.LINE_AA)
+        outlined_text(out, text, org, scale, (0, 0, 255), thick, outline=(255, 255, 255))
     return out
 
 
@@ -355,9 +354,7 @@ class DiscoveryNode(RgbdNodeBase):
         if self.wanted(self._pub_masks):
             self._pub_masks.publish(label_images.atlas_to_image(candidate_atlas(cands), header))
             self.stats['masks_published'] += 1
-        sal = np.clip(res.saliency, 0.0, 1.0)
-        self._pub_saliency.publish(
-            image_io.mono8_to_image(np.rint(sal * 255.0).astype(np.uint8), header))
+        self._pub_saliency.publish(unit_map_to_mono8(res.saliency, header))
         if self.wanted(self._pub_overlay):
             self._pub_overlay.publish(image_io.bgr_to_image(
                 draw_overlay(frame.color_bgr, cands,

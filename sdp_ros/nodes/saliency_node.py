@@ -46,8 +46,10 @@ from sensor_msgs.msg import Image
 from vision_msgs.msg import Detection2DArray
 
 from sdp_ros.algorithms.bd_saliency import BdConfig, BdResult, Focus, compute_saliency
+from sdp_ros.algorithms.drawing import outlined_text
 from sdp_ros.algorithms.focus_tracking import FocusTracker, TrackedFocus, TrackerConfig
 from sdp_ros.messages import detections, image_io
+from sdp_ros.messages.unit_maps import unit_map_to_mono8
 from sdp_ros.nodes.rgbd_base import ParamSpec, RgbdFrame, RgbdNodeBase, run_node, stamp_ns
 
 _D = BdConfig()
@@ -251,13 +253,12 @@ def draw_overlay(bgr: np.ndarray, result: BdResult,
         text = str(f.rank)
         (tw, th), _ = cv2.getTextSize(text, font, scale, 2 * thick)
         org = (int(round(f.centroid_xy[0] - tw / 2)), int(round(f.centroid_xy[1] + th / 2)))
-        cv2.putText(out, text, org, font, scale, (255, 255, 255), 2 * thick + 3, cv2.LINE_AA)
-        cv2.putText(out, text, org, font, scale, (0, 0, 255), 2 * thick, cv2.LINE_AA)
+        outlined_text(out, text, org, scale, (0, 0, 255), 2 * thick, outline=(255, 255, 255),
+                      outline_px=3, font=font)
         if focus_ids is not None:
             tag = f'#{focus_ids[k]}'
             at = (org[0] + tw + 2, org[1])
-            cv2.putText(out, tag, at, font, 0.6 * scale, (0, 0, 0), thick + 2, cv2.LINE_AA)
-            cv2.putText(out, tag, at, font, 0.6 * scale, (0, 220, 255), thick, cv2.LINE_AA)
+            outlined_text(out, tag, at, 0.6 * scale, (0, 220, 255), thick, font=font)
     return out
 
 
@@ -308,8 +309,7 @@ class SaliencyNode(RgbdNodeBase):
         regions = region_image(res.labels, res.attention, msg_ids)
         self._pub_regions.publish(image_io.mono16_to_image(regions, header))
         sal = np.clip(res.saliency, 0.0, 1.0)
-        self._pub_saliency.publish(
-            image_io.mono8_to_image(np.rint(sal * 255.0).astype(np.uint8), header))
+        self._pub_saliency.publish(unit_map_to_mono8(sal, header))
         self._pub_raw.publish(image_io.float32_to_image(sal, header))
         if self.wanted(self._pub_overlay):
             self._pub_overlay.publish(

@@ -45,6 +45,7 @@ import numpy as np
 from sensor_msgs.msg import CameraInfo, Image
 from vision_msgs.msg import Detection2DArray
 
+from sdp_ros.algorithms.drawing import outlined_text
 from sdp_ros.algorithms.sdp import Rect, SdpConfig, SdpDebug, rois_to_mask, sdp_debug
 from sdp_ros.messages import detections, image_io
 from sdp_ros.nodes.rgbd_base import ParamSpec, RgbdFrame, RgbdNodeBase, run_node
@@ -162,10 +163,7 @@ def draw_overlay(bgr: np.ndarray, dbg: SdpDebug, edges: bool = True) -> np.ndarr
         cv2.copyTo(tint, big[:bh, :bw], region)
     for k, (x, y, _, _) in enumerate(dbg.rois):
         org = (x + thick + 2, y + int(28 * scale) + thick)
-        cv2.putText(out, str(k), org, cv2.FONT_HERSHEY_SIMPLEX, scale, (0, 0, 0),
-                    thick + 3, cv2.LINE_AA)
-        cv2.putText(out, str(k), org, cv2.FONT_HERSHEY_SIMPLEX, scale, (0, 255, 0), thick,
-                    cv2.LINE_AA)
+        outlined_text(out, str(k), org, scale, (0, 255, 0), thick, outline_px=3)
     return out
 
 
