@@ -155,7 +155,7 @@ class RgbdNodeBase(ParamNode):
 
     def __init__(self, node_name: str, **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
-        values = self._values
+        values = self.values
         self._camera_info = LatestValue()
         self._slot = LatestSlot()
         self._sync = ApproximateTimeSynchronizer(
@@ -243,7 +243,7 @@ class RgbdNodeBase(ParamNode):
         self._slot.put((items[0], items[1], time.monotonic_ns()))
 
     def _convert(self, color_msg: Any, depth_msg: Any, received_ns: int) -> RgbdFrame | None:
-        values = self._values
+        values = self.values
         depth_header = depth_msg.header
         if values['require_same_frame_id'] and color_msg.header.frame_id != depth_header.frame_id:
             self.drop('frame_id_mismatch', f'colour frame_id {color_msg.header.frame_id!r} != '
