@@ -11,58 +11,69 @@
 /**:
   ros__parameters:
     # --- people_detector
-    # detector: 'hog' (OpenCV HOG + linear SVM) or 'haar' (OpenCV full-body cascade) (one of
-    #   hog, haar)
+    # detector: 'hog' (Dalal & Triggs HOG + linear SVM, OpenCV's default people detector, 64 x
+    #   128 window: the paper's HOG and SVM, Sec. IV) or 'haar' (Viola-Jones full-body cascade
+    #   haarcascade_fullbody.xml, 14 x 28 window) (one of hog, haar)
     detector: hog
     # 'full' (subscribe image), 'rois' (image + a Detection2DArray of regions on rois, paired by
-    #   stamp) or 'crops' (sdp_node's rois, crops/image, crops/camera_info) (one of full, rois,
-    #   crops; read-only)
+    #   identical stamp) or 'crops' (sdp_node's rois, crops/image, crops/camera_info,
+    #   reassembled per stamp); see docs/nodes/people_detector.md#input-modes (one of full,
+    #   rois, crops; read-only)
     input_mode: full
-    # full and rois modes: 'raw' (sensor_msgs/Image on image) or 'compressed'
+    # full and rois modes' colour input: 'raw' (sensor_msgs/Image on image) or 'compressed'
     #   (sensor_msgs/CompressedImage, JPEG/PNG, on <image>/compressed) (one of raw, compressed;
     #   read-only)
     color_transport: raw
-    # HOG sliding-window step, px (multiple of 8) (range [8, 64])
+    # HOG sliding-window step, px (a multiple of 8, the HOG block stride) (range [8, 64])
     hog_win_stride_px: 8
-    # HOG detectMultiScale padding, px (range [0, 64])
+    # HOG detectMultiScale padding around the image, px (range [0, 64])
     hog_padding_px: 8
-    # HOG pyramid scale step (range [1.01, 2])
+    # HOG pyramid scale step (1.2 is ~3x faster and finds fewer people) (range [1.01, 2])
     hog_scale: 1.05
-    # HOG SVM decision threshold (range [-10, 10])
+    # HOG SVM decision threshold of a raw window hit (range [-10, 10])
     hog_hit_threshold: 0.0
     # rois / crops modes: true = HOG on the full frame's pyramid restricted to the regions
     #   (every window sees the pixels it sees on the full frame; one core), false =
     #   detectMultiScale on each region (default: 2.0x the full-frame rate at the same ACC
     #   behind sdp_node margin_px 64, docs/results/benchmark.md)
     hog_aligned_crops: false
-    # HOG rectangle-grouping threshold (0 = no grouping) (range [0, 20])
+    # HOG rectangle-grouping threshold (OpenCV groupThreshold: raw hits a person needs; 0 = no
+    #   grouping) (range [0, 20])
     hog_group_threshold: 2
     # Haar pyramid scale step (range [1.01, 2])
     haar_scale_factor: 1.1
-    # Haar neighbouring raw detections required (range [0, 50])
+    # Haar neighbouring raw detections required to keep one (range [0, 50])
     haar_min_neighbors: 3
-    # Haar smallest object width, px (range [1, 4096])
+    # Haar smallest object width searched, px (range [1, 4096])
     haar_min_width_px: 32
-    # Haar smallest object height, px (range [1, 4096])
+    # Haar smallest object height searched, px (range [1, 4096])
     haar_min_height_px: 64
-    # Haar: histogram-equalise the grey image first
+    # Haar: histogram-equalise the grey image first (off: a crop and the full frame see the same
+    #   pixels)
     haar_equalize_hist: false
-    # IoU above which NMS suppresses the lower-scored box (range [0, 1])
+    # IoU above which NMS suppresses the lower-scored box (all modes; merges duplicates across
+    #   crops in rois / crops) (range [0, 1])
     nms_iou: 0.45
-    # drop detections scoring below this (range [-100, 100])
+    # drop detections scoring below this (HOG SVM margin, Haar final-stage weight: not a
+    #   probability) (range [-100, 100])
     min_score: 0.0
-    # 'person' (person box inside the detector window) or 'window' (raw detector window) (one of
-    #   person, window)
+    # 'person' (the person box inside the detector window, PERSON_IN_WINDOW of
+    #   sdp_ros.algorithms.region_detection) or 'window' (raw detector window) (one of person,
+    #   window)
     box_mode: person
-    # frames waiting for the detector (1 = newest only) (range [1, 1000]; read-only)
+    # frames waiting for the detector (FIFO; 1 = always the newest frame, older unprocessed ones
+    #   are dropped as dropped_stale; raise it to process every frame of a replayed bag) (range
+    #   [1, 1000]; read-only)
     queue_size: 1
-    # crops mode: drop a frame incomplete for this long, s (range [0.01, 60])
+    # crops mode: drop a frame still incomplete this long after its first message
+    #   (dropped_incomplete_timeout), s (range [0.01, 60])
     crops_timeout_s: 1.0
-    # crops mode: incomplete frames buffered at most (range [1, 1000]; read-only)
+    # crops mode: incomplete frames buffered at most (the oldest is dropped beyond:
+    #   dropped_incomplete_overflow) (range [1, 1000]; read-only)
     max_pending_frames: 8
     # --- diagnostics
     # period of the /diagnostics status, s (range [0.1, 60]; read-only)
     diagnostics_period_s: 1.0
-    # the /diagnostics status reports the drops, rates and latencies of the last this many
-    #   seconds (a drop makes it WARN for this long), s (range [0.1, 3600])
+    # the /diagnostics status reports the drops, rates and latency percentiles of the last this
+    #   many seconds (a counted drop makes it WARN for this long), s (range [0.1, 3600])
     diagnostics_window_s: 10.0

@@ -66,21 +66,21 @@
     # tint the Eq. 1-filtered edge map in ~/debug/overlay
     debug_overlay_edges: true
     # --- common RGB-D inputs and diagnostics (docs/nodes/common.md)
-    # synchronizer queue length per stream (messages) (range [1, 1000]; read-only)
+    # synchronizer queue length per stream, messages (range [1, 1000]; read-only)
     queue_size: 10
-    # largest stamp difference of a colour/depth pair, seconds (range [0, 10])
+    # largest stamp difference of a colour/depth pair, s (range [0, 10])
     slop_s: 0.05
     # pair only messages with identical stamps (read-only)
     exact_sync: false
     # lower bound on the stamp step of consecutive colour (and of depth) messages, s: > 0 lets a
     #   colour/depth pair with different stamps be formed as soon as it is provably the best one
-    #   instead of one message later (message_filters' inter-message lower bound); 0 assumes
-    #   nothing (range [0, 10]; read-only)
+    #   instead of one message later (message_filters' inter-message lower bound; e.g. 0.03 for
+    #   a 30 Hz camera); 0 assumes nothing (range [0, 10]; read-only)
     sync_min_period_s: 0.0
     # drop pairs whose colour and depth header.frame_id differ
     require_same_frame_id: true
     # period of the /diagnostics status, s (range [0.1, 60]; read-only)
     diagnostics_period_s: 1.0
-    # the /diagnostics status reports the drops, rates and latencies of the last this many
-    #   seconds (a drop makes it WARN for this long), s (range [0.1, 3600])
+    # the /diagnostics status reports the drops, rates and latency percentiles of the last this
+    #   many seconds (a counted drop makes it WARN for this long), s (range [0.1, 3600])
     diagnostics_window_s: 10.0

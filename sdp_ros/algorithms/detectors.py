@@ -8,9 +8,9 @@ interface, ``detect(bgr) -> (boxes (N, 4) int32 xywh, scores (N,) float64)``:
 - :class:`HaarFullBodyDetector` - Viola-Jones cascade ``haarcascade_fullbody.xml`` shipped with
   opencv-python(-headless) 4.x (14 x 28 window), a cheap extra baseline.
 
-:func:`detect_in_rois` runs a detector on the crops given by
-:func:`sdp_ros.algorithms.sdp.salient_depth_partitioning`, maps the boxes back to full-frame
-coordinates and merges duplicates with :func:`nms`.
+:class:`DetectorConfig` holds a detector's settings (the ``people_detector`` parameters) and
+:func:`build_detector` makes the detector from it. Running a detector on SDP regions (crop
+windows, NMS, person boxes) is :mod:`sdp_ros.algorithms.region_detection`.
 
 HOG on crops, aligned with the full frame
 -----------------------------------------
@@ -29,13 +29,17 @@ boxes and scores (tested); smaller regions give exactly the full-frame detection
 """
 from __future__ import annotations
 
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
 import math
 import os
-from typing import Protocol
+from typing import Any, Protocol
 
 import cv2
 import numpy as np
 import numpy.typing as npt
+
+from sdp_ros.algorithms.params import config_params, param
 
 
 class Detector(Protocol):
@@ -45,7 +49,8 @@ class Detector(Protocol):
         ...
 
 
-def _empty() -> tuple[np.ndarray, np.ndarray]:
+def empty_detections() -> tuple[np.ndarray, np.ndarray]:
+    """No detections: ``(boxes (0, 4) int32, scores (0,) float64)``."""
     return np.zeros((0, 4), dtype=np.int32), np.zeros((0,), dtype=np.float64)
 
 
@@ -57,14 +62,16 @@ def _as_arrays(rects: object, weights: object) -> tuple[np.ndarray, np.ndarray]:
     return boxes, scores
 
 
-def _check_bgr(bgr: np.ndarray) -> np.ndarray:
+def check_bgr(bgr: np.ndarray) -> np.ndarray:
+    """``bgr`` as an array; ValueError unless it is ``(H, W, 3) uint8``."""
     img = np.asarray(bgr)
     if img.ndim != 3 or img.shape[2] != 3 or img.dtype != np.uint8:
         raise ValueError(f'expected an (H, W, 3) uint8 BGR image, got {img.shape} {img.dtype}')
     return img
 
 
-def _pair(name: str, v: tuple[int, int], lo: int) -> tuple[int, int]:
+def int_pair(name: str, v: tuple[int, int], lo: int) -> tuple[int, int]:
+    """``v`` as two Python ints, each ``>= lo`` (ValueError naming ``name`` otherwise)."""
     if len(v) != 2 or not all(isinstance(a, (int, np.integer)) and a >= lo for a in v):
         raise ValueError(f'{name} must be two ints >= {lo}, got {v!r}')
     return int(v[0]), int(v[1])
@@ -199,8 +206,8 @@ class HogPeopleDetector:
     def __init__(self, win_stride: tuple[int, int] = (8, 8), padding: tuple[int, int] = (8, 8),
                  scale: float = 1.05, hit_threshold: float = 0.0, min_score: float = 0.0,
                  group_threshold: int = 2) -> None:
-        self.win_stride = _pair('win_stride', win_stride, 1)
-        self.padding = _pair('padding', padding, 0)
+        self.win_stride = int_pair('win_stride', win_stride, 1)
+        self.padding = int_pair('padding', padding, 0)
         if not (np.isfinite(scale) and scale > 1.0):
             raise ValueError(f'scale must be > 1, got {scale!r}')
         if not np.isfinite(hit_threshold) or not np.isfinite(min_score):
@@ -220,9 +227,9 @@ class HogPeopleDetector:
 
     def detect(self, bgr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Detect people; returns ``(boxes (N, 4) int32 xywh, scores (N,) float64)``."""
-        img = _check_bgr(bgr)
+        img = check_bgr(bgr)
         if img.shape[1] < self.window[0] or img.shape[0] < self.window[1]:
-            return _empty()
+            return empty_detections()
         # Positional: the last keyword is 'finalThreshold' on older OpenCV, 'groupThreshold' now.
         rects, weights = self._hog.detectMultiScale(
             img, self.hit_threshold, self.win_stride, self.padding, self.scale,
@@ -252,7 +259,7 @@ class HogPeopleDetector:
             Full-frame ``(x, y, w, h)`` detection windows, grouped as by ``detectMultiScale``.
         scores : ndarray, shape (N,), float64
         """
-        img = _check_bgr(bgr)
+        img = check_bgr(bgr)
         H, W = img.shape[:2]
         ww, wh = self.window
         sx, sy = self.win_stride
@@ -264,7 +271,7 @@ class HogPeopleDetector:
             if x1 > x0 and y1 > y0:
                 regs.append((x0, y0, x1, y1))
         if not regs:
-            return _empty()
+            return empty_detections()
         full = regs == [(0, 0, W, H)]
         ext_x = max(r[2] for r in regs)
         ext_y = max(r[3] for r in regs)
@@ -391,7 +398,7 @@ class HaarFullBodyDetector:
             raise ValueError(f'min_neighbors must be an int >= 0, got {min_neighbors!r}')
         self.scale_factor = float(scale_factor)
         self.min_neighbors = int(min_neighbors)
-        self.min_size = _pair('min_size', min_size, 1)
+        self.min_size = int_pair('min_size', min_size, 1)
         self.equalize_hist = bool(equalize_hist)
         path = cascade_path if cascade_path is not None else haar_fullbody_path()
         if not os.path.isfile(path):
@@ -402,9 +409,9 @@ class HaarFullBodyDetector:
 
     def detect(self, bgr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Detect full bodies; returns ``(boxes (N, 4) int32 xywh, scores (N,) float64)``."""
-        img = _check_bgr(bgr)
+        img = check_bgr(bgr)
         if img.shape[1] < self.min_size[0] or img.shape[0] < self.min_size[1]:
-            return _empty()
+            return empty_detections()
         gray = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
         if self.equalize_hist:
             gray = cv2.equalizeHist(gray)
@@ -423,240 +430,85 @@ def make_detector(name: str, **kwargs: object) -> HogPeopleDetector | HaarFullBo
     raise ValueError(f"unknown detector {name!r} (expected 'hog' or 'haar')")
 
 
-# --------------------------------------------------------------------------------------------
-# Non-maximum suppression
-# --------------------------------------------------------------------------------------------
-def _iou_one_to_many(box: np.ndarray, others: np.ndarray) -> np.ndarray:
-    x0 = np.maximum(box[0], others[:, 0])
-    y0 = np.maximum(box[1], others[:, 1])
-    x1 = np.minimum(box[0] + box[2], others[:, 0] + others[:, 2])
-    y1 = np.minimum(box[1] + box[3], others[:, 1] + others[:, 3])
-    inter = np.clip(x1 - x0, 0, None) * np.clip(y1 - y0, 0, None)
-    union = box[2] * box[3] + others[:, 2] * others[:, 3] - inter
-    return np.where(union > 0, inter / np.maximum(union, 1e-12), 0.0)
+#: Names :func:`make_detector` and :class:`DetectorConfig` accept.
+DETECTOR_NAMES = ('hog', 'haar')
+#: ``box_mode`` values (:func:`sdp_ros.algorithms.region_detection.to_person_boxes`).
+BOX_MODES = ('person', 'window')
 
 
-def nms_numpy(boxes: npt.ArrayLike, scores: npt.ArrayLike, iou_threshold: float = 0.45
-              ) -> np.ndarray:
-    """Greedy NMS in numpy (same rule as ``cv2.dnn.NMSBoxes``).
+@dataclass(frozen=True)
+class DetectorConfig:
+    """A people detector's settings and the post-processing of its boxes.
 
-    Boxes are visited by decreasing score (ties: lower index first); a box is suppressed when
-    its IoU with an already kept box is ``> iou_threshold``. IoU uses areas ``w * h``.
-
-    Returns
-    -------
-    ndarray of int64
-        Indices of the kept boxes, by decreasing score.
+    The fields are the ``people_detector`` node's detector parameters (one declaration: the
+    node builds its parameter list from them). Only the fields of the chosen ``detector``
+    matter; :func:`build_detector` makes the detector. Raises ValueError for a value outside
+    its declared range or choices, and for a HOG window stride that is not a multiple of 8.
     """
-    b = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
-    s = np.asarray(scores, dtype=np.float64).reshape(-1)
-    if b.shape[0] != s.shape[0]:
-        raise ValueError(f'{b.shape[0]} boxes but {s.shape[0]} scores')
-    order = np.argsort(-s, kind='stable')
-    keep: list[int] = []
-    suppressed = np.zeros(b.shape[0], dtype=bool)
-    for i in order:
-        if suppressed[i]:
-            continue
-        keep.append(int(i))
-        suppressed |= _iou_one_to_many(b[i], b) > iou_threshold
-    return np.asarray(keep, dtype=np.int64)
+
+    detector: str = param(
+        'hog', "detector: 'hog' (Dalal & Triggs HOG + linear SVM, OpenCV's default people "
+        "detector, 64 x 128 window: the paper's HOG and SVM, Sec. IV) or 'haar' (Viola-Jones "
+        'full-body cascade haarcascade_fullbody.xml, 14 x 28 window)', choices=DETECTOR_NAMES)
+    hog_win_stride_px: int = param(
+        8, 'HOG sliding-window step, px (a multiple of 8, the HOG block stride)', min=8, max=64)
+    hog_padding_px: int = param(8, 'HOG detectMultiScale padding around the image, px',
+                                min=0, max=64)
+    hog_scale: float = param(1.05, 'HOG pyramid scale step (1.2 is ~3x faster and finds fewer '
+                             'people)', min=1.01, max=2.0)
+    hog_hit_threshold: float = param(0.0, 'HOG SVM decision threshold of a raw window hit',
+                                     min=-10.0, max=10.0)
+    hog_aligned_crops: bool = param(
+        False, "rois / crops modes: true = HOG on the full frame's pyramid restricted to the "
+        'regions (every window sees the pixels it sees on the full frame; one core), false = '
+        'detectMultiScale on each region (default: 2.0x the full-frame rate at the same ACC '
+        'behind sdp_node margin_px 64, docs/results/benchmark.md)')
+    hog_group_threshold: int = param(2, 'HOG rectangle-grouping threshold (OpenCV '
+                                     'groupThreshold: raw hits a person needs; 0 = no '
+                                     'grouping)', min=0, max=20)
+    haar_scale_factor: float = param(1.1, 'Haar pyramid scale step', min=1.01, max=2.0)
+    haar_min_neighbors: int = param(3, 'Haar neighbouring raw detections required to keep one',
+                                    min=0, max=50)
+    haar_min_width_px: int = param(32, 'Haar smallest object width searched, px',
+                                   min=1, max=4096)
+    haar_min_height_px: int = param(64, 'Haar smallest object height searched, px',
+                                    min=1, max=4096)
+    haar_equalize_hist: bool = param(False, 'Haar: histogram-equalise the grey image first '
+                                     '(off: a crop and the full frame see the same pixels)')
+    nms_iou: float = param(0.45, 'IoU above which NMS suppresses the lower-scored box (all '
+                           'modes; merges duplicates across crops in rois / crops)',
+                           min=0.0, max=1.0)
+    min_score: float = param(0.0, 'drop detections scoring below this (HOG SVM margin, '
+                             'Haar final-stage weight: not a probability)', min=-100.0,
+                             max=100.0)
+    box_mode: str = param('person', "'person' (the person box inside the detector window, "
+                          'PERSON_IN_WINDOW of sdp_ros.algorithms.region_detection) or '
+                          "'window' (raw detector window)", choices=BOX_MODES)
+
+    def __post_init__(self) -> None:
+        for spec in config_params(DetectorConfig):
+            reason = spec.check(getattr(self, spec.name))
+            if reason:
+                raise ValueError(reason)
+        if self.detector == 'hog' and self.hog_win_stride_px % 8:
+            raise ValueError('hog_win_stride_px must be a multiple of 8, '
+                             f'got {self.hog_win_stride_px}')
+
+    @classmethod
+    def from_values(cls, values: Mapping[str, Any]) -> DetectorConfig:
+        """The config of the fields' entries of a parameter ``values`` dict (others ignored)."""
+        return cls(**{f.name: values[f.name] for f in fields(cls) if f.name in values})
 
 
-def nms(boxes: npt.ArrayLike, scores: npt.ArrayLike, iou_threshold: float = 0.45) -> np.ndarray:
-    """Non-maximum suppression of ``(x, y, w, h)`` boxes; returns kept indices (best first).
-
-    Uses ``cv2.dnn.NMSBoxes`` when available (OpenCV >= 3.4 incl. 4.6), else
-    :func:`nms_numpy` (identical rule). Scores may be negative (they are shifted before
-    calling OpenCV, which requires a non-negative score threshold; order is unchanged).
-    """
-    if not 0.0 <= iou_threshold <= 1.0:
-        raise ValueError(f'iou_threshold must be in [0, 1], got {iou_threshold!r}')
-    b = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
-    s = np.asarray(scores, dtype=np.float64).reshape(-1)
-    if b.shape[0] != s.shape[0]:
-        raise ValueError(f'{b.shape[0]} boxes but {s.shape[0]} scores')
-    if b.shape[0] == 0:
-        return np.zeros((0,), dtype=np.int64)
-    dnn = getattr(cv2, 'dnn', None)
-    fn = getattr(dnn, 'NMSBoxes', None) if dnn is not None else None
-    if fn is None:
-        return nms_numpy(b, s, iou_threshold)
-    shifted = (s - s.min() + 1.0).tolist()
-    idx = fn(b.astype(np.int32).tolist(), shifted, 0.0, float(iou_threshold))
-    return np.asarray(idx, dtype=np.int64).reshape(-1)
-
-
-# --------------------------------------------------------------------------------------------
-# Detection on SDP regions
-# --------------------------------------------------------------------------------------------
-def crop_window(roi: tuple[int, int, int, int], image_shape: tuple[int, ...],
-                min_size: tuple[int, int]) -> tuple[int, int, int, int] | None:
-    """Crop window ``(x, y, w, h)`` used for one ROI.
-
-    The ROI is clipped to the image; if it is smaller than ``min_size`` (w, h) it is grown
-    symmetrically around its centre with real image context, shifted to stay inside the
-    frame; a dimension can only stay below ``min_size`` if the frame itself is smaller.
-    Returns None for an ROI that does not intersect the image.
-    """
-    H, W = int(image_shape[0]), int(image_shape[1])
-    x, y, w, h = (int(v) for v in roi)
-    x0, y0, x1, y1 = max(x, 0), max(y, 0), min(x + w, W), min(y + h, H)
-    if x1 <= x0 or y1 <= y0:
-        return None
-    x0, x1 = _grow(x0, x1, min_size[0], W)
-    y0, y1 = _grow(y0, y1, min_size[1], H)
-    return x0, y0, x1 - x0, y1 - y0
-
-
-def _grow(a0: int, a1: int, need: int, size: int) -> tuple[int, int]:
-    if a1 - a0 >= need:
-        return a0, a1
-    need = min(need, size)
-    extra = need - (a1 - a0)
-    a0 -= extra // 2
-    a1 = a0 + need
-    if a0 < 0:
-        a0, a1 = 0, need
-    if a1 > size:
-        a0, a1 = size - need, size
-    return a0, a1
-
-
-def detect_in_rois(detector: Detector, bgr: np.ndarray,
-                   rois: list[tuple[int, int, int, int]] | np.ndarray,
-                   min_size: tuple[int, int] = (64, 128), iou_threshold: float | None = 0.45,
-                   context_px: int = 0, aligned: bool = True, context_frac: float = 0.0
-                   ) -> tuple[np.ndarray, np.ndarray]:
-    """Run ``detector`` on the SDP crops of ``bgr`` and return full-frame detections.
-
-    Parameters
-    ----------
-    detector : Detector
-        Object with ``detect(bgr) -> (boxes, scores)``; if it also has
-        ``detect_regions(bgr, regions)`` (:class:`HogPeopleDetector`) and ``aligned`` is
-        true, that is used (module docstring: the full frame's pyramid restricted to the crops).
-    bgr : ndarray, shape (H, W, 3), uint8
-        Colour frame (BGR).
-    rois : list of (x, y, w, h)
-        Regions of interest (full-resolution pixels), e.g. from SDP.
-    min_size : (int, int)
-        Smallest crop (w, h) given to the detector (default HOG's 64 x 128 window). Smaller
-        ROIs are enlarged with surrounding image context (:func:`crop_window`), not padded;
-        if the frame itself is smaller than ``min_size`` the crop is zero-padded at the
-        bottom/right and the boxes are clipped back to the frame.
-    iou_threshold : float or None
-        IoU of :func:`nms` merging duplicates across crop borders (None: no merging).
-    context_px : int
-        Extra image context added on every side of each ROI before cropping (clipped to the
-        frame; crops may then overlap, duplicates are merged by NMS). Sliding-window detectors
-        need it: HOG's window holds the person with ~16 px margins *at its own scale*, i.e.
-        ~16 * s px for a person detected at pyramid scale s.
-    aligned : bool
-        Use the detector's ``detect_regions`` when it has one. A single ROI covering the whole
-        frame always runs plain ``detect`` (identical result, OpenCV's own threading).
-    context_frac : float
-        More context in proportion to each ROI's height: ``round(context_frac * h)`` pixels on
-        every side, added to ``context_px``. A person as tall as the ROI is found by windows
-        ~1.3 times their height and their grouped neighbours at the next pyramid scales and
-        strides, so the context a sliding-window detector needs grows with the object size.
-
-    Returns
-    -------
-    boxes : ndarray, shape (N, 4), int32
-        ``(x, y, w, h)`` in full-frame pixels, clipped to the frame, by decreasing score.
-    scores : ndarray, shape (N,), float64
-    """
-    img = _check_bgr(bgr)
-    H, W = img.shape[:2]
-    mw, mh = _pair('min_size', min_size, 1)
-    if not isinstance(context_px, (int, np.integer)) or context_px < 0:
-        raise ValueError(f'context_px must be an int >= 0, got {context_px!r}')
-    if not (np.isfinite(context_frac) and context_frac >= 0):
-        raise ValueError(f'context_frac must be >= 0, got {context_frac!r}')
-    windows = []
-    for roi in rois:
-        rx, ry, rw, rh = (int(v) for v in roi)
-        c = int(context_px) + int(round(context_frac * rh))
-        win = crop_window((rx - c, ry - c, rw + 2 * c, rh + 2 * c), img.shape, (mw, mh))
-        if win is not None:
-            windows.append(win)
-    if not windows:
-        return _empty()
-    regions_fn = getattr(detector, 'detect_regions', None) if aligned else None
-    whole = windows == [(0, 0, W, H)]
-    if W >= mw and H >= mh and (whole or regions_fn is not None):
-        if whole:
-            boxes, scores = detector.detect(img)
-        else:
-            boxes, scores = regions_fn(img, windows)  # type: ignore[misc]
-        all_boxes = [np.asarray(boxes, dtype=np.int64).reshape(-1, 4)]
-        all_scores = [np.asarray(scores, dtype=np.float64).reshape(-1)]
-    else:
-        all_boxes, all_scores = [], []
-        for x, y, w, h in windows:
-            crop = img[y:y + h, x:x + w]
-            if w < mw or h < mh:
-                crop = cv2.copyMakeBorder(crop, 0, max(0, mh - h), 0, max(0, mw - w),
-                                          cv2.BORDER_CONSTANT, value=(0, 0, 0))
-            boxes, scores = detector.detect(np.ascontiguousarray(crop))
-            b = np.asarray(boxes, dtype=np.int64).reshape(-1, 4)
-            all_boxes.append(b + np.array([x, y, 0, 0], dtype=np.int64))
-            all_scores.append(np.asarray(scores, dtype=np.float64).reshape(-1))
-    boxes = np.concatenate(all_boxes)
-    scores = np.concatenate(all_scores)
-    bx0 = np.clip(boxes[:, 0], 0, W)
-    by0 = np.clip(boxes[:, 1], 0, H)
-    bx1 = np.clip(boxes[:, 0] + boxes[:, 2], 0, W)
-    by1 = np.clip(boxes[:, 1] + boxes[:, 3], 0, H)
-    boxes = np.stack([bx0, by0, bx1 - bx0, by1 - by0], axis=1)
-    ok = (boxes[:, 2] > 0) & (boxes[:, 3] > 0)
-    boxes, scores = boxes[ok].astype(np.int32), scores[ok]
-    if boxes.shape[0] == 0:
-        return _empty()
-    if iou_threshold is not None:
-        keep = nms(boxes, scores, iou_threshold)
-    else:
-        keep = np.argsort(-scores, kind='stable')
-    return boxes[keep], scores[keep]
-
-
-#: Detector name -> id written into the people_detector ``detector`` column.
-DETECTOR_IDS = {'hog': 0, 'haar': 1}
-
-#: Detector name -> ``(x, y, w, h)`` fractions of its output box holding the person.
-#: HOG: the INRIA 64 x 128 window holds a ~96 px person with 16 px margins above and below
-#: and ~38 px wide (fitted medians on the ZED-style renders: 0.21, 0.13, 0.56, 0.75; see
-#: :func:`sdp_ros.data.synth_zed.hog_window_to_person_box`). Haar full body: medians over the 9
-#: detections matched to people in bags/zed_corridor (0.29, 0.19, 0.505, 0.706), x symmetrised.
-PERSON_IN_WINDOW: dict[str, tuple[float, float, float, float]] = {
-    'hog': (0.2, 0.125, 0.6, 0.75),
-    'haar': (0.25, 0.19, 0.5, 0.71),
-}
-
-
-def to_person_boxes(boxes: np.ndarray, detector: str, mode: str = 'person') -> np.ndarray:
-    """Detector boxes -> person boxes (``mode='person'``) or unchanged (``'window'``).
-
-    Parameters
-    ----------
-    boxes : array, shape (N, 4)
-        ``(x, y, w, h)`` detector output, pixels.
-    detector : str
-        Key of :data:`PERSON_IN_WINDOW`.
-    mode : {'person', 'window'}
-
-    Returns
-    -------
-    ndarray, shape (N, 4), int32
-        ``x + fx * w, y + fy * h, fw * w, fh * h`` rounded to whole pixels (w, h >= 1).
-    """
-    b = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
-    if mode == 'window':
-        return np.round(b).astype(np.int32)
-    if mode != 'person':
-        raise ValueError(f"box mode must be 'person' or 'window', got {mode!r}")
-    fx, fy, fw, fh = PERSON_IN_WINDOW[detector]
-    out = np.stack([b[:, 0] + fx * b[:, 2], b[:, 1] + fy * b[:, 3],
-                    np.maximum(fw * b[:, 2], 1.0), np.maximum(fh * b[:, 3], 1.0)], axis=1)
-    return np.round(out).astype(np.int32)
+def build_detector(cfg: DetectorConfig) -> HogPeopleDetector | HaarFullBodyDetector:
+    """The detector ``cfg`` describes (:func:`make_detector` with its settings)."""
+    if cfg.detector == 'hog':
+        s, p = int(cfg.hog_win_stride_px), int(cfg.hog_padding_px)
+        return make_detector('hog', win_stride=(s, s), padding=(p, p),
+                             scale=float(cfg.hog_scale),
+                             hit_threshold=float(cfg.hog_hit_threshold),
+                             group_threshold=int(cfg.hog_group_threshold))
+    return make_detector('haar', scale_factor=float(cfg.haar_scale_factor),
+                         min_neighbors=int(cfg.haar_min_neighbors),
+                         min_size=(int(cfg.haar_min_width_px), int(cfg.haar_min_height_px)),
+                         equalize_hist=bool(cfg.haar_equalize_hist))

@@ -38,7 +38,7 @@ Detector experiment (paper Sec. V-A/B; inputs with metric depth; skipped with
     For every detector in ``--detectors`` (``hog``: OpenCV HOG + linear SVM, the paper's "HOG and
     SVM"; ``haar``: OpenCV's full-body cascade) the *baseline* (detector on the full frame) and
     *SDP* (SDP on the depth map, then the detector on the ROIs,
-    :func:`sdp_ros.algorithms.detectors.detect_in_rois` with ``--context-px`` +
+    :func:`sdp_ros.algorithms.region_detection.detect_in_rois` with ``--context-px`` +
     ``--context-frac`` x ROI height of image context around each ROI, full-frame-aligned HOG
     unless ``--no-aligned``, boxes merged by NMS at ``--nms-iou``) are run side by side on every
     frame, for every configuration:
@@ -89,12 +89,11 @@ from typing import Any
 import cv2
 import numpy as np
 
-from sdp_ros.algorithms.detectors import (
+from sdp_ros.algorithms.detectors import Detector, make_detector
+from sdp_ros.algorithms.region_detection import (
     DETECTOR_IDS,
     PERSON_IN_WINDOW,
-    Detector,
     detect_in_rois,
-    make_detector,
     to_person_boxes,
 )
 from sdp_ros.algorithms.sdp import SdpConfig, SdpDebug, rois_to_mask, sdp_debug

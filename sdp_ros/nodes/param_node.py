@@ -71,8 +71,8 @@ DIAGNOSTICS_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('diagnostics_period_s', 1.0, 'period of the /diagnostics status, s', 0.1, 60.0,
               read_only=True),
     ParamSpec('diagnostics_window_s', 10.0, 'the /diagnostics status reports the drops, rates '
-              'and latencies of the last this many seconds (a drop makes it WARN for this '
-              'long), s', 0.1, 3600.0),
+              'and latency percentiles of the last this many seconds (a counted drop makes it '
+              'WARN for this long), s', 0.1, 3600.0),
 )
 
 #: Topics every node has, left out of the start-up topic log.

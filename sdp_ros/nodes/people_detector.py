@@ -1,8 +1,8 @@
 """``people_detector``: a people detector behind SDP (or on full frames) -- copy it for yours.
 
 The node a user copies to put their own detector behind :mod:`sdp_ros.nodes.sdp_node`: replace
-:func:`build_detector` (anything with ``detect(bgr) -> (boxes (N, 4) xywh, scores (N,))``) and
-keep the input handling, crop reassembly, NMS and outputs.
+the detector :func:`make_config` builds (anything with ``detect(bgr) -> (boxes (N, 4) xywh,
+scores (N,))``) and keep the input handling, crop reassembly, NMS and outputs.
 
 Input modes (parameter ``input_mode``, read-only):
 
@@ -15,7 +15,7 @@ Input modes (parameter ``input_mode``, read-only):
     in ``'full'``) and ``rois`` (vision_msgs/Detection2DArray, reliable: sdp_node's ``~/rois``
     or any other producer of regions), pairs them by identical header stamp (sdp_node copies the
     image's header) and runs the detector on each region's box (integer pixels, clipped to the
-    image) with :func:`sdp_ros.algorithms.detectors.detect_in_rois`. The pattern any
+    image) with :func:`sdp_ros.algorithms.region_detection.detect_in_rois`. The pattern any
     third-party detector can use behind SDP: one image message per frame, no crop reassembly.
     An image or ROI list without its partner within ``queue_size``-deep sync queues is dropped
     (counted as ``sync_dropped_*``).
@@ -30,15 +30,17 @@ Input modes (parameter ``input_mode``, read-only):
     ``dropped_incomplete_timeout`` / ``_superseded`` / ``_overflow`` and ``dropped_mismatch``;
     throttled warning) after ``crops_timeout_s``, when a newer frame with at least one crop
     completes (each topic delivers in order, so the older frame's missing crops are lost), or
-    when more than ``max_pending_frames`` are pending. Each complete frame's crops are pasted
-    at their roi offsets into a black canvas of the full camera size and the detector runs on
-    each ROI of it with :func:`sdp_ros.algorithms.detectors.detect_in_rois` (so the result is
-    exactly that of ``detect_in_rois`` on the original frame for ROIs at least the detector's
-    window); boxes are mapped to full-resolution pixels and merged across crops by NMS.
+    when more than ``max_pending_frames`` are pending (:class:`sdp_ros.messages.crops.
+    CropAssembler`). Each complete frame's crops are pasted at their roi offsets into a black
+    canvas of the full camera size and the detector runs on each ROI of it with
+    :func:`sdp_ros.algorithms.region_detection.detect_in_rois` (so the result is exactly that
+    of ``detect_in_rois`` on the original frame for ROIs at least the detector's window); boxes
+    are mapped to full-resolution pixels and merged across crops by NMS.
 
 Every frame: scores below ``min_score`` are dropped, NMS at ``nms_iou`` (all modes), boxes
 converted to person boxes (``box_mode = 'person'``: the person inside the detector window,
-:data:`sdp_ros.algorithms.detectors.PERSON_IN_WINDOW`; ``'window'``: raw detector windows).
+:data:`sdp_ros.algorithms.region_detection.PERSON_IN_WINDOW`; ``'window'``: raw detector
+windows).
 
 Published topics:
 
@@ -75,12 +77,9 @@ from sensor_msgs.msg import CameraInfo, Image
 from std_msgs.msg import Header
 from vision_msgs.msg import Detection2DArray
 
-from sdp_ros.algorithms.detectors import (
-    Detector,
-    detect_in_rois,
-    make_detector,
-    to_person_boxes,
-)
+from sdp_ros.algorithms.detectors import Detector, DetectorConfig, build_detector
+from sdp_ros.algorithms.params import config_params, spec_of
+from sdp_ros.algorithms.region_detection import detect_in_rois, to_person_boxes
 from sdp_ros.messages import detections, image_io
 from sdp_ros.messages.crops import CropAssembler, CropFrame, paste_crops
 from sdp_ros.messages.stamps import stamp_ns
@@ -95,41 +94,24 @@ from sdp_ros.nodes.param_node import (
 from sdp_ros.nodes.rgbd_base import image_input, run_node
 
 PARAMS: tuple[ParamSpec, ...] = (
-    ParamSpec('detector', 'hog', "detector: 'hog' (OpenCV HOG + linear SVM) or 'haar' "
-              '(OpenCV full-body cascade)', choices=('hog', 'haar')),
+    spec_of(DetectorConfig, 'detector'),
     ParamSpec('input_mode', 'full', "'full' (subscribe image), 'rois' (image + a "
-              "Detection2DArray of regions on rois, paired by stamp) or 'crops' (sdp_node's "
-              'rois, crops/image, crops/camera_info)', choices=('full', 'rois', 'crops'),
+              "Detection2DArray of regions on rois, paired by identical stamp) or 'crops' "
+              "(sdp_node's rois, crops/image, crops/camera_info, reassembled per stamp); see "
+              'docs/nodes/people_detector.md#input-modes', choices=('full', 'rois', 'crops'),
               read_only=True),
-    ParamSpec('color_transport', 'raw', "full and rois modes: 'raw' (sensor_msgs/Image on "
-              "image) or 'compressed' (sensor_msgs/CompressedImage, JPEG/PNG, on "
-              "<image>/compressed)",
+    ParamSpec('color_transport', 'raw', "full and rois modes' colour input: 'raw' "
+              "(sensor_msgs/Image on image) or 'compressed' (sensor_msgs/CompressedImage, "
+              'JPEG/PNG, on <image>/compressed)',
               choices=tuple(image_io.COLOR_TRANSPORTS), read_only=True),
-    ParamSpec('hog_win_stride_px', 8, 'HOG sliding-window step, px (multiple of 8)', 8, 64),
-    ParamSpec('hog_padding_px', 8, 'HOG detectMultiScale padding, px', 0, 64),
-    ParamSpec('hog_scale', 1.05, 'HOG pyramid scale step', 1.01, 2.0),
-    ParamSpec('hog_hit_threshold', 0.0, 'HOG SVM decision threshold', -10.0, 10.0),
-    ParamSpec('hog_aligned_crops', False, "rois / crops modes: true = HOG on the full frame's "
-              'pyramid restricted to the regions (every window sees the pixels it sees on the '
-              'full frame; one core), false = detectMultiScale on each region (default: 2.0x '
-              'the full-frame rate at the same ACC behind sdp_node margin_px 64, '
-              'docs/results/benchmark.md)'),
-    ParamSpec('hog_group_threshold', 2, 'HOG rectangle-grouping threshold (0 = no grouping)',
-              0, 20),
-    ParamSpec('haar_scale_factor', 1.1, 'Haar pyramid scale step', 1.01, 2.0),
-    ParamSpec('haar_min_neighbors', 3, 'Haar neighbouring raw detections required', 0, 50),
-    ParamSpec('haar_min_width_px', 32, 'Haar smallest object width, px', 1, 4096),
-    ParamSpec('haar_min_height_px', 64, 'Haar smallest object height, px', 1, 4096),
-    ParamSpec('haar_equalize_hist', False, 'Haar: histogram-equalise the grey image first'),
-    ParamSpec('nms_iou', 0.45, 'IoU above which NMS suppresses the lower-scored box', 0.0, 1.0),
-    ParamSpec('min_score', 0.0, 'drop detections scoring below this', -100.0, 100.0),
-    ParamSpec('box_mode', 'person', "'person' (person box inside the detector window) or "
-              "'window' (raw detector window)", choices=('person', 'window')),
-    ParamSpec('queue_size', 1, 'frames waiting for the detector (1 = newest only)', 1, 1000,
-              read_only=True),
-    ParamSpec('crops_timeout_s', 1.0, 'crops mode: drop a frame incomplete for this long, s',
-              0.01, 60.0),
-    ParamSpec('max_pending_frames', 8, 'crops mode: incomplete frames buffered at most', 1, 1000,
+    *config_params(DetectorConfig, exclude=('detector',)),
+    ParamSpec('queue_size', 1, 'frames waiting for the detector (FIFO; 1 = always the newest '
+              'frame, older unprocessed ones are dropped as dropped_stale; raise it to process '
+              'every frame of a replayed bag)', 1, 1000, read_only=True),
+    ParamSpec('crops_timeout_s', 1.0, 'crops mode: drop a frame still incomplete this long '
+              'after its first message (dropped_incomplete_timeout), s', 0.01, 60.0),
+    ParamSpec('max_pending_frames', 8, 'crops mode: incomplete frames buffered at most (the '
+              'oldest is dropped beyond: dropped_incomplete_overflow)', 1, 1000,
               read_only=True),
 )
 
@@ -144,37 +126,17 @@ PERSON_CLASS_ID = 'person'
 ROIS_SYNC_QUEUE = 30
 
 
-def build_detector(values: dict[str, Any]) -> Detector:
-    """The detector for the parameter ``values`` (replace this to plug in your own).
-
-    Raises ValueError for invalid combinations (the parameter update is then rejected).
-    """
-    name = values['detector']
-    if name == 'hog':
-        s, p = int(values['hog_win_stride_px']), int(values['hog_padding_px'])
-        if s % 8:
-            raise ValueError(f'hog_win_stride_px must be a multiple of 8, got {s}')
-        return make_detector('hog', win_stride=(s, s), padding=(p, p),
-                             scale=float(values['hog_scale']),
-                             hit_threshold=float(values['hog_hit_threshold']),
-                             group_threshold=int(values['hog_group_threshold']))
-    return make_detector('haar', scale_factor=float(values['haar_scale_factor']),
-                         min_neighbors=int(values['haar_min_neighbors']),
-                         min_size=(int(values['haar_min_width_px']),
-                                   int(values['haar_min_height_px'])),
-                         equalize_hist=bool(values['haar_equalize_hist']))
-
-
 @dataclass(frozen=True)
-class DetectorConfig:
+class NodeConfig:
     """Everything a frame is processed with (swapped atomically on parameter updates)."""
 
-    name: str
+    params: DetectorConfig
     detector: Detector
-    nms_iou: float
-    min_score: float
-    box_mode: str
-    aligned: bool = True
+
+    @property
+    def name(self) -> str:
+        """The detector's name (``'hog'`` or ``'haar'``)."""
+        return self.params.detector
 
     @property
     def window(self) -> tuple[int, int]:
@@ -186,14 +148,17 @@ class DetectorConfig:
         return int(w[0]), int(w[1])
 
 
-def make_config(values: dict[str, Any]) -> DetectorConfig:
-    """:class:`DetectorConfig` from parameter values (ValueError if invalid)."""
-    return DetectorConfig(values['detector'], build_detector(values), float(values['nms_iou']),
-                          float(values['min_score']), values['box_mode'],
-                          bool(values.get('hog_aligned_crops', False)))
+def make_config(values: dict[str, Any]) -> NodeConfig:
+    """:class:`NodeConfig` from parameter values (ValueError if invalid).
+
+    Plug in your own detector here: anything with ``detect(bgr) -> (boxes (N, 4) xywh,
+    scores (N,))`` in place of :func:`sdp_ros.algorithms.detectors.build_detector`.
+    """
+    params = DetectorConfig.from_values(values)
+    return NodeConfig(params, build_detector(params))
 
 
-def detect_frame(cfg: DetectorConfig, bgr: np.ndarray,
+def detect_frame(cfg: NodeConfig, bgr: np.ndarray,
                  rois: list[tuple[int, int, int, int]] | None = None
                  ) -> tuple[np.ndarray, np.ndarray]:
     """Detections of one frame (``rois`` None = the whole frame): person/window boxes, scores.
@@ -202,14 +167,15 @@ def detect_frame(cfg: DetectorConfig, bgr: np.ndarray,
     score after the ``min_score`` filter and NMS.
     """
     H, W = bgr.shape[:2]
+    p = cfg.params
     if rois is None:
-        boxes, scores = detect_in_rois(cfg.detector, bgr, [(0, 0, W, H)], (1, 1), cfg.nms_iou)
+        boxes, scores = detect_in_rois(cfg.detector, bgr, [(0, 0, W, H)], (1, 1), p.nms_iou)
     else:
-        boxes, scores = detect_in_rois(cfg.detector, bgr, rois, cfg.window, cfg.nms_iou,
-                                       aligned=cfg.aligned)
-    keep = scores >= cfg.min_score
+        boxes, scores = detect_in_rois(cfg.detector, bgr, rois, cfg.window, p.nms_iou,
+                                       aligned=p.hog_aligned_crops)
+    keep = scores >= p.min_score
     boxes, scores = boxes[keep], scores[keep]
-    return to_person_boxes(boxes, cfg.name, cfg.box_mode), scores
+    return to_person_boxes(boxes, cfg.name, p.box_mode), scores
 
 
 def person_detections(header: Header, boxes: np.ndarray,
@@ -333,7 +299,7 @@ class PeopleDetectorNode(ParamNode):
                                         daemon=True)
         self._worker.start()
 
-    def make_config(self, values: dict[str, Any]) -> DetectorConfig:
+    def make_config(self, values: dict[str, Any]) -> NodeConfig:
         return make_config(values)
 
     def on_config_changed(self, values: dict[str, Any]) -> None:
@@ -397,13 +363,13 @@ class PeopleDetectorNode(ParamNode):
 
     # ---------------------------------------------------------------- processing
     def process_full(self, msg: Image) -> None:
-        cfg: DetectorConfig = self.config
+        cfg: NodeConfig = self.config
         bgr = self._decode_image(msg)
         boxes, scores = detect_frame(cfg, bgr)
         self._publish(msg.header, cfg, boxes, scores, lambda: draw_overlay(bgr, boxes, scores))
 
     def process_rois(self, image: Image, rois_msg: Detection2DArray) -> None:
-        cfg: DetectorConfig = self.config
+        cfg: NodeConfig = self.config
         bgr = self._decode_image(image)
         rois = roi_boxes(rois_msg, bgr.shape[1], bgr.shape[0])
         if rois:
@@ -414,7 +380,7 @@ class PeopleDetectorNode(ParamNode):
                       lambda: draw_overlay(bgr, boxes, scores, rois))
 
     def process_crops(self, frame: CropFrame) -> None:
-        cfg: DetectorConfig = self.config
+        cfg: NodeConfig = self.config
         if not frame.rois:
             boxes, scores = np.zeros((0, 4), np.int32), np.zeros((0,), np.float64)
             canvas = None
@@ -428,7 +394,7 @@ class PeopleDetectorNode(ParamNode):
             return draw_overlay(canvas, boxes, scores, frame.rois)
         self._publish(frame.header, cfg, boxes, scores, overlay)
 
-    def _publish(self, header: Header, cfg: DetectorConfig, boxes: np.ndarray,
+    def _publish(self, header: Header, cfg: NodeConfig, boxes: np.ndarray,
                  scores: np.ndarray, overlay: Any) -> None:
         self._det_pub.publish(person_detections(header, boxes, scores))
         if self._overlay_pub.get_subscription_count() > 0:

@@ -62,21 +62,23 @@ COMMON_PARAMS: tuple[ParamSpec, ...] = (
               read_only=True),
     ParamSpec('color_transport', 'raw', "colour input: 'raw' (sensor_msgs/Image on "
               "color/image) or 'compressed' (sensor_msgs/CompressedImage, JPEG/PNG, on "
-              '<color/image>/compressed)',
+              '<color/image>/compressed; docs/nodes/common.md#input-transports)',
               choices=tuple(image_io.COLOR_TRANSPORTS), read_only=True),
-    ParamSpec('depth_transport', 'raw', "depth input (depth_mode 'depth'): 'raw' (sensor_msgs/"
-              "Image on depth/image) or 'compressedDepth' (sensor_msgs/CompressedImage on "
-              '<depth/image>/compressedDepth)', choices=tuple(image_io.DEPTH_TRANSPORTS),
+    ParamSpec('depth_transport', 'raw', "depth input (depth_mode 'depth' only): 'raw' "
+              "(sensor_msgs/Image on depth/image) or 'compressedDepth' (sensor_msgs/"
+              'CompressedImage, PNG or RVL, on <depth/image>/compressedDepth; '
+              'docs/nodes/common.md#input-transports)', choices=tuple(image_io.DEPTH_TRANSPORTS),
               read_only=True),
-    ParamSpec('queue_size', 10, 'synchronizer queue length per stream (messages)', 1, 1000,
+    ParamSpec('queue_size', 10, 'synchronizer queue length per stream, messages', 1, 1000,
               read_only=True),
-    ParamSpec('slop_s', 0.05, 'largest stamp difference of a colour/depth pair, seconds',
+    ParamSpec('slop_s', 0.05, 'largest stamp difference of a colour/depth pair, s',
               0.0, 10.0),
     ParamSpec('exact_sync', False, 'pair only messages with identical stamps', read_only=True),
     ParamSpec('sync_min_period_s', 0.0, 'lower bound on the stamp step of consecutive colour '
               '(and of depth) messages, s: > 0 lets a colour/depth pair with different stamps '
               'be formed as soon as it is provably the best one instead of one message later '
-              "(message_filters' inter-message lower bound); 0 assumes nothing", 0.0, 10.0,
+              "(message_filters' inter-message lower bound; e.g. 0.03 for a 30 Hz camera); "
+              '0 assumes nothing', 0.0, 10.0,
               read_only=True),
     ParamSpec('require_same_frame_id', True,
               'drop pairs whose colour and depth header.frame_id differ'),

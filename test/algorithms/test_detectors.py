@@ -1,4 +1,4 @@
-"""Tests of the detector wrappers, crop mapping and NMS (sdp_ros.algorithms.detectors)."""
+"""Tests of the detector wrappers and their config (sdp_ros.algorithms.detectors)."""
 from __future__ import annotations
 
 import os
@@ -8,17 +8,17 @@ import numpy as np
 import pytest
 
 from sdp_ros.algorithms.detectors import (
+    DetectorConfig,
     HaarFullBodyDetector,
     HogPeopleDetector,
-    crop_window,
-    detect_in_rois,
+    build_detector,
     group_rectangles,
     haar_fullbody_path,
     hog_scales,
     make_detector,
-    nms,
-    nms_numpy,
 )
+from sdp_ros.algorithms.params import config_params
+from sdp_ros.algorithms.region_detection import detect_in_rois
 
 
 def pictogram(H: int = 360, W: int = 480, x: int = 200, y: int = 60, s: float = 2.0,
@@ -39,130 +39,6 @@ def pictogram(H: int = 360, W: int = 480, x: int = 200, y: int = 60, s: float = 
     cv2.line(img, p(7, 24), p(0, 60), c, int(5 * s))
     cv2.line(img, p(25, 24), p(32, 60), c, int(5 * s))
     return img
-
-
-class StubDetector:
-    """Returns fixed crop-relative boxes and records the crops it sees."""
-
-    def __init__(self, boxes, scores):
-        self.boxes = np.asarray(boxes, dtype=np.int32).reshape(-1, 4)
-        self.scores = np.asarray(scores, dtype=np.float64)
-        self.shapes: list[tuple[int, ...]] = []
-        self.first_pixels: list[np.ndarray] = []
-
-    def detect(self, bgr):
-        self.shapes.append(bgr.shape)
-        self.first_pixels.append(bgr[0, 0].copy())
-        return self.boxes.copy(), self.scores.copy()
-
-
-# ------------------------------------------------------------------------------------------
-# NMS
-# ------------------------------------------------------------------------------------------
-def test_nms_suppresses_overlaps_keeps_disjoint():
-    boxes = np.array([[0, 0, 10, 10], [1, 1, 10, 10], [50, 50, 10, 10], [0, 0, 10, 20]])
-    scores = np.array([0.8, 0.9, 0.5, 0.7])
-    # IoU(0, 1) = 81 / 119 = 0.68 > 0.45; IoU(1, 3) = 81 / 219 = 0.37; IoU(0, 3) = 0.5.
-    keep = nms(boxes, scores, 0.45)
-    assert keep.tolist() == [1, 3, 2]
-    np.testing.assert_array_equal(nms_numpy(boxes, scores, 0.45), keep)
-    # Threshold 0.3: box 3 (IoU 0.37 with box 1) is suppressed too.
-    assert nms(boxes, scores, 0.3).tolist() == [1, 2]
-    assert nms_numpy(boxes, scores, 0.3).tolist() == [1, 2]
-    # IoU exactly at the threshold is kept (suppression needs IoU > threshold).
-    assert sorted(nms([[0, 0, 10, 10], [0, 0, 10, 20]], [1.0, 0.5], 0.5).tolist()) == [0, 1]
-    assert nms(np.zeros((0, 4)), np.zeros(0)).shape == (0,)
-
-
-def test_nms_matches_numpy_reference_on_random_boxes_and_negative_scores():
-    rng = np.random.default_rng(0)
-    for _ in range(20):
-        n = int(rng.integers(1, 30))
-        xy = rng.integers(0, 200, (n, 2))
-        wh = rng.integers(5, 80, (n, 2))
-        boxes = np.concatenate([xy, wh], axis=1)
-        scores = rng.normal(size=n)  # negative scores allowed
-        for thr in (0.3, 0.45, 0.7):
-            assert nms(boxes, scores, thr).tolist() == nms_numpy(boxes, scores, thr).tolist()
-    with pytest.raises(ValueError):
-        nms([[0, 0, 1, 1]], [1.0, 2.0])
-    with pytest.raises(ValueError):
-        nms([[0, 0, 1, 1]], [1.0], 1.5)
-
-
-# ------------------------------------------------------------------------------------------
-# Crop mapping
-# ------------------------------------------------------------------------------------------
-def test_detect_in_rois_maps_boxes_to_frame():
-    img = np.zeros((400, 600, 3), np.uint8)
-    stub = StubDetector([[5, 10, 64, 128], [0, 0, 20, 20]], [0.9, 0.3])
-    rois = [(100, 50, 200, 300), (400, 20, 150, 350)]
-    boxes, scores = detect_in_rois(stub, img, rois, iou_threshold=None)
-    assert stub.shapes == [(300, 200, 3), (350, 150, 3)]
-    expected = {(105, 60, 64, 128, 0.9), (100, 50, 20, 20, 0.3),
-                (405, 30, 64, 128, 0.9), (400, 20, 20, 20, 0.3)}
-    got = {(*map(int, b), float(s)) for b, s in zip(boxes, scores, strict=True)}
-    assert got == expected
-    assert boxes.dtype == np.int32 and boxes.shape == (4, 4) and scores.shape == (4,)
-    assert np.all(np.diff(scores) <= 0)  # by decreasing score
-
-
-def test_detect_in_rois_nms_merges_duplicates_across_crops():
-    img = np.zeros((400, 600, 3), np.uint8)
-    # Two overlapping crops; the stub reports the same frame box from both.
-    stub = StubDetector([[50, 0, 64, 128]], [1.0])
-    boxes, scores = detect_in_rois(stub, img, [(100, 100, 200, 200), (102, 100, 200, 200)])
-    assert boxes.shape == (1, 4) and boxes[0].tolist() in ([150, 100, 64, 128],
-                                                           [152, 100, 64, 128])
-    boxes2, _ = detect_in_rois(stub, img, [(100, 100, 200, 200), (102, 100, 200, 200)],
-                               iou_threshold=None)
-    assert boxes2.shape == (2, 4)
-
-
-def test_small_rois_are_grown_with_context_and_boxes_clipped():
-    img = np.zeros((300, 400, 3), np.uint8)
-    img[:, :, 0] = (np.arange(400) // 2).astype(np.uint8)[None, :]  # encodes x / 2 in blue
-    stub = StubDetector([[-10, -10, 100, 400]], [1.0])
-    boxes, _ = detect_in_rois(stub, img, [(380, 10, 10, 20)], min_size=(64, 128))
-    # ROI 10 x 20 near the right border -> crop 64 x 128 inside the frame, shifted left.
-    assert stub.shapes == [(128, 64, 3)]
-    assert stub.first_pixels[0][0] == (400 - 64) // 2  # crop starts at x = 336 (context)
-    assert crop_window((380, 10, 10, 20), img.shape, (64, 128)) == (336, 0, 64, 128)
-    # The box (-10, -10, 100, 400) relative to the crop is clipped to the frame.
-    assert boxes.tolist() == [[326, 0, 74, 300]]
-    assert crop_window((500, 10, 10, 10), img.shape, (64, 128)) is None
-    assert crop_window((100, 100, 200, 150), img.shape, (64, 128)) == (100, 100, 200, 150)
-
-
-def test_context_grows_crops_and_is_clipped():
-    img = np.zeros((400, 600, 3), np.uint8)
-    stub = StubDetector([[0, 0, 64, 128]], [1.0])
-    boxes, _ = detect_in_rois(stub, img, [(100, 50, 200, 300), (20, 10, 100, 200)],
-                              context_px=30, iou_threshold=None)
-    # (100, 50, 200, 300) -> (70, 20, 260, 360); (20, 10, 100, 200) -> (0, 0, 150, 240).
-    assert stub.shapes == [(360, 260, 3), (240, 150, 3)]
-    assert sorted(boxes.tolist()) == [[0, 0, 64, 128], [70, 20, 64, 128]]
-    with pytest.raises(ValueError):
-        detect_in_rois(stub, img, [(0, 0, 10, 10)], context_px=-1)
-    stub2 = StubDetector([[0, 0, 64, 128]], [1.0])
-    detect_in_rois(stub2, img, [(100, 50, 200, 300)], context_px=10, context_frac=0.1)
-    assert stub2.shapes == [(300 + 2 * 40, 200 + 2 * 40, 3)]  # 10 + 0.1 * 300 on every side
-    with pytest.raises(ValueError):
-        detect_in_rois(stub, img, [(0, 0, 10, 10)], context_frac=-0.5)
-
-
-def test_tiny_frame_is_padded():
-    img = np.full((50, 40, 3), 7, np.uint8)
-    stub = StubDetector([[0, 0, 64, 128]], [1.0])
-    boxes, _ = detect_in_rois(stub, img, [(0, 0, 40, 50)])
-    assert stub.shapes == [(128, 64, 3)]
-    assert boxes.tolist() == [[0, 0, 40, 50]]
-
-
-def test_no_rois_no_detections():
-    stub = StubDetector([[0, 0, 64, 128]], [1.0])
-    boxes, scores = detect_in_rois(stub, np.zeros((200, 200, 3), np.uint8), [])
-    assert boxes.shape == (0, 4) and scores.shape == (0,) and stub.shapes == []
 
 
 # ------------------------------------------------------------------------------------------
@@ -293,3 +169,52 @@ def test_hog_detect_regions_equals_full_frame_detection():
     assert sorted(map(tuple, got.tolist())) == sorted(map(tuple, b2.tolist()))
     per_crop, _ = detect_in_rois(det, img, regs, iou_threshold=None, aligned=False)
     assert per_crop.shape[1] == 4
+
+
+# ------------------------------------------------------------------------------------------
+# DetectorConfig
+# ------------------------------------------------------------------------------------------
+def test_detector_config_declares_every_field_as_a_parameter():
+    specs = config_params(DetectorConfig)
+    assert [sp.name for sp in specs][:2] == ['detector', 'hog_win_stride_px']
+    assert len(specs) == 15 and all(sp.description for sp in specs)
+    assert {sp.name: sp.default for sp in specs} == DetectorConfig().__dict__
+    by = {sp.name: sp for sp in specs}
+    assert by['detector'].choices == ('hog', 'haar')
+    assert (by['nms_iou'].min, by['nms_iou'].max) == (0.0, 1.0)
+    assert (by['hog_win_stride_px'].min, by['hog_win_stride_px'].max) == (8, 64)
+
+
+@pytest.mark.parametrize('change', [
+    {'hog_win_stride_px': 12}, {'hog_win_stride_px': 4}, {'nms_iou': 1.5},
+    {'detector': 'yolo'}, {'box_mode': 'box'}, {'hog_scale': 1.0}, {'min_score': float('nan')},
+    {'haar_min_width_px': 0}, {'hog_group_threshold': True},
+])
+def test_detector_config_rejects(change):
+    with pytest.raises(ValueError):
+        DetectorConfig(**change)
+
+
+def test_stride_multiple_of_8_is_required_of_hog_only():
+    assert DetectorConfig(detector='haar', hog_win_stride_px=12).hog_win_stride_px == 12
+    with pytest.raises(ValueError, match='multiple of 8'):
+        DetectorConfig(detector='hog', hog_win_stride_px=12)
+
+
+def test_from_values_takes_the_fields_and_ignores_the_rest():
+    cfg = DetectorConfig.from_values({'detector': 'haar', 'nms_iou': 0.3, 'queue_size': 5})
+    assert cfg == DetectorConfig(detector='haar', nms_iou=0.3)
+
+
+def test_build_detector_passes_the_settings():
+    hog = build_detector(DetectorConfig(hog_win_stride_px=16, hog_padding_px=4, hog_scale=1.2,
+                                        hog_hit_threshold=0.5, hog_group_threshold=3))
+    assert isinstance(hog, HogPeopleDetector)
+    assert (hog.win_stride, hog.padding, hog.scale) == ((16, 16), (4, 4), 1.2)
+    assert (hog.hit_threshold, hog.group_threshold) == (0.5, 3)
+    haar = build_detector(DetectorConfig(detector='haar', haar_scale_factor=1.3,
+                                         haar_min_neighbors=5, haar_min_width_px=20,
+                                         haar_min_height_px=40, haar_equalize_hist=True))
+    assert isinstance(haar, HaarFullBodyDetector)
+    assert (haar.scale_factor, haar.min_neighbors, haar.min_size, haar.equalize_hist) == (
+        1.3, 5, (20, 40), True)
