@@ -78,19 +78,13 @@ from std_msgs.msg import Header
 from vision_msgs.msg import Detection2DArray
 
 from sdp_ros.algorithms.detectors import Detector, DetectorConfig, build_detector
-from sdp_ros.algorithms.params import config_params, spec_of
+from sdp_ros.algorithms.params import ParamSpec, config_params, spec_of
 from sdp_ros.algorithms.region_detection import detect_in_rois, to_person_boxes
 from sdp_ros.messages import detections, image_io
 from sdp_ros.messages.crops import CropAssembler, CropFrame, paste_crops
 from sdp_ros.messages.stamps import stamp_ns
 from sdp_ros.messages.sync import ApproximateTimeSynchronizer
-from sdp_ros.nodes.param_node import (
-    DIAGNOSTICS_PARAMS,
-    ParamNode,
-    ParamSpec,
-    SlidingWindow,
-    window_stats,
-)
+from sdp_ros.nodes.param_node import DIAGNOSTICS_PARAMS, ParamNode, SlidingWindow, window_stats
 from sdp_ros.nodes.rgbd_base import image_input, run_node
 
 PARAMS: tuple[ParamSpec, ...] = (
