@@ -48,11 +48,12 @@ from std_msgs.msg import Header
 from stereo_msgs.msg import DisparityImage
 
 from sdp_ros.messages import image_io, topics
+from sdp_ros.messages.stamps import stamp_ns
 from sdp_ros.messages.sync import ApproximateTimeSynchronizer, LatestSlot, LatestValue
 from sdp_ros.nodes.param_node import DIAGNOSTICS_PARAMS, ParamNode, ParamSpec, window_stats
 
 __all__ = ['COMMON_PARAMS', 'ImageInput', 'ParamSpec', 'RgbdFrame', 'RgbdNodeBase', 'image_input',
-           'keep_image_buffers', 'run_node', 'stamp_ns']
+           'keep_image_buffers', 'run_node']
 
 #: Parameters every RGB-D node has (synchronisation and input handling).
 COMMON_PARAMS: tuple[ParamSpec, ...] = (
@@ -61,21 +62,23 @@ COMMON_PARAMS: tuple[ParamSpec, ...] = (
               read_only=True),
     ParamSpec('color_transport', 'raw', "colour input: 'raw' (sensor_msgs/Image on "
               "color/image) or 'compressed' (sensor_msgs/CompressedImage, JPEG/PNG, on "
-              '<color/image>/compressed)',
+              '<color/image>/compressed; docs/nodes/common.md#input-transports)',
               choices=tuple(image_io.COLOR_TRANSPORTS), read_only=True),
-    ParamSpec('depth_transport', 'raw', "depth input (depth_mode 'depth'): 'raw' (sensor_msgs/"
-              "Image on depth/image) or 'compressedDepth' (sensor_msgs/CompressedImage on "
-              '<depth/image>/compressedDepth)', choices=tuple(image_io.DEPTH_TRANSPORTS),
+    ParamSpec('depth_transport', 'raw', "depth input (depth_mode 'depth' only): 'raw' "
+              "(sensor_msgs/Image on depth/image) or 'compressedDepth' (sensor_msgs/"
+              'CompressedImage, PNG or RVL, on <depth/image>/compressedDepth; '
+              'docs/nodes/common.md#input-transports)', choices=tuple(image_io.DEPTH_TRANSPORTS),
               read_only=True),
-    ParamSpec('queue_size', 10, 'synchronizer queue length per stream (messages)', 1, 1000,
+    ParamSpec('queue_size', 10, 'synchronizer queue length per stream, messages', 1, 1000,
               read_only=True),
-    ParamSpec('slop_s', 0.05, 'largest stamp difference of a colour/depth pair, seconds',
+    ParamSpec('slop_s', 0.05, 'largest stamp difference of a colour/depth pair, s',
               0.0, 10.0),
     ParamSpec('exact_sync', False, 'pair only messages with identical stamps', read_only=True),
     ParamSpec('sync_min_period_s', 0.0, 'lower bound on the stamp step of consecutive colour '
               '(and of depth) messages, s: > 0 lets a colour/depth pair with different stamps '
               'be formed as soon as it is provably the best one instead of one message later '
-              "(message_filters' inter-message lower bound); 0 assumes nothing", 0.0, 10.0,
+              "(message_filters' inter-message lower bound; e.g. 0.03 for a 30 Hz camera); "
+              '0 assumes nothing', 0.0, 10.0,
               read_only=True),
     ParamSpec('require_same_frame_id', True,
               'drop pairs whose colour and depth header.frame_id differ'),
@@ -141,11 +144,6 @@ def image_input(node: Node, base: str, transport: str, kind: str = 'color') -> I
     return ImageInput(CompressedImage, name, decoders[transport])
 
 
-def stamp_ns(header: Header) -> int:
-    """Header stamp in integer nanoseconds."""
-    return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
-
-
 class RgbdNodeBase(ParamNode):
     """Base node: parameters, RGB-D subscriptions, synchronisation, a worker thread.
 
@@ -159,7 +157,7 @@ class RgbdNodeBase(ParamNode):
 
     def __init__(self, node_name: str, **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
-        values = self._values
+        values = self.values
         self._camera_info = LatestValue()
         self._slot = LatestSlot()
         self._sync = ApproximateTimeSynchronizer(
@@ -247,7 +245,7 @@ class RgbdNodeBase(ParamNode):
         self._slot.put((items[0], items[1], time.monotonic_ns()))
 
     def _convert(self, color_msg: Any, depth_msg: Any, received_ns: int) -> RgbdFrame | None:
-        values = self._values
+        values = self.values
         depth_header = depth_msg.header
         if values['require_same_frame_id'] and color_msg.header.frame_id != depth_header.frame_id:
             self.drop('frame_id_mismatch', f'colour frame_id {color_msg.header.frame_id!r} != '
