@@ -83,7 +83,7 @@ from typing import Any
 import numpy as np
 
 from sdp_ros.data.synth_common import SynthCamera, SynthObject
-from sdp_ros.messages import image_io, topics
+from sdp_ros.messages import compressed, image_io, topics
 
 try:  # pragma: no cover - import guard
     from rosbags.interfaces import (
@@ -269,17 +269,17 @@ def compressed_image_msg(bgr: np.ndarray, stamp_ns: int, frame_id: str, codec: s
                          **kwargs: Any) -> Any:
     """rosbags ``sensor_msgs/CompressedImage`` of the ``compressed`` transport (JPEG / PNG).
 
-    ``kwargs`` go to :func:`sdp_ros.messages.image_io.encode_compressed` (``source_encoding``,
+    ``kwargs`` go to :func:`sdp_ros.messages.compressed.encode_compressed` (``source_encoding``,
     ``jpeg_quality``, ``png_level``).
     """
-    fmt, data = image_io.encode_compressed(bgr, codec, **kwargs)
+    fmt, data = compressed.encode_compressed(bgr, codec, **kwargs)
     return _Compressed(header=header_msg(stamp_ns, frame_id), format=fmt,
                        data=np.frombuffer(data, dtype=np.uint8))
 
 
 def compressed_mono_msg(array: np.ndarray, encoding: str, stamp_ns: int, frame_id: str) -> Any:
     """rosbags ``sensor_msgs/CompressedImage``: lossless PNG of a mono8 / mono16 image."""
-    fmt, data = image_io.encode_compressed_mono(array, encoding)
+    fmt, data = compressed.encode_compressed_mono(array, encoding)
     return _Compressed(header=header_msg(stamp_ns, frame_id), format=fmt,
                        data=np.frombuffer(data, dtype=np.uint8))
 
@@ -289,9 +289,9 @@ def compressed_depth_msg(depth: np.ndarray, encoding: str, stamp_ns: int, frame_
     """rosbags ``sensor_msgs/CompressedImage`` of the ``compressedDepth`` transport.
 
     ``depth`` is uint16 mm for ``16UC1``, float metres for ``32FC1``; ``kwargs`` go to
-    :func:`sdp_ros.messages.image_io.encode_compressed_depth`.
+    :func:`sdp_ros.messages.compressed.encode_compressed_depth`.
     """
-    fmt, data = image_io.encode_compressed_depth(depth, encoding, **kwargs)
+    fmt, data = compressed.encode_compressed_depth(depth, encoding, **kwargs)
     return _Compressed(header=header_msg(stamp_ns, frame_id), format=fmt,
                        data=np.frombuffer(data, dtype=np.uint8))
 
@@ -378,9 +378,9 @@ def color_to_bgr(msg: Any) -> np.ndarray:
 
 
 #: Decoders of colour / depth / label images by message type (raw or compressed transport).
-_COLOR_DECODERS = {IMAGE: image_io.image_to_bgr, COMPRESSED: image_io.compressed_to_bgr}
+_COLOR_DECODERS = {IMAGE: image_io.image_to_bgr, COMPRESSED: compressed.compressed_to_bgr}
 _DEPTH_DECODERS = {IMAGE: image_io.image_to_depth_m,
-                   COMPRESSED: image_io.compressed_depth_to_depth_m}
+                   COMPRESSED: compressed.compressed_depth_to_depth_m}
 
 
 # --------------------------------------------------------------------------- writer
@@ -915,7 +915,7 @@ def iter_frames(bag_path: str | Path) -> Iterator[BagFrame]:
             parts['disparity'] = disp
             parts['depth'] = _bag_error(image_io.disparity_to_depth_m, msg)
         elif msgtype == COMPRESSED:
-            parts[key] = _bag_error(image_io.compressed_to_array, msg)
+            parts[key] = _bag_error(compressed.compressed_to_array, msg)
         else:
             parts[key] = image_to_array(msg)
         # flush frames older than the current stamp (bags are written frame by frame)

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from sdp_ros.messages.image_io import COLOR_TRANSPORTS, DEPTH_TRANSPORTS
+from sdp_ros.messages.compressed import COLOR_TRANSPORTS, DEPTH_TRANSPORTS
 
 
 @dataclass(frozen=True)

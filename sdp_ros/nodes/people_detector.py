@@ -81,7 +81,7 @@ from sdp_ros.algorithms.detectors import (
     make_detector,
     to_person_boxes,
 )
-from sdp_ros.messages import detections, image_io
+from sdp_ros.messages import compressed, detections, image_io
 from sdp_ros.messages.sync import ApproximateTimeSynchronizer
 from sdp_ros.nodes.param_node import (
     DIAGNOSTICS_PARAMS,
@@ -102,7 +102,7 @@ PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('color_transport', 'raw', "full and rois modes: 'raw' (sensor_msgs/Image on "
               "image) or 'compressed' (sensor_msgs/CompressedImage, JPEG/PNG, on "
               "<image>/compressed)",
-              choices=tuple(image_io.COLOR_TRANSPORTS), read_only=True),
+              choices=tuple(compressed.COLOR_TRANSPORTS), read_only=True),
     ParamSpec('hog_win_stride_px', 8, 'HOG sliding-window step, px (multiple of 8)', 8, 64),
     ParamSpec('hog_padding_px', 8, 'HOG detectMultiScale padding, px', 0, 64),
     ParamSpec('hog_scale', 1.05, 'HOG pyramid scale step', 1.01, 2.0),

@@ -47,7 +47,8 @@ from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 from std_msgs.msg import Header
 from stereo_msgs.msg import DisparityImage
 
-from sdp_ros.messages import image_io, topics
+from sdp_ros.algorithms.camera import Intrinsics
+from sdp_ros.messages import camera_info, compressed, image_io, topics
 from sdp_ros.messages.sync import ApproximateTimeSynchronizer, LatestSlot, LatestValue
 from sdp_ros.nodes.param_node import DIAGNOSTICS_PARAMS, ParamNode, ParamSpec, window_stats
 
@@ -62,10 +63,10 @@ COMMON_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('color_transport', 'raw', "colour input: 'raw' (sensor_msgs/Image on "
               "color/image) or 'compressed' (sensor_msgs/CompressedImage, JPEG/PNG, on "
               '<color/image>/compressed)',
-              choices=tuple(image_io.COLOR_TRANSPORTS), read_only=True),
+              choices=tuple(compressed.COLOR_TRANSPORTS), read_only=True),
     ParamSpec('depth_transport', 'raw', "depth input (depth_mode 'depth'): 'raw' (sensor_msgs/"
               "Image on depth/image) or 'compressedDepth' (sensor_msgs/CompressedImage on "
-              '<depth/image>/compressedDepth)', choices=tuple(image_io.DEPTH_TRANSPORTS),
+              '<depth/image>/compressedDepth)', choices=tuple(compressed.DEPTH_TRANSPORTS),
               read_only=True),
     ParamSpec('queue_size', 10, 'synchronizer queue length per stream (messages)', 1, 1000,
               read_only=True),
@@ -93,7 +94,7 @@ class RgbdFrame:
         The colour image's header; every output copies it (never restamped).
     color_bgr : ndarray, shape (H, W, 3), uint8
     depth_m : ndarray, shape (H, W), float32, metres, NaN invalid
-    intrinsics : image_io.Intrinsics or None
+    intrinsics : Intrinsics or None
         From the newest colour CameraInfo, or from the DisparityImage's focal length.
     camera_info : sensor_msgs/CameraInfo or None
     color_msg : sensor_msgs/Image or sensor_msgs/CompressedImage
@@ -104,7 +105,7 @@ class RgbdFrame:
     header: Header
     color_bgr: np.ndarray
     depth_m: np.ndarray
-    intrinsics: image_io.Intrinsics | None
+    intrinsics: Intrinsics | None
     camera_info: CameraInfo | None
     color_msg: Image | CompressedImage
     received_ns: int
@@ -127,10 +128,10 @@ def image_input(node: Node, base: str, transport: str, kind: str = 'color') -> I
     ``/compressedDepth``, unless the transport topic itself is remapped.
     """
     if kind == 'color':
-        decoders = {'raw': image_io.image_to_bgr, 'compressed': image_io.compressed_to_bgr}
+        decoders = {'raw': image_io.image_to_bgr, 'compressed': compressed.compressed_to_bgr}
     else:
         decoders = {'raw': image_io.image_to_depth_m,
-                    'compressedDepth': image_io.compressed_depth_to_depth_m}
+                    'compressedDepth': compressed.compressed_depth_to_depth_m}
     if transport not in decoders:
         raise ValueError(f'{kind} transport must be one of {sorted(decoders)}, got {transport!r}')
     if transport == 'raw':
@@ -259,12 +260,12 @@ class RgbdNodeBase(ParamNode):
             depth = self._decode_depth(depth_msg)
             intrinsics = None
             if info is not None:
-                intrinsics = image_io.camera_info_to_intrinsics(info)
+                intrinsics = camera_info.camera_info_to_intrinsics(info)
             elif isinstance(depth_msg, DisparityImage):
                 h, w = depth.shape
                 f = float(depth_msg.f)
-                intrinsics = image_io.Intrinsics(f, f, (w - 1) / 2.0, (h - 1) / 2.0, w, h,
-                                                 depth_header.frame_id)
+                intrinsics = Intrinsics(f, f, (w - 1) / 2.0, (h - 1) / 2.0, w, h,
+                                        depth_header.frame_id)
         except ValueError as exc:  # ImageConversionError, or Intrinsics refusing f
             self.drop('bad_input', str(exc))
             return None

@@ -14,8 +14,8 @@ and in this order, every message with the **colour image's header** (never resta
 2. For each ROI k = 0..N-1 in array order: ``~/crops/image`` (sensor_msgs/Image ``bgr8``, the
    colour pixels of the ROI), then ``~/crops/camera_info`` (sensor_msgs/CameraInfo of the
    full camera with ``roi`` = the crop, image_proc ``crop_decimate`` convention, see
-   :func:`sdp_ros.messages.image_io.crop_camera_info`), then, when ``publish_depth_crops`` is true,
-   ``~/crops/depth`` (sensor_msgs/Image ``32FC1``, metres, NaN invalid).
+   :func:`sdp_ros.messages.camera_info.crop_camera_info`), then, when ``publish_depth_crops`` is
+   true, ``~/crops/depth`` (sensor_msgs/Image ``32FC1``, metres, NaN invalid).
    Completeness rule: a frame's crops are complete when N crop images with that stamp have
    arrived whose CameraInfo ``roi`` values match the N boxes; crop k is detection ``id`` k.
 3. ``~/roi_mask`` (sensor_msgs/Image ``mono8``, full resolution, 255 inside the ROIs).
@@ -45,8 +45,9 @@ import numpy as np
 from sensor_msgs.msg import CameraInfo, Image
 from vision_msgs.msg import Detection2DArray
 
+from sdp_ros.algorithms.camera import Intrinsics
 from sdp_ros.algorithms.sdp import Rect, SdpConfig, SdpDebug, rois_to_mask, sdp_debug
-from sdp_ros.messages import detections, image_io
+from sdp_ros.messages import camera_info, detections, image_io
 from sdp_ros.nodes.rgbd_base import ParamSpec, RgbdFrame, RgbdNodeBase, run_node
 
 _D = SdpConfig()
@@ -188,7 +189,7 @@ class SdpNode(RgbdNodeBase):
     def make_config(self, values: dict[str, Any]) -> SdpConfig:
         return make_sdp_config(values)
 
-    def _calibration(self, frame: RgbdFrame) -> CameraInfo | image_io.Intrinsics:
+    def _calibration(self, frame: RgbdFrame) -> CameraInfo | Intrinsics:
         """Full-camera calibration for the crop CameraInfos (colour CameraInfo preferred)."""
         h, w = frame.color_bgr.shape[:2]
         info = frame.camera_info
@@ -198,7 +199,7 @@ class SdpNode(RgbdNodeBase):
             return frame.intrinsics
         self.warn_throttled('no_camera_info', 'no colour CameraInfo / intrinsics: crop '
                             'CameraInfo carries an identity K')
-        return image_io.Intrinsics(1.0, 1.0, 0.0, 0.0, w, h, frame.header.frame_id)
+        return Intrinsics(1.0, 1.0, 0.0, 0.0, w, h, frame.header.frame_id)
 
     def process(self, frame: RgbdFrame) -> None:
         cfg: SdpConfig = self.config
@@ -219,7 +220,7 @@ class SdpNode(RgbdNodeBase):
                 self._pub_crop.publish(
                     image_io.bgr_to_image(color[y:y + rh, x:x + rw], header))
                 self._pub_crop_info.publish(
-                    image_io.crop_camera_info(calib, header, x, y, rw, rh, w, h))
+                    camera_info.crop_camera_info(calib, header, x, y, rw, rh, w, h))
                 if with_depth:
                     self._pub_crop_depth.publish(
                         image_io.float32_to_image(frame.depth_m[y:y + rh, x:x + rw], header))

@@ -114,9 +114,9 @@ def _synthetic_eval_frames(n_per_scene: int = 16) -> list[Any]:
 def load_frames(bags: list[Path]) -> list[PipelineFrame]:
     """The frames of ``bags`` (none: generated ZED frames) as camera messages with their
     evaluation ground truth."""
+    from sdp_ros.algorithms.camera import Intrinsics
     from sdp_ros.data.frames import iter_bag_frames
     from sdp_ros.evaluation.sdp import frame_ground_truth
-    from sdp_ros.messages.image_io import Intrinsics
     from sdp_ros.tools.latency import camera_frame
     out = []
     source = [f for bag in bags for f in iter_bag_frames(bag)] if bags else \

@@ -1,4 +1,4 @@
-"""image_io's compressed transports against byte layouts built here from the documented formats.
+"""The compressed transports against byte layouts built here from the documented formats.
 
 compressed_image_transport: format ``"<raw>; <jpeg|png> compressed <target>"`` + a JPEG/PNG
 file. compressed_depth_image_transport: format ``"<raw>; compressedDepth [png]"`` + the 12-byte
@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 from sensor_msgs.msg import CompressedImage
 
-from sdp_ros.messages import image_io
+from sdp_ros.messages import compressed
 from sdp_ros.messages.image_io import ImageConversionError
 
 A_DEFAULT = 100.0 * 101.0          # depth_quantization 100
@@ -70,7 +70,7 @@ def test_png_colour_lossless_for_every_publisher_format() -> None:
         'bgra8; png compressed bgra8': png(np.dstack([bgr, np.full(bgr.shape[:2], 9, np.uint8)])),
     }
     for fmt, data in cases.items():
-        out = image_io.compressed_to_bgr(msg(fmt, data))
+        out = compressed.compressed_to_bgr(msg(fmt, data))
         assert out.shape == bgr.shape and out.dtype == np.uint8, fmt
         assert out.flags.writeable and out.flags.c_contiguous, fmt
         np.testing.assert_array_equal(out, bgr, err_msg=fmt)
@@ -78,11 +78,11 @@ def test_png_colour_lossless_for_every_publisher_format() -> None:
 
 def test_png_grey_and_bayer() -> None:
     grey = smooth_bgr()[:, :, 0]
-    out = image_io.compressed_to_bgr(msg('mono8; png compressed ', png(grey)))
+    out = compressed.compressed_to_bgr(msg('mono8; png compressed ', png(grey)))
     for c in range(3):
         np.testing.assert_array_equal(out[:, :, c], grey)
-    out16 = image_io.compressed_to_bgr(msg('mono16; png compressed ',
-                                           png(grey.astype(np.uint16) * 257)))
+    out16 = compressed.compressed_to_bgr(msg('mono16; png compressed ',
+                                             png(grey.astype(np.uint16) * 257)))
     np.testing.assert_array_equal(out16[:, :, 1], grey)
     # a Bayer topic is compressed as its 1-channel mosaic; the raw encoding says to demosaic
     bgr = smooth_bgr()
@@ -91,7 +91,7 @@ def test_png_grey_and_bayer() -> None:
     mosaic[0::2, 1::2] = bgr[0::2, 1::2, 1]  # G
     mosaic[1::2, 0::2] = bgr[1::2, 0::2, 1]  # G
     mosaic[1::2, 1::2] = bgr[1::2, 1::2, 0]  # B
-    out = image_io.compressed_to_bgr(msg('bayer_rggb8; png compressed ', png(mosaic)))
+    out = compressed.compressed_to_bgr(msg('bayer_rggb8; png compressed ', png(mosaic)))
     inner = (slice(2, -2), slice(2, -2))
     assert np.abs(out[inner].astype(int) - bgr[inner]).mean() < 3.0
 
@@ -99,31 +99,31 @@ def test_png_grey_and_bayer() -> None:
 def test_jpeg_colour_within_codec_loss() -> None:
     bgr = smooth_bgr()
     for fmt in ('bgr8; jpeg compressed bgr8', 'rgb8; jpeg compressed bgr8', 'jpeg'):
-        out = image_io.compressed_to_bgr(msg(fmt, jpeg(bgr)))
+        out = compressed.compressed_to_bgr(msg(fmt, jpeg(bgr)))
         assert out.shape == bgr.shape
         assert np.abs(out.astype(int) - bgr).mean() < 2.0, fmt
     # trailing zero padding after the end-of-image marker is tolerated
-    out = image_io.compressed_to_bgr(msg('bgr8; jpeg compressed bgr8', jpeg(bgr) + b'\0' * 3))
+    out = compressed.compressed_to_bgr(msg('bgr8; jpeg compressed bgr8', jpeg(bgr) + b'\0' * 3))
     assert out.shape == bgr.shape
 
 
 def test_encode_compressed_matches_the_publisher_layout() -> None:
     bgr = smooth_bgr()
-    fmt, data = image_io.encode_compressed(bgr, 'png', source_encoding='rgb8')
+    fmt, data = compressed.encode_compressed(bgr, 'png', source_encoding='rgb8')
     assert fmt == 'rgb8; png compressed bgr8'
     np.testing.assert_array_equal(cv2.imdecode(np.frombuffer(data, np.uint8),
                                                cv2.IMREAD_UNCHANGED), bgr)
-    fmt, data = image_io.encode_compressed(bgr, 'jpeg', jpeg_quality=80)
+    fmt, data = compressed.encode_compressed(bgr, 'jpeg', jpeg_quality=80)
     assert fmt == 'bgr8; jpeg compressed bgr8' and data[:2] == b'\xff\xd8'
-    fmt, data = image_io.encode_compressed(bgr, 'jpeg', source_encoding='mono8')
+    fmt, data = compressed.encode_compressed(bgr, 'jpeg', source_encoding='mono8')
     assert fmt == 'mono8; jpeg compressed '
     assert cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED).ndim == 2
-    m = image_io.bgr_to_compressed(bgr, None, 'png')
-    np.testing.assert_array_equal(image_io.compressed_to_bgr(m), bgr)
+    m = compressed.bgr_to_compressed(bgr, None, 'png')
+    np.testing.assert_array_equal(compressed.compressed_to_bgr(m), bgr)
     with pytest.raises(ImageConversionError):
-        image_io.encode_compressed(bgr, 'tiff')
+        compressed.encode_compressed(bgr, 'tiff')
     with pytest.raises(ImageConversionError):
-        image_io.encode_compressed(bgr[:, :, 0], 'png')
+        compressed.encode_compressed(bgr[:, :, 0], 'png')
 
 
 @pytest.mark.parametrize('fmt, data, words', [
@@ -137,18 +137,18 @@ def test_encode_compressed_matches_the_publisher_layout() -> None:
 ])
 def test_bad_colour_payloads_raise_the_typed_error(fmt: str, data: bytes, words: str) -> None:
     with pytest.raises(ImageConversionError, match=words):
-        image_io.compressed_to_bgr(msg(fmt, data))
+        compressed.compressed_to_bgr(msg(fmt, data))
 
 
 def test_corrupt_png_body_and_absurd_size_rejected() -> None:
     data = bytearray(png(smooth_bgr()))
     data[60:120] = b'\x55' * 60  # inside IDAT: zlib / CRC error
     with pytest.raises(ImageConversionError, match='cannot decode'):
-        image_io.compressed_to_bgr(msg('bgr8; png compressed bgr8', bytes(data)))
+        compressed.compressed_to_bgr(msg('bgr8; png compressed bgr8', bytes(data)))
     huge = bytearray(png(smooth_bgr()))
     huge[16:24] = struct.pack('>II', 100_000, 100_000)  # IHDR width, height
     with pytest.raises(ImageConversionError, match='declares 100000x100000'):
-        image_io.compressed_to_bgr(msg('bgr8; png compressed bgr8', bytes(huge)))
+        compressed.compressed_to_bgr(msg('bgr8; png compressed bgr8', bytes(huge)))
 
 
 # ------------------------------------------------------------------ compressedDepth
@@ -166,12 +166,12 @@ def test_compressed_depth_16uc1_exact() -> None:
     # the encoder leaves depthParam uninitialised for 16-bit depth: garbage must be ignored
     data = config_header(0, float('nan'), -3.5e30) + png(mm)
     for fmt in ('16UC1; compressedDepth png', '16UC1; compressedDepth', 'mono16; compressedDepth'):
-        z = image_io.compressed_depth_to_depth_m(msg(fmt, data))
+        z = compressed.compressed_depth_to_depth_m(msg(fmt, data))
         assert z.dtype == np.float32 and z.shape == mm.shape
         assert np.isnan(z[:3, :3]).all()
         np.testing.assert_allclose(z[mm > 0], mm[mm > 0] * np.float32(0.001), rtol=1e-6)
-    capped = image_io.compressed_depth_to_depth_m(msg('16UC1; compressedDepth png', data),
-                                                  max_depth_m=5.0)
+    capped = compressed.compressed_depth_to_depth_m(msg('16UC1; compressedDepth png', data),
+                                                    max_depth_m=5.0)
     assert np.isnan(capped[mm > 5000]).all()
 
 
@@ -185,14 +185,14 @@ def test_compressed_depth_32fc1_inverse_depth() -> None:
     codes = np.zeros(z_true.shape, np.uint16)
     codes[valid] = (a / z_true[valid] + b).astype(np.uint16)
     data = config_header(0, float(a), float(b)) + png(codes)
-    z = image_io.compressed_depth_to_depth_m(msg('32FC1; compressedDepth png', data))
+    z = compressed.compressed_depth_to_depth_m(msg('32FC1; compressedDepth png', data))
     assert np.isnan(z[~valid]).all()
     np.testing.assert_allclose(z[valid], a / (codes[valid].astype(np.float32) - b), rtol=1e-6)
     # quantisation error: one code step is dz = z^2 / A
     err = np.abs(z[valid] - z_true[valid])
     assert (err <= z_true[valid] ** 2 / A_DEFAULT * 1.01 + 1e-6).all()
     # the encoder writes the same bytes
-    fmt, enc = image_io.encode_compressed_depth(z_true, '32FC1')
+    fmt, enc = compressed.encode_compressed_depth(z_true, '32FC1')
     assert fmt == '32FC1; compressedDepth png'
     assert enc[:12] == config_header(0, float(a), float(b))
     np.testing.assert_array_equal(
@@ -201,18 +201,18 @@ def test_compressed_depth_32fc1_inverse_depth() -> None:
 
 def test_encode_compressed_depth_16uc1_layout() -> None:
     mm = depth_mm()
-    fmt, data = image_io.encode_compressed_depth(mm, '16UC1')
+    fmt, data = compressed.encode_compressed_depth(mm, '16UC1')
     assert fmt == '16UC1; compressedDepth png'
     assert struct.unpack('<i', data[:4]) == (0,)
     np.testing.assert_array_equal(
         cv2.imdecode(np.frombuffer(data[12:], np.uint8), cv2.IMREAD_UNCHANGED), mm)
-    m = image_io.depth_to_compressed_depth(mm, None)
-    z = image_io.compressed_depth_to_depth_m(m)
+    m = compressed.depth_to_compressed_depth(mm, None)
+    z = compressed.compressed_depth_to_depth_m(m)
     np.testing.assert_allclose(z[mm > 0], mm[mm > 0] * np.float32(0.001), rtol=1e-6)
     with pytest.raises(ImageConversionError):
-        image_io.encode_compressed_depth(mm.astype(np.float32), '16UC1')
+        compressed.encode_compressed_depth(mm.astype(np.float32), '16UC1')
     with pytest.raises(ImageConversionError):
-        image_io.encode_compressed_depth(mm, 'bgr8')
+        compressed.encode_compressed_depth(mm, 'bgr8')
 
 
 @pytest.mark.parametrize('fmt, data, words', [
@@ -236,7 +236,7 @@ def test_encode_compressed_depth_16uc1_layout() -> None:
 ])
 def test_bad_depth_payloads_raise_the_typed_error(fmt: str, data: bytes, words: str) -> None:
     with pytest.raises(ImageConversionError, match=words):
-        image_io.compressed_depth_to_depth_m(msg(fmt, data))
+        compressed.compressed_depth_to_depth_m(msg(fmt, data))
 
 
 def test_decoders_accept_rosbags_messages() -> None:
@@ -247,11 +247,11 @@ def test_decoders_accept_rosbags_messages() -> None:
     bgr = smooth_bgr()
     m = cls(header=hdr, format='bgr8; png compressed bgr8',
             data=np.frombuffer(png(bgr), np.uint8))
-    np.testing.assert_array_equal(image_io.compressed_to_bgr(m), bgr)
+    np.testing.assert_array_equal(compressed.compressed_to_bgr(m), bgr)
     mm = depth_mm()
     d = cls(header=hdr, format='16UC1; compressedDepth png',
             data=np.frombuffer(config_header(0) + png(mm), np.uint8))
-    assert np.isnan(image_io.compressed_depth_to_depth_m(d)[0, 0])
+    assert np.isnan(compressed.compressed_depth_to_depth_m(d)[0, 0])
 
 
 # ------------------------------------------------------------------ compressedDepth rvl
@@ -299,13 +299,13 @@ def test_compressed_depth_rvl_16uc1_and_32fc1() -> None:
     mm[10, 5:30] = 0  # a hole run in the middle
     mm[20, 0] = 65535  # a large jump (zigzag of a big difference)
     data = config_header(0) + rvl_encode(mm)
-    z = image_io.compressed_depth_to_depth_m(msg('16UC1; compressedDepth rvl', data))
+    z = compressed.compressed_depth_to_depth_m(msg('16UC1; compressedDepth rvl', data))
     np.testing.assert_array_equal(np.isnan(z), mm == 0)
     np.testing.assert_allclose(z[mm > 0], mm[mm > 0] * np.float32(0.001), rtol=1e-6)
     codes = np.arange(1, 41, dtype=np.uint16).reshape(5, 8) * 400
     codes[0, 0] = 0
     data = config_header(0, A_DEFAULT, B_DEFAULT) + rvl_encode(codes)
-    z = image_io.compressed_depth_to_depth_m(msg('32FC1; compressedDepth rvl', data))
+    z = compressed.compressed_depth_to_depth_m(msg('32FC1; compressedDepth rvl', data))
     assert np.isnan(z[0, 0])
     valid = codes > 0
     np.testing.assert_allclose(z[valid], np.float32(A_DEFAULT) / (
@@ -321,7 +321,7 @@ def test_compressed_depth_rvl_16uc1_and_32fc1() -> None:
 def test_bad_rvl_payloads_raise_the_typed_error(damage, words: str) -> None:
     data = damage(config_header(0) + rvl_encode(depth_mm()))
     with pytest.raises(ImageConversionError, match=words):
-        image_io.compressed_depth_to_depth_m(msg('16UC1; compressedDepth rvl', data))
+        compressed.compressed_depth_to_depth_m(msg('16UC1; compressedDepth rvl', data))
 
 
 # ------------------------------------------------------------------ fuzzing
@@ -348,8 +348,8 @@ def test_decoders_raise_only_the_typed_error_on_mangled_payloads(fmt, source, cu
         if pos < len(data):
             data[pos] = value
     m = msg(fmt, bytes(data))
-    for decode in (image_io.compressed_to_bgr, image_io.compressed_depth_to_depth_m,
-                   image_io.compressed_to_array):
+    for decode in (compressed.compressed_to_bgr, compressed.compressed_depth_to_depth_m,
+                   compressed.compressed_to_array):
         try:
             out = decode(m)
         except ImageConversionError:

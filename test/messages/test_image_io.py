@@ -14,8 +14,9 @@ from sensor_msgs.msg import CameraInfo, Image
 from std_msgs.msg import Header
 from stereo_msgs.msg import DisparityImage
 
-from sdp_ros.messages import image_io
-from sdp_ros.messages.image_io import ENCODINGS, ImageConversionError, Intrinsics
+from sdp_ros.algorithms.camera import Intrinsics
+from sdp_ros.messages import camera_info, image_io
+from sdp_ros.messages.image_io import ENCODINGS, ImageConversionError
 from sdp_ros.tools.testing import RAW_ENCODINGS
 
 RNG_SEED = 1234
@@ -108,7 +109,7 @@ def test_bayer_round_trip_recovers_colour(pattern: str) -> None:
     # And every wrong code is clearly wrong (the test discriminates).
     for other in ['rggb', 'bggr', 'gbrg', 'grbg']:
         if other != pattern:
-            wrong = cv2.cvtColor(_mosaic(bgr, pattern), image_io._BAYER_TO_BGR[f'bayer_{other}8'])
+            wrong = cv2.cvtColor(_mosaic(bgr, pattern), image_io.BAYER_TO_BGR[f'bayer_{other}8'])
             assert np.abs(wrong[inner].astype(int) - bgr[inner].astype(int)).max() > 20
 
 
@@ -279,7 +280,7 @@ def make_info(fx: float = 500.0, fy: float = 510.0, w: int = 640, h: int = 480) 
 
 
 def test_camera_info_to_intrinsics_and_scaled() -> None:
-    intr = image_io.camera_info_to_intrinsics(make_info())
+    intr = camera_info.camera_info_to_intrinsics(make_info())
     assert intr == Intrinsics(500.0, 510.0, 320.5, 240.5, 640, 480, 'cam_optical')
     half = intr.scaled(0.5, 0.5)
     assert (half.fx, half.fy, half.cx, half.cy) == (250.0, 255.0, 160.0, 120.0)  # centres
@@ -293,13 +294,13 @@ def test_camera_info_to_intrinsics_and_scaled() -> None:
                                     (500.0, math.inf)])
 def test_camera_info_bad_focal_rejected(fx: float, fy: float) -> None:
     with pytest.raises(ImageConversionError, match='must be finite and > 0'):
-        image_io.camera_info_to_intrinsics(make_info(fx=fx, fy=fy))
+        camera_info.camera_info_to_intrinsics(make_info(fx=fx, fy=fy))
 
 
 def test_crop_camera_info_from_info_follows_image_proc() -> None:
     info = make_info()
     crop_header = header('cam_optical')
-    out = image_io.crop_camera_info(info, crop_header, 100, 50, 200, 120, 640, 480)
+    out = camera_info.crop_camera_info(info, crop_header, 100, 50, 200, 120, 640, 480)
     assert (out.width, out.height) == (640, 480)  # full sensor size kept
     assert (out.roi.x_offset, out.roi.y_offset, out.roi.width, out.roi.height) == (
         100, 50, 200, 120)
@@ -308,23 +309,23 @@ def test_crop_camera_info_from_info_follows_image_proc() -> None:
     np.testing.assert_array_equal(out.p, info.p)
     assert list(out.d) == list(info.d) and out.distortion_model == 'plumb_bob'
     assert out.header == crop_header and out.header is not crop_header
-    full = image_io.crop_camera_info(info, crop_header, 0, 0, 640, 480, 640, 480)
+    full = camera_info.crop_camera_info(info, crop_header, 0, 0, 640, 480, 640, 480)
     assert not full.roi.do_rectify
     with pytest.raises(ImageConversionError, match='not inside'):
-        image_io.crop_camera_info(info, crop_header, 600, 0, 50, 10, 640, 480)
+        camera_info.crop_camera_info(info, crop_header, 600, 0, 50, 10, 640, 480)
     with pytest.raises(ImageConversionError, match='not inside'):
-        image_io.crop_camera_info(info, crop_header, 0, 0, 0, 10, 640, 480)
+        camera_info.crop_camera_info(info, crop_header, 0, 0, 0, 10, 640, 480)
 
 
 def test_crop_camera_info_from_intrinsics() -> None:
     intr = Intrinsics(400.0, 400.0, 319.5, 239.5, 640, 480, 'cam')
-    out = image_io.crop_camera_info(intr, header(), 10, 20, 30, 40, 640, 480)
+    out = camera_info.crop_camera_info(intr, header(), 10, 20, 30, 40, 640, 480)
     assert list(out.k) == [400.0, 0.0, 319.5, 0.0, 400.0, 239.5, 0.0, 0.0, 1.0]
     assert list(out.p)[:4] == [400.0, 0.0, 319.5, 0.0] and list(out.d) == [0.0] * 5
     assert (out.roi.x_offset, out.roi.y_offset, out.roi.width, out.roi.height) == (
         10, 20, 30, 40)
     # The crop intrinsics derived from it map a crop pixel back to the same ray.
-    assert image_io.camera_info_to_intrinsics(out).cx - out.roi.x_offset == pytest.approx(309.5)
+    assert camera_info.camera_info_to_intrinsics(out).cx - out.roi.x_offset == pytest.approx(309.5)
 
 
 # ------------------------------------------------------------------ writing
@@ -778,43 +779,43 @@ def test_intrinsics_boundaries() -> None:
     info = make_info()
     info.k = info.k[:8]
     with pytest.raises(ImageConversionError, match='K must have 9 entries, got 8'):
-        image_io.camera_info_to_intrinsics(info)
+        camera_info.camera_info_to_intrinsics(info)
 
 
 def test_crop_camera_info_boundaries_and_binning() -> None:
     info = make_info(w=640, h=480)
     hd = header()
-    edge = image_io.crop_camera_info(info, hd, 600, 400, 40, 80, 640, 480)  # touches the corner
+    edge = camera_info.crop_camera_info(info, hd, 600, 400, 40, 80, 640, 480)  # touches the corner
     assert (edge.roi.x_offset, edge.roi.y_offset, edge.roi.width, edge.roi.height) == (
         600, 400, 40, 80)
     for x, y, w, h in ((601, 0, 40, 10), (0, 401, 10, 80), (-1, 0, 10, 10), (0, -1, 10, 10),
                        (0, 0, 10, 0), (0, 0, 641, 10), (0, 0, 10, 481)):
         with pytest.raises(ImageConversionError, match='is not inside the 640x480 image'):
-            image_io.crop_camera_info(info, hd, x, y, w, h, 640, 480)
+            camera_info.crop_camera_info(info, hd, x, y, w, h, 640, 480)
     for fw, fh in ((0, 480), (640, 0)):
         with pytest.raises(ImageConversionError, match=f'full size must be > 0, got {fw}x{fh}'):
-            image_io.crop_camera_info(info, hd, 0, 0, 1, 1, fw, fh)
+            camera_info.crop_camera_info(info, hd, 0, 0, 1, 1, fw, fh)
     with pytest.raises(ImageConversionError, match='integer arguments required'):
-        image_io.crop_camera_info(info, hd, True, 0, 1, 1, 640, 480)  # type: ignore[arg-type]
+        camera_info.crop_camera_info(info, hd, True, 0, 1, 1, 640, 480)  # type: ignore[arg-type]
     with pytest.raises(ImageConversionError, match='integer arguments required'):
-        image_io.crop_camera_info(info, hd, 0, 0, 1.0, 1, 640, 480)  # type: ignore[arg-type]
-    full_w = image_io.crop_camera_info(info, hd, 0, 0, 640, 10, 640, 480)
+        camera_info.crop_camera_info(info, hd, 0, 0, 1.0, 1, 640, 480)  # type: ignore[arg-type]
+    full_w = camera_info.crop_camera_info(info, hd, 0, 0, 640, 10, 640, 480)
     assert full_w.roi.do_rectify  # narrower in one direction only is still a crop
-    full_h = image_io.crop_camera_info(info, hd, 0, 0, 10, 480, 640, 480)
+    full_h = camera_info.crop_camera_info(info, hd, 0, 0, 10, 480, 640, 480)
     assert full_h.roi.do_rectify
     # A binned camera with an ROI already (image_proc: offsets and sizes in full-sensor
     # pixels, binning kept, an upstream do_rectify kept).
     info.binning_x, info.binning_y = 2, 3
     info.roi.x_offset, info.roi.y_offset, info.roi.do_rectify = 8, 9, True
-    out = image_io.crop_camera_info(info, hd, 10, 20, 30, 40, 640, 480)
+    out = camera_info.crop_camera_info(info, hd, 10, 20, 30, 40, 640, 480)
     assert (out.binning_x, out.binning_y) == (2, 3)
     assert (out.roi.x_offset, out.roi.y_offset, out.roi.width, out.roi.height) == (
         8 + 20, 9 + 60, 60, 120)
-    full = image_io.crop_camera_info(info, hd, 0, 0, 640, 480, 640, 480)
+    full = camera_info.crop_camera_info(info, hd, 0, 0, 640, 480, 640, 480)
     assert full.roi.do_rectify  # kept from the input
     assert list(full.r) == list(info.r) and list(full.d) == list(info.d)
-    intr = image_io.crop_camera_info(Intrinsics(10.0, 20.0, 3.0, 4.0, 640, 480), None, 0, 0,
-                                     640, 480, 640, 480)
+    intr = camera_info.crop_camera_info(Intrinsics(10.0, 20.0, 3.0, 4.0, 640, 480), None, 0, 0,
+                                        640, 480, 640, 480)
     assert not intr.roi.do_rectify and (intr.binning_x, intr.binning_y) == (1, 1)
     assert intr.distortion_model == 'plumb_bob'
     assert list(intr.r) == [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
@@ -874,8 +875,8 @@ def test_typed_writers_copy_the_header() -> None:
 
 def test_crop_camera_info_smallest_crop_and_image() -> None:
     info = make_info(w=1, h=1)
-    one = image_io.crop_camera_info(info, header(), 0, 0, 1, 1, 1, 1)
+    one = camera_info.crop_camera_info(info, header(), 0, 0, 1, 1, 1, 1)
     assert (one.width, one.height, one.roi.width, one.roi.height) == (1, 1, 1, 1)
     assert not one.roi.do_rectify
-    px = image_io.crop_camera_info(make_info(), header(), 5, 7, 1, 1, 640, 480)
+    px = camera_info.crop_camera_info(make_info(), header(), 5, 7, 1, 1, 640, 480)
     assert (px.roi.x_offset, px.roi.y_offset, px.roi.width, px.roi.height) == (5, 7, 1, 1)

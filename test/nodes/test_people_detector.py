@@ -11,10 +11,11 @@ import pytest
 from sensor_msgs.msg import CameraInfo, Image
 from vision_msgs.msg import Detection2DArray
 
+from sdp_ros.algorithms.camera import Intrinsics
 from sdp_ros.algorithms.sdp import SdpConfig, salient_depth_partitioning
 from sdp_ros.data import bags
 from sdp_ros.evaluation.det_metrics import iou_matrix
-from sdp_ros.messages import detections, image_io, topics
+from sdp_ros.messages import camera_info, detections, image_io, topics
 from sdp_ros.nodes.people_detector import (
     DEFAULTS,
     CropAssembler,
@@ -60,12 +61,12 @@ def roi_table(header, rois) -> Detection2DArray:
         for k, r in enumerate(rois)])
 
 
-def crop_msgs(header, bgr: np.ndarray, rois, intr: image_io.Intrinsics):
+def crop_msgs(header, bgr: np.ndarray, rois, intr: Intrinsics):
     H, W = bgr.shape[:2]
     out = []
     for x, y, w, h in rois:
         img = image_io.bgr_to_image(np.ascontiguousarray(bgr[y:y + h, x:x + w]), header)
-        info = image_io.crop_camera_info(intr, header, int(x), int(y), int(w), int(h), W, H)
+        info = camera_info.crop_camera_info(intr, header, int(x), int(y), int(w), int(h), W, H)
         out.append((img, info))
     return out
 
@@ -73,7 +74,7 @@ def crop_msgs(header, bgr: np.ndarray, rois, intr: image_io.Intrinsics):
 def test_crop_assembler_groups_by_stamp_and_drops_incomplete() -> None:
     rng = np.random.default_rng(0)
     bgr = rng.integers(0, 255, (60, 80, 3), dtype=np.uint8)
-    intr = image_io.Intrinsics(50.0, 50.0, 40.0, 30.0, 80, 60, 'cam')
+    intr = Intrinsics(50.0, 50.0, 40.0, 30.0, 80, 60, 'cam')
     rois = [(0, 0, 20, 30), (30, 10, 40, 50)]
     now = [0.0]
     asm = CropAssembler(timeout_s=1.0, max_pending=3, clock=lambda: now[0])
@@ -265,8 +266,8 @@ def test_crops_mode_matches_detect_in_rois(ros_env, bag_dir) -> None:
                                  and pub_i.get_subscription_count() > 0
                                  and pub_c.get_subscription_count() > 0, 20.0)
             cam = frames[0].intrinsics
-            intr = image_io.Intrinsics(cam.fx, cam.fy, cam.cx, cam.cy, cam.width, cam.height,
-                                       cam.frame_id)
+            intr = Intrinsics(cam.fx, cam.fy, cam.cx, cam.cy, cam.width, cam.height,
+                              cam.frame_id)
             sent = []
             for k, f in enumerate(frames):
                 rois = salient_depth_partitioning(f.depth_m, cfg)

@@ -13,9 +13,10 @@ from sensor_msgs.msg import CameraInfo, Image
 from std_msgs.msg import Header
 from vision_msgs.msg import Detection2DArray
 
+from sdp_ros.algorithms.camera import Intrinsics
 from sdp_ros.algorithms.sdp import SdpConfig, rois_to_mask, salient_depth_partitioning, sdp_debug
 from sdp_ros.data import bag_gen, bags
-from sdp_ros.messages import detections, image_io, topics
+from sdp_ros.messages import camera_info, detections, image_io, topics
 from sdp_ros.nodes import sdp_node as sn
 from sdp_ros.nodes.rgbd_base import COMMON_PARAMS
 from sdp_ros.tools import testing
@@ -176,15 +177,15 @@ class _Probe:
         # intrinsics; the node uses the newest CameraInfo it has).
         first = next(bags.iter_frames(bag))
         cam = first.intrinsics
-        intr = image_io.Intrinsics(cam.fx, cam.fy, cam.cx, cam.cy, cam.width, cam.height,
-                                   cam.frame_id)
+        intr = Intrinsics(cam.fx, cam.fy, cam.cx, cam.cy, cam.width, cam.height,
+                          cam.frame_id)
         header = Header(frame_id=cam.frame_id)
         header.stamp.sec, header.stamp.nanosec = divmod(first.stamp_ns, 1_000_000_000)
         info_pub = node.create_publisher(CameraInfo, self.in_topics['color/camera_info'], 5)
         assert self.rt.spin_until(lambda: info_pub.get_subscription_count() >= 1, 10.0)
         time.sleep(0.5)  # let the node's graph see the (new) subscriptions
-        info_pub.publish(image_io.crop_camera_info(intr, header, 0, 0, cam.width, cam.height,
-                                                   cam.width, cam.height))
+        info_pub.publish(camera_info.crop_camera_info(intr, header, 0, 0, cam.width, cam.height,
+                                                      cam.width, cam.height))
         self.rt.spin_until(lambda: False, timeout=0.2)
         node.destroy_publisher(info_pub)
         stats = replay_bag(node, bag, rate=1.0, topics=list(self.in_topics.values()))

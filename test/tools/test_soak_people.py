@@ -97,7 +97,7 @@ def test_detection_boxes_of_the_people_detections() -> None:
 
 
 def _pipeline_frames(n: int = 3) -> list[people_pipeline.PipelineFrame]:
-    from sdp_ros.messages.image_io import Intrinsics
+    from sdp_ros.algorithms.camera import Intrinsics
     from sdp_ros.tools.latency import camera_frame
     cam, gen = testing.tiny_scene(n_frames=n, width=160, height=120)
     out = []
