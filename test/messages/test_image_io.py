@@ -10,12 +10,12 @@ import cv2
 import numpy as np
 import pytest
 from rosbags.image import message_to_cvimage
-from sensor_msgs.msg import CameraInfo, Image
+from sensor_msgs.msg import Image
 from std_msgs.msg import Header
 from stereo_msgs.msg import DisparityImage
 
-from sdp_ros.algorithms.camera import Intrinsics
-from sdp_ros.messages import camera_info, image_io
+from sdp_ros.algorithms.camera import disparity_to_depth
+from sdp_ros.messages import image_io
 from sdp_ros.messages.image_io import ENCODINGS, ImageConversionError
 from sdp_ros.tools.testing import RAW_ENCODINGS
 
@@ -267,67 +267,6 @@ def test_non_integer_sizes_rejected() -> None:
         image_io.image_to_array(Fake())  # type: ignore[arg-type]
 
 
-# ------------------------------------------------------------------ intrinsics
-
-
-def make_info(fx: float = 500.0, fy: float = 510.0, w: int = 640, h: int = 480) -> CameraInfo:
-    info = CameraInfo(header=header('cam_optical'), width=w, height=h)
-    info.k = [fx, 0.0, 320.5, 0.0, fy, 240.5, 0.0, 0.0, 1.0]
-    info.p = [fx, 0.0, 320.5, 0.0, 0.0, fy, 240.5, 0.0, 0.0, 0.0, 1.0, 0.0]
-    info.d = [0.1, -0.2, 0.0, 0.0, 0.05]
-    info.distortion_model = 'plumb_bob'
-    return info
-
-
-def test_camera_info_to_intrinsics_and_scaled() -> None:
-    intr = camera_info.camera_info_to_intrinsics(make_info())
-    assert intr == Intrinsics(500.0, 510.0, 320.5, 240.5, 640, 480, 'cam_optical')
-    half = intr.scaled(0.5, 0.5)
-    assert (half.fx, half.fy, half.cx, half.cy) == (250.0, 255.0, 160.0, 120.0)  # centres
-    assert (half.width, half.height) == (320, 240) and half.frame_id == 'cam_optical'
-    np.testing.assert_array_equal(intr.k_matrix()[0], [500.0, 0.0, 320.5])
-    with pytest.raises(ValueError):
-        intr.scaled(0.0, 1.0)
-
-
-@pytest.mark.parametrize('fx, fy', [(0.0, 500.0), (500.0, -1.0), (math.nan, 500.0),
-                                    (500.0, math.inf)])
-def test_camera_info_bad_focal_rejected(fx: float, fy: float) -> None:
-    with pytest.raises(ImageConversionError, match='must be finite and > 0'):
-        camera_info.camera_info_to_intrinsics(make_info(fx=fx, fy=fy))
-
-
-def test_crop_camera_info_from_info_follows_image_proc() -> None:
-    info = make_info()
-    crop_header = header('cam_optical')
-    out = camera_info.crop_camera_info(info, crop_header, 100, 50, 200, 120, 640, 480)
-    assert (out.width, out.height) == (640, 480)  # full sensor size kept
-    assert (out.roi.x_offset, out.roi.y_offset, out.roi.width, out.roi.height) == (
-        100, 50, 200, 120)
-    assert out.roi.do_rectify and (out.binning_x, out.binning_y) == (1, 1)
-    np.testing.assert_array_equal(out.k, info.k)
-    np.testing.assert_array_equal(out.p, info.p)
-    assert list(out.d) == list(info.d) and out.distortion_model == 'plumb_bob'
-    assert out.header == crop_header and out.header is not crop_header
-    full = camera_info.crop_camera_info(info, crop_header, 0, 0, 640, 480, 640, 480)
-    assert not full.roi.do_rectify
-    with pytest.raises(ImageConversionError, match='not inside'):
-        camera_info.crop_camera_info(info, crop_header, 600, 0, 50, 10, 640, 480)
-    with pytest.raises(ImageConversionError, match='not inside'):
-        camera_info.crop_camera_info(info, crop_header, 0, 0, 0, 10, 640, 480)
-
-
-def test_crop_camera_info_from_intrinsics() -> None:
-    intr = Intrinsics(400.0, 400.0, 319.5, 239.5, 640, 480, 'cam')
-    out = camera_info.crop_camera_info(intr, header(), 10, 20, 30, 40, 640, 480)
-    assert list(out.k) == [400.0, 0.0, 319.5, 0.0, 400.0, 239.5, 0.0, 0.0, 1.0]
-    assert list(out.p)[:4] == [400.0, 0.0, 319.5, 0.0] and list(out.d) == [0.0] * 5
-    assert (out.roi.x_offset, out.roi.y_offset, out.roi.width, out.roi.height) == (
-        10, 20, 30, 40)
-    # The crop intrinsics derived from it map a crop pixel back to the same ray.
-    assert camera_info.camera_info_to_intrinsics(out).cx - out.roi.x_offset == pytest.approx(309.5)
-
-
 # ------------------------------------------------------------------ writing
 
 
@@ -439,24 +378,17 @@ def test_depth_bit_pattern_conversion_equals_masked_reference(max_depth_m: float
     np.testing.assert_array_equal(d16, _reference_depth(mm, max_depth_m))
 
 
-def test_disparity_bit_pattern_conversion_equals_masked_reference() -> None:
-    rng = np.random.default_rng(RNG_SEED)
-    d = np.concatenate([rng.integers(0, 2**32, 1500, dtype=np.uint64).astype(np.uint32),
-                        rng.uniform(-2, 90, 1500).astype(np.float32).view(np.uint32)]
-                       ).view(np.float32).reshape(50, 60)
-    for min_d in (0.0, -3.0, 2.5, math.nan, math.inf):
+def test_disparity_message_is_converted_by_the_camera_model() -> None:
+    # The message's image, f, T and min_disparity go to camera.disparity_to_depth unchanged
+    # (its rules: test/algorithms/test_camera.py).
+    d = np.array([[60.0, 30.0, 3.0, 2.5, 0.0, -1.0], [np.nan, np.inf, 4.0, 1e-30, 90.0, 6.0]],
+                 np.float32)
+    for min_d in (0.0, -3.0, 2.5, 3.0, math.nan, math.inf):
         for cap in (None, 10.0):
-            z = image_io.disparity_to_depth_m(make_disparity(d, f=500.0, t=-0.12, min_d=min_d),
+            z = image_io.disparity_to_depth_m(make_disparity(d, f=400.0, t=-0.12, min_d=min_d),
                                               max_depth_m=cap)
-            with np.errstate(invalid='ignore', divide='ignore', over='ignore'):
-                valid = np.isfinite(d) & (d > 0)
-                if math.isfinite(min_d):
-                    valid &= d >= np.float32(min_d)
-                ref = np.full(d.shape, np.nan, np.float32)
-                np.divide(np.float32(500.0 * 0.12), d, out=ref, where=valid)
-                if cap is not None:
-                    ref[ref > cap] = np.nan
-            np.testing.assert_array_equal(z, ref)
+            np.testing.assert_array_equal(
+                z, disparity_to_depth(d, 400.0, -0.12, min_d, max_depth_m=cap))
 
 
 def test_writers_give_the_message_of_the_public_constructor() -> None:
@@ -676,30 +608,12 @@ def test_depth_validity_boundaries() -> None:
     assert np.isnan(image_io.image_to_depth_m(make_image(mm, '16UC1'), max_depth_m=1e-9)).all()
 
 
-def test_disparity_validity_boundaries() -> None:
-    # valid: finite, d > 0 and d >= min_disparity (exactly min_disparity is valid).
-    d = np.array([[3.0, np.nextafter(np.float32(3), np.float32(0)), 6.0, 60.0]], np.float32)
-    z = image_io.disparity_to_depth_m(make_disparity(d, min_d=3.0), max_depth_m=10.0)
-    np.testing.assert_array_equal(np.isnan(z), [[True, True, False, False]])  # 20 m > 10 m
-    z = image_io.disparity_to_depth_m(make_disparity(d, min_d=3.0), max_depth_m=20.0)
-    assert z[0, 0] == pytest.approx(20.0) and np.isnan(z[0, 1])  # 500 * 0.12 / 3 == 20 m
-    tiny = np.array([[1e-30, 0.0, -1e-30]], np.float32)
-    z = image_io.disparity_to_depth_m(make_disparity(tiny, min_d=-1.0))
-    np.testing.assert_array_equal(np.isnan(z), [[False, True, True]])
-    # min_disparity not finite: ignored, only d > 0 counts.
-    for min_d in (math.nan, -math.inf):
-        z = image_io.disparity_to_depth_m(make_disparity(d, min_d=min_d))
-        assert not np.isnan(z).any()
-    z = image_io.disparity_to_depth_m(make_disparity(d, min_d=math.inf))
-    assert not np.isnan(z).any()
-    # f and T: tiny positive / negative values are valid.
-    z = image_io.disparity_to_depth_m(make_disparity(np.array([[2.0]]), f=1e-3, t=-1e-3))
-    assert z[0, 0] == pytest.approx(5e-7)
+def test_disparity_errors_are_image_conversion_errors() -> None:
+    d = np.ones((1, 2), np.float32)
     with pytest.raises(ImageConversionError, match='focal length f must be > 0, got 0.0'):
         image_io.disparity_to_depth_m(make_disparity(d, f=0.0))
     with pytest.raises(ImageConversionError, match='baseline T must be non-zero, got 0.0'):
         image_io.disparity_to_depth_m(make_disparity(d, t=0.0))
-
 
 def test_geometry_boundaries() -> None:
     arr = np.arange(12, dtype=np.uint8).reshape(2, 6)
@@ -752,77 +666,6 @@ def test_data_buffer_kinds() -> None:
             image_io.image_to_array(fake)  # type: ignore[arg-type]
 
 
-def test_intrinsics_boundaries() -> None:
-    ok = Intrinsics(1e-9, 1e-9, -5.0, 1e6, 0, 0)
-    assert ok.width == 0 and ok.frame_id == ''
-    for kw in ({'fx': 0.0}, {'fy': -1e-9}, {'fx': math.inf}, {'fy': math.nan}):
-        with pytest.raises(ValueError, match=f'{next(iter(kw))} must be finite and '
-                           '> 0'):
-            Intrinsics(**{'fx': 1.0, 'fy': 1.0, 'cx': 0.0, 'cy': 0.0, 'width': 1,
-                          'height': 1, **kw})
-    for kw in ({'cx': math.nan}, {'cy': math.inf}):
-        with pytest.raises(ValueError, match=f'{next(iter(kw))} must be finite'):
-            Intrinsics(**{'fx': 1.0, 'fy': 1.0, 'cx': 0.0, 'cy': 0.0, 'width': 1,
-                          'height': 1, **kw})
-    for w, h in ((-1, 0), (0, -1)):
-        with pytest.raises(ValueError, match=f'size must be >= 0, got {w}x{h}'):
-            Intrinsics(1.0, 1.0, 0.0, 0.0, w, h)
-    base = Intrinsics(100.0, 200.0, 50.0, 40.0, 101, 81, 'cam')
-    s = base.scaled(2.0, 0.5)
-    assert (s.fx, s.fy, s.cx, s.cy, s.width, s.height) == (200.0, 100.0, 100.5, 19.75, 202, 40)
-    assert s.frame_id == 'cam'
-    for sx, sy in ((0.0, 1.0), (1.0, 0.0), (1.0, -1.0), (math.inf, 1.0), (1.0, math.nan)):
-        with pytest.raises(ValueError, match='scale must be > 0'):
-            base.scaled(sx, sy)
-    np.testing.assert_array_equal(base.k_matrix(), [[100.0, 0.0, 50.0], [0.0, 200.0, 40.0],
-                                                    [0.0, 0.0, 1.0]])
-    info = make_info()
-    info.k = info.k[:8]
-    with pytest.raises(ImageConversionError, match='K must have 9 entries, got 8'):
-        camera_info.camera_info_to_intrinsics(info)
-
-
-def test_crop_camera_info_boundaries_and_binning() -> None:
-    info = make_info(w=640, h=480)
-    hd = header()
-    edge = camera_info.crop_camera_info(info, hd, 600, 400, 40, 80, 640, 480)  # touches the corner
-    assert (edge.roi.x_offset, edge.roi.y_offset, edge.roi.width, edge.roi.height) == (
-        600, 400, 40, 80)
-    for x, y, w, h in ((601, 0, 40, 10), (0, 401, 10, 80), (-1, 0, 10, 10), (0, -1, 10, 10),
-                       (0, 0, 10, 0), (0, 0, 641, 10), (0, 0, 10, 481)):
-        with pytest.raises(ImageConversionError, match='is not inside the 640x480 image'):
-            camera_info.crop_camera_info(info, hd, x, y, w, h, 640, 480)
-    for fw, fh in ((0, 480), (640, 0)):
-        with pytest.raises(ImageConversionError, match=f'full size must be > 0, got {fw}x{fh}'):
-            camera_info.crop_camera_info(info, hd, 0, 0, 1, 1, fw, fh)
-    with pytest.raises(ImageConversionError, match='integer arguments required'):
-        camera_info.crop_camera_info(info, hd, True, 0, 1, 1, 640, 480)  # type: ignore[arg-type]
-    with pytest.raises(ImageConversionError, match='integer arguments required'):
-        camera_info.crop_camera_info(info, hd, 0, 0, 1.0, 1, 640, 480)  # type: ignore[arg-type]
-    full_w = camera_info.crop_camera_info(info, hd, 0, 0, 640, 10, 640, 480)
-    assert full_w.roi.do_rectify  # narrower in one direction only is still a crop
-    full_h = camera_info.crop_camera_info(info, hd, 0, 0, 10, 480, 640, 480)
-    assert full_h.roi.do_rectify
-    # A binned camera with an ROI already (image_proc: offsets and sizes in full-sensor
-    # pixels, binning kept, an upstream do_rectify kept).
-    info.binning_x, info.binning_y = 2, 3
-    info.roi.x_offset, info.roi.y_offset, info.roi.do_rectify = 8, 9, True
-    out = camera_info.crop_camera_info(info, hd, 10, 20, 30, 40, 640, 480)
-    assert (out.binning_x, out.binning_y) == (2, 3)
-    assert (out.roi.x_offset, out.roi.y_offset, out.roi.width, out.roi.height) == (
-        8 + 20, 9 + 60, 60, 120)
-    full = camera_info.crop_camera_info(info, hd, 0, 0, 640, 480, 640, 480)
-    assert full.roi.do_rectify  # kept from the input
-    assert list(full.r) == list(info.r) and list(full.d) == list(info.d)
-    intr = camera_info.crop_camera_info(Intrinsics(10.0, 20.0, 3.0, 4.0, 640, 480), None, 0, 0,
-                                        640, 480, 640, 480)
-    assert not intr.roi.do_rectify and (intr.binning_x, intr.binning_y) == (1, 1)
-    assert intr.distortion_model == 'plumb_bob'
-    assert list(intr.r) == [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
-    assert list(intr.p) == [10.0, 0.0, 3.0, 0.0, 0.0, 20.0, 4.0, 0.0, 0.0, 0.0, 1.0, 0.0]
-    assert intr.header == Header()
-
-
 def test_copy_header_is_independent() -> None:
     h = header('cam')
     c = image_io.copy_header(h)
@@ -871,12 +714,3 @@ def test_typed_writers_copy_the_header() -> None:
                 image_io.float32_to_image(np.zeros((2, 2), np.float32), h),
                 image_io.bgr_to_image(colour_image(), h, 'rgba8')):
         assert msg.header == h and msg.header is not h
-
-
-def test_crop_camera_info_smallest_crop_and_image() -> None:
-    info = make_info(w=1, h=1)
-    one = camera_info.crop_camera_info(info, header(), 0, 0, 1, 1, 1, 1)
-    assert (one.width, one.height, one.roi.width, one.roi.height) == (1, 1, 1, 1)
-    assert not one.roi.do_rectify
-    px = camera_info.crop_camera_info(make_info(), header(), 5, 7, 1, 1, 640, 480)
-    assert (px.roi.x_offset, px.roi.y_offset, px.roi.width, px.roi.height) == (5, 7, 1, 1)
