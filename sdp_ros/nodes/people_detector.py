@@ -80,7 +80,7 @@ from vision_msgs.msg import Detection2DArray
 from sdp_ros.algorithms.detectors import Detector, DetectorConfig, build_detector
 from sdp_ros.algorithms.params import ParamSpec, config_params, spec_of
 from sdp_ros.algorithms.region_detection import detect_in_rois, to_person_boxes
-from sdp_ros.messages import detections, image_io
+from sdp_ros.messages import compressed, detections, image_io
 from sdp_ros.messages.crops import CropAssembler, CropFrame, paste_crops
 from sdp_ros.messages.stamps import stamp_ns
 from sdp_ros.messages.sync import ApproximateTimeSynchronizer
@@ -97,7 +97,7 @@ PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('color_transport', 'raw', "full and rois modes' colour input: 'raw' "
               "(sensor_msgs/Image on image) or 'compressed' (sensor_msgs/CompressedImage, "
               'JPEG/PNG, on <image>/compressed)',
-              choices=tuple(image_io.COLOR_TRANSPORTS), read_only=True),
+              choices=tuple(compressed.COLOR_TRANSPORTS), read_only=True),
     *config_params(DetectorConfig, exclude=('detector',)),
     ParamSpec('queue_size', 1, 'frames waiting for the detector (FIFO; 1 = always the newest '
               'frame, older unprocessed ones are dropped as dropped_stale; raise it to process '

@@ -7,12 +7,13 @@ import numpy as np
 from std_msgs.msg import Header
 from vision_msgs.msg import Detection2DArray
 
-from sdp_ros.messages import detections, image_io
+from sdp_ros.algorithms.camera import Intrinsics
+from sdp_ros.messages import camera_info, detections, image_io
 from sdp_ros.messages.crops import CropAssembler, CropFrame, paste_crops
 from sdp_ros.messages.stamps import stamp_ns
 
 BGR = np.random.default_rng(0).integers(0, 255, (60, 80, 3), dtype=np.uint8)
-INTR = image_io.Intrinsics(50.0, 50.0, 40.0, 30.0, 80, 60, 'cam')
+INTR = Intrinsics(50.0, 50.0, 40.0, 30.0, 80, 60, 'cam')
 ROIS = [(0, 0, 20, 30), (30, 10, 40, 50)]
 
 
@@ -24,7 +25,7 @@ def _msgs(stamp: int, rois: list[tuple[int, int, int, int]], bgr: np.ndarray = B
         header, [detections.Item(r, 'roi', 1.0, str(k)) for k, r in enumerate(rois)])
     full_h, full_w = bgr.shape[:2]
     pairs = [(image_io.bgr_to_image(np.ascontiguousarray(bgr[y:y + h, x:x + w]), header),
-              image_io.crop_camera_info(INTR, header, x, y, w, h, full_w, full_h))
+              camera_info.crop_camera_info(INTR, header, x, y, w, h, full_w, full_h))
              for x, y, w, h in rois]
     return table, pairs
 
