@@ -75,12 +75,14 @@ import cv2
 import numpy as np
 from scipy import sparse
 
+from sdp_ros.algorithms.camera import Intrinsics
 from sdp_ros.algorithms.discovery_ranking import (
     FEATURE_NAMES,
     SvmModel,
     default_svm_model_path,
     pool_features,
 )
+from sdp_ros.algorithms.params import param
 from sdp_ros.algorithms.segmentation3d import (
     SupervoxelConfig,
     SurfaceClusterConfig,
@@ -115,7 +117,6 @@ __all__ = [
     'select_segments',
 ]
 
-Intrinsics = tuple[float, float, float, float]
 METHODS = ('M1', 'M2', 'M3', 'M4')
 RANKINGS = ('R1', 'R2', 'R3')
 FUSIONS = ('nms', 'pool')
@@ -182,29 +183,66 @@ class DiscoveryConfig:
         Attach every R3 feature (:data:`FEATURE_NAMES`) to every candidate (training).
     """
 
-    method: str = 'M4'
-    ranking: str = 'R3'
-    top_n: int = 50
-    thresholds: tuple[float, ...] = (0.6, 0.7)
-    overlap: float = 0.3
-    felz_k: float = 200.0
-    felz_sigma: float = 0.5
-    felz_min_size: int = 20
-    felz_scale: float = 0.25
-    work_scale: float = 0.25
-    work_width: int = 640
-    fusion: str = 'nms'
-    nms_iou: float = 0.5
-    min_score: float = 0.1
-    dedup_iou: float = 0.9
-    segment_candidates: bool = True
-    min_seed_saliency: float = 0.05
-    max_seeds: int = 150
-    min_candidate_frac: float = 2e-4
+    method: str = param('M4', "segmentation (Sec. III-B): 'M1' colour (Felzenszwalb-"
+                        "Huttenlocher), 'M2' depth (planar surface patches), 'M3' RGB-D "
+                        "supervoxels (early fusion), 'M4' late fusion of M1 and M2",
+                        choices=METHODS)
+    ranking: str = param('R3', "ranking (Sec. III-D): 'R1' mean saliency x sqrt(area), 'R2' "
+                         "3D convexity (Eqs. 1-2), 'R3' SVM object probability (the paper's "
+                         'best; needs svm_model_path)', choices=RANKINGS)
+    top_n: int = param(50, 'ranked candidates returned per frame (best first)',
+                       min=1, max=1000)
+    thresholds: tuple[float, ...] = param(
+        (0.6, 0.7), 'comma-separated region-growing fractions t of the seed saliency '
+        '(Sec. III-A: sal(l) >= sal(p) >= t sal(l)), each in (0, 1) (paper: 0.6,0.7)',
+        ros_default='0.6,0.7')
+    overlap: float = param(0.3, 'minimum fraction o of a segment inside a salient region '
+                           'for it to join the candidate (Sec. III-C), (0, 1] (paper: 0.3)',
+                           min=0.0, max=1.0)
+    felz_k: float = param(200.0, 'M1 Felzenszwalb-Huttenlocher threshold k, > 0 (paper: 200)',
+                          min=0.0, max=1.0e6)
+    felz_sigma: float = param(0.5, 'M1 Gaussian pre-smoothing, pixels of the segmentation '
+                              "resolution (the authors' reference value)", min=0.0, max=20.0)
+    felz_min_size: int = param(20, 'M1 minimum segment size, pixels of the segmentation '
+                               'resolution', min=1, max=1000000)
+    felz_scale: float = param(0.25, 'M1 segmentation resolution relative to the working '
+                              'frame, (0, 1] (labels up-sampled by nearest neighbour)',
+                              min=0.0, max=1.0)
+    work_scale: float = param(0.25, 'resolution of salient blobs and candidate masks '
+                              'relative to the working frame, (0, 1] (output masks are '
+                              'up-sampled, nearest)', min=0.0, max=1.0)
+    work_width: int = param(640, 'frames wider than this many pixels are processed at this '
+                            'width (aspect kept) and the masks mapped back to the input size',
+                            min=16, max=8192)
+    fusion: str = param('nms', "ranking of the candidates: 'nms' = a candidate whose box "
+                        'IoU with a better-ranked kept one exceeds nms_iou is a duplicate, '
+                        "ranked after all distinct ones (default), 'pool' = the paper's merged "
+                        'pool sorted by score', choices=FUSIONS)
+    nms_iou: float = param(0.5, "box IoU above which a candidate duplicates a better one "
+                           "(fusion 'nms'), (0, 1]", min=0.0, max=1.0)
+    min_score: float = param(0.1, "R3 with fusion 'nms': distinct candidates whose object "
+                             'probability is below this rank among the duplicates, by score, '
+                             '[0, 1]', min=0.0, max=1.0)
+    dedup_iou: float = param(0.9, "fusion 'pool': a candidate whose mask IoU with a better "
+                             'one exceeds this is dropped, (0, 1] (1 = keep all)',
+                             min=0.0, max=1.0)
+    segment_candidates: bool = param(True, 'M2 / M3 also use the convex groups of their '
+                                     'segments (object hypotheses): glued with the salient '
+                                     "regions and each a candidate (false = the paper's "
+                                     'segments only)')
+    min_seed_saliency: float = param(0.05, 'minimum saliency of a local maximum to seed a '
+                                     'region, [0, 1)', min=0.0, max=1.0)
+    max_seeds: int = param(150, 'at most this many (most salient) maxima are grown',
+                           min=1, max=100000)
+    min_candidate_frac: float = param(2e-4, 'minimum candidate area, fraction of the image '
+                                      'area, [0, 1)', min=0.0, max=1.0)
     vocus2: Vocus2Config = field(default_factory=Vocus2Config.cluttered_indoor)
     surface: SurfaceClusterConfig = field(default_factory=SurfaceClusterConfig)
     supervoxel: SupervoxelConfig = field(default_factory=SupervoxelConfig)
-    svm_model_path: str | None = None
+    svm_model_path: str | None = param(
+        None, "R3 model JSON; '' = <share>/sdp_ros/config/discovery_svm.json of the installed "
+        "package (ament index), else the source tree's config/discovery_svm.json",
+        ros_default='')
     return_features: bool = False
 
     def __post_init__(self) -> None:
@@ -897,15 +935,13 @@ def _working_frame(bgr: np.ndarray, depth: np.ndarray, intr: Intrinsics, work_wi
         return bgr, depth, intr
     ww = int(work_width)
     wh = max(1, round(h * ww / w))
-    sx, sy = ww / w, wh / h
     bgr_s = cv2.resize(bgr, (ww, wh), interpolation=cv2.INTER_AREA)
     depth_s = cv2.resize(depth, (ww, wh), interpolation=cv2.INTER_NEAREST)
-    fx, fy, cx, cy = intr
-    return bgr_s, depth_s, (fx * sx, fy * sy, (cx + 0.5) * sx - 0.5, (cy + 0.5) * sy - 0.5)
+    return bgr_s, depth_s, intr.scaled(ww / w, wh / h)
 
 
 def _validate(bgr: np.ndarray, depth_m: np.ndarray,
-              intrinsics: Sequence[float]) -> tuple[np.ndarray, Intrinsics]:
+              intrinsics: Intrinsics | Sequence[float]) -> tuple[np.ndarray, Intrinsics]:
     if bgr.ndim != 3 or bgr.shape[2] != 3 or bgr.dtype != np.uint8:
         raise ValueError(f'bgr must be (H, W, 3) uint8, got {bgr.shape} {bgr.dtype}')
     h, w = bgr.shape[:2]
@@ -914,10 +950,12 @@ def _validate(bgr: np.ndarray, depth_m: np.ndarray,
     depth = np.asarray(depth_m, dtype=np.float32)
     if depth.shape != (h, w):
         raise ValueError(f'depth shape {depth.shape} != colour shape {(h, w)}')
+    if isinstance(intrinsics, Intrinsics):
+        return depth, intrinsics
     intr = tuple(float(v) for v in intrinsics)
     if len(intr) != 4:
         raise ValueError('intrinsics must be (fx, fy, cx, cy)')
-    return depth, (intr[0], intr[1], intr[2], intr[3])
+    return depth, Intrinsics(*intr)
 
 
 def _feature_names(cfg: DiscoveryConfig,
@@ -931,7 +969,8 @@ def _feature_names(cfg: DiscoveryConfig,
     return ()
 
 
-def generate_candidates(bgr: np.ndarray, depth_m: np.ndarray, intrinsics: Sequence[float],
+def generate_candidates(bgr: np.ndarray, depth_m: np.ndarray,
+                        intrinsics: Intrinsics | Sequence[float],
                         cfg: DiscoveryConfig | None = None,
                         feature_names: Sequence[str] | None = None) -> CandidatePool:
     """Steps 1-4 of :func:`discover_objects`: saliency, salient regions, segmentations and
@@ -943,7 +982,7 @@ def generate_candidates(bgr: np.ndarray, depth_m: np.ndarray, intrinsics: Sequen
         Colour image, BGR.
     depth_m : (H, W) float32
         Depth registered to ``bgr``, metres, NaN (or <= 0) invalid.
-    intrinsics : (fx, fy, cx, cy)
+    intrinsics : Intrinsics or (fx, fy, cx, cy)
         Pinhole intrinsics of the frame, pixels.
     cfg : DiscoveryConfig, optional
     feature_names : sequence of str, optional
@@ -1010,11 +1049,8 @@ def generate_candidates(bgr: np.ndarray, depth_m: np.ndarray, intrinsics: Sequen
         boxes = np.column_stack([x0 * sx, y0 * sy, x1 * sx - 1, y1 * sy - 1])
     xyz_w: np.ndarray | None = None
     if cfg.ranking == 'R2' or names:
-        psy, psx = ph / wh, pw / ww
         dw = cv2.resize(depth_p, (ww, wh), interpolation=cv2.INTER_NEAREST)
-        intr_w = (intr_p[0] / psx, intr_p[1] / psy, (intr_p[2] + 0.5) / psx - 0.5,
-                  (intr_p[3] + 0.5) / psy - 0.5)
-        xyz_w = backproject(dw, intr_w)
+        xyz_w = backproject(dw, intr_p.scaled(ww / pw, wh / ph))
     px_scale = math.sqrt(sx * sy)
     feats: np.ndarray | None = None
     if names:
@@ -1090,7 +1126,8 @@ def rank_candidates(pool: CandidatePool, cfg: DiscoveryConfig | None = None,
                            n_candidates_total=len(order))
 
 
-def discover_objects(bgr: np.ndarray, depth_m: np.ndarray, intrinsics: Sequence[float],
+def discover_objects(bgr: np.ndarray, depth_m: np.ndarray,
+                     intrinsics: Intrinsics | Sequence[float],
                      cfg: DiscoveryConfig | None = None) -> DiscoveryResult:
     """Generate and rank object candidates from one RGB-D frame (paper Sec. III, Fig. 2).
 
@@ -1100,7 +1137,7 @@ def discover_objects(bgr: np.ndarray, depth_m: np.ndarray, intrinsics: Sequence[
         Colour image, BGR.
     depth_m : (H, W) float32
         Depth registered to ``bgr``, metres, NaN (or <= 0) invalid.
-    intrinsics : (fx, fy, cx, cy)
+    intrinsics : Intrinsics or (fx, fy, cx, cy)
         Pinhole intrinsics of the frame, pixels.
     cfg : DiscoveryConfig, optional
 

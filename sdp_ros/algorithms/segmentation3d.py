@@ -46,6 +46,9 @@ import cv2
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
+from sdp_ros.algorithms.camera import Intrinsics
+from sdp_ros.algorithms.params import param
+
 __all__ = [
     'SupervoxelConfig',
     'SurfaceClusterConfig',
@@ -63,9 +66,6 @@ __all__ = [
     'upsample_labels',
 ]
 
-Intrinsics = tuple[float, float, float, float]
-
-
 def subsample_depth(depth_m: np.ndarray, intrinsics: Intrinsics,
                     factor: int) -> tuple[np.ndarray, Intrinsics]:
     """Nearest (block-centre) subsampling of a depth image and the matching intrinsics.
@@ -74,7 +74,7 @@ def subsample_depth(depth_m: np.ndarray, intrinsics: Intrinsics,
     ----------
     depth_m : (H, W) float32
         Depth in metres, NaN (or <= 0) invalid.
-    intrinsics : (fx, fy, cx, cy)
+    intrinsics : Intrinsics
         Pinhole intrinsics of ``depth_m`` in pixels.
     factor : int
         Integer subsampling factor (>= 1).
@@ -83,17 +83,18 @@ def subsample_depth(depth_m: np.ndarray, intrinsics: Intrinsics,
     -------
     depth : (ceil(H / factor'), ...) float32
         Sampled depth (invalid -> NaN).
-    intrinsics : (fx, fy, cx, cy)
-        Intrinsics of the sampled grid: pixel ``(u, v)`` of the grid is pixel
+    intrinsics : Intrinsics
+        Intrinsics of the sampled grid (its size): pixel ``(u, v)`` of the grid is pixel
         ``(off + factor * u, off + factor * v)`` of the input, ``off = factor // 2``.
     """
     if factor < 1:
         raise ValueError(f'factor must be >= 1, got {factor}')
-    fx, fy, cx, cy = (float(v) for v in intrinsics)
+    fx, fy, cx, cy = (float(v) for v in intrinsics.fxfycxcy)
     off = factor // 2
     d = np.asarray(depth_m, dtype=np.float32)[off::factor, off::factor].copy()
     d[~(d > 0)] = np.nan
-    return d, (fx / factor, fy / factor, (cx - off) / factor, (cy - off) / factor)
+    return d, Intrinsics(fx / factor, fy / factor, (cx - off) / factor, (cy - off) / factor,
+                         int(d.shape[1]), int(d.shape[0]), intrinsics.frame_id)
 
 
 def backproject(depth_m: np.ndarray, intrinsics: Intrinsics) -> np.ndarray:
@@ -104,7 +105,7 @@ def backproject(depth_m: np.ndarray, intrinsics: Intrinsics) -> np.ndarray:
     (H, W, 3) float32
         Camera-frame points in metres; NaN where the depth is invalid.
     """
-    fx, fy, cx, cy = (float(v) for v in intrinsics)
+    fx, fy, cx, cy = (float(v) for v in intrinsics.fxfycxcy)
     h, w = depth_m.shape
     z = np.asarray(depth_m, dtype=np.float32).copy()
     z[~(z > 0)] = np.nan
@@ -240,9 +241,13 @@ class SurfaceClusterConfig:
 
     grid: int = 4
     normal_win: int = 5
-    max_angle_deg: float = 20.0
-    dist_a_m: float = 0.004
-    dist_b_per_m: float = 0.006
+    max_angle_deg: float = param(20.0, 'M2 (Sec. III-B.2): max angle between a point normal '
+                                 'and its patch plane normal, degrees, (0, 90)',
+                                 min=0.0, max=90.0)
+    dist_a_m: float = param(0.004, 'M2 max point-to-plane distance a + b Z^2 (depth-'
+                            'dependent noise): constant a, metres, > 0', min=0.0, max=1.0)
+    dist_b_per_m: float = param(0.006, 'M2 point-to-plane distance a + b Z^2: quadratic '
+                                'coefficient b, 1/metres, >= 0', min=0.0, max=1.0)
     max_seed_curvature: float = 0.05
     min_patch_px: int = 6
     max_patches: int = 400
@@ -568,7 +573,7 @@ def surface_segmentation(depth_m: np.ndarray, intrinsics: Intrinsics,
     ----------
     depth_m : (H, W) float32
         Depth in metres, NaN invalid.
-    intrinsics : (fx, fy, cx, cy)
+    intrinsics : Intrinsics
         Of ``depth_m``.
     cfg : SurfaceClusterConfig, optional
     out_shape : (h, w), optional
@@ -606,7 +611,7 @@ def surface_patches(depth_m: np.ndarray, intrinsics: Intrinsics,
     ----------
     depth_m : (H, W) float32
         Depth in metres, NaN invalid.
-    intrinsics : (fx, fy, cx, cy)
+    intrinsics : Intrinsics
         Of ``depth_m``.
     cfg : SurfaceClusterConfig, optional
         (``fill_gaps`` applies; the convex groups are :func:`surface_segmentation`'s.)
@@ -698,7 +703,7 @@ def supervoxel_segmentation(bgr: np.ndarray, depth_m: np.ndarray, intrinsics: In
     bgr : (H, W, 3) uint8
     depth_m : (H, W) float32
         Metres, NaN invalid; registered to ``bgr``.
-    intrinsics : (fx, fy, cx, cy)
+    intrinsics : Intrinsics
     cfg : SupervoxelConfig, optional
     out_shape : (h, w), optional
 
@@ -751,7 +756,7 @@ def supervoxels(bgr: np.ndarray, depth_m: np.ndarray, intrinsics: Intrinsics,
     bgr : (H, W, 3) uint8
     depth_m : (H, W) float32
         Metres, NaN invalid; registered to ``bgr``.
-    intrinsics : (fx, fy, cx, cy)
+    intrinsics : Intrinsics
     cfg : SupervoxelConfig, optional
     out_shape : (h, w), optional
 

@@ -40,6 +40,8 @@ import math
 import cv2
 import numpy as np
 
+from sdp_ros.algorithms.params import param
+
 __all__ = [
     'Vocus2Config',
     'opponent_planes',
@@ -68,8 +70,12 @@ class Vocus2Config:
         Compute large-sigma blurs on decimated images (see module notes). Default True.
     """
 
-    center_sigma: float = 3.0
-    surround_sigma: float = 13.0
+    center_sigma: float = param(3.0, 'VOCUS2 centre smoothing: base sigma of the centre '
+                                'pyramid, pixels of each octave (Frintrop et al. CVPR 2015; '
+                                'cluttered-indoor preset: 2)', min=0.0, max=100.0)
+    surround_sigma: float = param(13.0, 'VOCUS2 surround smoothing: total sigma of the '
+                                  'surround pyramid, pixels, > the centre sigma (cluttered-'
+                                  'indoor preset: 6)', min=0.0, max=1000.0)
     n_scales: int = 2
     start_layer: int = 0
     stop_layer: int = 4

@@ -64,6 +64,7 @@ from typing import Any
 
 import numpy as np
 
+from sdp_ros.algorithms.camera import Intrinsics
 from sdp_ros.algorithms.discovery import (
     METHODS,
     RANKINGS,
@@ -225,7 +226,9 @@ class _FrameIoU:
 
 
 @dataclass
-class _Acc:
+class _ConfigResults:
+    """Per-frame results of one (method, ranking) configuration, in frame order."""
+
     cfg: DiscoveryConfig
     frames: list[_FrameIoU] = field(default_factory=list)
     wall_ms: list[float] = field(default_factory=list)
@@ -234,7 +237,7 @@ class _Acc:
     ranked: list[list[Any]] = field(default_factory=list)
 
 
-def _over_time(acc: _Acc, max_n: int) -> dict[str, Any]:
+def _over_time(acc: _ConfigResults, max_n: int) -> dict[str, Any]:
     seen: set[int] = set()
     found: set[int] = set()
     discovered = []
@@ -332,14 +335,14 @@ def evaluate_frames(frames: Iterable[tuple[Path | None, EvalFrame]],
                                   'intrinsics (object-format frames folder or bag)')
             yield frames_dir, frame
 
-    fps = collect_pools(checked(), replace(base, ranking='R1', top_n=max_n), pool_methods,
+    frame_pools = collect_pools(checked(), replace(base, ranking='R1', top_n=max_n), pool_methods,
                         names if need_r3 else (), tick, pack=True)
     if bar is not None:
         bar.close()
-    if not fps:
+    if not frame_pools:
         raise FramesError('no frames with ground-truth object instances to evaluate')
     trained_on = _model_frames(model)
-    overlap = [fp.key for fp in fps if fp.key in trained_on]
+    overlap = [fp.key for fp in frame_pools if fp.key in trained_on]
     use_cv = need_r3 and (cv == 'on' or paper or (cv == 'auto' and bool(overlap)))
     if need_r3 and not use_cv and overlap:
         raise FramesError(f'{len(overlap)} of these frames trained the R3 model {path} '
@@ -347,7 +350,7 @@ def evaluate_frames(frames: Iterable[tuple[Path | None, EvalFrame]],
     if need_r3 and not use_cv and model is None:
         raise FramesError('R3 ranking needs the SVM model config/discovery_svm.json '
                           '(or --svm-model, or --cv on)')
-    groups = scene_groups([fp.plane for fp in fps], [fp.folder for fp in fps])
+    groups = scene_groups([fp.plane for fp in frame_pools], [fp.folder for fp in frame_pools])
     r3_scores: list[dict[str, np.ndarray]] = []
     r3_info: dict[str, Any] = ({'scoring': 'model', 'model': path} if need_r3
                                else {'scoring': 'not used'})
@@ -364,30 +367,30 @@ def evaluate_frames(frames: Iterable[tuple[Path | None, EvalFrame]],
                 fbar.update(1)
 
         t0 = time.perf_counter()
-        r3_scores, offsets = cross_validate_scores(fps, groups, names,
+        r3_scores, offsets = cross_validate_scores(frame_pools, groups, names,
                                                    fusion_offsets=not paper,
                                                    progress=fold_tick)
         if fbar is not None:
             fbar.close()
         r3_info = {'scoring': 'cross-validated, leave one scene group out',
                    'features': 'paper' if paper else 'default', 'n_groups': n_groups,
-                   'groups': {fp.key: int(g) for fp, g in zip(fps, groups, strict=True)},
+                   'groups': {fp.key: int(g) for fp, g in zip(frame_pools, groups, strict=True)},
                    'fusion_offsets': {str(g): o for g, o in offsets.items()},
                    'train_s': round(time.perf_counter() - t0, 1)}
     elif need_r3:
         assert model is not None
-        for fp in fps:
+        for fp in frame_pools:
             r3_scores.append({m: model.predict_proba(p.features, p.sources) if len(p) and
                               p.features is not None else np.zeros(0)
                               for m, p in fp.pools.items()})
 
-    configs: dict[tuple[str, str], _Acc] = {}
+    configs: dict[tuple[str, str], _ConfigResults] = {}
     for key in keys:
         if key not in configs:
-            configs[key] = _Acc(replace(base, method=key[0], ranking=key[1], top_n=max_n,
+            configs[key] = _ConfigResults(replace(base, method=key[0], ranking=key[1], top_n=max_n,
                                         svm_model_path=path))
     n_objects = 0
-    for k, fp in enumerate(fps):
+    for k, fp in enumerate(frame_pools):
         n_objects += len(fp.gt_masks)
         ids = list(range(1, len(fp.gt_masks) + 1))
         gt_boxes = [(int(b[0]), int(b[1]), int(b[2]), int(b[3])) for b in fp.gt_boxes]
@@ -409,7 +412,7 @@ def evaluate_frames(frames: Iterable[tuple[Path | None, EvalFrame]],
                                         mask.reshape(len(cands), len(ids)), ids))
             acc.ranked.append(cands[:WORST_K])
 
-    def entry(acc: _Acc, sel: Sequence[int] | None = None) -> dict[str, Any]:
+    def entry(acc: _ConfigResults, sel: Sequence[int] | None = None) -> dict[str, Any]:
         idx = range(len(acc.frames)) if sel is None else sel
         n_gt = sum(len(acc.frames[i].gt_ids) for i in idx)
         d = _block([acc.frames[i].box for i in idx], n_gt, max_n)
@@ -423,10 +426,10 @@ def evaluate_frames(frames: Iterable[tuple[Path | None, EvalFrame]],
 
     buckets: dict[str, Any] = {}
     for name in BUCKETS:
-        sel = [i for i, fp in enumerate(fps) if bucket_of(len(fp.gt_masks)) == name]
+        sel = [i for i, fp in enumerate(frame_pools) if bucket_of(len(fp.gt_masks)) == name]
         if sel:
             buckets[name] = {
-                'frames': len(sel), 'objects': sum(len(fps[i].gt_masks) for i in sel),
+                'frames': len(sel), 'objects': sum(len(frame_pools[i].gt_masks) for i in sel),
                 'methods': {m: entry(configs[(m, ranking)], sel) for m in methods}}
     main = 'M4' if 'M4' in methods else (methods[0] if methods else None)
     first = configs[(main, ranking)] if main else next(iter(configs.values()))
@@ -434,17 +437,17 @@ def evaluate_frames(frames: Iterable[tuple[Path | None, EvalFrame]],
     for i, f in enumerate(first.frames):
         hit = (f.box[:WORST_K] > IOU).any(axis=0) if f.box.size else np.zeros(0, bool)
         r20.append((float(hit.mean()) if len(f.gt_ids) else 1.0, -len(f.gt_ids), i))
-    worst = [{'frame': fps[i].key, 'objects': len(fps[i].gt_masks),
+    worst = [{'frame': frame_pools[i].key, 'objects': len(frame_pools[i].gt_masks),
               f'recall_at_{WORST_K}': rec, 'method': _label(first.cfg)}
              for rec, _, i in sorted(r20)]
     out: dict[str, Any] = {
-        'frames': len(fps), 'frames_without_gt': n_skipped, 'objects': n_objects,
+        'frames': len(frame_pools), 'frames_without_gt': n_skipped, 'objects': n_objects,
         'iou': IOU, 'criterion': 'box IoU > 0.5 (boxes fitted to the masks); mask: mask IoU',
         'max_n': max_n, 'config': 'paper' if paper else 'default', 'r3': r3_info,
         'methods': {m: entry(configs[(m, ranking)]) for m in methods},
         'rankings': {r: entry(configs[(rankings_method, r)]) for r in rankings},
         'buckets': buckets, 'worst_frames': worst,
-        '_ranked': first.ranked, '_pools': fps,
+        '_ranked': first.ranked, '_pools': frame_pools,
     }
     if sequence:
         out['over_time'] = {
@@ -603,12 +606,12 @@ def _write_worst(result: dict[str, Any], frames: dict[str, np.ndarray], out_dir:
                  n: int) -> list[str]:
     import cv2
 
-    fps = {fp.key: (i, fp) for i, fp in enumerate(result['_pools'])}
+    pool_of = {fp.key: (i, fp) for i, fp in enumerate(result['_pools'])}
     d = out_dir / 'worst_frames'
     d.mkdir(parents=True, exist_ok=True)
     written = []
     for rank, w in enumerate(result['worst_frames'][:n], start=1):
-        i, fp = fps[w['frame']]
+        i, fp = pool_of[w['frame']]
         bgr = frames.get(w['frame'])
         if bgr is None:
             continue
@@ -701,20 +704,20 @@ def run(args: argparse.Namespace, frames: Iterable[EvalFrame]) -> dict[str, Any]
 
 # --------------------------------------------------------------------------- segments figure
 
-def _frame_intrinsics(folder: Path, frame: EvalFrame) -> tuple[float, float, float, float]:
+def _frame_intrinsics(folder: Path, frame: EvalFrame) -> Intrinsics:
     """The frame's intrinsics, else the folder's per-frame ``camera.json``, else the nodes'
     fallback ``fx = fy = 0.8 W``."""
     import json
 
     if frame.intrinsics is not None:
-        return frame.intrinsics
+        return Intrinsics(*frame.intrinsics)
     cam = folder / 'camera.json'
     if cam.is_file():
         d = json.loads(cam.read_text()).get(frame.name)
         if d:
-            return (float(d['fx']), float(d['fy']), float(d['cx']), float(d['cy']))
+            return Intrinsics(float(d['fx']), float(d['fy']), float(d['cx']), float(d['cy']))
     h, w = frame.depth_m.shape
-    return (0.8 * w, 0.8 * w, (w - 1) / 2.0, (h - 1) / 2.0)
+    return Intrinsics(0.8 * w, 0.8 * w, (w - 1) / 2.0, (h - 1) / 2.0)
 
 
 def segments_figure(items: Sequence[tuple[Path, EvalFrame]], path: str | Path,

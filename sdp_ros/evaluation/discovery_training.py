@@ -298,12 +298,12 @@ def label_boxes(boxes: np.ndarray, gt_boxes: np.ndarray, iou: float = IOU) -> np
     return (box_iou(boxes, gt_boxes).max(axis=1) > iou).astype(np.int64)
 
 
-def _samples(fps: Sequence[FramePools], sources: Sequence[str]
+def _samples(frame_pools: Sequence[FramePools], sources: Sequence[str]
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Features, box-IoU labels, frame index and source of every candidate of ``sources``
     (each source taken from the first pool of a frame that has it)."""
     xs, ys, gs, ss = [], [], [], []
-    for k, fp in enumerate(fps):
+    for k, fp in enumerate(frame_pools):
         seen: set[str] = set()
         for pool in fp.pools.values():
             for src in sources:
@@ -425,7 +425,7 @@ def _sigmoid(t: np.ndarray) -> np.ndarray:
     return np.where(t >= 0, 1.0 / (1.0 + e), e / (1.0 + e))
 
 
-def ranked_recall_curve(fps: Sequence[FramePools], decisions: Sequence[np.ndarray | None],
+def ranked_recall_curve(frame_pools: Sequence[FramePools], decisions: Sequence[np.ndarray | None],
                         sources: Sequence[str] = ('M1', 'M2'), offset_m1: float = 0.0,
                         sigmoid: tuple[float, float] = (-1.0, 0.0),
                         min_score: float = 0.0, max_n: int = 50,
@@ -437,7 +437,7 @@ def ranked_recall_curve(fps: Sequence[FramePools], decisions: Sequence[np.ndarra
 
     Parameters
     ----------
-    fps : sequence of FramePools
+    frame_pools : sequence of FramePools
         Frames with an 'M4' pool.
     decisions : sequence of (n,) float or None
         Decision values of each frame's M4 pool (None: frame skipped).
@@ -445,7 +445,7 @@ def ranked_recall_curve(fps: Sequence[FramePools], decisions: Sequence[np.ndarra
     a, b = sigmoid
     found = np.zeros(max_n)
     n_gt = 0
-    for fp, d in zip(fps, decisions, strict=True):
+    for fp, d in zip(frame_pools, decisions, strict=True):
         pool = fp.pools.get('M4')
         if pool is None or d is None:
             continue
@@ -463,7 +463,7 @@ def ranked_recall_curve(fps: Sequence[FramePools], decisions: Sequence[np.ndarra
     return found / max(n_gt, 1)
 
 
-def choose_fusion_offset(fps: Sequence[FramePools], decisions: Sequence[np.ndarray | None],
+def choose_fusion_offset(frame_pools: Sequence[FramePools], decisions: Sequence[np.ndarray | None],
                          sigmoid: tuple[float, float] = (-1.0, 0.0), min_score: float = 0.0,
                          grid: Sequence[float] = OFFSET_GRID,
                          ks: Sequence[int] = FUSION_KS) -> tuple[float, dict[str, float]]:
@@ -479,14 +479,14 @@ def choose_fusion_offset(fps: Sequence[FramePools], decisions: Sequence[np.ndarr
         ``info``: the chosen offset's worst margin and M4 mean recall.
     """
     n = max(ks)
-    r1 = ranked_recall_curve(fps, decisions, ('M1',), 0.0, sigmoid, min_score, n)
-    r2 = ranked_recall_curve(fps, decisions, ('M2',), 0.0, sigmoid, min_score, n)
+    r1 = ranked_recall_curve(frame_pools, decisions, ('M1',), 0.0, sigmoid, min_score, n)
+    r2 = ranked_recall_curve(frame_pools, decisions, ('M2',), 0.0, sigmoid, min_score, n)
     best_part = np.maximum(r1, r2)
     kk = np.asarray(ks) - 1
     best: tuple[float, float, float] | None = None
     chosen = 0.0
     for o in grid:
-        r4 = ranked_recall_curve(fps, decisions, ('M1', 'M2'), o, sigmoid, min_score, n)
+        r4 = ranked_recall_curve(frame_pools, decisions, ('M1', 'M2'), o, sigmoid, min_score, n)
         key = (round(float((r4[kk] - best_part[kk]).min()), 9), round(float(r4.mean()), 9),
                -abs(o))
         if best is None or key > best:
@@ -495,7 +495,7 @@ def choose_fusion_offset(fps: Sequence[FramePools], decisions: Sequence[np.ndarr
     return chosen, {'worst_margin': best[0], 'm4_mean_recall': best[1]}
 
 
-def fit_model(fps: Sequence[FramePools], groups: Sequence[int],
+def fit_model(frame_pools: Sequence[FramePools], groups: Sequence[int],
               feature_names: Sequence[str] = DEFAULT_FEATURE_NAMES,
               sources: Sequence[str] = TRAIN_SOURCES, c: float = 1.0,
               max_neg_ratio: float | None = 1.0, seed: int = 0, inner_folds: int = 4,
@@ -510,7 +510,7 @@ def fit_model(fps: Sequence[FramePools], groups: Sequence[int],
 
     Parameters
     ----------
-    fps : sequence of FramePools
+    frame_pools : sequence of FramePools
     groups : sequence of int
         Scene group of each frame.
     feature_names : sequence of str
@@ -543,7 +543,7 @@ def fit_model(fps: Sequence[FramePools], groups: Sequence[int],
     if min_score is None:
         min_score = DiscoveryConfig().min_score
     g = np.asarray(groups)
-    x, y, frame_of, src_of = _samples(fps, sources)
+    x, y, frame_of, src_of = _samples(frame_pools, sources)
     final = fit_svm(x, y, None, feature_names, c, False, max_neg_ratio, seed, meta)
     if progress is not None:
         progress(f'model: {final.support_vectors.shape[0]} support vectors')
@@ -551,10 +551,10 @@ def fit_model(fps: Sequence[FramePools], groups: Sequence[int],
     if not (calibrate or fusion_offsets) or n_groups < 2:
         return final
     oof = np.zeros(y.size)
-    dec: list[np.ndarray | None] = [None] * len(fps)
+    dec: list[np.ndarray | None] = [None] * len(frame_pools)
     frame_groups = g
     folds = GroupKFold(n_splits=min(inner_folds, n_groups)).split(
-        np.zeros(len(fps)), None, frame_groups)
+        np.zeros(len(frame_pools)), None, frame_groups)
     for tr_frames, te_frames in folds:
         tr = np.isin(frame_of, tr_frames)
         if np.unique(y[tr]).size < 2:
@@ -563,7 +563,7 @@ def fit_model(fps: Sequence[FramePools], groups: Sequence[int],
         te = ~tr
         oof[te] = m.decision_function(x[te])
         for k in te_frames.tolist():
-            pool = fps[k].pools.get('M4')
+            pool = frame_pools[k].pools.get('M4')
             if pool is not None and len(pool) and pool.features is not None:
                 dec[k] = m.decision_function(pool.features)
         if progress is not None:
@@ -575,7 +575,7 @@ def fit_model(fps: Sequence[FramePools], groups: Sequence[int],
     sig = platt(oof) if calibrate else (-1.0, 0.0)
     offsets: dict[str, float] = {}
     if fusion_offsets and any(d is not None for d in dec):
-        off, info = choose_fusion_offset(fps, dec, sig, min_score if calibrate else 0.0)
+        off, info = choose_fusion_offset(frame_pools, dec, sig, min_score if calibrate else 0.0)
         offsets = {'M1': off}
         if progress is not None:
             progress(f'fusion offset M1 {off:+.2f} (out-of-fold worst margin '
@@ -586,7 +586,7 @@ def fit_model(fps: Sequence[FramePools], groups: Sequence[int],
                    source_offsets=offsets)
 
 
-def cross_validate_scores(fps: Sequence[FramePools], groups: Sequence[int],
+def cross_validate_scores(frame_pools: Sequence[FramePools], groups: Sequence[int],
                           feature_names: Sequence[str] = DEFAULT_FEATURE_NAMES,
                           sources: Sequence[str] = TRAIN_SOURCES, c: float = 1.0,
                           max_neg_ratio: float | None = 1.0, seed: int = 0,
@@ -599,15 +599,15 @@ def cross_validate_scores(fps: Sequence[FramePools], groups: Sequence[int],
     source offsets) of that pool's candidates, and the offsets chosen per held-out group.
     """
     g = np.asarray(groups)
-    out: list[dict[str, np.ndarray]] = [{} for _ in fps]
+    out: list[dict[str, np.ndarray]] = [{} for _ in frame_pools]
     chosen: dict[int, dict[str, float]] = {}
     for grp in np.unique(g):
-        tr = [k for k in range(len(fps)) if g[k] != grp]
-        model = fit_model([fps[k] for k in tr], g[tr].tolist(), feature_names, sources, c,
+        tr = [k for k in range(len(frame_pools)) if g[k] != grp]
+        model = fit_model([frame_pools[k] for k in tr], g[tr].tolist(), feature_names, sources, c,
                           max_neg_ratio, seed, fusion_offsets=fusion_offsets)
         chosen[int(grp)] = dict(model.source_offsets)
         for k in np.flatnonzero(g == grp).tolist():
-            for m, pool in fps[k].pools.items():
+            for m, pool in frame_pools[k].pools.items():
                 out[k][m] = (model.predict_proba(pool.features, pool.sources)
                              if len(pool) and pool.features is not None else np.zeros(0))
         if progress is not None:
@@ -638,15 +638,15 @@ def train_from_frames(frames_dirs: Sequence[str | Path], features: str = 'defaul
             n = sum(len(p) for p in fp.pools.values())
             print(f'{fp.key}: {n} candidates', file=sys.stderr)
 
-    fps = collect_pools(iter_folders(frames_dirs), cfg, ('M4', 'M3'), names, report,
+    frame_pools = collect_pools(iter_folders(frames_dirs), cfg, ('M4', 'M3'), names, report,
                         pack=True)
-    groups = scene_groups([fp.plane for fp in fps], [fp.folder for fp in fps])
-    x, y, _, _ = _samples(fps, TRAIN_SOURCES)
+    groups = scene_groups([fp.plane for fp in frame_pools], [fp.folder for fp in frame_pools])
+    x, y, _, _ = _samples(frame_pools, TRAIN_SOURCES)
     meta = {
         'command': command,
         'frames_dirs': [Path(d).name for d in frames_dirs],
-        'frames': [fp.key for fp in fps],
-        'scene_groups': {fp.key: int(gi) for fp, gi in zip(fps, groups, strict=True)},
+        'frames': [fp.key for fp in frame_pools],
+        'scene_groups': {fp.key: int(gi) for fp, gi in zip(frame_pools, groups, strict=True)},
         'sources': list(TRAIN_SOURCES), 'label': f'box IoU > {IOU} with a ground-truth box',
         'feature_set': features, 'C': c, 'max_neg_ratio': max_neg_ratio,
         'n_samples': int(y.size), 'n_positive': int(y.sum()),
@@ -657,7 +657,7 @@ def train_from_frames(frames_dirs: Sequence[str | Path], features: str = 'defaul
         if verbose:
             print(msg, file=sys.stderr)
 
-    return fit_model(fps, groups, names, TRAIN_SOURCES, c, max_neg_ratio, 0, 5, True, True,
+    return fit_model(frame_pools, groups, names, TRAIN_SOURCES, c, max_neg_ratio, 0, 5, True, True,
                      meta, say)
 
 

@@ -53,6 +53,7 @@ rejected with the reason.
 """
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -62,90 +63,41 @@ from sensor_msgs.msg import Image
 import threadpoolctl
 from vision_msgs.msg import Detection2DArray
 
+from sdp_ros.algorithms.camera import Intrinsics
 from sdp_ros.algorithms.discovery import (
-    FUSIONS,
-    METHODS,
-    RANKINGS,
     Candidate,
     DiscoveryConfig,
     discover_objects,
 )
 from sdp_ros.algorithms.discovery_ranking import SvmModel, resolve_svm_model_path
+from sdp_ros.algorithms.params import config_params, spec_of
 from sdp_ros.algorithms.segmentation3d import SurfaceClusterConfig
 from sdp_ros.algorithms.vocus2 import Vocus2Config
 from sdp_ros.messages import detections, image_io, label_images
 from sdp_ros.nodes.rgbd_base import ParamSpec, RgbdFrame, RgbdNodeBase, run_node
 
-_D = DiscoveryConfig()
 _V = Vocus2Config.cluttered_indoor()
-_S = SurfaceClusterConfig()
 
 #: Node default number of candidates (DiscoveryConfig: 50).
 DEFAULT_TOP_N = 20
 
-#: Model parameters (names, defaults, ranges, units).
+#: Node parameters: the :class:`DiscoveryConfig` fields (``top_n`` = :data:`DEFAULT_TOP_N`),
+#: the VOCUS2 sigmas (cluttered-indoor preset) and M2 tolerances the node exposes, prefixed
+#: ``vocus2_`` / ``surface_``, and the node's own values.
 PARAMS: tuple[ParamSpec, ...] = (
-    ParamSpec('method', _D.method, "segmentation: 'M1' colour (Felzenszwalb), 'M2' depth "
-              "(surface patches), 'M3' RGB-D supervoxels, 'M4' late fusion of M1 and M2",
-              choices=METHODS),
-    ParamSpec('ranking', _D.ranking, "ranking: 'R1' saliency x sqrt(area), 'R2' 3D convexity "
-              "(Eqs. 1-2), 'R3' SVM object probability (needs svm_model_path)",
-              choices=RANKINGS),
-    ParamSpec('top_n', DEFAULT_TOP_N, 'candidates published per frame (best first)', 1, 1000),
-    ParamSpec('thresholds', ','.join(f'{t:g}' for t in _D.thresholds),
-              'comma-separated region-growing fractions t of the seed saliency, each in '
-              '(0, 1) (paper: 0.6,0.7)'),
-    ParamSpec('overlap', _D.overlap, 'minimum fraction of a segment inside a salient region '
-              'for it to join the candidate, (0, 1] (paper: 0.3)', 0.0, 1.0),
-    ParamSpec('felz_k', _D.felz_k, 'M1 Felzenszwalb threshold k, > 0 (paper: 200)', 0.0,
-              1.0e6),
-    ParamSpec('felz_sigma', _D.felz_sigma, 'M1 Gaussian pre-smoothing, pixels of the '
-              'segmentation resolution', 0.0, 20.0),
-    ParamSpec('felz_min_size', _D.felz_min_size, 'M1 minimum segment size, pixels of the '
-              'segmentation resolution', 1, 1000000),
-    ParamSpec('felz_scale', _D.felz_scale, 'M1 segmentation resolution relative to the '
-              'input, (0, 1]', 0.0, 1.0),
-    ParamSpec('work_scale', _D.work_scale, 'resolution of salient blobs and candidate masks '
-              'relative to the working frame, (0, 1] (output masks are up-sampled)', 0.0, 1.0),
-    ParamSpec('work_width', _D.work_width, 'frames wider than this many pixels are processed '
-              'at this width (aspect kept) and the masks mapped back to the input size',
-              16, 8192),
-    ParamSpec('fusion', _D.fusion, "ranking of the candidates: 'nms' = candidates whose box "
-              'IoU with a better-ranked one exceeds nms_iou move behind all distinct ones '
-              "(default), 'pool' = the paper's merged pool sorted by score",
-              choices=FUSIONS),
-    ParamSpec('nms_iou', _D.nms_iou, "box IoU above which a candidate duplicates a better "
-              "one (fusion 'nms'), (0, 1]", 0.0, 1.0),
-    ParamSpec('min_score', _D.min_score, "R3 with fusion 'nms': distinct candidates whose "
-              'object probability is below this are ranked among the duplicates, [0, 1]',
-              0.0, 1.0),
-    ParamSpec('dedup_iou', _D.dedup_iou, "fusion 'pool': a candidate whose mask IoU with a "
-              'better one exceeds this is dropped, (0, 1] (1 = keep all)', 0.0, 1.0),
-    ParamSpec('segment_candidates', _D.segment_candidates, 'M2 / M3 also use the convex '
-              'groups of their segments (object hypotheses) as candidates'),
-    ParamSpec('min_seed_saliency', _D.min_seed_saliency, 'minimum saliency of a local '
-              'maximum to seed a region, [0, 1)', 0.0, 1.0),
-    ParamSpec('max_seeds', _D.max_seeds, 'at most this many (most salient) maxima are grown',
-              1, 100000),
-    ParamSpec('min_candidate_frac', _D.min_candidate_frac, 'minimum candidate area, fraction '
-              'of the image, [0, 1)', 0.0, 1.0),
-    ParamSpec('vocus2_center_sigma', _V.center_sigma, 'VOCUS2 centre smoothing, pixels of '
-              'each octave (cluttered-indoor preset: 2)', 0.0, 100.0),
-    ParamSpec('vocus2_surround_sigma', _V.surround_sigma, 'VOCUS2 surround smoothing, pixels, '
-              '> vocus2_center_sigma (preset: 6)', 0.0, 1000.0),
-    ParamSpec('surface_max_angle_deg', _S.max_angle_deg, 'M2 max angle between a point normal '
-              'and its patch plane, degrees, (0, 90)', 0.0, 90.0),
-    ParamSpec('surface_dist_a_m', _S.dist_a_m, 'M2 point-to-plane tolerance a + b Z^2: '
-              'constant a, metres, > 0', 0.0, 1.0),
-    ParamSpec('surface_dist_b_per_m', _S.dist_b_per_m, 'M2 point-to-plane tolerance: '
-              'quadratic b, 1/metres', 0.0, 1.0),
-    ParamSpec('svm_model_path', '', "R3 model JSON; '' = <share>/sdp_ros/config/"
-              'discovery_svm.json of the installed package, else the source tree'),
+    *config_params(DiscoveryConfig, exclude=('svm_model_path',),
+                   overrides={'top_n': {'default': DEFAULT_TOP_N}}),
+    *(replace(spec_of(Vocus2Config, n, default=getattr(_V, n)), name=f'vocus2_{n}')
+      for n in ('center_sigma', 'surround_sigma')),
+    *(replace(spec_of(SurfaceClusterConfig, n), name=f'surface_{n}')
+      for n in ('max_angle_deg', 'dist_a_m', 'dist_b_per_m')),
+    spec_of(DiscoveryConfig, 'svm_model_path'),
     ParamSpec('fallback_focal_factor', 0.8, 'without CameraInfo / disparity f: fx = fy = '
               'factor * image width, pixels', 0.05, 10.0),
     ParamSpec('overlay_max_candidates', 10, 'candidates drawn on ~/debug/overlay', 0, 1000),
     ParamSpec('blas_threads', 1, 'threads of the BLAS library (the R3 SVM kernel product) in '
-              'this process; 0 = the library default (one per core)', 0, 256),
+              'this process; 0 = the library default (one per core); one thread: a second '
+              'one waiting for a busy core made the product 100x slower', 0, 256),
 )
 
 
@@ -214,11 +166,10 @@ def set_blas_threads(n: int) -> None:
 _BLAS_LIMIT: threadpoolctl.threadpool_limits | None = None
 
 
-def fallback_intrinsics(width: int, height: int,
-                        factor: float) -> tuple[float, float, float, float]:
-    """``(fx, fy, cx, cy)`` used without camera intrinsics: ``fx = fy = factor * width``."""
+def fallback_intrinsics(width: int, height: int, factor: float) -> Intrinsics:
+    """Intrinsics used without camera intrinsics: ``fx = fy = factor * width``, centred."""
     f = float(factor) * float(width)
-    return (f, f, (width - 1) / 2.0, (height - 1) / 2.0)
+    return Intrinsics(f, f, (width - 1) / 2.0, (height - 1) / 2.0, int(width), int(height))
 
 
 def candidate_detections(header: Any, cands: list[Candidate]) -> Detection2DArray:
@@ -320,7 +271,7 @@ class DiscoveryNode(RgbdNodeBase):
         self._pub_saliency = self.output_publisher(Image, '~/saliency')
         self._pub_overlay = self.output_publisher(Image, '~/debug/overlay')
 
-        self._apply_blas_threads(int(self._values['blas_threads']))
+        self._apply_blas_threads(int(self.values['blas_threads']))
 
     def make_config(self, values: dict[str, Any]) -> DiscoveryConfig:
         return make_discovery_config(values)
@@ -333,12 +284,11 @@ class DiscoveryNode(RgbdNodeBase):
         # (measured 24-32 ms instead of 0.3 ms, docs/results/benchmark.md#discovery_node).
         set_blas_threads(n)
 
-    def _intrinsics(self, frame: RgbdFrame) -> tuple[float, float, float, float]:
+    def _intrinsics(self, frame: RgbdFrame) -> Intrinsics:
         if frame.intrinsics is not None:
-            i = frame.intrinsics
-            return (i.fx, i.fy, i.cx, i.cy)
+            return frame.intrinsics
         h, w = frame.depth_m.shape
-        factor = float(self._values['fallback_focal_factor'])
+        factor = float(self.values['fallback_focal_factor'])
         self.stats['intrinsics_fallback'] += 1
         self.warn_throttled('no_intrinsics', 'no CameraInfo / disparity focal length: using '
                             f'fx = fy = {factor:g} * width = {factor * w:.1f} px')
@@ -361,7 +311,7 @@ class DiscoveryNode(RgbdNodeBase):
         if self.wanted(self._pub_overlay):
             self._pub_overlay.publish(image_io.bgr_to_image(
                 draw_overlay(frame.color_bgr, cands,
-                             int(self._values['overlay_max_candidates'])), header))
+                             int(self.values['overlay_max_candidates'])), header))
             self.stats['overlay_published'] += 1
         # the detections last: when they arrive, the frame's other outputs have been sent
         self._pub_candidates.publish(candidate_detections(header, cands))

@@ -9,6 +9,7 @@ import warnings
 import numpy as np
 import pytest
 
+from sdp_ros.algorithms.camera import Intrinsics
 from sdp_ros.algorithms.discovery import (
     R2_UNMEASURABLE,
     CandidatePool,
@@ -57,7 +58,7 @@ from sdp_ros.evaluation.discovery_metrics import (
 )
 from sdp_ros.evaluation.discovery_training import train
 
-K = (300.0, 300.0, 159.5, 119.5)
+K = Intrinsics(300.0, 300.0, 159.5, 119.5)
 DATA = Path(__file__).resolve().parents[3] / 'shared' / 'data' / 'mosd_dev'
 
 
@@ -522,7 +523,7 @@ def test_joint_candidate_selection_equals_separate() -> None:
 
 # ----------------------------------------------------------------------------- tabletop scene
 
-KINECT = (525.0, 525.0, 319.5, 239.5)
+KINECT = Intrinsics(525.0, 525.0, 319.5, 239.5)
 
 
 def tabletop(h: int = 480, w: int = 640, seed: int = 0
@@ -724,7 +725,7 @@ def test_small_frames_give_empty_or_valid_results(shape: tuple[int, int]) -> Non
     rng = np.random.default_rng(0)
     img = rng.integers(0, 255, shape + (3,), dtype=np.uint8)
     depth = rng.uniform(0.5, 2.0, shape).astype(np.float32)
-    k = (100.0, 100.0, shape[1] / 2, shape[0] / 2)
+    k = Intrinsics(100.0, 100.0, shape[1] / 2, shape[0] / 2)
     for method in ('M1', 'M2', 'M3', 'M4'):
         for ranking in ('R1', 'R2', 'R3'):
             res = discover_objects(img, depth, k, DiscoveryConfig(method=method,

@@ -232,7 +232,7 @@ def test_fusion_offset_choice_prefers_never_worse() -> None:
         ranked_recall_curve,
     )
 
-    fps, dec = [], []
+    frame_pools, dec = [], []
     for k in range(4):
         gt = np.array([[10, 10, 29, 29], [40, 10, 59, 29]], np.float64)
         boxes = np.array([[10, 10, 29, 29], [40, 10, 59, 29],           # M2: both objects
@@ -240,12 +240,12 @@ def test_fusion_offset_choice_prefers_never_worse() -> None:
         blank = np.zeros((60, 80), np.float32)
         pool = CandidatePool((60, 80), blank, blank, None, [blank > 0] * 4,
                              ['M2', 'M2', 'M1', 'M1'], [1] * 4, boxes, None)
-        fps.append(FramePools('f', str(k), gt, [], {'M4': pool}))
+        frame_pools.append(FramePools('f', str(k), gt, [], {'M4': pool}))
         dec.append(np.array([0.5, 0.4, 1.5, 1.4]))
-    off, info = choose_fusion_offset(fps, dec)
+    off, info = choose_fusion_offset(frame_pools, dec)
     assert off < -1.0 and info['worst_margin'] == 0.0
-    assert ranked_recall_curve(fps, dec, ('M1', 'M2'), off, max_n=2).tolist() == [0.5, 1.0]
-    assert ranked_recall_curve(fps, dec, ('M1', 'M2'), 0.0, max_n=2).tolist() == [0.0, 0.0]
+    assert ranked_recall_curve(frame_pools, dec, ('M1', 'M2'), off, max_n=2).tolist() == [0.5, 1.0]
+    assert ranked_recall_curve(frame_pools, dec, ('M1', 'M2'), 0.0, max_n=2).tolist() == [0.0, 0.0]
 
 
 def test_summary_table_lists_methods_and_buckets(desk_result) -> None:
@@ -257,7 +257,7 @@ def test_summary_table_lists_methods_and_buckets(desk_result) -> None:
 
 
 def test_over_time_counts_distinct_instances() -> None:
-    acc = ed._Acc(ed.DiscoveryConfig())
+    acc = ed._ConfigResults(ed.DiscoveryConfig())
     hit, miss = 0.9, 0.1
     acc.frames = [ed._FrameIoU(np.array([[hit, miss]]), np.zeros((1, 2)), [1, 2]),
                   ed._FrameIoU(np.array([[hit, miss]]), np.zeros((1, 2)), [1, 3]),
