@@ -20,10 +20,10 @@ Usage::
     python tools/mutation.py --list               # modules and their tests
     python tools/mutation.py det_metrics --tests test/evaluation/test_det_metrics.py
     python tools/mutation.py sync --report-only   # re-read the last run's results
-    python tools/mutation.py discovery_rules --functions fuse_ranking box_iou
+    python tools/mutation.py discovery_fusion --functions fuse_ranking box_iou
 
-A module entry may name the functions it is restricted to (``discovery_rules``: the overlap and
-fusion rules of ``discovery.py``, whose whole file takes hours); ``--functions`` overrides that
+A module entry may name the functions it is restricted to (``discovery_rules``: the ranking
+step of ``discovery.py``, whose whole file takes hours); ``--functions`` overrides that
 (exact names as the summary prints them: ``func`` or ``Class.method``). Only those functions'
 mutants are run and counted; the others stay unchecked.
 
@@ -95,13 +95,17 @@ MODULES: dict[str, Module] = {
                             'color_distance_matrix', 'primary_saliency', '_minmax',
                             'combine_terms', '_attention')),
     # Sec. III-C overlap rule (30 %) and the late-fusion ranking (NMS fusion, dedup).
+    'discovery_overlap': Module('sdp_ros/algorithms/segment_selection.py',
+                                ('test/algorithms/test_discovery.py',
+                                 'test/algorithms/test_discovery_overlap_reference.py')),
+    'discovery_fusion': Module('sdp_ros/algorithms/discovery_fusion.py',
+                               ('test/algorithms/test_discovery.py',
+                                'test/algorithms/test_discovery_fusion_reference.py')),
     'discovery_rules': Module('sdp_ros/algorithms/discovery.py',
                               ('test/algorithms/test_discovery.py',
                                'test/algorithms/test_discovery_overlap_reference.py',
                                'test/algorithms/test_discovery_fusion_reference.py'),
-                              ('select_segments', 'candidates_from_regions', '_candidates',
-                               '_region_matrix', '_candidates_multi', 'nms_masks', 'box_iou',
-                               'fuse_ranking', 'rank_candidates')),
+                              ('rank_candidates',)),
     # The calibrated interleaving of the sources in the NMS fusion (decision offsets).
     'discovery_offsets': Module('sdp_ros/algorithms/discovery_ranking.py',
                                 ('test/algorithms/test_discovery.py',

@@ -1,41 +1,17 @@
-"""Depth geometry for saliency-based object discovery (ICRA 2015 paper, Sec. III-B/III-D).
+"""Method M2 of the ICRA 2015 object-discovery paper (Sec. III-B.2): planar surface patches of
+the depth and their convex groups (object hypotheses).
 
-Pure module (no rclpy):
-
-* :func:`backproject`, :func:`normals_and_curvature`: organised point cloud, PCA normals and
-  surface curvature ``lambda_min / (lambda_0 + lambda_1 + lambda_2)`` from depth + intrinsics;
-* :func:`surface_patches` -- method **M2**: greedy planar surface-patch clustering in the
-  spirit of Richtsfeld et al. [26]: start at the unassigned point with the lowest curvature,
-  grow over neighbouring points that fit the seed's plane model (normal angle and point-plane
-  distance), refit the plane once and regrow, repeat until every point is in a patch or noise
-  (patches smaller than ``min_patch_px`` grid cells are noise);
-* :func:`fill_gaps` -- points left as noise join a surface-continuous neighbouring patch
-  (``SurfaceClusterConfig.fill_gaps``; not in the paper, see below);
-* :func:`convex_groups` -- object hypotheses from patches: adjacent patches whose connection
-  is convex (or nearly flat) are merged, concave connections (an object standing on the table,
-  one box on another) separate, in the spirit of the local-convexity criterion of LCCP
-  (Stein et al., CVPR 2014); with a colour term for M3;
-* :func:`surface_segmentation` -- M2 in one pass: the patches and their convex groups;
-* :func:`supervoxels` -- method **M3**: RGB-D early fusion, a VCCS-like (Papon et al. [22])
-  clustering of colour (CIELab), 3D position and normal, implemented with ``skimage`` SLIC on
-  a stacked, weighted feature image (VCCS itself works on a voxel octree; this is a 2.5D
-  stand-in, see the config for the weights); :func:`supervoxel_segmentation` adds their
-  colour-aware convex groups;
-* :func:`convexity_3d` -- the 3D convexity measure of Eqs. (1)-(2) (after Potapova et al. [23]).
-
-**Curved objects (departure from the paper, measured).** The planar model of [26] covers a
-cup, can or bowl only in narrow strips: at the 4x grid their surface curvature is above the
-seeding threshold, so a third of such an object stayed unlabelled (0) on the mOSD frames.
-With ``fill_gaps`` (default) every such point joins the neighbouring patch it continues
-smoothly (distance along the patch normal below the continuity tolerance), and
-:func:`convex_groups` joins the strips of one cylinder (their connections are convex). On
-``mosd_dev`` + ``mosd_clutter_dev`` this raised the share of object pixels with an M2 label
-from 0.69 to 0.97 (docs/results/discovery.md); ``fill_gaps=False`` and
-``convex_groups=False`` give the paper's patches.
-
-Both segmentations run on a coarse grid (``grid`` x downsampled depth, nearest sampling, so
-no depth is averaged across discontinuities) and the labels are up-sampled by nearest
-neighbour to the requested output shape; pixels without depth get label 0 (= no segment).
+:func:`surface_segmentation` clusters the points of a coarse depth grid greedily into planar
+patches in the spirit of Richtsfeld et al. [26] (seed at the lowest curvature, grow over the
+points that fit the seed's plane by normal angle and point-plane distance, refit once, regrow;
+small patches are noise), lets noise points join the neighbouring patch they continue smoothly
+(:func:`fill_gaps`, not in the paper: the planar model covers a cup, can or bowl only in narrow
+strips) and merges adjacent patches across convex connections while concave ones (an object
+standing on the table) separate (:func:`convex_groups`, after the local-convexity criterion of
+LCCP, Stein et al. CVPR 2014; with a colour term for M3, :mod:`sdp_ros.algorithms.supervoxels`).
+``fill_gaps=False`` and ``convex_groups=False`` give the paper's patches. Labels are up-sampled
+by nearest neighbour to the requested shape; pixels without depth get label 0 (no segment).
+Pure: numpy and OpenCV.
 """
 from __future__ import annotations
 
@@ -44,158 +20,19 @@ import math
 
 import cv2
 import numpy as np
-from scipy.spatial import ConvexHull, QhullError
 
 from sdp_ros.algorithms.camera import Intrinsics
+from sdp_ros.algorithms.depth_geometry import grid_geometry, mask_invalid, upsample_labels
 from sdp_ros.algorithms.params import param
 
 __all__ = [
-    'SupervoxelConfig',
     'SurfaceClusterConfig',
     'SurfaceSegmentation',
-    'backproject',
     'convex_groups',
-    'convexity_3d',
     'fill_gaps',
-    'normals_and_curvature',
-    'subsample_depth',
-    'supervoxel_segmentation',
-    'supervoxels',
     'surface_patches',
     'surface_segmentation',
-    'upsample_labels',
 ]
-
-def subsample_depth(depth_m: np.ndarray, intrinsics: Intrinsics,
-                    factor: int) -> tuple[np.ndarray, Intrinsics]:
-    """Nearest (block-centre) subsampling of a depth image and the matching intrinsics.
-
-    Parameters
-    ----------
-    depth_m : (H, W) float32
-        Depth in metres, NaN (or <= 0) invalid.
-    intrinsics : Intrinsics
-        Pinhole intrinsics of ``depth_m`` in pixels.
-    factor : int
-        Integer subsampling factor (>= 1).
-
-    Returns
-    -------
-    depth : (ceil(H / factor'), ...) float32
-        Sampled depth (invalid -> NaN).
-    intrinsics : Intrinsics
-        Intrinsics of the sampled grid (its size): pixel ``(u, v)`` of the grid is pixel
-        ``(off + factor * u, off + factor * v)`` of the input, ``off = factor // 2``.
-    """
-    if factor < 1:
-        raise ValueError(f'factor must be >= 1, got {factor}')
-    fx, fy, cx, cy = (float(v) for v in intrinsics.fxfycxcy)
-    off = factor // 2
-    d = np.asarray(depth_m, dtype=np.float32)[off::factor, off::factor].copy()
-    d[~(d > 0)] = np.nan
-    return d, Intrinsics(fx / factor, fy / factor, (cx - off) / factor, (cy - off) / factor,
-                         int(d.shape[1]), int(d.shape[0]), intrinsics.frame_id)
-
-
-def backproject(depth_m: np.ndarray, intrinsics: Intrinsics) -> np.ndarray:
-    """Organised point cloud ``X = (u - cx) Z / fx``, ``Y = (v - cy) Z / fy``, ``Z``.
-
-    Returns
-    -------
-    (H, W, 3) float32
-        Camera-frame points in metres; NaN where the depth is invalid.
-    """
-    fx, fy, cx, cy = (float(v) for v in intrinsics.fxfycxcy)
-    h, w = depth_m.shape
-    z = np.asarray(depth_m, dtype=np.float32).copy()
-    z[~(z > 0)] = np.nan
-    u = (np.arange(w, dtype=np.float32) - np.float32(cx)) / np.float32(fx)
-    v = (np.arange(h, dtype=np.float32) - np.float32(cy)) / np.float32(fy)
-    xyz = np.empty((h, w, 3), np.float32)
-    xyz[..., 0] = z * u[None, :]
-    xyz[..., 1] = z * v[:, None]
-    xyz[..., 2] = z
-    return xyz
-
-
-def normals_and_curvature(xyz: np.ndarray, win: int = 5, min_valid_frac: float = 0.5,
-                          max_jump_rel: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
-    """Normals and a curvature (surface-variation) proxy from an organised cloud (vectorised).
-
-    Per-pixel normals are the cross product of the central differences along the image
-    axes (PCL's "average 3D gradient" idea); they are averaged over a ``win x win``
-    window. The curvature proxy is ``1 - |mean of unit normals|`` in the window: 0 on a
-    plane, growing with the spread of normal directions (edges, curved surfaces, noise).
-
-    Parameters
-    ----------
-    xyz : (H, W, 3) float32
-        Organised cloud (NaN invalid).
-    win : int
-        Odd window size in pixels.
-    min_valid_frac : float
-        Minimum share of pixels with a defined raw normal in the window; else NaN.
-    max_jump_rel : float
-        A raw normal is undefined where a central difference jumps by more than
-        ``max_jump_rel * Z`` in depth (depth discontinuity), so edges do not bend the
-        normals of the surfaces next to them.
-
-    Returns
-    -------
-    normals : (H, W, 3) float32
-        Unit normals oriented towards the camera (``n . p < 0``); NaN where undefined.
-    curvature : (H, W) float32
-        Curvature proxy in [0, 1]; NaN where undefined.
-    """
-    h, w = xyz.shape[:2]
-    normals = np.full((h, w, 3), np.nan, np.float32)
-    curv = np.full((h, w), np.nan, np.float32)
-    if h < 3 or w < 3:
-        return normals, curv
-    du = np.full((h, w, 3), np.nan, np.float32)
-    dv = np.full((h, w, 3), np.nan, np.float32)
-    du[:, 1:-1] = xyz[:, 2:] - xyz[:, :-2]
-    dv[1:-1, :] = xyz[2:, :] - xyz[:-2, :]
-    n = np.cross(du, dv).astype(np.float32)
-    norm = np.sqrt((n * n).sum(axis=2))
-    good = np.isfinite(norm) & (norm > 0)
-    zc = xyz[..., 2]
-    with np.errstate(invalid='ignore'):
-        jump = np.maximum(np.abs(du[..., 2]), np.abs(dv[..., 2])) > max_jump_rel * zc
-    good &= ~jump
-    n = np.where(good[..., None], n / np.where(good, norm, 1.0)[..., None], 0.0)
-    # orient towards the camera
-    flip = (n * np.where(np.isfinite(xyz), xyz, 0.0)).sum(axis=2) > 0
-    n[flip] *= -1.0
-    n = n.astype(np.float32)
-    k = (win, win)
-    sn = cv2.boxFilter(n, -1, k, normalize=False, borderType=cv2.BORDER_CONSTANT)
-    cnt = cv2.boxFilter(good.astype(np.float32), -1, k, normalize=False,
-                        borderType=cv2.BORDER_CONSTANT)
-    ok = good & (cnt >= max(1.0, min_valid_frac * win * win))
-    mag = np.sqrt((sn * sn).sum(axis=2))
-    ok &= mag > 0
-    safe = np.where(ok, mag, 1.0)
-    normals[ok] = (sn / safe[..., None])[ok]
-    curv[ok] = np.clip(1.0 - mag / np.maximum(cnt, 1.0), 0.0, 1.0)[ok]
-    return normals, curv
-
-
-def upsample_labels(labels: np.ndarray, out_shape: tuple[int, int], factor: int) -> np.ndarray:
-    """Nearest-neighbour up-sampling of grid labels made by :func:`subsample_depth`.
-
-    Output pixel ``(x, y)`` of an image of ``out_shape`` that has ``scale = out_w /
-    (grid_w * factor)`` relative to the depth input takes the label of the grid cell that
-    contains it.
-    """
-    gh, gw = labels.shape
-    oh, ow = out_shape
-    if gh == 0 or gw == 0 or oh == 0 or ow == 0:  # nothing to sample (frames under a cell)
-        return np.zeros((oh, ow), np.int32)
-    # input (depth) size is approximately grid * factor; map output pixel centres to grid
-    iy = np.minimum((np.arange(oh) + 0.5) * (gh / oh), gh - 1).astype(np.intp)
-    ix = np.minimum((np.arange(ow) + 0.5) * (gw / ow), gw - 1).astype(np.intp)
-    return labels[iy[:, None], ix[None, :]]
 
 
 @dataclass(frozen=True)
@@ -556,14 +393,6 @@ class SurfaceSegmentation:
     groups: np.ndarray | None
 
 
-def _grid_geometry(depth_m: np.ndarray, intrinsics: Intrinsics, grid: int,
-                   normal_win: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    d, intr = subsample_depth(depth_m, intrinsics, grid)
-    xyz = backproject(d, intr)
-    normals, curv = normals_and_curvature(xyz, normal_win)
-    return xyz, normals, curv
-
-
 def surface_segmentation(depth_m: np.ndarray, intrinsics: Intrinsics,
                          cfg: SurfaceClusterConfig | None = None,
                          out_shape: tuple[int, int] | None = None) -> SurfaceSegmentation:
@@ -586,7 +415,7 @@ def surface_segmentation(depth_m: np.ndarray, intrinsics: Intrinsics,
     """
     cfg = cfg or SurfaceClusterConfig()
     out_shape = out_shape or (int(depth_m.shape[0]), int(depth_m.shape[1]))
-    xyz, normals, curv = _grid_geometry(depth_m, intrinsics, cfg.grid, cfg.normal_win)
+    xyz, normals, curv = grid_geometry(depth_m, intrinsics, cfg.grid, cfg.normal_win)
     eligible = np.isfinite(curv)
     labels = np.zeros(curv.shape, np.int32)
     if eligible.any():
@@ -597,8 +426,8 @@ def surface_segmentation(depth_m: np.ndarray, intrinsics: Intrinsics,
     if cfg.convex_groups:
         g = convex_groups(labels, xyz, normals, cfg.concavity_tol_deg, cfg.min_boundary_px,
                           cfg.jump_a_m, cfg.jump_b_per_m)
-        groups = _mask_invalid(upsample_labels(g, out_shape, cfg.grid), depth_m, out_shape)
-    patches = _mask_invalid(upsample_labels(labels, out_shape, cfg.grid), depth_m, out_shape)
+        groups = mask_invalid(upsample_labels(g, out_shape, cfg.grid), depth_m, out_shape)
+    patches = mask_invalid(upsample_labels(labels, out_shape, cfg.grid), depth_m, out_shape)
     return SurfaceSegmentation(patches, groups)
 
 
@@ -628,186 +457,3 @@ def surface_patches(depth_m: np.ndarray, intrinsics: Intrinsics,
                                 replace(cfg, convex_groups=False), out_shape).patches
 
 
-def _mask_invalid(labels: np.ndarray, depth_m: np.ndarray,
-                  out_shape: tuple[int, int]) -> np.ndarray:
-    """Zero the labels where the full-resolution depth is invalid."""
-    dv: np.ndarray = (np.asarray(depth_m) > 0).astype(np.uint8)
-    if dv.shape != out_shape:
-        dv = np.asarray(cv2.resize(dv, (out_shape[1], out_shape[0]),
-                                   interpolation=cv2.INTER_NEAREST))
-    return np.where(dv > 0, labels, 0).astype(np.int32)
-
-
-@dataclass(frozen=True)
-class SupervoxelConfig:
-    """Parameters of the M3 RGB-D supervoxels (SLIC on weighted Lab + XYZ + normal features).
-
-    Feature scaling makes a unit difference correspond to ``color_scale`` Lab units,
-    ``spatial_scale_m`` metres, or ``normal_scale`` in normal components (VCCS weights its
-    colour / spatial / normal terms similarly, default importances 0.2 / 0.4 / 1.0).
-
-    Attributes
-    ----------
-    grid : int
-        Subsampling factor of the feature image.
-    n_segments : int
-        Approximate number of supervoxels (skimage SLIC ``n_segments``; 400: a few per
-        tabletop object at 640x480, so that few straddle an object's outline).
-    compactness : float
-        SLIC image-plane compactness (0.05: weak, so that colour, position and normal
-        edges, not the image grid, shape the supervoxels; with 0.5 they were nearly regular
-        cells that ignored the objects' outlines).
-    color_scale, spatial_scale_m, normal_scale : float
-        Feature normalisers (see above).
-    normal_win : int
-        Normal window on the grid, cells (odd).
-    convex_groups : bool
-        Also build object-sized groups of the supervoxels (:func:`convex_groups` with the
-        colour condition; default True). The supervoxels alone are a few centimetres across,
-        far smaller than an object, so gluing them with the salient regions recovers few
-        objects (M3 covered 0.67 of the cluttered mOSD objects with any candidate).
-    max_colour_dist : float
-        Largest CIELab distance of two supervoxels' mean colours for a merge.
-    """
-
-    grid: int = 4
-    n_segments: int = 400
-    compactness: float = 0.05
-    color_scale: float = 10.0
-    spatial_scale_m: float = 0.03
-    normal_scale: float = 0.5
-    normal_win: int = 5
-    convex_groups: bool = True
-    max_colour_dist: float = 20.0
-
-    def __post_init__(self) -> None:
-        if self.grid < 1 or self.n_segments < 1:
-            raise ValueError('grid and n_segments must be >= 1')
-        if min(self.compactness, self.color_scale, self.spatial_scale_m,
-               self.normal_scale) <= 0:
-            raise ValueError('compactness and feature scales must be > 0')
-        if self.normal_win < 3 or self.normal_win % 2 == 0:
-            raise ValueError(f'normal_win must be odd and >= 3, got {self.normal_win}')
-        if not self.max_colour_dist > 0:
-            raise ValueError(f'max_colour_dist must be > 0, got {self.max_colour_dist}')
-
-
-def supervoxel_segmentation(bgr: np.ndarray, depth_m: np.ndarray, intrinsics: Intrinsics,
-                            cfg: SupervoxelConfig | None = None,
-                            out_shape: tuple[int, int] | None = None
-                            ) -> SurfaceSegmentation:
-    """Method M3 in one pass: RGB-D supervoxels (Sec. III-B.3) and their convex groups.
-
-    Parameters
-    ----------
-    bgr : (H, W, 3) uint8
-    depth_m : (H, W) float32
-        Metres, NaN invalid; registered to ``bgr``.
-    intrinsics : Intrinsics
-    cfg : SupervoxelConfig, optional
-    out_shape : (h, w), optional
-
-    Returns
-    -------
-    SurfaceSegmentation
-        ``patches`` = the supervoxels (labels 1..K, 0 where there is no depth), ``groups`` =
-        their colour-aware convex groups (None with ``convex_groups=False``).
-    """
-    from skimage.segmentation import slic
-
-    cfg = cfg or SupervoxelConfig()
-    out_shape = out_shape or (int(depth_m.shape[0]), int(depth_m.shape[1]))
-    xyz, normals, _ = _grid_geometry(depth_m, intrinsics, cfg.grid, cfg.normal_win)
-    gh, gw = xyz.shape[:2]
-    valid = np.isfinite(xyz[..., 2])
-    if not valid.any():
-        empty = np.zeros(out_shape, np.int32)
-        return SurfaceSegmentation(empty, empty.copy() if cfg.convex_groups else None)
-    off = cfg.grid // 2
-    col = np.ascontiguousarray(bgr[off::cfg.grid, off::cfg.grid][:gh, :gw])
-    lab = cv2.cvtColor(col.astype(np.float32) / 255.0, cv2.COLOR_BGR2Lab)
-    nrm = np.where(np.isfinite(normals), normals, 0.0)
-    feat = np.dstack([
-        lab / cfg.color_scale,
-        np.where(valid[..., None], xyz, 0.0) / cfg.spatial_scale_m,
-        nrm / cfg.normal_scale,
-    ]).astype(np.float64)
-    labels = np.asarray(slic(feat, n_segments=cfg.n_segments, compactness=cfg.compactness,
-                             channel_axis=-1, convert2lab=False, start_label=1, mask=valid,
-                             enforce_connectivity=True), dtype=np.int32)
-    groups = None
-    if cfg.convex_groups:
-        dflt = SurfaceClusterConfig()
-        g = convex_groups(labels, xyz, normals, dflt.concavity_tol_deg, dflt.min_boundary_px,
-                          dflt.jump_a_m, dflt.jump_b_per_m, colour=lab,
-                          max_colour_dist=cfg.max_colour_dist)
-        groups = _mask_invalid(upsample_labels(g, out_shape, cfg.grid), depth_m, out_shape)
-    patches = _mask_invalid(upsample_labels(labels, out_shape, cfg.grid), depth_m, out_shape)
-    return SurfaceSegmentation(patches, groups)
-
-
-def supervoxels(bgr: np.ndarray, depth_m: np.ndarray, intrinsics: Intrinsics,
-                cfg: SupervoxelConfig | None = None,
-                out_shape: tuple[int, int] | None = None) -> np.ndarray:
-    """Method M3: RGB-D supervoxel-style early fusion (paper Sec. III-B.3).
-
-    Parameters
-    ----------
-    bgr : (H, W, 3) uint8
-    depth_m : (H, W) float32
-        Metres, NaN invalid; registered to ``bgr``.
-    intrinsics : Intrinsics
-    cfg : SupervoxelConfig, optional
-    out_shape : (h, w), optional
-
-    Returns
-    -------
-    (h, w) int32
-        Supervoxel labels 1..K, 0 where there is no depth.
-    """
-    cfg = cfg or SupervoxelConfig()
-    return supervoxel_segmentation(bgr, depth_m, intrinsics, replace(cfg, convex_groups=False),
-                                   out_shape).patches
-
-
-def convexity_3d(points: np.ndarray, max_points: int = 128) -> float:
-    """3D convexity ``kappa`` of Eqs. (1)-(2) (after Potapova et al. [23]).
-
-    ``kappa = (1/n) sum_i min_{j visible} d(p_i, v_j)``: mean over the object points of the
-    shortest distance to the faces of the 3D convex hull that are visible from the camera
-    (origin). A face is visible when its outward normal points towards the camera
-    (``n . (0 - c_face) > 0``). ``d`` is the distance to the face's plane (points are inside
-    the hull, so this is >= 0; it lower-bounds the distance to the face triangle).
-    **Lower = more convex**; a convex surface seen from the camera gives ~0.
-
-    Parameters
-    ----------
-    points : (N, 3) float
-        Camera-frame object points, metres (non-finite rows ignored).
-    max_points : int
-        Deterministic even subsampling to at most this many points (speed).
-
-    Returns
-    -------
-    float
-        ``kappa`` in metres; NaN if fewer than 4 points or a degenerate set.
-    """
-    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    p = p[np.isfinite(p).all(axis=1)]
-    if p.shape[0] > max_points:
-        idx = np.linspace(0, p.shape[0] - 1, max_points).astype(np.intp)
-        p = p[idx]
-    if p.shape[0] < 4:
-        return float('nan')
-    try:
-        hull = ConvexHull(p, qhull_options='QJ')
-    except (QhullError, ValueError):
-        return float('nan')
-    eq = hull.equations  # (m, 4): n . x + d = 0, outward unit n
-    centres = p[hull.simplices].mean(axis=1)
-    vis = np.einsum('ij,ij->i', eq[:, :3], centres) < 0
-    if not vis.any():
-        return float('nan')
-    dist = -(p @ eq[vis, :3].T + eq[vis, 3][None, :])
-    dmin = np.maximum(dist.min(axis=1), 0.0)
-    return float(dmin.mean())

@@ -728,7 +728,7 @@ def segments_figure(items: Sequence[tuple[Path, EvalFrame]], path: str | Path,
     import cv2
 
     from sdp_ros.algorithms.discovery import _segmentations, discover_objects
-    from sdp_ros.algorithms.segmentation3d import supervoxel_segmentation
+    from sdp_ros.algorithms.supervoxels import supervoxel_segmentation
 
     cfg = cfg or DiscoveryConfig()
 

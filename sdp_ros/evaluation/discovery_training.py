@@ -54,18 +54,11 @@ from typing import Any
 import cv2
 import numpy as np
 
-from sdp_ros.algorithms.discovery import (
-    CandidatePool,
-    DiscoveryConfig,
-    box_iou,
-    fuse_ranking,
-    generate_candidates,
-)
-from sdp_ros.algorithms.discovery_ranking import (
-    DEFAULT_FEATURE_NAMES,
-    PAPER_FEATURE_NAMES,
-    SvmModel,
-)
+from sdp_ros.algorithms.discovery import DiscoveryConfig, generate_candidates
+from sdp_ros.algorithms.discovery_candidates import CandidatePool
+from sdp_ros.algorithms.discovery_features import DEFAULT_FEATURE_NAMES, PAPER_FEATURE_NAMES
+from sdp_ros.algorithms.discovery_fusion import box_iou, fuse_ranking
+from sdp_ros.algorithms.discovery_ranking import SvmModel
 from sdp_ros.data.frames import EvalFrame, FramesError, iter_frames_folder
 
 __all__ = [

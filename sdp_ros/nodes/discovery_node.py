@@ -64,11 +64,8 @@ import threadpoolctl
 from vision_msgs.msg import Detection2DArray
 
 from sdp_ros.algorithms.camera import Intrinsics
-from sdp_ros.algorithms.discovery import (
-    Candidate,
-    DiscoveryConfig,
-    discover_objects,
-)
+from sdp_ros.algorithms.discovery import DiscoveryConfig, discover_objects
+from sdp_ros.algorithms.discovery_candidates import Candidate
 from sdp_ros.algorithms.discovery_ranking import SvmModel, resolve_svm_model_path
 from sdp_ros.algorithms.params import config_params, spec_of
 from sdp_ros.algorithms.segmentation3d import SurfaceClusterConfig

@@ -10,45 +10,40 @@ import numpy as np
 import pytest
 
 from sdp_ros.algorithms.camera import Intrinsics
+from sdp_ros.algorithms.depth_geometry import (
+    backproject,
+    convexity_3d,
+    normals_and_curvature,
+    upsample_labels,
+)
 from sdp_ros.algorithms.discovery import (
-    R2_UNMEASURABLE,
-    CandidatePool,
     DiscoveryConfig,
-    candidates_from_regions,
     default_svm_model_path,
     discover_objects,
-    fuse_ranking,
     generate_candidates,
-    local_maxima,
-    nms_masks,
     rank_candidates,
-    salient_regions,
-    score_r1,
-    score_r2,
-    select_segments,
 )
-from sdp_ros.algorithms.discovery_ranking import (
+from sdp_ros.algorithms.discovery_candidates import CandidatePool
+from sdp_ros.algorithms.discovery_features import (
     DEFAULT_FEATURE_NAMES,
     FEATURE_NAMES,
     PAPER_FEATURE_NAMES,
-    SvmModel,
     candidate_features,
     hu_moments,
     pool_features,
 )
+from sdp_ros.algorithms.discovery_fusion import fuse_ranking, nms_masks
+from sdp_ros.algorithms.discovery_ranking import R2_UNMEASURABLE, SvmModel, score_r1, score_r2
+from sdp_ros.algorithms.salient_regions import local_maxima, salient_regions
+from sdp_ros.algorithms.segment_selection import candidates_from_regions, select_segments
 from sdp_ros.algorithms.segmentation3d import (
     SurfaceClusterConfig,
-    backproject,
     convex_groups,
-    convexity_3d,
     fill_gaps,
-    normals_and_curvature,
-    supervoxel_segmentation,
-    supervoxels,
     surface_patches,
     surface_segmentation,
-    upsample_labels,
 )
+from sdp_ros.algorithms.supervoxels import supervoxel_segmentation, supervoxels
 from sdp_ros.evaluation.discovery_metrics import (
     box_iou_matrix,
     mask_iou_matrix,
@@ -505,7 +500,8 @@ def test_mosd_frame_sanity() -> None:
 
 
 def test_joint_candidate_selection_equals_separate() -> None:
-    from sdp_ros.algorithms.discovery import _candidates_multi, _grow_regions
+    from sdp_ros.algorithms.salient_regions import _grow_regions
+    from sdp_ros.algorithms.segment_selection import _candidates_multi
 
     rng = np.random.default_rng(4)
     l1 = rng.integers(0, 7, (30, 40)).astype(np.int32)
@@ -705,7 +701,7 @@ def test_fuse_ranking_invariants() -> None:
         sc = np.array([s for _, s in items])
         first, rest = fuse_ranking(boxes, sc, thr)
         assert sorted(first + rest) == list(range(len(items)))
-        from sdp_ros.algorithms.discovery import box_iou
+        from sdp_ros.algorithms.discovery_fusion import box_iou
         iou = box_iou(boxes, boxes)
         for j, i in enumerate(first):  # kept: distinct from every better kept one
             assert all(iou[i, k] <= thr for k in first[:j])
@@ -769,11 +765,11 @@ def test_working_resolution_maps_masks_back() -> None:
 
 
 def test_lazy_candidate_box_and_area_equal_the_upsampled_mask() -> None:
-    from sdp_ros.algorithms.discovery import Candidate, _upsample_counts
+    from sdp_ros.algorithms.discovery_candidates import Candidate, upsample_counts
 
     rng = np.random.default_rng(2)
     for full in ((333, 500), (480, 640), (121, 161)):
-        maps = (_upsample_counts(120, full[0]), _upsample_counts(160, full[1]))
+        maps = (upsample_counts(120, full[0]), upsample_counts(160, full[1]))
         for _ in range(5):
             work = np.zeros((120, 160), bool)
             y0, x0 = rng.integers(0, 100), rng.integers(0, 140)

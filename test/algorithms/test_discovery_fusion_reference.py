@@ -18,14 +18,9 @@ import math
 import numpy as np
 import pytest
 
-from sdp_ros.algorithms.discovery import (
-    CandidatePool,
-    DiscoveryConfig,
-    box_iou,
-    fuse_ranking,
-    nms_masks,
-    rank_candidates,
-)
+from sdp_ros.algorithms.discovery import DiscoveryConfig, rank_candidates
+from sdp_ros.algorithms.discovery_candidates import CandidatePool
+from sdp_ros.algorithms.discovery_fusion import box_iou, fuse_ranking, nms_masks
 from sdp_ros.algorithms.discovery_ranking import SvmModel
 
 H, W = 30, 40

@@ -14,10 +14,10 @@ from fractions import Fraction
 import numpy as np
 import pytest
 
-from sdp_ros.algorithms.discovery import (
-    DiscoveryConfig,
+from sdp_ros.algorithms.discovery import DiscoveryConfig
+from sdp_ros.algorithms.salient_regions import _Region
+from sdp_ros.algorithms.segment_selection import (
     _candidates_multi,
-    _Region,
     candidates_from_regions,
     select_segments,
 )

@@ -225,7 +225,7 @@ def test_scene_groups_by_support_plane() -> None:
 def test_fusion_offset_choice_prefers_never_worse() -> None:
     """On toy frames where depth finds both objects and colour only wrong candidates with
     higher scores, the chosen offset puts the colour candidates behind the depth ones."""
-    from sdp_ros.algorithms.discovery import CandidatePool
+    from sdp_ros.algorithms.discovery_candidates import CandidatePool
     from sdp_ros.evaluation.discovery_training import (
         FramePools,
         choose_fusion_offset,
