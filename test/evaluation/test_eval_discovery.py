@@ -13,6 +13,7 @@ import pytest
 from sdp_ros.data.frames import EvalFrame, FramesError
 from sdp_ros.evaluation import cli as evaluate
 from sdp_ros.evaluation import discovery as ed
+from sdp_ros.evaluation import discovery_recall as er
 from sdp_ros.evaluation.discovery_metrics import precision_recall_at
 
 DATA = Path(__file__).resolve().parents[3] / 'shared' / 'data'
@@ -172,7 +173,7 @@ def test_pooled_curves_equal_precision_recall_at() -> None:
         ious = [box_iou_matrix([box(m) for m in c], [box(m) for m in g]).reshape(len(c), len(g))
                 if use_boxes else mask_iou_matrix(c, g).reshape(len(c), len(g))
                 for c, g in zip(cands, gts, strict=True)]
-        prec, rec = ed.pooled_curves(ious, n_gt, 12)
+        prec, rec = er.pooled_curves(ious, n_gt, 12)
         want = precision_recall_at(cands, gts, ks=range(1, 13), use_boxes=use_boxes)
         np.testing.assert_allclose(prec, [want[k][0] for k in range(1, 13)])
         np.testing.assert_allclose(rec, [want[k][1] for k in range(1, 13)])
@@ -186,18 +187,18 @@ def _frame(name: str) -> EvalFrame:
 
 def test_split_selection_and_buckets() -> None:
     frames = [_frame(f'learn{i}') for i in (0, 1, 2, 3, 10, 11)]
-    assert [f.name for f in ed.select_split(frames, 'odd')] == ['learn1', 'learn3', 'learn11']
-    assert [f.name for f in ed.select_split(frames, 'even')] == ['learn0', 'learn2', 'learn10']
-    assert len(list(ed.select_split(frames, 'all'))) == 6
+    assert [f.name for f in er.select_split(frames, 'odd')] == ['learn1', 'learn3', 'learn11']
+    assert [f.name for f in er.select_split(frames, 'even')] == ['learn0', 'learn2', 'learn10']
+    assert len(list(er.select_split(frames, 'all'))) == 6
     stamps = [_frame(str(1_700_000_000_000_000_000 + 7 * i)) for i in range(4)]
-    assert [f.name for f in ed.select_split(stamps, 'odd', bag=True)] == \
+    assert [f.name for f in er.select_split(stamps, 'odd', bag=True)] == \
         [stamps[1].name, stamps[3].name]  # bags: by position, not by the stamp's digits
-    assert [ed.bucket_of(n) for n in (0, 1, 2, 3, 4, 7, 8, 16)] == \
+    assert [er.bucket_of(n) for n in (0, 1, 2, 3, 4, 7, 8, 16)] == \
         [None, None, '2-3', '2-3', '4-7', '4-7', '8+', '8+']
 
 
 def test_scene_groups_by_support_plane() -> None:
-    from sdp_ros.evaluation.discovery_training import scene_groups, support_plane
+    from sdp_ros.evaluation.discovery_pools import scene_groups, support_plane
 
     def plane(tilt_deg: float, d: float) -> tuple[np.ndarray, float]:
         a = np.radians(tilt_deg)
@@ -226,11 +227,8 @@ def test_fusion_offset_choice_prefers_never_worse() -> None:
     """On toy frames where depth finds both objects and colour only wrong candidates with
     higher scores, the chosen offset puts the colour candidates behind the depth ones."""
     from sdp_ros.algorithms.discovery_candidates import CandidatePool
-    from sdp_ros.evaluation.discovery_training import (
-        FramePools,
-        choose_fusion_offset,
-        ranked_recall_curve,
-    )
+    from sdp_ros.evaluation.discovery_pools import FramePools
+    from sdp_ros.evaluation.discovery_training import choose_fusion_offset, ranked_recall_curve
 
     frame_pools, dec = [], []
     for k in range(4):
@@ -257,28 +255,28 @@ def test_summary_table_lists_methods_and_buckets(desk_result) -> None:
 
 
 def test_over_time_counts_distinct_instances() -> None:
-    acc = ed._ConfigResults(ed.DiscoveryConfig())
+    acc = er._ConfigResults(er.DiscoveryConfig())
     hit, miss = 0.9, 0.1
-    acc.frames = [ed._FrameIoU(np.array([[hit, miss]]), np.zeros((1, 2)), [1, 2]),
-                  ed._FrameIoU(np.array([[hit, miss]]), np.zeros((1, 2)), [1, 3]),
-                  ed._FrameIoU(np.zeros((0, 1)), np.zeros((0, 1)), [2]),
-                  ed._FrameIoU(np.array([[miss, hit], [hit, miss]]), np.zeros((2, 2)), [2, 3])]
-    ot = ed._over_time(acc, max_n=50)
+    acc.frames = [er._FrameIoU(np.array([[hit, miss]]), np.zeros((1, 2)), [1, 2]),
+                  er._FrameIoU(np.array([[hit, miss]]), np.zeros((1, 2)), [1, 3]),
+                  er._FrameIoU(np.zeros((0, 1)), np.zeros((0, 1)), [2]),
+                  er._FrameIoU(np.array([[miss, hit], [hit, miss]]), np.zeros((2, 2)), [2, 3])]
+    ot = er._over_time(acc, max_n=50)
     assert ot['discovered'] == [1, 1, 1, 3] and ot['objects_total'] == 3
-    assert ed._over_time(acc, max_n=1)['discovered'] == [1, 1, 1, 2]
+    assert er._over_time(acc, max_n=1)['discovered'] == [1, 1, 1, 2]
 
 
 def test_frames_without_depth_or_gt_are_errors() -> None:
     f = _frame('a')
     f.instance_mask = None
     with pytest.raises(FramesError, match='no frames'):
-        ed.evaluate_frames([(None, f)], methods=['M1'], rankings=[])
+        er.evaluate_frames([(None, f)], methods=['M1'], rankings=[])
     g = _frame('b')
     g.intrinsics = None
     with pytest.raises(FramesError, match='intrinsics'):
-        ed.evaluate_frames([(None, g)], methods=['M1'], rankings=[])
+        er.evaluate_frames([(None, g)], methods=['M1'], rankings=[])
     with pytest.raises(ValueError, match='cv'):
-        ed.evaluate_frames([(None, g)], methods=['M1'], rankings=[], cv='maybe')
+        er.evaluate_frames([(None, g)], methods=['M1'], rankings=[], cv='maybe')
     with pytest.raises(ValueError, match='max_n'):
         ed.run(argparse.Namespace(max_n=0, methods=['M1'], rankings=[]), [])
 
