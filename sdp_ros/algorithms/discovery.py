@@ -96,7 +96,7 @@ class DiscoveryConfig:
     fusion : str
         'nms' (default): sorted by score, candidates whose box IoU with a better-ranked kept
         one exceeds ``nms_iou`` are moved behind all kept ones; 'pool': the paper's merged
-        pool sorted by score (see the module docstring).
+        pool sorted by score (:mod:`~sdp_ros.algorithms.discovery_fusion`).
     nms_iou : float
         Box IoU above which a candidate is a duplicate of a better one (``fusion='nms'``).
     min_score : float

@@ -1,44 +1,8 @@
-"""R3 candidate features of the ICRA 2015 object-discovery paper (Sec. III-D) and the extras
-the shipped model uses; one vectorised pass over all the candidate masks of a frame.
-
-**Paper features** per candidate mask (paper's numbering,
-:data:`PAPER_FEATURE_NAMES`):
-
-1-7. Hu's image moments [12] (``cv2.HuMoments``), log-compressed as
-     ``-sign(h) * log10(|h|)`` (monotone; raw Hu moments span ~30 decades);
-8.   3D convexity ``kappa`` (Eqs. 1-2, metres;
-     :func:`sdp_ros.algorithms.segmentation3d.convexity_3d`), ``NO_DEPTH_CONVEXITY_M`` if the
-     candidate has < 4 depth points;
-9.   area / image area;
-10.  mean saliency;
-11.  perimeter (pixels) / image area (as the paper says);
-12.  ``depth_norm``: mean depth of the candidate / maximum valid depth of the frame (1.0
-     without depth).
-
-**Extra features** (:data:`EXTRA_FEATURE_NAMES`; not in the paper). Feature 12 is a poor cue
-on real data: its normaliser, the frame's largest valid depth, is wherever the sensor or the
-dataset stopped (in mOSD the far edge of the table, since floor and walls were cropped away),
-so the same object gets a different value in every scene. The default model
-(:data:`DEFAULT_FEATURE_NAMES`) replaces it by features that do not depend on what lies
-outside the candidate's neighbourhood:
-
-* ``fill_ratio``: mask area / bounding-box area (objects are compact);
-* ``depth_valid_frac``: share of the mask with a depth value;
-* ``depth_contrast_m``: mean depth of the ring around the candidate (its bounding box grown
-  by a quarter of ``sqrt(area)`` on each side, minus the mask; valid pixels only) minus its
-  own mean depth, metres (> 0: it stands out in front of its surroundings; 0 without depth);
-* ``saliency_contrast``: mean saliency inside minus in that ring;
-* ``extent_3d_m``: ``sqrt(12 (var X + var Y + var Z))`` of its 3D points, metres (the
-  diagonal of a uniformly filled box of that spread: the physical size; tabletop objects
-  are 5-40 cm, table and wall far larger);
-* ``depth_std_m``: standard deviation of its depth, metres;
-* ``n_segments``: segments glued into the candidate;
-* ``source_m1``, ``source_m2``, ``source_m3``: one-hot segmentation that produced it (the
-  SVM learns how far each source's candidates can be trusted; one model ranks all sources,
-  so the scores of the late fusion M4 are comparable).
-
-All masks of a frame are measured together (one stack of moments, integral images for the
-rings) because R3 scores every candidate of every frame. Pure: numpy and OpenCV.
+"""R3 candidate features of the ICRA 2015 object-discovery paper (Sec. III-D) and the extras the
+shipped model uses instead of the paper's scene-dependent depth feature, computed in one
+vectorised pass over all the candidate masks of a frame (one stack of moments, sparse sums,
+integral images for the rings), because R3 scores every candidate of every frame; the
+features are listed in :func:`pool_features`. Pure: numpy only.
 """
 from __future__ import annotations
 
@@ -149,6 +113,42 @@ def pool_features(masks: Sequence[np.ndarray], saliency: np.ndarray, xyz: np.nda
                   sources: Sequence[str] | None = None,
                   n_segments: Sequence[int] | None = None) -> np.ndarray:
     """R3 features of many candidates of one frame, vectorised over the candidates.
+
+    **Paper features** per candidate mask (paper's numbering,
+    :data:`PAPER_FEATURE_NAMES`):
+
+    1-7. Hu's image moments [12] (``cv2.HuMoments``), log-compressed as
+         ``-sign(h) * log10(|h|)`` (monotone; raw Hu moments span ~30 decades);
+    8.   3D convexity ``kappa`` (Eqs. 1-2, metres;
+         :func:`sdp_ros.algorithms.depth_geometry.convexity_3d`), ``NO_DEPTH_CONVEXITY_M`` if the
+         candidate has < 4 depth points;
+    9.   area / image area;
+    10.  mean saliency;
+    11.  perimeter (pixels) / image area (as the paper says);
+    12.  ``depth_norm``: mean depth of the candidate / maximum valid depth of the frame (1.0
+         without depth).
+
+    **Extra features** (:data:`EXTRA_FEATURE_NAMES`; not in the paper). Feature 12 is a poor cue
+    on real data: its normaliser, the frame's largest valid depth, is wherever the sensor or the
+    dataset stopped (in mOSD the far edge of the table, since floor and walls were cropped away),
+    so the same object gets a different value in every scene. The default model
+    (:data:`DEFAULT_FEATURE_NAMES`) replaces it by features that do not depend on what lies
+    outside the candidate's neighbourhood:
+
+    * ``fill_ratio``: mask area / bounding-box area (objects are compact);
+    * ``depth_valid_frac``: share of the mask with a depth value;
+    * ``depth_contrast_m``: mean depth of the ring around the candidate (its bounding box grown
+      by a quarter of ``sqrt(area)`` on each side, minus the mask; valid pixels only) minus its
+      own mean depth, metres (> 0: it stands out in front of its surroundings; 0 without depth);
+    * ``saliency_contrast``: mean saliency inside minus in that ring;
+    * ``extent_3d_m``: ``sqrt(12 (var X + var Y + var Z))`` of its 3D points, metres (the
+      diagonal of a uniformly filled box of that spread: the physical size; tabletop objects
+      are 5-40 cm, table and wall far larger);
+    * ``depth_std_m``: standard deviation of its depth, metres;
+    * ``n_segments``: segments glued into the candidate;
+    * ``source_m1``, ``source_m2``, ``source_m3``: one-hot segmentation that produced it (the
+      SVM learns how far each source's candidates can be trusted; one model ranks all sources,
+      so the scores of the late fusion M4 are comparable).
 
     Sums over each mask (area, saliency, depth moments, image moments) are one sparse product
     of the masks (candidates x pixels) with the per-pixel values. The perimeter is the

@@ -1,39 +1,8 @@
-"""Object-discovery evaluation protocol (Sec. IV of the ICRA 2015 late-fusion paper): recall
-and precision of the ranked candidates of every frame, pooled over frames.
-
-Protocol of Sec. IV of the ICRA 2015 late-fusion paper, on the
-metrics of :mod:`sdp_ros.evaluation.discovery_metrics`:
-
-* a candidate is **correct** if its IoU with a ground-truth object is > 0.5 (Pascal); the
-  paper fits a bounding rectangle to every candidate mask (the Washington ground truth is
-  boxes), which is the main criterion here (``methods``, ``rankings``, ``buckets``); the same
-  numbers with mask IoU are under ``mask``;
-* for the top ``n`` candidates of every frame: precision@n = correct / candidates considered,
-  recall@n = objects matched by at least one of them / objects; pooled over frames;
-  ``auc`` = mean recall over n = 1..``--max-n`` (50), in [0, 1] (the paper prints x 100);
-* ``methods``: M1 colour, M2 depth, M3 RGB-D, M4 late fusion, each ranked with ``--ranking``
-  (default R3, the paper's best); ``rankings``: R1, R2, R3, each with ``--rankings-method``
-  (default M4), as in the paper's Fig. 6;
-* ``buckets``: the same per number of objects in the frame (2-3, 4-7, 8+), where clutter
-  makes the difference;
-* ``over_time`` (sequences: bags, or ``--sequence``): objects discovered over time as in
-  Fig. 9 right -- after frame t, the number of distinct ground-truth instances (ids kept
-  across the sequence) matched by some top-``max_n`` candidate in frames 0..t.
-
-Ground truth: every instance of ``EvalFrame.instance_mask`` (frames folders: labels >= 2;
-bags: ``/ground_truth/instance_mask``, the occluding hand of the desk bag included).
-
-**R3 is never scored on its training frames.** The shipped model (``config/discovery_svm.json``)
-names the frames it was trained on in its ``meta``. ``--cv auto`` (default) therefore
-cross-validates whenever an evaluated frame is one of them: the frames are grouped into
-scenes by camera pose (:func:`sdp_ros.evaluation.discovery_training.scene_groups`), and every
-frame is ranked by an SVM trained exactly like the shipped one on the other scene groups
-(leave one scene group out). ``--cv on`` forces it, ``--cv off`` uses the model and refuses
-its training frames. Several frames folders are evaluated together with ``--extra-frames``
-(e.g. ``--frames mosd_dev --extra-frames mosd_clutter_dev``). ``--paper`` evaluates the paper's
-pipeline instead of the defaults (plain pool merge, planar patches only, no object
-hypotheses, the paper's 12 R3 features).
-
+"""Object-discovery evaluation protocol (Sec. IV of the ICRA 2015 late-fusion paper): recall and
+precision of the ranked candidates of every frame, pooled over frames, for every method and
+ranking, with R3 cross-validated over scenes whenever an evaluated frame trained the shipped
+model, so that the published numbers never score a model on its own training frames (the
+rules are in :func:`evaluate_frames`).
 """
 from __future__ import annotations
 
@@ -210,6 +179,39 @@ def evaluate_frames(frames: Iterable[tuple[Path | None, EvalFrame]],
                     total: int | None = None) -> dict[str, Any]:
     """Run every configuration on every frame and compute the Sec. IV numbers.
 
+    The protocol, on the metrics of :mod:`sdp_ros.evaluation.discovery_metrics`:
+
+    * a candidate is **correct** if its IoU with a ground-truth object is > 0.5 (Pascal); the
+      paper fits a bounding rectangle to every candidate mask (the Washington ground truth is
+      boxes), which is the main criterion here (``methods``, ``rankings``, ``buckets``); the same
+      numbers with mask IoU are under ``mask``;
+    * for the top ``n`` candidates of every frame: precision@n = correct / candidates considered,
+      recall@n = objects matched by at least one of them / objects; pooled over frames;
+      ``auc`` = mean recall over n = 1..``--max-n`` (50), in [0, 1] (the paper prints x 100);
+    * ``methods``: M1 colour, M2 depth, M3 RGB-D, M4 late fusion, each ranked with ``--ranking``
+      (default R3, the paper's best); ``rankings``: R1, R2, R3, each with ``--rankings-method``
+      (default M4), as in the paper's Fig. 6;
+    * ``buckets``: the same per number of objects in the frame (2-3, 4-7, 8+), where clutter
+      makes the difference;
+    * ``over_time`` (sequences: bags, or ``--sequence``): objects discovered over time as in
+      Fig. 9 right -- after frame t, the number of distinct ground-truth instances (ids kept
+      across the sequence) matched by some top-``max_n`` candidate in frames 0..t.
+
+    Ground truth: every instance of ``EvalFrame.instance_mask`` (frames folders: labels >= 2;
+    bags: ``/ground_truth/instance_mask``, the occluding hand of the desk bag included).
+
+    **R3 is never scored on its training frames.** The shipped model
+    (``config/discovery_svm.json``) names the frames it was trained on in its ``meta``. ``--cv
+    auto`` (default) therefore cross-validates whenever an evaluated frame is one of them: the
+    frames are grouped into scenes by camera pose
+    (:func:`sdp_ros.evaluation.discovery_pools.scene_groups`), and every frame is ranked by an
+    SVM trained exactly like the shipped one on the other scene groups (leave one scene group
+    out). ``--cv on`` forces it, ``--cv off`` uses the model and refuses its training frames.
+    Several frames folders are evaluated together with ``--extra-frames`` (e.g. ``--frames
+    mosd_dev --extra-frames mosd_clutter_dev``). ``--paper`` evaluates the paper's pipeline
+    instead of the defaults (plain pool merge, planar patches only, no object hypotheses, the
+    paper's 12 R3 features).
+
     Parameters
     ----------
     frames : iterable of (frames folder or None, EvalFrame)
@@ -221,7 +223,7 @@ def evaluate_frames(frames: Iterable[tuple[Path | None, EvalFrame]],
     svm_model_path : str
         R3 model ('' = the shipped one).
     cv : str
-        'auto', 'on' or 'off' (see the module docstring).
+        'auto', 'on' or 'off' (see above).
     paper : bool
         Evaluate :func:`paper_config` (and the paper's R3 features).
     total : int, optional

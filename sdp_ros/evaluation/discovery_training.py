@@ -19,7 +19,7 @@ way on the folds. ``... discovery_training groups --frames ...`` prints the scen
   bounding box with a ground-truth object's box is > 0.5 (the paper's Pascal rule on
   boxes).
 * **Samples**: the candidates of every source (M1, M2, M3) of every frame, with the
-  :data:`~sdp_ros.algorithms.discovery_ranking.DEFAULT_FEATURE_NAMES` (or ``--features
+  :data:`~sdp_ros.algorithms.discovery_features.DEFAULT_FEATURE_NAMES` (or ``--features
   paper`` for the paper's 12). Negatives are subsampled to as many as there are positives
   (``--max-neg-ratio 1``), uniformly at random (seed 0): they are plentiful and similar; the
   balanced set halves the support vectors (2.8k instead of 5k), i.e. the ranking time per

@@ -528,7 +528,7 @@ def tabletop(h: int = 480, w: int = 640, seed: int = 0
     a cup-sized cylinder (r 4 cm, 12 cm tall, label 1) and a box (10 x 8 x 12 cm, turned
     30 deg, label 2). Returns colour (BGR), depth (m, 1 mm noise) and labels (0 = table)."""
     rng = np.random.default_rng(seed)
-    fx, fy, cx, cy = KINECT[0] * w / 640, KINECT[1] * h / 480, (w - 1) / 2, (h - 1) / 2
+    fx, fy, cx, cy = KINECT.fx * w / 640, KINECT.fy * h / 480, (w - 1) / 2, (h - 1) / 2
     cam = np.array([0.0, -0.45, 0.45])
     f = -cam / np.linalg.norm(cam)
     r = np.cross(f, [0.0, 0.0, 1.0])
@@ -745,8 +745,8 @@ def test_working_resolution_maps_masks_back() -> None:
     img, depth, lab = tabletop(360, 640)
     big = np.repeat(np.repeat(img, 2, 0), 2, 1)
     dbig = np.repeat(np.repeat(depth, 2, 0), 2, 1)
-    k_small = (KINECT[0], KINECT[1], 319.5, 179.5)
-    k_big = (2 * KINECT[0], 2 * KINECT[1], 639.5, 359.5)
+    k_small = Intrinsics(KINECT.fx, KINECT.fy, 319.5, 179.5)
+    k_big = Intrinsics(2 * KINECT.fx, 2 * KINECT.fy, 639.5, 359.5)
     cfg = DiscoveryConfig(method='M2', ranking='R1', top_n=10)
     small = discover_objects(img, depth, k_small, cfg)
     res = discover_objects(big, dbig, k_big, cfg)  # 1280x720 -> processed at 640x360
