@@ -33,6 +33,7 @@ import sys
 import time
 from typing import Any
 
+from sdp_ros.algorithms.camera import Intrinsics
 from sdp_ros.algorithms.discovery import DiscoveryConfig, discover_objects
 from sdp_ros.algorithms.discovery_ranking import resolve_svm_model_path
 from sdp_ros.algorithms.vocus2 import Vocus2Config, vocus2_saliency
@@ -40,15 +41,16 @@ from sdp_ros.algorithms.vocus2 import Vocus2Config, vocus2_saliency
 NODE_EXE = 'discovery_node'
 
 
-def _intrinsics(width: int, height: int) -> tuple[float, float, float, float]:
+def _intrinsics(width: int, height: int) -> Intrinsics:
     """Intrinsics of :func:`sdp_ros.tools.benchmark.synthetic_frame` (the ZED-style camera)."""
     try:
         from sdp_ros.data.synth_zed import camera_for_size
         cam = camera_for_size(width, height)
-        return (float(cam.fx), float(cam.fy), float(cam.cx), float(cam.cy))
+        return Intrinsics(float(cam.fx), float(cam.fy), float(cam.cx), float(cam.cy),
+                          int(width), int(height))
     except ImportError:  # pragma: no cover - the synthetic camera always ships
         f = 0.8 * width  # the node's documented fallback
-        return (f, f, (width - 1) / 2.0, (height - 1) / 2.0)
+        return Intrinsics(f, f, (width - 1) / 2.0, (height - 1) / 2.0, int(width), int(height))
 
 
 def vocus2_factory(width: int, height: int) -> Callable[[Any], Any]:
