@@ -10,8 +10,8 @@ PYTEST_ARGS ?=
 TEST_WORKERS ?= 2
 # `make mutation MODULES=sync`: mutation check of pure modules (tools/mutation.py --list);
 # FUNCTIONS='fuse_ranking box_iou' restricts one module to those functions.
-MODULES ?= sync image_io det_metrics saliency_metrics bd_equations discovery_rules \
-  discovery_offsets focus_tracking
+MODULES ?= sync image_io det_metrics saliency_metrics bd_equations discovery_overlap \
+  discovery_fusion discovery_rules discovery_offsets focus_tracking
 FUNCTIONS ?=
 
 .PHONY: setup test lint demo bags benchmark mutation clean
