@@ -9,45 +9,41 @@ import warnings
 import numpy as np
 import pytest
 
+from sdp_ros.algorithms.camera import Intrinsics
+from sdp_ros.algorithms.depth_geometry import (
+    backproject,
+    convexity_3d,
+    normals_and_curvature,
+    upsample_labels,
+)
 from sdp_ros.algorithms.discovery import (
-    R2_UNMEASURABLE,
-    CandidatePool,
     DiscoveryConfig,
-    candidates_from_regions,
     default_svm_model_path,
     discover_objects,
-    fuse_ranking,
     generate_candidates,
-    local_maxima,
-    nms_masks,
     rank_candidates,
-    salient_regions,
-    score_r1,
-    score_r2,
-    select_segments,
 )
-from sdp_ros.algorithms.discovery_ranking import (
+from sdp_ros.algorithms.discovery_candidates import CandidatePool
+from sdp_ros.algorithms.discovery_features import (
     DEFAULT_FEATURE_NAMES,
     FEATURE_NAMES,
     PAPER_FEATURE_NAMES,
-    SvmModel,
     candidate_features,
     hu_moments,
     pool_features,
 )
+from sdp_ros.algorithms.discovery_fusion import fuse_ranking, nms_masks
+from sdp_ros.algorithms.discovery_ranking import R2_UNMEASURABLE, SvmModel, score_r1, score_r2
+from sdp_ros.algorithms.salient_regions import local_maxima, salient_regions
+from sdp_ros.algorithms.segment_selection import candidates_from_regions, select_segments
 from sdp_ros.algorithms.segmentation3d import (
     SurfaceClusterConfig,
-    backproject,
     convex_groups,
-    convexity_3d,
     fill_gaps,
-    normals_and_curvature,
-    supervoxel_segmentation,
-    supervoxels,
     surface_patches,
     surface_segmentation,
-    upsample_labels,
 )
+from sdp_ros.algorithms.supervoxels import supervoxel_segmentation, supervoxels
 from sdp_ros.evaluation.discovery_metrics import (
     box_iou_matrix,
     mask_iou_matrix,
@@ -57,7 +53,7 @@ from sdp_ros.evaluation.discovery_metrics import (
 )
 from sdp_ros.evaluation.discovery_training import train
 
-K = (300.0, 300.0, 159.5, 119.5)
+K = Intrinsics(300.0, 300.0, 159.5, 119.5)
 DATA = Path(__file__).resolve().parents[3] / 'shared' / 'data' / 'mosd_dev'
 
 
@@ -504,7 +500,8 @@ def test_mosd_frame_sanity() -> None:
 
 
 def test_joint_candidate_selection_equals_separate() -> None:
-    from sdp_ros.algorithms.discovery import _candidates_multi, _grow_regions
+    from sdp_ros.algorithms.salient_regions import _grow_regions
+    from sdp_ros.algorithms.segment_selection import _candidates_multi
 
     rng = np.random.default_rng(4)
     l1 = rng.integers(0, 7, (30, 40)).astype(np.int32)
@@ -522,7 +519,7 @@ def test_joint_candidate_selection_equals_separate() -> None:
 
 # ----------------------------------------------------------------------------- tabletop scene
 
-KINECT = (525.0, 525.0, 319.5, 239.5)
+KINECT = Intrinsics(525.0, 525.0, 319.5, 239.5)
 
 
 def tabletop(h: int = 480, w: int = 640, seed: int = 0
@@ -531,7 +528,7 @@ def tabletop(h: int = 480, w: int = 640, seed: int = 0
     a cup-sized cylinder (r 4 cm, 12 cm tall, label 1) and a box (10 x 8 x 12 cm, turned
     30 deg, label 2). Returns colour (BGR), depth (m, 1 mm noise) and labels (0 = table)."""
     rng = np.random.default_rng(seed)
-    fx, fy, cx, cy = KINECT[0] * w / 640, KINECT[1] * h / 480, (w - 1) / 2, (h - 1) / 2
+    fx, fy, cx, cy = KINECT.fx * w / 640, KINECT.fy * h / 480, (w - 1) / 2, (h - 1) / 2
     cam = np.array([0.0, -0.45, 0.45])
     f = -cam / np.linalg.norm(cam)
     r = np.cross(f, [0.0, 0.0, 1.0])
@@ -704,7 +701,7 @@ def test_fuse_ranking_invariants() -> None:
         sc = np.array([s for _, s in items])
         first, rest = fuse_ranking(boxes, sc, thr)
         assert sorted(first + rest) == list(range(len(items)))
-        from sdp_ros.algorithms.discovery import box_iou
+        from sdp_ros.algorithms.discovery_fusion import box_iou
         iou = box_iou(boxes, boxes)
         for j, i in enumerate(first):  # kept: distinct from every better kept one
             assert all(iou[i, k] <= thr for k in first[:j])
@@ -724,7 +721,7 @@ def test_small_frames_give_empty_or_valid_results(shape: tuple[int, int]) -> Non
     rng = np.random.default_rng(0)
     img = rng.integers(0, 255, shape + (3,), dtype=np.uint8)
     depth = rng.uniform(0.5, 2.0, shape).astype(np.float32)
-    k = (100.0, 100.0, shape[1] / 2, shape[0] / 2)
+    k = Intrinsics(100.0, 100.0, shape[1] / 2, shape[0] / 2)
     for method in ('M1', 'M2', 'M3', 'M4'):
         for ranking in ('R1', 'R2', 'R3'):
             res = discover_objects(img, depth, k, DiscoveryConfig(method=method,
@@ -748,8 +745,8 @@ def test_working_resolution_maps_masks_back() -> None:
     img, depth, lab = tabletop(360, 640)
     big = np.repeat(np.repeat(img, 2, 0), 2, 1)
     dbig = np.repeat(np.repeat(depth, 2, 0), 2, 1)
-    k_small = (KINECT[0], KINECT[1], 319.5, 179.5)
-    k_big = (2 * KINECT[0], 2 * KINECT[1], 639.5, 359.5)
+    k_small = Intrinsics(KINECT.fx, KINECT.fy, 319.5, 179.5)
+    k_big = Intrinsics(2 * KINECT.fx, 2 * KINECT.fy, 639.5, 359.5)
     cfg = DiscoveryConfig(method='M2', ranking='R1', top_n=10)
     small = discover_objects(img, depth, k_small, cfg)
     res = discover_objects(big, dbig, k_big, cfg)  # 1280x720 -> processed at 640x360
@@ -768,11 +765,11 @@ def test_working_resolution_maps_masks_back() -> None:
 
 
 def test_lazy_candidate_box_and_area_equal_the_upsampled_mask() -> None:
-    from sdp_ros.algorithms.discovery import Candidate, _upsample_counts
+    from sdp_ros.algorithms.discovery_candidates import Candidate, upsample_counts
 
     rng = np.random.default_rng(2)
     for full in ((333, 500), (480, 640), (121, 161)):
-        maps = (_upsample_counts(120, full[0]), _upsample_counts(160, full[1]))
+        maps = (upsample_counts(120, full[0]), upsample_counts(160, full[1]))
         for _ in range(5):
             work = np.zeros((120, 160), bool)
             y0, x0 = rng.integers(0, 100), rng.integers(0, 140)

@@ -12,7 +12,9 @@ from sensor_msgs.msg import Image
 from std_msgs.msg import Header
 from vision_msgs.msg import Detection2DArray
 
-from sdp_ros.algorithms.discovery import Candidate, DiscoveryConfig, discover_objects
+from sdp_ros.algorithms.camera import Intrinsics
+from sdp_ros.algorithms.discovery import DiscoveryConfig, discover_objects
+from sdp_ros.algorithms.discovery_candidates import Candidate
 from sdp_ros.data import bags
 from sdp_ros.evaluation.discovery_metrics import precision_recall_at
 from sdp_ros.messages import detections, image_io, label_images, topics
@@ -92,7 +94,7 @@ def test_missing_model_is_fine_without_r3(tmp_path: Path) -> None:
 
 
 def test_fallback_intrinsics() -> None:
-    assert dn.fallback_intrinsics(640, 480, 0.8) == (512.0, 512.0, 319.5, 239.5)
+    assert dn.fallback_intrinsics(640, 480, 0.8) == Intrinsics(512.0, 512.0, 319.5, 239.5, 640, 480)
 
 
 def _toy() -> tuple[np.ndarray, list[Candidate]]:
