@@ -94,7 +94,8 @@ def test_missing_model_is_fine_without_r3(tmp_path: Path) -> None:
 
 
 def test_fallback_intrinsics() -> None:
-    assert dn.fallback_intrinsics(640, 480, 0.8) == Intrinsics(512.0, 512.0, 319.5, 239.5, 640, 480)
+    want = Intrinsics(512.0, 512.0, 319.5, 239.5, 640, 480)
+    assert dn.fallback_intrinsics(640, 480, 0.8) == want
 
 
 def _toy() -> tuple[np.ndarray, list[Candidate]]:
