@@ -5,7 +5,7 @@ TYPED_MODULES := $(shell find sdp_ros -name '*.py' -not -path 'sdp_ros/nodes/*' 
 PYTEST_ARGS ?=
 # pytest-xdist workers for `make test`: the node tests mostly wait on DDS and replays (the
 # serial suite used 43 % of one core), so two workers on the 2-core CI machine roughly halve the
-# wall time; each worker has its own ROS domain ids (sdp_ros.tools.testing.worker_domain_ids).
+# wall time; each worker has its own ROS domain ids (sdp_ros.tools.ros_env.worker_domain_ids).
 # TEST_WORKERS=0 runs in one process.
 TEST_WORKERS ?= 2
 # `make mutation MODULES=sync`: mutation check of pure modules (tools/mutation.py --list);

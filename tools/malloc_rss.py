@@ -19,8 +19,10 @@ import uuid
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this checkout's sdp_ros
 
-from sdp_ros.tools import benchmark, latency, testing  # noqa: E402
+from sdp_ros.tools import benchmark, latency  # noqa: E402
 from sdp_ros.tools.frame_outputs import FRAME_OUTPUTS, message_class, output_topic  # noqa: E402
+from sdp_ros.tools.node_process import NodeProcess  # noqa: E402
+from sdp_ros.tools.ros_env import patched_environ, ros_environment  # noqa: E402
 from sdp_ros.tools.soak import _rss_bytes  # noqa: E402
 
 
@@ -47,7 +49,7 @@ def run_once(setting: str, node_exe: str, cam: list, n_frames: int) -> dict:
     with latency.ros_probe() as (node, _ctx):
         feed = latency.CameraFeed(node, ns, cam)
         times = latency.OutputTimes(node, {topic: message_class(FRAME_OUTPUTS[node_exe][1])})
-        proc = testing.NodeProcess(
+        proc = NodeProcess(
             __file__, cli_args=['--child', setting, latency.node_module(node_exe)],
             args=['-r', f'__ns:={ns}'], namespace=ns, node_name=node_exe, graph_node=node)
         with proc:
@@ -85,7 +87,7 @@ def main() -> None:
     keep_image_buffers()  # the camera side, as in sdp-benchmark
     frame = benchmark.synthetic_frame(1280, 720)
     cam = [latency.camera_frame(frame.color_bgr, frame.depth_m)]
-    with testing.patched_environ(testing.ros_environment()):
+    with patched_environ(ros_environment()):
         for _ in range(args.rounds):
             for setting in args.settings:
                 print(json.dumps(run_once(setting, args.node, cam, args.frames)), flush=True)

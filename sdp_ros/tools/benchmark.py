@@ -393,9 +393,9 @@ def main(argv: list[str] | None = None) -> int:
                 del CORE_BENCHES[name]
         NODE_BENCHES[:] = [NODE_BENCHES[0]] + [n for n in NODE_BENCHES[1:] if n.exe in keep]
     from sdp_ros.nodes.rgbd_base import keep_image_buffers
-    from sdp_ros.tools import testing
+    from sdp_ros.tools.ros_env import patched_environ, ros_environment
     keep_image_buffers()  # the camera and the receiver here allocate like a node
-    env = testing.ros_environment()
+    env = ros_environment()
     if os.environ.get('ROS_DOMAIN_ID'):
         env['ROS_DOMAIN_ID'] = os.environ['ROS_DOMAIN_ID']
     progress = not args.quiet
@@ -404,7 +404,7 @@ def main(argv: list[str] | None = None) -> int:
                                            'node_rounds': args.node_rounds,
                                            'rate_hz': args.rate,
                                            'resolutions': args.resolutions}}
-    with testing.patched_environ(env):
+    with patched_environ(env):
         if not args.no_cores:
             report['cores'] = bench_cores(args.resolutions, args.repeats, args.core_budget_s,
                                           steps=not args.no_steps, progress=progress)

@@ -317,7 +317,7 @@ def _run_probe_process(cli_args: list[str], node_name: str, ns: str, frames: lis
                        outputs: dict[str, Any], params: Sequence[tuple[str, str]],
                        settle_s: float) -> dict[str, Any]:
     """Start ``python -m sdp_ros.tools.probes <cli_args>``, play the camera, collect."""
-    from sdp_ros.tools.testing import NodeProcess
+    from sdp_ros.tools.node_process import NodeProcess
 
     fd, stage_file = tempfile.mkstemp(prefix='sdp_stages_', suffix='.json')
     os.close(fd)

@@ -76,7 +76,7 @@ DETECTOR = 'people_detector'
 
 
 def default_bags() -> list[Path]:
-    from sdp_ros.tools.testing import BAGS_DIR
+    from sdp_ros.tools.ros_env import BAGS_DIR
     return [p for p in (BAGS_DIR / 'zed_corridor', BAGS_DIR / 'zed_outdoor') if p.exists()]
 
 
@@ -170,7 +170,7 @@ def run_config(name: str, frames: list[PipelineFrame], seconds: float, rate_hz: 
     from diagnostic_msgs.msg import DiagnosticArray
 
     from sdp_ros.tools.latency import CameraFeed, cpu_seconds, ros_probe, summarize_ms
-    from sdp_ros.tools.testing import NodeProcess
+    from sdp_ros.tools.node_process import NodeProcess
     ns = f'/people_{name}_{uuid.uuid4().hex[:6]}'
     rel, typ = FRAME_OUTPUTS[DETECTOR]
     lock = threading.Lock()
@@ -351,11 +351,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--json', action='store_true', help='print exactly one JSON object')
     parser.add_argument('--out', type=Path, default=None, help='write people_pipeline.json here')
     args = parser.parse_args(argv)
-    from sdp_ros.tools import testing
-    env = testing.ros_environment()
+    from sdp_ros.tools.ros_env import patched_environ, ros_environment
+    env = ros_environment()
     if os.environ.get('ROS_DOMAIN_ID'):
         env['ROS_DOMAIN_ID'] = os.environ['ROS_DOMAIN_ID']
-    with testing.patched_environ(env):
+    with patched_environ(env):
         result = run(args.bag, args.seconds, args.rate, args.rounds, args.warmup_s,
                      progress=not args.json, margin_px=args.margin_px)
     if args.out:

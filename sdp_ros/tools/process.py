@@ -414,8 +414,9 @@ def process_bag(bag: str | Path, node: str, out: str | Path, *, inputs: Inputs |
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+    from sdp_ros.tools.node_process import NodeProcess
     from sdp_ros.tools.replay import REPLAY_QOS, message_class
-    from sdp_ros.tools.testing import FASTDDS_PROFILE, NodeProcess
+    from sdp_ros.tools.ros_env import FASTDDS_PROFILE
 
     bag, out = Path(bag), Path(out)
     info = bags.bag_info(bag)

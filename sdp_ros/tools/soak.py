@@ -131,7 +131,7 @@ def percentile(values: list[float], q: float) -> float:
 def synthetic_frames(width: int, height: int, n: int = 30,
                      seed: int = 0) -> list[tuple[np.ndarray, np.ndarray, Any]]:
     """``n`` distinct (BGR, depth m, SynthCamera) frames of the tiny moving-boxes scene."""
-    from sdp_ros.tools.testing import tiny_scene
+    from sdp_ros.data.synth_tiny import tiny_scene
     cam, gen = tiny_scene(n_frames=n, seed=seed, width=width, height=height)
     return [(f.color_bgr, f.depth_m, cam) for f in gen if f.depth_m is not None]
 
@@ -257,8 +257,10 @@ def run_stack(specs: list[SoakNode], frames: int, rate: float, width: int, heigh
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
     from sdp_ros.nodes.rgbd_base import keep_image_buffers
-    from sdp_ros.tools import testing
     from sdp_ros.tools.latency import CameraFeed, cpu_seconds
+    from sdp_ros.tools.node_process import NodeProcess
+    from sdp_ros.tools.ros_context import OutputCollector, RosTestContext
+    from sdp_ros.tools.ros_env import resolve_executable
 
     keep_image_buffers()  # the camera side allocates like a node (docs/results/benchmark.md)
     source = bag_frames(bag) if bag is not None else synthetic_frames(width, height)
@@ -275,8 +277,8 @@ def run_stack(specs: list[SoakNode], frames: int, rate: float, width: int, heigh
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
     procs: list[_Proc] = []
-    with testing.RosTestContext('sdp_soak_driver') as rt:
-        collector = testing.OutputCollector(rt.node, {'/diagnostics': DiagnosticArray})
+    with RosTestContext('sdp_soak_driver') as rt:
+        collector = OutputCollector(rt.node, {'/diagnostics': DiagnosticArray})
         feed = CameraFeed(rt.node, NAMESPACE, cams, qos)
         stop = threading.Event()
 
@@ -294,7 +296,7 @@ def run_stack(specs: list[SoakNode], frames: int, rate: float, width: int, heigh
             for spec in specs:
                 target = f'sdp_ros/{spec.exe}'
                 try:
-                    testing.resolve_executable('sdp_ros', spec.exe)
+                    resolve_executable('sdp_ros', spec.exe)
                 except (FileNotFoundError, ImportError):
                     target = f'sdp_ros.nodes.{spec.exe}'  # source tree without a colcon install
                 ros_args = ['-r', f'__ns:={NAMESPACE}']
@@ -303,9 +305,9 @@ def run_stack(specs: list[SoakNode], frames: int, rate: float, width: int, heigh
                 for param in spec.params:
                     ros_args += ['-p', param]
                 try:
-                    proc = testing.NodeProcess(target, args=ros_args, namespace=NAMESPACE,
-                                               node_name=spec.exe, graph_node=rt.node,
-                                               ready_timeout=ready_timeout)
+                    proc = NodeProcess(target, args=ros_args, namespace=NAMESPACE,
+                                       node_name=spec.exe, graph_node=rt.node,
+                                       ready_timeout=ready_timeout)
                     proc.start()
                 except (RuntimeError, FileNotFoundError) as exc:
                     raise SoakError(f'{spec.exe} did not start: {str(exc).splitlines()[0]}'
@@ -533,12 +535,12 @@ def _line(name: str, s: dict[str, Any]) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    from sdp_ros.tools import testing
-    env = testing.ros_environment()
+    from sdp_ros.tools.ros_env import patched_environ, ros_environment
+    env = ros_environment()
     if os.environ.get('ROS_DOMAIN_ID'):
         env['ROS_DOMAIN_ID'] = os.environ['ROS_DOMAIN_ID']
     try:
-        with testing.patched_environ(env):
+        with patched_environ(env):
             common = dict(bag=args.bag, warmup=args.warmup, settle_s=args.settle,
                           max_rss_growth_mb=args.max_rss_growth_mb, progress=not args.quiet,
                           encoding=args.encoding)

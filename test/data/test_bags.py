@@ -9,11 +9,13 @@ import sys
 
 import numpy as np
 import pytest
+from support.scenes import make_tiny_bag, synth_available
 
 from sdp_ros.algorithms.camera import disparity_to_depth
 from sdp_ros.data import bag_gen, bags
 from sdp_ros.data.synth_common import SynthCamera
-from sdp_ros.tools import testing
+from sdp_ros.data.synth_tiny import tiny_scene
+from sdp_ros.tools.ros_env import BAGS_DIR, REPO_ROOT
 
 CAM = SynthCamera(32, 24, 30.0, 31.0, 15.5, 11.5, 'cam_optical', 0.12)
 T0 = 1_700_000_000_123_456_789
@@ -105,12 +107,12 @@ def test_disparity_read_from_a_bag_like_live() -> None:
 
 
 def test_ground_truth_sidecar_round_trip(tmp_path: Path) -> None:
-    path = testing.make_tiny_bag(tmp_path / 'tiny_desk', style='bumblebee', n_frames=3)
+    path = make_tiny_bag(tmp_path / 'tiny_desk', style='bumblebee', n_frames=3)
     gt = bags.read_ground_truth(path)
     raw = json.loads((path / bags.GT_FILENAME).read_text())
     assert raw['format'] == bags.GT_FORMAT and gt.style == 'bumblebee'
     assert gt.topics['salient_mask'] == bags.GT_SALIENT_TOPIC
-    cam, frames = testing.tiny_scene(3, 0, 64, 48, 15.0, 1_000_000_000, 'bumblebee')
+    cam, frames = tiny_scene(3, 0, 64, 48, 15.0, 1_000_000_000, 'bumblebee')
     assert gt.camera.fx == cam.fx and gt.camera.width == 64
     expected = list(frames)
     assert gt.stamps == [f.stamp_ns for f in expected]
@@ -135,12 +137,12 @@ def test_ground_truth_sidecar_round_trip(tmp_path: Path) -> None:
 
 
 def test_zed_style_iter_frames(tmp_path: Path) -> None:
-    path = testing.make_tiny_bag(tmp_path / 'tiny_zed', style='zed', n_frames=2)
+    path = make_tiny_bag(tmp_path / 'tiny_zed', style='zed', n_frames=2)
     info = bags.bag_info(path)
     assert info.topics[bags.ZED_TOPICS['color']] == 'sensor_msgs/msg/Image'
     assert bags.GT_SALIENT_TOPIC not in info.topics
     assert 'salient_mask' not in bags.read_ground_truth(path).topics
-    _, frames = testing.tiny_scene(2, 0, 64, 48, 15.0, 1_000_000_000, 'zed')
+    _, frames = tiny_scene(2, 0, 64, 48, 15.0, 1_000_000_000, 'zed')
     for g, f in zip(bags.iter_frames(path), frames, strict=True):
         np.testing.assert_array_equal(g.color_bgr, f.color_bgr)
         np.testing.assert_array_equal(g.depth_m, f.depth_m)
@@ -158,16 +160,16 @@ def test_zed_style_iter_frames(tmp_path: Path) -> None:
 
 
 def test_regeneration_is_bit_identical(tmp_path: Path) -> None:
-    a = testing.make_tiny_bag(tmp_path / 'x' / 'same', style='bumblebee', n_frames=3)
-    b = testing.make_tiny_bag(tmp_path / 'y' / 'same', style='bumblebee', n_frames=3)
+    a = make_tiny_bag(tmp_path / 'x' / 'same', style='bumblebee', n_frames=3)
+    b = make_tiny_bag(tmp_path / 'y' / 'same', style='bumblebee', n_frames=3)
     ha, hb = _sha_tree(a), _sha_tree(b)
     assert sorted(ha) == ['ground_truth.json', 'metadata.yaml', 'same.mcap']
     assert ha == hb
     # replacing an existing bag works and stays identical; the .partial dir is cleaned up
-    testing.make_tiny_bag(a, style='bumblebee', n_frames=3)
+    make_tiny_bag(a, style='bumblebee', n_frames=3)
     assert _sha_tree(a) == ha and not (tmp_path / 'x' / 'same.partial').exists()
     # different content -> different bytes (the hash check can fail)
-    c = testing.make_tiny_bag(tmp_path / 'z' / 'same', style='bumblebee', n_frames=3, seed=1)
+    c = make_tiny_bag(tmp_path / 'z' / 'same', style='bumblebee', n_frames=3, seed=1)
     assert _sha_tree(c)['same.mcap'] != ha['same.mcap']
 
 
@@ -175,13 +177,13 @@ def test_write_sequence_refuses_non_bag(tmp_path: Path) -> None:
     (tmp_path / 'precious').mkdir()
     (tmp_path / 'precious' / 'file.txt').write_text('keep')
     with pytest.raises(bags.BagError, match='not a bag'):
-        testing.make_tiny_bag(tmp_path / 'precious')
+        make_tiny_bag(tmp_path / 'precious')
     assert (tmp_path / 'precious' / 'file.txt').read_text() == 'keep'
 
 
 @pytest.mark.parametrize('damage', ['truncate', 'empty', 'no_metadata', 'missing', 'garbage'])
 def test_bad_bags_raise_bag_error(tmp_path: Path, damage: str) -> None:
-    path = testing.make_tiny_bag(tmp_path / 'bad', n_frames=2)
+    path = make_tiny_bag(tmp_path / 'bad', n_frames=2)
     mcap = path / 'bad.mcap'
     if damage == 'truncate':
         data = mcap.read_bytes()
@@ -201,7 +203,7 @@ def test_bad_bags_raise_bag_error(tmp_path: Path, damage: str) -> None:
 
 
 def test_malformed_ground_truth(tmp_path: Path) -> None:
-    path = testing.make_tiny_bag(tmp_path / 'g', n_frames=1)
+    path = make_tiny_bag(tmp_path / 'g', n_frames=1)
     (path / bags.GT_FILENAME).write_text('{"format": "sdp_ros.ground_truth/1"}')
     with pytest.raises(bags.BagError, match='malformed'):
         bags.read_ground_truth(path)
@@ -216,20 +218,20 @@ def test_make_bags_cli_errors_without_traceback(tmp_path: Path) -> None:
     (tmp_path / 'precious' / 'f').write_text('x')
     r = subprocess.run([sys.executable, '-m', 'sdp_ros.data.bag_gen', '--scene', 'corridor',
                         '--frames', '1', '--out', str(tmp_path), '--name', 'precious'],
-                       capture_output=True, text=True, timeout=60, cwd=testing.REPO_ROOT)
+                       capture_output=True, text=True, timeout=60, cwd=REPO_ROOT)
     assert r.returncode == 2 and 'not a bag' in r.stderr and 'Traceback' not in r.stderr
     r = subprocess.run([sys.executable, '-m', 'sdp_ros.data.bag_gen', '--frames', '3'],
-                       capture_output=True, text=True, timeout=60, cwd=testing.REPO_ROOT)
+                       capture_output=True, text=True, timeout=60, cwd=REPO_ROOT)
     assert r.returncode == 2 and '--scene' in r.stderr and 'Traceback' not in r.stderr
 
 
 @pytest.mark.timeout(60)
-@pytest.mark.skipif(not testing.synth_available('synth_zed'), reason='synth_zed not landed')
+@pytest.mark.skipif(not synth_available('synth_zed'), reason='synth_zed not landed')
 def test_make_bags_cli_small_zed(tmp_path: Path) -> None:
     r = subprocess.run([sys.executable, '-m', 'sdp_ros.data.bag_gen', '--scene', 'outdoor',
                         '--frames', '2', '--width', '160', '--height', '96', '--out',
                         str(tmp_path), '--no-progress'],
-                       capture_output=True, text=True, timeout=60, cwd=testing.REPO_ROOT)
+                       capture_output=True, text=True, timeout=60, cwd=REPO_ROOT)
     assert r.returncode == 0, r.stderr
     path = tmp_path / 'zed_outdoor_2f_160x96'
     frames = list(bags.iter_frames(path))
@@ -246,13 +248,13 @@ COMMITTED_BUDGET_BYTES = 40_000_000  # 40 MB (decimal, the stricter reading)
 
 def test_committed_bags_size_budget_and_validity() -> None:
     present = [bag_gen.COMMITTED[i] for i in range(len(bag_gen.COMMITTED))
-               if (testing.BAGS_DIR / bag_gen.COMMITTED[i] / 'metadata.yaml').is_file()]
+               if (BAGS_DIR / bag_gen.COMMITTED[i] / 'metadata.yaml').is_file()]
     if not present:
         pytest.skip('committed bags not generated yet (sdp-make-bags --out bags/)')
-    total = sum(f.stat().st_size for f in testing.BAGS_DIR.rglob('*') if f.is_file())
+    total = sum(f.stat().st_size for f in BAGS_DIR.rglob('*') if f.is_file())
     assert total <= COMMITTED_BUDGET_BYTES, f'bags/ holds {total / 1e6:.1f} MB > 40 MB'
     for name in present:
-        path = testing.BAGS_DIR / name
+        path = BAGS_DIR / name
         info = bags.bag_info(path)
         gt = bags.read_ground_truth(path)
         color = gt.topics['color']
@@ -261,7 +263,7 @@ def test_committed_bags_size_budget_and_validity() -> None:
 
 
 def test_committed_desk_bag_has_all_sequences() -> None:
-    path = testing.BAGS_DIR / 'bumblebee_desk'
+    path = BAGS_DIR / 'bumblebee_desk'
     if not (path / 'metadata.yaml').is_file():
         pytest.skip('bags/bumblebee_desk not generated yet')
     gt = bags.read_ground_truth(path)
@@ -287,8 +289,8 @@ def test_real_stereo_bag(real_stereo_bag: Path) -> None:
 
 
 @pytest.mark.timeout(60)
-@pytest.mark.skipif(not (testing.synth_available('synth_zed')
-                         and testing.synth_available('synth_desk')),
+@pytest.mark.skipif(not (synth_available('synth_zed')
+                         and synth_available('synth_desk')),
                     reason='synthetic generators not landed')
 def test_synth_bags_bit_identical(tmp_path: Path) -> None:
     """The real generators + committed zstd level reproduce byte for byte (small sizes)."""
@@ -309,7 +311,7 @@ def test_synth_bags_bit_identical(tmp_path: Path) -> None:
 def test_committed_bag_matches_generator(name: str) -> None:
     """First frame of each committed bag == what the generator renders now (stale-bag check:
     if this fails after a synth_* change, run ``sdp-make-bags --out bags/``)."""
-    path = testing.BAGS_DIR / name
+    path = BAGS_DIR / name
     if not (path / 'metadata.yaml').is_file():
         pytest.skip(f'bags/{name} not generated yet')
     max_diff, mean_diff = 1, 0.0
@@ -355,7 +357,7 @@ def test_committed_bag_matches_generator(name: str) -> None:
 
 
 def _tiny_frames(style: str = 'zed', n: int = 3):
-    return testing.tiny_scene(n, 0, 64, 48, 15.0, T0, style)
+    return tiny_scene(n, 0, 64, 48, 15.0, T0, style)
 
 
 @pytest.mark.timeout(60)
@@ -477,8 +479,8 @@ def test_metadata_is_what_rosbag2_jazzy_reads(tmp_path: Path) -> None:
                                       progress=False, transport=transport, storage=storage)
         _check_jazzy_metadata(path)
     for name in bag_gen.COMMITTED:
-        if (testing.BAGS_DIR / name / 'metadata.yaml').is_file():
-            _check_jazzy_metadata(testing.BAGS_DIR / name)
+        if (BAGS_DIR / name / 'metadata.yaml').is_file():
+            _check_jazzy_metadata(BAGS_DIR / name)
 
 
 @pytest.mark.timeout(60)
@@ -490,8 +492,8 @@ def test_mcap_bags_decode_with_the_mcap_library(tmp_path: Path) -> None:
     cam, frames = _tiny_frames()
     paths = [bag_gen.write_sequence(tmp_path / 'rs', 'realsense', cam, list(frames),
                                     progress=False)]
-    paths += [testing.BAGS_DIR / n for n in ('kinect_corridor', 'zed_corridor')
-              if (testing.BAGS_DIR / n / 'metadata.yaml').is_file()]
+    paths += [BAGS_DIR / n for n in ('kinect_corridor', 'zed_corridor')
+              if (BAGS_DIR / n / 'metadata.yaml').is_file()]
     for path in paths:
         mcap_file = next(path.glob('*.mcap'))
         with mcap_file.open('rb') as f:
@@ -531,7 +533,7 @@ def test_sqlite3_compressed_bags_are_bit_identical(tmp_path: Path) -> None:
 
 
 def test_a_single_storage_file_reads_like_its_bag(tmp_path: Path) -> None:
-    path = testing.make_tiny_bag(tmp_path / 'b', n_frames=2)
+    path = make_tiny_bag(tmp_path / 'b', n_frames=2)
     whole, alone = bags.bag_info(path), bags.bag_info(path / 'b.mcap')
     assert whole.topics == alone.topics and whole.counts == alone.counts
     (path / 'metadata.yaml').unlink()

@@ -13,10 +13,10 @@ from rosbags.image import message_to_cvimage
 from sensor_msgs.msg import CameraInfo, Image
 from std_msgs.msg import Header
 from stereo_msgs.msg import DisparityImage
+from support.encodings import RAW_ENCODINGS
 
 from sdp_ros.messages import image_io
 from sdp_ros.messages.image_io import ENCODINGS, ImageConversionError, Intrinsics
-from sdp_ros.tools.testing import RAW_ENCODINGS
 
 RNG_SEED = 1234
 
@@ -489,7 +489,7 @@ def test_accepts_rosbags_messages_with_ndarray_data() -> None:
 
 
 # ------------------------------------------------------------------ every encoding, value by value
-# RAW_ENCODINGS (sdp_ros.tools.testing) is written from sensor_msgs' image_encodings, apart
+# RAW_ENCODINGS (test/support/encodings.py) is written from sensor_msgs' image_encodings, apart
 # from image_io.ENCODINGS, so dropping an encoding from the converter fails here.
 
 H_S, W_S = 3, 5

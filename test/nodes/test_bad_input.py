@@ -17,47 +17,41 @@ bad frame never stops the node. For each case the test checks:
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 import math
 import os
 import time
 from typing import Any
 
-from diagnostic_msgs.msg import DiagnosticArray
 import numpy as np
 import psutil
 import pytest
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from sensor_msgs.msg import CameraInfo, Image
-from std_msgs.msg import Header
-from stereo_msgs.msg import DisparityImage
+from sensor_msgs.msg import Image
+from support.harness import stamp_of
+from support.live_node import (
+    BASELINE,
+    FX,
+    GOOD_BGR,
+    GOOD_DEPTH,
+    GOOD_DISP,
+    PERIOD,
+    RGBD_NODES,
+    SEC,
+    H,
+    LiveNode,
+    W,
+    camera_info,
+    disparity_msg,
+    good_color,
+    good_depth,
+    header,
+)
 from vision_msgs.msg import Detection2DArray
 
-from sdp_ros import entry_points
 from sdp_ros.messages import image_io
-from sdp_ros.tools import testing
-from sdp_ros.tools.soak import OUTPUT_TOPICS
+from sdp_ros.tools.ros_context import OutputCollector, RosTestContext
 
 pytestmark = [pytest.mark.ros]
-
-#: RGB-D nodes present at collection time (people_detector is not an RGB-D node).
-RGBD_NODES = [n for n in entry_points.NODES if n != 'people_detector' and n in OUTPUT_TOPICS]
-
-W, H = 64, 48
-FX = 0.9 * W
-BASELINE = 0.12
-SEC = 1_000_000_000
-PERIOD = 100_000_000  # stamps 100 ms apart (10 Hz camera)
-
-
-def stamp_of(msg: Any) -> int:
-    return int(msg.header.stamp.sec) * SEC + int(msg.header.stamp.nanosec)
-
-
-def header(stamp: int, frame_id: str = 'cam_optical') -> Header:
-    h = Header(frame_id=frame_id)
-    h.stamp.sec, h.stamp.nanosec = stamp // SEC, stamp % SEC
-    return h
 
 
 def raw_image(stamp: int, height: int, width: int, encoding: str, data: bytes,
@@ -78,44 +72,7 @@ def padded(arr: np.ndarray, pad: int) -> bytes:
     return np.hstack([rows, junk]).tobytes()
 
 
-def camera_info(stamp: int, fx: float = FX, fy: float = FX, width: int = W,
-                height: int = H) -> CameraInfo:
-    cx, cy = (width - 1) / 2, (height - 1) / 2
-    return CameraInfo(header=header(stamp), width=width, height=height,
-                      distortion_model='plumb_bob', d=[0.0] * 5,
-                      k=[fx, 0.0, cx, 0.0, fy, cy, 0.0, 0.0, 1.0],
-                      r=[1.0, 0, 0, 0, 1.0, 0, 0, 0, 1.0],
-                      p=[fx, 0.0, cx, 0.0, 0.0, fy, cy, 0.0, 0.0, 0.0, 1.0, 0.0])
-
-
-def good_scene() -> tuple[np.ndarray, np.ndarray]:
-    _, frames = testing.tiny_scene(n_frames=1, width=W, height=H)
-    f = next(frames)
-    return f.color_bgr, f.depth_m
-
-
-GOOD_BGR, GOOD_DEPTH = good_scene()
-GOOD_DISP = np.where(np.isfinite(GOOD_DEPTH), FX * BASELINE / GOOD_DEPTH, 0.0).astype(np.float32)
-
-
-def good_color(stamp: int, frame_id: str = 'cam_optical') -> Image:
-    return image_io.bgr_to_image(GOOD_BGR, header(stamp, frame_id))
-
-
-def good_depth(stamp: int, frame_id: str = 'cam_optical') -> Image:
-    return image_io.float32_to_image(GOOD_DEPTH, header(stamp, frame_id))
-
-
-def disparity_msg(stamp: int, disp: np.ndarray | None = None, f: float = FX,
-                  t: float = BASELINE, image: Image | None = None) -> DisparityImage:
-    d = GOOD_DISP if disp is None else disp
-    img = image if image is not None else image_io.float32_to_image(d, header(stamp))
-    return DisparityImage(header=header(stamp), image=img, f=float(f), t=float(t),
-                          min_disparity=0.0, max_disparity=float(np.nanmax(GOOD_DISP)) + 1,
-                          delta_d=0.125)
-
-
-# --------------------------------------------------------------------------- live harness
+# --------------------------------------------------------------------------- outputs
 
 
 def decode_output(msg: Any) -> Any:
@@ -170,137 +127,6 @@ def assert_same_output(got: Any, want: Any) -> None:
                                            equal_nan=True, err_msg=k)
     else:
         np.testing.assert_array_equal(got, want)
-
-
-@dataclass
-class LiveNode:
-    """One node process wired to this test's publishers, with diagnostics and log access."""
-
-    rt: testing.RosTestContext
-    node: str
-    ns: str
-    mode: str = 'depth'
-    extra_params: list[str] = field(default_factory=list)
-    proc: testing.NodeProcess | None = None
-    stamp: int = 1000 * SEC
-
-    def __post_init__(self) -> None:
-        rel, _ = OUTPUT_TOPICS[self.node]
-        self.out_topic = f'{self.ns}/{self.node}/{rel}'
-        out_cls = Image if OUTPUT_TOPICS[self.node][1].endswith('Image') else Detection2DArray
-        self.collector = testing.OutputCollector(
-            self.rt.node, {self.out_topic: out_cls, '/diagnostics': DiagnosticArray},
-            spin=self.rt.spin_once)
-        self.make_publishers()
-
-    def make_publishers(self) -> None:
-        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50,
-                         reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.VOLATILE)
-        n = self.rt.node
-        self.pub_color = n.create_publisher(Image, f'{self.ns}/color/image', qos)
-        self.pub_info = n.create_publisher(CameraInfo, f'{self.ns}/color/camera_info', qos)
-        if self.mode == 'disparity':
-            self.pub_depth = n.create_publisher(DisparityImage, f'{self.ns}/disparity', qos)
-        else:
-            self.pub_depth = n.create_publisher(Image, f'{self.ns}/depth/image', qos)
-
-    def destroy_publishers(self) -> None:
-        for p in (self.pub_color, self.pub_info, self.pub_depth):
-            self.rt.node.destroy_publisher(p)
-
-    def start(self) -> LiveNode:
-        args = ['-r', f'__ns:={self.ns}', '-p', 'diagnostics_period_s:=0.1',
-                *[a for p in self.extra_params for a in ('-p', p)]]
-        if self.mode == 'disparity':
-            args += ['-p', 'depth_mode:=disparity']
-        self.proc = testing.NodeProcess(f'sdp_ros/{self.node}', args=args, namespace=self.ns,
-                                        node_name=self.node, graph_node=self.rt.node,
-                                        ready_timeout=60.0)
-        self.proc.start()
-        return self
-
-    def stop(self) -> int | None:
-        return self.proc.stop() if self.proc is not None else None
-
-    def log(self) -> str:
-        return self.proc.output() if self.proc is not None else ''
-
-    # ------------------------------------------------------------------ sending
-    def next_stamp(self) -> int:
-        self.stamp += PERIOD
-        return self.stamp
-
-    def publish(self, color: Image | None, depth: Any | None,
-                info: CameraInfo | None = None) -> None:
-        if info is not None:
-            self.pub_info.publish(info)
-        if depth is not None:
-            self.pub_depth.publish(depth)
-        if color is not None:
-            self.pub_color.publish(color)
-
-    def good_pair(self, stamp: int | None = None) -> int:
-        s = self.next_stamp() if stamp is None else stamp
-        depth = disparity_msg(s) if self.mode == 'disparity' else good_depth(s)
-        self.publish(good_color(s), depth)
-        return s
-
-    def send_info(self, info: CameraInfo) -> None:
-        """Publish a CameraInfo and wait until the node has surely received it."""
-        self.pub_info.publish(info)
-        self.rt.spin_until(lambda: False, timeout=0.5)
-
-    # ------------------------------------------------------------------ observing
-    def outputs(self, stamp: int) -> list[Any]:
-        return [m for m in self.collector.messages(self.out_topic) if stamp_of(m) == stamp]
-
-    def wait_output(self, stamp: int, timeout: float = 30.0) -> Any:
-        ok = self.collector.wait_for(lambda c: bool(self.outputs(stamp)), timeout=timeout)
-        assert ok, f'no {self.out_topic} output for stamp {stamp}; log tail:\n' \
-            f'{self.log()[-3000:]}'
-        return self.outputs(stamp)[0]
-
-    def counters(self) -> dict[str, int]:
-        """Counters of the node's newest /diagnostics status (missing keys are 0 when read)."""
-        fq = f'{self.ns}/{self.node}'
-        for m in reversed(self.collector.messages('/diagnostics')):
-            for s in m.status:
-                if s.hardware_id == fq:
-                    return {kv.key: int(kv.value) for kv in s.values
-                            if kv.value.lstrip('-').isdigit()}
-        return {}
-
-    def wait_counters(self, pred: Callable[[dict[str, int]], bool],
-                      timeout: float = 20.0) -> dict[str, int]:
-        ok = self.collector.wait_for(lambda c: pred(self.counters()), timeout=timeout)
-        assert ok, f'diagnostics never satisfied the condition; last {self.counters()}'
-        return self.counters()
-
-    def fresh_counters(self) -> dict[str, int]:
-        """Counters from a status published after everything sent so far was handled."""
-        n = self.collector.count('/diagnostics')
-        assert self.collector.wait_for(lambda c: c.count('/diagnostics') >= n + 2, timeout=20)
-        return self.counters()
-
-    def wait_log(self, text: str, timeout: float = 10.0) -> bool:
-        deadline = time.monotonic() + timeout
-        while text not in self.log():
-            if time.monotonic() > deadline:
-                return False
-            self.rt.spin_once(0.05)
-        return True
-
-    def warm_up(self, timeout: float = 60.0) -> Any:
-        """Send good pairs until one comes out (DDS matching, first-frame costs)."""
-        assert self.collector.wait_for_publishers(timeout=30.0, executor=self.rt.executor)
-        deadline = time.monotonic() + timeout
-        self.send_info(camera_info(self.stamp))
-        while True:
-            s = self.good_pair()
-            if self.collector.wait_for(lambda c, s=s: bool(self.outputs(s)), timeout=3.0):
-                return self.outputs(s)[0]
-            assert time.monotonic() < deadline, f'node never produced output:\n{self.log()}'
 
 
 # --------------------------------------------------------------------------- the matrix
@@ -547,7 +373,7 @@ def run_matrix(ln: LiveNode, cases: list[Case], reference: Any) -> list[str]:
 def test_bad_input_matrix(ros_env, node: str) -> None:
     assert len(DEPTH_CASES) + len(DISPARITY_CASES) >= 25
     ns = f'/bad_{os.getpid()}'
-    with testing.RosTestContext(f'bad_probe_{node}') as rt:
+    with RosTestContext(f'bad_probe_{node}') as rt:
         ln = LiveNode(rt, node, ns).start()
         try:
             reference = decode_output(ln.warm_up())
@@ -609,10 +435,10 @@ def test_passthrough_values_for_processed_bad_inputs(ros_env) -> None:
     if 'passthrough_node' not in RGBD_NODES:
         pytest.skip('no passthrough_node')
     ns = f'/bad_values_{os.getpid()}'
-    with testing.RosTestContext('bad_values_probe') as rt:
+    with RosTestContext('bad_values_probe') as rt:
         ln = LiveNode(rt, 'passthrough_node', ns)
         depth_topic = f'{ns}/passthrough_node/depth'
-        depths = testing.OutputCollector(rt.node, {depth_topic: Image}, spin=rt.spin_once)
+        depths = OutputCollector(rt.node, {depth_topic: Image}, spin=rt.spin_once)
         ln.start()
         try:
             ln.warm_up()
@@ -650,7 +476,7 @@ def test_passthrough_values_for_processed_bad_inputs(ros_env) -> None:
         # Disparity holes (0, negative, NaN, Inf) are NaN depth; the rest is f * |T| / d.
         ln = LiveNode(rt, 'passthrough_node', ns + '_disp', mode='disparity')
         depth_topic = f'{ns}_disp/passthrough_node/depth'
-        depths = testing.OutputCollector(rt.node, {depth_topic: Image}, spin=rt.spin_once)
+        depths = OutputCollector(rt.node, {depth_topic: Image}, spin=rt.spin_once)
         ln.start()
         try:
             ln.warm_up()
@@ -676,7 +502,7 @@ def test_exact_sync_pairs_only_identical_stamps(ros_env) -> None:
     50 ms slop, so paired without it) are never paired -- both dropped as unmatched once the
     next identically stamped pair is formed -- and that pair is processed."""
     node = 'passthrough_node' if 'passthrough_node' in RGBD_NODES else RGBD_NODES[0]
-    with testing.RosTestContext('exact_probe') as rt:
+    with RosTestContext('exact_probe') as rt:
         ln = LiveNode(rt, node, f'/exact_{os.getpid()}', extra_params=['exact_sync:=true'])
         ln.start()
         try:
@@ -705,7 +531,7 @@ def test_diagnostics_rate_and_latency_match_the_input(ros_env) -> None:
     measures for the same frames."""
     node = 'passthrough_node' if 'passthrough_node' in RGBD_NODES else RGBD_NODES[0]
     fq = f'/diag_{os.getpid()}/{node}'
-    with testing.RosTestContext('diag_probe') as rt:
+    with RosTestContext('diag_probe') as rt:
         ln = LiveNode(rt, node, f'/diag_{os.getpid()}',
                       extra_params=['diagnostics_window_s:=1.0'])
         ln.start()

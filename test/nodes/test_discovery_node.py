@@ -10,6 +10,16 @@ import numpy as np
 import pytest
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header
+from support.harness import (
+    FAST_DIAGNOSTICS,
+    InputTap,
+    NodeDiagnostics,
+    get_parameters,
+    replay_into_node,
+    set_parameters,
+    stamp_of,
+    stats_from_log,
+)
 from vision_msgs.msg import Detection2DArray
 
 from sdp_ros.algorithms.discovery import Candidate, DiscoveryConfig, discover_objects
@@ -17,8 +27,9 @@ from sdp_ros.data import bags
 from sdp_ros.evaluation.discovery_metrics import precision_recall_at
 from sdp_ros.messages import detections, image_io, label_images, topics
 from sdp_ros.nodes import discovery_node as dn
-from sdp_ros.tools import testing
-from sdp_ros.tools.testing import FAST_DIAGNOSTICS, stamp_of
+from sdp_ros.tools.node_process import NodeProcess
+from sdp_ros.tools.ros_context import OutputCollector, RosTestContext
+from sdp_ros.tools.ros_env import BAGS_DIR, INSTALL_PREFIX
 
 REPO = Path(__file__).resolve().parents[2]
 NS = '/d'
@@ -54,7 +65,7 @@ def test_param_defaults_are_config_defaults() -> None:
 
 def test_svm_path_prefers_installed_share(ros_env) -> None:
     """A colcon install's share dir is found through the ament index (not sys.prefix)."""
-    share = testing.INSTALL_PREFIX / 'share' / 'sdp_ros' / 'config' / 'discovery_svm.json'
+    share = INSTALL_PREFIX / 'share' / 'sdp_ros' / 'config' / 'discovery_svm.json'
     if not share.is_file():
         pytest.skip('no colcon install (tools/setup.sh)')
     assert Path(dn.resolve_svm_model_path('')).resolve() == share.resolve()
@@ -169,25 +180,25 @@ def test_overlay_draws_ranked_contours() -> None:
 class _Probe:
     """Test side: collectors for the node's outputs, its inputs and its /diagnostics."""
 
-    def __init__(self, rt: testing.RosTestContext) -> None:
+    def __init__(self, rt: RosTestContext) -> None:
         self.rt = rt
         self.main = {f'{NODE}/candidates': Detection2DArray, f'{NODE}/candidate_masks': Image,
                      f'{NODE}/labels': Image, f'{NODE}/saliency': Image}
-        self.diag = testing.NodeDiagnostics(rt, NODE)
-        self.tap: testing.InputTap | None = None
+        self.diag = NodeDiagnostics(rt, NODE)
+        self.tap: InputTap | None = None
 
     def collect(self, bag: Path, style: str, with_overlay: bool, rate: float
-                ) -> tuple[testing.OutputCollector, int, dict[str, int]]:
+                ) -> tuple[OutputCollector, int, dict[str, int]]:
         """Replay ``bag``: the outputs (still collecting), the frames sent, and the node's
         counters once every frame that reached it is accounted for. ``self.tap`` keeps the
         inputs the node received."""
         topics_ = dict(self.main)
         if with_overlay:
             topics_[f'{NODE}/debug/overlay'] = Image
-        self.tap = testing.InputTap(self.rt, style)
+        self.tap = InputTap(self.rt, style)
         assert self.tap.wait_node_subscribed()
-        col, n = testing.replay_into_node(self.rt, bag, topics_, topics.STYLE_TOPICS[style],
-                                          rate=rate)
+        col, n = replay_into_node(self.rt, bag, topics_, topics.STYLE_TOPICS[style],
+                                  rate=rate)
         # The last frame is never replaced in the node's mailbox: its outputs always come.
         last = max(bags.read_ground_truth(bag).stamps)
         assert self.wait_frame(col, last, timeout=60.0)
@@ -196,20 +207,20 @@ class _Probe:
         self.rt.spin_until(lambda: False, timeout=0.3)
         return col, n, counters
 
-    def wait_frame(self, col: testing.OutputCollector, stamp: int,
+    def wait_frame(self, col: OutputCollector, stamp: int,
                    timeout: float = 30.0) -> bool:
         """Wait for frame ``stamp`` on each of the main outputs."""
         return col.wait_for(lambda c: all(any(stamp_of(m) == stamp for m in c.messages(t))
                                           for t in self.main), timeout=timeout)
 
     def set_params(self, **values: Any) -> Any:
-        return testing.set_parameters(self.rt, NODE, values)
+        return set_parameters(self.rt, NODE, values)
 
     def get_params(self, *names: str) -> list[Any]:
-        return testing.get_parameters(self.rt, NODE, list(names))
+        return get_parameters(self.rt, NODE, list(names))
 
 
-def _check_against_core(col: testing.OutputCollector, tap: testing.InputTap, stamp: int,
+def _check_against_core(col: OutputCollector, tap: InputTap, stamp: int,
                         intrinsics: tuple[float, float, float, float], cfg: DiscoveryConfig,
                         decoded: list[tuple[int, float, np.ndarray]]) -> list[Candidate]:
     """The node's frame ``stamp`` (``~/saliency``, ``~/candidates`` and their masks, decoded
@@ -238,7 +249,7 @@ def _check_against_core(col: testing.OutputCollector, tap: testing.InputTap, sta
     return cands
 
 
-def _decode_frames(col: testing.OutputCollector, frame_id: str, size: tuple[int, int]
+def _decode_frames(col: OutputCollector, frame_id: str, size: tuple[int, int]
                    ) -> dict[int, list[tuple[int, float, np.ndarray]]]:
     """Per stamp: headers copied, one message per topic, masks lossless and == detections,
     label image == the masks in rank order. Returns ``[(rank, score, mask), ...]``."""
@@ -281,7 +292,7 @@ def _decode_frames(col: testing.OutputCollector, frame_id: str, size: tuple[int,
 
 
 def _stats_from_log(log: str) -> dict[str, int]:
-    return testing.stats_from_log(log, 'discovery_node')
+    return stats_from_log(log, 'discovery_node')
 
 
 def _replay_rate(bag: Path) -> float:
@@ -312,10 +323,10 @@ def test_discovery_node_on_bumblebee_desk_bag(ros_env, bag_dir) -> None:
     intr = (cam.fx, cam.fy, cam.cx, cam.cy)  # what the bag's CameraInfo says
     args = topics.camera_ros_args('bumblebee') + ['-r', f'__ns:={NS}', *FAST_DIAGNOSTICS]
     last = max(truth)
-    with testing.RosTestContext('disc_probe') as rt:
+    with RosTestContext('disc_probe') as rt:
         probe = _Probe(rt)
-        with testing.NodeProcess('sdp_ros/discovery_node', args=args, namespace=NS,
-                                 graph_node=rt.node) as proc:
+        with NodeProcess('sdp_ros/discovery_node', args=args, namespace=NS,
+                         graph_node=rt.node) as proc:
             col, n, counters = probe.collect(bag, 'bumblebee', with_overlay=False,
                                              rate=_replay_rate(bag))
             tap = probe.tap
@@ -352,7 +363,7 @@ def test_discovery_node_on_bumblebee_desk_bag(ros_env, bag_dir) -> None:
             per_update.append(_check_against_core(col, tap, stamp, intr, cfg, out[stamp]))
         col.destroy()
 
-    committed = (testing.BAGS_DIR / 'bumblebee_desk') == bag
+    committed = (BAGS_DIR / 'bumblebee_desk') == bag
     replayed = {s: v for s, v in out.items() if s in truth}
     assert n == len(truth) and last in replayed
     # every frame that reached the node was processed or dropped as stale (probe.collect)
@@ -399,10 +410,10 @@ def test_discovery_node_on_zed_bag_overlay_update_fallback(ros_env, bag_dir) -> 
     # the camera's topics except its CameraInfo (the first matching remap rule wins)
     args = ['-r', 'color/camera_info:=/no_camera_info', '-r', f'__ns:={NS}', *FAST_DIAGNOSTICS]
     args += topics.camera_ros_args('zed')
-    with testing.RosTestContext('disc_probe_zed') as rt:
+    with RosTestContext('disc_probe_zed') as rt:
         probe = _Probe(rt)
-        with testing.NodeProcess('sdp_ros/discovery_node', args=args, namespace=NS,
-                                 graph_node=rt.node) as proc:
+        with NodeProcess('sdp_ros/discovery_node', args=args, namespace=NS,
+                         graph_node=rt.node) as proc:
             good = probe.set_params(method='M1', top_n=5)
             col, n, counters = probe.collect(bag, 'zed', with_overlay=True,
                                              rate=_replay_rate(bag))

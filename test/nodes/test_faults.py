@@ -21,19 +21,14 @@ import pytest
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import DescribeParameters, GetParameters, ListParameters, SetParameters
 from rclpy.parameter import parameter_value_to_python
-from test_bad_input import (  # noqa: I001 - sibling test module (pytest puts test/nodes/ on sys.path)
-    RGBD_NODES,
-    LiveNode,
-    camera_info,
-    good_color,
-    good_depth,
-    header,
-    stamp_of,
-)
+from support.harness import stamp_of
+from support.live_node import RGBD_NODES, LiveNode, camera_info, good_color, good_depth, header
+from support.scenes import make_tiny_bag
 
+from sdp_ros.data.synth_tiny import tiny_scene
 from sdp_ros.messages import image_io
 from sdp_ros.messages.sync import ApproximateTimeSynchronizer
-from sdp_ros.tools import testing
+from sdp_ros.tools.ros_context import RosTestContext
 
 REPO = Path(__file__).resolve().parents[2]
 MS = 1_000_000
@@ -94,7 +89,7 @@ def test_sync_drops_and_jitter(seed: int, rate_hz: float, both: bool) -> None:
 # --------------------------------------------------------------------------- parameters
 
 
-def _call(rt: testing.RosTestContext, client: Any, request: Any) -> Any:
+def _call(rt: RosTestContext, client: Any, request: Any) -> Any:
     assert client.wait_for_service(timeout_sec=20.0)
     future = client.call_async(request)
     assert rt.spin_until(future.done, timeout=20.0)
@@ -250,7 +245,7 @@ def check_reconnect(ln: LiveNode) -> None:
 def check_load_burst(ln: LiveNode) -> None:
     """10 frames at 720p back to back: the node drops the stale ones (dropped_stale) instead of
     queueing them, so the last frame's latency stays near one processing time."""
-    _, gen = testing.tiny_scene(n_frames=1, width=1280, height=720)
+    _, gen = tiny_scene(n_frames=1, width=1280, height=720)
     f = next(gen)
 
     def pair(stamp: int) -> tuple[Any, Any]:
@@ -333,7 +328,7 @@ def signal_and_check(ln: LiveNode, sig: int,
 @pytest.mark.parametrize('node', RGBD_NODES)
 def test_live_faults_then_sigint(ros_env, node: str) -> None:
     ns = f'/faults_{os.getpid()}'
-    with testing.RosTestContext(f'faults_probe_{node}') as rt:
+    with RosTestContext(f'faults_probe_{node}') as rt:
         ln = LiveNode(rt, node, ns).start()
         try:
             ln.warm_up()
@@ -354,7 +349,7 @@ def test_live_faults_then_sigint(ros_env, node: str) -> None:
 @pytest.mark.parametrize('node', RGBD_NODES)
 def test_sigterm_shuts_down_cleanly(ros_env, node: str) -> None:
     ns = f'/term_{os.getpid()}'
-    with testing.RosTestContext(f'term_probe_{node}') as rt:
+    with RosTestContext(f'term_probe_{node}') as rt:
         ln = LiveNode(rt, node, ns).start()
         try:
             ln.warm_up()
@@ -371,9 +366,9 @@ def test_sigint_while_processing_is_quiet(ros_env, node: str) -> None:
     """SIGINT while the worker is inside ``process()`` (a 720p frame): the worker must not
     report the publishes that fail because the context is gone as processing errors."""
     ns = f'/busy_{os.getpid()}'
-    _, gen = testing.tiny_scene(n_frames=1, width=1280, height=720)
+    _, gen = tiny_scene(n_frames=1, width=1280, height=720)
     f = next(gen)
-    with testing.RosTestContext(f'busy_probe_{node}') as rt:
+    with RosTestContext(f'busy_probe_{node}') as rt:
         ln = LiveNode(rt, node, ns).start()
         try:
             ln.warm_up()
@@ -399,7 +394,7 @@ def test_sigint_during_input_stream_exits_cleanly(ros_env) -> None:
     used, three times.)"""
     node = 'passthrough_node' if 'passthrough_node' in RGBD_NODES else RGBD_NODES[0]
     failures = []
-    with testing.RosTestContext('stream_probe') as rt:
+    with RosTestContext('stream_probe') as rt:
         for trial in range(3):
             ln = LiveNode(rt, node, f'/stream_{os.getpid()}_{trial}').start()
             try:
@@ -431,7 +426,7 @@ def test_sigint_during_input_stream_exits_cleanly(ros_env) -> None:
 
 
 def _damaged_bags(root: Path) -> dict[str, Path]:
-    good = testing.make_tiny_bag(root / 'good', style='zed', n_frames=6)
+    good = make_tiny_bag(root / 'good', style='zed', n_frames=6)
     mcap = next(good.glob('*.mcap'))
     out: dict[str, Path] = {}
 

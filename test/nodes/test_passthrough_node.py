@@ -4,11 +4,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from sensor_msgs.msg import Image
+from support.harness import NodeDiagnostics, stamp_of
 
 from sdp_ros.data import bags
 from sdp_ros.messages import image_io, topics
-from sdp_ros.tools import testing
+from sdp_ros.tools.node_process import NodeProcess
 from sdp_ros.tools.replay import replay_bag
+from sdp_ros.tools.ros_context import OutputCollector, RosTestContext
 
 BAGS = ['zed_corridor', 'zed_outdoor', 'bumblebee_desk']
 
@@ -23,19 +25,19 @@ def test_passthrough_replays_bag(ros_env, bag_dir, name: str) -> None:
     ns = f'/pt_{name}'
     args = topics.camera_ros_args(gt.style) + ['-r', f'__ns:={ns}',
                                                '-p', 'diagnostics_period_s:=0.2']
-    with testing.RosTestContext('pt_probe') as rt:
+    with RosTestContext('pt_probe') as rt:
         out_color, out_depth = f'{ns}/passthrough_node/color', f'{ns}/passthrough_node/depth'
-        collector = testing.OutputCollector(rt.node, {out_color: Image, out_depth: Image},
-                                            spin=rt.spin_once)
-        diag = testing.NodeDiagnostics(rt, f'{ns}/passthrough_node')
+        collector = OutputCollector(rt.node, {out_color: Image, out_depth: Image},
+                                    spin=rt.spin_once)
+        diag = NodeDiagnostics(rt, f'{ns}/passthrough_node')
         last = max(truth)
-        with testing.NodeProcess('sdp_ros/passthrough_node', args=args, namespace=ns,
-                                 graph_node=rt.node) as proc:
+        with NodeProcess('sdp_ros/passthrough_node', args=args, namespace=ns,
+                         graph_node=rt.node) as proc:
             stats = replay_bag(rt.node, bag, rate=0.5,
                                topics=list(topics.STYLE_TOPICS[gt.style].values()))
             assert stats.subscribers_ready
             # the last frame is never replaced in the one-slot mailbox: it always comes out
-            collector.wait_for(lambda c: any(testing.stamp_of(m) == last
+            collector.wait_for(lambda c: any(stamp_of(m) == last
                                              for m in c.messages(out_depth)), timeout=20.0)
             counters = diag.wait_accounted(len(truth))
             rt.spin_until(lambda: False, timeout=0.3)
@@ -47,7 +49,7 @@ def test_passthrough_replays_bag(ros_env, bag_dir, name: str) -> None:
     # reached it was processed or dropped (diag.wait_accounted); each processed frame comes
     # out once, exact.
     assert len(colors) == len(depths) == counters['processed'], (counters, log[-3000:])
-    assert last in {testing.stamp_of(m) for m in colors}
+    assert last in {stamp_of(m) for m in colors}
     assert len({(m.header.stamp.sec, m.header.stamp.nanosec) for m in colors}) == len(colors)
     for msg in colors:
         stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec

@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 import pytest
 from sensor_msgs.msg import CameraInfo, Image
+from support.harness import MAX_DDS_LOST, NodeDiagnostics, pairs_handled, set_parameters, stamp_of
 from vision_msgs.msg import Detection2DArray
 
 from sdp_ros.algorithms.sdp import SdpConfig, salient_depth_partitioning
@@ -25,9 +26,9 @@ from sdp_ros.nodes.people_detector import (
     person_detections,
     roi_boxes,
 )
-from sdp_ros.tools import testing
+from sdp_ros.tools.node_process import NodeProcess
 from sdp_ros.tools.replay import replay_bag
-from sdp_ros.tools.testing import stamp_of
+from sdp_ros.tools.ros_context import OutputCollector, RosTestContext
 
 REPO = Path(__file__).resolve().parents[2]
 ZED_IMAGE = topics.ZED_TOPICS['color/image']
@@ -182,10 +183,10 @@ def test_full_mode_detects_people_on_zed_bag(ros_env, bag_dir) -> None:
     ns = '/pd_full'
     args = ['-r', f'image:={ZED_IMAGE}', '-r', f'__ns:={ns}', '-p', 'queue_size:=100']
     out = f'{ns}/people_detector/detections'
-    with testing.RosTestContext('pd_probe') as rt:
-        col = testing.OutputCollector(rt.node, {out: Detection2DArray}, spin=rt.spin_once)
-        with testing.NodeProcess('sdp_ros/people_detector', args=args, namespace=ns,
-                                 graph_node=rt.node) as proc:
+    with RosTestContext('pd_probe') as rt:
+        col = OutputCollector(rt.node, {out: Detection2DArray}, spin=rt.spin_once)
+        with NodeProcess('sdp_ros/people_detector', args=args, namespace=ns,
+                         graph_node=rt.node) as proc:
             stats = replay_bag(rt.node, bag, rate=1.0, topics=[ZED_IMAGE])
             assert stats.subscribers_ready
             col.wait_for({out: len(truth)}, timeout=90.0)
@@ -229,7 +230,7 @@ def _publish_contract(node, frames, cfg: SdpConfig, ns: str):
 
 def _set_param(rt, node_path: str, name: str, value) -> tuple[bool, str]:
     """Set one parameter of a running node through its set_parameters service."""
-    res = testing.set_parameters(rt, node_path, {name: value})[0]
+    res = set_parameters(rt, node_path, {name: value})[0]
     return bool(res.successful), str(res.reason)
 
 
@@ -256,11 +257,11 @@ def test_crops_mode_matches_detect_in_rois(ros_env, bag_dir) -> None:
     out = f'{ns}/people_detector/detections'
     det_cfg = make_config(DEFAULTS)
     expected = {}
-    with testing.RosTestContext('pd_crops_probe') as rt:
-        col = testing.OutputCollector(rt.node, {out: Detection2DArray}, spin=rt.spin_once)
+    with RosTestContext('pd_crops_probe') as rt:
+        col = OutputCollector(rt.node, {out: Detection2DArray}, spin=rt.spin_once)
         pub_t, pub_i, pub_c = _publish_contract(rt.node, frames, cfg, src)
-        with testing.NodeProcess('sdp_ros/people_detector', args=args, namespace=ns,
-                                 graph_node=rt.node) as proc:
+        with NodeProcess('sdp_ros/people_detector', args=args, namespace=ns,
+                         graph_node=rt.node) as proc:
             assert rt.spin_until(lambda: pub_t.get_subscription_count() > 0
                                  and pub_i.get_subscription_count() > 0
                                  and pub_c.get_subscription_count() > 0, 20.0)
@@ -369,18 +370,18 @@ def test_sdp_node_and_people_detector_end_to_end(ros_env, bag_dir) -> None:
     out = f'{ns}/people_detector/detections'
     out_r = f'{ns}/people_rois/detections'
     rois_topic = f'{sdp}/rois'
-    with testing.RosTestContext('pd_e2e_probe') as rt:
-        col = testing.OutputCollector(rt.node, {out: Detection2DArray, out_r: Detection2DArray,
-                                                rois_topic: Detection2DArray},
-                                      spin=rt.spin_once)
-        diag_sdp = testing.NodeDiagnostics(rt, sdp)
-        diag_pr = testing.NodeDiagnostics(rt, f'{ns}/people_rois')
-        with testing.NodeProcess('sdp_ros/sdp_node', args=sdp_args, namespace=ns,
-                                 graph_node=rt.node) as p_sdp, \
-                testing.NodeProcess('sdp_ros/people_detector', args=pd_args, namespace=ns,
-                                    graph_node=rt.node) as p_pd, \
-                testing.NodeProcess('sdp_ros/people_detector', args=pr_args, namespace=ns,
-                                    node_name='people_rois', graph_node=rt.node) as p_pr:
+    with RosTestContext('pd_e2e_probe') as rt:
+        col = OutputCollector(rt.node, {out: Detection2DArray, out_r: Detection2DArray,
+                                        rois_topic: Detection2DArray},
+                              spin=rt.spin_once)
+        diag_sdp = NodeDiagnostics(rt, sdp)
+        diag_pr = NodeDiagnostics(rt, f'{ns}/people_rois')
+        with NodeProcess('sdp_ros/sdp_node', args=sdp_args, namespace=ns,
+                         graph_node=rt.node) as p_sdp, \
+                NodeProcess('sdp_ros/people_detector', args=pd_args, namespace=ns,
+                            graph_node=rt.node) as p_pd, \
+                NodeProcess('sdp_ros/people_detector', args=pr_args, namespace=ns,
+                            node_name='people_rois', graph_node=rt.node) as p_pr:
             # both detectors listen before the replay starts (it waits for one image reader);
             # the rois readers: this probe and the two detectors
             assert rt.spin_until(lambda: rt.node.count_subscribers(f'{sdp}/crops/image') > 0
@@ -408,7 +409,7 @@ def test_sdp_node_and_people_detector_end_to_end(ros_env, bag_dir) -> None:
                 keys = ('received_image', 'received_rois', 'received', 'processed')
                 return (bool(before) and c.get('received_rois', 0) >= c_sdp['processed']
                         and all(c.get(k) == before.get(k) for k in keys)
-                        and c.get('received', 0) == testing.pairs_handled(c))
+                        and c.get('received', 0) == pairs_handled(c))
             assert diag_pr.collector.wait_for(rois_settled, timeout=30.0), diag_pr.counters()
             c_pr = diag_pr.counters(since=t_pr)
             rt.spin_until(lambda: False, timeout=0.3)
@@ -423,7 +424,7 @@ def test_sdp_node_and_people_detector_end_to_end(ros_env, bag_dir) -> None:
     # that frame has no partner -- at most MAX_DDS_LOST of them. Every pair it formed was
     # processed or dropped (counted), and every frame that comes out must be right.
     lost = n - c_pr['received_image']
-    assert 0 <= lost <= testing.MAX_DDS_LOST, (n, c_pr)
+    assert 0 <= lost <= MAX_DDS_LOST, (n, c_pr)
     assert c_pr['received'] >= len(rois_in) - lost, (len(rois_in), c_pr)
     assert set(msgs_r) <= set(rois_in) and len(msgs_r) == c_pr['processed'], (c_pr, log)
     assert 'people_rois stats:' in p_pr.output() and 'people_detector stats:' in p_pd.output()

@@ -8,12 +8,13 @@ from rcl_interfaces.srv import GetParameters, SetParameters
 
 from sdp_ros.nodes.param_node import descriptor
 from sdp_ros.nodes.rgbd_base import COMMON_PARAMS, ParamSpec
-from sdp_ros.tools import testing
+from sdp_ros.tools.node_process import NodeProcess
+from sdp_ros.tools.ros_context import OutputCollector, RosTestContext
 
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(90)]
 
 
-def _call(rt: testing.RosTestContext, client, request):
+def _call(rt: RosTestContext, client, request):
     assert client.wait_for_service(timeout_sec=10.0)
     future = client.call_async(request)
     assert rt.spin_until(future.done, timeout=10.0)
@@ -36,11 +37,11 @@ def test_param_spec_checks() -> None:
 
 def test_runtime_parameters_and_diagnostics(ros_env) -> None:
     ns = '/base_probe'
-    with testing.RosTestContext('base_probe') as rt:
-        diags = testing.OutputCollector(rt.node, {'/diagnostics': DiagnosticArray},
-                                        spin=rt.spin_once)
-        with testing.NodeProcess('sdp_ros/passthrough_node', args=['-r', f'__ns:={ns}'],
-                                 namespace=ns, graph_node=rt.node):
+    with RosTestContext('base_probe') as rt:
+        diags = OutputCollector(rt.node, {'/diagnostics': DiagnosticArray},
+                                spin=rt.spin_once)
+        with NodeProcess('sdp_ros/passthrough_node', args=['-r', f'__ns:={ns}'],
+                         namespace=ns, graph_node=rt.node):
             setp = rt.node.create_client(SetParameters, f'{ns}/passthrough_node/set_parameters')
             getp = rt.node.create_client(GetParameters, f'{ns}/passthrough_node/get_parameters')
 
@@ -62,7 +63,7 @@ def test_runtime_parameters_and_diagnostics(ros_env) -> None:
                     type=ParameterType.PARAMETER_INTEGER, integer_value=3))])
             assert not _call(rt, setp, req).results[0].successful
 
-            def has_status(c: testing.OutputCollector) -> bool:
+            def has_status(c: OutputCollector) -> bool:
                 return any(s.name.startswith('passthrough_node')
                            for m in c.messages('/diagnostics') for s in m.status)
             assert diags.wait_for(has_status, timeout=10.0)
@@ -79,9 +80,9 @@ def test_transport_topics_follow_the_remapped_base(ros_env) -> None:
     args = ['-r', f'__ns:={ns}', '-p', 'color_transport:=compressed',
             '-p', 'depth_transport:=compressedDepth', '-r', 'color/image:=/cam/rgb/image_raw',
             '-r', 'depth/image:=/cam/depth/image_raw', '-r', 'depth/image/compressedDepth:=/z']
-    with testing.RosTestContext('transport_probe') as rt:
-        with testing.NodeProcess('sdp_ros/passthrough_node', args=args, namespace=ns,
-                                 graph_node=rt.node):
+    with RosTestContext('transport_probe') as rt:
+        with NodeProcess('sdp_ros/passthrough_node', args=args, namespace=ns,
+                         graph_node=rt.node):
             subs: dict[str, list[str]] = {}
             for _ in range(100):
                 subs = dict(rt.node.get_subscriber_names_and_types_by_node(
@@ -92,7 +93,7 @@ def test_transport_topics_follow_the_remapped_base(ros_env) -> None:
         assert subs.get('/cam/rgb/image_raw/compressed') == ['sensor_msgs/msg/CompressedImage']
         assert subs.get('/z') == ['sensor_msgs/msg/CompressedImage']
         assert '/cam/rgb/image_raw' not in subs and '/cam/depth/image_raw' not in subs
-        bad = testing.NodeProcess('sdp_ros/passthrough_node', wait=False, args=[
+        bad = NodeProcess('sdp_ros/passthrough_node', wait=False, args=[
             '-r', '__ns:=/transport_bad', '-p', 'depth_mode:=disparity',
             '-p', 'depth_transport:=compressedDepth'])
         bad.start()

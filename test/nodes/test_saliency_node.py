@@ -9,6 +9,16 @@ import numpy as np
 import pytest
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header
+from support.harness import (
+    FAST_DIAGNOSTICS,
+    InputTap,
+    NodeDiagnostics,
+    get_parameters,
+    replay_into_node,
+    set_parameters,
+    stamp_of,
+    stats_from_log,
+)
 from vision_msgs.msg import Detection2DArray
 
 from sdp_ros.algorithms.bd_saliency import BdConfig, BdResult, Focus, compute_saliency
@@ -17,8 +27,8 @@ from sdp_ros.data import bags
 from sdp_ros.evaluation.saliency_metrics import evaluate_dataset
 from sdp_ros.messages import image_io, topics
 from sdp_ros.nodes import saliency_node as sn
-from sdp_ros.tools import testing
-from sdp_ros.tools.testing import FAST_DIAGNOSTICS, stamp_of
+from sdp_ros.tools.node_process import NodeProcess
+from sdp_ros.tools.ros_context import OutputCollector, RosTestContext
 
 REPO = Path(__file__).resolve().parents[2]
 NS = '/x'
@@ -172,29 +182,29 @@ class _Probe:
     """A test-side ROS context: collectors for the node's outputs, its input disparity and its
     /diagnostics, and service clients."""
 
-    def __init__(self, rt: testing.RosTestContext) -> None:
+    def __init__(self, rt: RosTestContext) -> None:
         self.rt = rt
         self.main = {f'{NODE}/saliency': Image, f'{NODE}/saliency_raw': Image,
                      f'{NODE}/regions': Image, f'{NODE}/attention': Detection2DArray}
-        self.diag = testing.NodeDiagnostics(rt, NODE)
+        self.diag = NodeDiagnostics(rt, NODE)
 
     def collect(self, bag: Path, style: str, with_overlay: bool
-                ) -> tuple[testing.OutputCollector, int, dict[int, np.ndarray], dict[str, int]]:
+                ) -> tuple[OutputCollector, int, dict[int, np.ndarray], dict[str, int]]:
         """Replay ``bag`` into the node: its outputs, the number of frames sent, the input
         depth decoded as the node does (by stamp) and the node's counters once every frame
-        that reached it is accounted for (:meth:`testing.NodeDiagnostics.wait_accounted`)."""
+        that reached it is accounted for (:meth:`NodeDiagnostics.wait_accounted`)."""
         topics_ = dict(self.main)
         if with_overlay:
             topics_[f'{NODE}/debug/overlay'] = Image
         in_topics = topics.STYLE_TOPICS[style]
-        tap = testing.InputTap(self.rt, style)
+        tap = InputTap(self.rt, style)
         assert tap.wait_node_subscribed()
         # Slower than the camera so that the node usually keeps up: 5 Hz for small frames,
         # 2.5 Hz for the 1024x768 committed bag (on a loaded machine it drops stale frames, by
         # design: the accounting below holds either way).
         width = bags.read_ground_truth(bag).camera.width
         rate = 0.5 if width <= 640 else 0.25
-        col, n = testing.replay_into_node(self.rt, bag, topics_, in_topics, rate=rate)
+        col, n = replay_into_node(self.rt, bag, topics_, in_topics, rate=rate)
         last = max(bags.read_ground_truth(bag).stamps)
         # The last frame is never replaced in the node's mailbox: its outputs always come.
         col.wait_for(lambda c: all(any(stamp_of(m) == last for m in c.messages(t))
@@ -208,10 +218,10 @@ class _Probe:
         return col, n, depth, counters
 
     def set_params(self, **values: Any) -> Any:
-        return testing.set_parameters(self.rt, NODE, values)
+        return set_parameters(self.rt, NODE, values)
 
     def get_params(self, *names: str) -> list[Any]:
-        return testing.get_parameters(self.rt, NODE, list(names))
+        return get_parameters(self.rt, NODE, list(names))
 
 
 def _core_saliency(color: np.ndarray, depth: np.ndarray, cfg: BdConfig) -> BdResult:
@@ -224,7 +234,7 @@ def _by_stamp(msgs: list[Any]) -> dict[int, Any]:
     return {stamp_of(m): m for m in msgs}
 
 
-def _check_frame_outputs(col: testing.OutputCollector, frame_id: str,
+def _check_frame_outputs(col: OutputCollector, frame_id: str,
                          size: tuple[int, int], tracked: bool = True
                          ) -> dict[int, dict[str, Any]]:
     """Per stamp: headers copied, sizes/encodings, mono8 == raw, foci == region image."""
@@ -278,7 +288,7 @@ def _check_frame_outputs(col: testing.OutputCollector, frame_id: str,
 
 
 def _stats_from_log(log: str) -> dict[str, int]:
-    return testing.stats_from_log(log, 'saliency_node')
+    return stats_from_log(log, 'saliency_node')
 
 
 @pytest.mark.ros
@@ -291,11 +301,11 @@ def test_saliency_node_on_bumblebee_desk_bag(ros_env, bag_dir) -> None:
     args = topics.camera_ros_args('bumblebee') + ['-r', f'__ns:={NS}', *FAST_DIAGNOSTICS]
     # The synchronizer refuses stamps older than those it has used, so each replay of the bag
     # gets a fresh node process.
-    with testing.RosTestContext('sal_probe') as rt:
+    with RosTestContext('sal_probe') as rt:
         probe = _Probe(rt)
         # A) paper defaults, nobody subscribes to the overlay
-        with testing.NodeProcess('sdp_ros/saliency_node', args=args, namespace=NS,
-                                 graph_node=rt.node) as proc_a:
+        with NodeProcess('sdp_ros/saliency_node', args=args, namespace=NS,
+                         graph_node=rt.node) as proc_a:
             col_a, n_a, depth_a, counters_a = probe.collect(bag, 'bumblebee',
                                                             with_overlay=False)
             # invalid runtime updates are rejected with a reason and change nothing
@@ -309,8 +319,8 @@ def test_saliency_node_on_bumblebee_desk_bag(ros_env, bag_dir) -> None:
         col_a.destroy()
         # B) valid runtime update (before the frames arrive), overlay subscribed
         probe.diag.new_process()
-        with testing.NodeProcess('sdp_ros/saliency_node', args=args, namespace=NS,
-                                 graph_node=rt.node) as proc_b:
+        with NodeProcess('sdp_ros/saliency_node', args=args, namespace=NS,
+                         graph_node=rt.node) as proc_b:
             good = probe.set_params(max_foci=1, variant='rs_only', track_foci=False)
             after_good = probe.get_params('max_foci', 'variant', 'track_foci')
             col_b, n_b, depth_b, counters_b = probe.collect(bag, 'bumblebee',
@@ -404,10 +414,10 @@ def test_saliency_node_on_real_stereo_bag(ros_env, real_stereo_bag) -> None:
     gt = bags.read_ground_truth(bag)
     truth = {f.stamp_ns: f for f in bags.iter_frames(bag)}
     args = topics.camera_ros_args('bumblebee') + ['-r', f'__ns:={NS}', *FAST_DIAGNOSTICS]
-    with testing.RosTestContext('sal_probe_real') as rt:
+    with RosTestContext('sal_probe_real') as rt:
         probe = _Probe(rt)
-        with testing.NodeProcess('sdp_ros/saliency_node', args=args, namespace=NS,
-                                 graph_node=rt.node) as proc:
+        with NodeProcess('sdp_ros/saliency_node', args=args, namespace=NS,
+                         graph_node=rt.node) as proc:
             col, n, _, counters = probe.collect(bag, 'bumblebee', with_overlay=True)
             log = proc.output()
         frame = next(iter(truth.values()))

@@ -11,6 +11,15 @@ import numpy as np
 import pytest
 from sensor_msgs.msg import CameraInfo, Image
 from std_msgs.msg import Header
+from support.harness import (
+    FAST_DIAGNOSTICS,
+    InputTap,
+    NodeDiagnostics,
+    get_parameters,
+    set_parameters,
+    stamp_of,
+    stats_from_log,
+)
 from vision_msgs.msg import Detection2DArray
 
 from sdp_ros.algorithms.sdp import SdpConfig, rois_to_mask, salient_depth_partitioning, sdp_debug
@@ -18,9 +27,9 @@ from sdp_ros.data import bag_gen, bags
 from sdp_ros.messages import detections, image_io, topics
 from sdp_ros.nodes import sdp_node as sn
 from sdp_ros.nodes.rgbd_base import COMMON_PARAMS
-from sdp_ros.tools import testing
+from sdp_ros.tools.node_process import NodeProcess
 from sdp_ros.tools.replay import replay_bag
-from sdp_ros.tools.testing import FAST_DIAGNOSTICS, stamp_of
+from sdp_ros.tools.ros_context import OutputCollector, RosTestContext
 
 REPO = Path(__file__).resolve().parents[2]
 NS = '/x'
@@ -139,12 +148,12 @@ def zed720(tmp_path_factory: pytest.TempPathFactory) -> Any:
 class _Probe:
     """Test-side ROS context: collectors for the node's outputs + its input depth, services."""
 
-    def __init__(self, rt: testing.RosTestContext, style: str) -> None:
+    def __init__(self, rt: RosTestContext, style: str) -> None:
         self.rt = rt
         self.style = style
         self.in_topics = topics.STYLE_TOPICS[style]
-        self.diag = testing.NodeDiagnostics(rt, NODE)
-        self.tap: testing.InputTap | None = None
+        self.diag = NodeDiagnostics(rt, NODE)
+        self.tap: InputTap | None = None
 
     def new_process(self) -> None:
         """Forget the diagnostics of a previous node process (same node name)."""
@@ -153,21 +162,21 @@ class _Probe:
     def accounting(self, sent: int) -> dict[str, int]:
         """The node's counters once it has handled the ``sent`` frames (in this process):
         every frame that reached it processed or dropped as stale
-        (:func:`sdp_ros.tools.testing.accounting_problems`)."""
+        (:func:`support.harness.accounting_problems`)."""
         return self.diag.wait_accounted(sent, timeout=ACCOUNTING_TIMEOUT_S)
 
     def collect(self, bag: Path, with_overlay: bool, last_stamp: int
-                ) -> tuple[testing.OutputCollector, dict[int, np.ndarray], int]:
+                ) -> tuple[OutputCollector, dict[int, np.ndarray], int]:
         """Replay ``bag`` (whose last frame is stamped ``last_stamp``); the node's outputs and
         the input depth decoded like the node does."""
         outs = {f'{NODE}/{t}': cls for t, cls in OUTPUTS.items()}
         if with_overlay:
             outs[f'{NODE}/debug/overlay'] = Image
         node = self.rt.node
-        col = testing.OutputCollector(node, outs, spin=self.rt.spin_once)
+        col = OutputCollector(node, outs, spin=self.rt.spin_once)
         if self.tap is not None:
             self.tap.destroy()
-        tap = testing.InputTap(self.rt, self.style)
+        tap = InputTap(self.rt, self.style)
         assert tap.wait_node_subscribed()
         assert col.wait_for_publishers(timeout=10.0, executor=self.rt.executor)
         # The camera's CameraInfo before its first frame, as a live camera keeps publishing
@@ -218,10 +227,10 @@ class _Probe:
                          image_io.float32_to_image(depth_m, header))
 
     def set_params(self, **values: Any) -> Any:
-        return testing.set_parameters(self.rt, NODE, values)
+        return set_parameters(self.rt, NODE, values)
 
     def get_params(self, *names: str) -> list[Any]:
-        return testing.get_parameters(self.rt, NODE, list(names))
+        return get_parameters(self.rt, NODE, list(names))
 
 
 def _nested_frame() -> tuple[np.ndarray, np.ndarray]:
@@ -237,14 +246,14 @@ def _nested_frame() -> tuple[np.ndarray, np.ndarray]:
 _NESTED_BGR, _NESTED_DEPTH = _nested_frame()
 
 
-def _grouped(col: testing.OutputCollector, topic: str) -> dict[int, list[Any]]:
+def _grouped(col: OutputCollector, topic: str) -> dict[int, list[Any]]:
     out: dict[int, list[Any]] = defaultdict(list)
     for m in col.messages(f'{NODE}/{topic}'):
         out[stamp_of(m)].append(m)
     return out
 
 
-def _check_outputs(col: testing.OutputCollector, truth: dict[int, bags.BagFrame],
+def _check_outputs(col: OutputCollector, truth: dict[int, bags.BagFrame],
                    depth: dict[int, np.ndarray], cfg: SdpConfig, depth_crops: bool
                    ) -> dict[int, list[tuple[int, int, int, int]]]:
     """Every contract rule, per frame; returns the ROIs by stamp."""
@@ -330,7 +339,7 @@ def _people_shares(truth: dict[int, bags.BagFrame],
 
 
 def _stats_from_log(log: str) -> dict[str, int]:
-    return testing.stats_from_log(log, 'sdp_node')
+    return stats_from_log(log, 'sdp_node')
 
 
 @pytest.mark.ros
@@ -342,12 +351,12 @@ def test_sdp_node_on_zed_bags(ros_env, bag_dir, zed720) -> None:
     assert max(truth_c) < min(truth_o)  # outdoor is 'later': one node can take both
     args = topics.camera_ros_args('zed') + ['-r', f'__ns:={NS}', *FAST_DIAGNOSTICS]
     default = SdpConfig()
-    with testing.RosTestContext('sdp_probe_zed') as rt:
+    with RosTestContext('sdp_probe_zed') as rt:
         probe = _Probe(rt, 'zed')
         # A) paper defaults, corridor, nobody subscribes to the overlay; then a runtime
         #    update (rho = 24, depth crops on) and the outdoor bag with the overlay subscribed
-        with testing.NodeProcess('sdp_ros/sdp_node', args=args, namespace=NS,
-                                 graph_node=rt.node) as proc_a:
+        with NodeProcess('sdp_ros/sdp_node', args=args, namespace=NS,
+                         graph_node=rt.node) as proc_a:
             col_a1, depth_a1, n_a1 = probe.collect(corridor, with_overlay=False,
                                                  last_stamp=max(truth_c))
             probe.accounting(n_a1)
@@ -364,8 +373,8 @@ def test_sdp_node_on_zed_bags(ros_env, bag_dir, zed720) -> None:
             # eq1_shifted_grid off, then the last outdoor frame again (later stamp): the ROIs
             # are the core's with it off (on that frame 2 ROIs instead of 3 with rho = 24)
             shifted_off = probe.set_params(eq1_shifted_grid=False)
-            col_r = testing.OutputCollector(rt.node, {f'{NODE}/rois': Detection2DArray},
-                                            spin=rt.spin_once)
+            col_r = OutputCollector(rt.node, {f'{NODE}/rois': Detection2DArray},
+                                    spin=rt.spin_once)
             assert col_r.wait_for_publishers(timeout=10.0, executor=rt.executor)
             resent = max(truth_o) + 1_000_000_000
             probe.resend(max(truth_o), resent)
@@ -391,8 +400,8 @@ def test_sdp_node_on_zed_bags(ros_env, bag_dir, zed720) -> None:
         log_a = proc_a.output()
         # B) paper defaults, outdoor, overlay subscribed
         probe.new_process()
-        with testing.NodeProcess('sdp_ros/sdp_node', args=args, namespace=NS,
-                                 graph_node=rt.node) as proc_b:
+        with NodeProcess('sdp_ros/sdp_node', args=args, namespace=NS,
+                         graph_node=rt.node) as proc_b:
             col_b, depth_b, n_b = probe.collect(outdoor, with_overlay=True,
                                                  last_stamp=max(truth_o))
             probe.accounting(n_b)
@@ -482,10 +491,10 @@ def test_sdp_node_on_bumblebee_bag(ros_env, bag_dir) -> None:
     bag = bag_dir('bumblebee_desk')
     truth = {f.stamp_ns: f for f in bags.iter_frames(bag)}
     args = topics.camera_ros_args('bumblebee') + ['-r', f'__ns:={NS}', *FAST_DIAGNOSTICS]
-    with testing.RosTestContext('sdp_probe_bb') as rt:
+    with RosTestContext('sdp_probe_bb') as rt:
         probe = _Probe(rt, 'bumblebee')
-        with testing.NodeProcess('sdp_ros/sdp_node', args=args, namespace=NS,
-                                 graph_node=rt.node) as proc:
+        with NodeProcess('sdp_ros/sdp_node', args=args, namespace=NS,
+                         graph_node=rt.node) as proc:
             col, depth, n = probe.collect(bag, with_overlay=False, last_stamp=max(truth))
             probe.accounting(n)
         log = proc.output()

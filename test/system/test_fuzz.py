@@ -32,11 +32,11 @@ import numpy as np
 import pytest
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header
+from support.encodings import RAW_ENCODINGS
 
 from sdp_ros.messages import detections, image_io, label_images
 from sdp_ros.messages.image_io import ImageConversionError
 from sdp_ros.messages.sync import ApproximateTimeSynchronizer
-from sdp_ros.tools.testing import RAW_ENCODINGS
 
 pytestmark = pytest.mark.timeout(120)
 

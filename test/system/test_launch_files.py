@@ -27,7 +27,8 @@ import yaml
 
 from sdp_ros import entry_points
 from sdp_ros.messages.topics import CAMERA_PRESETS
-from sdp_ros.tools import launch_support, testing
+from sdp_ros.tools import launch_support
+from sdp_ros.tools.param_docs import PARAM_FILE_KEY
 
 REPO = Path(__file__).resolve().parents[2]
 LAUNCH_FILES = sorted((REPO / 'launch').glob('*.launch.py'))
@@ -172,7 +173,7 @@ def test_launched_nodes_match_their_declared_topics(launch_api: None, ros_env: A
             files = [p for p in n.parameters if not isinstance(p, dict)]
             assert len(files) == 1 and Path(files[0]).is_file(), files
             assert Path(files[0]).parent.name == 'config'
-            assert list(yaml.safe_load(Path(files[0]).read_text())) == [testing.PARAM_FILE_KEY]
+            assert list(yaml.safe_load(Path(files[0]).read_text())) == [PARAM_FILE_KEY]
             context = rclpy.Context()
             rclpy.init(context=context)
             try:
@@ -213,11 +214,11 @@ def test_param_files_reach_a_renamed_node(ros_env: Any, tmp_path: Path) -> None:
     from sdp_ros.nodes.sdp_node import SdpNode
 
     doc = yaml.safe_load((REPO / 'config' / 'sdp.yaml').read_text())
-    doc[testing.PARAM_FILE_KEY]['ros__parameters']['margin_px'] = 17
+    doc[PARAM_FILE_KEY]['ros__parameters']['margin_px'] = 17
     wild = tmp_path / 'wild.yaml'
     wild.write_text(yaml.safe_dump(doc))
     by_name = tmp_path / 'by_name.yaml'
-    by_name.write_text(yaml.safe_dump({'sdp_node': doc[testing.PARAM_FILE_KEY]}))
+    by_name.write_text(yaml.safe_dump({'sdp_node': doc[PARAM_FILE_KEY]}))
     got = {}
     for label, path in (('wild', wild), ('by_name', by_name)):
         context = rclpy.Context()

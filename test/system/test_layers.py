@@ -12,9 +12,9 @@ import sys
 
 import pytest
 
-from sdp_ros.tools import testing
+from sdp_ros.tools.ros_env import REPO_ROOT
 
-CHECKER = testing.REPO_ROOT / 'tools' / 'check_layers.py'
+CHECKER = REPO_ROOT / 'tools' / 'check_layers.py'
 
 
 def run_checker(root: Path, *extra: str) -> subprocess.CompletedProcess[str]:
@@ -26,7 +26,7 @@ def run_checker(root: Path, *extra: str) -> subprocess.CompletedProcess[str]:
 def tree(tmp_path: Path) -> Path:
     """A copy of sdp_ros/ (sources only) to plant bad imports in."""
     dst = tmp_path / 'sdp_ros'
-    shutil.copytree(testing.REPO_ROOT / 'sdp_ros', dst,
+    shutil.copytree(REPO_ROOT / 'sdp_ros', dst,
                     ignore=shutil.ignore_patterns('__pycache__', '*.pyc'))
     return dst
 
@@ -41,7 +41,7 @@ def plant(path: Path, line: str, in_function: bool = False) -> None:
 
 
 def test_real_tree_passes() -> None:
-    r = run_checker(testing.REPO_ROOT / 'sdp_ros')
+    r = run_checker(REPO_ROOT / 'sdp_ros')
     assert r.returncode == 0, r.stderr
     assert 'layers ok' in r.stdout
 

@@ -6,12 +6,14 @@ import os
 import pytest
 
 from sdp_ros.entry_points import NODES, TOOLS
-from sdp_ros.tools import testing
+from sdp_ros.tools.node_process import NodeProcess
+from sdp_ros.tools.ros_context import RosTestContext
+from sdp_ros.tools.ros_env import resolve_executable
 
 
 @pytest.mark.parametrize('exe', sorted({**NODES, **TOOLS}))
 def test_executable_is_where_ros2_run_looks(ros_env: dict[str, str], exe: str) -> None:
-    path = testing.resolve_executable('sdp_ros', exe)
+    path = resolve_executable('sdp_ros', exe)
     assert path.parent.name == 'sdp_ros' and path.parent.parent.name == 'lib'
     assert os.access(path, os.X_OK)
 
@@ -20,8 +22,8 @@ def test_executable_is_where_ros2_run_looks(ros_env: dict[str, str], exe: str) -
 @pytest.mark.timeout(60)
 @pytest.mark.parametrize('exe', sorted(NODES))
 def test_node_comes_up(ros_env: dict[str, str], exe: str) -> None:
-    with testing.RosTestContext('layout_probe') as rt:
-        with testing.NodeProcess(f'sdp_ros/{exe}', graph_node=rt.node) as proc:
+    with RosTestContext('layout_probe') as rt:
+        with NodeProcess(f'sdp_ros/{exe}', graph_node=rt.node) as proc:
             assert proc.running(), proc.output()
             names = rt.node.get_node_names()
             assert exe in names

@@ -12,14 +12,15 @@ from typing import Any
 
 import numpy as np
 import pytest
+from support.harness import MAX_DDS_LOST
 
-from sdp_ros.tools import benchmark, frame_outputs, latency, probes, testing
+from sdp_ros.tools import benchmark, frame_outputs, latency, probes
 
 rclpy = pytest.importorskip('rclpy')
 
 
 def _tiny(width: int = 64, height: int = 48) -> Any:
-    from sdp_ros.tools.testing import tiny_scene
+    from sdp_ros.data.synth_tiny import tiny_scene
     _, gen = tiny_scene(n_frames=1, width=width, height=height)
     return next(iter(gen))
 
@@ -189,8 +190,8 @@ def test_floor_and_passthrough_account_for_every_frame(ros_env: dict[str, str]) 
     floor = latency.measure_floor(cam, n_frames=8, rate_hz=20.0, warmup_frames=2)
     assert 'error' not in floor, floor
     # the floor is the bare best-effort transport (no node to count a loss): on a loaded
-    # machine it may lose what the node tests allow for, testing.MAX_DDS_LOST per stream
-    assert floor['sent'] == 8 and 8 - 2 * testing.MAX_DDS_LOST <= floor['received'] <= 8, floor
+    # machine it may lose what the node tests allow for, MAX_DDS_LOST per stream
+    assert floor['sent'] == 8 and 8 - 2 * MAX_DDS_LOST <= floor['received'] <= 8, floor
     assert floor['stages_ms']['pair'] == floor['median_ms']
     assert floor['stages_ms']['color'] <= floor['stages_ms']['pair']
     assert floor['stages_ms']['camera_published'] <= floor['stages_ms']['pair']

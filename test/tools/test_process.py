@@ -12,9 +12,10 @@ import numpy as np
 import pytest
 
 from sdp_ros.data import bag_gen, bags
+from sdp_ros.data.synth_tiny import tiny_scene
 from sdp_ros.messages import detections, image_io
-from sdp_ros.tools import testing
 from sdp_ros.tools.process import Inputs, header_stamp, plan_inputs, process_bag
+from sdp_ros.tools.ros_env import BAGS_DIR, REPO_ROOT
 
 pytest.importorskip('rclpy')
 
@@ -148,14 +149,14 @@ def _color_stamps(bag: Path, topic: str) -> list[int]:
 def test_cli_processes_every_frame_of_a_bundled_bag(ros_env, tmp_path: Path, bag_dir,
                                                     bag_name: str, node: str,
                                                     every_frame_topic: str) -> None:
-    bag = testing.BAGS_DIR / bag_name
+    bag = BAGS_DIR / bag_name
     if not (bag / 'metadata.yaml').is_file():
         pytest.skip(f'bags/{bag_name} not generated (sdp-make-bags --out bags)')
     out = tmp_path / 'out.mcap'
     proc = subprocess.run(
         [sys.executable, '-m', 'sdp_ros.tools.process', '--bag', str(bag), '--node', node,
          '--out', str(out), '--no-progress', '--summary-json', str(tmp_path / 's.json')],
-        capture_output=True, text=True, timeout=170, cwd=testing.REPO_ROOT)
+        capture_output=True, text=True, timeout=170, cwd=REPO_ROOT)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     _, layout = bags.detect_layout(bags.bag_info(bag).topics)
     stamps = _color_stamps(bag, layout['color'])
@@ -228,7 +229,7 @@ def test_compressed_db3_gives_the_raw_results(ros_env, tmp_path: Path, realsense
     procs = {name: subprocess.Popen(
         [sys.executable, '-m', 'sdp_ros.tools.process', '--bag', str(bag), '--node', node,
          '--out', str(tmp_path / f'{name}.mcap'), '--no-progress', '--timeout', '60'],
-        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=testing.REPO_ROOT)
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=REPO_ROOT)
         for name, bag in (('raw', raw_bag), ('comp', comp_bag))}
     results = {}
     for name, proc in procs.items():
@@ -275,7 +276,7 @@ def test_compressed_db3_gives_the_raw_results(ros_env, tmp_path: Path, realsense
 def _kinect_bag(path: Path, depth_offset_ns: int = 0, corrupt: int | None = None) -> Path:
     """A tiny Kinect-style bag; depth stamped ``depth_offset_ns`` after colour; frame
     ``corrupt``'s colour is a truncated JPEG (compressed colour then)."""
-    cam, frames = testing.tiny_scene(4, 0, 64, 48, 30.0, 1_000_000_000, 'zed')
+    cam, frames = tiny_scene(4, 0, 64, 48, 30.0, 1_000_000_000, 'zed')
     layout = bags.KINECT_TOPICS
     with bags.BagWriter(path) as bag:
         for k, fr in enumerate(frames):

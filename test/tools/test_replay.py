@@ -1,4 +1,4 @@
-"""Tests of sdp_ros.tools.replay (bag -> live topics) and the sdp_ros.tools.testing harness."""
+"""Tests of sdp_ros.tools.replay (bag -> live topics), NodeProcess and the ROS test environment."""
 from __future__ import annotations
 
 import os
@@ -10,9 +10,14 @@ import time
 
 import numpy as np
 import pytest
+from support.harness import NodeDiagnostics
+from support.scenes import make_tiny_bag
 
 from sdp_ros.data import bags
-from sdp_ros.tools import testing
+from sdp_ros.data.synth_tiny import tiny_scene
+from sdp_ros.tools.node_process import NodeProcess
+from sdp_ros.tools.ros_context import OutputCollector, RosTestContext
+from sdp_ros.tools.ros_env import INSTALL_PREFIX, REPO_ROOT, resolve_executable
 
 rclpy = pytest.importorskip('rclpy')
 from rclpy.qos import qos_profile_sensor_data  # noqa: E402
@@ -38,7 +43,7 @@ def _bag_stamps(path: Path, topic: str) -> list[int]:
 class _Replayer:
     """Run replay_bag on its own node in a background thread."""
 
-    def __init__(self, rt: testing.RosTestContext, path: Path, **kwargs) -> None:
+    def __init__(self, rt: RosTestContext, path: Path, **kwargs) -> None:
         self.node = rt.create_node('sdp_test_replayer')
         self.stats: ReplayStats | None = None
         self.error: BaseException | None = None
@@ -69,13 +74,13 @@ class _Replayer:
 
 @pytest.fixture(scope='module')
 def tiny_zed(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    return testing.make_tiny_bag(tmp_path_factory.mktemp('rp') / 'tiny_zed', 'zed', n_frames=16)
+    return make_tiny_bag(tmp_path_factory.mktemp('rp') / 'tiny_zed', 'zed', n_frames=16)
 
 
 @pytest.fixture(scope='module')
 def tiny_desk(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    return testing.make_tiny_bag(tmp_path_factory.mktemp('rp') / 'tiny_desk', 'bumblebee',
-                                 n_frames=5, fps=10.0)
+    return make_tiny_bag(tmp_path_factory.mktemp('rp') / 'tiny_desk', 'bumblebee',
+                         n_frames=5, fps=10.0)
 
 
 def test_ros_env_isolates_graph(ros_env: dict[str, str]) -> None:
@@ -83,16 +88,16 @@ def test_ros_env_isolates_graph(ros_env: dict[str, str]) -> None:
     assert 1 <= int(os.environ['ROS_DOMAIN_ID']) <= 100
     assert os.environ['FASTRTPS_DEFAULT_PROFILES_FILE'].endswith('fastdds_localhost_shm.xml')
     assert Path(os.environ['FASTRTPS_DEFAULT_PROFILES_FILE']).is_file()
-    if testing.INSTALL_PREFIX.is_dir():
-        assert str(testing.INSTALL_PREFIX) in os.environ['AMENT_PREFIX_PATH'].split(os.pathsep)
+    if INSTALL_PREFIX.is_dir():
+        assert str(INSTALL_PREFIX) in os.environ['AMENT_PREFIX_PATH'].split(os.pathsep)
 
 
 @pytest.mark.timeout(60)
-def test_replay_delivers_all_frames_in_order(ros_context: testing.RosTestContext,
+def test_replay_delivers_all_frames_in_order(ros_context: RosTestContext,
                                              tiny_zed: Path) -> None:
     rt = ros_context
-    col = testing.OutputCollector(rt.node, {ZT['color']: Image, ZT['depth']: Image,
-                                            ZT['color_info']: CameraInfo})
+    col = OutputCollector(rt.node, {ZT['color']: Image, ZT['depth']: Image,
+                                    ZT['color_info']: CameraInfo})
     with _Replayer(rt, tiny_zed, rate=None) as rp:
         assert col.wait_for({ZT['color']: 16, ZT['depth']: 16, ZT['color_info']: 16},
                             timeout=20, executor=rt.executor), col.count()
@@ -105,17 +110,17 @@ def test_replay_delivers_all_frames_in_order(ros_context: testing.RosTestContext
         assert [_stamp(m) for m in col.messages(topic)] == expected
     first = col.messages(ZT['color'])[0]
     assert first.encoding == 'bgra8' and first.header.frame_id == 'tiny_optical'
-    _, frames = testing.tiny_scene(1, 0, 64, 48, 15.0, 1_000_000_000, 'zed')
+    _, frames = tiny_scene(1, 0, 64, 48, 15.0, 1_000_000_000, 'zed')
     arr = np.asarray(first.data, dtype=np.uint8).reshape(48, 64, 4)
     np.testing.assert_array_equal(arr[:, :, :3], next(frames).color_bgr)
 
 
 @pytest.mark.timeout(60)
-def test_replay_remap_topics_and_best_effort_subscriber(ros_context: testing.RosTestContext,
+def test_replay_remap_topics_and_best_effort_subscriber(ros_context: RosTestContext,
                                                         tiny_desk: Path) -> None:
     rt = ros_context
-    col = testing.OutputCollector(rt.node, {'/in/color': Image, '/in/disp': DisparityImage},
-                                  qos=qos_profile_sensor_data)
+    col = OutputCollector(rt.node, {'/in/color': Image, '/in/disp': DisparityImage},
+                          qos=qos_profile_sensor_data)
     with _Replayer(rt, tiny_desk, rate=None, topics=[BT['color'], BT['disparity']],
                    remap={BT['color']: '/in/color', BT['disparity']: '/in/disp'}) as rp:
         assert col.wait_for({'/in/color': 5, '/in/disp': 5}, timeout=20, executor=rt.executor)
@@ -126,9 +131,9 @@ def test_replay_remap_topics_and_best_effort_subscriber(ros_context: testing.Ros
 
 
 @pytest.mark.timeout(60)
-def test_replay_publishes_clock(ros_context: testing.RosTestContext, tiny_desk: Path) -> None:
+def test_replay_publishes_clock(ros_context: RosTestContext, tiny_desk: Path) -> None:
     rt = ros_context
-    col = testing.OutputCollector(rt.node, {'/clock': Clock, BT['color']: Image})
+    col = OutputCollector(rt.node, {'/clock': Clock, BT['color']: Image})
     with _Replayer(rt, tiny_desk, rate=None, publish_clock=True, topics=[BT['color']]) as rp:
         assert col.wait_for({'/clock': 5, BT['color']: 5}, timeout=20, executor=rt.executor)
     stats = rp.join()
@@ -138,9 +143,9 @@ def test_replay_publishes_clock(ros_context: testing.RosTestContext, tiny_desk: 
 
 
 @pytest.mark.timeout(60)
-def test_replay_rate_scales_timing(ros_context: testing.RosTestContext, tiny_zed: Path) -> None:
+def test_replay_rate_scales_timing(ros_context: RosTestContext, tiny_zed: Path) -> None:
     rt = ros_context
-    col = testing.OutputCollector(rt.node, {ZT['color']: Image})
+    col = OutputCollector(rt.node, {ZT['color']: Image})
     bag_span = bags.bag_info(tiny_zed).duration_s  # 15 frame periods at 15 Hz = 1.0 s
     assert bag_span == pytest.approx(1.0, abs=1e-3)
     with _Replayer(rt, tiny_zed, rate=2.0, topics=[ZT['color']]) as rp:
@@ -153,13 +158,13 @@ def test_replay_rate_scales_timing(ros_context: testing.RosTestContext, tiny_zed
     assert np.median(gaps) == pytest.approx(1 / 15 / 2.0, rel=0.3)
 
 
-def test_replay_bad_bags_raise(ros_context: testing.RosTestContext, tmp_path: Path,
+def test_replay_bad_bags_raise(ros_context: RosTestContext, tmp_path: Path,
                                tiny_zed: Path) -> None:
     node = ros_context.create_node('bad_replayer')
     try:
         with pytest.raises(bags.BagError, match='not found'):
             replay_bag(node, tmp_path / 'missing', wait_for_subscribers_s=0)
-        bad = testing.make_tiny_bag(tmp_path / 'trunc', n_frames=2)
+        bad = make_tiny_bag(tmp_path / 'trunc', n_frames=2)
         data = (bad / 'trunc.mcap').read_bytes()
         (bad / 'trunc.mcap').write_bytes(data[: len(data) - 100])
         with pytest.raises(bags.BagError, match='cannot open'):
@@ -173,27 +178,27 @@ def test_replay_bad_bags_raise(ros_context: testing.RosTestContext, tmp_path: Pa
 
 
 def test_replay_cli_errors_without_traceback(ros_env: dict[str, str], tmp_path: Path) -> None:
-    bad = testing.make_tiny_bag(tmp_path / 'trunc', n_frames=2)
+    bad = make_tiny_bag(tmp_path / 'trunc', n_frames=2)
     data = (bad / 'trunc.mcap').read_bytes()
     (bad / 'trunc.mcap').write_bytes(data[:200])
     for argv in ([str(bad)], [str(tmp_path / 'missing')], [str(bad), '--remap', 'oops'],
                  [str(tmp_path), '--fast']):
         r = subprocess.run([sys.executable, '-m', 'sdp_ros.tools.replay', *argv],
-                           capture_output=True, text=True, timeout=30, cwd=testing.REPO_ROOT)
+                           capture_output=True, text=True, timeout=30, cwd=REPO_ROOT)
         assert r.returncode == 2, (argv, r.stderr)
         assert r.stderr.startswith('sdp-replay: error:') and 'Traceback' not in r.stderr
 
 
 @pytest.mark.timeout(60)
-def test_replay_cli_as_node_process(ros_context: testing.RosTestContext, tiny_desk: Path,
+def test_replay_cli_as_node_process(ros_context: RosTestContext, tiny_desk: Path,
                                     tmp_path: Path) -> None:
     """``sdp-replay --fast --loop 2 --clock`` in a subprocess (also exercises NodeProcess)."""
     rt = ros_context
-    col = testing.OutputCollector(rt.node, {'/x/color': Image, '/clock': Clock})
+    col = OutputCollector(rt.node, {'/x/color': Image, '/clock': Clock})
     argv = [str(tiny_desk), '--fast', '--loop', '2', '--clock', '--remap',
             f'{BT["color"]}:=/x/color', '--topics', BT['color']]
-    with testing.NodeProcess('sdp_ros.tools.replay', cli_args=argv, node_name='sdp_replay',
-                             graph_node=rt.node, log_path=tmp_path / 'replay.log') as proc:
+    with NodeProcess('sdp_ros.tools.replay', cli_args=argv, node_name='sdp_replay',
+                     graph_node=rt.node, log_path=tmp_path / 'replay.log') as proc:
         assert col.wait_for({'/x/color': 10, '/clock': 10}, timeout=30, executor=rt.executor)
         deadline = time.monotonic() + 20
         while proc.running() and time.monotonic() < deadline:
@@ -208,11 +213,11 @@ def test_replay_cli_as_node_process(ros_context: testing.RosTestContext, tiny_de
 
 @pytest.mark.timeout(60)
 def test_replay_starts_once_the_subscribed_topics_are_known(
-        ros_context: testing.RosTestContext, tiny_zed: Path) -> None:
+        ros_context: RosTestContext, tiny_zed: Path) -> None:
     """A colour-only subscriber (people_detector-like) does not hold the replay up for the
     depth topic nobody subscribes; with wait_topics every named topic is waited for."""
     rt = ros_context
-    col = testing.OutputCollector(rt.node, {ZT['color']: Image})
+    col = OutputCollector(rt.node, {ZT['color']: Image})
     t0 = time.monotonic()
     with _Replayer(rt, tiny_zed, rate=None, wait_for_subscribers_s=15.0) as rp:
         assert col.wait_for({ZT['color']: 16}, timeout=20, executor=rt.executor)
@@ -232,7 +237,7 @@ def test_replay_starts_once_the_subscribed_topics_are_known(
 
 
 @pytest.mark.timeout(60)
-def test_node_process_lifecycle(ros_context: testing.RosTestContext, tmp_path: Path) -> None:
+def test_node_process_lifecycle(ros_context: RosTestContext, tmp_path: Path) -> None:
     script = tmp_path / 'talker.py'
     # SIGINT handled like sdp_ros' run_node (a flag, rclpy's handlers off): with rclpy's
     # default handling the signal can shut the context down while the executor waits, and
@@ -257,10 +262,10 @@ def test_node_process_lifecycle(ros_context: testing.RosTestContext, tmp_path: P
     )
     from std_msgs.msg import String
     rt = ros_context
-    col = testing.OutputCollector(rt.node, {'/renamed/chatter': String})
-    with testing.NodeProcess(str(script), args=['-r', '__node:=my_talker', '-r',
-                                                'chatter:=/renamed/chatter'],
-                             graph_node=rt.node) as proc:
+    col = OutputCollector(rt.node, {'/renamed/chatter': String})
+    with NodeProcess(str(script), args=['-r', '__node:=my_talker', '-r',
+                                        'chatter:=/renamed/chatter'],
+                     graph_node=rt.node) as proc:
         assert proc.node_name == 'my_talker' and proc.running()
         assert col.wait_for(3, timeout=10, executor=rt.executor)
     assert proc.returncode is not None
@@ -271,29 +276,29 @@ def test_node_process_lifecycle(ros_context: testing.RosTestContext, tmp_path: P
     dead = tmp_path / 'dead.py'
     dead.write_text('import sys\nprint("boom", file=sys.stderr)\nsys.exit(3)\n')
     with pytest.raises(RuntimeError, match='boom'):
-        with testing.NodeProcess(str(dead), node_name='dead', graph_node=rt.node):
+        with NodeProcess(str(dead), node_name='dead', graph_node=rt.node):
             pass
 
 
 def test_resolve_executable(ros_env: dict[str, str]) -> None:
     with pytest.raises(FileNotFoundError, match='not found'):
-        testing.resolve_executable('no_such_package_xyz', 'x')
-    if testing.INSTALL_PREFIX.is_dir():
-        path = testing.resolve_executable('sdp_ros', 'sdp-replay')
-        assert path == testing.INSTALL_PREFIX / 'lib' / 'sdp_ros' / 'sdp-replay'
+        resolve_executable('no_such_package_xyz', 'x')
+    if INSTALL_PREFIX.is_dir():
+        path = resolve_executable('sdp_ros', 'sdp-replay')
+        assert path == INSTALL_PREFIX / 'lib' / 'sdp_ros' / 'sdp-replay'
         with pytest.raises(FileNotFoundError):
-            testing.resolve_executable('sdp_ros', 'no_such_exe')
+            resolve_executable('sdp_ros', 'no_such_exe')
 
 
 @pytest.mark.timeout(60)
-def test_replay_720p_all_frames_arrive(ros_context: testing.RosTestContext,
+def test_replay_720p_all_frames_arrive(ros_context: RosTestContext,
                                        tmp_path: Path) -> None:
     """ZED-size frames (bgra8 3.7 MB + 32FC1 3.7 MB) at rate 1.0: nothing lost."""
     rt = ros_context
     n = 15
-    path = testing.make_tiny_bag(tmp_path / 'hd', 'zed', n_frames=n, width=1280, height=720)
-    col = testing.OutputCollector(rt.node, {ZT['color']: Image, ZT['depth']: Image},
-                                  qos=qos_profile_sensor_data)
+    path = make_tiny_bag(tmp_path / 'hd', 'zed', n_frames=n, width=1280, height=720)
+    col = OutputCollector(rt.node, {ZT['color']: Image, ZT['depth']: Image},
+                          qos=qos_profile_sensor_data)
     t0 = time.monotonic()
     with _Replayer(rt, path, rate=1.0) as rp:
         col.wait_for({ZT['color']: n, ZT['depth']: n}, timeout=20, executor=rt.executor)
@@ -308,22 +313,22 @@ def test_replay_720p_all_frames_arrive(ros_context: testing.RosTestContext,
 
 
 @pytest.mark.timeout(60)
-def test_replay_into_passthrough_node(ros_context: testing.RosTestContext, tiny_zed: Path,
+def test_replay_into_passthrough_node(ros_context: RosTestContext, tiny_zed: Path,
                                       tmp_path: Path) -> None:
     """Harness end to end: NodeProcess(passthrough_node) <- replay; outputs keep the stamps."""
-    if not (testing.REPO_ROOT / 'sdp_ros' / 'nodes' / 'passthrough_node.py').is_file():
+    if not (REPO_ROOT / 'sdp_ros' / 'nodes' / 'passthrough_node.py').is_file():
         pytest.skip('passthrough_node not available')
     rt = ros_context
     # reliable, like the node's output publishers: nothing is lost between node and test
-    col = testing.OutputCollector(rt.node, {'/pt/color': Image, '/pt/depth': Image})
-    diag = testing.NodeDiagnostics(rt, '/pt')
+    col = OutputCollector(rt.node, {'/pt/color': Image, '/pt/depth': Image})
+    diag = NodeDiagnostics(rt, '/pt')
     remaps = ['-r', '__node:=pt', '-r', f'color/image:={ZT["color"]}', '-r',
               f'depth/image:={ZT["depth"]}', '-r', f'color/camera_info:={ZT["color_info"]}',
               '-r', '~/color:=/pt/color', '-r', '~/depth:=/pt/depth',
               '-p', 'diagnostics_period_s:=0.2']
     expected = _bag_stamps(tiny_zed, ZT['color'])
-    with testing.NodeProcess('sdp_ros.nodes.passthrough_node', args=remaps,
-                             graph_node=rt.node, log_path=tmp_path / 'pt.log') as proc:
+    with NodeProcess('sdp_ros.nodes.passthrough_node', args=remaps,
+                     graph_node=rt.node, log_path=tmp_path / 'pt.log') as proc:
         assert col.wait_for_publishers(timeout=10, executor=rt.executor), proc.output()
         with _Replayer(rt, tiny_zed, rate=1.0, topics=[ZT['color'], ZT['depth'],
                                                        ZT['color_info']]) as rp:

@@ -9,7 +9,8 @@ import sys
 import numpy as np
 import pytest
 
-from sdp_ros.tools import people_pipeline, soak, testing
+from sdp_ros.data.synth_tiny import tiny_scene
+from sdp_ros.tools import people_pipeline, soak
 
 pytest.importorskip('rclpy')
 REPO = Path(__file__).resolve().parents[2]
@@ -99,7 +100,7 @@ def test_detection_boxes_of_the_people_detections() -> None:
 def _pipeline_frames(n: int = 3) -> list[people_pipeline.PipelineFrame]:
     from sdp_ros.messages.image_io import Intrinsics
     from sdp_ros.tools.latency import camera_frame
-    cam, gen = testing.tiny_scene(n_frames=n, width=160, height=120)
+    cam, gen = tiny_scene(n_frames=n, width=160, height=120)
     out = []
     for f in gen:
         intr = Intrinsics(cam.fx, cam.fy, cam.cx, cam.cy, 160, 120)
