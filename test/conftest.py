@@ -9,8 +9,8 @@
   0 with another worker.
 * ``ros_context``: a :class:`sdp_ros.tools.ros_context.RosTestContext` (private rclpy
   context, node ``ros_context.node``, executor) for one test; depends on ``ros_env``.
-* ``bag_dir``: ``bag_dir('zed_corridor')`` -> committed bag path, or a small generated one
-  (tmp) when the committed bag is missing.
+* ``bag_dir`` (session, so module-scoped fixtures can use it): ``bag_dir('zed_corridor')`` ->
+  committed bag path, or a small generated one (tmp) when the committed bag is missing.
 * ``real_stereo_bag`` (session): the Middlebury motorcycle DisparityImage bag, generated into
   a tmp dir. Skips only when the stereo generator or scikit-image's copy of the pair is
   unavailable; an error while building the bag fails the test.
@@ -77,7 +77,7 @@ def _small_bag_root(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return tmp_path_factory.mktemp('small_bags')
 
 
-@pytest.fixture
+@pytest.fixture(scope='session')
 def bag_dir(_small_bag_root: Path) -> Callable[[str], Path]:
     def get(name: str) -> Path:
         committed = BAGS_DIR / name

@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from collections import defaultdict
-from dataclasses import fields, replace
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 import time
 from typing import Any
@@ -342,15 +342,82 @@ def _stats_from_log(log: str) -> dict[str, int]:
     return stats_from_log(log, 'sdp_node')
 
 
-@pytest.mark.ros
-@pytest.mark.timeout(150)
-def test_sdp_node_on_zed_bags(ros_env, bag_dir, zed720) -> None:
+@dataclass
+class _ZedRun:
+    """What the two sdp_node processes of :func:`zed_run` published and answered.
+
+    Process A: paper defaults on the corridor bag without an overlay subscriber; invalid and
+    valid runtime updates (``rho = 24``, depth crops on); the outdoor bag with the overlay
+    subscribed; ``eq1_shifted_grid`` off on a re-sent frame; ``recursive_split`` on and off on a
+    nested frame. Process B: paper defaults on the outdoor bag, overlay subscribed. ``rois_*``:
+    the ROIs of every ``rois`` message by stamp (checked in
+    :func:`test_zed_outputs_follow_the_contract`).
+    """
+
+    truth_c: dict[int, bags.BagFrame]
+    truth_o: dict[int, bags.BagFrame]
+    n_a1: int
+    n_a2: int
+    n_b: int
+    col_a1: OutputCollector
+    col_a2: OutputCollector
+    col_b: OutputCollector
+    depth_a1: dict[int, np.ndarray]
+    depth_a2: dict[int, np.ndarray]
+    depth_b: dict[int, np.ndarray]
+    bad_cfg: list[Any]
+    bad_rho_cfg: list[Any]
+    bad_rho_range: list[Any]
+    bad_choice: list[Any]
+    after_bad: list[Any]
+    good: list[Any]
+    after_good: list[Any]
+    shifted_off: list[Any]
+    rois_resent: list[tuple[int, int, int, int]]
+    nested: list[list[tuple[int, int, int, int]]]
+    log_a: str
+    log_b: str
+
+    def rois(self, col: OutputCollector) -> dict[int, list[tuple[int, int, int, int]]]:
+        return {stamp_of(m): sn.detection_rois(m) for m in col.messages(f'{NODE}/rois')}
+
+    @property
+    def rois_a1(self) -> dict[int, list[tuple[int, int, int, int]]]:
+        return self.rois(self.col_a1)
+
+    @property
+    def rois_a2(self) -> dict[int, list[tuple[int, int, int, int]]]:
+        return self.rois(self.col_a2)
+
+    @property
+    def rois_b(self) -> dict[int, list[tuple[int, int, int, int]]]:
+        return self.rois(self.col_b)
+
+    @property
+    def overlays_a2(self) -> list[Any]:
+        return self.col_a2.messages(f'{NODE}/debug/overlay')
+
+    @property
+    def overlays_b(self) -> list[Any]:
+        return self.col_b.messages(f'{NODE}/debug/overlay')
+
+    @property
+    def stats_a(self) -> dict[str, int]:
+        return _stats_from_log(self.log_a)
+
+    @property
+    def stats_b(self) -> dict[str, int]:
+        return _stats_from_log(self.log_b)
+
+
+@pytest.fixture(scope='module')
+def zed_run(ros_env, bag_dir, zed720) -> _ZedRun:
+    """Run sdp_node over both ZED bags once for the ``test_zed_*`` tests (see :class:`_ZedRun`)."""
     corridor, outdoor = zed720(bag_dir, 'zed_corridor'), zed720(bag_dir, 'zed_outdoor')
     truth_c = {f.stamp_ns: f for f in bags.iter_frames(corridor)}
     truth_o = {f.stamp_ns: f for f in bags.iter_frames(outdoor)}
     assert max(truth_c) < min(truth_o)  # outdoor is 'later': one node can take both
     args = topics.camera_ros_args('zed') + ['-r', f'__ns:={NS}', *FAST_DIAGNOSTICS]
-    default = SdpConfig()
     with RosTestContext('sdp_probe_zed') as rt:
         probe = _Probe(rt, 'zed')
         # A) paper defaults, corridor, nobody subscribes to the overlay; then a runtime
@@ -406,64 +473,118 @@ def test_sdp_node_on_zed_bags(ros_env, bag_dir, zed720) -> None:
                                                  last_stamp=max(truth_o))
             probe.accounting(n_b)
         log_b = proc_b.output()
-        rho24 = SdpConfig(rho=24)
-        rois_a1 = _check_outputs(col_a1, truth_c, depth_a1, default, depth_crops=False)
-        rois_a2 = _check_outputs(col_a2, truth_o, depth_a2, rho24, depth_crops=True)
-        rois_b = _check_outputs(col_b, truth_o, depth_b, default, depth_crops=False)
-        overlays_a2 = col_a2.messages(f'{NODE}/debug/overlay')
-        overlays_b = col_b.messages(f'{NODE}/debug/overlay')
+    return _ZedRun(truth_c, truth_o, n_a1, n_a2, n_b, col_a1, col_a2, col_b, depth_a1,
+                   depth_a2, depth_b, bad_cfg, bad_rho_cfg, bad_rho_range, bad_choice,
+                   after_bad, good, after_good, shifted_off, rois_resent, nested, log_a, log_b)
 
+
+def _on_zed_run(test: Any) -> Any:
+    """Marks of a test on :func:`zed_run`: the first one pays for the ~150 s run; with
+    pytest-xdist (``--dist loadgroup``, ``pytest.ini``) all of them go to one worker, so the
+    run happens once."""
+    for mark in (pytest.mark.ros, pytest.mark.timeout(150),
+                 pytest.mark.xdist_group('sdp_node_zed_run')):
+        test = mark(test)
+    return test
+
+
+@_on_zed_run
+def test_zed_outputs_follow_the_contract(zed_run: _ZedRun) -> None:
+    r = zed_run
+    default, rho24 = SdpConfig(), SdpConfig(rho=24)
+    assert _check_outputs(r.col_a1, r.truth_c, r.depth_a1, default,
+                          depth_crops=False) == r.rois_a1
+    assert _check_outputs(r.col_a2, r.truth_o, r.depth_a2, rho24, depth_crops=True) == r.rois_a2
+    assert _check_outputs(r.col_b, r.truth_o, r.depth_b, default, depth_crops=False) == r.rois_b
+
+
+@_on_zed_run
+def test_zed_every_frame_sent_is_processed_or_counted(zed_run: _ZedRun) -> None:
     # At camera rate (15 Hz) the frames come out (all of them unless the machine is loaded:
     # the node then drops stale frames, counted, never a partial frame; probe.accounting
     # checked that every frame was processed or dropped as stale). The last frame of each
     # replay is never replaced, so it is always processed.
-    stats_a, stats_b = _stats_from_log(log_a), _stats_from_log(log_b)
-    assert n_a1 == len(truth_c) and n_a2 == n_b == len(truth_o)
-    assert max(truth_c) in rois_a1 and max(truth_o) in rois_a2 and max(truth_o) in rois_b
+    r = zed_run
+    stats_a, stats_b = r.stats_a, r.stats_b
+    rois_a1, rois_a2, rois_b = r.rois_a1, r.rois_a2, r.rois_b
+    assert r.n_a1 == len(r.truth_c) and r.n_a2 == r.n_b == len(r.truth_o)
+    assert max(r.truth_c) in rois_a1 and max(r.truth_o) in rois_a2 and max(r.truth_o) in rois_b
     assert stats_a['processed'] == len(rois_a1) + len(rois_a2) + 3
     assert stats_b['processed'] == len(rois_b)
-    assert sum(len(r) for r in rois_b.values()) >= len(rois_b)  # SDP found something
+    assert sum(len(x) for x in rois_b.values()) >= len(rois_b)  # SDP found something
+    for stats in (stats_a, stats_b):
+        assert stats.get('dropped_processing_error', 0) == 0
 
-    # Invalid updates rejected with a reason and change nothing; the valid one takes effect
-    # on the next frames (every A2 frame equals the core with rho = 24, in _check_outputs):
-    # rho = 24 keeps only patches with 25/25 edge pixels -> fewer ROIs than the defaults give
-    # on the same decoded depth (computed here, so no frame has to survive two lossy runs).
-    assert not bad_cfg[0].successful and 'max_depth_m' in bad_cfg[0].reason
-    assert not bad_rho_cfg[0].successful and 'rho' in bad_rho_cfg[0].reason
-    assert not bad_rho_range[0].successful and 'rho' in bad_rho_range[0].reason
-    assert not bad_choice[0].successful and 'nan_policy' in bad_choice[0].reason
-    assert after_bad == [0.3, 5, 'hybrid']
-    assert all(r.successful for r in good), [r.reason for r in good]
-    assert after_good == [24, True]
-    default_a2 = {s: salient_depth_partitioning(depth_a2[s], default) for s in rois_a2}
+
+@_on_zed_run
+def test_zed_invalid_parameter_updates_are_rejected_and_change_nothing(zed_run: _ZedRun
+                                                                       ) -> None:
+    r = zed_run
+    assert not r.bad_cfg[0].successful and 'max_depth_m' in r.bad_cfg[0].reason
+    assert not r.bad_rho_cfg[0].successful and 'rho' in r.bad_rho_cfg[0].reason
+    assert not r.bad_rho_range[0].successful and 'rho' in r.bad_rho_range[0].reason
+    assert not r.bad_choice[0].successful and 'nan_policy' in r.bad_choice[0].reason
+    assert r.after_bad == [0.3, 5, 'hybrid']
+
+
+@_on_zed_run
+def test_zed_valid_parameter_update_takes_effect_on_the_next_frames(zed_run: _ZedRun) -> None:
+    # The valid update takes effect on the next frames (every A2 frame equals the core with
+    # rho = 24, in test_zed_outputs_follow_the_contract): rho = 24 keeps only patches with
+    # 25/25 edge pixels -> fewer ROIs than the defaults give on the same decoded depth
+    # (computed here, so no frame has to survive two lossy runs).
+    r = zed_run
+    assert all(x.successful for x in r.good), [x.reason for x in r.good]
+    assert r.after_good == [24, True]
+    rois_a2 = r.rois_a2
+    default = SdpConfig()
+    default_a2 = {s: salient_depth_partitioning(r.depth_a2[s], default) for s in rois_a2}
 
     def area(rs: list[tuple[int, int, int, int]]) -> int:
         return sum(w * h for _, _, w, h in rs)
-    assert sum(area(r) for r in rois_a2.values()) < 0.5 * sum(area(r) for r in
+    assert sum(area(x) for x in rois_a2.values()) < 0.5 * sum(area(x) for x in
                                                               default_a2.values())
     assert all(len(rois_a2[s]) <= len(default_a2[s]) or area(rois_a2[s]) < area(default_a2[s])
                for s in rois_a2)
 
-    assert shifted_off[0].successful
-    want = salient_depth_partitioning(depth_a2[max(truth_o)],
-                                      SdpConfig(rho=24, eq1_shifted_grid=False))
-    assert rois_resent == want != rois_a2[max(truth_o)]
-    small = SdpConfig(min_height_px=16, min_width_px=16)
-    assert nested == [salient_depth_partitioning(_NESTED_DEPTH, replace(small, recursive_split=r))
-                      for r in (True, False)]
-    assert [len(r) for r in nested] == [3, 2]
 
-    # Overlay: built only while subscribed (A: only for the second bag), colour header.
-    assert len(rois_a2) <= stats_a['overlay_published'] <= len(rois_a2) + 3
-    assert len(rois_a2) == len(overlays_a2)
-    assert stats_b['overlay_published'] == len(rois_b) == len(overlays_b)
-    for stats in (stats_a, stats_b):
-        assert stats.get('dropped_processing_error', 0) == 0
-    for m in overlays_b:
+@_on_zed_run
+def test_zed_eq1_shifted_grid_switched_off_at_runtime(zed_run: _ZedRun) -> None:
+    r = zed_run
+    last = max(r.truth_o)
+    assert r.shifted_off[0].successful
+    want = salient_depth_partitioning(r.depth_a2[last], SdpConfig(rho=24, eq1_shifted_grid=False))
+    assert r.rois_resent == want != r.rois_a2[last]
+
+
+@_on_zed_run
+def test_zed_recursive_split_switched_at_runtime(zed_run: _ZedRun) -> None:
+    small = SdpConfig(min_height_px=16, min_width_px=16)
+    assert zed_run.nested == [
+        salient_depth_partitioning(_NESTED_DEPTH, replace(small, recursive_split=rec))
+        for rec in (True, False)]
+    assert [len(x) for x in zed_run.nested] == [3, 2]
+
+
+@_on_zed_run
+def test_zed_overlay_built_only_while_subscribed(zed_run: _ZedRun) -> None:
+    # A: only for the second bag; B: for every frame.
+    r = zed_run
+    rois_a2, rois_b = r.rois_a2, r.rois_b
+    assert len(rois_a2) <= r.stats_a['overlay_published'] <= len(rois_a2) + 3
+    assert len(rois_a2) == len(r.overlays_a2)
+    assert r.stats_b['overlay_published'] == len(rois_b) == len(r.overlays_b)
+
+
+@_on_zed_run
+def test_zed_overlay_draws_the_rois_and_edges_on_the_colour_frame(zed_run: _ZedRun) -> None:
+    r = zed_run
+    rois_b = r.rois_b
+    for m in r.overlays_b:
         s = stamp_of(m)
-        assert s in truth_o and m.header.frame_id == truth_o[s].intrinsics.frame_id
+        assert s in r.truth_o and m.header.frame_id == r.truth_o[s].intrinsics.frame_id
         ov = image_io.image_to_bgr(m)
-        assert m.encoding == 'bgr8' and ov.shape == truth_o[s].color_bgr.shape
+        assert m.encoding == 'bgr8' and ov.shape == r.truth_o[s].color_bgr.shape
         green = (ov == (0, 255, 0)).all(axis=2)
         tinted = (ov[..., 2] >= 191) & (ov[..., 1] <= 64) & (ov[..., 0] <= 64)  # edges
         for x, y, _w, h in rois_b[s]:
@@ -471,12 +592,17 @@ def test_sdp_node_on_zed_bags(ros_env, bag_dir, zed720) -> None:
             assert (green | tinted)[y:y + h, x:x + 2].mean() > 0.9
         assert green.any() and tinted.any()
 
+
+@_on_zed_run
+def test_zed_people_inside_the_rois(zed_run: _ZedRun) -> None:
     # GT people inside the ROIs (paper defaults; thresholds measured, see the constants).
-    shares_o = _people_shares(truth_o, rois_b)
-    shares_c = _people_shares(truth_c, rois_a1)
+    r = zed_run
+    rois_a1, rois_a2, rois_b = r.rois_a1, r.rois_a2, r.rois_b
+    shares_o = _people_shares(r.truth_o, rois_b)
+    shares_c = _people_shares(r.truth_c, rois_a1)
     assert len(shares_o) >= len(rois_b) and len(shares_c) >= len(rois_a1)
-    print(f'sdp_node zed: frames out {len(rois_a1)}/{n_a1} corridor, {len(rois_a2)}/{n_a2} '
-          f'outdoor rho=24, {len(rois_b)}/{n_b} outdoor; people fully inside: outdoor '
+    print(f'sdp_node zed: frames out {len(rois_a1)}/{r.n_a1} corridor, {len(rois_a2)}/{r.n_a2} '
+          f'outdoor rho=24, {len(rois_b)}/{r.n_b} outdoor; people fully inside: outdoor '
           f'{sum(v >= 1.0 for v in shares_o)}/{len(shares_o)}, corridor '
           f'{sum(v >= 1.0 for v in shares_c)}/{len(shares_c)} (mean area share '
           f'{np.mean(shares_c):.3f}, min {min(shares_o + shares_c):.3f})')
