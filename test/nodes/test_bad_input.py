@@ -1,4 +1,4 @@
-"""Bad-input matrix through live RGB-D node processes (issue 6, "Reliability").
+"""Bad-input matrix through live RGB-D node processes.
 
 For every RGB-D node in :data:`sdp_ros.entry_points.NODES` one node process (depth mode) and
 one in disparity mode receive a sequence of malformed or unusual frames built here with the

@@ -1,6 +1,6 @@
-"""Faults (issue 6, "Reliability"): synchronizer under drops + jitter, runtime parameter changes,
-SIGINT / SIGTERM shutdown, publishers that disappear and come back, load bursts at 720p,
-corrupt bags given to the CLIs, and a short soak.
+"""Faults: synchronizer under drops + jitter, runtime parameter changes, SIGINT / SIGTERM
+shutdown, publishers that disappear and come back, load bursts at 720p, corrupt bags given to
+the CLIs, and a short soak.
 
 Live tests run one node process per RGB-D node of :data:`sdp_ros.entry_points.NODES`.
 """
@@ -65,7 +65,7 @@ def test_sync_drops_and_jitter(seed: int, rate_hz: float, both: bool) -> None:
     # frame k of one stream 43 ms from frame k+-1 of the other; at 15 Hz the relative jitter
     # puts wrong neighbours 47 ms apart, inside the slop. (15 Hz with +-20 ms on *both* streams
     # -- true pairs up to 40 ms, wrong ones from 27 ms -- is ambiguous for any greedy
-    # matcher: measured 98.96-99.18 % true pairs over 6 seeds; see docs/results/reliability.md.)
+    # matcher: docs/results/reliability.md.)
     period = int(round(1e9 / rate_hz))
     events = faulty_streams(3000, period, 20.0, 0.10, seed, transport_ms=30.0, both=both)
     slop_s = 0.05
@@ -298,9 +298,9 @@ def check_load_burst(ln: LiveNode) -> None:
 
 #: A node must exit this soon after SIGINT / SIGTERM: ros2 launch's default ``sigterm_timeout``,
 #: after which it escalates (SIGTERM, then SIGKILL). By design a node exits within the 2 s it
-#: gives its worker to finish the frame in hand (``RgbdNodeBase.destroy_node``) plus teardown;
-#: on the loaded 2-core CI machine discovery_node mid-720p-frame measured 2.55 s, so 2 s itself
-#: is not a bound that holds there. A hang, or a join without timeout on a stuck worker, fails.
+#: gives its worker to finish the frame in hand (``RgbdNodeBase.destroy_node``) plus teardown,
+#: which on a loaded 2-core machine can take more than 2 s for a 720p frame of the slowest node
+#: (docs/results/reliability.md). A hang, or a join without timeout on a stuck worker, fails.
 SHUTDOWN_BOUND_S = 5.0
 
 

@@ -1,6 +1,5 @@
 """Property-based fuzzing (hypothesis) of the converters, the synchronizer, the detection and
-mask messages and the
-three core algorithms (issue 6, "Reliability").
+mask messages and the three core algorithms.
 
 Properties:
 
