@@ -10,16 +10,8 @@ import numpy as np
 import pytest
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header
-from support.harness import (
-    FAST_DIAGNOSTICS,
-    InputTap,
-    NodeDiagnostics,
-    get_parameters,
-    replay_into_node,
-    set_parameters,
-    stamp_of,
-    stats_from_log,
-)
+from support import harness
+from support.harness import FAST_DIAGNOSTICS, stamp_of
 from vision_msgs.msg import Detection2DArray
 
 from sdp_ros.algorithms.discovery import Candidate, DiscoveryConfig, discover_objects
@@ -184,8 +176,8 @@ class _Probe:
         self.rt = rt
         self.main = {f'{NODE}/candidates': Detection2DArray, f'{NODE}/candidate_masks': Image,
                      f'{NODE}/labels': Image, f'{NODE}/saliency': Image}
-        self.diag = NodeDiagnostics(rt, NODE)
-        self.tap: InputTap | None = None
+        self.diag = harness.NodeDiagnostics(rt, NODE)
+        self.tap: harness.InputTap | None = None
 
     def collect(self, bag: Path, style: str, with_overlay: bool, rate: float
                 ) -> tuple[OutputCollector, int, dict[str, int]]:
@@ -195,10 +187,10 @@ class _Probe:
         topics_ = dict(self.main)
         if with_overlay:
             topics_[f'{NODE}/debug/overlay'] = Image
-        self.tap = InputTap(self.rt, style)
+        self.tap = harness.InputTap(self.rt, style)
         assert self.tap.wait_node_subscribed()
-        col, n = replay_into_node(self.rt, bag, topics_, topics.STYLE_TOPICS[style],
-                                  rate=rate)
+        col, n = harness.replay_into_node(self.rt, bag, topics_, topics.STYLE_TOPICS[style],
+                                          rate=rate)
         # The last frame is never replaced in the node's mailbox: its outputs always come.
         last = max(bags.read_ground_truth(bag).stamps)
         assert self.wait_frame(col, last, timeout=60.0)
@@ -214,13 +206,13 @@ class _Probe:
                                           for t in self.main), timeout=timeout)
 
     def set_params(self, **values: Any) -> Any:
-        return set_parameters(self.rt, NODE, values)
+        return harness.set_parameters(self.rt, NODE, values)
 
     def get_params(self, *names: str) -> list[Any]:
-        return get_parameters(self.rt, NODE, list(names))
+        return harness.get_parameters(self.rt, NODE, list(names))
 
 
-def _check_against_core(col: OutputCollector, tap: InputTap, stamp: int,
+def _check_against_core(col: OutputCollector, tap: harness.InputTap, stamp: int,
                         intrinsics: tuple[float, float, float, float], cfg: DiscoveryConfig,
                         decoded: list[tuple[int, float, np.ndarray]]) -> list[Candidate]:
     """The node's frame ``stamp`` (``~/saliency``, ``~/candidates`` and their masks, decoded
@@ -292,7 +284,7 @@ def _decode_frames(col: OutputCollector, frame_id: str, size: tuple[int, int]
 
 
 def _stats_from_log(log: str) -> dict[str, int]:
-    return stats_from_log(log, 'discovery_node')
+    return harness.stats_from_log(log, 'discovery_node')
 
 
 def _replay_rate(bag: Path) -> float:

@@ -9,16 +9,8 @@ import numpy as np
 import pytest
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header
-from support.harness import (
-    FAST_DIAGNOSTICS,
-    InputTap,
-    NodeDiagnostics,
-    get_parameters,
-    replay_into_node,
-    set_parameters,
-    stamp_of,
-    stats_from_log,
-)
+from support import harness
+from support.harness import FAST_DIAGNOSTICS, stamp_of
 from vision_msgs.msg import Detection2DArray
 
 from sdp_ros.algorithms.bd_saliency import BdConfig, BdResult, Focus, compute_saliency
@@ -186,25 +178,25 @@ class _Probe:
         self.rt = rt
         self.main = {f'{NODE}/saliency': Image, f'{NODE}/saliency_raw': Image,
                      f'{NODE}/regions': Image, f'{NODE}/attention': Detection2DArray}
-        self.diag = NodeDiagnostics(rt, NODE)
+        self.diag = harness.NodeDiagnostics(rt, NODE)
 
     def collect(self, bag: Path, style: str, with_overlay: bool
                 ) -> tuple[OutputCollector, int, dict[int, np.ndarray], dict[str, int]]:
         """Replay ``bag`` into the node: its outputs, the number of frames sent, the input
         depth decoded as the node does (by stamp) and the node's counters once every frame
-        that reached it is accounted for (:meth:`NodeDiagnostics.wait_accounted`)."""
+        that reached it is accounted for (:meth:`harness.NodeDiagnostics.wait_accounted`)."""
         topics_ = dict(self.main)
         if with_overlay:
             topics_[f'{NODE}/debug/overlay'] = Image
         in_topics = topics.STYLE_TOPICS[style]
-        tap = InputTap(self.rt, style)
+        tap = harness.InputTap(self.rt, style)
         assert tap.wait_node_subscribed()
         # Slower than the camera so that the node usually keeps up: 5 Hz for small frames,
         # 2.5 Hz for the 1024x768 committed bag (on a loaded machine it drops stale frames, by
         # design: the accounting below holds either way).
         width = bags.read_ground_truth(bag).camera.width
         rate = 0.5 if width <= 640 else 0.25
-        col, n = replay_into_node(self.rt, bag, topics_, in_topics, rate=rate)
+        col, n = harness.replay_into_node(self.rt, bag, topics_, in_topics, rate=rate)
         last = max(bags.read_ground_truth(bag).stamps)
         # The last frame is never replaced in the node's mailbox: its outputs always come.
         col.wait_for(lambda c: all(any(stamp_of(m) == last for m in c.messages(t))
@@ -218,10 +210,10 @@ class _Probe:
         return col, n, depth, counters
 
     def set_params(self, **values: Any) -> Any:
-        return set_parameters(self.rt, NODE, values)
+        return harness.set_parameters(self.rt, NODE, values)
 
     def get_params(self, *names: str) -> list[Any]:
-        return get_parameters(self.rt, NODE, list(names))
+        return harness.get_parameters(self.rt, NODE, list(names))
 
 
 def _core_saliency(color: np.ndarray, depth: np.ndarray, cfg: BdConfig) -> BdResult:
@@ -288,7 +280,7 @@ def _check_frame_outputs(col: OutputCollector, frame_id: str,
 
 
 def _stats_from_log(log: str) -> dict[str, int]:
-    return stats_from_log(log, 'saliency_node')
+    return harness.stats_from_log(log, 'saliency_node')
 
 
 @pytest.mark.ros
