@@ -1,7 +1,7 @@
 """saliency_node: pure helpers, parameter file, and live node processes fed by replayed bags."""
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -283,9 +283,40 @@ def _stats_from_log(log: str) -> dict[str, int]:
     return harness.stats_from_log(log, 'saliency_node')
 
 
-@pytest.mark.ros
-@pytest.mark.timeout(300)
-def test_saliency_node_on_bumblebee_desk_bag(ros_env, bag_dir) -> None:
+@dataclass
+class _DeskRun:
+    """What the two saliency_node processes of :func:`desk_run` published and answered.
+
+    A: paper defaults, nobody subscribes to the overlay, then invalid runtime updates. B: a
+    valid runtime update before the frames arrive, overlay subscribed. ``out_*``: the decoded
+    per-frame outputs by stamp (:func:`_check_frame_outputs` checked their contract).
+    """
+
+    cam: Any
+    truth: dict[int, bags.BagFrame]
+    n_a: int
+    n_b: int
+    out_a: dict[int, dict[str, Any]]
+    out_b: dict[int, dict[str, Any]]
+    depth_a: dict[int, np.ndarray]
+    depth_b: dict[int, np.ndarray]
+    counters_a: dict[str, int]
+    counters_b: dict[str, int]
+    overlays: list[Any]
+    bad_range: list[Any]
+    bad_cfg: list[Any]
+    bad_choice: list[Any]
+    bad_type: list[Any]
+    after_bad: list[Any]
+    good: list[Any]
+    after_good: list[Any]
+    log_a: str
+    log_b: str
+
+
+@pytest.fixture(scope='module')
+def desk_run(ros_env, bag_dir) -> _DeskRun:
+    """Run saliency_node over the desk bag twice, once, for the ``test_desk_*`` tests."""
     bag = bag_dir('bumblebee_desk')
     gt = bags.read_ground_truth(bag)
     cam = gt.camera
@@ -321,41 +352,62 @@ def test_saliency_node_on_bumblebee_desk_bag(ros_env, bag_dir) -> None:
         out_b = _check_frame_outputs(col_b, cam.frame_id, (cam.width, cam.height),
                                      tracked=False)
         overlays = col_b.messages(f'{NODE}/debug/overlay')
+    return _DeskRun(cam, truth, n_a, n_b, out_a, out_b, depth_a, depth_b, counters_a,
+                    counters_b, overlays, bad_range, bad_cfg, bad_choice, bad_type, after_bad,
+                    good, after_good, log_a, log_b)
 
+
+#: The ``test_desk_*`` tests share :func:`desk_run`.
+_on_desk_run = harness.on_shared_run('saliency_node_desk_run', 300)
+
+
+@_on_desk_run
+def test_desk_every_frame_sent_is_processed_or_counted(desk_run: _DeskRun) -> None:
     # Output stamps are the bag's. Every frame that reached the node was processed or dropped
     # as stale (probe.collect checked the counters), the last one always processed, and each
     # processed frame gave one message per output.
-    assert n_a == n_b == len(truth)
-    assert set(out_a) <= set(truth) and set(out_b) <= set(truth)
-    assert max(truth) in out_a and max(truth) in out_b
-    assert counters_a['processed'] == len(out_a) and counters_b['processed'] == len(out_b)
+    r = desk_run
+    assert r.n_a == r.n_b == len(r.truth)
+    assert set(r.out_a) <= set(r.truth) and set(r.out_b) <= set(r.truth)
+    assert max(r.truth) in r.out_a and max(r.truth) in r.out_b
+    assert r.counters_a['processed'] == len(r.out_a)
+    assert r.counters_b['processed'] == len(r.out_b)
 
+
+@_on_desk_run
+def test_desk_outputs_equal_the_core_on_the_same_input(desk_run: _DeskRun) -> None:
     # Content: the outputs equal the core on the same decoded input (A: paper defaults,
     # tracked -- the map and the number of foci; B: rs_only, max_foci 1, untracked -- the map
     # and the region image, ids = ranks). On the first two and the last frame of each run
     # (the core costs ~0.3 s a frame at 1024x768; every frame would add ~20 s of CPU).
+    r = desk_run
+    out_a, out_b, truth = r.out_a, r.out_b, r.truth
     cfg_a = sn.make_bd_config({s.name: s.default for s in sn.PARAMS})
     cfg_b = sn.make_bd_config({**{s.name: s.default for s in sn.PARAMS}, 'max_foci': 1,
                                'variant': 'rs_only'})
     for s in sorted(out_a)[:2] + [max(out_a)]:
         o = out_a[s]
-        core = _core_saliency(truth[s].color_bgr, depth_a[s], cfg_a)
+        core = _core_saliency(truth[s].color_bgr, r.depth_a[s], cfg_a)
         np.testing.assert_allclose(o['sal'], core.saliency, rtol=0, atol=1e-6)
         assert len(o['cols']['rank']) == len(core.attention)
     changed = 0
     for s in sorted(out_b)[:2] + [max(out_b)]:
         o = out_b[s]
-        core = _core_saliency(truth[s].color_bgr, depth_b[s], cfg_b)
+        core = _core_saliency(truth[s].color_bgr, r.depth_b[s], cfg_b)
         np.testing.assert_allclose(o['sal'], core.saliency, rtol=0, atol=1e-6)
         ids = sn.message_ids(len(core.attention), None)
         np.testing.assert_array_equal(o['labels'],
                                       sn.region_image(core.labels, core.attention, ids))
         # the update changed the map: the defaults give another one on the same input
         changed += not np.allclose(core.saliency, _core_saliency(
-            truth[s].color_bgr, depth_b[s], cfg_a).saliency)
+            truth[s].color_bgr, r.depth_b[s], cfg_a).saliency)
     assert changed >= 1
 
+
+@_on_desk_run
+def test_desk_first_focus_on_a_salient_object_and_map_scores_well(desk_run: _DeskRun) -> None:
     # First focus on a GT salient object; the map scores well against the salient masks.
+    out_a, truth = desk_run.out_a, desk_run.truth
     on_gt = []
     for s, o in out_a.items():
         cols = o['cols']
@@ -368,35 +420,53 @@ def test_saliency_node_on_bumblebee_desk_bag(ros_env, bag_dir) -> None:
     ev = evaluate_dataset((o['sal'], truth[s].salient_mask) for s, o in out_a.items())
     assert ev['f_adaptive'] >= MIN_F_ADAPTIVE, ev['f_adaptive']
     assert any(len(o['cols']['rank']) > 1 for o in out_a.values())
+
+
+@_on_desk_run
+def test_desk_first_focus_keeps_its_id_with_a_static_camera(desk_run: _DeskRun) -> None:
     # Stable attention: with the static camera of the occlusion sequence the first focus keeps
     # its id (measured: 7 of 7 consecutive pairs); ids are never reused for another object.
+    out_a, truth = desk_run.out_a, desk_run.truth
     occl = sorted(s for s in out_a if (truth[s].meta or {}).get('sequence') == 'occlusion')
     first_ids = [int(out_a[s]['cols']['label'][0]) for s in occl if
                  len(out_a[s]['cols']['rank'])]
     kept = [a == b for a, b in zip(first_ids[:-1], first_ids[1:], strict=True)]
     assert kept and np.mean(kept) >= MIN_FIRST_ID_KEPT, first_ids
 
+
+@_on_desk_run
+def test_desk_overlay_built_only_while_subscribed(desk_run: _DeskRun) -> None:
     # Overlay: built only while subscribed (A: none), with the colour header, numbered foci.
-    stats_a, stats_b = _stats_from_log(log_a), _stats_from_log(log_b)
-    assert stats_a['processed'] == len(out_a) and stats_a.get('overlay_published', 0) == 0
-    assert stats_b['processed'] == len(out_b) == stats_b['overlay_published'] == len(overlays)
+    r = desk_run
+    stats_a, stats_b = _stats_from_log(r.log_a), _stats_from_log(r.log_b)
+    assert stats_a['processed'] == len(r.out_a) and stats_a.get('overlay_published', 0) == 0
+    assert stats_b['processed'] == len(r.out_b) == stats_b['overlay_published'] == \
+        len(r.overlays)
     for stats in (stats_a, stats_b):
         assert stats.get('dropped_processing_error', 0) == 0
-    for m in overlays:
-        assert stamp_of(m) in truth and m.header.frame_id == cam.frame_id
-        assert m.encoding == 'bgr8' and (m.width, m.height) == (cam.width, cam.height)
+    for m in r.overlays:
+        assert stamp_of(m) in r.truth and m.header.frame_id == r.cam.frame_id
+        assert m.encoding == 'bgr8' and (m.width, m.height) == (r.cam.width, r.cam.height)
         ov = image_io.image_to_bgr(m).astype(int)
         assert ((ov[..., 2] > 200) & (ov[..., 1] < 60) & (ov[..., 0] < 60)).any()
 
-    # Parameters: invalid ones rejected with a reason; the valid update took effect.
-    assert not bad_range[0].successful and 'gamma' in bad_range[0].reason
-    assert not bad_cfg[0].successful and 'phi' in bad_cfg[0].reason
-    assert not bad_choice[0].successful and 'variant' in bad_choice[0].reason
-    assert not bad_type[0].successful
-    assert after_bad == [2.5, 0.75, 'full', 10]
-    assert all(r.successful for r in good), [r.reason for r in good]
-    assert after_good == [1, 'rs_only', False]
-    assert all(len(o['cols']['rank']) <= 1 for o in out_b.values())
+
+@_on_desk_run
+def test_desk_invalid_parameter_updates_are_rejected_and_change_nothing(desk_run: _DeskRun
+                                                                        ) -> None:
+    r = desk_run
+    for res, word in ((r.bad_range, 'gamma'), (r.bad_cfg, 'phi'), (r.bad_choice, 'variant')):
+        assert not res[0].successful and word in res[0].reason, (word, res[0].reason)
+    assert not r.bad_type[0].successful
+    assert r.after_bad == [2.5, 0.75, 'full', 10]
+
+
+@_on_desk_run
+def test_desk_valid_parameter_update_takes_effect(desk_run: _DeskRun) -> None:
+    r = desk_run
+    assert all(x.successful for x in r.good), [x.reason for x in r.good]
+    assert r.after_good == [1, 'rs_only', False]
+    assert all(len(o['cols']['rank']) <= 1 for o in r.out_b.values())
 
 
 @pytest.mark.ros

@@ -16,6 +16,7 @@ from support.harness import (
     InputTap,
     NodeDiagnostics,
     get_parameters,
+    on_shared_run,
     set_parameters,
     stamp_of,
     stats_from_log,
@@ -478,14 +479,8 @@ def zed_run(ros_env, bag_dir, zed720) -> _ZedRun:
                    after_bad, good, after_good, shifted_off, rois_resent, nested, log_a, log_b)
 
 
-def _on_zed_run(test: Any) -> Any:
-    """Marks of a test on :func:`zed_run`: the first one pays for the ~150 s run; with
-    pytest-xdist (``--dist loadgroup``, ``pytest.ini``) all of them go to one worker, so the
-    run happens once."""
-    for mark in (pytest.mark.ros, pytest.mark.timeout(150),
-                 pytest.mark.xdist_group('sdp_node_zed_run')):
-        test = mark(test)
-    return test
+#: The ``test_zed_*`` tests share :func:`zed_run` (about 150 s).
+_on_zed_run = on_shared_run('sdp_node_zed_run', 150)
 
 
 @_on_zed_run
@@ -520,10 +515,9 @@ def test_zed_every_frame_sent_is_processed_or_counted(zed_run: _ZedRun) -> None:
 def test_zed_invalid_parameter_updates_are_rejected_and_change_nothing(zed_run: _ZedRun
                                                                        ) -> None:
     r = zed_run
-    assert not r.bad_cfg[0].successful and 'max_depth_m' in r.bad_cfg[0].reason
-    assert not r.bad_rho_cfg[0].successful and 'rho' in r.bad_rho_cfg[0].reason
-    assert not r.bad_rho_range[0].successful and 'rho' in r.bad_rho_range[0].reason
-    assert not r.bad_choice[0].successful and 'nan_policy' in r.bad_choice[0].reason
+    for res, word in ((r.bad_cfg, 'max_depth_m'), (r.bad_rho_cfg, 'rho'),
+                      (r.bad_rho_range, 'rho'), (r.bad_choice, 'nan_policy')):
+        assert not res[0].successful and word in res[0].reason, (word, res[0].reason)
     assert r.after_bad == [0.3, 5, 'hybrid']
 
 

@@ -8,11 +8,13 @@ frame that reached it was processed or dropped under a named reason (:class:`Nod
 """
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 import time
 from typing import Any
 
 import numpy as np
+import pytest
 
 from sdp_ros.tools.ros_context import OutputCollector, RosTestContext
 
@@ -274,3 +276,18 @@ class NodeDiagnostics:
 
     def destroy(self) -> None:
         self.collector.destroy()
+
+
+def on_shared_run(group: str, timeout_s: float) -> Callable[[Any], Any]:
+    """Marks for the tests that share one long module-scoped live run (fixture).
+
+    ``ros``, ``timeout(timeout_s)`` (the first test to use the fixture pays for the run) and
+    ``xdist_group(group)``: with pytest-xdist and ``--dist loadgroup`` (``pytest.ini``) all of
+    them go to one worker, so the run happens once.
+    """
+    def mark(test: Any) -> Any:
+        for m in (pytest.mark.ros, pytest.mark.timeout(timeout_s),
+                  pytest.mark.xdist_group(group)):
+            test = m(test)
+        return test
+    return mark
