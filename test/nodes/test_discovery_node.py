@@ -2,7 +2,7 @@
 bags."""
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -306,9 +306,39 @@ UPDATES: list[tuple[dict[str, Any], dict[str, Any]]] = [
 ]
 
 
-@pytest.mark.ros
-@pytest.mark.timeout(150)
-def test_discovery_node_on_bumblebee_desk_bag(ros_env, bag_dir) -> None:
+@dataclass
+class _DeskRun:
+    """What the discovery_node process of :func:`desk_run` published and answered: the desk
+    bag replayed with paper defaults, invalid runtime updates, then each of :data:`UPDATES`
+    observed on the last frame re-sent after it. ``out``: decoded candidates by stamp."""
+
+    bag: Path
+    cam: Any
+    truth: dict[int, bags.BagFrame]
+    intr: tuple[float, float, float, float]
+    last: int
+    col: OutputCollector
+    tap: harness.InputTap
+    n: int
+    counters: dict[str, int]
+    log: str
+    out: dict[int, list[tuple[int, float, np.ndarray]]]
+    bad_range: list[Any]
+    bad_cfg: list[Any]
+    bad_choice: list[Any]
+    bad_model: list[Any]
+    bad_pair: list[Any]
+    after_bad: list[Any]
+    updates: list[tuple[list[Any], list[Any], int]]
+
+    @property
+    def replayed(self) -> dict[int, list[tuple[int, float, np.ndarray]]]:
+        return {s: v for s, v in self.out.items() if s in self.truth}
+
+
+@pytest.fixture(scope='module')
+def desk_run(ros_env, bag_dir) -> _DeskRun:
+    """Run discovery_node over the desk bag once for the ``test_desk_*`` tests."""
     bag = bag_dir('bumblebee_desk')
     cam = bags.read_ground_truth(bag).camera
     truth = {f.stamp_ns: f for f in bags.iter_frames(bag)}
@@ -341,50 +371,78 @@ def test_discovery_node_on_bumblebee_desk_bag(ros_env, bag_dir) -> None:
                 assert probe.wait_frame(col, stamp), (k, values)
                 updates.append((res, got, stamp))
         log = proc.output()
-        tap.destroy()
+        tap.destroy()  # keeps what it received
         out = _decode_frames(col, cam.frame_id, (cam.width, cam.height))
-        # content = the core on the same decoded input: the last replayed frame (defaults)
-        # and each re-sent one (after its update)
-        cfg = dn.make_discovery_config(_defaults())
-        default_last = _check_against_core(col, tap, last, intr, cfg, out[last])
-        per_update = []
-        for (res, got, stamp), (values, cfg_change) in zip(updates, UPDATES, strict=True):
-            cfg = replace(cfg, **cfg_change)
-            assert all(r.successful for r in res), (values, [r.reason for r in res])
-            assert got == list(values.values())
-            per_update.append(_check_against_core(col, tap, stamp, intr, cfg, out[stamp]))
-        col.destroy()
+        col.destroy()  # keeps the messages
+    return _DeskRun(bag, cam, truth, intr, last, col, tap, n, counters, log, out, bad_range,
+                    bad_cfg, bad_choice, bad_model, bad_pair, after_bad, updates)
 
-    committed = (BAGS_DIR / 'bumblebee_desk') == bag
-    replayed = {s: v for s, v in out.items() if s in truth}
-    assert n == len(truth) and last in replayed
+
+#: The ``test_desk_*`` tests share :func:`desk_run`.
+_on_desk_run = harness.on_shared_run('discovery_node_desk_run', 150)
+
+
+@_on_desk_run
+def test_desk_every_frame_sent_is_processed_or_counted(desk_run: _DeskRun) -> None:
+    r = desk_run
+    replayed = r.replayed
+    assert r.n == len(r.truth) and r.last in replayed
     # every frame that reached the node was processed or dropped as stale (probe.collect)
-    assert counters['processed'] == len(replayed)
-    stats = _stats_from_log(log)
-    assert stats['processed'] == len(out) == len(replayed) + len(UPDATES)
+    assert r.counters['processed'] == len(replayed)
+    stats = _stats_from_log(r.log)
+    assert stats['processed'] == len(r.out) == len(replayed) + len(UPDATES)
     assert stats.get('overlay_published', 0) == 0
     assert stats.get('dropped_processing_error', 0) == 0
     assert stats.get('intrinsics_fallback', 0) == 0  # CameraInfo used
+
+
+@_on_desk_run
+def test_desk_candidate_lists_hold_at_most_top_n(desk_run: _DeskRun) -> None:
+    replayed = desk_run.replayed
     assert all(len(c) <= dn.DEFAULT_TOP_N for c in replayed.values())
     assert any(len(c) >= 10 for c in replayed.values())
+
+
+@_on_desk_run
+def test_desk_gt_objects_among_the_top_10(desk_run: _DeskRun) -> None:
     # GT objects among the top 10 (box IoU > 0.5, as the paper)
+    r = desk_run
+    committed = (BAGS_DIR / 'bumblebee_desk') == r.bag
+    replayed = r.replayed
     stamps = sorted(replayed)
-    gts = [[truth[s].instance_mask == k for k in np.unique(truth[s].instance_mask) if k > 0]
-           for s in stamps]
-    recall10 = precision_recall_at([[m for _, _, m in out[s]] for s in stamps], gts,
+    gts = [[r.truth[s].instance_mask == k for k in np.unique(r.truth[s].instance_mask)
+            if k > 0] for s in stamps]
+    recall10 = precision_recall_at([[m for _, _, m in r.out[s]] for s in stamps], gts,
                                    ks=(10,))[10][1]
-    print(f'recall@10 {recall10:.3f} over {len(replayed)} of {len(truth)} frames')
+    print(f'recall@10 {recall10:.3f} over {len(replayed)} of {len(r.truth)} frames')
     assert recall10 >= MIN_RECALL_AT_10['committed' if committed else 'small'], recall10
 
-    # parameter updates: refused with the reason, nothing changed; valid ones accepted and
-    # observed: R1 + top_n 7 -> at most 7 candidates in another order than the defaults' R3;
-    # fusion 'pool' / nms_iou 0.2 -> other lists than the update before them
-    assert not bad_range[0].successful and 'top_n' in bad_range[0].reason
-    assert not bad_cfg[0].successful and 'overlap' in bad_cfg[0].reason
-    assert not bad_choice[0].successful and 'method' in bad_choice[0].reason
-    assert not bad_model[0].successful and 'svm_model_path' in bad_model[0].reason
-    assert not bad_pair[0].successful and 'sigma' in bad_pair[0].reason
-    assert after_bad == [dn.DEFAULT_TOP_N, 0.3, 'M4', '', 2.0]
+
+@_on_desk_run
+def test_desk_invalid_parameter_updates_are_rejected_and_change_nothing(desk_run: _DeskRun
+                                                                        ) -> None:
+    r = desk_run
+    for res, word in ((r.bad_range, 'top_n'), (r.bad_cfg, 'overlap'), (r.bad_choice, 'method'),
+                      (r.bad_model, 'svm_model_path'), (r.bad_pair, 'sigma')):
+        assert not res[0].successful and word in res[0].reason, (word, res[0].reason)
+    assert r.after_bad == [dn.DEFAULT_TOP_N, 0.3, 'M4', '', 2.0]
+
+
+@_on_desk_run
+def test_desk_valid_updates_take_effect_and_outputs_equal_the_core(desk_run: _DeskRun) -> None:
+    # content = the core on the same decoded input: the last replayed frame (defaults) and
+    # each re-sent one (after its update). Valid updates accepted and observed: R1 + top_n 7
+    # -> at most 7 candidates in another order than the defaults' R3; fusion 'pool' /
+    # nms_iou 0.2 -> other lists than the update before them
+    r = desk_run
+    cfg = dn.make_discovery_config(_defaults())
+    default_last = _check_against_core(r.col, r.tap, r.last, r.intr, cfg, r.out[r.last])
+    per_update = []
+    for (res, got, stamp), (values, cfg_change) in zip(r.updates, UPDATES, strict=True):
+        cfg = replace(cfg, **cfg_change)
+        assert all(x.successful for x in res), (values, [x.reason for x in res])
+        assert got == list(values.values())
+        per_update.append(_check_against_core(r.col, r.tap, stamp, r.intr, cfg, r.out[stamp]))
     r1, pool, nms = per_update
     assert len(default_last) > 7 and len(r1) == 7
     assert [c.bbox_xywh for c in r1] != [c.bbox_xywh for c in default_last[:7]]
