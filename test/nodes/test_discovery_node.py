@@ -2,7 +2,7 @@
 bags."""
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -10,6 +10,8 @@ import numpy as np
 import pytest
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header
+from support import harness
+from support.harness import FAST_DIAGNOSTICS, stamp_of
 from vision_msgs.msg import Detection2DArray
 
 from sdp_ros.algorithms.camera import Intrinsics
@@ -19,8 +21,9 @@ from sdp_ros.data import bags
 from sdp_ros.evaluation.discovery_metrics import precision_recall_at
 from sdp_ros.messages import detections, image_io, label_images, topics
 from sdp_ros.nodes import discovery_node as dn
-from sdp_ros.tools import testing
-from sdp_ros.tools.testing import FAST_DIAGNOSTICS, stamp_of
+from sdp_ros.tools.node_process import NodeProcess
+from sdp_ros.tools.ros_context import OutputCollector, RosTestContext
+from sdp_ros.tools.ros_env import BAGS_DIR, INSTALL_PREFIX
 
 REPO = Path(__file__).resolve().parents[2]
 NS = '/d'
@@ -56,7 +59,7 @@ def test_param_defaults_are_config_defaults() -> None:
 
 def test_svm_path_prefers_installed_share(ros_env) -> None:
     """A colcon install's share dir is found through the ament index (not sys.prefix)."""
-    share = testing.INSTALL_PREFIX / 'share' / 'sdp_ros' / 'config' / 'discovery_svm.json'
+    share = INSTALL_PREFIX / 'share' / 'sdp_ros' / 'config' / 'discovery_svm.json'
     if not share.is_file():
         pytest.skip('no colcon install (tools/setup.sh)')
     assert Path(dn.resolve_svm_model_path('')).resolve() == share.resolve()
@@ -172,24 +175,24 @@ def test_overlay_draws_ranked_contours() -> None:
 class _Probe:
     """Test side: collectors for the node's outputs, its inputs and its /diagnostics."""
 
-    def __init__(self, rt: testing.RosTestContext) -> None:
+    def __init__(self, rt: RosTestContext) -> None:
         self.rt = rt
         self.main = {f'{NODE}/candidates': Detection2DArray, f'{NODE}/candidate_masks': Image,
                      f'{NODE}/labels': Image, f'{NODE}/saliency': Image}
-        self.diag = testing.NodeDiagnostics(rt, NODE)
-        self.tap: testing.InputTap | None = None
+        self.diag = harness.NodeDiagnostics(rt, NODE)
+        self.tap: harness.InputTap | None = None
 
     def collect(self, bag: Path, style: str, with_overlay: bool, rate: float
-                ) -> tuple[testing.OutputCollector, int, dict[str, int]]:
+                ) -> tuple[OutputCollector, int, dict[str, int]]:
         """Replay ``bag``: the outputs (still collecting), the frames sent, and the node's
         counters once every frame that reached it is accounted for. ``self.tap`` keeps the
         inputs the node received."""
         topics_ = dict(self.main)
         if with_overlay:
             topics_[f'{NODE}/debug/overlay'] = Image
-        self.tap = testing.InputTap(self.rt, style)
+        self.tap = harness.InputTap(self.rt, style)
         assert self.tap.wait_node_subscribed()
-        col, n = testing.replay_into_node(self.rt, bag, topics_, topics.STYLE_TOPICS[style],
+        col, n = harness.replay_into_node(self.rt, bag, topics_, topics.STYLE_TOPICS[style],
                                           rate=rate)
         # The last frame is never replaced in the node's mailbox: its outputs always come.
         last = max(bags.read_ground_truth(bag).stamps)
@@ -199,20 +202,20 @@ class _Probe:
         self.rt.spin_until(lambda: False, timeout=0.3)
         return col, n, counters
 
-    def wait_frame(self, col: testing.OutputCollector, stamp: int,
+    def wait_frame(self, col: OutputCollector, stamp: int,
                    timeout: float = 30.0) -> bool:
         """Wait for frame ``stamp`` on each of the main outputs."""
         return col.wait_for(lambda c: all(any(stamp_of(m) == stamp for m in c.messages(t))
                                           for t in self.main), timeout=timeout)
 
     def set_params(self, **values: Any) -> Any:
-        return testing.set_parameters(self.rt, NODE, values)
+        return harness.set_parameters(self.rt, NODE, values)
 
     def get_params(self, *names: str) -> list[Any]:
-        return testing.get_parameters(self.rt, NODE, list(names))
+        return harness.get_parameters(self.rt, NODE, list(names))
 
 
-def _check_against_core(col: testing.OutputCollector, tap: testing.InputTap, stamp: int,
+def _check_against_core(col: OutputCollector, tap: harness.InputTap, stamp: int,
                         intrinsics: tuple[float, float, float, float], cfg: DiscoveryConfig,
                         decoded: list[tuple[int, float, np.ndarray]]) -> list[Candidate]:
     """The node's frame ``stamp`` (``~/saliency``, ``~/candidates`` and their masks, decoded
@@ -241,7 +244,7 @@ def _check_against_core(col: testing.OutputCollector, tap: testing.InputTap, sta
     return cands
 
 
-def _decode_frames(col: testing.OutputCollector, frame_id: str, size: tuple[int, int]
+def _decode_frames(col: OutputCollector, frame_id: str, size: tuple[int, int]
                    ) -> dict[int, list[tuple[int, float, np.ndarray]]]:
     """Per stamp: headers copied, one message per topic, masks lossless and == detections,
     label image == the masks in rank order. Returns ``[(rank, score, mask), ...]``."""
@@ -284,7 +287,7 @@ def _decode_frames(col: testing.OutputCollector, frame_id: str, size: tuple[int,
 
 
 def _stats_from_log(log: str) -> dict[str, int]:
-    return testing.stats_from_log(log, 'discovery_node')
+    return harness.stats_from_log(log, 'discovery_node')
 
 
 def _replay_rate(bag: Path) -> float:
@@ -306,19 +309,49 @@ UPDATES: list[tuple[dict[str, Any], dict[str, Any]]] = [
 ]
 
 
-@pytest.mark.ros
-@pytest.mark.timeout(150)
-def test_discovery_node_on_bumblebee_desk_bag(ros_env, bag_dir) -> None:
+@dataclass
+class _DeskRun:
+    """What the discovery_node process of :func:`desk_run` published and answered: the desk
+    bag replayed with paper defaults, invalid runtime updates, then each of :data:`UPDATES`
+    observed on the last frame re-sent after it. ``out``: decoded candidates by stamp."""
+
+    bag: Path
+    cam: Any
+    truth: dict[int, bags.BagFrame]
+    intr: tuple[float, float, float, float]
+    last: int
+    col: OutputCollector
+    tap: harness.InputTap
+    n: int
+    counters: dict[str, int]
+    log: str
+    out: dict[int, list[tuple[int, float, np.ndarray]]]
+    bad_range: list[Any]
+    bad_cfg: list[Any]
+    bad_choice: list[Any]
+    bad_model: list[Any]
+    bad_pair: list[Any]
+    after_bad: list[Any]
+    updates: list[tuple[list[Any], list[Any], int]]
+
+    @property
+    def replayed(self) -> dict[int, list[tuple[int, float, np.ndarray]]]:
+        return {s: v for s, v in self.out.items() if s in self.truth}
+
+
+@pytest.fixture(scope='module')
+def desk_run(ros_env, bag_dir) -> _DeskRun:
+    """Run discovery_node over the desk bag once for the ``test_desk_*`` tests."""
     bag = bag_dir('bumblebee_desk')
     cam = bags.read_ground_truth(bag).camera
     truth = {f.stamp_ns: f for f in bags.iter_frames(bag)}
     intr = (cam.fx, cam.fy, cam.cx, cam.cy)  # what the bag's CameraInfo says
     args = topics.camera_ros_args('bumblebee') + ['-r', f'__ns:={NS}', *FAST_DIAGNOSTICS]
     last = max(truth)
-    with testing.RosTestContext('disc_probe') as rt:
+    with RosTestContext('disc_probe') as rt:
         probe = _Probe(rt)
-        with testing.NodeProcess('sdp_ros/discovery_node', args=args, namespace=NS,
-                                 graph_node=rt.node) as proc:
+        with NodeProcess('sdp_ros/discovery_node', args=args, namespace=NS,
+                         graph_node=rt.node) as proc:
             col, n, counters = probe.collect(bag, 'bumblebee', with_overlay=False,
                                              rate=_replay_rate(bag))
             tap = probe.tap
@@ -341,50 +374,78 @@ def test_discovery_node_on_bumblebee_desk_bag(ros_env, bag_dir) -> None:
                 assert probe.wait_frame(col, stamp), (k, values)
                 updates.append((res, got, stamp))
         log = proc.output()
-        tap.destroy()
+        tap.destroy()  # keeps what it received
         out = _decode_frames(col, cam.frame_id, (cam.width, cam.height))
-        # content = the core on the same decoded input: the last replayed frame (defaults)
-        # and each re-sent one (after its update)
-        cfg = dn.make_discovery_config(_defaults())
-        default_last = _check_against_core(col, tap, last, intr, cfg, out[last])
-        per_update = []
-        for (res, got, stamp), (values, cfg_change) in zip(updates, UPDATES, strict=True):
-            cfg = replace(cfg, **cfg_change)
-            assert all(r.successful for r in res), (values, [r.reason for r in res])
-            assert got == list(values.values())
-            per_update.append(_check_against_core(col, tap, stamp, intr, cfg, out[stamp]))
-        col.destroy()
+        col.destroy()  # keeps the messages
+    return _DeskRun(bag, cam, truth, intr, last, col, tap, n, counters, log, out, bad_range,
+                    bad_cfg, bad_choice, bad_model, bad_pair, after_bad, updates)
 
-    committed = (testing.BAGS_DIR / 'bumblebee_desk') == bag
-    replayed = {s: v for s, v in out.items() if s in truth}
-    assert n == len(truth) and last in replayed
+
+#: The ``test_desk_*`` tests share :func:`desk_run`.
+_on_desk_run = harness.on_shared_run('discovery_node_desk_run', 150)
+
+
+@_on_desk_run
+def test_desk_every_frame_sent_is_processed_or_counted(desk_run: _DeskRun) -> None:
+    r = desk_run
+    replayed = r.replayed
+    assert r.n == len(r.truth) and r.last in replayed
     # every frame that reached the node was processed or dropped as stale (probe.collect)
-    assert counters['processed'] == len(replayed)
-    stats = _stats_from_log(log)
-    assert stats['processed'] == len(out) == len(replayed) + len(UPDATES)
+    assert r.counters['processed'] == len(replayed)
+    stats = _stats_from_log(r.log)
+    assert stats['processed'] == len(r.out) == len(replayed) + len(UPDATES)
     assert stats.get('overlay_published', 0) == 0
     assert stats.get('dropped_processing_error', 0) == 0
     assert stats.get('intrinsics_fallback', 0) == 0  # CameraInfo used
+
+
+@_on_desk_run
+def test_desk_candidate_lists_hold_at_most_top_n(desk_run: _DeskRun) -> None:
+    replayed = desk_run.replayed
     assert all(len(c) <= dn.DEFAULT_TOP_N for c in replayed.values())
     assert any(len(c) >= 10 for c in replayed.values())
+
+
+@_on_desk_run
+def test_desk_gt_objects_among_the_top_10(desk_run: _DeskRun) -> None:
     # GT objects among the top 10 (box IoU > 0.5, as the paper)
+    r = desk_run
+    committed = (BAGS_DIR / 'bumblebee_desk') == r.bag
+    replayed = r.replayed
     stamps = sorted(replayed)
-    gts = [[truth[s].instance_mask == k for k in np.unique(truth[s].instance_mask) if k > 0]
-           for s in stamps]
-    recall10 = precision_recall_at([[m for _, _, m in out[s]] for s in stamps], gts,
+    gts = [[r.truth[s].instance_mask == k for k in np.unique(r.truth[s].instance_mask)
+            if k > 0] for s in stamps]
+    recall10 = precision_recall_at([[m for _, _, m in r.out[s]] for s in stamps], gts,
                                    ks=(10,))[10][1]
-    print(f'recall@10 {recall10:.3f} over {len(replayed)} of {len(truth)} frames')
+    print(f'recall@10 {recall10:.3f} over {len(replayed)} of {len(r.truth)} frames')
     assert recall10 >= MIN_RECALL_AT_10['committed' if committed else 'small'], recall10
 
-    # parameter updates: refused with the reason, nothing changed; valid ones accepted and
-    # observed: R1 + top_n 7 -> at most 7 candidates in another order than the defaults' R3;
-    # fusion 'pool' / nms_iou 0.2 -> other lists than the update before them
-    assert not bad_range[0].successful and 'top_n' in bad_range[0].reason
-    assert not bad_cfg[0].successful and 'overlap' in bad_cfg[0].reason
-    assert not bad_choice[0].successful and 'method' in bad_choice[0].reason
-    assert not bad_model[0].successful and 'svm_model_path' in bad_model[0].reason
-    assert not bad_pair[0].successful and 'sigma' in bad_pair[0].reason
-    assert after_bad == [dn.DEFAULT_TOP_N, 0.3, 'M4', '', 2.0]
+
+@_on_desk_run
+def test_desk_invalid_parameter_updates_are_rejected_and_change_nothing(desk_run: _DeskRun
+                                                                        ) -> None:
+    r = desk_run
+    for res, word in ((r.bad_range, 'top_n'), (r.bad_cfg, 'overlap'), (r.bad_choice, 'method'),
+                      (r.bad_model, 'svm_model_path'), (r.bad_pair, 'sigma')):
+        assert not res[0].successful and word in res[0].reason, (word, res[0].reason)
+    assert r.after_bad == [dn.DEFAULT_TOP_N, 0.3, 'M4', '', 2.0]
+
+
+@_on_desk_run
+def test_desk_valid_updates_take_effect_and_outputs_equal_the_core(desk_run: _DeskRun) -> None:
+    # content = the core on the same decoded input: the last replayed frame (defaults) and
+    # each re-sent one (after its update). Valid updates accepted and observed: R1 + top_n 7
+    # -> at most 7 candidates in another order than the defaults' R3; fusion 'pool' /
+    # nms_iou 0.2 -> other lists than the update before them
+    r = desk_run
+    cfg = dn.make_discovery_config(_defaults())
+    default_last = _check_against_core(r.col, r.tap, r.last, r.intr, cfg, r.out[r.last])
+    per_update = []
+    for (res, got, stamp), (values, cfg_change) in zip(r.updates, UPDATES, strict=True):
+        cfg = replace(cfg, **cfg_change)
+        assert all(x.successful for x in res), (values, [x.reason for x in res])
+        assert got == list(values.values())
+        per_update.append(_check_against_core(r.col, r.tap, stamp, r.intr, cfg, r.out[stamp]))
     r1, pool, nms = per_update
     assert len(default_last) > 7 and len(r1) == 7
     assert [c.bbox_xywh for c in r1] != [c.bbox_xywh for c in default_last[:7]]
@@ -402,10 +463,10 @@ def test_discovery_node_on_zed_bag_overlay_update_fallback(ros_env, bag_dir) -> 
     # the camera's topics except its CameraInfo (the first matching remap rule wins)
     args = ['-r', 'color/camera_info:=/no_camera_info', '-r', f'__ns:={NS}', *FAST_DIAGNOSTICS]
     args += topics.camera_ros_args('zed')
-    with testing.RosTestContext('disc_probe_zed') as rt:
+    with RosTestContext('disc_probe_zed') as rt:
         probe = _Probe(rt)
-        with testing.NodeProcess('sdp_ros/discovery_node', args=args, namespace=NS,
-                                 graph_node=rt.node) as proc:
+        with NodeProcess('sdp_ros/discovery_node', args=args, namespace=NS,
+                         graph_node=rt.node) as proc:
             good = probe.set_params(method='M1', top_n=5)
             col, n, counters = probe.collect(bag, 'zed', with_overlay=True,
                                              rate=_replay_rate(bag))

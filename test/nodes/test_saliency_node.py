@@ -1,7 +1,7 @@
 """saliency_node: pure helpers, parameter file, and live node processes fed by replayed bags."""
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -9,6 +9,8 @@ import numpy as np
 import pytest
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header
+from support import harness
+from support.harness import FAST_DIAGNOSTICS, stamp_of
 from vision_msgs.msg import Detection2DArray
 
 from sdp_ros.algorithms.bd_saliency import BdConfig, BdResult, Focus, compute_saliency
@@ -17,8 +19,8 @@ from sdp_ros.data import bags
 from sdp_ros.evaluation.saliency_metrics import evaluate_dataset
 from sdp_ros.messages import image_io, topics
 from sdp_ros.nodes import saliency_node as sn
-from sdp_ros.tools import testing
-from sdp_ros.tools.testing import FAST_DIAGNOSTICS, stamp_of
+from sdp_ros.tools.node_process import NodeProcess
+from sdp_ros.tools.ros_context import OutputCollector, RosTestContext
 
 REPO = Path(__file__).resolve().parents[2]
 NS = '/x'
@@ -172,29 +174,29 @@ class _Probe:
     """A test-side ROS context: collectors for the node's outputs, its input disparity and its
     /diagnostics, and service clients."""
 
-    def __init__(self, rt: testing.RosTestContext) -> None:
+    def __init__(self, rt: RosTestContext) -> None:
         self.rt = rt
         self.main = {f'{NODE}/saliency': Image, f'{NODE}/saliency_raw': Image,
                      f'{NODE}/regions': Image, f'{NODE}/attention': Detection2DArray}
-        self.diag = testing.NodeDiagnostics(rt, NODE)
+        self.diag = harness.NodeDiagnostics(rt, NODE)
 
     def collect(self, bag: Path, style: str, with_overlay: bool
-                ) -> tuple[testing.OutputCollector, int, dict[int, np.ndarray], dict[str, int]]:
+                ) -> tuple[OutputCollector, int, dict[int, np.ndarray], dict[str, int]]:
         """Replay ``bag`` into the node: its outputs, the number of frames sent, the input
         depth decoded as the node does (by stamp) and the node's counters once every frame
-        that reached it is accounted for (:meth:`testing.NodeDiagnostics.wait_accounted`)."""
+        that reached it is accounted for (:meth:`harness.NodeDiagnostics.wait_accounted`)."""
         topics_ = dict(self.main)
         if with_overlay:
             topics_[f'{NODE}/debug/overlay'] = Image
         in_topics = topics.STYLE_TOPICS[style]
-        tap = testing.InputTap(self.rt, style)
+        tap = harness.InputTap(self.rt, style)
         assert tap.wait_node_subscribed()
         # Slower than the camera so that the node usually keeps up: 5 Hz for small frames,
         # 2.5 Hz for the 1024x768 committed bag (on a loaded machine it drops stale frames, by
         # design: the accounting below holds either way).
         width = bags.read_ground_truth(bag).camera.width
         rate = 0.5 if width <= 640 else 0.25
-        col, n = testing.replay_into_node(self.rt, bag, topics_, in_topics, rate=rate)
+        col, n = harness.replay_into_node(self.rt, bag, topics_, in_topics, rate=rate)
         last = max(bags.read_ground_truth(bag).stamps)
         # The last frame is never replaced in the node's mailbox: its outputs always come.
         col.wait_for(lambda c: all(any(stamp_of(m) == last for m in c.messages(t))
@@ -208,10 +210,10 @@ class _Probe:
         return col, n, depth, counters
 
     def set_params(self, **values: Any) -> Any:
-        return testing.set_parameters(self.rt, NODE, values)
+        return harness.set_parameters(self.rt, NODE, values)
 
     def get_params(self, *names: str) -> list[Any]:
-        return testing.get_parameters(self.rt, NODE, list(names))
+        return harness.get_parameters(self.rt, NODE, list(names))
 
 
 def _core_saliency(color: np.ndarray, depth: np.ndarray, cfg: BdConfig) -> BdResult:
@@ -224,7 +226,7 @@ def _by_stamp(msgs: list[Any]) -> dict[int, Any]:
     return {stamp_of(m): m for m in msgs}
 
 
-def _check_frame_outputs(col: testing.OutputCollector, frame_id: str,
+def _check_frame_outputs(col: OutputCollector, frame_id: str,
                          size: tuple[int, int], tracked: bool = True
                          ) -> dict[int, dict[str, Any]]:
     """Per stamp: headers copied, sizes/encodings, mono8 == raw, foci == region image."""
@@ -278,12 +280,43 @@ def _check_frame_outputs(col: testing.OutputCollector, frame_id: str,
 
 
 def _stats_from_log(log: str) -> dict[str, int]:
-    return testing.stats_from_log(log, 'saliency_node')
+    return harness.stats_from_log(log, 'saliency_node')
 
 
-@pytest.mark.ros
-@pytest.mark.timeout(300)
-def test_saliency_node_on_bumblebee_desk_bag(ros_env, bag_dir) -> None:
+@dataclass
+class _DeskRun:
+    """What the two saliency_node processes of :func:`desk_run` published and answered.
+
+    A: paper defaults, nobody subscribes to the overlay, then invalid runtime updates. B: a
+    valid runtime update before the frames arrive, overlay subscribed. ``out_*``: the decoded
+    per-frame outputs by stamp (:func:`_check_frame_outputs` checked their contract).
+    """
+
+    cam: Any
+    truth: dict[int, bags.BagFrame]
+    n_a: int
+    n_b: int
+    out_a: dict[int, dict[str, Any]]
+    out_b: dict[int, dict[str, Any]]
+    depth_a: dict[int, np.ndarray]
+    depth_b: dict[int, np.ndarray]
+    counters_a: dict[str, int]
+    counters_b: dict[str, int]
+    overlays: list[Any]
+    bad_range: list[Any]
+    bad_cfg: list[Any]
+    bad_choice: list[Any]
+    bad_type: list[Any]
+    after_bad: list[Any]
+    good: list[Any]
+    after_good: list[Any]
+    log_a: str
+    log_b: str
+
+
+@pytest.fixture(scope='module')
+def desk_run(ros_env, bag_dir) -> _DeskRun:
+    """Run saliency_node over the desk bag twice, once, for the ``test_desk_*`` tests."""
     bag = bag_dir('bumblebee_desk')
     gt = bags.read_ground_truth(bag)
     cam = gt.camera
@@ -291,11 +324,11 @@ def test_saliency_node_on_bumblebee_desk_bag(ros_env, bag_dir) -> None:
     args = topics.camera_ros_args('bumblebee') + ['-r', f'__ns:={NS}', *FAST_DIAGNOSTICS]
     # The synchronizer refuses stamps older than those it has used, so each replay of the bag
     # gets a fresh node process.
-    with testing.RosTestContext('sal_probe') as rt:
+    with RosTestContext('sal_probe') as rt:
         probe = _Probe(rt)
         # A) paper defaults, nobody subscribes to the overlay
-        with testing.NodeProcess('sdp_ros/saliency_node', args=args, namespace=NS,
-                                 graph_node=rt.node) as proc_a:
+        with NodeProcess('sdp_ros/saliency_node', args=args, namespace=NS,
+                         graph_node=rt.node) as proc_a:
             col_a, n_a, depth_a, counters_a = probe.collect(bag, 'bumblebee',
                                                             with_overlay=False)
             # invalid runtime updates are rejected with a reason and change nothing
@@ -309,8 +342,8 @@ def test_saliency_node_on_bumblebee_desk_bag(ros_env, bag_dir) -> None:
         col_a.destroy()
         # B) valid runtime update (before the frames arrive), overlay subscribed
         probe.diag.new_process()
-        with testing.NodeProcess('sdp_ros/saliency_node', args=args, namespace=NS,
-                                 graph_node=rt.node) as proc_b:
+        with NodeProcess('sdp_ros/saliency_node', args=args, namespace=NS,
+                         graph_node=rt.node) as proc_b:
             good = probe.set_params(max_foci=1, variant='rs_only', track_foci=False)
             after_good = probe.get_params('max_foci', 'variant', 'track_foci')
             col_b, n_b, depth_b, counters_b = probe.collect(bag, 'bumblebee',
@@ -319,41 +352,62 @@ def test_saliency_node_on_bumblebee_desk_bag(ros_env, bag_dir) -> None:
         out_b = _check_frame_outputs(col_b, cam.frame_id, (cam.width, cam.height),
                                      tracked=False)
         overlays = col_b.messages(f'{NODE}/debug/overlay')
+    return _DeskRun(cam, truth, n_a, n_b, out_a, out_b, depth_a, depth_b, counters_a,
+                    counters_b, overlays, bad_range, bad_cfg, bad_choice, bad_type, after_bad,
+                    good, after_good, log_a, log_b)
 
+
+#: The ``test_desk_*`` tests share :func:`desk_run`.
+_on_desk_run = harness.on_shared_run('saliency_node_desk_run', 300)
+
+
+@_on_desk_run
+def test_desk_every_frame_sent_is_processed_or_counted(desk_run: _DeskRun) -> None:
     # Output stamps are the bag's. Every frame that reached the node was processed or dropped
     # as stale (probe.collect checked the counters), the last one always processed, and each
     # processed frame gave one message per output.
-    assert n_a == n_b == len(truth)
-    assert set(out_a) <= set(truth) and set(out_b) <= set(truth)
-    assert max(truth) in out_a and max(truth) in out_b
-    assert counters_a['processed'] == len(out_a) and counters_b['processed'] == len(out_b)
+    r = desk_run
+    assert r.n_a == r.n_b == len(r.truth)
+    assert set(r.out_a) <= set(r.truth) and set(r.out_b) <= set(r.truth)
+    assert max(r.truth) in r.out_a and max(r.truth) in r.out_b
+    assert r.counters_a['processed'] == len(r.out_a)
+    assert r.counters_b['processed'] == len(r.out_b)
 
+
+@_on_desk_run
+def test_desk_outputs_equal_the_core_on_the_same_input(desk_run: _DeskRun) -> None:
     # Content: the outputs equal the core on the same decoded input (A: paper defaults,
     # tracked -- the map and the number of foci; B: rs_only, max_foci 1, untracked -- the map
     # and the region image, ids = ranks). On the first two and the last frame of each run
     # (the core costs ~0.3 s a frame at 1024x768; every frame would add ~20 s of CPU).
+    r = desk_run
+    out_a, out_b, truth = r.out_a, r.out_b, r.truth
     cfg_a = sn.make_bd_config({s.name: s.default for s in sn.PARAMS})
     cfg_b = sn.make_bd_config({**{s.name: s.default for s in sn.PARAMS}, 'max_foci': 1,
                                'variant': 'rs_only'})
     for s in sorted(out_a)[:2] + [max(out_a)]:
         o = out_a[s]
-        core = _core_saliency(truth[s].color_bgr, depth_a[s], cfg_a)
+        core = _core_saliency(truth[s].color_bgr, r.depth_a[s], cfg_a)
         np.testing.assert_allclose(o['sal'], core.saliency, rtol=0, atol=1e-6)
         assert len(o['cols']['rank']) == len(core.attention)
     changed = 0
     for s in sorted(out_b)[:2] + [max(out_b)]:
         o = out_b[s]
-        core = _core_saliency(truth[s].color_bgr, depth_b[s], cfg_b)
+        core = _core_saliency(truth[s].color_bgr, r.depth_b[s], cfg_b)
         np.testing.assert_allclose(o['sal'], core.saliency, rtol=0, atol=1e-6)
         ids = sn.message_ids(len(core.attention), None)
         np.testing.assert_array_equal(o['labels'],
                                       sn.region_image(core.labels, core.attention, ids))
         # the update changed the map: the defaults give another one on the same input
         changed += not np.allclose(core.saliency, _core_saliency(
-            truth[s].color_bgr, depth_b[s], cfg_a).saliency)
+            truth[s].color_bgr, r.depth_b[s], cfg_a).saliency)
     assert changed >= 1
 
+
+@_on_desk_run
+def test_desk_first_focus_on_a_salient_object_and_map_scores_well(desk_run: _DeskRun) -> None:
     # First focus on a GT salient object; the map scores well against the salient masks.
+    out_a, truth = desk_run.out_a, desk_run.truth
     on_gt = []
     for s, o in out_a.items():
         cols = o['cols']
@@ -366,35 +420,53 @@ def test_saliency_node_on_bumblebee_desk_bag(ros_env, bag_dir) -> None:
     ev = evaluate_dataset((o['sal'], truth[s].salient_mask) for s, o in out_a.items())
     assert ev['f_adaptive'] >= MIN_F_ADAPTIVE, ev['f_adaptive']
     assert any(len(o['cols']['rank']) > 1 for o in out_a.values())
+
+
+@_on_desk_run
+def test_desk_first_focus_keeps_its_id_with_a_static_camera(desk_run: _DeskRun) -> None:
     # Stable attention: with the static camera of the occlusion sequence the first focus keeps
     # its id (measured: 7 of 7 consecutive pairs); ids are never reused for another object.
+    out_a, truth = desk_run.out_a, desk_run.truth
     occl = sorted(s for s in out_a if (truth[s].meta or {}).get('sequence') == 'occlusion')
     first_ids = [int(out_a[s]['cols']['label'][0]) for s in occl if
                  len(out_a[s]['cols']['rank'])]
     kept = [a == b for a, b in zip(first_ids[:-1], first_ids[1:], strict=True)]
     assert kept and np.mean(kept) >= MIN_FIRST_ID_KEPT, first_ids
 
+
+@_on_desk_run
+def test_desk_overlay_built_only_while_subscribed(desk_run: _DeskRun) -> None:
     # Overlay: built only while subscribed (A: none), with the colour header, numbered foci.
-    stats_a, stats_b = _stats_from_log(log_a), _stats_from_log(log_b)
-    assert stats_a['processed'] == len(out_a) and stats_a.get('overlay_published', 0) == 0
-    assert stats_b['processed'] == len(out_b) == stats_b['overlay_published'] == len(overlays)
+    r = desk_run
+    stats_a, stats_b = _stats_from_log(r.log_a), _stats_from_log(r.log_b)
+    assert stats_a['processed'] == len(r.out_a) and stats_a.get('overlay_published', 0) == 0
+    assert stats_b['processed'] == len(r.out_b) == stats_b['overlay_published'] == \
+        len(r.overlays)
     for stats in (stats_a, stats_b):
         assert stats.get('dropped_processing_error', 0) == 0
-    for m in overlays:
-        assert stamp_of(m) in truth and m.header.frame_id == cam.frame_id
-        assert m.encoding == 'bgr8' and (m.width, m.height) == (cam.width, cam.height)
+    for m in r.overlays:
+        assert stamp_of(m) in r.truth and m.header.frame_id == r.cam.frame_id
+        assert m.encoding == 'bgr8' and (m.width, m.height) == (r.cam.width, r.cam.height)
         ov = image_io.image_to_bgr(m).astype(int)
         assert ((ov[..., 2] > 200) & (ov[..., 1] < 60) & (ov[..., 0] < 60)).any()
 
-    # Parameters: invalid ones rejected with a reason; the valid update took effect.
-    assert not bad_range[0].successful and 'gamma' in bad_range[0].reason
-    assert not bad_cfg[0].successful and 'phi' in bad_cfg[0].reason
-    assert not bad_choice[0].successful and 'variant' in bad_choice[0].reason
-    assert not bad_type[0].successful
-    assert after_bad == [2.5, 0.75, 'full', 10]
-    assert all(r.successful for r in good), [r.reason for r in good]
-    assert after_good == [1, 'rs_only', False]
-    assert all(len(o['cols']['rank']) <= 1 for o in out_b.values())
+
+@_on_desk_run
+def test_desk_invalid_parameter_updates_are_rejected_and_change_nothing(desk_run: _DeskRun
+                                                                        ) -> None:
+    r = desk_run
+    for res, word in ((r.bad_range, 'gamma'), (r.bad_cfg, 'phi'), (r.bad_choice, 'variant')):
+        assert not res[0].successful and word in res[0].reason, (word, res[0].reason)
+    assert not r.bad_type[0].successful
+    assert r.after_bad == [2.5, 0.75, 'full', 10]
+
+
+@_on_desk_run
+def test_desk_valid_parameter_update_takes_effect(desk_run: _DeskRun) -> None:
+    r = desk_run
+    assert all(x.successful for x in r.good), [x.reason for x in r.good]
+    assert r.after_good == [1, 'rs_only', False]
+    assert all(len(o['cols']['rank']) <= 1 for o in r.out_b.values())
 
 
 @pytest.mark.ros
@@ -404,10 +476,10 @@ def test_saliency_node_on_real_stereo_bag(ros_env, real_stereo_bag) -> None:
     gt = bags.read_ground_truth(bag)
     truth = {f.stamp_ns: f for f in bags.iter_frames(bag)}
     args = topics.camera_ros_args('bumblebee') + ['-r', f'__ns:={NS}', *FAST_DIAGNOSTICS]
-    with testing.RosTestContext('sal_probe_real') as rt:
+    with RosTestContext('sal_probe_real') as rt:
         probe = _Probe(rt)
-        with testing.NodeProcess('sdp_ros/saliency_node', args=args, namespace=NS,
-                                 graph_node=rt.node) as proc:
+        with NodeProcess('sdp_ros/saliency_node', args=args, namespace=NS,
+                         graph_node=rt.node) as proc:
             col, n, _, counters = probe.collect(bag, 'bumblebee', with_overlay=True)
             log = proc.output()
         frame = next(iter(truth.values()))

@@ -1,6 +1,5 @@
 """Property-based fuzzing (hypothesis) of the converters, the synchronizer, the detection and
-mask messages and the
-three core algorithms (issue 6, "Reliability").
+mask messages and the three core algorithms.
 
 Properties:
 
@@ -32,11 +31,11 @@ import numpy as np
 import pytest
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header
+from support.encodings import RAW_ENCODINGS
 
 from sdp_ros.messages import detections, image_io, label_images
 from sdp_ros.messages.image_io import ImageConversionError
 from sdp_ros.messages.sync import ApproximateTimeSynchronizer
-from sdp_ros.tools.testing import RAW_ENCODINGS
 
 pytestmark = pytest.mark.timeout(120)
 
