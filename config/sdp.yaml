@@ -15,48 +15,50 @@
     # downscale factor gamma of the depth map (Sec. III-A); 0 = auto: round(width / 320), i.e. 4
     #   at 1280x720 (the paper), 2 at 640x480 (range [0, 64])
     gamma: 0
-    # depth-edge threshold, metres of depth change per downscaled pixel at 1 m range (scaled
-    #   with depth per edge_mode), > 0 (range [1e-06, 100])
+    # depth step per downscaled pixel that is an edge at 1 m range, metres (scaled with depth by
+    #   edge_mode; Sec. III-A, not given in the paper), > 0 (range [1e-06, 100])
     edge_threshold_m: 0.01
-    # edge measure: 'inverse' (Sobel on 1/Z, threshold grows ~Z^2 like stereo noise), 'log' (ln
-    #   Z, ~Z) or 'metric' (Z, constant) (one of inverse, log, metric)
+    # edge measure (Sec. III-A): 'inverse' (Sobel on 1/Z, threshold grows ~Z^2 like stereo
+    #   noise), 'log' (on ln Z, ~Z) or 'metric' (on Z, constant) (one of inverse, log, metric)
     edge_mode: inverse
-    # unknown depth (NaN / <= 0): 'hybrid' (large holes far, small holes inpainted), 'inpaint'
-    #   or 'far' (one of hybrid, inpaint, far)
-    nan_policy: hybrid
-    # 'hybrid': side of the square (downscaled px) an unknown region must contain to count as
-    #   far (range [1, 1000])
-    far_hole_size: 32
-    # side of the Eq. 1 patches, downscaled pixels (range [1, 64])
+    # side of the Eq. 1 patches, downscaled pixels (paper: 5) (range [1, 64])
     patch_size: 5
     # Eq. 1 edge sensitivity: patches with <= rho edge pixels are erased; must be < patch_size^2
-    #   (range [0, 4095])
+    #   (paper: 5, the setting without accuracy loss) (range [0, 4095])
     rho: 5
-    # detector's minimum object height T, full-resolution pixels (Algorithm 1 row gap and
-    #   minimum ROI height) (range [1, 100000])
+    # detector's minimum object height T, full-resolution pixels (paper: 128, HOG's 64x128
+    #   window): Algorithm 1 row gap (T / gamma) and minimum ROI height (range [1, 100000])
     min_height_px: 128
-    # detector's minimum object width, full-resolution pixels (Algorithm 1 column gap and
-    #   minimum ROI width) (range [1, 100000])
+    # detector's minimum object width, full-resolution pixels (paper: 64): Algorithm 1 column
+    #   gap and minimum ROI width (range [1, 100000])
     min_width_px: 64
-    # context added around each partition inside its cell, full-resolution pixels (ROIs never
-    #   overlap) (range [0, 100000])
+    # context added around each partition inside its cell, full-resolution pixels (ROIs still
+    #   never overlap; the minimum-size test applies after it; paper: 0) (range [0, 100000])
     margin_px: 0
-    # far limit: beyond it (and +inf) depth is 'far', metres; must be > min_depth_m (range
+    # far limit, metres: beyond it (and +inf) depth is 'far'; must be > min_depth_m (a range of
+    #   interest shorter than the sensor's removes the edges of everything farther) (range
     #   [0.001, 1e+06])
     max_depth_m: 20.0
-    # near limit: below it (and -inf) depth is 'near', metres, > 0 (range [1e-06, 1e+06])
+    # near limit, metres: below it (and -inf) depth is 'near', > 0 (range [1e-06, 1e+06])
     min_depth_m: 0.3
-    # Algorithm 1: alternate column/row sweeps until stable (true) or one column + one row sweep
-    #   (false)
+    # unknown depth (NaN / <= 0; not in the paper): 'hybrid' (large holes far, small holes
+    #   inpainted), 'inpaint' (all inpainted) or 'far' (all far) (one of hybrid, inpaint, far)
+    nan_policy: hybrid
+    # 'hybrid': side (downscaled px) of the square an unknown region must contain to count as
+    #   far (paper preset: 5) (range [1, 1000])
+    far_hole_size: 32
+    # Algorithm 1 as a recursive XY-cut: alternate column/row sweeps until stable (true) or one
+    #   column + one row sweep, as in the paper (false)
     recursive_split: true
     # not in the paper: also run Eq. 1 on a half-patch-shifted grid (keeps straight edges lying
     #   on a patch border)
     eq1_shifted_grid: true
-    # 'support' (partitions extended down to the support their objects stand on) or 'paper'
-    #   (Algorithm 1 partitions as printed) (one of support, paper)
+    # 'support' (not in the paper: partitions extended down to the support their objects stand
+    #   on, padded by the sampling step) or 'paper' (Algorithm 1 partitions as printed) (one of
+    #   support, paper)
     roi_mode: support
     # widest invalid band along the left/right border recognised as the stereo / RGB-D blind
-    #   band, share of the image width (0 = off) (range [0, 0.5])
+    #   band, share of the image width (0 = off; not in the paper) (range [0, 0.5])
     border_band_frac: 0.2
     # 'support': how far below a partition its object's base is searched for, full-resolution
     #   pixels (range [0, 100000])

@@ -1,14 +1,16 @@
 """Check that the SDP core gives bit-identical results to a reference revision of it.
 
-Loads ``sdp_ros/algorithms/sdp.py`` as it was at ``--ref`` (default: the merge base of HEAD and
-``main``) next to the working tree's file (loaded from this checkout by path, never the colcon
-``install/`` copy that ``tools/env.sh`` puts first on ``PYTHONPATH``) and runs both on every
-depth frame of the given frames folders and bags, plus variants of each frame (mirrored: the
-blind band on the other side; resized to 1280x720 by nearest neighbour; float64; +inf / -inf /
-0 / NaN injected), for a grid of configurations (default and paper mode x rho x margin, plus
-every other option value). Every field of :class:`SdpDebug` is compared exactly (arrays bit
-for bit, lists and bounds by value), as are the public stage functions. Prints the counts and
-exits 1 on the first mismatch.
+Extracts the ``sdp_ros`` package as it was at ``--ref`` (default: the merge base of HEAD and
+``main``) with ``git archive`` into a temporary folder and imports its SDP modules next to the
+working tree's (imported from this checkout, never the colcon ``install/`` copy that
+``tools/env.sh`` puts first on ``PYTHONPATH``), then runs both on every depth frame of the given
+frames folders and bags, plus variants of each frame (mirrored: the blind band on the other
+side; resized to 1280x720 by nearest neighbour; float64; +inf / -inf / 0 / NaN injected), for a
+grid of configurations (default and paper mode x rho x margin, plus every other option value).
+Every field of the full-pipeline result (``run_sdp``'s ``SdpResult``; ``sdp_debug``'s
+``SdpDebug`` in revisions before the rename) is compared exactly (arrays bit for bit, lists and
+bounds by value), as are the public stage functions, wherever in ``sdp_ros.algorithms`` each
+revision defines them. Prints the counts and exits 1 on the first mismatch.
 
     python tools/sdp_equivalence.py --data /work/shared/data --bags bags
 """
@@ -17,52 +19,97 @@ from __future__ import annotations
 import argparse
 from collections.abc import Iterator
 import dataclasses
-import importlib.util
+import importlib
+import io
 from pathlib import Path
 import subprocess
 import sys
+import tarfile
+import tempfile
 import time
-from types import ModuleType
+from types import ModuleType, SimpleNamespace
 from typing import Any
 
 import cv2
 import numpy as np
 
-from sdp_ros.data.frames import load_frames
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))  # this checkout's sdp_ros before any installed copy
+
+from sdp_ros.data.frames import load_frames  # noqa: E402 - after the path set-up
 
 REAL_SETS = ('mosd_dev', 'mosd_clutter_dev', 'uois_realsense_tabletop', 'pcl_no_people',
              'rgbd_sod_dev')
 BAGS = ('zed_corridor', 'zed_outdoor', 'bumblebee_desk', 'realsense_desk', 'kinect_corridor')
-SDP_PATH = 'sdp_ros/algorithms/sdp.py'
-WORKTREE_SDP = Path(__file__).resolve().parents[1] / SDP_PATH
+PACKAGE = 'sdp_ros'
+#: The SDP API the comparison uses; each name is looked up in these modules, first hit wins.
+SDP_MODULES = ('sdp', 'sdp_config', 'sdp_invalid_depth')
+API = ('SdpConfig', 'run_sdp', 'salient_depth_partitioning', 'downscale_depth',
+       'prepare_depth', 'depth_edges', 'filter_patches', 'patch_counts', 'bounding_roi')
+#: Names of an older revision for the same functions.
+OLD_NAMES = {'run_sdp': 'sdp_debug'}
 
 
-def _module(name: str, src: str, origin: str) -> ModuleType:
-    spec = importlib.util.spec_from_loader(name, loader=None)
-    assert spec is not None
-    mod = importlib.util.module_from_spec(spec)
-    mod.__file__ = origin
-    sys.modules[name] = mod  # dataclasses resolve annotations through sys.modules
-    exec(compile(src, origin, 'exec'), mod.__dict__)
-    return mod
+def _api(modules: list[ModuleType], origin: str) -> SimpleNamespace:
+    """The :data:`API` functions and classes found in ``modules``."""
+    found: dict[str, Any] = {}
+    for name in API:
+        for alias in (name, OLD_NAMES.get(name)):
+            hit = next((getattr(m, alias) for m in modules if alias and hasattr(m, alias)),
+                       None)
+            if hit is not None:
+                found[name] = hit
+                break
+        else:
+            raise SystemExit(f'{origin}: no {name} in {[m.__name__ for m in modules]}')
+    return SimpleNamespace(origin=origin, **found)
 
 
-def load_reference(ref: str) -> ModuleType:
-    """``sdp_ros/algorithms/sdp.py`` at git revision ``ref`` as a module named ``sdp_ref``."""
-    src = subprocess.run(['git', 'show', f'{ref}:{SDP_PATH}'], check=True,
-                         capture_output=True, text=True).stdout
-    return _module('sdp_ref', src, f'{ref}:{SDP_PATH}')
+def _sdp_modules() -> list[ModuleType]:
+    out = []
+    for name in SDP_MODULES:
+        try:
+            out.append(importlib.import_module(f'{PACKAGE}.algorithms.{name}'))
+        except ModuleNotFoundError as exc:
+            if exc.name != f'{PACKAGE}.algorithms.{name}':
+                raise
+    return out
 
 
-def load_worktree() -> ModuleType:
-    """This checkout's ``sdp_ros/algorithms/sdp.py`` as a module named ``sdp_new``."""
-    return _module('sdp_new', WORKTREE_SDP.read_text(), str(WORKTREE_SDP))
+def load_reference(ref: str, tmp: Path) -> SimpleNamespace:
+    """The SDP API of ``sdp_ros`` at git revision ``ref``, extracted into ``tmp``.
+
+    The revision's modules are imported under their own names with the checkout's
+    ``sdp_ros`` modules set aside, then set aside themselves: each version's functions keep
+    references to their own modules, so both stay usable side by side.
+    """
+    tar = subprocess.run(['git', 'archive', '--format=tar', ref, PACKAGE], check=True,
+                         capture_output=True, cwd=ROOT).stdout
+    with tarfile.open(fileobj=io.BytesIO(tar)) as tf:
+        tf.extractall(tmp, filter='data')
+    ours = {k: sys.modules.pop(k) for k in list(sys.modules)
+            if k == PACKAGE or k.startswith(PACKAGE + '.')}
+    sys.path.insert(0, str(tmp))
+    try:
+        importlib.invalidate_caches()
+        api = _api(_sdp_modules(), f'{ref}:{PACKAGE}')
+    finally:
+        sys.path.remove(str(tmp))
+        for k in [k for k in sys.modules if k == PACKAGE or k.startswith(PACKAGE + '.')]:
+            del sys.modules[k]
+        sys.modules.update(ours)
+    return api
+
+
+def load_worktree() -> SimpleNamespace:
+    """This checkout's SDP API."""
+    return _api(_sdp_modules(), str(ROOT / PACKAGE))
 
 
 new = load_worktree()
 
 
-def configs(mod: ModuleType, full: bool) -> list[tuple[str, Any]]:
+def configs(mod: SimpleNamespace, full: bool) -> list[tuple[str, Any]]:
     """``(label, cfg)`` pairs built from ``mod.SdpConfig`` (same labels for both modules)."""
     C = mod.SdpConfig
     out: list[tuple[str, Any]] = []
@@ -161,8 +208,8 @@ def compare(label: str, ref: Any, got: Any) -> list[str]:
     return bad
 
 
-def stage_checks(label: str, d: np.ndarray, cfg_ref: Any, cfg_new: Any, ref: ModuleType
-                 ) -> list[str]:
+def stage_checks(label: str, d: np.ndarray, cfg_ref: Any, cfg_new: Any,
+                 ref: SimpleNamespace) -> list[str]:
     """The public stage functions on the same inputs."""
     bad = []
     g = cfg_ref.gamma_for(d.shape[1])
@@ -203,8 +250,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--no-variants', action='store_true', help='only the frames as recorded')
     args = ap.parse_args(argv)
     ref_rev = args.ref or subprocess.run(['git', 'merge-base', 'HEAD', 'main'], check=True,
-                                         capture_output=True, text=True).stdout.strip()
-    ref = load_reference(ref_rev)
+                                         capture_output=True, text=True,
+                                         cwd=ROOT).stdout.strip()
+    with tempfile.TemporaryDirectory(prefix='sdp_ref_') as tmp:
+        ref = load_reference(ref_rev, Path(tmp))
+    return compare_all(args, ref, ref_rev)
+
+
+def compare_all(args: argparse.Namespace, ref: SimpleNamespace, ref_rev: str) -> int:
+    """Run both versions on every input and configuration (:func:`main`)."""
     cv2.setNumThreads(1)
     cfg_pairs = list(zip(configs(ref, not args.quick), configs(new, not args.quick),
                          strict=True))
@@ -219,7 +273,7 @@ def main(argv: list[str] | None = None) -> int:
                          else [(name, depth)]):
             n_inputs += 1
             for (label, c_ref), (_, c_new) in cfg_pairs:
-                a, b = run(ref.sdp_debug, d, c_ref), run(new.sdp_debug, d, c_new)
+                a, b = run(ref.run_sdp, d, c_ref), run(new.run_sdp, d, c_new)
                 n_calls += 1
                 if isinstance(a, str) or isinstance(b, str):
                     if a != b:
@@ -231,15 +285,15 @@ def main(argv: list[str] | None = None) -> int:
                             new.salient_depth_partitioning(d, c_new)):
                     failures.append(f'{vname} [{label}]: salient_depth_partitioning')
             for (label, c_ref), (_, c_new) in cfg_pairs[:2]:  # default, paper
-                if isinstance(run(ref.sdp_debug, d, c_ref), str):
+                if isinstance(run(ref.run_sdp, d, c_ref), str):
                     continue
                 failures += stage_checks(f'{vname} [{label}]', d, c_ref, c_new, ref)
             if failures:
                 print('\n'.join(failures[:20]))
                 print(f'FAILED after {n_calls} comparisons')
                 return 1
-    print(f'{WORKTREE_SDP} identical to {ref_rev[:10]}: {n_frames} frames, {n_inputs} '
-          f'inputs (with variants), {len(cfg_pairs)} configurations, {n_calls} sdp_debug '
+    print(f'{new.origin} identical to {ref_rev[:10]}: {n_frames} frames, {n_inputs} '
+          f'inputs (with variants), {len(cfg_pairs)} configurations, {n_calls} run_sdp '
           f'comparisons ({rois} ROIs), {time.perf_counter() - t0:.0f} s')
     return 0
 

@@ -1,386 +1,46 @@
-"""Salient Depth Partitioning (SDP) core, Chan, Taylor & Riek, IROS 2017, Section III.
+"""Salient Depth Partitioning (SDP), Chan, Taylor & Riek, IROS 2017, Section III.
 
-Pure module (numpy + OpenCV, no rclpy). Pipeline (paper Fig. 1 / Algorithm 1):
-
-1. :func:`downscale_depth` - downscale the depth map I_d by the factor gamma (Sec. III-A).
-2. :func:`prepare_depth` - give every invalid pixel a usable depth (not in the paper).
-3. :func:`depth_edges` - 3x3 Sobel edge map of the downscaled map I'_d, binarised (Sec. III-A).
-4. :func:`filter_patches` - Eq. 1: erase every ``patch x patch`` block holding <= rho edges.
-5. :func:`bounding_roi` - Eq. 2: bounding rows/columns of the remaining edge pixels.
-6. :func:`subpartition` - Algorithm 1: plane sweep splitting the ROI at runs of more than T
-   empty columns (then rows), recursively (XY-cut), dropping parts smaller than the detector.
-7. ``roi_mode='support'`` (default, not in the paper): each partition is extended down to where
-   its object meets the support it stands on (:func:`support_bottom`).
-8. Upscale by gamma, optional margin, clip to the image -> non-overlapping ``(x, y, w, h)``.
-
-Main entry: :func:`salient_depth_partitioning`; :func:`sdp_debug` also returns the
-intermediates (edge map, filtered map, ROI, partitions) for overlays and figures.
-
-The paper's literal algorithm is :meth:`SdpConfig.paper` (``roi_mode='paper'``, literal Eq. 1
-grid, no border-band handling, the original 5-px far-hole rule). The defaults depart from it
-where real sensors need it; every departure is listed below with the measurement that chose it
-(``docs/results/sdp.md`` has the commands and the full tables).
-
-Why the defaults are not the paper's (measured with ``sdp-evaluate sdp``)
--------------------------------------------------------------------------
-Chosen on ``mosd_clutter_dev`` (31 real Kinect frames, 140 objects) and the generated ZED /
-Bumblebee bags, confirmed on ``mosd_dev`` (45 frames of other scenes, 112 objects): object
-recall (object box fully inside one ROI) / share of pixels kept.
-
-======================================  =================  =================  ==============
-configuration                           mosd_clutter_dev   mosd_dev           bumblebee_desk
-======================================  =================  =================  ==============
-paper (:meth:`SdpConfig.paper`)         0.971 / 0.687      0.911 / 0.694      1.000 / 0.965
-defaults (this module)                  1.000 / 0.647      1.000 / 0.624      1.000 / 0.505
-======================================  =================  =================  ==============
-
-* *Objects are cut at their base* (paper: most misses): an object standing on a table or floor
-  meets it without a depth step, so the partition ends a few pixels above the object's bottom.
-  ``roi_mode='support'`` extends each partition down to the support (:func:`support_bottom`);
-  without it the defaults keep 0.886 of the clutter set's objects.
-* *Straight edges on a patch border are erased* by the literal Eq. 1 grid;
-  ``eq1_shifted_grid=True`` keeps them (the paper's algorithm: clutter recall 0.971 -> 1.000).
-  With the support extension it changes no recall on the dev sets and costs 1-2 points of
-  pixels; it stays on so that ROIs do not depend on where an object's sides fall on the patch
-  grid.
-* *Blind bands*: stereo and RealSense depth have an invalid band along the left (or right)
-  image border whose width is ``f B / Z``, Kinect depth an invalid strip; treated as "far" the
-  band becomes a tall spurious ROI. ``border_band_frac`` recognises it and lets it create no
-  edge (:func:`prepare_depth`; without it the clutter set keeps 0.726 of the pixels).
-* *Speckle*: holes in textured or textureless surfaces (stereo matching failures) are inpainted
-  unless they are large enough to be a real far region (sky, beyond range, removed
-  background): ``far_hole_size=32`` (paper preset: 5). On the Bumblebee desk bag this takes the
-  ROIs from 0.70 of the image to 0.50 (0.97 with the paper's algorithm).
-
-Design decisions the paper leaves open (all exposed in :class:`SdpConfig`)
----------------------------------------------------------------------------
-*Edge threshold.* Stereo depth noise grows as sigma_Z ~ Z^2 (constant disparity noise), so a
-fixed metric threshold on |grad Z| either floods far range with noise or misses near edges.
-By default (``edge_mode='inverse'``) the Sobel operator runs on inverse depth 1/Z (disparity
-up to the constant f*B) and a pixel is an edge when ``|grad(1/Z)| > edge_threshold_m / (1 m)^2``;
-equivalently ``|grad Z| > edge_threshold_m * (Z / 1 m)^2``: ``edge_threshold_m`` is the depth
-step per downscaled pixel that counts as an edge *at 1 m range*, and the threshold grows with
-Z^2 exactly like stereo noise. The gradient is the Sobel response divided by 8 (the 3x3 Sobel
-gain), i.e. a derivative per downscaled pixel (a step of height s gives s/2 on the two pixels
-beside it); the magnitude is the L2 norm of (gx, gy). A flat floor seen from camera height h
-has a constant inverse-depth gradient of about gamma / (f_y * h) per downscaled pixel
-(~0.0063 / h 1/m for a 90 degree HFOV camera when gamma ~ width / 320), so the default 0.01
-keeps floors and walls edge-free for h >~ 0.65 m while a person at 13 m against the 20 m
-far limit still gives 0.013. ``edge_mode='log'`` thresholds |grad Z| / Z (scale-invariant,
-``|grad Z| > edge_threshold_m * Z / 1 m``) and ``edge_mode='metric'`` thresholds |grad Z|
-in metres per downscaled pixel directly (closest to a plain Sobel on I'_d).
-
-*Invalid depth.* Before the Sobel operator every pixel gets a usable value:
-
-- ``+inf`` or ``Z > max_depth_m`` (too far / beyond range) -> ``max_depth_m``: "far". A person
-  in front of a beyond-range background (sky, open space) therefore still has a strong edge,
-  and a floor running past the range limit is clamped continuously (no edge at the clamp).
-- ``-inf`` (ZED: too close) or ``0 < Z < min_depth_m`` -> ``min_depth_m``: "near".
-- The *border band* (``border_band_frac > 0``): per image side, the run of unknown pixels from
-  the left (right) border in each row is the stereo blind band when, in at least 60 % of the
-  rows with data, its width w (downscaled px) and the depth Z where it ends satisfy
-  ``|w - F / Z| <= 1 + 0.1 w`` for one constant F (= f B / gamma, fitted as the median of
-  ``w Z``): a band whose width follows the disparity of what is beside it. Leading columns
-  that are unknown in >= 95 % of the rows are a band as well (a fixed blind strip). Runs wider
-  than ``border_band_frac`` of the width are never a band. Band pixels take the depth of the
-  first valid pixel of their row and create no edge (they are removed from the edge map).
-- NaN, ``Z <= 0`` (unknown: occlusion shadow, no texture, speckle, and - for sensors such as
-  the project's ZED-style generator that give NaN there - sky and beyond range). A depth map
-  alone cannot tell "hole" from "far", so ``nan_policy`` decides:
-
-  * ``'hybrid'`` (default): unknown regions big enough to contain a ``far_hole_size`` x
-    ``far_hole_size`` square of downscaled pixels (morphological opening; 32 = 128 x 128
-    full-resolution pixels at gamma = 4, 64 x 64 at VGA) are "far" (``max_depth_m``); the
-    rest are inpainted. Sky, beyond-range space and removed backgrounds (hundreds of pixels
-    across) stay far, so a person against them keeps a strong edge; speckle and textureless
-    patches (up to ~30 downscaled px on the measured stereo and Kinect data) create none.
-  * ``'inpaint'``: every unknown pixel is inpainted (never creates an edge, but a person seen
-    against a NaN-reported far background loses its silhouette edges).
-  * ``'far'``: every unknown pixel is far (every hole border becomes an edge).
-
-  Inpainting is push-pull interpolation (normalised area averages on a half-resolution
-  pyramid, blended back up): a hole inside a smooth surface takes that surface's values and
-  its border creates no edge, while a hole between two surfaces at different depths keeps the
-  real discontinuity. If no pixel is valid at all, SDP returns no ROI.
-
-*Eq. 1 border patches.* When the downscaled size is not a multiple of the patch size, the
-last row/column of patches is partial; a partial patch follows the same rule on its own
-content (kept iff its edge count > rho), i.e. the map is implicitly zero-padded.
-Edges are not thinned: a straight step gives a 2-px line, i.e. 10 edge pixels per 5x5 patch
-(kept at rho = 5), except when the two pixels straddle a patch border (5 + 5: both erased by
-the literal rule). ``eq1_shifted_grid=True`` (not in the paper, on by default) also
-evaluates Eq. 1 on a half-patch-shifted grid to avoid that grid-alignment loss.
-
-*Algorithm 1.* The pseudo-code is ambiguous/buggy as printed (``ROI[N, m]`` should be the
-column ``ROI[:, m]``; ``flag_start_count`` starts false so the first gap's start is never
-emitted; ``sweep_list`` is documented as holding non-zero columns but collects the zero ones).
-Its intent, implemented by :func:`subpartition`, is: sweep the occupancy profile, and every
-interior run of *more than T* consecutive empty columns (rows) cuts the ROI; runs of <= T
-do not. T is the detector's minimum dimension in downscaled pixels: ``min_width_px / gamma``
-for the column sweep and ``min_height_px / gamma`` for the row sweep. Each part is re-bounded
-tightly (Eq. 2 on the part). The paper sweeps columns then rows; by default
-(``recursive_split=True``) we alternate column/row sweeps on every part until no sweep splits
-(a recursive XY-cut, which also separates e.g. two side-by-side people above a third one);
-``recursive_split=False`` performs exactly one column sweep and one row sweep per part.
-Parts whose final full-resolution rectangle (upscaled, grown by ``margin_px`` inside its cell,
-clipped) is less than ``min_height_px`` high or ``min_width_px`` wide are removed. With the
-paper's ``margin_px = 0`` this is the paper's rule on the partition itself; a margin is the
-detector's context (e.g. 16 px for HOG, whose 64 x 128 INRIA window holds a ~96 px person), so
-with it people down to ``min_height_px - 2 * margin_px`` high are kept.
-
-*Support extension* (``roi_mode='support'``). See :func:`support_bottom`. Upscaling also adds
-``gamma - 1`` pixels above and left of each partition: downscaled pixel i samples full-resolution
-row i * gamma only, so an object whose first sampled row is i may begin up to gamma - 1 rows
-higher (the bottom and right bounds are exact: the block of the last sampled row is included).
-
-*Speed.* ``sdp-benchmark`` prints the core's time and its ratio to one copy of a 720p depth
-frame, measured in the same run (``docs/results/sdp.md``, "Speed"): 0.68-0.77 ms at 1280x720
-on one core of the loaded project machine, 6.2-7.5 copies (main before the issue-15 speed
-work: 0.86-0.93 ms, 7.7-8.5 copies, interleaved in the same sessions). The time hardly depends on
-the image size: it is the Python overhead of ~90 numpy / OpenCV calls on a 320 x 180 map (the
-border-band test and the push-pull inpainting are the largest parts), not the arithmetic.
-Masked writes go through ``cv2.copyTo`` (several times faster than numpy's masked
-assignment), Eq. 1 through one integral image, the far-hole erosion is skipped when an exact
-test on the push-pull weight levels shows no square fits, and float buffers live in one
-per-thread workspace per map shape (fresh 0.2 MB arrays would be page-faulted on every call).
-``tools/sdp_equivalence.py`` checks that speed work leaves every result bit-identical.
-
-*Non-overlap.* XY-cut parts are disjoint. Each part owns a cell whose borders lie in the
-middle of the cut gaps; the support extension, the sampling pad and the optional ``margin_px``
-grow a part only inside its cell, so the returned rectangles never overlap.
+Finds where in an RGB-D frame a detector needs to look: the depth map I_d is downscaled by
+gamma (Sec. III-A), its 3x3 Sobel edge map binarised, every ``patch x patch`` block holding
+<= rho edges erased (Eq. 1), the bounding box of the remaining edges taken as the ROI (Eq. 2)
+and cut by the Algorithm 1 plane sweep at every run of more than T empty columns (rows) into
+non-overlapping partitions, recursively (XY-cut), dropping those smaller than the detector;
+by default (``roi_mode='support'``, not in the paper) each partition is then extended down to
+the support its object stands on. :func:`salient_depth_partitioning` returns the
+full-resolution ``(x, y, w, h)`` rectangles, :func:`run_sdp` also every intermediate (for the
+node's overlay, the evaluation and the figures). Invalid depth is handled first by
+:mod:`sdp_ros.algorithms.sdp_invalid_depth`; the parameters are
+:class:`~sdp_ros.algorithms.sdp_config.SdpConfig`. Pure: numpy + OpenCV, no rclpy.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 import functools
-import threading
-from typing import Any
 
 import cv2
 import numpy as np
 import numpy.typing as npt
 
+from sdp_ros.algorithms.sdp_config import SdpConfig, is_int
+from sdp_ros.algorithms.sdp_invalid_depth import prepare_depth_inplace
+from sdp_ros.algorithms.sdp_workspace import Workspace, workspace
+
+__all__ = ['Bounds', 'Rect', 'SdpResult', 'bounding_roi', 'depth_edges', 'downscale_depth',
+           'filter_patches', 'patch_counts', 'rois_to_mask', 'run_sdp',
+           'salient_depth_partitioning', 'subpartition', 'support_bottom']
+
 Rect = tuple[int, int, int, int]  # (x, y, w, h) in full-resolution pixels
 Bounds = tuple[int, int, int, int]  # (r0, r1, c0, c1) row/column bounds, end exclusive
 
-_EDGE_MODES = ('inverse', 'log', 'metric')
-_NAN_POLICIES = ('hybrid', 'inpaint', 'far')
-_ROI_MODES = ('support', 'paper')
 _SOBEL_GAIN = 8.0  # sum of |weights| on one side of the 3x3 Sobel kernel x 2 (derivative scale)
 #: Rows above a partition's bottom whose nearest depth is the object's (support_bottom).
 _SUPPORT_ROWS = 3
-#: Border band: share of the rows with data that must fit ``w = F / Z`` (or be unknown, for
-#: the fixed-strip rule), and the fit tolerance ``1 px + 10 %`` of the width.
-_BAND_SHARE = 0.6
-_STRIP_SHARE = 0.95
-
-_WORKSPACE = threading.local()
 _KERNEL_1X3 = np.ones((1, 3), np.uint8)
 
 
-class _Workspace:
-    """Per-thread reusable buffers for one downscaled map shape (never returned to callers).
-
-    Fresh ~0.2 MB temporaries are served by ``mmap`` and page-faulted on every call, which
-    costs as much as the arithmetic on a 320 x 180 map, and every lookup is Python overhead
-    on a ~0.5 ms call: the buffers of all stages, and the push-pull pyramid's level sizes, are
-    allocated once per shape and thread (multi-threaded executors are safe).
-    """
-
-    def __init__(self, shape: tuple[int, int]) -> None:
-        h, w = shape
-        self.shape = shape
-        self.f = np.empty(shape, np.float32)  # 1 / Z (edges, support extension)
-        self.gx = np.empty(shape, np.float32)  # Sobel x; before it the push-pull's last level
-        self.gy = np.empty(shape, np.float32)  # Sobel y; before it the known weights
-        sizes: list[tuple[int, int]] = []  # push-pull levels as cv2 (width, height)
-        while True:
-            w, h = max(1, (w + 1) // 2), max(1, (h + 1) // 2)
-            sizes.append((w, h))
-            if (w, h) == (1, 1):
-                break
-        self.sizes = sizes
-        self.zw = [np.empty((sh, sw), np.float32) for sw, sh in sizes]
-        self.w = [np.empty((sh, sw), np.float32) for sw, sh in sizes]
-        self.val = [np.empty((sh, sw), np.float32) for sw, sh in sizes]
-        self.up = [np.empty((sh, sw), np.float32) for sw, sh in sizes]
-        self.consts: dict[float, np.ndarray] = {}
-        self.band_ext: dict[int, np.ndarray] = {}
-
-    def constant(self, value: float) -> np.ndarray:
-        """A float32 map filled with ``value`` (read-only use)."""
-        c = self.consts.get(value)
-        if c is None:
-            if len(self.consts) > 8:
-                self.consts.clear()
-            c = self.consts[value] = np.full(self.shape, value, dtype=np.float32)
-        return c
-
-
-def _workspace(shape: tuple[int, int]) -> _Workspace:
-    """The calling thread's :class:`_Workspace` for ``shape``."""
-    spaces = getattr(_WORKSPACE, 'spaces', None)
-    if spaces is None:
-        spaces = _WORKSPACE.spaces = {}
-    ws = spaces.get(shape)
-    if ws is None:
-        if len(spaces) > 8:  # many different image sizes: start over
-            spaces.clear()
-        ws = spaces[shape] = _Workspace(shape)
-    return ws
-
-
-def auto_gamma(width: int) -> int:
-    """Downscale factor for an image ``width`` pixels wide.
-
-    The paper uses gamma = 4 for 1280x720 (Sec. III-A). For other resolutions we keep the
-    downscaled image comparable (~320 px wide): ``gamma = max(1, round_half_up(width / 320))``
-    (640 -> 2, 1280 -> 4, 1920 -> 6, 2208 -> 7).
-    """
-    if width < 1:
-        raise ValueError(f'width must be >= 1, got {width}')
-    return max(1, int(width / 320.0 + 0.5))
-
-
-@dataclass(frozen=True)
-class SdpConfig:
-    """Parameters of Salient Depth Partitioning.
-
-    Defaults are the paper's values where it has one (gamma, patch, rho, T) and otherwise what
-    measured best on the real dev sets (module docstring); :meth:`paper` is the paper's
-    literal algorithm.
-
-    Attributes
-    ----------
-    gamma : int or None
-        Downscale factor (Sec. III-A). None = :func:`auto_gamma` of the image width
-        (4 at 1280x720, the paper's value).
-    edge_threshold_m : float
-        Edge threshold, metres of depth change per downscaled pixel at 1 m range; how it scales
-        with depth depends on ``edge_mode`` (module docstring). Not given in the paper.
-    edge_mode : str
-        ``'inverse'`` (default; Sobel on 1/Z, threshold ~ Z^2 like stereo noise), ``'log'``
-        (Sobel on ln Z, threshold ~ Z) or ``'metric'`` (Sobel on Z, constant threshold).
-    patch_size : int
-        Side of the square Eq. 1 patches in downscaled pixels (paper: 5).
-    rho : int
-        Eq. 1 edge-sensitivity threshold: patches with <= rho edge pixels are erased
-        (paper: rho = 5 is the setting without accuracy degradation).
-    min_height_px, min_width_px : int
-        Detector's minimum object size T in full-resolution pixels (paper: 128 x 64, HOG's
-        window). Used as the Algorithm 1 gap threshold (divided by gamma) and to drop parts.
-    margin_px : int
-        Extra context added around each partition (full-resolution pixels, >= 0), never
-        crossing into another partition's cell; the minimum-size test applies after it.
-    max_depth_m, min_depth_m : float
-        Sensor range; beyond ``max_depth_m`` is "far", below ``min_depth_m`` is "near". A
-        range of interest shorter than the sensor's (e.g. 13 m for people, the paper's
-        evaluation range) removes the edges of everything farther.
-    nan_policy : str
-        Unknown depth (NaN / <= 0): ``'hybrid'`` (large unknown regions far, the rest
-        inpainted), ``'inpaint'`` (all inpainted) or ``'far'`` (all far); module docstring.
-    far_hole_size : int
-        ``'hybrid'``: side, in downscaled pixels, of the square an unknown region must contain
-        to be treated as far (>= 1; paper preset 5, default 32).
-    recursive_split : bool
-        Alternate column/row sweeps until stable (True) or one column + one row sweep (False).
-    eq1_shifted_grid : bool
-        Not in the paper (default True): also run Eq. 1 on a half-patch-shifted grid so a
-        straight 2-px edge straddling a patch border is not erased (:func:`filter_patches`).
-    roi_mode : str
-        ``'support'`` (default): Algorithm 1 partitions extended down to the support their
-        objects stand on (:func:`support_bottom`) and padded by the sampling step;
-        ``'paper'``: the partitions as Algorithm 1 gives them.
-    border_band_frac : float
-        Widest invalid band along the left/right image border that is recognised as the
-        stereo / RGB-D blind band, as a share of the image width (0 = off; module docstring).
-    support_search_px : int
-        ``'support'``: how far below a partition (full-resolution pixels) the base of its
-        object is searched for.
-    """
-
-    gamma: int | None = None
-    edge_threshold_m: float = 0.01
-    edge_mode: str = 'inverse'
-    patch_size: int = 5
-    rho: int = 5
-    min_height_px: int = 128
-    min_width_px: int = 64
-    margin_px: int = 0
-    max_depth_m: float = 20.0
-    min_depth_m: float = 0.3
-    nan_policy: str = 'hybrid'
-    far_hole_size: int = 32
-    recursive_split: bool = True
-    eq1_shifted_grid: bool = True
-    roi_mode: str = 'support'
-    border_band_frac: float = 0.2
-    support_search_px: int = 64
-
-    def __post_init__(self) -> None:
-        if self.gamma is not None and (not _is_int(self.gamma) or self.gamma < 1):
-            raise ValueError(f'gamma must be None or an int >= 1, got {self.gamma!r}')
-        if not np.isfinite(self.edge_threshold_m) or self.edge_threshold_m <= 0:
-            raise ValueError(f'edge_threshold_m must be > 0, got {self.edge_threshold_m!r}')
-        if self.edge_mode not in _EDGE_MODES:
-            raise ValueError(f'edge_mode must be one of {_EDGE_MODES}, got {self.edge_mode!r}')
-        if not _is_int(self.patch_size) or not 1 <= self.patch_size <= 1024:
-            raise ValueError(f'patch_size must be an int in [1, 1024], got {self.patch_size!r}')
-        if not _is_int(self.rho) or not 0 <= self.rho < self.patch_size ** 2:
-            raise ValueError(
-                f'rho must be an int in [0, patch_size**2), got {self.rho!r}')
-        for name in ('min_height_px', 'min_width_px'):
-            v = getattr(self, name)
-            if not _is_int(v) or v < 1:
-                raise ValueError(f'{name} must be an int >= 1, got {v!r}')
-        for name in ('margin_px', 'support_search_px'):
-            v = getattr(self, name)
-            if not _is_int(v) or v < 0:
-                raise ValueError(f'{name} must be an int >= 0, got {v!r}')
-        if not (np.isfinite(self.min_depth_m) and self.min_depth_m > 0):
-            raise ValueError(f'min_depth_m must be > 0, got {self.min_depth_m!r}')
-        if not (np.isfinite(self.max_depth_m) and self.max_depth_m > self.min_depth_m):
-            raise ValueError(
-                f'max_depth_m must be finite and > min_depth_m, got {self.max_depth_m!r}')
-        if not _is_int(self.far_hole_size) or not 1 <= self.far_hole_size <= 1024:
-            raise ValueError(
-                f'far_hole_size must be an int in [1, 1024], got {self.far_hole_size!r}')
-        if self.nan_policy not in _NAN_POLICIES:
-            raise ValueError(
-                f'nan_policy must be one of {_NAN_POLICIES}, got {self.nan_policy!r}')
-        if self.roi_mode not in _ROI_MODES:
-            raise ValueError(f'roi_mode must be one of {_ROI_MODES}, got {self.roi_mode!r}')
-        f = self.border_band_frac
-        if isinstance(f, bool) or not isinstance(f, (int, float)) or not 0.0 <= f <= 0.5:
-            raise ValueError(f'border_band_frac must be in [0, 0.5], got {f!r}')
-        for name in ('recursive_split', 'eq1_shifted_grid'):
-            if not isinstance(getattr(self, name), bool):
-                raise ValueError(f'{name} must be a bool, got {getattr(self, name)!r}')
-
-    @classmethod
-    def paper(cls, **overrides: Any) -> SdpConfig:
-        """The paper's literal algorithm (Sec. III, Eq. 1-2, Algorithm 1).
-
-        ``roi_mode='paper'``, the literal Eq. 1 grid, no border-band handling and the 5 x 5
-        far-hole rule of the original invalid-depth handling (which the paper does not
-        specify); ``overrides`` replace any field (e.g. ``rho``, ``margin_px``).
-        """
-        base = cls(roi_mode='paper', eq1_shifted_grid=False, border_band_frac=0.0,
-                   far_hole_size=5)
-        return replace(base, **overrides) if overrides else base
-
-    def gamma_for(self, width: int) -> int:
-        """The downscale factor used for an image ``width`` pixels wide."""
-        return self.gamma if self.gamma is not None else auto_gamma(width)
-
-
-def _is_int(v: object) -> bool:
-    return isinstance(v, (int, np.integer)) and not isinstance(v, bool)
-
-
 @dataclass
-class SdpDebug:
-    """Intermediates of one SDP run (all downscaled arrays have shape ``(h, w)``).
+class SdpResult:
+    """The ROIs of one SDP run and every intermediate (downscaled arrays have shape ``(h, w)``).
 
     Attributes
     ----------
@@ -444,303 +104,13 @@ def downscale_depth(depth_m: np.ndarray, gamma: int) -> np.ndarray:
     ndarray, shape (ceil(H / gamma), ceil(W / gamma)), float32
         A new contiguous array.
     """
-    if not _is_int(gamma) or gamma < 1:
+    if not is_int(gamma) or gamma < 1:
         raise ValueError(f'gamma must be an int >= 1, got {gamma!r}')
     d = np.asarray(depth_m)
     if d.ndim != 2:
         raise ValueError(f'depth must be 2-D (H, W), got shape {d.shape}')
     return np.array(d[::gamma, ::gamma], dtype=np.float32, order='C')
 
-
-def prepare_depth(depth_small: np.ndarray, cfg: SdpConfig) -> np.ndarray | None:
-    """Replace invalid depth with usable values (module docstring, "Invalid depth").
-
-    ``+inf`` / beyond ``max_depth_m`` -> ``max_depth_m``; ``-inf`` / below ``min_depth_m`` ->
-    ``min_depth_m``; the border band (``border_band_frac``) -> the first valid depth of its row;
-    NaN / ``<= 0`` -> according to ``nan_policy``: large regions ``max_depth_m`` and the rest
-    push-pull inpainted (``'hybrid'``), all inpainted (``'inpaint'``) or all ``max_depth_m``
-    (``'far'``).
-
-    Returns
-    -------
-    ndarray (float32, all finite, in [min_depth_m, max_depth_m]) or None
-        None when no pixel holds a usable value (nothing to partition).
-    """
-    z = np.array(depth_small, dtype=np.float32)
-    return _prepare_inplace(z, cfg)[0]
-
-
-def _prepare_inplace(z: np.ndarray, cfg: SdpConfig
-                     ) -> tuple[np.ndarray | None, np.ndarray | None]:
-    """:func:`prepare_depth` on a C-contiguous float32 array it may overwrite.
-
-    Returns ``(z, band)``: the prepared map (None if nothing is valid) and the border-band
-    mask (None without a band).
-    """
-    if z.size == 0:
-        return None, None
-    known = np.greater(z, 0.0)  # False for NaN and <= 0 (incl. -inf)
-    n_unknown = z.size - np.count_nonzero(known)
-    if n_unknown:
-        neg = np.equal(z, -np.inf)  # ZED "too close" is a valid near value
-        n_neg = np.count_nonzero(neg)
-        if n_neg:
-            np.logical_or(known, neg, out=known)
-            n_unknown -= n_neg
-    np.clip(z, cfg.min_depth_m, cfg.max_depth_m, out=z)  # +inf -> max, -inf -> min; NaN stays
-    if n_unknown == 0:
-        return z, None
-    if n_unknown == z.size:
-        return None, None
-    unknown = np.logical_not(known, out=known)
-    ws = _workspace(z.shape)
-    band = None
-    if cfg.border_band_frac > 0:
-        band = _border_bands(z, unknown, cfg.border_band_frac, ws)
-        if band is not None and not cv2.countNonZero(unknown.view(np.uint8)):
-            return z, band
-    if cfg.nan_policy == 'far':
-        _fill_constant(z, unknown, cfg.max_depth_m, ws)
-        return z, band
-    weights = None
-    w_levels: list[np.ndarray] = []
-    if cfg.nan_policy == 'hybrid':
-        weights = _known_weights(unknown, ws)
-        if _hybrid_far(z, unknown, weights, cfg.far_hole_size, cfg.max_depth_m, w_levels, ws):
-            if not cv2.countNonZero(unknown.view(np.uint8)):
-                return z, band
-            weights, w_levels = None, []  # the unknown mask changed
-    return _push_pull_fill(z, unknown, ws, weights, w_levels), band
-
-
-def _known_weights(unknown: np.ndarray, ws: _Workspace) -> np.ndarray:
-    """``1 - unknown`` as float32 (0.0 / 1.0): push-pull's finest weights, in a workspace
-    buffer shared with the edge detector (which runs after the push-pull)."""
-    np.logical_not(unknown, out=ws.gy, casting='unsafe')
-    return ws.gy
-
-
-def _hybrid_far(z: np.ndarray, unknown: np.ndarray, weights: np.ndarray, k: int,
-                far: float, w_levels: list[np.ndarray], ws: _Workspace) -> bool:
-    """``'hybrid'``: make the unknown regions that contain a ``k x k`` square far.
-
-    The regions are the opening of the unknown mask by a ``k x k`` square (erosion with
-    OpenCV's anchor ``k // 2`` and replicated borders, then dilation by the reflected square,
-    limited to the unknown mask: every pixel of a ``k x k`` all-unknown square); they
-    are set to ``far`` in ``z`` and cleared from ``unknown``. Returns whether any was found.
-
-    The erosion is skipped when it must be empty (most frames of indoor RGB-D cameras and
-    of the ZED): see :func:`_no_square_fits`. ``w_levels`` receives the push-pull weight
-    levels that test computed (valid while ``unknown`` is unchanged).
-    """
-    if _no_square_fits(weights, k, w_levels, ws):
-        return False
-    kernel = np.ones((k, k), np.uint8)
-    u8 = unknown.view(np.uint8)
-    big = cv2.erode(u8, kernel, borderType=cv2.BORDER_REPLICATE)
-    if not cv2.countNonZero(big):
-        return False
-    # The opening's dilation uses the reflected square: OpenCV's default anchor k // 2 is the
-    # centre only for odd k; for even k the erosion's window is [p - k//2, p + k - 1 - k//2],
-    # so the dilation must take [p - (k - 1 - k//2), p + k//2] (anchor k - 1 - k//2), or the
-    # opening is shifted by one pixel and a k x k hole keeps its first row and column.
-    a = k - 1 - k // 2
-    cv2.dilate(big, kernel, dst=big, anchor=(a, a), borderType=cv2.BORDER_REPLICATE)
-    cv2.bitwise_and(big, u8, dst=big)  # the replicated border may overshoot
-    _fill_constant(z, big.view(bool), far, ws)
-    np.subtract(u8, big, out=u8)  # big is a subset of unknown
-    return True
-
-
-@functools.lru_cache(maxsize=256)
-def _cell_radius(k: int, cell: int) -> int:
-    """Radius ``r`` of the cell-grid erosion that :func:`_no_square_fits` may use (-1: none).
-
-    With replicated borders the erosion at a pixel is the minimum over its ``k x k`` window
-    clipped to the image (anchor ``a = k // 2``). Along one axis an unclipped window (k
-    pixels, any offset) contains at least ``c_in`` whole cells of the grid of ``cell``-pixel
-    cells starting at 0; a window clipped by the first (last) border starts (ends) on a cell
-    boundary and contains at least ``c_border`` whole cells, the first (last) of the axis.
-    Either way the whole cells in the window contain a ``(2 r + 1)``-cell window, clipped in
-    the same way, of some cell, when ``2 r + 1 <= c_in`` and ``r + 1 <= c_border``.
-    """
-    a = k // 2
-    c_in = min((y0 + k) // cell - -(-y0 // cell) for y0 in range(cell))
-    c_border = min((k - a) // cell, (a + 1) // cell)
-    return min(c_border - 1, (c_in - 1) // 2)
-
-
-def _no_square_fits(weights: np.ndarray, k: int, w_levels: list[np.ndarray],
-                    ws: _Workspace) -> bool:
-    """True when no clipped ``k x k`` erosion window is entirely unknown (an exact test).
-
-    Cells of ``2 x 2`` or ``4 x 4`` pixels are entirely unknown where the first or second
-    push-pull level of ``weights`` is 0 (exact 2 x 2 area averages when the map's sides are
-    multiples of 2 or 4; a cell with any known pixel averages > 0). An entirely unknown
-    window holds a ``(2 r + 1)``-cell window of entirely unknown cells (:func:`_cell_radius`),
-    so if the cell map eroded the same way is empty, so is the pixel erosion. False means
-    "maybe" (the exact erosion decides). The levels computed are appended to ``w_levels``.
-    """
-    h, w = weights.shape
-    if h < k or w < k:
-        return False
-    for n in (2, 1):
-        r = _cell_radius(k, 1 << n)
-        if r >= 0 and h % (1 << n) == 0 and w % (1 << n) == 0:
-            break
-    else:
-        return False
-    lvl = weights
-    for i in range(n):  # the sides are even: ws.sizes[i] halves them exactly
-        if len(w_levels) <= i:
-            w_levels.append(cv2.resize(lvl, ws.sizes[i], dst=ws.w[i],
-                                       interpolation=cv2.INTER_AREA))
-        lvl = w_levels[i]
-    if cv2.countNonZero(lvl) == lvl.size:
-        return True
-    if r == 0:
-        return False
-    empty = np.equal(lvl, 0).view(np.uint8)  # 1: an entirely unknown cell
-    cv2.erode(empty, np.ones((2 * r + 1, 2 * r + 1), np.uint8), dst=empty,
-              borderType=cv2.BORDER_REPLICATE)
-    return not cv2.countNonZero(empty)
-
-
-def _fill_constant(z: np.ndarray, mask: np.ndarray, value: float, ws: _Workspace) -> None:
-    """``z[mask] = value`` in place (``cv2.copyTo``: several times faster than numpy's
-    masked assignment on a 320 x 180 map)."""
-    cv2.copyTo(ws.constant(value), mask.view(np.uint8), z)
-
-
-def _border_bands(z: np.ndarray, unknown: np.ndarray, frac: float, ws: _Workspace
-                  ) -> np.ndarray | None:
-    """Find the blind band along the left/right border, fill it, clear it from ``unknown``.
-
-    Band rules: module docstring ("Invalid depth"). ``z`` and ``unknown`` are modified in
-    place; returns the band mask, or None if neither side has one. Only the two border slabs
-    (``frac`` of the width each) are read and written.
-    """
-    h, w = z.shape
-    m = min(int(frac * w), w - 1) + 1  # slab width: runs up to m - 1 px can be a band
-    if m < 2:
-        return None
-    u8 = unknown.view(np.uint8)
-    if not (np.count_nonzero(u8[:, 0]) or np.count_nonzero(u8[:, w - 1])):
-        return None
-    row_known = cv2.reduce(u8, 1, cv2.REDUCE_MIN)[:, 0] == 0
-    n_rows = int(np.count_nonzero(row_known))
-    if n_rows == 0:
-        return None
-    need = _BAND_SHARE * n_rows
-    rows, prefix = _band_tables(h, m)
-    # the slab copied next to a known (0) column: argmin = the leading unknown run, m when the
-    # whole slab row is unknown
-    ext = ws.band_ext.get(m)
-    if ext is None:
-        ext = ws.band_ext[m] = np.zeros((h, m + 1), np.uint8)  # column m stays 0
-    out: np.ndarray | None = None
-    for side in (0, 1):
-        slab = u8[:, :m] if side == 0 else u8[:, w - m:]
-        outer = slab[:, :1] if side == 0 else slab[:, m - 1:]
-        if cv2.countNonZero(outer) < need:  # neither rule can hold
-            continue
-        np.copyto(ext[:, :m], slab if side == 0 else slab[:, ::-1])
-        run = ext.view(bool).argmin(axis=1)  # leading unknown run (bool: a fast path)
-        has = (run > 0) & (run < m)
-        has &= row_known
-        end = run if side == 0 else w - 1 - run
-        if m >= w:  # (w <= 2) a run may fill the row
-            end = np.minimum(end, w - 1)
-        z_end = z[rows, end]  # depth where the run ends
-        n_has = int(np.count_nonzero(has))
-        stereo = False
-        if n_has >= need:
-            r_h, z_h = run[has], z_end[has]
-            prod = r_h * z_h
-            prod.partition(n_has // 2)
-            f_b = float(prod[n_has // 2])  # the median of w Z: f * B / gamma
-            n_fit = int(np.count_nonzero(np.abs(r_h - f_b / z_h) <= 1.0 + 0.1 * r_h))
-            stereo = n_fit >= need
-        if stereo:
-            width = np.where(has, run, 0)
-        else:  # a fixed strip of columns unknown in (nearly) every row with data
-            n_unknown = cv2.reduce(slab, 0, cv2.REDUCE_SUM, dtype=cv2.CV_32S)[0]
-            strip = n_unknown - (h - n_rows) >= _STRIP_SHARE * n_rows  # rows without data
-            if side == 1:
-                strip = strip[::-1]
-            n_strip = int(strip.argmin()) if not strip.all() else m
-            if n_strip == 0:
-                continue
-            width = np.where(has, np.minimum(run, n_strip), 0)
-        if not width.any():
-            continue
-        band = prefix[width]  # (h, m): the first width[r] pixels of row r
-        if side == 1:
-            band = band[:, ::-1]
-        z_slab = z[:, :m] if side == 0 else z[:, w - m:]
-        np.copyto(z_slab, z_end[:, None], where=band)
-        np.subtract(slab, band, out=slab)  # the band lies in the leading unknown run
-        if out is None:
-            out = np.zeros((h, w), dtype=bool)
-        out_slab = out[:, :m] if side == 0 else out[:, w - m:]
-        np.logical_or(out_slab, band, out=out_slab)
-    return out
-
-
-@functools.lru_cache(maxsize=16)
-def _band_tables(h: int, m: int) -> tuple[np.ndarray, np.ndarray]:
-    """Row indices ``(h,)`` and the prefix masks ``(m + 1, m)`` (row k: the first k of m
-    pixels), cached and read-only."""
-    rows, prefix = np.arange(h), np.arange(m)[None, :] < np.arange(m + 1)[:, None]
-    rows.flags.writeable = False
-    prefix.flags.writeable = False
-    return rows, prefix
-
-
-def _push_pull_fill(z: np.ndarray, unknown: np.ndarray, ws: _Workspace,
-                    weights: np.ndarray | None = None,
-                    w_levels: list[np.ndarray] | None = None) -> np.ndarray:
-    """Fill the ``unknown`` pixels of ``z`` from their neighbours by push-pull interpolation.
-
-    Push: build a half-resolution pyramid of area averages of ``valid * z`` and ``valid``
-    (``cv2.INTER_AREA``) until every coarse pixel sees some valid data. Pull: from coarse to
-    fine, each level becomes ``zw + (1 - w) * upsampled(coarser)`` (normalised), which keeps
-    valid pixels exactly and fills holes with a smooth blend of the surrounding depths (at the
-    finest level, where w is 0 or 1, holes simply take the upsampled value).
-    ``z`` is modified (its unknown pixels are overwritten) and returned; ``weights`` is
-    ``1 - unknown`` as float32 and ``w_levels`` its first pyramid levels (``ws.w[i]``), if
-    the caller has them. The pyramid lives in the workspace ``ws``.
-    """
-    u8 = unknown.view(np.uint8)
-    w = weights if weights is not None else _known_weights(unknown, ws)
-    n_given = len(w_levels) if w_levels is not None else 0
-    _fill_constant(z, unknown, 0.0, ws)  # z * w: 0 in the holes whatever z held there
-    zw = z
-    sizes = ws.sizes
-    i = 0
-    while True:
-        size = sizes[i]
-        zw = cv2.resize(zw, size, dst=ws.zw[i], interpolation=cv2.INTER_AREA)
-        w = ws.w[i] if i < n_given else cv2.resize(w, size, dst=ws.w[i],
-                                                  interpolation=cv2.INTER_AREA)
-        if cv2.countNonZero(w) == w.size or size == (1, 1):
-            break
-        i += 1
-    # numpy's float32 arithmetic is IEEE single precision like OpenCV's (same results, less
-    # call overhead on these small arrays)
-    val = np.maximum(w, np.float32(1e-12), out=ws.val[i])
-    np.divide(zw, val, out=val)
-    for j in range(i - 1, -1, -1):
-        # zw_j = w_j * (mean of the valid pixels under this cell): blend it with the coarse
-        # estimate in proportion to the missing fraction.
-        up = cv2.resize(val, sizes[j], dst=ws.up[j], interpolation=cv2.INTER_LINEAR)
-        val = np.multiply(ws.w[j], up, out=ws.val[j])
-        np.subtract(up, val, out=val)
-        np.add(ws.zw[j], val, out=val)
-    up = cv2.resize(val, (z.shape[1], z.shape[0]), dst=ws.gx,
-                    interpolation=cv2.INTER_LINEAR)  # (the edge detector's buffer: free now)
-    cv2.copyTo(up, u8, z)
-    return z
 
 
 def depth_edges(depth_small: np.ndarray, cfg: SdpConfig) -> np.ndarray:
@@ -750,9 +120,22 @@ def depth_edges(depth_small: np.ndarray, cfg: SdpConfig) -> np.ndarray:
     ----------
     depth_small : ndarray, shape (h, w)
         Downscaled depth, metres; may contain invalid values (handled by
-        :func:`prepare_depth`; border-band pixels are never edges).
+        :func:`~sdp_ros.algorithms.sdp_invalid_depth.prepare_depth`; border-band pixels are
+        never edges).
     cfg : SdpConfig
         Uses ``edge_mode``, ``edge_threshold_m``, the depth range and the invalid-depth rules.
+
+    Notes
+    -----
+    The paper does not give its threshold. Stereo depth noise grows as Z^2 (constant disparity
+    noise), so a fixed threshold on |grad Z| floods far range with noise or misses near edges:
+    with ``edge_mode='inverse'`` the Sobel runs on 1/Z and a pixel is an edge when
+    ``|grad(1/Z)| > edge_threshold_m / (1 m)^2``, i.e. ``|grad Z| > edge_threshold_m (Z / 1 m)^2``;
+    ``'log'`` thresholds ``|grad Z| / Z`` and ``'metric'`` |grad Z| itself. The gradient is the
+    Sobel response / 8 (a derivative per downscaled pixel), the magnitude the L2 norm of
+    (gx, gy). A floor seen from camera height h has an inverse-depth gradient of about
+    ``gamma / (f_y h)`` per downscaled pixel (~0.0063 / h 1/m at 90 degrees HFOV, gamma ~
+    width / 320), so the default 0.01 keeps floors edge-free for h >~ 0.65 m.
 
     Returns
     -------
@@ -760,16 +143,16 @@ def depth_edges(depth_small: np.ndarray, cfg: SdpConfig) -> np.ndarray:
         True where the gradient magnitude (Sobel / 8, per downscaled pixel, of 1/Z, ln Z or Z
         depending on ``edge_mode``) exceeds the threshold.
     """
-    z, band = _prepare_inplace(np.array(depth_small, dtype=np.float32), cfg)
+    z, band = prepare_depth_inplace(np.array(depth_small, dtype=np.float32), cfg)
     if z is None:
         return np.zeros(np.shape(depth_small), dtype=bool)
-    edges = _edges_prepared(z, cfg, _workspace(z.shape))
+    edges = _edges_prepared(z, cfg, workspace(z.shape))
     if band is not None:
         edges &= ~band
     return edges
 
 
-def _edges_prepared(z: np.ndarray, cfg: SdpConfig, ws: _Workspace) -> np.ndarray:
+def _edges_prepared(z: np.ndarray, cfg: SdpConfig, ws: Workspace) -> np.ndarray:
     if cfg.edge_mode == 'inverse':
         f = np.divide(np.float32(1.0), z, out=ws.f)
     elif cfg.edge_mode == 'log':
@@ -859,7 +242,7 @@ def filter_patches(edges: np.ndarray, patch: int = 5, rho: int = 5,
     ndarray, shape (h, w), bool
         Filtered edge map P_{I'_d}.
     """
-    if not _is_int(patch) or patch < 1:
+    if not is_int(patch) or patch < 1:
         raise ValueError(f'patch must be an int >= 1, got {patch!r}')
     e = np.ascontiguousarray(edges, dtype=bool)
     if e.ndim != 2:
@@ -956,6 +339,10 @@ def subpartition(profile_nonzero: npt.ArrayLike, T: float) -> list[tuple[int, in
     Sweeps the occupancy profile (``True`` = the column/row holds at least one edge pixel) and
     cuts wherever *more than* ``T`` consecutive entries are empty; gaps of ``<= T`` empty
     entries do not cut. Leading/trailing empty entries are trimmed (Eq. 2 on each part).
+    This is the intent of the printed pseudo-code, which is ambiguous (``ROI[N, m]`` should be
+    the column ``ROI[:, m]``; ``flag_start_count`` starts false so the first gap's start is
+    never emitted; ``sweep_list`` is said to hold the non-zero columns but collects the zero
+    ones).
 
     Parameters
     ----------
@@ -1124,15 +511,35 @@ def _support_bottom(inv: np.ndarray, f8: np.ndarray, part: Bounds, tol: float,
 # --------------------------------------------------------------------------------------------
 # Main entry
 # --------------------------------------------------------------------------------------------
-def sdp_debug(depth_m: np.ndarray, cfg: SdpConfig | None = None) -> SdpDebug:
-    """Run SDP and return all intermediates (see :class:`SdpDebug`).
+def run_sdp(depth_m: np.ndarray, cfg: SdpConfig | None = None) -> SdpResult:
+    """Salient Depth Partitioning of one depth map, with every intermediate.
+
+    Downscale (Sec. III-A), invalid depth, Sobel edges, Eq. 1, Eq. 2, then Algorithm 1 with
+    T = ``min_width_px / gamma`` for the column sweep and ``min_height_px / gamma`` for the
+    row sweep, each part re-bounded tightly. The paper sweeps columns then rows once
+    (``recursive_split=False``); by default the sweeps alternate on every part until none
+    splits (a recursive XY-cut, which also separates two side-by-side people above a third).
+    Each part owns a cell whose borders lie in the middle of the cut gaps; the support
+    extension (:func:`support_bottom`), the sampling pad and ``margin_px`` grow a part only
+    inside its cell, so the rectangles never overlap. The sampling pad (``roi_mode='support'``)
+    adds ``gamma - 1`` pixels above and left of each part: downscaled pixel i samples row
+    ``i * gamma`` only, so an object may begin up to gamma - 1 rows higher (bottom and right
+    bounds are exact). Parts whose final rectangle is smaller than ``min_height_px`` x
+    ``min_width_px`` are dropped (with a margin, people down to ``min_height_px - 2 *
+    margin_px`` high are kept: the margin is the detector's context).
 
     Parameters
     ----------
     depth_m : ndarray, shape (H, W)
         Depth in metres, NaN / <= 0 unknown, +inf too far, -inf too close.
     cfg : SdpConfig, optional
-        Parameters (default ``SdpConfig()``).
+        Parameters (default ``SdpConfig()``; :meth:`SdpConfig.paper` for the paper's literal
+        algorithm).
+
+    Returns
+    -------
+    SdpResult
+        ``rois`` (what :func:`salient_depth_partitioning` returns) and the intermediates.
     """
     cfg = cfg if cfg is not None else SdpConfig()
     d = np.asarray(depth_m)
@@ -1143,19 +550,19 @@ def sdp_debug(depth_m: np.ndarray, cfg: SdpConfig | None = None) -> SdpDebug:
         raise ValueError(f'depth must be non-empty, got shape {d.shape}')
     g = cfg.gamma_for(W)
     small = downscale_depth(d, g)
-    z, band = _prepare_inplace(small, cfg)  # small is a fresh copy
+    z, band = prepare_depth_inplace(small, cfg)  # small is a fresh copy
     if z is None:
         empty = np.zeros(small.shape, dtype=bool)
         filled = np.full(small.shape, np.float32(cfg.max_depth_m), dtype=np.float32)
-        return SdpDebug(g, filled, empty, empty.copy(), None)
-    ws = _workspace(z.shape)
+        return SdpResult(g, filled, empty, empty.copy(), None)
+    ws = workspace(z.shape)
     edges = _edges_prepared(z, cfg, ws)
     if band is not None:
         np.greater(edges, band, out=edges)  # no edge in the band
     filtered = _filter_patches(edges, cfg.patch_size, cfg.rho, cfg.eq1_shifted_grid)
     f8 = filtered.view(np.uint8)
     roi = _bounds(f8)
-    dbg = SdpDebug(g, z, edges, filtered, roi, band)
+    dbg = SdpResult(g, z, edges, filtered, roi, band)
     if roi is None:
         return dbg
     m = cfg.margin_px
@@ -1166,7 +573,7 @@ def sdp_debug(depth_m: np.ndarray, cfg: SdpConfig | None = None) -> SdpDebug:
         inv = ws.f if cfg.edge_mode == 'inverse' else np.divide(np.float32(1.0), z)
         max_rows = int(round(cfg.support_search_px / g))
         h_small = z.shape[0]
-    pad = g - 1 if support else 0  # the sampling step (module docstring)
+    pad = g - 1 if support else 0  # the sampling step (docstring)
     rois: list[Rect] = []
     extra: list[int] = []
     for (r0, r1, c0, c1), (cy0, cy1, cx0, cx1) in parts:
@@ -1209,7 +616,7 @@ def salient_depth_partitioning(depth_m: np.ndarray, cfg: SdpConfig | None = None
         at least ``min_width_px`` wide and ``min_height_px`` high. Empty when the depth map
         has no salient edges (or only ones too small for the detector).
     """
-    return sdp_debug(depth_m, cfg).rois
+    return run_sdp(depth_m, cfg).rois
 
 
 def rois_to_mask(rois: list[Rect] | np.ndarray, shape: tuple[int, ...]) -> np.ndarray:

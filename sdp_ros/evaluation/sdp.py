@@ -9,8 +9,8 @@ Pure module (numpy + OpenCV + scipy, no rclpy); the ``sdp`` subcommand of ``sdp-
     sdp-evaluate sdp --frames ../shared/data/pcl_no_people --detectors hog haar --rhos 5
 
 Every configuration is a ``(roi_mode, rho, margin_px)`` triple: ``--roi-modes`` (``support``,
-the default :class:`~sdp_ros.algorithms.sdp.SdpConfig`; ``paper``,
-:meth:`SdpConfig.paper <sdp_ros.algorithms.sdp.SdpConfig.paper>`, the paper's literal
+the default :class:`~sdp_ros.algorithms.sdp_config.SdpConfig`; ``paper``,
+:meth:`SdpConfig.paper <sdp_ros.algorithms.sdp_config.SdpConfig.paper>`, the paper's literal
 algorithm) x ``--rhos`` x ``--margins``; the other SDP parameters are the defaults except
 ``--min-size``, ``--edge-threshold-m`` and ``--sdp-max-depth-m``.
 
@@ -97,7 +97,8 @@ from sdp_ros.algorithms.detectors import (
     make_detector,
     to_person_boxes,
 )
-from sdp_ros.algorithms.sdp import SdpConfig, SdpDebug, rois_to_mask, sdp_debug
+from sdp_ros.algorithms.sdp import SdpResult, rois_to_mask, run_sdp
+from sdp_ros.algorithms.sdp_config import SdpConfig
 from sdp_ros.data.frames import EvalFrame
 from sdp_ros.evaluation.common import pyplot, save_figure
 from sdp_ros.evaluation.det_metrics import (
@@ -385,11 +386,11 @@ def run(args: argparse.Namespace, frames: Iterable[EvalFrame]) -> dict[str, Any]
         gt = frame_ground_truth(frame, max_d, float(args.min_visible), targets)
         gts.append(gt)
         rois: dict[Key, list[tuple[int, int, int, int]]] = {}
-        sdp_debug(frame.depth_m, cfgs[first])  # untimed: the frame's first read is not SDP's
+        run_sdp(frame.depth_m, cfgs[first])  # untimed: the frame's first read is not SDP's
         for key, cfg in cfgs.items():
             times = []
             for _ in range(args.repeats if want_det else 1):
-                dbg, dt = _timed(sdp_debug, frame.depth_m, cfg)
+                dbg, dt = _timed(run_sdp, frame.depth_m, cfg)
                 times.append(dt)
             out = dbg.rois
             rois[key] = out
@@ -574,7 +575,7 @@ def _paper_check(dets: dict[str, Any], rho: int) -> list[dict[str, Any]]:
 # --------------------------------------------------------------------------------------------
 # Figures
 # --------------------------------------------------------------------------------------------
-def draw_evaluation_overlay(bgr: np.ndarray, dbg: SdpDebug, gt: np.ndarray) -> np.ndarray:
+def draw_evaluation_overlay(bgr: np.ndarray, dbg: SdpResult, gt: np.ndarray) -> np.ndarray:
     """Colour image with the filtered edges (red), the border band (darkened), the ROIs
     (green) and the ground-truth boxes (blue: fully inside an ROI, red: not)."""
     out = bgr.copy()

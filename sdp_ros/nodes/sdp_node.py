@@ -1,6 +1,6 @@
 """``sdp_node``: Salient Depth Partitioning (Chan, Taylor & Riek, IROS 2017) as a ROS 2 node.
 
-Runs :func:`sdp_ros.algorithms.sdp.sdp_debug` (Sec. III: gamma downscale, Sobel depth edges, Eq. 1
+Runs :func:`sdp_ros.algorithms.sdp.run_sdp` (Sec. III: gamma downscale, Sobel depth edges, Eq. 1
 patch filter, Eq. 2 ROI, Algorithm 1 plane-sweep subpartitioning) on the depth of every
 synchronized colour + depth pair (or colour + stereo_msgs/DisparityImage) and publishes, per frame
 and in this order, every message with the **colour image's header** (never restamped):
@@ -25,11 +25,11 @@ and in this order, every message with the **colour image's header** (never resta
 
 Output publishers are reliable keep-last (``~/crops/*``: depth :data:`CROP_QUEUE_DEPTH`).
 
-Parameters: :data:`PARAMS` (the :class:`~sdp_ros.algorithms.sdp.SdpConfig` fields with its
+Parameters: :data:`PARAMS` (the :class:`~sdp_ros.algorithms.sdp_config.SdpConfig` fields with its
 defaults - the paper's values where the paper has one, else what measured best on real data;
 ``roi_mode: paper`` with ``eq1_shifted_grid: false``, ``border_band_frac: 0.0`` and
 ``far_hole_size: 5`` is the paper's literal algorithm; ``gamma = 0`` means
-:func:`~sdp_ros.algorithms.sdp.auto_gamma`) plus
+:func:`~sdp_ros.algorithms.sdp_config.auto_gamma`) plus
 ``publish_depth_crops`` and ``debug_overlay_edges``, and the common RGB-D ones of
 :mod:`sdp_ros.nodes.rgbd_base`. All of :data:`PARAMS` can be changed at runtime (taken by the
 next frame); a value outside its range or refused by :class:`SdpConfig` (e.g.
@@ -45,54 +45,15 @@ import numpy as np
 from sensor_msgs.msg import CameraInfo, Image
 from vision_msgs.msg import Detection2DArray
 
-from sdp_ros.algorithms.sdp import Rect, SdpConfig, SdpDebug, rois_to_mask, sdp_debug
+from sdp_ros.algorithms.params import config_params
+from sdp_ros.algorithms.sdp import Rect, SdpResult, rois_to_mask, run_sdp
+from sdp_ros.algorithms.sdp_config import SdpConfig
 from sdp_ros.messages import detections, image_io
 from sdp_ros.nodes.rgbd_base import ParamSpec, RgbdFrame, RgbdNodeBase, run_node
 
-_D = SdpConfig()
-
-#: SDP parameters (names = SdpConfig fields, defaults = SdpConfig defaults, ranges, units).
-PARAMS: tuple[ParamSpec, ...] = (
-    ParamSpec('gamma', 0, 'downscale factor gamma of the depth map (Sec. III-A); 0 = auto: '
-              'round(width / 320), i.e. 4 at 1280x720 (the paper), 2 at 640x480', 0, 64),
-    ParamSpec('edge_threshold_m', _D.edge_threshold_m, 'depth-edge threshold, metres of '
-              'depth change per downscaled pixel at 1 m range (scaled with depth per '
-              'edge_mode), > 0', 1e-6, 100.0),
-    ParamSpec('edge_mode', _D.edge_mode, "edge measure: 'inverse' (Sobel on 1/Z, threshold "
-              "grows ~Z^2 like stereo noise), 'log' (ln Z, ~Z) or 'metric' (Z, constant)",
-              choices=('inverse', 'log', 'metric')),
-    ParamSpec('nan_policy', _D.nan_policy, "unknown depth (NaN / <= 0): 'hybrid' (large "
-              "holes far, small holes inpainted), 'inpaint' or 'far'",
-              choices=('hybrid', 'inpaint', 'far')),
-    ParamSpec('far_hole_size', _D.far_hole_size, "'hybrid': side of the square (downscaled "
-              'px) an unknown region must contain to count as far', 1, 1000),
-    ParamSpec('patch_size', _D.patch_size, 'side of the Eq. 1 patches, downscaled pixels',
-              1, 64),
-    ParamSpec('rho', _D.rho, 'Eq. 1 edge sensitivity: patches with <= rho edge pixels are '
-              'erased; must be < patch_size^2', 0, 4095),
-    ParamSpec('min_height_px', _D.min_height_px, "detector's minimum object height T, "
-              'full-resolution pixels (Algorithm 1 row gap and minimum ROI height)', 1, 100000),
-    ParamSpec('min_width_px', _D.min_width_px, "detector's minimum object width, "
-              'full-resolution pixels (Algorithm 1 column gap and minimum ROI width)', 1,
-              100000),
-    ParamSpec('margin_px', _D.margin_px, 'context added around each partition inside its '
-              'cell, full-resolution pixels (ROIs never overlap)', 0, 100000),
-    ParamSpec('max_depth_m', _D.max_depth_m, 'far limit: beyond it (and +inf) depth is '
-              "'far', metres; must be > min_depth_m", 1e-3, 1e6),
-    ParamSpec('min_depth_m', _D.min_depth_m, "near limit: below it (and -inf) depth is "
-              "'near', metres, > 0", 1e-6, 1e6),
-    ParamSpec('recursive_split', _D.recursive_split, 'Algorithm 1: alternate column/row '
-              'sweeps until stable (true) or one column + one row sweep (false)'),
-    ParamSpec('eq1_shifted_grid', _D.eq1_shifted_grid, 'not in the paper: also run Eq. 1 on '
-              'a half-patch-shifted grid (keeps straight edges lying on a patch border)'),
-    ParamSpec('roi_mode', _D.roi_mode, "'support' (partitions extended down to the support "
-              "their objects stand on) or 'paper' (Algorithm 1 partitions as printed)",
-              choices=('support', 'paper')),
-    ParamSpec('border_band_frac', _D.border_band_frac, 'widest invalid band along the left/right '
-              'border recognised as the stereo / RGB-D blind band, share of the image width '
-              '(0 = off)', 0.0, 0.5),
-    ParamSpec('support_search_px', _D.support_search_px, "'support': how far below a partition "
-              "its object's base is searched for, full-resolution pixels", 0, 100000),
+#: Parameters of the node: every :class:`SdpConfig` field (declared there, with ``gamma: 0`` =
+#: auto), then the node's own output switches.
+PARAMS: tuple[ParamSpec, ...] = config_params(SdpConfig) + (
     ParamSpec('publish_depth_crops', False, 'also publish ~/crops/depth (32FC1 metres) for '
               'every ROI'),
     ParamSpec('debug_overlay_edges', True, 'tint the Eq. 1-filtered edge map in '
@@ -101,6 +62,9 @@ PARAMS: tuple[ParamSpec, ...] = (
 
 #: SdpConfig fields set from the parameters of the same name.
 CONFIG_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(SdpConfig))
+#: Of those, the ``double`` parameters (a ROS double may arrive as an int).
+_FLOAT_FIELDS = tuple(s.name for s in PARAMS
+                      if s.name in CONFIG_FIELDS and s.type_name == 'double')
 
 #: ``results[0].hypothesis`` of every ``~/rois`` detection: class id and score.
 ROI_CLASS_ID = 'roi'
@@ -116,7 +80,7 @@ def make_sdp_config(values: dict[str, Any]) -> SdpConfig:
     kw = {name: values[name] for name in CONFIG_FIELDS if name in values}
     if kw.get('gamma', 0) == 0:
         kw['gamma'] = None
-    for name in ('edge_threshold_m', 'max_depth_m', 'min_depth_m', 'border_band_frac'):
+    for name in _FLOAT_FIELDS:
         if name in kw:
             kw[name] = float(kw[name])
     return SdpConfig(**kw)
@@ -133,15 +97,15 @@ def detection_rois(msg: Detection2DArray) -> list[Rect]:
     return [detections.int_box(detections.box_xywh(d)) for d in msg.detections]
 
 
-def draw_overlay(bgr: np.ndarray, dbg: SdpDebug, edges: bool = True) -> np.ndarray:
+def draw_overlay(bgr: np.ndarray, dbg: SdpResult, edges: bool = True) -> np.ndarray:
     """Debug view: ROIs in green with their index, filtered edge map P (Eq. 1) tinted red.
 
     Parameters
     ----------
     bgr : (H, W, 3) uint8
         Colour image (not modified).
-    dbg : SdpDebug
-        Result of :func:`sdp_debug` on the frame's depth.
+    dbg : SdpResult
+        Result of :func:`run_sdp` on the frame's depth.
     edges : bool
         Tint the filtered edge pixels (upscaled by gamma).
     """
@@ -202,11 +166,11 @@ class SdpNode(RgbdNodeBase):
 
     def process(self, frame: RgbdFrame) -> None:
         cfg: SdpConfig = self.config
-        values = self._values
+        values = self.values
         header = frame.header
         color = frame.color_bgr
         h, w = color.shape[:2]
-        dbg = sdp_debug(frame.depth_m, cfg)
+        dbg = run_sdp(frame.depth_m, cfg)
         rois = dbg.rois
         self._pub_rois.publish(roi_detections(header, rois))
         self.stats['rois'] += len(rois)

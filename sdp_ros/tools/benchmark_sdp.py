@@ -5,8 +5,9 @@ Pure module (no rclpy). :func:`register` is called by
 
 * core ``sdp_core``: :func:`sdp_ros.algorithms.sdp.salient_depth_partitioning` with the default
   configuration (``SdpConfig()``, gamma = 4 at 1280x720) on the frame's metric depth, and
-  ``sdp_core_paper`` with :meth:`SdpConfig.paper <sdp_ros.algorithms.sdp.SdpConfig.paper>` (the
-  paper's literal algorithm);
+  ``sdp_core_paper`` with
+  :meth:`SdpConfig.paper <sdp_ros.algorithms.sdp_config.SdpConfig.paper>` (the paper's literal
+  algorithm);
   (the harness prints each core's ``ratio_to_copy_720p``, the ratio to one copy of a 720p
   float32 depth frame measured in the same run: the SDP core should cost <= 2 copies);
 * node ``sdp_node``: end-to-end latency (input stamp -> received) of its ``~/rois``
@@ -17,7 +18,8 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from sdp_ros.algorithms.sdp import SdpConfig, salient_depth_partitioning
+from sdp_ros.algorithms.sdp import salient_depth_partitioning
+from sdp_ros.algorithms.sdp_config import SdpConfig
 
 CORE_NAME = 'sdp_core'
 PAPER_CORE_NAME = 'sdp_core_paper'

@@ -1,5 +1,5 @@
-"""Tests of the Salient Depth Partitioning core (sdp_ros.algorithms.sdp; paper Sec. III, Eq. 1-2,
-Alg. 1)."""
+"""Tests of the Salient Depth Partitioning core (sdp_ros.algorithms.sdp and its sdp_* modules;
+paper Sec. III, Eq. 1-2, Alg. 1)."""
 from __future__ import annotations
 
 import cv2
@@ -7,20 +7,19 @@ import numpy as np
 import pytest
 
 from sdp_ros.algorithms.sdp import (
-    SdpConfig,
-    auto_gamma,
     bounding_roi,
     depth_edges,
     downscale_depth,
     filter_patches,
     patch_counts,
-    prepare_depth,
     rois_to_mask,
+    run_sdp,
     salient_depth_partitioning,
-    sdp_debug,
     subpartition,
     support_bottom,
 )
+from sdp_ros.algorithms.sdp_config import SdpConfig, auto_gamma
+from sdp_ros.algorithms.sdp_invalid_depth import prepare_depth
 
 H, W = 720, 1280
 
@@ -70,7 +69,7 @@ def test_defaults_and_paper_preset():
     assert (cfg.patch_size, cfg.rho, cfg.min_height_px, cfg.min_width_px) == (5, 5, 128, 64)
     assert cfg.gamma is None and cfg.gamma_for(1280) == 4
     assert cfg.max_depth_m == 20.0 and cfg.min_depth_m == 0.3 and cfg.margin_px == 0
-    # Departures from the paper, measured on the real dev sets (module docstring).
+    # Departures from the paper, measured on the real dev sets (docs/results/sdp.md).
     assert (cfg.roi_mode, cfg.eq1_shifted_grid, cfg.far_hole_size) == ('support', True, 32)
     assert cfg.border_band_frac == 0.2 and cfg.support_search_px == 64
     paper = SdpConfig.paper()
@@ -403,14 +402,14 @@ def test_near_and_all_invalid():
     rois = salient_depth_partitioning(d)
     assert len(rois) == 1 and contains(rois[0], (401, 101, 200, 300))
     assert salient_depth_partitioning(np.full((H, W), np.nan, dtype=np.float32)) == []
-    dbg = sdp_debug(np.full((H, W), np.nan, dtype=np.float32))
+    dbg = run_sdp(np.full((H, W), np.nan, dtype=np.float32))
     assert dbg.roi is None and not dbg.edges.any()
 
 
 def test_small_objects_are_removed():
     # 40 x 80 px object: smaller than the 64 x 128 detector window -> dropped.
     d = scene(6.0, ((601, 301, 40, 80, 2.0),))
-    dbg = sdp_debug(d)
+    dbg = run_sdp(d)
     assert dbg.roi is not None and dbg.rois == [] and len(dbg.dropped_small) == 1
     # Removal uses min_height_px / min_width_px.
     assert len(salient_depth_partitioning(d, SdpConfig(min_height_px=64, min_width_px=32))) == 1
@@ -480,7 +479,7 @@ def test_other_resolution_and_explicit_gamma():
     d = scene(6.0, people, shape=(360, 640))
     rois = salient_depth_partitioning(d, SdpConfig(min_height_px=64, min_width_px=32))
     assert len(rois) == 2 and all(contains(r, p) for r, p in zip(rois, people, strict=True))
-    dbg = sdp_debug(d, SdpConfig(gamma=1, min_height_px=64, min_width_px=32))
+    dbg = run_sdp(d, SdpConfig(gamma=1, min_height_px=64, min_width_px=32))
     assert dbg.gamma == 1 and dbg.edges.shape == (360, 640) and len(dbg.rois) == 2
     with pytest.raises(ValueError):
         salient_depth_partitioning(np.zeros((3, 4, 2), np.float32))
@@ -488,7 +487,7 @@ def test_other_resolution_and_explicit_gamma():
 
 def test_debug_intermediates():
     d = scene(6.0, PEOPLE)
-    dbg = sdp_debug(d)
+    dbg = run_sdp(d)
     assert dbg.gamma == 4 and dbg.edges.shape == (180, 320) and dbg.filtered.shape == (180, 320)
     assert dbg.edges.dtype == bool and (dbg.filtered <= dbg.edges).all()
     assert dbg.roi == bounding_roi(dbg.filtered)
@@ -588,9 +587,9 @@ def test_thread_safety_and_no_aliasing_of_scratch_buffers():
     with ThreadPoolExecutor(max_workers=4) as ex:
         got = list(ex.map(salient_depth_partitioning, maps * 4))
     assert got == expected * 4
-    a = sdp_debug(maps[0])
+    a = run_sdp(maps[0])
     edges_a, small_a = a.edges.copy(), a.depth_small.copy()
-    sdp_debug(maps[1])  # must not overwrite a's arrays
+    run_sdp(maps[1])  # must not overwrite a's arrays
     np.testing.assert_array_equal(a.edges, edges_a)
     np.testing.assert_array_equal(a.depth_small, small_a)
 
@@ -617,14 +616,14 @@ def test_object_on_a_plane_gets_its_base():
         paper = salient_depth_partitioning(d, SdpConfig.paper())
         assert len(paper) == 1 and not contains(paper[0], box), z  # the base is cut off
         assert paper[0][1] + paper[0][3] < box[1] + box[3]
-        dbg = sdp_debug(d)
+        dbg = run_sdp(d)
         assert len(dbg.rois) == 1 and contains(dbg.rois[0], box), z
         assert dbg.support_rows[0] > 0
         # ... extended to just below the contact, not down to the image bottom
         assert dbg.rois[0][1] + dbg.rois[0][3] <= box[1] + box[3] + 4 * 4, z
     # Nothing nearer below (the object hangs in front of a wall): no extension.
     hanging = scene(8.0, ((600, 200, 120, 300, 3.0),))
-    dbg = sdp_debug(hanging)
+    dbg = run_sdp(hanging)
     assert dbg.support_rows == [0] and contains(dbg.rois[0], (600, 200, 120, 300))
 
 
@@ -676,7 +675,7 @@ def test_stereo_blind_band_makes_no_roi():
     assert np.isnan(d[:, 0]).all() and not np.isnan(d[:, 60]).any()
     paper = salient_depth_partitioning(d, SdpConfig.paper(min_width_px=16, min_height_px=32))
     assert paper and paper[0][0] < 16  # the band's rim: a tall spurious ROI at the border
-    dbg = sdp_debug(d, small)
+    dbg = run_sdp(d, small)
     assert dbg.rois == [] and dbg.band is not None and dbg.band[:, 0].all()
     assert not dbg.filtered[:, :20].any()
     # A person near the band is kept whole; a strip of blind columns is a band too.
@@ -687,8 +686,8 @@ def test_stereo_blind_band_makes_no_roi():
     assert len(rois) == 1 and contains(rois[0], person)
     strip = floor_depth(12.0)
     strip[:, :48] = np.nan
-    assert not sdp_debug(strip).filtered.any()
-    assert sdp_debug(strip, SdpConfig.paper()).filtered[:, 11:13].all()  # the strip's rim
+    assert not run_sdp(strip).filtered.any()
+    assert run_sdp(strip, SdpConfig.paper()).filtered[:, 11:13].all()  # the strip's rim
 
 
 def test_far_region_at_the_border_is_not_a_band():
@@ -700,7 +699,7 @@ def test_far_region_at_the_border_is_not_a_band():
     for r, wd in enumerate(widths):
         d[r, :wd] = np.nan
     d[:, W - 32:] = np.nan
-    dbg = sdp_debug(d, SdpConfig(min_width_px=16, min_height_px=32))
+    dbg = run_sdp(d, SdpConfig(min_width_px=16, min_height_px=32))
     assert dbg.band is not None and dbg.band[:, -1].all()
     # Only the strip unknown in >= 95 % of the rows (~150 px = 37-39 downscaled) may count as
     # a band; where the far region extends beyond it by a far-sized square (the upper rows)

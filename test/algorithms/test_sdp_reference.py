@@ -1,6 +1,6 @@
-"""Brute-force references and exact boundaries for the SDP core (sdp_ros.algorithms.sdp).
+"""Brute-force references and exact boundaries for the SDP core (sdp_ros.algorithms.sdp, sdp_*).
 
-Each reference is written from the documented rule (paper Sec. III / the module docstring), as
+Each reference is written from the documented rule (paper Sec. III / the docstrings), as
 plainly as possible and independently of the fast implementation, and compared on random
 inputs; thresholds are checked at, just below and just above their values. These tests are
 what ``python tools/mutation.py sdp`` runs besides ``test_sdp.py`` (docs/results/mutation.md).
@@ -12,16 +12,15 @@ import pytest
 
 from sdp_ros.algorithms import sdp as sdp_mod
 from sdp_ros.algorithms.sdp import (
-    SdpConfig,
-    auto_gamma,
     bounding_roi,
     downscale_depth,
-    prepare_depth,
+    run_sdp,
     salient_depth_partitioning,
-    sdp_debug,
     subpartition,
     support_bottom,
 )
+from sdp_ros.algorithms.sdp_config import SdpConfig, auto_gamma
+from sdp_ros.algorithms.sdp_invalid_depth import prepare_depth
 
 
 # ------------------------------------------------------------------------------------------
@@ -293,7 +292,7 @@ def _band_map(n_fit: int, n_rows: int = 50, width: int = 200, run: int = 10,
 
 
 def _band(z: np.ndarray, **kw: object) -> np.ndarray | None:
-    return sdp_debug(z, SdpConfig(gamma=1, nan_policy='far', **kw)).band  # type: ignore[arg-type]
+    return run_sdp(z, SdpConfig(gamma=1, nan_policy='far', **kw)).band  # type: ignore[arg-type]
 
 
 @pytest.mark.parametrize('side', ['left', 'right'])
@@ -316,11 +315,11 @@ def test_band_fit_tolerance_is_one_pixel_plus_ten_percent():
 
 def test_band_fills_with_the_first_valid_depth_and_makes_no_edge():
     z = _band_map(50)
-    dbg = sdp_debug(z, SdpConfig(gamma=1, nan_policy='far'))
+    dbg = run_sdp(z, SdpConfig(gamma=1, nan_policy='far'))
     assert dbg.band is not None and dbg.band[:, :10].all() and dbg.band.sum() == 500
     np.testing.assert_array_equal(dbg.depth_small[:, :10], 2.0)
     assert not dbg.edges[:, :10].any()
-    without = sdp_debug(z, SdpConfig(gamma=1, nan_policy='far', border_band_frac=0.0))
+    without = run_sdp(z, SdpConfig(gamma=1, nan_policy='far', border_band_frac=0.0))
     assert without.band is None and without.edges[:, 9:11].any()
 
 
@@ -483,11 +482,11 @@ def test_alg1_threshold_is_min_size_over_gamma():
     d[200:500, 400:480] = 3.0
     d[200:500, 620:700] = 3.0
     paper = SdpConfig.paper(eq1_shifted_grid=True)  # the box sides lie on patch borders
-    cols = sdp_debug(d, paper).filtered.any(axis=0).nonzero()[0]
+    cols = run_sdp(d, paper).filtered.any(axis=0).nonzero()[0]
     gap = int(np.diff(cols).max()) - 1
     assert 30 <= gap <= 36
     for min_w, n in ((4 * gap - 1, 2), (4 * gap, 1), (4 * gap + 1, 1)):
-        dbg = sdp_debug(d, SdpConfig.paper(eq1_shifted_grid=True, min_width_px=min_w,
+        dbg = run_sdp(d, SdpConfig.paper(eq1_shifted_grid=True, min_width_px=min_w,
                                            min_height_px=64))
         assert len(dbg.parts_small) + len(dbg.dropped_small) == n, (min_w, gap)
 
@@ -513,7 +512,7 @@ def test_margin_and_sampling_pad_exact_values():
     d = np.full((720, 1280), 8.0, np.float32)
     d[206:466, 406:526] = 3.0
     small = dict(min_height_px=32, min_width_px=16)
-    dbg = sdp_debug(d, SdpConfig.paper(**small))
+    dbg = run_sdp(d, SdpConfig.paper(**small))
     (r0, r1, c0, c1), = dbg.parts_small
     assert dbg.rois == [(c0 * 4, r0 * 4, (c1 - c0) * 4, (r1 - r0) * 4)]  # paper: no pad
     for m in (0, 3, 16):
@@ -521,7 +520,7 @@ def test_margin_and_sampling_pad_exact_values():
         assert (x, y, w, h) == (c0 * 4 - m, r0 * 4 - m, (c1 - c0) * 4 + 2 * m,
                                 (r1 - r0) * 4 + 2 * m)
     # support mode pads gamma - 1 above and left (the sampling step); nothing nearer below
-    sup = sdp_debug(d, SdpConfig(border_band_frac=0.0, **small))
+    sup = run_sdp(d, SdpConfig(border_band_frac=0.0, **small))
     (sr0, sr1, sc0, sc1), = sup.parts_small
     assert sup.support_rows == [0]
     assert sup.rois == [(sc0 * 4 - 3, sr0 * 4 - 3, (sc1 - sc0) * 4 + 3, (sr1 - sr0) * 4 + 3)]
@@ -611,8 +610,8 @@ def test_public_functions_refuse_bad_input_with_a_message():
                         (lambda: bounding_roi(np.zeros(3, bool)), '2-D'),
                         (lambda: subpartition(np.zeros((2, 2), bool), 1), '1-D'),
                         (lambda: subpartition([True], -0.5), 'T must be'),
-                        (lambda: sdp_debug(np.zeros((2, 3, 1), np.float32)), '2-D'),
-                        (lambda: sdp_debug(np.zeros((0, 3), np.float32)), 'non-empty')):
+                        (lambda: run_sdp(np.zeros((2, 3, 1), np.float32)), '2-D'),
+                        (lambda: run_sdp(np.zeros((0, 3), np.float32)), 'non-empty')):
         with pytest.raises(ValueError, match=match):
             call()
 
@@ -717,14 +716,14 @@ def test_tiny_maps_and_single_unknown_pixels():
     for shape in ((1, 40), (40, 1), (1, 1)):
         d = np.full(shape, 3.0, np.float32)
         assert salient_depth_partitioning(d) == []
-        dbg = sdp_debug(d)
+        dbg = run_sdp(d)
         assert dbg.edges.shape == dbg.filtered.shape == downscale_depth(d, dbg.gamma).shape
 
 
 def test_all_invalid_debug_intermediates():
     d = np.full((40, 64), np.nan, np.float32)
     for cfg in (SdpConfig(), SdpConfig(gamma=2, max_depth_m=13.0)):
-        dbg = sdp_debug(d, cfg)
+        dbg = run_sdp(d, cfg)
         g = cfg.gamma_for(64)
         assert dbg.gamma == g and dbg.roi is None and dbg.rois == [] and dbg.band is None
         shape = (-(-40 // g), -(-64 // g))
@@ -819,7 +818,7 @@ def test_vertical_cells_keep_margins_apart_and_clip_at_the_image():
     for x, y, w, h in (top, bottom):
         d[y:y + h, x:x + w] = 3.0
     cfg = SdpConfig.paper(min_height_px=32, min_width_px=16, margin_px=200)
-    dbg = sdp_debug(d, cfg)
+    dbg = run_sdp(d, cfg)
     assert len(dbg.rois) == 2
     (x0, y0, w0, h0), (x1, y1, w1, h1) = dbg.rois
     assert x0 == x1 and y0 < y1  # sorted by (x, y): top first although narrower is second
@@ -833,7 +832,7 @@ def test_dropped_parts_are_listed_and_do_not_stop_the_rest():
     d[206:246, 106:146] = 3.0  # small, left: first in XY-cut order
     d[206:466, 606:726] = 3.0  # detector-sized
     d[306:346, 1006:1046] = 3.0  # small, right
-    dbg = sdp_debug(d, SdpConfig.paper())
+    dbg = run_sdp(d, SdpConfig.paper())
     assert len(dbg.rois) == 1 and dbg.rois[0][0] <= 606 and len(dbg.dropped_small) == 2
     for r0, r1, c0, c1 in dbg.dropped_small:
         assert (r1 - r0) * 4 < 128 and dbg.filtered[r0:r1, c0:c1].any()
@@ -865,7 +864,7 @@ def test_support_extension_is_support_bottom_on_the_inverse_depth(mode, shape, s
     d = _standing(shape)
     cfg = SdpConfig(edge_mode=mode, support_search_px=search, border_band_frac=0.0,
                     min_height_px=64, min_width_px=32)
-    dbg = sdp_debug(d, cfg)
+    dbg = run_sdp(d, cfg)
     assert dbg.parts_small
     inv = np.float32(1.0) / dbg.depth_small
     max_rows = int(round(search / dbg.gamma))
@@ -899,7 +898,7 @@ def test_band_fill_changes_exactly_the_band_pixels(side):
     z[:40, :10] = np.nan
     if side == 'right':
         z = np.ascontiguousarray(z[:, ::-1])
-    dbg = sdp_debug(z, SdpConfig(gamma=1, nan_policy='far'))
+    dbg = run_sdp(z, SdpConfig(gamma=1, nan_policy='far'))
     rows = np.arange(50) < 40
     assert dbg.band is not None
     ref_band = np.zeros(z.shape, bool)
@@ -919,7 +918,7 @@ def test_strip_band_on_either_side_is_the_leading_strip_only(side):
     z[:5, 6:9] = np.nan  # a few rows with a longer run: the strip is still 6 columns
     if side == 'right':
         z = np.ascontiguousarray(z[:, ::-1])
-    dbg = sdp_debug(z, SdpConfig(gamma=1, nan_policy='far'))
+    dbg = run_sdp(z, SdpConfig(gamma=1, nan_policy='far'))
     assert dbg.band is not None
     cols = slice(0, 6) if side == 'left' else slice(114, 120)
     assert dbg.band[:, cols].all() and dbg.band.sum() == 40 * 6
@@ -934,7 +933,7 @@ def test_band_on_a_two_column_map():
     z = np.full((20, 2), 3.0, np.float32)
     z[:, 0] = np.nan
     z[15:, :] = np.nan
-    dbg = sdp_debug(z, SdpConfig(gamma=1, nan_policy='far', border_band_frac=0.5))
+    dbg = run_sdp(z, SdpConfig(gamma=1, nan_policy='far', border_band_frac=0.5))
     assert dbg.band is not None and dbg.band[:15, 0].all() and not dbg.band[:, 1].any()
     np.testing.assert_array_equal(dbg.depth_small[:15], 3.0)
     assert np.isfinite(dbg.depth_small).all()
@@ -1079,7 +1078,7 @@ def test_no_edge_inside_the_band_even_where_its_fill_changes():
         zb, run = (2.0, 10) if (r0 // 10) % 2 == 0 else (4.0, 5)
         z[r0:r0 + 10, run:run + 20] = zb
         z[r0:r0 + 10, :run] = np.nan
-    dbg = sdp_debug(z, SdpConfig(gamma=1, nan_policy='far'))
+    dbg = run_sdp(z, SdpConfig(gamma=1, nan_policy='far'))
     assert dbg.band is not None and dbg.band.sum() == 30 * 10 + 30 * 5
     assert not (dbg.edges & dbg.band).any()
     e = sdp_mod.depth_edges(dbg.depth_small, SdpConfig(gamma=1))
@@ -1091,7 +1090,7 @@ def test_rois_are_sorted_by_x_then_y_not_in_xy_cut_order():
     d[46:246, 406:526] = 3.0  # left column, top, x = 406
     d[466:666, 306:426] = 3.0  # left column, bottom, x = 306 (XY-cut visits it second)
     d[206:466, 1006:1126] = 3.0  # right column
-    dbg = sdp_debug(d, SdpConfig.paper(min_height_px=32, min_width_px=16))
+    dbg = run_sdp(d, SdpConfig.paper(min_height_px=32, min_width_px=16))
     xs = [r[0] for r in dbg.rois]
     assert len(xs) == 3 and xs == sorted(xs) and dbg.rois[0][1] > dbg.rois[1][1]
     assert [p[2] * 4 for p in dbg.parts_small] == xs  # the parts follow the same order

@@ -11,7 +11,8 @@ import cv2
 import numpy as np
 import pytest
 
-from sdp_ros.algorithms.sdp import SdpConfig, rois_to_mask, salient_depth_partitioning
+from sdp_ros.algorithms.sdp import rois_to_mask, salient_depth_partitioning
+from sdp_ros.algorithms.sdp_config import SdpConfig
 from sdp_ros.data.frames import EvalFrame, load_frames
 from sdp_ros.data.synth_common import SynthObject
 from sdp_ros.evaluation import cli as evaluate

@@ -432,7 +432,8 @@ def sdp_config_kwargs(draw: Any) -> dict[str, Any]:
 @given(frame=rgbd_frame(), kw=sdp_config_kwargs())
 def test_salient_depth_partitioning_fuzz(frame: tuple[np.ndarray, np.ndarray],
                                          kw: dict[str, Any]) -> None:
-    from sdp_ros.algorithms.sdp import SdpConfig, salient_depth_partitioning
+    from sdp_ros.algorithms.sdp import salient_depth_partitioning
+    from sdp_ros.algorithms.sdp_config import SdpConfig
     _, depth = frame
     h, w = depth.shape
     rois = salient_depth_partitioning(depth.copy(), SdpConfig(**kw))
@@ -581,7 +582,7 @@ def _run_discovery(cfg: Any) -> None:
 
 
 def test_sdp_config_refused_with_value_error_or_works() -> None:
-    from sdp_ros.algorithms.sdp import SdpConfig
+    from sdp_ros.algorithms.sdp_config import SdpConfig
     _config_test(SdpConfig, _run_sdp, 150)()
 
 
