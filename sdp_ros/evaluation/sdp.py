@@ -50,7 +50,8 @@ Detector experiment (paper Sec. V-A/B; inputs with metric depth; skipped with
       ``detector_time_s`` excludes the SDP computation); ``median_time_ms`` is the median
       per-frame time; ``speed_ratio`` = SDP cumulative time / baseline cumulative time;
     * accuracy: detections are converted to person boxes (``--box-mode person``: the person
-      inside the detector's window, :data:`PERSON_IN_WINDOW`; ground-truth boxes are tight
+      inside the detector's window,
+      :data:`~sdp_ros.algorithms.detectors.PERSON_IN_WINDOW`; ground-truth boxes are tight
       labeller boxes), then Sec. V-B is applied: ground truth and predictions beyond
       ``--max-depth-m`` (a prediction's depth =
       :func:`sdp_ros.evaluation.det_metrics.box_median_depth` on the measured depth map; no valid
@@ -91,117 +92,34 @@ import numpy as np
 
 from sdp_ros.algorithms.detectors import (
     DETECTOR_IDS,
-    PERSON_IN_WINDOW,
     Detector,
     detect_in_rois,
     make_detector,
     to_person_boxes,
 )
-from sdp_ros.algorithms.sdp import SdpResult, rois_to_mask, run_sdp
+from sdp_ros.algorithms.sdp import rois_to_mask, run_sdp
 from sdp_ros.algorithms.sdp_config import SdpConfig
 from sdp_ros.data.frames import EvalFrame
-from sdp_ros.evaluation.common import pyplot, save_figure
 from sdp_ros.evaluation.det_metrics import (
     accuracy,
     box_median_depth,
     counts_vs_iou,
     filter_by_depth,
 )
+from sdp_ros.evaluation.sdp_figures import draw_evaluation_overlay, plot_regions, plot_results
+from sdp_ros.evaluation.sdp_regions import (
+    ROI_MODES,
+    box_coverage,
+    boxes_inside,
+    frame_ground_truth,
+    mode_config,
+)
 
-__all__ = [
-    'DETECTOR_IDS',
-    'PERSON_IN_WINDOW',
-    'ROI_MODES',
-    'add_arguments',
-    'box_coverage',
-    'boxes_inside',
-    'frame_ground_truth',
-    'mode_config',
-    'plot_regions',
-    'plot_results',
-    'run',
-    'to_person_boxes',
-]
+__all__ = ['add_arguments', 'run']
 
 DEFAULT_DELTAS = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9)
-#: ROI modes of ``--roi-modes``: the default configuration and the paper's literal algorithm.
-ROI_MODES = ('support', 'paper')
 
 Key = tuple[str, int, int]  # (roi_mode, rho, margin_px)
-
-
-def mode_config(mode: str, **kwargs: Any) -> SdpConfig:
-    """SDP configuration of an ROI mode: ``'support'`` = ``SdpConfig(**kwargs)`` (the defaults),
-    ``'paper'`` = ``SdpConfig.paper(**kwargs)`` (the paper's literal algorithm)."""
-    if mode == 'support':
-        return SdpConfig(**kwargs)
-    if mode == 'paper':
-        return SdpConfig.paper(**kwargs)
-    raise ValueError(f'roi mode must be one of {ROI_MODES}, got {mode!r}')
-
-
-def boxes_inside(boxes: np.ndarray, rois: Sequence[Sequence[int]]) -> np.ndarray:
-    """Bool per box: lies fully inside at least one ROI (all ``(x, y, w, h)``)."""
-    b = np.asarray(boxes, dtype=np.int64).reshape(-1, 4)
-    r = np.asarray(rois, dtype=np.int64).reshape(-1, 4)
-    if b.shape[0] == 0 or r.shape[0] == 0:
-        return np.zeros(b.shape[0], dtype=bool)
-    inside = ((b[:, None, 0] >= r[None, :, 0]) & (b[:, None, 1] >= r[None, :, 1])
-              & (b[:, None, 0] + b[:, None, 2] <= r[None, :, 0] + r[None, :, 2])
-              & (b[:, None, 1] + b[:, None, 3] <= r[None, :, 1] + r[None, :, 3]))
-    return np.asarray(inside.any(axis=1))
-
-
-def box_coverage(boxes: np.ndarray, mask: np.ndarray) -> np.ndarray:
-    """Share of each box's (image-clipped) area where ``mask`` is non-zero."""
-    b = np.asarray(boxes, dtype=np.int64).reshape(-1, 4)
-    H, W = mask.shape[:2]
-    ii = cv2.integral((mask > 0).astype(np.uint8))
-    out = np.zeros(b.shape[0], dtype=np.float64)
-    for k, (x, y, w, h) in enumerate(b):
-        x0, y0, x1, y1 = max(x, 0), max(y, 0), min(x + w, W), min(y + h, H)
-        if x1 <= x0 or y1 <= y0:
-            continue
-        s = ii[y1, x1] - ii[y0, x1] - ii[y1, x0] + ii[y0, x0]
-        out[k] = s / float((x1 - x0) * (y1 - y0))
-    return out
-
-
-def frame_ground_truth(frame: EvalFrame, max_depth_m: float | None, min_visible: float,
-                       targets: str = 'person') -> np.ndarray:
-    """Evaluation ground truth of one frame, ``(G, 4)`` int boxes.
-
-    Bag frames (``meta['objects']`` present): with ``targets='person'`` the ``'person'``
-    objects at distance <= ``max_depth_m`` with ``visible_fraction >= min_visible`` (clutter
-    is never ground truth); with ``targets='objects'`` every salient object with
-    ``visible_fraction >= min_visible`` (desk scenes; the range is not applied). Frames
-    folders: ``frame.boxes_xywh`` (with ``box_depths_m`` <= ``max_depth_m`` when the depth is
-    metric and known).
-    """
-    if targets not in ('person', 'objects'):
-        raise ValueError(f"targets must be 'person' or 'objects', got {targets!r}")
-    objs = frame.meta.get('objects')
-    boxes: list[tuple[int, int, int, int]] = []
-    if objs is not None:
-        for o in objs:
-            if o.visible_fraction < min_visible:
-                continue
-            if targets == 'person':
-                if o.category != 'person':
-                    continue
-                if max_depth_m is not None and not o.distance_m <= max_depth_m:
-                    continue
-            elif not o.salient:
-                continue
-            boxes.append(tuple(int(v) for v in o.bbox_xywh))  # type: ignore[arg-type]
-    else:
-        depths = list(frame.box_depths_m) + [math.nan] * len(frame.boxes_xywh)
-        for box, z in zip(frame.boxes_xywh, depths, strict=False):
-            if (max_depth_m is not None and frame.metric_depth and math.isfinite(z)
-                    and z > max_depth_m):
-                continue
-            boxes.append(tuple(int(v) for v in box))  # type: ignore[arg-type]
-    return np.asarray(boxes, dtype=np.int64).reshape(-1, 4)
 
 
 # --------------------------------------------------------------------------------------------
@@ -570,123 +488,3 @@ def _paper_check(dets: dict[str, Any], rho: int) -> list[dict[str, Any]]:
                 'acc_within_1_point': bool(diff is not None and abs(diff) <= 1.0),
                 'acc_not_lower_by_1': bool(diff is not None and diff >= -1.0)})
     return checks
-
-
-# --------------------------------------------------------------------------------------------
-# Figures
-# --------------------------------------------------------------------------------------------
-def draw_evaluation_overlay(bgr: np.ndarray, dbg: SdpResult, gt: np.ndarray) -> np.ndarray:
-    """Colour image with the filtered edges (red), the border band (darkened), the ROIs
-    (green) and the ground-truth boxes (blue: fully inside an ROI, red: not)."""
-    out = bgr.copy()
-    h, w = out.shape[:2]
-    g = dbg.gamma
-    for mask, colour in ((dbg.band, None), (dbg.filtered, (0, 0, 255))):
-        if mask is None or not mask.any():
-            continue
-        big = cv2.resize(mask.astype(np.uint8), (mask.shape[1] * g, mask.shape[0] * g),
-                         interpolation=cv2.INTER_NEAREST)[:h, :w].astype(bool)
-        out[big] = (out[big] // 4) if colour is None else colour
-    t = max(2, int(round(min(h, w) / 240)))
-    for x, y, rw, rh in dbg.rois:
-        cv2.rectangle(out, (x, y), (x + rw - 1, y + rh - 1), (0, 255, 0), t)
-    for (x, y, bw, bh), ok in zip(gt.tolist(), boxes_inside(gt, dbg.rois).tolist(),
-                                  strict=True):
-        cv2.rectangle(out, (x, y), (x + bw - 1, y + bh - 1), (255, 0, 0) if ok else (0, 0, 255),
-                      max(1, t - 1))
-    return out
-
-
-def plot_regions(result: dict[str, Any], out_dir: str | Path, dpi: int = 90) -> Path:
-    """Object recall vs pixels kept, one curve per ROI mode and margin over rho
-    (``sdp_regions.png``; without ground truth, pixels kept vs rho)."""
-    plt = pyplot()
-    rows = result['regions']
-    fig, ax = plt.subplots(figsize=(4.6, 3.6))
-    has_gt = any(r['object_recall'] is not None for r in rows)
-    margins = sorted({r['margin_px'] for r in rows})
-    for mode, margin in sorted(dict.fromkeys((r['roi_mode'], r['margin_px']) for r in rows),
-                               reverse=True):
-        sel = sorted((r for r in rows if (r['roi_mode'], r['margin_px']) == (mode, margin)),
-                     key=lambda r: r['rho'])
-        xs = [r['pixels_kept'] for r in sel]
-        ys = [r['object_recall'] for r in sel] if has_gt else [r['rho'] for r in sel]
-        ax.plot(xs, ys, 'o-' if mode == 'support' else 's--',
-                color=f'C{2 * margins.index(margin) + (mode != "support")}',
-                label=f'{mode}, margin {margin} px')
-        for r, x, y in zip(sel, xs, ys, strict=True):
-            ax.annotate(f'{r["rho"]}', (x, y), fontsize=6, xytext=(2, 2),
-                        textcoords='offset points')
-    ax.set_xlabel('pixels kept')
-    ax.set_ylabel('object recall' if has_gt else 'rho')
-    ax.set_title(f'{Path(str(result.get("input", ""))).name}: labels = rho', fontsize=9)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
-    return save_figure(fig, Path(out_dir) / 'sdp_regions.png', dpi=dpi)
-
-
-def plot_results(result: dict[str, Any], out_dir: str | Path, title: str | None = None,
-                 dpi: int = 90) -> list[Path]:
-    """Write the Fig. 2 / Fig. 3 analogues for ``result`` (needs a ``detectors`` section).
-
-    ``title`` prefixes every panel title (default: the input's name, ``result['input']``).
-    Returns the written paths (``sdp_fig2_time.png``, ``sdp_fig3_accuracy.png``).
-    """
-    plt = pyplot()
-
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    dets = result.get('detectors') or {}
-    if not dets:
-        return []
-    names = list(dets)
-    if title is None:
-        title = Path(str(result.get('input', ''))).name
-    pre = f'{title}: ' if title else ''
-    combos = list(dict.fromkeys((row.get('roi_mode', 'paper'), row['margin_px'])
-                                for n in names for row in dets[n]['sdp']))
-    paths = []
-    # Fig. 2: cumulative time vs rho.
-    fig, axes = plt.subplots(1, len(names), figsize=(4.2 * len(names), 3.4), squeeze=False)
-    for ax, name in zip(axes[0], names, strict=True):
-        d = dets[name]
-        ax.axhline(d['baseline']['cumulative_time_s'], color='red', lw=2,
-                   label='baseline (full frame)')
-        for mode, m in combos:
-            rows = sorted((r for r in d['sdp']
-                           if (r.get('roi_mode', 'paper'), r['margin_px']) == (mode, m)),
-                          key=lambda r: r['rho'])
-            ax.plot([r['rho'] for r in rows], [r['cumulative_time_s'] for r in rows],
-                    'o-' if mode == 'support' else 's--', label=f'SDP {mode}, margin {m} px')
-        ax.set_xlabel('rho')
-        ax.set_ylabel('cumulative time (s)')
-        ax.set_title(f'{pre}{name.upper()}, {result["frames"]} frames', fontsize=10)
-        ax.set_ylim(bottom=0)
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=7)
-    paths.append(save_figure(fig, out / 'sdp_fig2_time.png', dpi=dpi))
-    # Fig. 3: ACC vs IoU threshold.
-    deltas = result['deltas']
-    fig, axes = plt.subplots(len(names), len(combos), figsize=(3.6 * len(combos),
-                                                               3.0 * len(names)),
-                             squeeze=False)
-    for i, name in enumerate(names):
-        d = dets[name]
-        for j, (mode, m) in enumerate(combos):
-            ax = axes[i][j]
-            ax.plot(deltas, d['baseline']['acc_vs_iou'], color='red', lw=2.5, label='baseline')
-            rows = sorted((r for r in d['sdp']
-                           if (r.get('roi_mode', 'paper'), r['margin_px']) == (mode, m)),
-                          key=lambda r: r['rho'])
-            for r in rows:
-                ax.plot(deltas, r['acc_vs_iou'], '.-', lw=1, label=f'rho={r["rho"]}')
-            ax.set_title(f'{pre}{name.upper()}, {mode}, margin {m} px', fontsize=9)
-            ax.set_xlabel('IoU threshold delta')
-            ax.set_ylabel('ACC')
-            ax.set_ylim(0, max(0.05, max(max(v or 0 for v in d['baseline']['acc_vs_iou']),
-                                         *(max(v or 0 for v in r['acc_vs_iou']) for r in rows))
-                               * 1.1))
-            ax.grid(alpha=0.3)
-            ax.legend(fontsize=6)
-    paths.append(save_figure(fig, out / 'sdp_fig3_accuracy.png', dpi=max(30, dpi - 10)))
-    return paths

@@ -115,7 +115,7 @@ def load_frames(bags: list[Path]) -> list[PipelineFrame]:
     """The frames of ``bags`` (none: generated ZED frames) as camera messages with their
     evaluation ground truth."""
     from sdp_ros.data.frames import iter_bag_frames
-    from sdp_ros.evaluation.sdp import frame_ground_truth
+    from sdp_ros.evaluation.sdp_regions import frame_ground_truth
     from sdp_ros.messages.image_io import Intrinsics
     from sdp_ros.tools.latency import camera_frame
     out = []

@@ -1,4 +1,5 @@
-"""``sdp-evaluate sdp`` (sdp_ros.evaluation.sdp): region statistics and the detector experiment."""
+"""``sdp-evaluate sdp`` (sdp_ros.evaluation.sdp and its sdp_* modules): region statistics and
+the detector experiment."""
 from __future__ import annotations
 
 import argparse
@@ -11,12 +12,14 @@ import cv2
 import numpy as np
 import pytest
 
+from sdp_ros.algorithms.detectors import to_person_boxes
 from sdp_ros.algorithms.sdp import rois_to_mask, salient_depth_partitioning
 from sdp_ros.algorithms.sdp_config import SdpConfig
 from sdp_ros.data.frames import EvalFrame, load_frames
 from sdp_ros.data.synth_common import SynthObject
 from sdp_ros.evaluation import cli as evaluate
 from sdp_ros.evaluation import sdp as eval_sdp
+from sdp_ros.evaluation import sdp_regions
 
 REPO = Path(__file__).resolve().parents[2]
 MOSD = REPO.parent / 'shared' / 'data' / 'mosd_dev'
@@ -37,19 +40,19 @@ def _in01(v) -> bool:
 def test_boxes_inside_and_coverage() -> None:
     rois = [(10, 10, 50, 50), (100, 0, 20, 20)]
     boxes = np.array([[10, 10, 50, 50], [20, 20, 5, 5], [55, 20, 10, 10], [100, 0, 21, 5]])
-    assert eval_sdp.boxes_inside(boxes, rois).tolist() == [True, True, False, False]
-    assert eval_sdp.boxes_inside(boxes, []).tolist() == [False] * 4
+    assert sdp_regions.boxes_inside(boxes, rois).tolist() == [True, True, False, False]
+    assert sdp_regions.boxes_inside(boxes, []).tolist() == [False] * 4
     mask = rois_to_mask(rois, (80, 200))
-    cov = eval_sdp.box_coverage(boxes, mask)
+    cov = sdp_regions.box_coverage(boxes, mask)
     np.testing.assert_allclose(cov, [1.0, 1.0, 0.5, 20 / 21])
 
 
 def test_to_person_boxes() -> None:
     win = np.array([[100, 200, 64, 128]])
-    assert eval_sdp.to_person_boxes(win, 'hog').tolist() == [[113, 216, 38, 96]]
-    assert eval_sdp.to_person_boxes(win, 'hog', 'window').tolist() == win.tolist()
+    assert to_person_boxes(win, 'hog').tolist() == [[113, 216, 38, 96]]
+    assert to_person_boxes(win, 'hog', 'window').tolist() == win.tolist()
     with pytest.raises(ValueError):
-        eval_sdp.to_person_boxes(win, 'hog', 'bogus')
+        to_person_boxes(win, 'hog', 'bogus')
 
 
 def test_frame_ground_truth_bag_people_only_visible_and_in_range() -> None:
@@ -60,8 +63,8 @@ def test_frame_ground_truth_bag_people_only_visible_and_in_range() -> None:
     f = EvalFrame('x', np.zeros((30, 30, 3), np.uint8), np.ones((30, 30), np.float32), None,
                   None, None, [o.bbox_xywh for o in objs[:3]], [5.0, 14.0, 4.0], True,
                   {'objects': objs})
-    assert eval_sdp.frame_ground_truth(f, 13.0, 0.5).tolist() == [[0, 0, 10, 20]]
-    assert len(eval_sdp.frame_ground_truth(f, None, 0.0)) == 3
+    assert sdp_regions.frame_ground_truth(f, 13.0, 0.5).tolist() == [[0, 0, 10, 20]]
+    assert len(sdp_regions.frame_ground_truth(f, None, 0.0)) == 3
     # Desk scenes: every salient object at least min_visible visible, whatever its range.
     desk = [SynthObject(1, 'cup', (0, 0, 10, 20), 1.0, 1.0, True),
             SynthObject(2, 'hand', (5, 5, 10, 20), 0.8, 1.0, False),   # not salient
@@ -69,10 +72,10 @@ def test_frame_ground_truth_bag_people_only_visible_and_in_range() -> None:
             SynthObject(4, 'box', (1, 1, 5, 5), 1.0, 0.3, True)]       # mostly hidden
     fd = EvalFrame('d', np.zeros((30, 30, 3), np.uint8), np.ones((30, 30), np.float32), None,
                    None, None, [], [], True, {'objects': desk})
-    assert eval_sdp.frame_ground_truth(fd, 13.0, 0.5, 'objects').tolist() == [
+    assert sdp_regions.frame_ground_truth(fd, 13.0, 0.5, 'objects').tolist() == [
         [0, 0, 10, 20], [9, 9, 10, 20]]
     with pytest.raises(ValueError):
-        eval_sdp.frame_ground_truth(fd, 13.0, 0.5, 'cars')
+        sdp_regions.frame_ground_truth(fd, 13.0, 0.5, 'cars')
 
 
 # ------------------------------------------------------------------------------ frames folder
@@ -224,8 +227,8 @@ def test_bad_arguments_rejected(tmp_path) -> None:
     with pytest.raises(ValueError):
         eval_sdp.run(args, iter(()))
     with pytest.raises(ValueError):
-        eval_sdp.mode_config('grow')
-    assert eval_sdp.mode_config('paper', rho=7) == SdpConfig.paper(rho=7)
+        sdp_regions.mode_config('grow')
+    assert sdp_regions.mode_config('paper', rho=7) == SdpConfig.paper(rho=7)
 
 
 @pytest.mark.skipif(not MOSD.is_dir(), reason='../shared/data/mosd_dev not available')
