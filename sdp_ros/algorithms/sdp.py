@@ -9,7 +9,8 @@ by default (``roi_mode='support'``, not in the paper) each partition is then ext
 the support its object stands on. :func:`salient_depth_partitioning` returns the
 full-resolution ``(x, y, w, h)`` rectangles, :func:`run_sdp` also every intermediate (for the
 node's overlay, the evaluation and the figures). Invalid depth is handled first by
-:mod:`sdp_ros.algorithms.sdp_invalid_depth`; the parameters are
+:mod:`sdp_ros.algorithms.sdp_invalid_depth`, the support extension is
+:mod:`sdp_ros.algorithms.sdp_support` and the parameters are
 :class:`~sdp_ros.algorithms.sdp_config.SdpConfig`. Pure: numpy + OpenCV, no rclpy.
 """
 from __future__ import annotations
@@ -23,19 +24,17 @@ import numpy.typing as npt
 
 from sdp_ros.algorithms.sdp_config import SdpConfig, is_int
 from sdp_ros.algorithms.sdp_invalid_depth import prepare_depth_inplace
+from sdp_ros.algorithms.sdp_support import support_bottom_u8
 from sdp_ros.algorithms.sdp_workspace import Workspace, workspace
 
 __all__ = ['Bounds', 'Rect', 'SdpResult', 'bounding_roi', 'depth_edges', 'downscale_depth',
            'filter_patches', 'patch_counts', 'rois_to_mask', 'run_sdp',
-           'salient_depth_partitioning', 'subpartition', 'support_bottom']
+           'salient_depth_partitioning', 'subpartition']
 
 Rect = tuple[int, int, int, int]  # (x, y, w, h) in full-resolution pixels
 Bounds = tuple[int, int, int, int]  # (r0, r1, c0, c1) row/column bounds, end exclusive
 
 _SOBEL_GAIN = 8.0  # sum of |weights| on one side of the 3x3 Sobel kernel x 2 (derivative scale)
-#: Rows above a partition's bottom whose nearest depth is the object's (support_bottom).
-_SUPPORT_ROWS = 3
-_KERNEL_1X3 = np.ones((1, 3), np.uint8)
 
 
 @dataclass
@@ -441,74 +440,6 @@ def _xy_cut(mask: np.ndarray, roi: Bounds, t_rows: float, t_cols: float, gamma: 
 
 
 # --------------------------------------------------------------------------------------------
-# Support extension (roi_mode='support', not in the paper)
-# --------------------------------------------------------------------------------------------
-def support_bottom(inv_depth: np.ndarray, filtered: np.ndarray, part: Bounds, tol: float,
-                   max_rows: int) -> int:
-    """Bottom row (exclusive) of a partition extended down to its object's support.
-
-    An object standing on a floor or table meets it without a depth step, so the partition
-    of its depth edges ends a few pixels above the object's base (its outline fades as the
-    support behind it comes as near as the object). Below the partition the columns of the
-    object's bottom edge show the rest of the object at the object's own depth, then the
-    support *in front of* it. The base is the first row where the support is nearer than the
-    object: for every column c in the span of the edge pixels in the partition's last
-    ``_SUPPORT_ROWS`` rows, the object's inverse depth is ``q_ref(c)`` = the largest 1/Z in
-    those rows within one column of c (the near side of the edge); walking down from the
-    partition's bottom, the base is the first row with ``1/Z > q_ref(c) + tol``. The
-    partition ends one row below the lowest base found within ``max_rows`` rows; columns that
-    find none (nothing nearer below: the object is not standing on anything visible) do not
-    extend it.
-
-    Parameters
-    ----------
-    inv_depth : ndarray, shape (h, w), float32
-        Downscaled inverse depth 1/Z (1/m) after the invalid-depth handling.
-    filtered : ndarray, shape (h, w), bool
-        Eq. 1 filtered edge map.
-    part : (r0, r1, c0, c1)
-        Partition bounds in downscaled pixels (end exclusive).
-    tol : float
-        How much nearer (1/m of inverse depth) the support must be than the object;
-        ``edge_threshold_m`` (1 cm at 1 m, 4 cm at 2 m, 25 cm at 5 m).
-    max_rows : int
-        Rows searched below the partition.
-
-    Returns
-    -------
-    int
-        New end row ``>= r1`` (``<= h``).
-    """
-    r0, r1, c0, c1 = part
-    h, w = inv_depth.shape
-    if r1 >= h or max_rows <= 0:
-        return r1
-    return _support_bottom(inv_depth, _mask_u8(np.asarray(filtered)), part, tol, max_rows)
-
-
-def _support_bottom(inv: np.ndarray, f8: np.ndarray, part: Bounds, tol: float,
-                    max_rows: int) -> int:
-    """:func:`support_bottom` with ``f8`` the filtered map as uint8, ``r1 < h``."""
-    r0, r1, c0, c1 = part
-    h, w = inv.shape
-    lo = max(r1 - _SUPPORT_ROWS, r0)
-    x, _, bw, _ = cv2.boundingRect(f8[lo:r1, c0:c1])
-    if bw == 0:
-        return r1
-    a, b = c0 + x, c0 + x + bw
-    a0, a1 = max(a - 1, 0), min(b + 1, w)
-    nearest = cv2.reduce(inv[lo:r1, a0:a1], 0, cv2.REDUCE_MAX)  # (1, a1 - a0)
-    nearest = cv2.dilate(nearest, _KERNEL_1X3, borderType=cv2.BORDER_REPLICATE)
-    near = nearest[0, a - a0:b - a0] + np.float32(tol)
-    below = inv[r1:min(r1 + max_rows, h), a:b]
-    hit = below > near
-    if not hit.any():
-        return r1
-    # the lowest first hit (columns without one give row 0, never more than a real hit)
-    return min(h, r1 + int(hit.argmax(axis=0).max()) + 1)
-
-
-# --------------------------------------------------------------------------------------------
 # Main entry
 # --------------------------------------------------------------------------------------------
 def run_sdp(depth_m: np.ndarray, cfg: SdpConfig | None = None) -> SdpResult:
@@ -520,13 +451,13 @@ def run_sdp(depth_m: np.ndarray, cfg: SdpConfig | None = None) -> SdpResult:
     (``recursive_split=False``); by default the sweeps alternate on every part until none
     splits (a recursive XY-cut, which also separates two side-by-side people above a third).
     Each part owns a cell whose borders lie in the middle of the cut gaps; the support
-    extension (:func:`support_bottom`), the sampling pad and ``margin_px`` grow a part only
-    inside its cell, so the rectangles never overlap. The sampling pad (``roi_mode='support'``)
-    adds ``gamma - 1`` pixels above and left of each part: downscaled pixel i samples row
-    ``i * gamma`` only, so an object may begin up to gamma - 1 rows higher (bottom and right
-    bounds are exact). Parts whose final rectangle is smaller than ``min_height_px`` x
-    ``min_width_px`` are dropped (with a margin, people down to ``min_height_px - 2 *
-    margin_px`` high are kept: the margin is the detector's context).
+    extension (:func:`~sdp_ros.algorithms.sdp_support.support_bottom`), the sampling pad and
+    ``margin_px`` grow a part only inside its cell, so the rectangles never overlap. The
+    sampling pad (``roi_mode='support'``) adds ``gamma - 1`` pixels above and left of each
+    part: downscaled pixel i samples row ``i * gamma`` only, so an object may begin up to
+    gamma - 1 rows higher (bottom and right bounds are exact). Parts whose final rectangle is
+    smaller than ``min_height_px`` x ``min_width_px`` are dropped (with a margin, people down
+    to ``min_height_px - 2 * margin_px`` high are kept: the margin is the detector's context).
 
     Parameters
     ----------
@@ -580,7 +511,7 @@ def run_sdp(depth_m: np.ndarray, cfg: SdpConfig | None = None) -> SdpResult:
         r1s = r1
         if (support and r1 < h_small and max_rows > 0 and cy1 - cy0 >= cfg.min_height_px
                 and cx1 - cx0 >= cfg.min_width_px):
-            r1s = _support_bottom(inv, f8, (r0, r1, c0, c1), cfg.edge_threshold_m, max_rows)
+            r1s = support_bottom_u8(inv, f8, (r0, r1, c0, c1), cfg.edge_threshold_m, max_rows)
         y0, y1 = max(r0 * g - m - pad, cy0, 0), min(r1s * g + m, cy1, H)
         x0, x1 = max(c0 * g - m - pad, cx0, 0), min(c1 * g + m, cx1, W)
         if y1 - y0 < cfg.min_height_px or x1 - x0 < cfg.min_width_px:

@@ -17,10 +17,10 @@ from sdp_ros.algorithms.sdp import (
     run_sdp,
     salient_depth_partitioning,
     subpartition,
-    support_bottom,
 )
 from sdp_ros.algorithms.sdp_config import SdpConfig, auto_gamma
 from sdp_ros.algorithms.sdp_invalid_depth import prepare_depth
+from sdp_ros.algorithms.sdp_support import support_bottom
 
 
 # ------------------------------------------------------------------------------------------
