@@ -19,7 +19,7 @@ _WORKSPACE = threading.local()
 
 class Workspace:
     """The buffers of all stages and the push-pull pyramid's level sizes for one map shape
-    (float32; the module docstring says which stage uses which)."""
+    (float32; the comments say which stage uses which buffer)."""
 
     def __init__(self, shape: tuple[int, int]) -> None:
         h, w = shape
