@@ -116,7 +116,7 @@ def load_frames(bags: list[Path]) -> list[PipelineFrame]:
     evaluation ground truth."""
     from sdp_ros.algorithms.camera import Intrinsics
     from sdp_ros.data.frames import iter_bag_frames
-    from sdp_ros.evaluation.sdp import frame_ground_truth
+    from sdp_ros.evaluation.sdp_regions import frame_ground_truth
     from sdp_ros.tools.latency import camera_frame
     out = []
     source = [f for bag in bags for f in iter_bag_frames(bag)] if bags else \

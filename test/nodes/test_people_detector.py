@@ -13,7 +13,8 @@ from support.harness import MAX_DDS_LOST, NodeDiagnostics, pairs_handled, set_pa
 from vision_msgs.msg import Detection2DArray
 
 from sdp_ros.algorithms.camera import Intrinsics
-from sdp_ros.algorithms.sdp import SdpConfig, salient_depth_partitioning
+from sdp_ros.algorithms.sdp import salient_depth_partitioning
+from sdp_ros.algorithms.sdp_config import SdpConfig
 from sdp_ros.data import bags
 from sdp_ros.evaluation.det_metrics import iou_matrix
 from sdp_ros.messages import camera_info, detections, image_io, topics

@@ -24,7 +24,8 @@ from support.harness import (
 from vision_msgs.msg import Detection2DArray
 
 from sdp_ros.algorithms.camera import Intrinsics
-from sdp_ros.algorithms.sdp import SdpConfig, rois_to_mask, salient_depth_partitioning, sdp_debug
+from sdp_ros.algorithms.sdp import rois_to_mask, run_sdp, salient_depth_partitioning
+from sdp_ros.algorithms.sdp_config import SdpConfig
 from sdp_ros.data import bag_gen, bags
 from sdp_ros.messages import camera_info, detections, image_io, topics
 from sdp_ros.nodes import sdp_node as sn
@@ -113,7 +114,7 @@ def test_overlay_draws_rois_and_tinted_edges() -> None:
     depth = np.full((240, 320), 6.0, np.float32)
     depth[43:223, 103:188] = 2.0  # a 85 x 180 px box in front of a wall
     img = np.full((240, 320, 3), 100, np.uint8)
-    dbg = sdp_debug(depth, SdpConfig())
+    dbg = run_sdp(depth, SdpConfig())
     assert len(dbg.rois) == 1 and dbg.filtered.any()
     out = sn.draw_overlay(img, dbg)
     assert out.shape == img.shape and (img == 100).all()  # input untouched
