@@ -12,7 +12,7 @@ import cv2
 import numpy as np
 import pytest
 
-from sdp_ros.algorithms.detectors import to_person_boxes
+from sdp_ros.algorithms.region_detection import to_person_boxes
 from sdp_ros.algorithms.sdp import rois_to_mask, salient_depth_partitioning
 from sdp_ros.algorithms.sdp_config import SdpConfig
 from sdp_ros.data.frames import EvalFrame, load_frames
