@@ -45,7 +45,7 @@ from typing import Any
 
 import numpy as np
 
-from sdp_ros.data.bags import (
+from sdp_ros.data.bag_layouts import (
     BUMBLEBEE_FRAME_ID,
     BUMBLEBEE_TOPICS,
     KINECT_FRAME_ID,
@@ -53,10 +53,10 @@ from sdp_ros.data.bags import (
     STYLE_TOPICS,
     ZED_FRAME_ID,
     ZED_TOPICS,
-    BagError,
-    BagWriter,
     compressed_topics,
 )
+from sdp_ros.data.bag_messages import BagError
+from sdp_ros.data.bag_writer import BagWriter
 from sdp_ros.data.synth_common import SynthCamera, SynthFrame
 
 ZED_FRAMES = 16
@@ -118,7 +118,7 @@ def write_zed_frame(bag: BagWriter, camera: SynthCamera, frame: SynthFrame) -> N
     bgra[:, :, :3] = bgr
     bgra[:, :, 3] = 255
     bag.write_image(ZED_TOPICS['color'], bgra, 'bgra8', s, fid)
-    bag.write_camera_info(ZED_TOPICS['color_info'], camera, s)
+    bag.write_camera_info(ZED_TOPICS['color_info'], camera.intrinsics, s)
     depth = frame.depth_m
     if depth is None:
         if frame.disparity_px is None:
@@ -126,7 +126,7 @@ def write_zed_frame(bag: BagWriter, camera: SynthCamera, frame: SynthFrame) -> N
         from sdp_ros.algorithms.camera import disparity_to_depth
         depth = disparity_to_depth(frame.disparity_px, camera.fx, camera.baseline_m)
     bag.write_image(ZED_TOPICS['depth'], np.asarray(depth, dtype=np.float32), '32FC1', s, fid)
-    bag.write_camera_info(ZED_TOPICS['depth_info'], camera, s)
+    bag.write_camera_info(ZED_TOPICS['depth_info'], camera.intrinsics, s)
     _write_truth(bag, camera, frame)
 
 
@@ -136,7 +136,7 @@ def write_bumblebee_frame(bag: BagWriter, camera: SynthCamera, frame: SynthFrame
     s, fid = frame.stamp_ns, camera.frame_id
     rgb = np.ascontiguousarray(frame.color_bgr[:, :, ::-1])
     bag.write_image(BUMBLEBEE_TOPICS['color'], rgb, 'rgb8', s, fid)
-    bag.write_camera_info(BUMBLEBEE_TOPICS['color_info'], camera, s)
+    bag.write_camera_info(BUMBLEBEE_TOPICS['color_info'], camera.intrinsics, s)
     disp = frame.disparity_px
     if disp is None:
         if frame.depth_m is None:
@@ -147,8 +147,8 @@ def write_bumblebee_frame(bag: BagWriter, camera: SynthCamera, frame: SynthFrame
     disp = np.asarray(disp, dtype=np.float32)
     disp = np.where(np.isfinite(disp) & (disp > min_disparity), disp, np.float32(0.0))
     disp = disp.astype(np.float32)
-    bag.write_disparity(BUMBLEBEE_TOPICS['disparity'], disp, camera, s,
-                        min_disparity=min_disparity, delta_d=DELTA_D,
+    bag.write_disparity(BUMBLEBEE_TOPICS['disparity'], disp, camera.intrinsics,
+                        camera.baseline_m, s, min_disparity=min_disparity, delta_d=DELTA_D,
                         valid_window=_valid_window(disp, min_disparity))
     _write_truth(bag, camera, frame)
 
@@ -227,12 +227,12 @@ def write_rgbd16_frame(bag: BagWriter, camera: SynthCamera, frame: SynthFrame, s
     else:
         bag.write_compressed_image(compressed_topics(layout)['color'], frame.color_bgr, s, fid,
                                    'jpeg', source_encoding='rgb8', jpeg_quality=jpeg_quality)
-    bag.write_camera_info(layout['color_info'], camera, s)
+    bag.write_camera_info(layout['color_info'], camera.intrinsics, s)
     if transport == 'raw':
         bag.write_image(layout['depth'], mm, '16UC1', s, fid)
     else:
         bag.write_compressed_depth(compressed_topics(layout)['depth'], mm, '16UC1', s, fid)
-    bag.write_camera_info(layout['depth_info'], camera, s)
+    bag.write_camera_info(layout['depth_info'], camera.intrinsics, s)
     _write_truth(bag, camera, frame, compressed=transport != 'raw')
 
 
@@ -305,7 +305,8 @@ def write_sequence(
     if storage == 'sqlite3':
         compression = 'none'
     with BagWriter(inner, compression=compression, level=level, storage=storage) as bag:
-        bag.set_ground_truth(name=name or out_path.name, style=style, camera=camera,
+        bag.set_ground_truth(name=name or out_path.name, style=style,
+                             camera=camera.intrinsics, baseline_m=camera.baseline_m,
                              topics=topics, source=source)
         for frame in _progress(frames, n_frames, out_path.name, progress):
             write(bag, camera, frame)
@@ -323,7 +324,7 @@ def write_sequence(
 def _rewrite_gt_topics(bag_path: Path, topics: dict[str, str]) -> None:
     import json
 
-    from sdp_ros.data.bags import GT_FILENAME
+    from sdp_ros.data.ground_truth import GT_FILENAME
     p = bag_path / GT_FILENAME
     d = json.loads(p.read_text(encoding='utf-8'))
     d['topics'] = topics

@@ -1,20 +1,29 @@
 """Shared containers for the deterministic synthetic RGB-D generators.
 
-Pure module (no rclpy). The scene renderers (:mod:`sdp_ros.data.synth_zed`,
-:mod:`sdp_ros.data.synth_desk`) yield :class:`SynthFrame` objects; :mod:`sdp_ros.data.bag_gen`
-writes them to rosbag2 bags with :mod:`sdp_ros.data.bags`.
+The scene renderers (:mod:`sdp_ros.data.synth_zed`, :mod:`sdp_ros.data.synth_desk`) yield
+:class:`SynthFrame` objects with :class:`SynthObject` ground truth, seen by a
+:class:`SynthCamera` (a stereo rig: the reference camera's
+:class:`~sdp_ros.algorithms.camera.Intrinsics` plus a baseline); :mod:`sdp_ros.data.bag_gen`
+writes them to rosbag2 bags with :mod:`sdp_ros.data.bag_writer`. Pure module (no rclpy).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+import math
 from typing import Any
 
 import numpy as np
 
+from sdp_ros.algorithms.camera import Intrinsics
+
 
 @dataclass(frozen=True)
 class SynthCamera:
-    """Pinhole camera of a synthetic sequence.
+    """Stereo rig of a synthetic sequence: the reference camera and the baseline.
+
+    The fields are those of :attr:`intrinsics` (validated by
+    :class:`~sdp_ros.algorithms.camera.Intrinsics`) plus the baseline, in the generators'
+    positional order.
 
     Attributes
     ----------
@@ -36,6 +45,17 @@ class SynthCamera:
     cy: float
     frame_id: str
     baseline_m: float = 0.12
+
+    def __post_init__(self) -> None:
+        self.intrinsics  # noqa: B018 - validates the pinhole fields
+        if not (math.isfinite(self.baseline_m) and self.baseline_m > 0):
+            raise ValueError(f'camera: baseline_m must be finite and > 0, got {self.baseline_m}')
+
+    @property
+    def intrinsics(self) -> Intrinsics:
+        """The reference (left / colour) camera as the package's one camera model."""
+        return Intrinsics(fx=self.fx, fy=self.fy, cx=self.cx, cy=self.cy, width=self.width,
+                          height=self.height, frame_id=self.frame_id)
 
 
 @dataclass

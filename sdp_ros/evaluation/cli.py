@@ -53,7 +53,7 @@ def build_parser() -> tuple[argparse.ArgumentParser, dict[str, Any]]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from sdp_ros.data.bags import BagError
+    from sdp_ros.data.bag_messages import BagError
     from sdp_ros.data.frames import FramesError, load_frames
 
     parser, modules = build_parser()

@@ -328,7 +328,7 @@ def _targets(args: argparse.Namespace) -> str:
     bag = getattr(args, 'bag', None)
     if bag is None:
         return 'person'  # frames folders: their object boxes whatever the name
-    from sdp_ros.data.bags import read_ground_truth
+    from sdp_ros.data.ground_truth import read_ground_truth
     return 'person' if read_ground_truth(bag).style == 'zed' else 'objects'
 
 

@@ -73,7 +73,7 @@ def run_demo(out_dir: Path, bags_dir: Path, save_every: int, timeout_s: float = 
     import cv2
     from mcap_ros2.reader import read_ros2_messages
 
-    from sdp_ros.data import bags
+    from sdp_ros.data import ground_truth
     from sdp_ros.tools.process import process_bag
 
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -82,7 +82,7 @@ def run_demo(out_dir: Path, bags_dir: Path, save_every: int, timeout_s: float = 
     if not bag_paths:
         raise SystemExit(f'no bags in {bags_dir} (run `make bags`)')
     for bag in bag_paths:
-        gt = bags.read_ground_truth(bag)
+        gt = ground_truth.read_ground_truth(bag)
         summary['bags'][bag.name] = {}
         for demo in DEMO_NODES:
             if gt.style not in demo.styles or (only and demo.exe not in only):

@@ -45,12 +45,12 @@ import threading
 import time
 from typing import Any
 
-from sdp_ros.data import bags
-from sdp_ros.data.bags import BagError
+from sdp_ros.data import bag_layouts, bag_messages, bags
+from sdp_ros.data.bag_messages import BagError
 from sdp_ros.messages import topics as topic_names
 
 #: Camera presets (``--camera``): the bag layouts of :mod:`sdp_ros.data.bags`.
-CAMERAS = tuple(bags.STYLE_TOPICS)
+CAMERAS = tuple(bag_layouts.STYLE_TOPICS)
 #: Nodes that take colour only: executable -> their image input (relative topic).
 COLOR_ONLY_NODES = {'people_detector': 'image'}
 #: Topics of the node that are not recorded.
@@ -112,17 +112,17 @@ def plan_inputs(bag_topics: dict[str, str], camera: str | None = None,
     """
     layout: dict[str, str] = {}
     if camera is not None:
-        if camera not in bags.STYLE_TOPICS:
+        if camera not in bag_layouts.STYLE_TOPICS:
             raise BagError(f'unknown camera {camera!r}; expected one of {CAMERAS}')
-        raw = bags.STYLE_TOPICS[camera]
+        raw = bag_layouts.STYLE_TOPICS[camera]
         for key, topic in raw.items():  # the raw topic when the bag has both (no codec loss)
-            for cand in (topic, bags.compressed_topics(raw).get(key, topic)):
+            for cand in (topic, bag_layouts.compressed_topics(raw).get(key, topic)):
                 if cand in bag_topics and key not in layout:
                     layout[key] = cand
         if 'color' not in layout:
             raise BagError(f'the bag has no {camera} colour topic ({raw["color"]}[/compressed])')
     elif color_topic is None:
-        _, layout = bags.detect_layout(bag_topics)
+        _, layout = bag_layouts.detect_layout(bag_topics)
     color = color_topic or layout['color']
     depth = depth_topic or layout.get('depth') or layout.get('disparity')
     info = info_topic or layout.get('color_info')
@@ -136,14 +136,14 @@ def plan_inputs(bag_topics: dict[str, str], camera: str | None = None,
             raise BagError(f'{what} topic {checked} is not in the bag (topics: '
                            f'{sorted(bag_topics)})')
     ctype = bag_topics[color]
-    if ctype not in (_IMAGE, bags.COMPRESSED):
+    if ctype not in (_IMAGE, bag_messages.COMPRESSED):
         raise BagError(f'colour topic {color} is {ctype}, not Image / CompressedImage')
     kind, dtransport = 'depth', 'raw'
     if depth is not None:
         dtype = bag_topics[depth]
         if dtype == _DISPARITY:
             kind = 'disparity'
-        elif dtype == bags.COMPRESSED:
+        elif dtype == bag_messages.COMPRESSED:
             dtransport = 'compressedDepth'
         elif dtype != _IMAGE:
             raise BagError(f'depth topic {depth} is {dtype}, not Image / CompressedImage / '
@@ -151,7 +151,7 @@ def plan_inputs(bag_topics: dict[str, str], camera: str | None = None,
     if info is not None and bag_topics[info] != _INFO:
         raise BagError(f'camera info topic {info} is {bag_topics[info]}, not CameraInfo')
     return Inputs(color, depth, info, kind,
-                  'compressed' if ctype == bags.COMPRESSED else 'raw', dtransport)
+                  'compressed' if ctype == bag_messages.COMPRESSED else 'raw', dtransport)
 
 
 def header_stamp(data: bytes) -> int | None:
@@ -286,7 +286,7 @@ class McapRecorder:
             if topic in self._channels:
                 return
             if msgtype not in self._schemas:
-                text = bags.message_definition(msgtype)
+                text = bag_messages.message_definition(msgtype)
                 self._schemas[msgtype] = self._writer.register_schema(
                     name=msgtype, encoding='ros2msg', data=text.encode('utf-8'))
             self._channels[topic] = self._writer.register_channel(

@@ -43,7 +43,8 @@ from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from sdp_ros.data.bags import BagError, bag_info, read_messages
+from sdp_ros.data.bag_messages import BagError
+from sdp_ros.data.bags import bag_info, read_messages
 
 REPLAY_DEPTH = 30
 REPLAY_QOS = QoSProfile(

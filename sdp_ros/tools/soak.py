@@ -138,7 +138,7 @@ def synthetic_frames(width: int, height: int, n: int = 30,
 
 def bag_frames(bag: Path, limit: int = 300) -> list[tuple[np.ndarray, np.ndarray, Any]]:
     """Up to ``limit`` frames of a bag as (BGR, depth m, SynthCamera) (raises SoakError)."""
-    from sdp_ros.data import bags
+    from sdp_ros.data import bag_messages, bags
     out = []
     try:
         for f in bags.iter_frames(bag):
@@ -147,7 +147,7 @@ def bag_frames(bag: Path, limit: int = 300) -> list[tuple[np.ndarray, np.ndarray
             out.append((f.color_bgr, f.depth_m, f.intrinsics))
             if len(out) >= limit:
                 break
-    except bags.BagError as exc:
+    except bag_messages.BagError as exc:
         raise SoakError(str(exc)) from None
     if not out:
         raise SoakError(f'{bag}: no frames with depth')

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from sdp_ros.algorithms.camera import disparity_to_depth
-from sdp_ros.data import bag_gen, bags
+from sdp_ros.data import bag_gen, bag_layouts, bag_messages, bag_writer, bags, ground_truth
 from sdp_ros.data.synth_common import SynthCamera
 from sdp_ros.tools import testing
 
@@ -27,7 +27,7 @@ def _sha_tree(path: Path) -> dict[str, str]:
 def _msgs(path: Path) -> dict[str, list]:
     out: dict[str, list] = {}
     for topic, msgtype, t, data in bags.read_messages(path):
-        out.setdefault(topic, []).append((t, bags.deserialize(data, msgtype)))
+        out.setdefault(topic, []).append((t, bag_messages.deserialize(data, msgtype)))
     return out
 
 
@@ -42,28 +42,31 @@ def test_round_trip_every_message_type(tmp_path: Path) -> None:
     mono8 = rng.integers(0, 256, (24, 32), dtype=np.uint8)
     disp = rng.uniform(1.0, 40.0, (24, 32)).astype(np.float32)
     disp[0, :5] = 0.0
-    with bags.BagWriter(tmp_path / 'b') as w:
+    with bag_writer.BagWriter(tmp_path / 'b') as w:
         w.write_image('/bgra', bgra, 'bgra8', T0, 'f1')
         w.write_image('/rgb', rgb, 'rgb8', T0, 'f1')
         w.write_image('/depth', depth, '32FC1', T0 + 1, 'f2')
         w.write_image('/m16', mono16, 'mono16', T0 + 2, 'f3')
         w.write_image('/m8', mono8, 'mono8', T0 + 2, 'f3')
-        w.write_camera_info('/info', CAM, T0 + 3)
-        w.write_disparity('/disp', disp, CAM, T0 + 4, min_disparity=0.5, max_disparity=64.0,
-                          delta_d=1 / 16, valid_window=(1, 2, 30, 20))
+        w.write_camera_info('/info', CAM.intrinsics, T0 + 3)
+        w.write_disparity('/disp', disp, CAM.intrinsics, CAM.baseline_m, T0 + 4,
+                          min_disparity=0.5, max_disparity=64.0, delta_d=1 / 16,
+                          valid_window=(1, 2, 30, 20))
         w.write_clock(T0 + 5)
     m = _msgs(tmp_path / 'b')
     assert sorted(m) == sorted(['/bgra', '/rgb', '/depth', '/m16', '/m8', '/info', '/disp',
                                 '/clock'])
     t, img = m['/bgra'][0]
-    assert t == T0 and bags.stamp_to_ns(img.header.stamp) == T0 and img.header.frame_id == 'f1'
+    assert t == T0 and bag_messages.stamp_to_ns(img.header.stamp) == T0
+    assert img.header.frame_id == 'f1'
     assert img.encoding == 'bgra8' and img.step == 32 * 4
-    np.testing.assert_array_equal(bags.image_to_array(img), bgra)
-    np.testing.assert_array_equal(bags.color_to_bgr(img), bgra[:, :, :3])
-    np.testing.assert_array_equal(bags.color_to_bgr(m['/rgb'][0][1]), rgb[:, :, ::-1])
-    np.testing.assert_array_equal(bags.image_to_array(m['/depth'][0][1]), depth)  # NaN equal
-    np.testing.assert_array_equal(bags.image_to_array(m['/m16'][0][1]), mono16)
-    np.testing.assert_array_equal(bags.image_to_array(m['/m8'][0][1]), mono8)
+    np.testing.assert_array_equal(bag_messages.image_to_array(img), bgra)
+    np.testing.assert_array_equal(bag_messages.color_to_bgr(img), bgra[:, :, :3])
+    np.testing.assert_array_equal(bag_messages.color_to_bgr(m['/rgb'][0][1]), rgb[:, :, ::-1])
+    # NaN equal
+    np.testing.assert_array_equal(bag_messages.image_to_array(m['/depth'][0][1]), depth)
+    np.testing.assert_array_equal(bag_messages.image_to_array(m['/m16'][0][1]), mono16)
+    np.testing.assert_array_equal(bag_messages.image_to_array(m['/m8'][0][1]), mono8)
     info = m['/info'][0][1]
     assert (info.width, info.height) == (32, 24) and info.header.frame_id == 'cam_optical'
     np.testing.assert_allclose(info.k, [30.0, 0, 15.5, 0, 31.0, 11.5, 0, 0, 1])
@@ -75,8 +78,8 @@ def test_round_trip_every_message_type(tmp_path: Path) -> None:
     assert (d.valid_window.x_offset, d.valid_window.y_offset, d.valid_window.width,
             d.valid_window.height) == (1, 2, 30, 20)
     assert d.image.encoding == '32FC1'
-    np.testing.assert_array_equal(bags.image_to_array(d.image), disp)
-    assert bags.stamp_to_ns(m['/clock'][0][1].clock) == T0 + 5
+    np.testing.assert_array_equal(bag_messages.image_to_array(d.image), disp)
+    assert bag_messages.stamp_to_ns(m['/clock'][0][1].clock) == T0 + 5
     info2 = bags.bag_info(tmp_path / 'b')
     assert info2.message_count == 8 and info2.start_ns == T0
     assert info2.topics['/disp'] == 'stereo_msgs/msg/DisparityImage'
@@ -89,11 +92,11 @@ def test_round_trip_every_message_type(tmp_path: Path) -> None:
 
 def test_image_msg_validation() -> None:
     with pytest.raises(ValueError, match='dtype'):
-        bags.image_msg(np.zeros((2, 2), np.float64), '32FC1', 0, 'f')
+        bag_messages.image_msg(np.zeros((2, 2), np.float64), '32FC1', 0, 'f')
     with pytest.raises(ValueError, match='channel'):
-        bags.image_msg(np.zeros((2, 2, 3), np.uint8), 'bgra8', 0, 'f')
+        bag_messages.image_msg(np.zeros((2, 2, 3), np.uint8), 'bgra8', 0, 'f')
     with pytest.raises(ValueError, match='encoding'):
-        bags.image_msg(np.zeros((2, 2), np.uint8), 'yuv422', 0, 'f')
+        bag_messages.image_msg(np.zeros((2, 2), np.uint8), 'yuv422', 0, 'f')
 
 
 def test_disparity_read_from_a_bag_like_live() -> None:
@@ -106,10 +109,10 @@ def test_disparity_read_from_a_bag_like_live() -> None:
 
 def test_ground_truth_sidecar_round_trip(tmp_path: Path) -> None:
     path = testing.make_tiny_bag(tmp_path / 'tiny_desk', style='bumblebee', n_frames=3)
-    gt = bags.read_ground_truth(path)
-    raw = json.loads((path / bags.GT_FILENAME).read_text())
-    assert raw['format'] == bags.GT_FORMAT and gt.style == 'bumblebee'
-    assert gt.topics['salient_mask'] == bags.GT_SALIENT_TOPIC
+    gt = ground_truth.read_ground_truth(path)
+    raw = json.loads((path / ground_truth.GT_FILENAME).read_text())
+    assert raw['format'] == ground_truth.GT_FORMAT and gt.style == 'bumblebee'
+    assert gt.topics['salient_mask'] == bag_layouts.GT_SALIENT_TOPIC
     cam, frames = testing.tiny_scene(3, 0, 64, 48, 15.0, 1_000_000_000, 'bumblebee')
     assert gt.camera.fx == cam.fx and gt.camera.width == 64
     expected = list(frames)
@@ -130,31 +133,32 @@ def test_ground_truth_sidecar_round_trip(tmp_path: Path) -> None:
         np.testing.assert_allclose(g.depth_m[valid], cam.fx * 0.12 / f.disparity_px[valid],
                                    rtol=1e-6)
         assert np.isnan(g.depth_m[~valid]).all()
-        assert g.intrinsics.fx == cam.fx and g.intrinsics.baseline_m == 0.12
+        assert g.intrinsics.fx == cam.fx and g.baseline_m == 0.12
         assert [o.instance_id for o in g.objects] == [o.instance_id for o in f.objects]
 
 
 def test_zed_style_iter_frames(tmp_path: Path) -> None:
     path = testing.make_tiny_bag(tmp_path / 'tiny_zed', style='zed', n_frames=2)
     info = bags.bag_info(path)
-    assert info.topics[bags.ZED_TOPICS['color']] == 'sensor_msgs/msg/Image'
-    assert bags.GT_SALIENT_TOPIC not in info.topics
-    assert 'salient_mask' not in bags.read_ground_truth(path).topics
+    assert info.topics[bag_layouts.ZED_TOPICS['color']] == 'sensor_msgs/msg/Image'
+    assert bag_layouts.GT_SALIENT_TOPIC not in info.topics
+    assert 'salient_mask' not in ground_truth.read_ground_truth(path).topics
     _, frames = testing.tiny_scene(2, 0, 64, 48, 15.0, 1_000_000_000, 'zed')
     for g, f in zip(bags.iter_frames(path), frames, strict=True):
         np.testing.assert_array_equal(g.color_bgr, f.color_bgr)
         np.testing.assert_array_equal(g.depth_m, f.depth_m)
         assert g.salient_mask is None and g.disparity_px is None
     m = _msgs(path)
-    img = m[bags.ZED_TOPICS['color']][0][1]
+    img = m[bag_layouts.ZED_TOPICS['color']][0][1]
     assert img.encoding == 'bgra8' and img.header.frame_id == 'tiny_optical'
-    assert bags.image_to_array(img)[:, :, 3].min() == 255
-    assert m[bags.ZED_TOPICS['depth']][0][1].encoding == '32FC1'
-    assert m[bags.GT_INSTANCE_TOPIC][0][1].encoding == 'mono16'
+    assert bag_messages.image_to_array(img)[:, :, 3].min() == 255
+    assert m[bag_layouts.ZED_TOPICS['depth']][0][1].encoding == '32FC1'
+    assert m[bag_layouts.GT_INSTANCE_TOPIC][0][1].encoding == 'mono16'
     # every topic of a frame carries the same header stamp
-    for topic in (bags.ZED_TOPICS['depth_info'], bags.GT_INSTANCE_TOPIC):
-        assert [bags.stamp_to_ns(x.header.stamp) for _, x in m[topic]] == \
-            [bags.stamp_to_ns(x.header.stamp) for _, x in m[bags.ZED_TOPICS['color']]]
+    for topic in (bag_layouts.ZED_TOPICS['depth_info'], bag_layouts.GT_INSTANCE_TOPIC):
+        assert [bag_messages.stamp_to_ns(x.header.stamp) for _, x in m[topic]] == \
+            [bag_messages.stamp_to_ns(x.header.stamp)
+             for _, x in m[bag_layouts.ZED_TOPICS['color']]]
 
 
 def test_regeneration_is_bit_identical(tmp_path: Path) -> None:
@@ -174,7 +178,7 @@ def test_regeneration_is_bit_identical(tmp_path: Path) -> None:
 def test_write_sequence_refuses_non_bag(tmp_path: Path) -> None:
     (tmp_path / 'precious').mkdir()
     (tmp_path / 'precious' / 'file.txt').write_text('keep')
-    with pytest.raises(bags.BagError, match='not a bag'):
+    with pytest.raises(bag_messages.BagError, match='not a bag'):
         testing.make_tiny_bag(tmp_path / 'precious')
     assert (tmp_path / 'precious' / 'file.txt').read_text() == 'keep'
 
@@ -194,20 +198,20 @@ def test_bad_bags_raise_bag_error(tmp_path: Path, damage: str) -> None:
         path = tmp_path / 'nope'
     else:
         mcap.write_bytes(b'\x89MCAP0\r\n' + bytes(range(256)) * 10)
-    with pytest.raises(bags.BagError):
+    with pytest.raises(bag_messages.BagError):
         list(bags.iter_frames(path))
-    with pytest.raises(bags.BagError):
+    with pytest.raises(bag_messages.BagError):
         bags.bag_info(path)
 
 
 def test_malformed_ground_truth(tmp_path: Path) -> None:
     path = testing.make_tiny_bag(tmp_path / 'g', n_frames=1)
-    (path / bags.GT_FILENAME).write_text('{"format": "sdp_ros.ground_truth/1"}')
-    with pytest.raises(bags.BagError, match='malformed'):
-        bags.read_ground_truth(path)
-    (path / bags.GT_FILENAME).unlink()
-    with pytest.raises(bags.BagError, match='no ground_truth'):
-        bags.read_ground_truth(path)
+    (path / ground_truth.GT_FILENAME).write_text('{"format": "sdp_ros.ground_truth/1"}')
+    with pytest.raises(bag_messages.BagError, match='malformed'):
+        ground_truth.read_ground_truth(path)
+    (path / ground_truth.GT_FILENAME).unlink()
+    with pytest.raises(bag_messages.BagError, match='no ground_truth'):
+        ground_truth.read_ground_truth(path)
     assert [f.objects for f in bags.iter_frames(path)] == [[]]  # still iterable without GT
 
 
@@ -234,7 +238,7 @@ def test_make_bags_cli_small_zed(tmp_path: Path) -> None:
     path = tmp_path / 'zed_outdoor_2f_160x96'
     frames = list(bags.iter_frames(path))
     assert len(frames) == 2 and frames[0].color_bgr.shape == (96, 160, 3)
-    assert frames[0].intrinsics.frame_id == bags.ZED_FRAME_ID
+    assert frames[0].intrinsics.frame_id == bag_layouts.ZED_FRAME_ID
     assert frames[1].stamp_ns - frames[0].stamp_ns == round(1e9 / 15)
     assert any(o.category == 'person' for f in frames for o in f.objects)
     assert frames[0].instance_mask.dtype == np.uint16
@@ -254,7 +258,7 @@ def test_committed_bags_size_budget_and_validity() -> None:
     for name in present:
         path = testing.BAGS_DIR / name
         info = bags.bag_info(path)
-        gt = bags.read_ground_truth(path)
+        gt = ground_truth.read_ground_truth(path)
         color = gt.topics['color']
         assert info.counts[color] == len(gt.frames) > 0
         assert info.counts[gt.topics['instance_mask']] == len(gt.frames)
@@ -264,11 +268,11 @@ def test_committed_desk_bag_has_all_sequences() -> None:
     path = testing.BAGS_DIR / 'bumblebee_desk'
     if not (path / 'metadata.yaml').is_file():
         pytest.skip('bags/bumblebee_desk not generated yet')
-    gt = bags.read_ground_truth(path)
+    gt = ground_truth.read_ground_truth(path)
     seqs = [gt.frames[s].meta.get('sequence') for s in gt.stamps]
     assert set(seqs) == set(bag_gen.DESK_SEQUENCES)
-    assert gt.topics['salient_mask'] == bags.GT_SALIENT_TOPIC
-    assert bags.bag_info(path).counts[bags.GT_SALIENT_TOPIC] == len(gt.frames)
+    assert gt.topics['salient_mask'] == bag_layouts.GT_SALIENT_TOPIC
+    assert bags.bag_info(path).counts[bag_layouts.GT_SALIENT_TOPIC] == len(gt.frames)
 
 
 def test_real_stereo_bag(real_stereo_bag: Path) -> None:
@@ -279,9 +283,10 @@ def test_real_stereo_bag(real_stereo_bag: Path) -> None:
     valid = np.isfinite(f.depth_m)
     assert 0.2 < valid.mean() <= 1.0  # SGBM leaves holes, but most pixels are matched
     np.testing.assert_allclose(f.depth_m[valid] * f.disparity_px[valid],
-                               f.intrinsics.fx * f.intrinsics.baseline_m, rtol=1e-5)
-    msg = next(bags.deserialize(d, t) for top, t, _, d in bags.read_messages(real_stereo_bag)
-               if top == bags.BUMBLEBEE_TOPICS['disparity'])
+                               f.intrinsics.fx * f.baseline_m, rtol=1e-5)
+    msg = next(bag_messages.deserialize(d, t)
+               for top, t, _, d in bags.read_messages(real_stereo_bag)
+               if top == bag_layouts.BUMBLEBEE_TOPICS['disparity'])
     assert msg.delta_d == pytest.approx(1 / 16) and msg.t > 0 and msg.f > 0
     assert msg.max_disparity > msg.min_disparity
 
@@ -300,7 +305,7 @@ def test_synth_bags_bit_identical(tmp_path: Path) -> None:
                                   progress=False, level=bag_gen.COMMITTED_LEVEL)
         hashes.append((_sha_tree(z), _sha_tree(d)))
     assert hashes[0] == hashes[1]
-    gt = bags.read_ground_truth(tmp_path / 'a' / 'd')
+    gt = ground_truth.read_ground_truth(tmp_path / 'a' / 'd')
     assert [gt.frames[s].meta['sequence'] for s in gt.stamps] == list(bag_gen.DESK_SEQUENCES)
 
 
@@ -367,13 +372,14 @@ def test_rgbd16_styles_raw_and_compressed_agree(tmp_path: Path, style: str) -> N
     comp = bag_gen.write_sequence(tmp_path / 'comp', style, cam, frames, progress=False,
                                   transport='compressed', storage='sqlite3')
     assert (comp / 'comp.db3').is_file() and (raw / 'raw.mcap').is_file()
-    layout = bags.STYLE_TOPICS[style]
+    layout = bag_layouts.STYLE_TOPICS[style]
     raw_topics = bags.bag_info(raw).topics
     comp_topics = bags.bag_info(comp).topics
     assert raw_topics[layout['color']] == 'sensor_msgs/msg/Image'
-    assert comp_topics[layout['color'] + '/compressed'] == bags.COMPRESSED
-    assert comp_topics[layout['depth'] + '/compressedDepth'] == bags.COMPRESSED
-    assert bags.read_ground_truth(comp).topics['depth'] == layout['depth'] + '/compressedDepth'
+    assert comp_topics[layout['color'] + '/compressed'] == bag_messages.COMPRESSED
+    assert comp_topics[layout['depth'] + '/compressedDepth'] == bag_messages.COMPRESSED
+    comp_gt = ground_truth.read_ground_truth(comp)
+    assert comp_gt.topics['depth'] == layout['depth'] + '/compressedDepth'
     msgs = _msgs(raw)
     color = msgs[layout['color']][0][1]
     depth = msgs[layout['depth']][0][1]
@@ -509,7 +515,7 @@ def test_mcap_bags_decode_with_the_mcap_library(tmp_path: Path) -> None:
                 n += 1
                 decoded.setdefault(channel.topic, (message.log_time, ros_msg))
         assert n == bags.bag_info(path).message_count
-        style, layout = bags.detect_layout(bags.bag_info(path).topics)
+        style, layout = bag_layouts.detect_layout(bags.bag_info(path).topics)
         log_time, color = decoded[layout['color']]
         first = next(m for m in _msgs(path)[layout['color']])
         assert log_time == first[0]
@@ -535,7 +541,7 @@ def test_a_single_storage_file_reads_like_its_bag(tmp_path: Path) -> None:
     whole, alone = bags.bag_info(path), bags.bag_info(path / 'b.mcap')
     assert whole.topics == alone.topics and whole.counts == alone.counts
     (path / 'metadata.yaml').unlink()
-    with pytest.raises(bags.BagError, match='pass .*b.mcap'):
+    with pytest.raises(bag_messages.BagError, match='pass .*b.mcap'):
         bags.bag_info(path)
-    with pytest.raises(bags.BagError, match='is a file'):
+    with pytest.raises(bag_messages.BagError, match='is a file'):
         bags.bag_info(path / 'ground_truth.json')

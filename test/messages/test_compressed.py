@@ -240,7 +240,7 @@ def test_bad_depth_payloads_raise_the_typed_error(fmt: str, data: bytes, words: 
 
 
 def test_decoders_accept_rosbags_messages() -> None:
-    from sdp_ros.data.bags import TYPESTORE
+    from sdp_ros.data.bag_messages import TYPESTORE
     cls = TYPESTORE.types['sensor_msgs/msg/CompressedImage']
     hdr = TYPESTORE.types['std_msgs/msg/Header'](
         stamp=TYPESTORE.types['builtin_interfaces/msg/Time'](sec=1, nanosec=2), frame_id='c')

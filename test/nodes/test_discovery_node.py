@@ -13,7 +13,7 @@ from std_msgs.msg import Header
 from vision_msgs.msg import Detection2DArray
 
 from sdp_ros.algorithms.discovery import Candidate, DiscoveryConfig, discover_objects
-from sdp_ros.data import bags
+from sdp_ros.data import bags, ground_truth
 from sdp_ros.evaluation.discovery_metrics import precision_recall_at
 from sdp_ros.messages import detections, image_io, label_images, topics
 from sdp_ros.nodes import discovery_node as dn
@@ -189,7 +189,7 @@ class _Probe:
         col, n = testing.replay_into_node(self.rt, bag, topics_, topics.STYLE_TOPICS[style],
                                           rate=rate)
         # The last frame is never replaced in the node's mailbox: its outputs always come.
-        last = max(bags.read_ground_truth(bag).stamps)
+        last = max(ground_truth.read_ground_truth(bag).stamps)
         assert self.wait_frame(col, last, timeout=60.0)
         counters = self.diag.wait_accounted(n)
         assert self.tap.wait(n)
@@ -287,7 +287,7 @@ def _stats_from_log(log: str) -> dict[str, int]:
 def _replay_rate(bag: Path) -> float:
     """Slower than the node on a loaded machine: ~0.45 s per small frame, ~1.3 s per
     committed (1024x768 / 1280x720) frame."""
-    gt = bags.read_ground_truth(bag)
+    gt = ground_truth.read_ground_truth(bag)
     fps = 1e9 / np.median(np.diff(gt.stamps)) if len(gt.stamps) > 1 else 10.0
     period = 0.45 if gt.camera.width <= 640 else 1.3
     return float(1.0 / (fps * period))
@@ -307,7 +307,7 @@ UPDATES: list[tuple[dict[str, Any], dict[str, Any]]] = [
 @pytest.mark.timeout(150)
 def test_discovery_node_on_bumblebee_desk_bag(ros_env, bag_dir) -> None:
     bag = bag_dir('bumblebee_desk')
-    cam = bags.read_ground_truth(bag).camera
+    cam = ground_truth.read_ground_truth(bag).camera
     truth = {f.stamp_ns: f for f in bags.iter_frames(bag)}
     intr = (cam.fx, cam.fy, cam.cx, cam.cy)  # what the bag's CameraInfo says
     args = topics.camera_ros_args('bumblebee') + ['-r', f'__ns:={NS}', *FAST_DIAGNOSTICS]
@@ -394,7 +394,7 @@ def test_discovery_node_on_bumblebee_desk_bag(ros_env, bag_dir) -> None:
 def test_discovery_node_on_zed_bag_overlay_update_fallback(ros_env, bag_dir) -> None:
     """ZED bag without CameraInfo (fallback intrinsics), overlay subscribed, runtime update."""
     bag = bag_dir('zed_corridor')
-    cam = bags.read_ground_truth(bag).camera
+    cam = ground_truth.read_ground_truth(bag).camera
     truth = {f.stamp_ns for f in bags.iter_frames(bag)}
     # the camera's topics except its CameraInfo (the first matching remap rule wins)
     args = ['-r', 'color/camera_info:=/no_camera_info', '-r', f'__ns:={NS}', *FAST_DIAGNOSTICS]

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from sensor_msgs.msg import Image
 
-from sdp_ros.data import bags
+from sdp_ros.data import bags, ground_truth
 from sdp_ros.messages import image_io, topics
 from sdp_ros.tools import testing
 from sdp_ros.tools.replay import replay_bag
@@ -18,7 +18,7 @@ BAGS = ['zed_corridor', 'zed_outdoor', 'bumblebee_desk']
 @pytest.mark.parametrize('name', BAGS)
 def test_passthrough_replays_bag(ros_env, bag_dir, name: str) -> None:
     bag = bag_dir(name)
-    gt = bags.read_ground_truth(bag)
+    gt = ground_truth.read_ground_truth(bag)
     truth = {f.stamp_ns: f for f in bags.iter_frames(bag)}
     ns = f'/pt_{name}'
     args = topics.camera_ros_args(gt.style) + ['-r', f'__ns:={ns}',

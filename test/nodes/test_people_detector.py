@@ -12,7 +12,7 @@ from sensor_msgs.msg import CameraInfo, Image
 from vision_msgs.msg import Detection2DArray
 
 from sdp_ros.algorithms.sdp import SdpConfig, salient_depth_partitioning
-from sdp_ros.data import bags
+from sdp_ros.data import bags, ground_truth
 from sdp_ros.evaluation.det_metrics import iou_matrix
 from sdp_ros.messages import detections, image_io, topics
 from sdp_ros.nodes.people_detector import (
@@ -177,7 +177,7 @@ MIN_LARGE_PERSON_HIT_RATE = 0.35
 @pytest.mark.timeout(120)
 def test_full_mode_detects_people_on_zed_bag(ros_env, bag_dir) -> None:
     bag = bag_dir('zed_corridor')
-    gt = bags.read_ground_truth(bag)
+    gt = ground_truth.read_ground_truth(bag)
     truth = {f.stamp_ns: f for f in bags.iter_frames(bag)}
     ns = '/pd_full'
     args = ['-r', f'image:={ZED_IMAGE}', '-r', f'__ns:={ns}', '-p', 'queue_size:=100']

@@ -13,7 +13,7 @@ from vision_msgs.msg import Detection2DArray
 
 from sdp_ros.algorithms.bd_saliency import BdConfig, BdResult, Focus, compute_saliency
 from sdp_ros.algorithms.focus_tracking import TrackerConfig
-from sdp_ros.data import bags
+from sdp_ros.data import bags, ground_truth
 from sdp_ros.evaluation.saliency_metrics import evaluate_dataset
 from sdp_ros.messages import image_io, topics
 from sdp_ros.nodes import saliency_node as sn
@@ -192,10 +192,10 @@ class _Probe:
         # Slower than the camera so that the node usually keeps up: 5 Hz for small frames,
         # 2.5 Hz for the 1024x768 committed bag (on a loaded machine it drops stale frames, by
         # design: the accounting below holds either way).
-        width = bags.read_ground_truth(bag).camera.width
+        width = ground_truth.read_ground_truth(bag).camera.width
         rate = 0.5 if width <= 640 else 0.25
         col, n = testing.replay_into_node(self.rt, bag, topics_, in_topics, rate=rate)
-        last = max(bags.read_ground_truth(bag).stamps)
+        last = max(ground_truth.read_ground_truth(bag).stamps)
         # The last frame is never replaced in the node's mailbox: its outputs always come.
         col.wait_for(lambda c: all(any(stamp_of(m) == last for m in c.messages(t))
                                    for t in topics_), timeout=60.0)
@@ -285,7 +285,7 @@ def _stats_from_log(log: str) -> dict[str, int]:
 @pytest.mark.timeout(300)
 def test_saliency_node_on_bumblebee_desk_bag(ros_env, bag_dir) -> None:
     bag = bag_dir('bumblebee_desk')
-    gt = bags.read_ground_truth(bag)
+    gt = ground_truth.read_ground_truth(bag)
     cam = gt.camera
     truth = {f.stamp_ns: f for f in bags.iter_frames(bag)}
     args = topics.camera_ros_args('bumblebee') + ['-r', f'__ns:={NS}', *FAST_DIAGNOSTICS]
@@ -401,7 +401,7 @@ def test_saliency_node_on_bumblebee_desk_bag(ros_env, bag_dir) -> None:
 @pytest.mark.timeout(180)
 def test_saliency_node_on_real_stereo_bag(ros_env, real_stereo_bag) -> None:
     bag = real_stereo_bag
-    gt = bags.read_ground_truth(bag)
+    gt = ground_truth.read_ground_truth(bag)
     truth = {f.stamp_ns: f for f in bags.iter_frames(bag)}
     args = topics.camera_ros_args('bumblebee') + ['-r', f'__ns:={NS}', *FAST_DIAGNOSTICS]
     with testing.RosTestContext('sal_probe_real') as rt:

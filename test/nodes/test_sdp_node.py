@@ -14,7 +14,7 @@ from std_msgs.msg import Header
 from vision_msgs.msg import Detection2DArray
 
 from sdp_ros.algorithms.sdp import SdpConfig, rois_to_mask, salient_depth_partitioning, sdp_debug
-from sdp_ros.data import bag_gen, bags
+from sdp_ros.data import bag_gen, bags, ground_truth
 from sdp_ros.messages import detections, image_io, topics
 from sdp_ros.nodes import sdp_node as sn
 from sdp_ros.nodes.rgbd_base import COMMON_PARAMS
@@ -129,7 +129,7 @@ def zed720(tmp_path_factory: pytest.TempPathFactory) -> Any:
 
     def get(bag_dir: Any, name: str) -> Path:
         bag = bag_dir(name)
-        if bags.read_ground_truth(bag).camera.width >= 1280:
+        if ground_truth.read_ground_truth(bag).camera.width >= 1280:
             return bag
         return bag_gen.make_zed_bag(root / name, name.split('_', 1)[1],
                                     n_frames=ZED_TEST_FRAMES, progress=False)

@@ -11,14 +11,14 @@ import sys
 import numpy as np
 import pytest
 
-from sdp_ros.data import bag_gen, bags
+from sdp_ros.data import bag_gen, bag_layouts, bag_messages, bag_writer, bags
 from sdp_ros.messages import detections, image_io
 from sdp_ros.tools import testing
 from sdp_ros.tools.process import Inputs, header_stamp, plan_inputs, process_bag
 
 pytest.importorskip('rclpy')
 
-IMG, COMP = 'sensor_msgs/msg/Image', bags.COMPRESSED
+IMG, COMP = 'sensor_msgs/msg/Image', bag_messages.COMPRESSED
 INFO, DISP = 'sensor_msgs/msg/CameraInfo', 'stereo_msgs/msg/DisparityImage'
 
 
@@ -26,11 +26,11 @@ INFO, DISP = 'sensor_msgs/msg/CameraInfo', 'stereo_msgs/msg/DisparityImage'
 
 
 def test_plan_inputs_for_every_layout_and_transport() -> None:
-    for style, layout in bags.STYLE_TOPICS.items():
+    for style, layout in bag_layouts.STYLE_TOPICS.items():
         for compressed in (False, True):
             if compressed and style in ('zed', 'bumblebee'):
                 continue
-            lay = bags.compressed_topics(layout) if compressed else layout
+            lay = bag_layouts.compressed_topics(layout) if compressed else layout
             types = {lay['color']: COMP if compressed else IMG, lay['color_info']: INFO}
             if 'disparity' in lay:
                 types[lay['disparity']] = DISP
@@ -51,7 +51,7 @@ def test_plan_inputs_for_every_layout_and_transport() -> None:
 
 
 def test_plan_inputs_prefers_raw_topics_when_both_are_recorded() -> None:
-    lay = bags.REALSENSE_TOPICS
+    lay = bag_layouts.REALSENSE_TOPICS
     types = {lay['color']: IMG, lay['color'] + '/compressed': COMP, lay['depth']: IMG,
              lay['depth'] + '/compressedDepth': COMP, lay['color_info']: INFO}
     for plan in (plan_inputs(types), plan_inputs(types, camera='realsense')):
@@ -68,23 +68,23 @@ def test_plan_inputs_explicit_topics_and_errors() -> None:
     assert plan.depth_transport == 'compressedDepth'
     assert '-r' in plan.ros_args('saliency_node')
     assert plan.ros_args('people_detector') == ['-r', 'image:=/my/rgb/image']
-    with pytest.raises(bags.BagError, match='no known colour topic'):
+    with pytest.raises(bag_messages.BagError, match='no known colour topic'):
         plan_inputs(types)
-    with pytest.raises(bags.BagError, match='not in the bag'):
+    with pytest.raises(bag_messages.BagError, match='not in the bag'):
         plan_inputs(types, color_topic='/nope')
-    with pytest.raises(bags.BagError, match='not Image'):
+    with pytest.raises(bag_messages.BagError, match='not Image'):
         plan_inputs(types, color_topic='/my/rgb/camera_info')
-    with pytest.raises(bags.BagError, match='no zed colour topic'):
+    with pytest.raises(bag_messages.BagError, match='no zed colour topic'):
         plan_inputs(types, camera='zed')
-    with pytest.raises(bags.BagError, match='needs depth'):
+    with pytest.raises(bag_messages.BagError, match='needs depth'):
         Inputs('/c').ros_args('sdp_node')
     assert Inputs('/c/compressed', color_transport='compressed').ros_args('people_detector') \
         == ['-r', 'image:=/c', '-p', 'color_transport:=compressed']
 
 
 def test_header_stamp_from_cdr() -> None:
-    msg = bags.image_msg(np.zeros((2, 3), np.uint8), 'mono8', 1_234_000_000_567, 'f')
-    data = bytes(bags.TYPESTORE.serialize_cdr(msg, IMG))
+    msg = bag_messages.image_msg(np.zeros((2, 3), np.uint8), 'mono8', 1_234_000_000_567, 'f')
+    data = bytes(bag_messages.TYPESTORE.serialize_cdr(msg, IMG))
     assert header_stamp(data) == 1_234_000_000_567
     assert header_stamp(b'\0\1') is None
 
@@ -157,7 +157,7 @@ def test_cli_processes_every_frame_of_a_bundled_bag(ros_env, tmp_path: Path, bag
          '--out', str(out), '--no-progress', '--summary-json', str(tmp_path / 's.json')],
         capture_output=True, text=True, timeout=170, cwd=testing.REPO_ROOT)
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    _, layout = bags.detect_layout(bags.bag_info(bag).topics)
+    _, layout = bag_layouts.detect_layout(bags.bag_info(bag).topics)
     stamps = _color_stamps(bag, layout['color'])
     assert f'frames in {len(stamps)}, frames out {len(stamps)}' in proc.stdout, proc.stdout
     decoded = read_both(out)
@@ -276,19 +276,19 @@ def _kinect_bag(path: Path, depth_offset_ns: int = 0, corrupt: int | None = None
     """A tiny Kinect-style bag; depth stamped ``depth_offset_ns`` after colour; frame
     ``corrupt``'s colour is a truncated JPEG (compressed colour then)."""
     cam, frames = testing.tiny_scene(4, 0, 64, 48, 30.0, 1_000_000_000, 'zed')
-    layout = bags.KINECT_TOPICS
-    with bags.BagWriter(path) as bag:
+    layout = bag_layouts.KINECT_TOPICS
+    with bag_writer.BagWriter(path) as bag:
         for k, fr in enumerate(frames):
             s, fid = fr.stamp_ns, cam.frame_id
             if corrupt is None:
                 bag.write_image(layout['color'], np.ascontiguousarray(fr.color_bgr[:, :, ::-1]),
                                 'rgb8', s, fid)
             else:
-                msg = bags.compressed_image_msg(fr.color_bgr, s, fid, 'jpeg')
+                msg = bag_messages.compressed_image_msg(fr.color_bgr, s, fid, 'jpeg')
                 if k == corrupt:
                     msg = type(msg)(header=msg.header, format=msg.format, data=msg.data[:-100])
                 bag.write(layout['color'] + '/compressed', s, msg)
-            bag.write_camera_info(layout['color_info'], cam, s)
+            bag.write_camera_info(layout['color_info'], cam.intrinsics, s)
             mm = bag_gen.KINECT_V1.to_mm(fr.depth_m)
             bag.write_image(layout['depth'], mm, '16UC1', s + depth_offset_ns, fid)
     return path
@@ -302,7 +302,7 @@ def test_colour_and_depth_with_different_stamps_are_all_processed(ros_env,
     res = process_bag(bag, 'passthrough_node', tmp_path / 'o.mcap', progress=False,
                       timeout_s=8.0)
     assert res.frames_in == res.frames_out == 4 and res.frames_timed_out == 0, res.summary()
-    stamps = _color_stamps(bag, bags.KINECT_TOPICS['color'])
+    stamps = _color_stamps(bag, bag_layouts.KINECT_TOPICS['color'])
     out = read_both(tmp_path / 'o.mcap')
     assert sorted(_stamp(m) for _, m in out['/passthrough_node/depth']) == stamps
 

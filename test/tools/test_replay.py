@@ -11,7 +11,7 @@ import time
 import numpy as np
 import pytest
 
-from sdp_ros.data import bags
+from sdp_ros.data import bag_layouts, bag_messages, bags
 from sdp_ros.tools import testing
 
 rclpy = pytest.importorskip('rclpy')
@@ -22,16 +22,16 @@ from stereo_msgs.msg import DisparityImage  # noqa: E402
 
 from sdp_ros.tools.replay import ReplayStats, replay_bag  # noqa: E402
 
-ZT = bags.ZED_TOPICS
-BT = bags.BUMBLEBEE_TOPICS
+ZT = bag_layouts.ZED_TOPICS
+BT = bag_layouts.BUMBLEBEE_TOPICS
 
 
 def _stamp(msg) -> int:
-    return bags.stamp_to_ns(msg.header.stamp)
+    return bag_messages.stamp_to_ns(msg.header.stamp)
 
 
 def _bag_stamps(path: Path, topic: str) -> list[int]:
-    return [bags.stamp_to_ns(bags.deserialize(d, t).header.stamp)
+    return [bag_messages.stamp_to_ns(bag_messages.deserialize(d, t).header.stamp)
             for _, t, _, d in bags.read_messages(path, [topic])]
 
 
@@ -133,7 +133,7 @@ def test_replay_publishes_clock(ros_context: testing.RosTestContext, tiny_desk: 
         assert col.wait_for({'/clock': 5, BT['color']: 5}, timeout=20, executor=rt.executor)
     stats = rp.join()
     assert stats.clock_published == 5
-    clocks = [bags.stamp_to_ns(m.clock) for m in col.messages('/clock')]
+    clocks = [bag_messages.stamp_to_ns(m.clock) for m in col.messages('/clock')]
     assert clocks == _bag_stamps(tiny_desk, BT['color'])
 
 
@@ -157,14 +157,14 @@ def test_replay_bad_bags_raise(ros_context: testing.RosTestContext, tmp_path: Pa
                                tiny_zed: Path) -> None:
     node = ros_context.create_node('bad_replayer')
     try:
-        with pytest.raises(bags.BagError, match='not found'):
+        with pytest.raises(bag_messages.BagError, match='not found'):
             replay_bag(node, tmp_path / 'missing', wait_for_subscribers_s=0)
         bad = testing.make_tiny_bag(tmp_path / 'trunc', n_frames=2)
         data = (bad / 'trunc.mcap').read_bytes()
         (bad / 'trunc.mcap').write_bytes(data[: len(data) - 100])
-        with pytest.raises(bags.BagError, match='cannot open'):
+        with pytest.raises(bag_messages.BagError, match='cannot open'):
             replay_bag(node, bad, wait_for_subscribers_s=0)
-        with pytest.raises(bags.BagError, match='no topic'):
+        with pytest.raises(bag_messages.BagError, match='no topic'):
             replay_bag(node, tiny_zed, topics=['/nope'], wait_for_subscribers_s=0)
         with pytest.raises(ValueError):
             replay_bag(node, tiny_zed, rate=0.0)
