@@ -12,18 +12,9 @@ have been quiet for ``settle_s``.
 
 Every message the node publishes (every output topic it advertises, any message type; not
 ``/rosout``, ``/parameter_events``, ``/diagnostics``) is written, as received, into one MCAP
-file (ROS 2 profile, zstd chunks): schema = the type's full ``ros2msg`` definition (Foxglove,
-the mcap ROS 2 decoder and rosbags decode from it), channel metadata ``offered_qos_profiles`` =
-the publisher's QoS; log and publish time = the message's header stamp (the input stamp the
-node copied), or the stamp of the frame being processed for header-less types. rosbags
-(``Reader('out.mcap')``) and the mcap library read it back.
-
-Inputs are named by ``--color-topic`` / ``--depth-topic`` (``--disparity-topic``,
-``--info-topic``), by a camera preset (``--camera zed|realsense|kinect|bumblebee``) or, without
-either, detected from the bag's topics (the four layouts of :mod:`sdp_ros.data.bags`, raw or
-compressed). The transport follows the topic's type: ``sensor_msgs/CompressedImage`` on colour
--> ``color_transport:=compressed``, on depth -> ``depth_transport:=compressedDepth``;
-``stereo_msgs/DisparityImage`` -> ``depth_mode:=disparity``.
+file (:mod:`sdp_ros.tools.mcap_recorder`); log and publish time = the message's header stamp (the
+input stamp the node copied), or the stamp of the frame being processed for header-less types.
+The input topics and transports come from :mod:`sdp_ros.tools.process_inputs`.
 
 Example::
 
@@ -32,280 +23,33 @@ Example::
 from __future__ import annotations
 
 import argparse
-from collections import Counter, defaultdict
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 import json
 import os
 from pathlib import Path
 import random
-import struct
 import sys
-import threading
 import time
 from typing import Any
 
-from sdp_ros.data import bag_layouts, bag_messages, bags
+from sdp_ros.data import bags
 from sdp_ros.data.bag_messages import BagError
-from sdp_ros.messages import topics as topic_names
+from sdp_ros.tools.mcap_recorder import McapRecorder, qos_yaml
+from sdp_ros.tools.process_inputs import (
+    CAMERAS,
+    COLOR_ONLY_NODES,
+    FeedFrame,
+    Inputs,
+    header_stamp,
+    min_period_s,
+    plan_frames,
+    plan_inputs,
+    stream_frames,
+)
 
-#: Camera presets (``--camera``): the bag layouts of :mod:`sdp_ros.data.bags`.
-CAMERAS = tuple(bag_layouts.STYLE_TOPICS)
-#: Nodes that take colour only: executable -> their image input (relative topic).
-COLOR_ONLY_NODES = {'people_detector': 'image'}
 #: Topics of the node that are not recorded.
 IGNORED_TOPICS = frozenset({'/rosout', '/parameter_events', '/diagnostics'})
-_IMAGE = 'sensor_msgs/msg/Image'
-_DISPARITY = 'stereo_msgs/msg/DisparityImage'
-_INFO = 'sensor_msgs/msg/CameraInfo'
-
-
-# --------------------------------------------------------------------------- input plan
-
-
-@dataclass(frozen=True)
-class Inputs:
-    """The bag topics fed to the node and how the node is wired to them."""
-
-    color: str
-    depth: str | None = None
-    info: str | None = None
-    depth_kind: str = 'depth'           # 'depth' | 'disparity'
-    color_transport: str = 'raw'
-    depth_transport: str = 'raw'
-
-    @property
-    def topics(self) -> list[str]:
-        return [t for t in (self.info, self.depth, self.color) if t]
-
-    def ros_args(self, node: str) -> list[str]:
-        """``--ros-args`` remaps and parameters wiring ``node`` to these topics."""
-        color_base, _ = topic_names.base_topic(self.color)
-        if node in COLOR_ONLY_NODES:
-            args = ['-r', f'{COLOR_ONLY_NODES[node]}:={color_base}']
-            if self.color_transport != 'raw':
-                args += ['-p', f'color_transport:={self.color_transport}']
-            return args
-        args = ['-r', f'color/image:={color_base}']
-        if self.info:
-            args += ['-r', f'color/camera_info:={self.info}']
-        if self.depth is None:
-            raise BagError(f'{node} needs depth or disparity; name it with --depth-topic')
-        if self.depth_kind == 'disparity':
-            args += ['-r', f'disparity:={self.depth}', '-p', 'depth_mode:=disparity']
-        else:
-            args += ['-r', f'depth/image:={topic_names.base_topic(self.depth)[0]}']
-        if self.color_transport != 'raw':
-            args += ['-p', f'color_transport:={self.color_transport}']
-        if self.depth_transport != 'raw':
-            args += ['-p', f'depth_transport:={self.depth_transport}']
-        return args
-
-
-def plan_inputs(bag_topics: dict[str, str], camera: str | None = None,
-                color_topic: str | None = None, depth_topic: str | None = None,
-                info_topic: str | None = None) -> Inputs:
-    """Choose the input topics of a bag (``bag_topics``: topic -> msgtype).
-
-    Explicit topics win over ``camera``, which wins over detection. The camera info defaults to
-    ``<colour base topic's namespace>/camera_info`` when the bag has it.
-    """
-    layout: dict[str, str] = {}
-    if camera is not None:
-        if camera not in bag_layouts.STYLE_TOPICS:
-            raise BagError(f'unknown camera {camera!r}; expected one of {CAMERAS}')
-        raw = bag_layouts.STYLE_TOPICS[camera]
-        for key, topic in raw.items():  # the raw topic when the bag has both (no codec loss)
-            for cand in (topic, bag_layouts.compressed_topics(raw).get(key, topic)):
-                if cand in bag_topics and key not in layout:
-                    layout[key] = cand
-        if 'color' not in layout:
-            raise BagError(f'the bag has no {camera} colour topic ({raw["color"]}[/compressed])')
-    elif color_topic is None:
-        _, layout = bag_layouts.detect_layout(bag_topics)
-    color = color_topic or layout['color']
-    depth = depth_topic or layout.get('depth') or layout.get('disparity')
-    info = info_topic or layout.get('color_info')
-    if info is None:
-        guess = topic_names.base_topic(color)[0].rsplit('/', 1)[0] + '/camera_info'
-        info = guess if guess in bag_topics else None
-    named: list[tuple[str, str | None]] = [('colour', color), ('depth', depth),
-                                           ('camera info', info)]
-    for what, checked in named:
-        if checked is not None and checked not in bag_topics:
-            raise BagError(f'{what} topic {checked} is not in the bag (topics: '
-                           f'{sorted(bag_topics)})')
-    ctype = bag_topics[color]
-    if ctype not in (_IMAGE, bag_messages.COMPRESSED):
-        raise BagError(f'colour topic {color} is {ctype}, not Image / CompressedImage')
-    kind, dtransport = 'depth', 'raw'
-    if depth is not None:
-        dtype = bag_topics[depth]
-        if dtype == _DISPARITY:
-            kind = 'disparity'
-        elif dtype == bag_messages.COMPRESSED:
-            dtransport = 'compressedDepth'
-        elif dtype != _IMAGE:
-            raise BagError(f'depth topic {depth} is {dtype}, not Image / CompressedImage / '
-                           'DisparityImage')
-    if info is not None and bag_topics[info] != _INFO:
-        raise BagError(f'camera info topic {info} is {bag_topics[info]}, not CameraInfo')
-    return Inputs(color, depth, info, kind,
-                  'compressed' if ctype == bag_messages.COMPRESSED else 'raw', dtransport)
-
-
-def header_stamp(data: bytes) -> int | None:
-    """Stamp (ns) of a CDR message whose first field is ``std_msgs/Header``; None if unreadable.
-
-    CDR: 4-byte encapsulation header (byte 1: 0 big-, 1 little-endian), then the Header's
-    ``int32 sec, uint32 nanosec``.
-    """
-    if len(data) < 12:
-        return None
-    order = '<' if data[1] & 1 else '>'
-    sec, nsec = struct.unpack_from(order + 'iI', data, 4)
-    return sec * 1_000_000_000 + nsec
-
-
-@dataclass
-class _Frame:
-    stamp: int
-    parts: list[tuple[str, int]]  # (topic, index within topic), publish order
-    depth_stamp: int | None = None
-
-
-def min_period_s(frames: list[_Frame]) -> float:
-    """Smallest stamp step of the fed colour and depth streams, s (inf for one frame)."""
-    steps = []
-    for seq in ([f.stamp for f in frames], [f.depth_stamp for f in frames
-                                             if f.depth_stamp is not None]):
-        ordered = sorted(set(seq))
-        steps += [b - a for a, b in zip(ordered, ordered[1:], strict=False)]
-    return min(steps) / 1e9 if steps else float('inf')
-
-
-def plan_frames(bag: Path, inputs: Inputs) -> list[_Frame]:
-    """One frame per colour message: with the depth message nearest in stamp and the camera
-    info nearest in stamp (first pass over the bag; headers only)."""
-    stamps: dict[str, list[int]] = defaultdict(list)
-    for topic, _t, _log, data in bags.read_messages(bag, inputs.topics):
-        stamp = header_stamp(data)
-        if stamp is None:
-            raise BagError(f'{bag}: message on {topic} has no readable header')
-        stamps[topic].append(stamp)
-
-    def nearest(topic: str | None, stamp: int) -> list[tuple[str, int]]:
-        if topic is None or not stamps[topic]:
-            return []
-        values = stamps[topic]
-        i = min(range(len(values)), key=lambda j: (abs(values[j] - stamp), j))
-        return [(topic, i)]
-
-    frames = []
-    for i, s in enumerate(stamps[inputs.color]):
-        depth = nearest(inputs.depth, s)
-        frames.append(_Frame(s, nearest(inputs.info, s) + depth + [(inputs.color, i)],
-                             stamps[depth[0][0]][depth[0][1]] if depth else None))
-    return frames
-
-
-def _stream_frames(bag: Path, inputs: Inputs, frames: list[_Frame]
-                   ) -> Iterator[tuple[_Frame, list[tuple[str, bytes]]]]:
-    """Second pass: yield each frame with the CDR bytes of its parts, in frame order, keeping
-    only messages still needed by a later frame."""
-    needed: dict[tuple[str, int], int] = Counter()
-    for fr in frames:
-        for part in fr.parts:
-            needed[part] += 1
-    loaded: dict[tuple[str, int], bytes] = {}
-    index: Counter[str] = Counter()
-    k = 0
-    messages = bags.read_messages(bag, inputs.topics)
-    while k < len(frames):
-        while not all(p in loaded for p in frames[k].parts):
-            try:
-                topic, _t, _log, data = next(messages)
-            except StopIteration:
-                raise BagError(f'{bag}: messages of frame {k} missing') from None
-            key = (topic, index[topic])
-            index[topic] += 1
-            if needed.get(key):
-                loaded[key] = data
-        fr = frames[k]
-        yield fr, [(t, loaded[(t, i)]) for t, i in fr.parts]
-        for part in fr.parts:
-            needed[part] -= 1
-            if needed[part] == 0:
-                loaded.pop(part, None)
-        k += 1
-
-
-# --------------------------------------------------------------------------- MCAP output
-
-
-def qos_yaml(qos: Any) -> str:
-    """rosbag2 (metadata v9) YAML of one offered QoS profile (an rclpy QoSProfile)."""
-    import yaml
-
-    def dur(d: Any) -> dict[str, int]:
-        ns = int(d.nanoseconds)
-        return {'sec': ns // 1_000_000_000, 'nsec': ns % 1_000_000_000}
-
-    def name(policy: Any) -> str:
-        return str(policy.name).lower()
-
-    profile = {
-        'history': name(qos.history), 'depth': int(qos.depth),
-        'reliability': name(qos.reliability), 'durability': name(qos.durability),
-        'deadline': dur(qos.deadline), 'lifespan': dur(qos.lifespan),
-        'liveliness': name(qos.liveliness),
-        'liveliness_lease_duration': dur(qos.liveliness_lease_duration),
-        'avoid_ros_namespace_conventions': bool(qos.avoid_ros_namespace_conventions),
-    }
-    return str(yaml.safe_dump([profile], sort_keys=True))
-
-
-class McapRecorder:
-    """Write CDR messages of any ROS 2 type into an MCAP file (ROS 2 profile, zstd)."""
-
-    def __init__(self, path: Path) -> None:
-        from mcap.writer import CompressionType, Writer
-        self.path = path
-        path.parent.mkdir(parents=True, exist_ok=True)
-        self._file = path.open('wb')
-        self._writer = Writer(self._file, compression=CompressionType.ZSTD)
-        self._writer.start(profile='ros2', library='sdp_ros sdp-process')
-        self._schemas: dict[str, int] = {}
-        self._channels: dict[str, int] = {}
-        self._seq: Counter[str] = Counter()
-        self.counts: Counter[str] = Counter()
-        self._lock = threading.Lock()
-
-    def add_channel(self, topic: str, msgtype: str, offered_qos: str = '') -> None:
-        with self._lock:
-            if topic in self._channels:
-                return
-            if msgtype not in self._schemas:
-                text = bag_messages.message_definition(msgtype)
-                self._schemas[msgtype] = self._writer.register_schema(
-                    name=msgtype, encoding='ros2msg', data=text.encode('utf-8'))
-            self._channels[topic] = self._writer.register_channel(
-                topic=topic, message_encoding='cdr', schema_id=self._schemas[msgtype],
-                metadata={'offered_qos_profiles': offered_qos})
-
-    def write(self, topic: str, log_time: int, data: bytes) -> None:
-        with self._lock:
-            self._writer.add_message(self._channels[topic], log_time=log_time, data=data,
-                                     publish_time=log_time, sequence=self._seq[topic])
-            self._seq[topic] += 1
-            self.counts[topic] += 1
-
-    def close(self) -> None:
-        with self._lock:
-            if self._file.closed:
-                return
-            self._writer.finish()
-            self._file.close()
 
 
 # --------------------------------------------------------------------------- processing
@@ -478,7 +222,7 @@ def process_bag(bag: str | Path, node: str, out: str | Path, *, inputs: Inputs |
                                               state.diagnostics(node_name), 10))
         _wait_matched(rnode, executor, pubs, inputs, subs[:-1], ready_timeout_s)
         bar = _progress(len(frames), f'{exe} {bag.name}', progress)
-        for k, (fr, parts) in enumerate(_stream_frames(bag, inputs, frames)):
+        for k, (fr, parts) in enumerate(stream_frames(bag, inputs, frames)):
             res = FrameResult(fr.stamp, time.monotonic())
             state.begin(k, res)
             result.frames.append(res)
@@ -519,7 +263,7 @@ def process_bag(bag: str | Path, node: str, out: str | Path, *, inputs: Inputs |
 class _Collector:
     """Subscription callbacks: write outputs, attribute them to frames, watch drops."""
 
-    def __init__(self, recorder: McapRecorder, frames: list[_Frame]) -> None:
+    def __init__(self, recorder: McapRecorder, frames: list[FeedFrame]) -> None:
         self.recorder = recorder
         self.by_stamp: dict[int, FrameResult] = {}
         self.current: FrameResult | None = None

@@ -14,7 +14,8 @@ import pytest
 from sdp_ros.data import bag_gen, bag_layouts, bag_messages, bag_writer, bags
 from sdp_ros.messages import detections, image_io
 from sdp_ros.tools import testing
-from sdp_ros.tools.process import Inputs, header_stamp, plan_inputs, process_bag
+from sdp_ros.tools.process import process_bag
+from sdp_ros.tools.process_inputs import Inputs, header_stamp, plan_inputs
 
 pytest.importorskip('rclpy')
 
