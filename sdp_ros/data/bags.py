@@ -171,10 +171,15 @@ def read_messages(
         reader.close()
 
 def _camera_from_info(msg: Any) -> Intrinsics:
+    """The camera of a ``sensor_msgs/CameraInfo`` (raises :class:`BagError` if ``K`` is not a
+    valid pinhole matrix)."""
     k = np.asarray(msg.k, dtype=np.float64)
-    return Intrinsics(fx=float(k[0]), fy=float(k[4]), cx=float(k[2]), cy=float(k[5]),
-                      width=int(msg.width), height=int(msg.height),
-                      frame_id=str(msg.header.frame_id))
+    try:
+        return Intrinsics(fx=float(k[0]), fy=float(k[4]), cx=float(k[2]), cy=float(k[5]),
+                          width=int(msg.width), height=int(msg.height),
+                          frame_id=str(msg.header.frame_id))
+    except ValueError as exc:
+        raise BagError(f'camera_info on {msg.header.frame_id!r}: {exc}') from None
 
 
 def iter_frames(bag_path: str | Path) -> Iterator[BagFrame]:

@@ -28,6 +28,8 @@ from typing import Any
 import cv2
 import numpy as np
 
+from sdp_ros.algorithms.camera import Intrinsics
+
 
 class FramesError(ValueError):
     """A frames folder or bag that cannot be read as evaluation input."""
@@ -45,6 +47,8 @@ class EvalFrame:
     depth_m : ndarray (H, W) float32
         Metres with NaN invalid when ``metric_depth``; else relative depth (smaller = nearer).
     intrinsics : tuple (fx, fy, cx, cy) or None
+        :attr:`Intrinsics.fxfycxcy <sdp_ros.algorithms.camera.Intrinsics.fxfycxcy>` of the
+        camera (the algorithms take the tuple).
     instance_mask : ndarray (H, W) int32 or None
         0 = background / support, k >= 1 one object each.
     salient_mask : ndarray (H, W) bool or None
@@ -103,7 +107,11 @@ def iter_frames_folder(root: str | Path, limit: int | None = None) -> Iterator[E
     scale = 0.001
     if (root / 'intrinsics.json').is_file():
         d = json.loads((root / 'intrinsics.json').read_text())
-        intr = (float(d['fx']), float(d['fy']), float(d['cx']), float(d['cy']))
+        try:
+            camera = Intrinsics(float(d['fx']), float(d['fy']), float(d['cx']), float(d['cy']))
+        except ValueError as exc:
+            raise FramesError(f'{root / "intrinsics.json"}: {exc}') from None
+        intr = camera.fxfycxcy
         scale = float(d.get('depth_scale_m_per_unit', 0.001))
     for i, rgb_path in enumerate(rgbs):
         if limit is not None and i >= limit:
@@ -144,10 +152,7 @@ def iter_bag_frames(bag_path: str | Path, limit: int | None = None) -> Iterator[
     for i, f in enumerate(bags.iter_frames(bag_path)):
         if limit is not None and i >= limit:
             return
-        intr = None
-        if f.intrinsics is not None:
-            c = f.intrinsics
-            intr = (float(c.fx), float(c.fy), float(c.cx), float(c.cy))
+        intr = f.intrinsics.fxfycxcy
         people = [o for o in f.objects if o.category == 'person']
         chosen = people or list(f.objects)
         boxes: list[tuple[int, int, int, int]] = [

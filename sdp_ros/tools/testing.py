@@ -825,8 +825,8 @@ def make_tiny_bag(path: str | Path, style: str = 'zed', n_frames: int = 4, width
                   height: int = 48, seed: int = 0, fps: float = 15.0,
                   start_ns: int = 1_000_000_000) -> Path:
     """Write :func:`tiny_scene` as a ``style`` bag at ``path`` (see
-    :mod:`sdp_ros.data.bag_gen`)."""
-    from sdp_ros.data.bag_gen import write_sequence
+    :mod:`sdp_ros.data.sequence_writer`)."""
+    from sdp_ros.data.sequence_writer import write_sequence
     cam, frames = tiny_scene(n_frames, seed, width, height, fps, start_ns, style)
     return write_sequence(path, style, cam, frames, n_frames=n_frames, source='tiny_scene',
                           progress=False)

@@ -11,7 +11,16 @@ import numpy as np
 import pytest
 
 from sdp_ros.algorithms.camera import disparity_to_depth
-from sdp_ros.data import bag_gen, bag_layouts, bag_messages, bag_writer, bags, ground_truth
+from sdp_ros.data import (
+    bag_gen,
+    bag_layouts,
+    bag_messages,
+    bag_writer,
+    bags,
+    depth_sensors,
+    ground_truth,
+    sequence_writer,
+)
 from sdp_ros.data.synth_common import SynthCamera
 from sdp_ros.tools import testing
 
@@ -368,8 +377,8 @@ def _tiny_frames(style: str = 'zed', n: int = 3):
 def test_rgbd16_styles_raw_and_compressed_agree(tmp_path: Path, style: str) -> None:
     cam, frames = _tiny_frames()
     frames = list(frames)
-    raw = bag_gen.write_sequence(tmp_path / 'raw', style, cam, frames, progress=False)
-    comp = bag_gen.write_sequence(tmp_path / 'comp', style, cam, frames, progress=False,
+    raw = sequence_writer.write_sequence(tmp_path / 'raw', style, cam, frames, progress=False)
+    comp = sequence_writer.write_sequence(tmp_path / 'comp', style, cam, frames, progress=False,
                                   transport='compressed', storage='sqlite3')
     assert (comp / 'comp.db3').is_file() and (raw / 'raw.mcap').is_file()
     layout = bag_layouts.STYLE_TOPICS[style]
@@ -400,16 +409,16 @@ def test_rgbd16_styles_raw_and_compressed_agree(tmp_path: Path, style: str) -> N
 
 def test_depth_sensor_models() -> None:
     z = np.array([[0.2, 0.5, 1.0, 2.0, 4.4, 4.6, np.nan]], np.float32)
-    mm = bag_gen.KINECT_V1.to_mm(z)
+    mm = depth_sensors.KINECT_V1.to_mm(z)
     assert mm.dtype == np.uint16
     assert mm[0, 0] == 0 and mm[0, 5] == 0 and mm[0, 6] == 0  # outside 0.5-4.5 m, no depth
     # disparity quantised in 1/8 px: the depth step at z is z^2 / (8 f b)
     for i in (1, 2, 3, 4):
         step = float(z[0, i]) ** 2 / (8 * 580.0 * 0.075)
         assert abs(mm[0, i] / 1000.0 - z[0, i]) <= step / 2 + 1e-3
-    assert bag_gen.REALSENSE_D435.to_mm(np.array([[0.3, 9.0, 11.0]]))[0, 2] == 0
+    assert depth_sensors.REALSENSE_D435.to_mm(np.array([[0.3, 9.0, 11.0]]))[0, 2] == 0
     with pytest.raises(ValueError):
-        bag_gen.DepthSensorModel(2.0, 1.0, 10.0, 0.1)
+        depth_sensors.DepthSensorModel(2.0, 1.0, 10.0, 0.1)
 
 
 _QOS_KEYS = {'history', 'depth', 'reliability', 'durability', 'deadline', 'lifespan',
@@ -479,7 +488,7 @@ def test_metadata_is_what_rosbag2_jazzy_reads(tmp_path: Path) -> None:
     frames = list(frames)
     for storage in ('mcap', 'sqlite3'):
         transport = 'compressed' if storage == 'sqlite3' else 'raw'
-        path = bag_gen.write_sequence(tmp_path / storage, 'realsense', cam, frames,
+        path = sequence_writer.write_sequence(tmp_path / storage, 'realsense', cam, frames,
                                       progress=False, transport=transport, storage=storage)
         _check_jazzy_metadata(path)
     for name in bag_gen.COMMITTED:
@@ -494,7 +503,7 @@ def test_mcap_bags_decode_with_the_mcap_library(tmp_path: Path) -> None:
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
     cam, frames = _tiny_frames()
-    paths = [bag_gen.write_sequence(tmp_path / 'rs', 'realsense', cam, list(frames),
+    paths = [sequence_writer.write_sequence(tmp_path / 'rs', 'realsense', cam, list(frames),
                                     progress=False)]
     paths += [testing.BAGS_DIR / n for n in ('kinect_corridor', 'zed_corridor')
               if (testing.BAGS_DIR / n / 'metadata.yaml').is_file()]
@@ -529,9 +538,9 @@ def test_sqlite3_compressed_bags_are_bit_identical(tmp_path: Path) -> None:
     """``make bags`` stays reproducible with the sqlite3 storage and the image codecs."""
     cam, frames = _tiny_frames()
     frames = list(frames)
-    hashes = [_sha_tree(bag_gen.write_sequence(tmp_path / run / 'rs', 'realsense', cam, frames,
-                                               progress=False, transport='compressed',
-                                               storage='sqlite3'))
+    hashes = [_sha_tree(sequence_writer.write_sequence(tmp_path / run / 'rs', 'realsense', cam,
+                                                       frames, progress=False,
+                                                       transport='compressed', storage='sqlite3'))
               for run in ('a', 'b')]
     assert hashes[0] == hashes[1] and 'rs.db3' in hashes[0]
 
