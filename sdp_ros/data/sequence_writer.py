@@ -53,15 +53,20 @@ def write_zed_frame(bag: BagWriter, camera: SynthCamera, frame: SynthFrame) -> N
     bgra[:, :, 3] = 255
     bag.write_image(ZED_TOPICS['color'], bgra, 'bgra8', s, fid)
     bag.write_camera_info(ZED_TOPICS['color_info'], camera.intrinsics, s)
-    depth = frame.depth_m
-    if depth is None:
-        if frame.disparity_px is None:
-            raise ValueError('ZED frame needs depth_m or disparity_px')
-        from sdp_ros.algorithms.camera import disparity_to_depth
-        depth = disparity_to_depth(frame.disparity_px, camera.fx, camera.baseline_m)
+    depth = _zed_depth_m(camera, frame)
     bag.write_image(ZED_TOPICS['depth'], np.asarray(depth, dtype=np.float32), '32FC1', s, fid)
     bag.write_camera_info(ZED_TOPICS['depth_info'], camera.intrinsics, s)
     _write_truth(bag, camera, frame)
+
+
+def _zed_depth_m(camera: SynthCamera, frame: SynthFrame) -> np.ndarray:
+    """The frame's depth, else the depth of its disparity (``Z = f T / d``)."""
+    if frame.depth_m is not None:
+        return frame.depth_m
+    if frame.disparity_px is None:
+        raise ValueError('ZED frame needs depth_m or disparity_px')
+    from sdp_ros.algorithms.camera import disparity_to_depth
+    return disparity_to_depth(frame.disparity_px, camera.fx, camera.baseline_m)
 
 
 def write_bumblebee_frame(bag: BagWriter, camera: SynthCamera, frame: SynthFrame,

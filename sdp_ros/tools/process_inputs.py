@@ -176,7 +176,7 @@ def plan_frames(bag: Path, inputs: Inputs) -> list[FeedFrame]:
     for i, s in enumerate(stamps[inputs.color]):
         depth = nearest(inputs.depth, s)
         frames.append(FeedFrame(s, nearest(inputs.info, s) + depth + [(inputs.color, i)],
-                             stamps[depth[0][0]][depth[0][1]] if depth else None))
+                                stamps[depth[0][0]][depth[0][1]] if depth else None))
     return frames
 
 

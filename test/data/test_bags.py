@@ -379,7 +379,7 @@ def test_rgbd16_styles_raw_and_compressed_agree(tmp_path: Path, style: str) -> N
     frames = list(frames)
     raw = sequence_writer.write_sequence(tmp_path / 'raw', style, cam, frames, progress=False)
     comp = sequence_writer.write_sequence(tmp_path / 'comp', style, cam, frames, progress=False,
-                                  transport='compressed', storage='sqlite3')
+                                          transport='compressed', storage='sqlite3')
     assert (comp / 'comp.db3').is_file() and (raw / 'raw.mcap').is_file()
     layout = bag_layouts.STYLE_TOPICS[style]
     raw_topics = bags.bag_info(raw).topics
@@ -489,7 +489,8 @@ def test_metadata_is_what_rosbag2_jazzy_reads(tmp_path: Path) -> None:
     for storage in ('mcap', 'sqlite3'):
         transport = 'compressed' if storage == 'sqlite3' else 'raw'
         path = sequence_writer.write_sequence(tmp_path / storage, 'realsense', cam, frames,
-                                      progress=False, transport=transport, storage=storage)
+                                              progress=False, transport=transport,
+                                              storage=storage)
         _check_jazzy_metadata(path)
     for name in bag_gen.COMMITTED:
         if (testing.BAGS_DIR / name / 'metadata.yaml').is_file():
@@ -504,7 +505,7 @@ def test_mcap_bags_decode_with_the_mcap_library(tmp_path: Path) -> None:
     from mcap_ros2.decoder import DecoderFactory
     cam, frames = _tiny_frames()
     paths = [sequence_writer.write_sequence(tmp_path / 'rs', 'realsense', cam, list(frames),
-                                    progress=False)]
+                                            progress=False)]
     paths += [testing.BAGS_DIR / n for n in ('kinect_corridor', 'zed_corridor')
               if (testing.BAGS_DIR / n / 'metadata.yaml').is_file()]
     for path in paths:

@@ -11,15 +11,9 @@ import sys
 import numpy as np
 import pytest
 
-from sdp_ros.data import (
-    bag_gen,
-    bag_layouts,
-    bag_messages,
-    bag_writer,
-    bags,
-    depth_sensors,
-    sequence_writer,
-)
+from sdp_ros.data import bag_gen, bag_layouts, bag_messages, bag_writer, bags
+from sdp_ros.data.depth_sensors import KINECT_V1
+from sdp_ros.data.sequence_writer import write_sequence
 from sdp_ros.messages import detections, image_io
 from sdp_ros.tools import testing
 from sdp_ros.tools.process import process_bag
@@ -187,9 +181,9 @@ def realsense_twins(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Pat
     root = tmp_path_factory.mktemp('rs')
     cam, frames = bag_gen.realsense_frames(3, width=320, height=240)
     frames = list(frames)
-    raw = sequence_writer.write_sequence(root / 'raw', 'realsense', cam, frames, progress=False)
-    comp = sequence_writer.write_sequence(root / 'comp', 'realsense', cam, frames, progress=False,
-                                  transport='compressed', storage='sqlite3')
+    raw = write_sequence(root / 'raw', 'realsense', cam, frames, progress=False)
+    comp = write_sequence(root / 'comp', 'realsense', cam, frames, progress=False,
+                          transport='compressed', storage='sqlite3')
     assert (comp / 'comp.db3').is_file()
     return raw, comp
 
@@ -298,7 +292,7 @@ def _kinect_bag(path: Path, depth_offset_ns: int = 0, corrupt: int | None = None
                     msg = type(msg)(header=msg.header, format=msg.format, data=msg.data[:-100])
                 bag.write(layout['color'] + '/compressed', s, msg)
             bag.write_camera_info(layout['color_info'], cam.intrinsics, s)
-            mm = depth_sensors.KINECT_V1.to_mm(fr.depth_m)
+            mm = KINECT_V1.to_mm(fr.depth_m)
             bag.write_image(layout['depth'], mm, '16UC1', s + depth_offset_ns, fid)
     return path
 
