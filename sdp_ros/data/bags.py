@@ -212,14 +212,14 @@ def iter_frames(bag_path: str | Path) -> Iterator[BagFrame]:
         if cam is None:
             h, w = parts['color'].shape[:2]
             cam = Intrinsics(float(w), float(w), w / 2.0, h / 2.0, w, h, '')
-        ft = gt.frames.get(stamp) if gt is not None else None
+        truth = gt.frames.get(stamp) if gt is not None else None
         sal = parts.get('salient_mask')
         return BagFrame(
             stamp_ns=stamp, color_bgr=parts['color'], depth_m=parts.get('depth'),
             instance_mask=parts.get('instance_mask'),
             salient_mask=None if sal is None else sal > 0,
-            objects=list(ft.objects) if ft else [], intrinsics=cam, baseline_m=baseline,
-            disparity_px=parts.get('disparity'), meta=dict(ft.meta) if ft else {},
+            objects=list(truth.objects) if truth else [], intrinsics=cam, baseline_m=baseline,
+            disparity_px=parts.get('disparity'), meta=dict(truth.meta) if truth else {},
         )
 
     for topic, msgtype, _t, data in read_messages(bag_path, topics=list(by_topic)):
