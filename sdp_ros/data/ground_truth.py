@@ -23,7 +23,8 @@ from sdp_ros.data.synth_common import SynthObject
 
 __all__ = [
     'DEFAULT_BASELINE_M', 'FrameTruth', 'GT_FILENAME', 'GT_FORMAT', 'GroundTruth',
-    'frame_record', 'read_ground_truth', 'sidecar_record', 'write_ground_truth',
+    'frame_record', 'read_ground_truth', 'rewrite_topics', 'sidecar_record',
+    'write_ground_truth',
 ]
 
 GT_FILENAME = 'ground_truth.json'
@@ -106,8 +107,21 @@ def write_ground_truth(bag_dir: str | Path, record: dict[str, Any],
     """Write ``<bag_dir>/ground_truth.json``: ``record`` plus ``frames`` in stamp order."""
     gt = dict(record)
     gt['frames'] = {str(k): v for k, v in sorted(frames.items())}
+    _dump(Path(bag_dir) / GT_FILENAME, gt)
+
+
+def rewrite_topics(bag_dir: str | Path, topics: dict[str, str]) -> None:
+    """Replace the ``topics`` of ``<bag_dir>/ground_truth.json`` (everything else kept)."""
+    path = Path(bag_dir) / GT_FILENAME
+    gt = json.loads(path.read_text(encoding='utf-8'))
+    gt['topics'] = topics
+    _dump(path, gt)
+
+
+def _dump(path: Path, gt: dict[str, Any]) -> None:
+    """The one serialisation of the sidecar: sorted keys, one-space indent, no NaN."""
     text = json.dumps(gt, sort_keys=True, indent=1, allow_nan=False)
-    (Path(bag_dir) / GT_FILENAME).write_text(text + '\n', encoding='utf-8')
+    path.write_text(text + '\n', encoding='utf-8')
 
 
 def read_ground_truth(bag_path: str | Path) -> GroundTruth:

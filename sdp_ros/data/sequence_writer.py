@@ -21,6 +21,7 @@ from sdp_ros.data.bag_layouts import BUMBLEBEE_TOPICS, STYLE_TOPICS, ZED_TOPICS,
 from sdp_ros.data.bag_messages import BagError
 from sdp_ros.data.bag_writer import BagWriter
 from sdp_ros.data.depth_sensors import KINECT_V1, REALSENSE_D435, DepthSensorModel
+from sdp_ros.data.ground_truth import rewrite_topics
 from sdp_ros.data.synth_common import SynthCamera, SynthFrame
 
 __all__ = ['DELTA_D', 'JPEG_QUALITY', 'SENSORS', 'STORAGES', 'TRANSPORTS',
@@ -204,23 +205,12 @@ def write_sequence(
             has_salient = has_salient or frame.salient_mask is not None
     if not has_salient:
         topics.pop('salient_mask', None)
-        _rewrite_gt_topics(inner, topics)
+        rewrite_topics(inner, topics)
     if out_path.exists():
         shutil.rmtree(out_path)
     inner.rename(out_path)
     tmp.rmdir()
     return out_path
-
-
-def _rewrite_gt_topics(bag_path: Path, topics: dict[str, str]) -> None:
-    import json
-
-    from sdp_ros.data.ground_truth import GT_FILENAME
-    p = bag_path / GT_FILENAME
-    d = json.loads(p.read_text(encoding='utf-8'))
-    d['topics'] = topics
-    p.write_text(json.dumps(d, sort_keys=True, indent=1, allow_nan=False) + '\n',
-                 encoding='utf-8')
 
 
 def _progress(frames: Iterable[SynthFrame], total: int | None, desc: str,
