@@ -1,6 +1,8 @@
-"""Tests of sdp_ros.data.bags (rosbag2 MCAP read/write, ground truth) and sdp_ros.data.bag_gen."""
+"""Tests of the bag modules of sdp_ros.data (messages, layouts, writer, reader, ground truth),
+the sequence writer and sdp_ros.data.bag_gen."""
 from __future__ import annotations
 
+from dataclasses import replace
 import hashlib
 import json
 from pathlib import Path
@@ -10,7 +12,7 @@ import sys
 import numpy as np
 import pytest
 
-from sdp_ros.algorithms.camera import disparity_to_depth
+from sdp_ros.algorithms.camera import Intrinsics, disparity_to_depth
 from sdp_ros.data import (
     bag_gen,
     bag_layouts,
@@ -222,6 +224,42 @@ def test_malformed_ground_truth(tmp_path: Path) -> None:
     with pytest.raises(bag_messages.BagError, match='no ground_truth'):
         ground_truth.read_ground_truth(path)
     assert [f.objects for f in bags.iter_frames(path)] == [[]]  # still iterable without GT
+
+
+def test_synth_camera_is_intrinsics_plus_baseline() -> None:
+    intr = CAM.intrinsics
+    assert isinstance(intr, Intrinsics) and (intr.fx, intr.fy, intr.cx, intr.cy) == \
+        (30.0, 31.0, 15.5, 11.5)
+    assert (intr.width, intr.height, intr.frame_id) == (32, 24, 'cam_optical')
+    with pytest.raises(ValueError, match='fy'):
+        SynthCamera(32, 24, 30.0, 0.0, 15.5, 11.5, 'cam_optical')
+    with pytest.raises(ValueError, match='baseline_m'):
+        SynthCamera(32, 24, 30.0, 31.0, 15.5, 11.5, 'cam_optical', 0.0)
+
+
+def test_reader_cameras_are_intrinsics(tmp_path: Path) -> None:
+    """The reader's camera comes from camera_info (not the sidecar) and a K of zeros is a
+    BagError, not a camera with f = 0."""
+    path = testing.make_tiny_bag(tmp_path / 'c', n_frames=1)
+    gt = ground_truth.read_ground_truth(path)
+    frame = next(bags.iter_frames(path))
+    assert isinstance(gt.camera, Intrinsics) and isinstance(frame.intrinsics, Intrinsics)
+    assert frame.intrinsics == gt.camera and frame.baseline_m == gt.baseline_m == 0.12
+    info = bag_messages.camera_info_msg(replace(CAM.intrinsics, fx=7.0), T0, 'other')
+    layout = bag_layouts.ZED_TOPICS
+    color = np.zeros((24, 32, 4), np.uint8)
+    with bag_writer.BagWriter(tmp_path / 'k') as w:
+        w.write(layout['color_info'], T0, info)
+        w.write_image(layout['color'], color, 'bgra8', T0, 'other')
+        zero_k = bag_messages.camera_info_msg(CAM.intrinsics, T0 + 1, 'other')
+        zero_k.k[:] = 0.0
+        w.write(layout['color_info'], T0 + 1, zero_k)
+        w.write_image(layout['color'], color, 'bgra8', T0 + 1, 'other')
+    frames = bags.iter_frames(tmp_path / 'k')
+    first = next(frames)
+    assert (first.intrinsics.fx, first.intrinsics.frame_id) == (7.0, 'other')
+    with pytest.raises(bag_messages.BagError, match='fx must be'):
+        next(frames)
 
 
 def test_make_bags_cli_errors_without_traceback(tmp_path: Path) -> None:
