@@ -223,7 +223,7 @@ def make_real_stereo_bag(out_path: str | Path, n_frames: int = 5, fps: float = D
     if camera is None:  # pragma: no cover - defensive: derive a camera from the first frame
         first = next(frames)
         h, w = first.color_bgr.shape[:2]
-        camera = SynthCamera(w, h, float(w), float(w), w / 2, h / 2, BUMBLEBEE_FRAME_ID)
+        camera = SynthCamera(float(w), float(w), w / 2, h / 2, w, h, BUMBLEBEE_FRAME_ID)
         frames = _chain(first, frames)
     camera = replace(camera, frame_id=BUMBLEBEE_FRAME_ID)
     return write_sequence(out_path, 'bumblebee', camera, frames, n_frames=n_frames,

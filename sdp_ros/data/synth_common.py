@@ -3,8 +3,8 @@
 The scene renderers (:mod:`sdp_ros.data.synth_zed`, :mod:`sdp_ros.data.synth_desk`) yield
 :class:`SynthFrame` objects with :class:`SynthObject` ground truth, seen by a
 :class:`SynthCamera` (a stereo rig: the reference camera's
-:class:`~sdp_ros.algorithms.camera.Intrinsics` plus a baseline); :mod:`sdp_ros.data.bag_gen`
-writes them to rosbag2 bags with :mod:`sdp_ros.data.bag_writer`. Pure module (no rclpy).
+:class:`~sdp_ros.algorithms.camera.Intrinsics` extended by the baseline);
+:mod:`sdp_ros.data.bag_gen` writes them to rosbag2 bags. Pure module (no rclpy).
 """
 from __future__ import annotations
 
@@ -18,42 +18,28 @@ from sdp_ros.algorithms.camera import Intrinsics
 
 
 @dataclass(frozen=True)
-class SynthCamera:
-    """Stereo rig of a synthetic sequence: the reference camera and the baseline.
+class SynthCamera(Intrinsics):
+    """Stereo rig of a synthetic sequence: the reference camera's intrinsics plus the baseline.
 
-    The fields are those of :attr:`intrinsics` (validated by
-    :class:`~sdp_ros.algorithms.camera.Intrinsics`) plus the baseline, in the generators'
-    positional order.
+    An :class:`~sdp_ros.algorithms.camera.Intrinsics` (fields ``fx, fy, cx, cy, width, height,
+    frame_id`` and their validation are inherited), so it goes wherever a camera does.
 
     Attributes
     ----------
-    width, height : int
-        Image size in pixels.
-    fx, fy, cx, cy : float
-        Intrinsics in pixels (rectified, no distortion).
-    frame_id : str
-        Optical frame id written into every header.
     baseline_m : float
-        Stereo baseline T in metres (used for disparity, ``d = fx * T / Z``).
+        Stereo baseline T in metres (used for disparity, ``d = fx * T / Z``); finite, > 0.
     """
 
-    width: int
-    height: int
-    fx: float
-    fy: float
-    cx: float
-    cy: float
-    frame_id: str
     baseline_m: float = 0.12
 
     def __post_init__(self) -> None:
-        self.intrinsics  # noqa: B018 - validates the pinhole fields
+        super().__post_init__()
         if not (math.isfinite(self.baseline_m) and self.baseline_m > 0):
             raise ValueError(f'camera: baseline_m must be finite and > 0, got {self.baseline_m}')
 
     @property
     def intrinsics(self) -> Intrinsics:
-        """The reference (left / colour) camera as the package's one camera model."""
+        """The reference (left / colour) camera alone, as a plain :class:`Intrinsics`."""
         return Intrinsics(fx=self.fx, fy=self.fy, cx=self.cx, cy=self.cy, width=self.width,
                           height=self.height, frame_id=self.frame_id)
 

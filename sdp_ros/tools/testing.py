@@ -775,7 +775,7 @@ def tiny_scene(n_frames: int = 4, seed: int = 0, width: int = 64, height: int = 
     """
     rng = np.random.default_rng(seed)
     f = 0.9 * width
-    cam = SynthCamera(width, height, f, f, (width - 1) / 2, (height - 1) / 2, frame_id, 0.12)
+    cam = SynthCamera(f, f, (width - 1) / 2, (height - 1) / 2, width, height, frame_id, 0.12)
     blobs = [
         _Blob(1, 'person', width * 0.1, height * 0.2, width * 0.2, height * 0.6, 2.0,
               width * 0.02, (40, 60, 200)),

@@ -26,7 +26,7 @@ from sdp_ros.data import (
 from sdp_ros.data.synth_common import SynthCamera
 from sdp_ros.tools import testing
 
-CAM = SynthCamera(32, 24, 30.0, 31.0, 15.5, 11.5, 'cam_optical', 0.12)
+CAM = SynthCamera(30.0, 31.0, 15.5, 11.5, 32, 24, 'cam_optical', 0.12)
 T0 = 1_700_000_000_123_456_789
 
 
@@ -228,13 +228,13 @@ def test_malformed_ground_truth(tmp_path: Path) -> None:
 
 def test_synth_camera_is_intrinsics_plus_baseline() -> None:
     intr = CAM.intrinsics
-    assert isinstance(intr, Intrinsics) and (intr.fx, intr.fy, intr.cx, intr.cy) == \
-        (30.0, 31.0, 15.5, 11.5)
+    assert isinstance(CAM, Intrinsics) and type(intr) is Intrinsics
+    assert (intr.fx, intr.fy, intr.cx, intr.cy) == (30.0, 31.0, 15.5, 11.5)
     assert (intr.width, intr.height, intr.frame_id) == (32, 24, 'cam_optical')
     with pytest.raises(ValueError, match='fy'):
-        SynthCamera(32, 24, 30.0, 0.0, 15.5, 11.5, 'cam_optical')
+        SynthCamera(30.0, 0.0, 15.5, 11.5, 32, 24, 'cam_optical')
     with pytest.raises(ValueError, match='baseline_m'):
-        SynthCamera(32, 24, 30.0, 31.0, 15.5, 11.5, 'cam_optical', 0.0)
+        SynthCamera(30.0, 31.0, 15.5, 11.5, 32, 24, 'cam_optical', 0.0)
 
 
 def test_reader_cameras_are_intrinsics(tmp_path: Path) -> None:
