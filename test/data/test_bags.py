@@ -1,6 +1,8 @@
-"""Tests of sdp_ros.data.bags (rosbag2 MCAP read/write, ground truth) and sdp_ros.data.bag_gen."""
+"""Tests of the bag modules of sdp_ros.data (messages, layouts, writer, reader, ground truth),
+the sequence writer and sdp_ros.data.bag_gen."""
 from __future__ import annotations
 
+from dataclasses import replace
 import hashlib
 import json
 from pathlib import Path
@@ -11,13 +13,22 @@ import numpy as np
 import pytest
 from support.scenes import make_tiny_bag, synth_available
 
-from sdp_ros.algorithms.camera import disparity_to_depth
-from sdp_ros.data import bag_gen, bags
+from sdp_ros.algorithms.camera import Intrinsics, disparity_to_depth
+from sdp_ros.data import (
+    bag_gen,
+    bag_layouts,
+    bag_messages,
+    bag_writer,
+    bags,
+    depth_sensors,
+    ground_truth,
+    sequence_writer,
+)
 from sdp_ros.data.synth_common import SynthCamera
 from sdp_ros.data.synth_tiny import tiny_scene
 from sdp_ros.tools.ros_env import BAGS_DIR, REPO_ROOT
 
-CAM = SynthCamera(32, 24, 30.0, 31.0, 15.5, 11.5, 'cam_optical', 0.12)
+CAM = SynthCamera(30.0, 31.0, 15.5, 11.5, 32, 24, 'cam_optical', 0.12)
 T0 = 1_700_000_000_123_456_789
 
 
@@ -29,7 +40,7 @@ def _sha_tree(path: Path) -> dict[str, str]:
 def _msgs(path: Path) -> dict[str, list]:
     out: dict[str, list] = {}
     for topic, msgtype, t, data in bags.read_messages(path):
-        out.setdefault(topic, []).append((t, bags.deserialize(data, msgtype)))
+        out.setdefault(topic, []).append((t, bag_messages.deserialize(data, msgtype)))
     return out
 
 
@@ -44,28 +55,31 @@ def test_round_trip_every_message_type(tmp_path: Path) -> None:
     mono8 = rng.integers(0, 256, (24, 32), dtype=np.uint8)
     disp = rng.uniform(1.0, 40.0, (24, 32)).astype(np.float32)
     disp[0, :5] = 0.0
-    with bags.BagWriter(tmp_path / 'b') as w:
+    with bag_writer.BagWriter(tmp_path / 'b') as w:
         w.write_image('/bgra', bgra, 'bgra8', T0, 'f1')
         w.write_image('/rgb', rgb, 'rgb8', T0, 'f1')
         w.write_image('/depth', depth, '32FC1', T0 + 1, 'f2')
         w.write_image('/m16', mono16, 'mono16', T0 + 2, 'f3')
         w.write_image('/m8', mono8, 'mono8', T0 + 2, 'f3')
-        w.write_camera_info('/info', CAM, T0 + 3)
-        w.write_disparity('/disp', disp, CAM, T0 + 4, min_disparity=0.5, max_disparity=64.0,
-                          delta_d=1 / 16, valid_window=(1, 2, 30, 20))
+        w.write_camera_info('/info', CAM.intrinsics, T0 + 3)
+        w.write_disparity('/disp', disp, CAM.intrinsics, CAM.baseline_m, T0 + 4,
+                          min_disparity=0.5, max_disparity=64.0, delta_d=1 / 16,
+                          valid_window=(1, 2, 30, 20))
         w.write_clock(T0 + 5)
     m = _msgs(tmp_path / 'b')
     assert sorted(m) == sorted(['/bgra', '/rgb', '/depth', '/m16', '/m8', '/info', '/disp',
                                 '/clock'])
     t, img = m['/bgra'][0]
-    assert t == T0 and bags.stamp_to_ns(img.header.stamp) == T0 and img.header.frame_id == 'f1'
+    assert t == T0 and bag_messages.stamp_to_ns(img.header.stamp) == T0
+    assert img.header.frame_id == 'f1'
     assert img.encoding == 'bgra8' and img.step == 32 * 4
-    np.testing.assert_array_equal(bags.image_to_array(img), bgra)
-    np.testing.assert_array_equal(bags.color_to_bgr(img), bgra[:, :, :3])
-    np.testing.assert_array_equal(bags.color_to_bgr(m['/rgb'][0][1]), rgb[:, :, ::-1])
-    np.testing.assert_array_equal(bags.image_to_array(m['/depth'][0][1]), depth)  # NaN equal
-    np.testing.assert_array_equal(bags.image_to_array(m['/m16'][0][1]), mono16)
-    np.testing.assert_array_equal(bags.image_to_array(m['/m8'][0][1]), mono8)
+    np.testing.assert_array_equal(bag_messages.image_to_array(img), bgra)
+    np.testing.assert_array_equal(bag_messages.color_to_bgr(img), bgra[:, :, :3])
+    np.testing.assert_array_equal(bag_messages.color_to_bgr(m['/rgb'][0][1]), rgb[:, :, ::-1])
+    # NaN equal
+    np.testing.assert_array_equal(bag_messages.image_to_array(m['/depth'][0][1]), depth)
+    np.testing.assert_array_equal(bag_messages.image_to_array(m['/m16'][0][1]), mono16)
+    np.testing.assert_array_equal(bag_messages.image_to_array(m['/m8'][0][1]), mono8)
     info = m['/info'][0][1]
     assert (info.width, info.height) == (32, 24) and info.header.frame_id == 'cam_optical'
     np.testing.assert_allclose(info.k, [30.0, 0, 15.5, 0, 31.0, 11.5, 0, 0, 1])
@@ -77,8 +91,8 @@ def test_round_trip_every_message_type(tmp_path: Path) -> None:
     assert (d.valid_window.x_offset, d.valid_window.y_offset, d.valid_window.width,
             d.valid_window.height) == (1, 2, 30, 20)
     assert d.image.encoding == '32FC1'
-    np.testing.assert_array_equal(bags.image_to_array(d.image), disp)
-    assert bags.stamp_to_ns(m['/clock'][0][1].clock) == T0 + 5
+    np.testing.assert_array_equal(bag_messages.image_to_array(d.image), disp)
+    assert bag_messages.stamp_to_ns(m['/clock'][0][1].clock) == T0 + 5
     info2 = bags.bag_info(tmp_path / 'b')
     assert info2.message_count == 8 and info2.start_ns == T0
     assert info2.topics['/disp'] == 'stereo_msgs/msg/DisparityImage'
@@ -91,11 +105,11 @@ def test_round_trip_every_message_type(tmp_path: Path) -> None:
 
 def test_image_msg_validation() -> None:
     with pytest.raises(ValueError, match='dtype'):
-        bags.image_msg(np.zeros((2, 2), np.float64), '32FC1', 0, 'f')
+        bag_messages.image_msg(np.zeros((2, 2), np.float64), '32FC1', 0, 'f')
     with pytest.raises(ValueError, match='channel'):
-        bags.image_msg(np.zeros((2, 2, 3), np.uint8), 'bgra8', 0, 'f')
+        bag_messages.image_msg(np.zeros((2, 2, 3), np.uint8), 'bgra8', 0, 'f')
     with pytest.raises(ValueError, match='encoding'):
-        bags.image_msg(np.zeros((2, 2), np.uint8), 'yuv422', 0, 'f')
+        bag_messages.image_msg(np.zeros((2, 2), np.uint8), 'yuv422', 0, 'f')
 
 
 def test_disparity_read_from_a_bag_like_live() -> None:
@@ -108,10 +122,10 @@ def test_disparity_read_from_a_bag_like_live() -> None:
 
 def test_ground_truth_sidecar_round_trip(tmp_path: Path) -> None:
     path = make_tiny_bag(tmp_path / 'tiny_desk', style='bumblebee', n_frames=3)
-    gt = bags.read_ground_truth(path)
-    raw = json.loads((path / bags.GT_FILENAME).read_text())
-    assert raw['format'] == bags.GT_FORMAT and gt.style == 'bumblebee'
-    assert gt.topics['salient_mask'] == bags.GT_SALIENT_TOPIC
+    gt = ground_truth.read_ground_truth(path)
+    raw = json.loads((path / ground_truth.GT_FILENAME).read_text())
+    assert raw['format'] == ground_truth.GT_FORMAT and gt.style == 'bumblebee'
+    assert gt.topics['salient_mask'] == bag_layouts.GT_SALIENT_TOPIC
     cam, frames = tiny_scene(3, 0, 64, 48, 15.0, 1_000_000_000, 'bumblebee')
     assert gt.camera.fx == cam.fx and gt.camera.width == 64
     expected = list(frames)
@@ -132,31 +146,32 @@ def test_ground_truth_sidecar_round_trip(tmp_path: Path) -> None:
         np.testing.assert_allclose(g.depth_m[valid], cam.fx * 0.12 / f.disparity_px[valid],
                                    rtol=1e-6)
         assert np.isnan(g.depth_m[~valid]).all()
-        assert g.intrinsics.fx == cam.fx and g.intrinsics.baseline_m == 0.12
+        assert g.intrinsics.fx == cam.fx and g.baseline_m == 0.12
         assert [o.instance_id for o in g.objects] == [o.instance_id for o in f.objects]
 
 
 def test_zed_style_iter_frames(tmp_path: Path) -> None:
     path = make_tiny_bag(tmp_path / 'tiny_zed', style='zed', n_frames=2)
     info = bags.bag_info(path)
-    assert info.topics[bags.ZED_TOPICS['color']] == 'sensor_msgs/msg/Image'
-    assert bags.GT_SALIENT_TOPIC not in info.topics
-    assert 'salient_mask' not in bags.read_ground_truth(path).topics
+    assert info.topics[bag_layouts.ZED_TOPICS['color']] == 'sensor_msgs/msg/Image'
+    assert bag_layouts.GT_SALIENT_TOPIC not in info.topics
+    assert 'salient_mask' not in ground_truth.read_ground_truth(path).topics
     _, frames = tiny_scene(2, 0, 64, 48, 15.0, 1_000_000_000, 'zed')
     for g, f in zip(bags.iter_frames(path), frames, strict=True):
         np.testing.assert_array_equal(g.color_bgr, f.color_bgr)
         np.testing.assert_array_equal(g.depth_m, f.depth_m)
         assert g.salient_mask is None and g.disparity_px is None
     m = _msgs(path)
-    img = m[bags.ZED_TOPICS['color']][0][1]
+    img = m[bag_layouts.ZED_TOPICS['color']][0][1]
     assert img.encoding == 'bgra8' and img.header.frame_id == 'tiny_optical'
-    assert bags.image_to_array(img)[:, :, 3].min() == 255
-    assert m[bags.ZED_TOPICS['depth']][0][1].encoding == '32FC1'
-    assert m[bags.GT_INSTANCE_TOPIC][0][1].encoding == 'mono16'
+    assert bag_messages.image_to_array(img)[:, :, 3].min() == 255
+    assert m[bag_layouts.ZED_TOPICS['depth']][0][1].encoding == '32FC1'
+    assert m[bag_layouts.GT_INSTANCE_TOPIC][0][1].encoding == 'mono16'
     # every topic of a frame carries the same header stamp
-    for topic in (bags.ZED_TOPICS['depth_info'], bags.GT_INSTANCE_TOPIC):
-        assert [bags.stamp_to_ns(x.header.stamp) for _, x in m[topic]] == \
-            [bags.stamp_to_ns(x.header.stamp) for _, x in m[bags.ZED_TOPICS['color']]]
+    for topic in (bag_layouts.ZED_TOPICS['depth_info'], bag_layouts.GT_INSTANCE_TOPIC):
+        assert [bag_messages.stamp_to_ns(x.header.stamp) for _, x in m[topic]] == \
+            [bag_messages.stamp_to_ns(x.header.stamp)
+             for _, x in m[bag_layouts.ZED_TOPICS['color']]]
 
 
 def test_regeneration_is_bit_identical(tmp_path: Path) -> None:
@@ -176,7 +191,7 @@ def test_regeneration_is_bit_identical(tmp_path: Path) -> None:
 def test_write_sequence_refuses_non_bag(tmp_path: Path) -> None:
     (tmp_path / 'precious').mkdir()
     (tmp_path / 'precious' / 'file.txt').write_text('keep')
-    with pytest.raises(bags.BagError, match='not a bag'):
+    with pytest.raises(bag_messages.BagError, match='not a bag'):
         make_tiny_bag(tmp_path / 'precious')
     assert (tmp_path / 'precious' / 'file.txt').read_text() == 'keep'
 
@@ -196,21 +211,57 @@ def test_bad_bags_raise_bag_error(tmp_path: Path, damage: str) -> None:
         path = tmp_path / 'nope'
     else:
         mcap.write_bytes(b'\x89MCAP0\r\n' + bytes(range(256)) * 10)
-    with pytest.raises(bags.BagError):
+    with pytest.raises(bag_messages.BagError):
         list(bags.iter_frames(path))
-    with pytest.raises(bags.BagError):
+    with pytest.raises(bag_messages.BagError):
         bags.bag_info(path)
 
 
 def test_malformed_ground_truth(tmp_path: Path) -> None:
     path = make_tiny_bag(tmp_path / 'g', n_frames=1)
-    (path / bags.GT_FILENAME).write_text('{"format": "sdp_ros.ground_truth/1"}')
-    with pytest.raises(bags.BagError, match='malformed'):
-        bags.read_ground_truth(path)
-    (path / bags.GT_FILENAME).unlink()
-    with pytest.raises(bags.BagError, match='no ground_truth'):
-        bags.read_ground_truth(path)
+    (path / ground_truth.GT_FILENAME).write_text('{"format": "sdp_ros.ground_truth/1"}')
+    with pytest.raises(bag_messages.BagError, match='malformed'):
+        ground_truth.read_ground_truth(path)
+    (path / ground_truth.GT_FILENAME).unlink()
+    with pytest.raises(bag_messages.BagError, match='no ground_truth'):
+        ground_truth.read_ground_truth(path)
     assert [f.objects for f in bags.iter_frames(path)] == [[]]  # still iterable without GT
+
+
+def test_synth_camera_is_intrinsics_plus_baseline() -> None:
+    intr = CAM.intrinsics
+    assert isinstance(CAM, Intrinsics) and type(intr) is Intrinsics
+    assert (intr.fx, intr.fy, intr.cx, intr.cy) == (30.0, 31.0, 15.5, 11.5)
+    assert (intr.width, intr.height, intr.frame_id) == (32, 24, 'cam_optical')
+    with pytest.raises(ValueError, match='fy'):
+        SynthCamera(30.0, 0.0, 15.5, 11.5, 32, 24, 'cam_optical')
+    with pytest.raises(ValueError, match='baseline_m'):
+        SynthCamera(30.0, 31.0, 15.5, 11.5, 32, 24, 'cam_optical', 0.0)
+
+
+def test_reader_cameras_are_intrinsics(tmp_path: Path) -> None:
+    """The reader's camera comes from camera_info (not the sidecar) and a K of zeros is a
+    BagError, not a camera with f = 0."""
+    path = make_tiny_bag(tmp_path / 'c', n_frames=1)
+    gt = ground_truth.read_ground_truth(path)
+    frame = next(bags.iter_frames(path))
+    assert isinstance(gt.camera, Intrinsics) and isinstance(frame.intrinsics, Intrinsics)
+    assert frame.intrinsics == gt.camera and frame.baseline_m == gt.baseline_m == 0.12
+    info = bag_messages.camera_info_msg(replace(CAM.intrinsics, fx=7.0), T0, 'other')
+    layout = bag_layouts.ZED_TOPICS
+    color = np.zeros((24, 32, 4), np.uint8)
+    with bag_writer.BagWriter(tmp_path / 'k') as w:
+        w.write(layout['color_info'], T0, info)
+        w.write_image(layout['color'], color, 'bgra8', T0, 'other')
+        zero_k = bag_messages.camera_info_msg(CAM.intrinsics, T0 + 1, 'other')
+        zero_k.k[:] = 0.0
+        w.write(layout['color_info'], T0 + 1, zero_k)
+        w.write_image(layout['color'], color, 'bgra8', T0 + 1, 'other')
+    frames = bags.iter_frames(tmp_path / 'k')
+    first = next(frames)
+    assert (first.intrinsics.fx, first.intrinsics.frame_id) == (7.0, 'other')
+    with pytest.raises(bag_messages.BagError, match='fx must be'):
+        next(frames)
 
 
 def test_make_bags_cli_errors_without_traceback(tmp_path: Path) -> None:
@@ -236,7 +287,7 @@ def test_make_bags_cli_small_zed(tmp_path: Path) -> None:
     path = tmp_path / 'zed_outdoor_2f_160x96'
     frames = list(bags.iter_frames(path))
     assert len(frames) == 2 and frames[0].color_bgr.shape == (96, 160, 3)
-    assert frames[0].intrinsics.frame_id == bags.ZED_FRAME_ID
+    assert frames[0].intrinsics.frame_id == bag_layouts.ZED_FRAME_ID
     assert frames[1].stamp_ns - frames[0].stamp_ns == round(1e9 / 15)
     assert any(o.category == 'person' for f in frames for o in f.objects)
     assert frames[0].instance_mask.dtype == np.uint16
@@ -256,7 +307,7 @@ def test_committed_bags_size_budget_and_validity() -> None:
     for name in present:
         path = BAGS_DIR / name
         info = bags.bag_info(path)
-        gt = bags.read_ground_truth(path)
+        gt = ground_truth.read_ground_truth(path)
         color = gt.topics['color']
         assert info.counts[color] == len(gt.frames) > 0
         assert info.counts[gt.topics['instance_mask']] == len(gt.frames)
@@ -266,11 +317,11 @@ def test_committed_desk_bag_has_all_sequences() -> None:
     path = BAGS_DIR / 'bumblebee_desk'
     if not (path / 'metadata.yaml').is_file():
         pytest.skip('bags/bumblebee_desk not generated yet')
-    gt = bags.read_ground_truth(path)
+    gt = ground_truth.read_ground_truth(path)
     seqs = [gt.frames[s].meta.get('sequence') for s in gt.stamps]
     assert set(seqs) == set(bag_gen.DESK_SEQUENCES)
-    assert gt.topics['salient_mask'] == bags.GT_SALIENT_TOPIC
-    assert bags.bag_info(path).counts[bags.GT_SALIENT_TOPIC] == len(gt.frames)
+    assert gt.topics['salient_mask'] == bag_layouts.GT_SALIENT_TOPIC
+    assert bags.bag_info(path).counts[bag_layouts.GT_SALIENT_TOPIC] == len(gt.frames)
 
 
 def test_real_stereo_bag(real_stereo_bag: Path) -> None:
@@ -281,9 +332,10 @@ def test_real_stereo_bag(real_stereo_bag: Path) -> None:
     valid = np.isfinite(f.depth_m)
     assert 0.2 < valid.mean() <= 1.0  # SGBM leaves holes, but most pixels are matched
     np.testing.assert_allclose(f.depth_m[valid] * f.disparity_px[valid],
-                               f.intrinsics.fx * f.intrinsics.baseline_m, rtol=1e-5)
-    msg = next(bags.deserialize(d, t) for top, t, _, d in bags.read_messages(real_stereo_bag)
-               if top == bags.BUMBLEBEE_TOPICS['disparity'])
+                               f.intrinsics.fx * f.baseline_m, rtol=1e-5)
+    msg = next(bag_messages.deserialize(d, t)
+               for top, t, _, d in bags.read_messages(real_stereo_bag)
+               if top == bag_layouts.BUMBLEBEE_TOPICS['disparity'])
     assert msg.delta_d == pytest.approx(1 / 16) and msg.t > 0 and msg.f > 0
     assert msg.max_disparity > msg.min_disparity
 
@@ -302,7 +354,7 @@ def test_synth_bags_bit_identical(tmp_path: Path) -> None:
                                   progress=False, level=bag_gen.COMMITTED_LEVEL)
         hashes.append((_sha_tree(z), _sha_tree(d)))
     assert hashes[0] == hashes[1]
-    gt = bags.read_ground_truth(tmp_path / 'a' / 'd')
+    gt = ground_truth.read_ground_truth(tmp_path / 'a' / 'd')
     assert [gt.frames[s].meta['sequence'] for s in gt.stamps] == list(bag_gen.DESK_SEQUENCES)
 
 
@@ -365,17 +417,18 @@ def _tiny_frames(style: str = 'zed', n: int = 3):
 def test_rgbd16_styles_raw_and_compressed_agree(tmp_path: Path, style: str) -> None:
     cam, frames = _tiny_frames()
     frames = list(frames)
-    raw = bag_gen.write_sequence(tmp_path / 'raw', style, cam, frames, progress=False)
-    comp = bag_gen.write_sequence(tmp_path / 'comp', style, cam, frames, progress=False,
-                                  transport='compressed', storage='sqlite3')
+    raw = sequence_writer.write_sequence(tmp_path / 'raw', style, cam, frames, progress=False)
+    comp = sequence_writer.write_sequence(tmp_path / 'comp', style, cam, frames, progress=False,
+                                          transport='compressed', storage='sqlite3')
     assert (comp / 'comp.db3').is_file() and (raw / 'raw.mcap').is_file()
-    layout = bags.STYLE_TOPICS[style]
+    layout = bag_layouts.STYLE_TOPICS[style]
     raw_topics = bags.bag_info(raw).topics
     comp_topics = bags.bag_info(comp).topics
     assert raw_topics[layout['color']] == 'sensor_msgs/msg/Image'
-    assert comp_topics[layout['color'] + '/compressed'] == bags.COMPRESSED
-    assert comp_topics[layout['depth'] + '/compressedDepth'] == bags.COMPRESSED
-    assert bags.read_ground_truth(comp).topics['depth'] == layout['depth'] + '/compressedDepth'
+    assert comp_topics[layout['color'] + '/compressed'] == bag_messages.COMPRESSED
+    assert comp_topics[layout['depth'] + '/compressedDepth'] == bag_messages.COMPRESSED
+    comp_gt = ground_truth.read_ground_truth(comp)
+    assert comp_gt.topics['depth'] == layout['depth'] + '/compressedDepth'
     msgs = _msgs(raw)
     color = msgs[layout['color']][0][1]
     depth = msgs[layout['depth']][0][1]
@@ -396,16 +449,16 @@ def test_rgbd16_styles_raw_and_compressed_agree(tmp_path: Path, style: str) -> N
 
 def test_depth_sensor_models() -> None:
     z = np.array([[0.2, 0.5, 1.0, 2.0, 4.4, 4.6, np.nan]], np.float32)
-    mm = bag_gen.KINECT_V1.to_mm(z)
+    mm = depth_sensors.KINECT_V1.to_mm(z)
     assert mm.dtype == np.uint16
     assert mm[0, 0] == 0 and mm[0, 5] == 0 and mm[0, 6] == 0  # outside 0.5-4.5 m, no depth
     # disparity quantised in 1/8 px: the depth step at z is z^2 / (8 f b)
     for i in (1, 2, 3, 4):
         step = float(z[0, i]) ** 2 / (8 * 580.0 * 0.075)
         assert abs(mm[0, i] / 1000.0 - z[0, i]) <= step / 2 + 1e-3
-    assert bag_gen.REALSENSE_D435.to_mm(np.array([[0.3, 9.0, 11.0]]))[0, 2] == 0
+    assert depth_sensors.REALSENSE_D435.to_mm(np.array([[0.3, 9.0, 11.0]]))[0, 2] == 0
     with pytest.raises(ValueError):
-        bag_gen.DepthSensorModel(2.0, 1.0, 10.0, 0.1)
+        depth_sensors.DepthSensorModel(2.0, 1.0, 10.0, 0.1)
 
 
 _QOS_KEYS = {'history', 'depth', 'reliability', 'durability', 'deadline', 'lifespan',
@@ -475,8 +528,9 @@ def test_metadata_is_what_rosbag2_jazzy_reads(tmp_path: Path) -> None:
     frames = list(frames)
     for storage in ('mcap', 'sqlite3'):
         transport = 'compressed' if storage == 'sqlite3' else 'raw'
-        path = bag_gen.write_sequence(tmp_path / storage, 'realsense', cam, frames,
-                                      progress=False, transport=transport, storage=storage)
+        path = sequence_writer.write_sequence(tmp_path / storage, 'realsense', cam, frames,
+                                              progress=False, transport=transport,
+                                              storage=storage)
         _check_jazzy_metadata(path)
     for name in bag_gen.COMMITTED:
         if (BAGS_DIR / name / 'metadata.yaml').is_file():
@@ -490,8 +544,8 @@ def test_mcap_bags_decode_with_the_mcap_library(tmp_path: Path) -> None:
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
     cam, frames = _tiny_frames()
-    paths = [bag_gen.write_sequence(tmp_path / 'rs', 'realsense', cam, list(frames),
-                                    progress=False)]
+    paths = [sequence_writer.write_sequence(tmp_path / 'rs', 'realsense', cam, list(frames),
+                                            progress=False)]
     paths += [BAGS_DIR / n for n in ('kinect_corridor', 'zed_corridor')
               if (BAGS_DIR / n / 'metadata.yaml').is_file()]
     for path in paths:
@@ -511,7 +565,7 @@ def test_mcap_bags_decode_with_the_mcap_library(tmp_path: Path) -> None:
                 n += 1
                 decoded.setdefault(channel.topic, (message.log_time, ros_msg))
         assert n == bags.bag_info(path).message_count
-        style, layout = bags.detect_layout(bags.bag_info(path).topics)
+        style, layout = bag_layouts.detect_layout(bags.bag_info(path).topics)
         log_time, color = decoded[layout['color']]
         first = next(m for m in _msgs(path)[layout['color']])
         assert log_time == first[0]
@@ -525,9 +579,9 @@ def test_sqlite3_compressed_bags_are_bit_identical(tmp_path: Path) -> None:
     """``make bags`` stays reproducible with the sqlite3 storage and the image codecs."""
     cam, frames = _tiny_frames()
     frames = list(frames)
-    hashes = [_sha_tree(bag_gen.write_sequence(tmp_path / run / 'rs', 'realsense', cam, frames,
-                                               progress=False, transport='compressed',
-                                               storage='sqlite3'))
+    hashes = [_sha_tree(sequence_writer.write_sequence(tmp_path / run / 'rs', 'realsense', cam,
+                                                       frames, progress=False,
+                                                       transport='compressed', storage='sqlite3'))
               for run in ('a', 'b')]
     assert hashes[0] == hashes[1] and 'rs.db3' in hashes[0]
 
@@ -537,7 +591,7 @@ def test_a_single_storage_file_reads_like_its_bag(tmp_path: Path) -> None:
     whole, alone = bags.bag_info(path), bags.bag_info(path / 'b.mcap')
     assert whole.topics == alone.topics and whole.counts == alone.counts
     (path / 'metadata.yaml').unlink()
-    with pytest.raises(bags.BagError, match='pass .*b.mcap'):
+    with pytest.raises(bag_messages.BagError, match='pass .*b.mcap'):
         bags.bag_info(path)
-    with pytest.raises(bags.BagError, match='is a file'):
+    with pytest.raises(bag_messages.BagError, match='is a file'):
         bags.bag_info(path / 'ground_truth.json')

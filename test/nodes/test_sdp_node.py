@@ -26,7 +26,7 @@ from vision_msgs.msg import Detection2DArray
 from sdp_ros.algorithms.camera import Intrinsics
 from sdp_ros.algorithms.sdp import rois_to_mask, run_sdp, salient_depth_partitioning
 from sdp_ros.algorithms.sdp_config import SdpConfig
-from sdp_ros.data import bag_gen, bags
+from sdp_ros.data import bag_gen, bags, ground_truth
 from sdp_ros.messages import camera_info, detections, image_io, topics
 from sdp_ros.nodes import sdp_node as sn
 from sdp_ros.nodes.rgbd_base import COMMON_PARAMS
@@ -141,7 +141,7 @@ def zed720(tmp_path_factory: pytest.TempPathFactory) -> Any:
 
     def get(bag_dir: Any, name: str) -> Path:
         bag = bag_dir(name)
-        if bags.read_ground_truth(bag).camera.width >= 1280:
+        if ground_truth.read_ground_truth(bag).camera.width >= 1280:
             return bag
         return bag_gen.make_zed_bag(root / name, name.split('_', 1)[1],
                                     n_frames=ZED_TEST_FRAMES, progress=False)

@@ -11,15 +11,18 @@ import sys
 import numpy as np
 import pytest
 
-from sdp_ros.data import bag_gen, bags
+from sdp_ros.data import bag_gen, bag_layouts, bag_messages, bag_writer, bags
+from sdp_ros.data.depth_sensors import KINECT_V1
+from sdp_ros.data.sequence_writer import write_sequence
 from sdp_ros.data.synth_tiny import tiny_scene
 from sdp_ros.messages import detections, image_io
-from sdp_ros.tools.process import Inputs, header_stamp, plan_inputs, process_bag
+from sdp_ros.tools.process import process_bag
+from sdp_ros.tools.process_inputs import Inputs, header_stamp, plan_inputs
 from sdp_ros.tools.ros_env import BAGS_DIR, REPO_ROOT
 
 pytest.importorskip('rclpy')
 
-IMG, COMP = 'sensor_msgs/msg/Image', bags.COMPRESSED
+IMG, COMP = 'sensor_msgs/msg/Image', bag_messages.COMPRESSED
 INFO, DISP = 'sensor_msgs/msg/CameraInfo', 'stereo_msgs/msg/DisparityImage'
 
 
@@ -27,11 +30,11 @@ INFO, DISP = 'sensor_msgs/msg/CameraInfo', 'stereo_msgs/msg/DisparityImage'
 
 
 def test_plan_inputs_for_every_layout_and_transport() -> None:
-    for style, layout in bags.STYLE_TOPICS.items():
+    for style, layout in bag_layouts.STYLE_TOPICS.items():
         for compressed in (False, True):
             if compressed and style in ('zed', 'bumblebee'):
                 continue
-            lay = bags.compressed_topics(layout) if compressed else layout
+            lay = bag_layouts.compressed_topics(layout) if compressed else layout
             types = {lay['color']: COMP if compressed else IMG, lay['color_info']: INFO}
             if 'disparity' in lay:
                 types[lay['disparity']] = DISP
@@ -52,7 +55,7 @@ def test_plan_inputs_for_every_layout_and_transport() -> None:
 
 
 def test_plan_inputs_prefers_raw_topics_when_both_are_recorded() -> None:
-    lay = bags.REALSENSE_TOPICS
+    lay = bag_layouts.REALSENSE_TOPICS
     types = {lay['color']: IMG, lay['color'] + '/compressed': COMP, lay['depth']: IMG,
              lay['depth'] + '/compressedDepth': COMP, lay['color_info']: INFO}
     for plan in (plan_inputs(types), plan_inputs(types, camera='realsense')):
@@ -69,23 +72,23 @@ def test_plan_inputs_explicit_topics_and_errors() -> None:
     assert plan.depth_transport == 'compressedDepth'
     assert '-r' in plan.ros_args('saliency_node')
     assert plan.ros_args('people_detector') == ['-r', 'image:=/my/rgb/image']
-    with pytest.raises(bags.BagError, match='no known colour topic'):
+    with pytest.raises(bag_messages.BagError, match='no known colour topic'):
         plan_inputs(types)
-    with pytest.raises(bags.BagError, match='not in the bag'):
+    with pytest.raises(bag_messages.BagError, match='not in the bag'):
         plan_inputs(types, color_topic='/nope')
-    with pytest.raises(bags.BagError, match='not Image'):
+    with pytest.raises(bag_messages.BagError, match='not Image'):
         plan_inputs(types, color_topic='/my/rgb/camera_info')
-    with pytest.raises(bags.BagError, match='no zed colour topic'):
+    with pytest.raises(bag_messages.BagError, match='no zed colour topic'):
         plan_inputs(types, camera='zed')
-    with pytest.raises(bags.BagError, match='needs depth'):
+    with pytest.raises(bag_messages.BagError, match='needs depth'):
         Inputs('/c').ros_args('sdp_node')
     assert Inputs('/c/compressed', color_transport='compressed').ros_args('people_detector') \
         == ['-r', 'image:=/c', '-p', 'color_transport:=compressed']
 
 
 def test_header_stamp_from_cdr() -> None:
-    msg = bags.image_msg(np.zeros((2, 3), np.uint8), 'mono8', 1_234_000_000_567, 'f')
-    data = bytes(bags.TYPESTORE.serialize_cdr(msg, IMG))
+    msg = bag_messages.image_msg(np.zeros((2, 3), np.uint8), 'mono8', 1_234_000_000_567, 'f')
+    data = bytes(bag_messages.TYPESTORE.serialize_cdr(msg, IMG))
     assert header_stamp(data) == 1_234_000_000_567
     assert header_stamp(b'\0\1') is None
 
@@ -158,7 +161,7 @@ def test_cli_processes_every_frame_of_a_bundled_bag(ros_env, tmp_path: Path, bag
          '--out', str(out), '--no-progress', '--summary-json', str(tmp_path / 's.json')],
         capture_output=True, text=True, timeout=170, cwd=REPO_ROOT)
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    _, layout = bags.detect_layout(bags.bag_info(bag).topics)
+    _, layout = bag_layouts.detect_layout(bags.bag_info(bag).topics)
     stamps = _color_stamps(bag, layout['color'])
     assert f'frames in {len(stamps)}, frames out {len(stamps)}' in proc.stdout, proc.stdout
     decoded = read_both(out)
@@ -179,9 +182,9 @@ def realsense_twins(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Pat
     root = tmp_path_factory.mktemp('rs')
     cam, frames = bag_gen.realsense_frames(3, width=320, height=240)
     frames = list(frames)
-    raw = bag_gen.write_sequence(root / 'raw', 'realsense', cam, frames, progress=False)
-    comp = bag_gen.write_sequence(root / 'comp', 'realsense', cam, frames, progress=False,
-                                  transport='compressed', storage='sqlite3')
+    raw = write_sequence(root / 'raw', 'realsense', cam, frames, progress=False)
+    comp = write_sequence(root / 'comp', 'realsense', cam, frames, progress=False,
+                          transport='compressed', storage='sqlite3')
     assert (comp / 'comp.db3').is_file()
     return raw, comp
 
@@ -277,20 +280,20 @@ def _kinect_bag(path: Path, depth_offset_ns: int = 0, corrupt: int | None = None
     """A tiny Kinect-style bag; depth stamped ``depth_offset_ns`` after colour; frame
     ``corrupt``'s colour is a truncated JPEG (compressed colour then)."""
     cam, frames = tiny_scene(4, 0, 64, 48, 30.0, 1_000_000_000, 'zed')
-    layout = bags.KINECT_TOPICS
-    with bags.BagWriter(path) as bag:
+    layout = bag_layouts.KINECT_TOPICS
+    with bag_writer.BagWriter(path) as bag:
         for k, fr in enumerate(frames):
             s, fid = fr.stamp_ns, cam.frame_id
             if corrupt is None:
                 bag.write_image(layout['color'], np.ascontiguousarray(fr.color_bgr[:, :, ::-1]),
                                 'rgb8', s, fid)
             else:
-                msg = bags.compressed_image_msg(fr.color_bgr, s, fid, 'jpeg')
+                msg = bag_messages.compressed_image_msg(fr.color_bgr, s, fid, 'jpeg')
                 if k == corrupt:
                     msg = type(msg)(header=msg.header, format=msg.format, data=msg.data[:-100])
                 bag.write(layout['color'] + '/compressed', s, msg)
-            bag.write_camera_info(layout['color_info'], cam, s)
-            mm = bag_gen.KINECT_V1.to_mm(fr.depth_m)
+            bag.write_camera_info(layout['color_info'], cam.intrinsics, s)
+            mm = KINECT_V1.to_mm(fr.depth_m)
             bag.write_image(layout['depth'], mm, '16UC1', s + depth_offset_ns, fid)
     return path
 
@@ -303,7 +306,7 @@ def test_colour_and_depth_with_different_stamps_are_all_processed(ros_env,
     res = process_bag(bag, 'passthrough_node', tmp_path / 'o.mcap', progress=False,
                       timeout_s=8.0)
     assert res.frames_in == res.frames_out == 4 and res.frames_timed_out == 0, res.summary()
-    stamps = _color_stamps(bag, bags.KINECT_TOPICS['color'])
+    stamps = _color_stamps(bag, bag_layouts.KINECT_TOPICS['color'])
     out = read_both(tmp_path / 'o.mcap')
     assert sorted(_stamp(m) for _, m in out['/passthrough_node/depth']) == stamps
 
