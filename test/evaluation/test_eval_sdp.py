@@ -239,5 +239,5 @@ def test_mosd_dev_region_statistics(capsys) -> None:
     assert res['frames'] == 10 and res['gt_objects'] > 0
     assert _in01(res['object_recall']) and _in01(res['pixels_kept'])
     assert res['pixels_kept'] > 0  # the table edge against the removed floor is salient
-    # Done-when of issue 10 on the first 10 frames (the full-set numbers: docs/results/sdp.md).
+    # The tabletop goal on the first 10 frames (full-set numbers: docs/results/sdp.md).
     assert res['object_recall'] >= 0.99 and res['pixels_kept'] <= 0.70

@@ -625,8 +625,8 @@ def test_sdp_node_on_bumblebee_bag(ros_env, bag_dir) -> None:
           f'{sum(len(r) for r in rois.values())}')
     assert n == len(truth) and max(truth) in rois, log[-3000:]
     assert all(len(r) >= 1 for r in rois.values())  # the desk objects are salient
-    # Issue 10 on this bag: the (salient, >= half visible) objects inside one ROI, and the
-    # speckled wall / blind band no longer in them: >= 30 % of the pixels dropped.
+    # On this bag: the (salient, >= half visible) objects inside one ROI, and the
+    # speckled wall / blind band not in them: >= 30 % of the pixels dropped.
     inside = [any(o.bbox_xywh[0] >= x and o.bbox_xywh[1] >= y
                   and o.bbox_xywh[0] + o.bbox_xywh[2] <= x + w
                   and o.bbox_xywh[1] + o.bbox_xywh[3] <= y + h for x, y, w, h in r)

@@ -1,4 +1,4 @@
-"""``sdp-benchmark`` for the SDP cores prints their ratio to a copy of a 720p frame (issue 15).
+"""``sdp-benchmark`` for the SDP cores prints their ratio to a copy of a 720p frame.
 
 No timing is asserted (benchmarks only): the test checks that the copy reference is measured in
 the same run and that both SDP core rows (default and paper) report their ratio to it.
