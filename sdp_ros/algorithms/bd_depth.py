@@ -5,9 +5,12 @@ tables into bands, while depth answers a question colour contrast cannot: does a
 out of the surface behind it? The depth foreground DF measures that per pixel as the relative
 nearness to a background surface, the morphological opening of the inverse depth (planes are
 linear in inverse depth, so floors, tables and walls stay and what protrudes goes), and per
-region as its confidence-weighted mean, the confidence being the region's share of valid depth;
-the guided filter (He et al. 2010) optionally makes the region-constant map follow image edges.
-Pure: no rclpy, no message types.
+region as its confidence-weighted mean, the confidence being the region's share of valid depth.
+Depth is not always what it claims to be (8-bit formats write holes as a far plateau, other
+sensors and pipelines corrupt it), so the model assesses it per frame, without free parameters:
+:func:`far_plateau` finds hole fills, :func:`depth_trust` switches DF off where it would mark
+most of the image as foreground. The guided filter (He et al. 2010) optionally makes the
+region-constant map follow image edges. Pure: no rclpy, no message types.
 """
 from __future__ import annotations
 
@@ -17,8 +20,13 @@ import numpy as np
 from sdp_ros.algorithms.bd_config import BdConfig
 from sdp_ros.algorithms.bd_segmentation import fill_depth_holes
 
-__all__ = ['depth_foreground', 'guided_filter', 'inverse_depth', 'refine_map',
-           'region_depth_foreground', 'region_means']
+__all__ = ['MAX_FOREGROUND_SHARE', 'depth_foreground', 'depth_trust', 'far_plateau',
+           'guided_filter', 'inverse_depth', 'refine_map', 'region_depth_foreground',
+           'region_means', 'without_far_plateau']
+
+#: Largest share of the image the depth foreground may cover for the depth to be trusted
+#: (:func:`depth_trust`): the background is, by the opening's construction, the majority.
+MAX_FOREGROUND_SHARE = 0.5
 
 
 def inverse_depth(depth: np.ndarray, shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
@@ -151,6 +159,76 @@ def _line_opening(u: np.ndarray, half: int) -> np.ndarray:
     return np.ascontiguousarray(out[:, half:-half], dtype=np.float32)
 
 
+def far_plateau(depth: np.ndarray) -> np.ndarray | None:
+    """Hole plateau of a depth format without an invalid value, or None.
+
+    Relative 8-bit depth (RGB-D salient-object sets, ``(d8 + 1) / 256``) has no value for "no
+    data": stereo holes and a sensor's out-of-range pixels are written as the far end, a flat
+    plateau at the farthest level. To the opening of :func:`depth_foreground` such a plateau is
+    a far background next to everything, so that most of the image protrudes. The rule has no
+    free parameter: in a frame where every pixel is valid, the farthest value is a hole fill
+    when it is also the frame's most frequent value (a real scene's single farthest level is a
+    sliver of it; with real min-max normalised depth it is a few pixels).
+
+    Parameters
+    ----------
+    depth : (H, W) float
+        Depth, any positive unit (smaller = nearer); NaN, inf, <= 0 invalid.
+
+    Returns
+    -------
+    (H, W) bool or None
+        The pixels at the farthest value, when they are a hole plateau; None otherwise (also
+        when any pixel is invalid: the format then has a value for holes).
+    """
+    d = np.asarray(depth)
+    if d.size == 0 or not bool(np.all(np.isfinite(d) & (d > 0))):
+        return None
+    far = d == d.max()
+    n_far = int(np.count_nonzero(far))
+    if n_far * 2 <= d.size:  # cheap exits before the full histogram
+        _, counts = np.unique(d, return_counts=True)
+        if n_far < int(counts.max()):
+            return None
+    return far
+
+
+def without_far_plateau(depth: np.ndarray) -> np.ndarray:
+    """``depth`` with its :func:`far_plateau` (if any) set to NaN (a copy then; else as given)."""
+    mask = far_plateau(depth)
+    if mask is None:
+        return np.asarray(depth)
+    out = np.array(depth, np.float32)
+    out[mask] = np.nan
+    return out
+
+
+def depth_trust(df: np.ndarray, conf: np.ndarray) -> float:
+    """Whether a frame's depth foreground can be trusted: 1.0, or 0.0 where it cannot help.
+
+    A self-assessment without a free parameter. The depth foreground is, by the opening's
+    construction, what is narrower than the disc and nearer than the surface under it; the
+    surface (floor, table, walls) is the larger part of a scene. When the confidence-weighted
+    DF covers more than :data:`MAX_FOREGROUND_SHARE` of the image (pixels without valid depth
+    count as background), the opening did not find the scene's background: depth that a
+    format or a matcher corrupted (hole plateaus, depth in the wrong unit or scale, a depth
+    image from another view). Such depth cannot help and the colour-only map is returned.
+
+    Parameters
+    ----------
+    df, conf : (h, w) float
+        Pixel depth foreground and confidence (:func:`depth_foreground`).
+
+    Returns
+    -------
+    float
+        1.0 when ``mean(df * conf) <= MAX_FOREGROUND_SHARE``, else 0.0.
+    """
+    share = float(np.mean(np.asarray(df, np.float64) * np.asarray(conf, np.float64))) \
+        if np.size(df) else 0.0
+    return 1.0 if share <= MAX_FOREGROUND_SHARE else 0.0
+
+
 def region_means(labels: np.ndarray, values: np.ndarray, weights: np.ndarray,
                  n_regions: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Weighted mean of ``values`` per region and the region's mean weight.
@@ -185,22 +263,32 @@ def region_depth_foreground(depth: np.ndarray, labels: np.ndarray, cfg: BdConfig
         Working-resolution regions.
     cfg : BdConfig
     inv : (inv, valid_frac), optional
-        ``inverse_depth(depth, labels.shape)`` if already computed.
+        ``inverse_depth(depth, labels.shape)`` if already computed (of
+        ``without_far_plateau(depth)`` when ``cfg.fg_trust``).
 
     Returns
     -------
     fg, conf : (R,) float64, or (None, None) when no pixel has valid depth
         Confidence-weighted mean of :func:`depth_foreground` over each region, and the
-        region's mean confidence (its share of valid depth).
+        region's mean confidence (its share of valid depth). With ``cfg.fg_trust`` the
+        :func:`far_plateau` of the depth is invalid, and ``conf`` is multiplied by
+        :func:`depth_trust` (all zeros for untrusted depth: :func:`combine_terms` then gives
+        the colour-only map).
     """
     wh = labels.shape[0]
-    u, vfrac = inverse_depth(depth, labels.shape) if inv is None else inv
+    if inv is None:
+        inv = inverse_depth(without_far_plateau(depth) if cfg.fg_trust else depth,
+                            labels.shape)
+    u, vfrac = inv
     df_px, conf_px = depth_foreground(u, vfrac, int(round(cfg.fg_radius_frac * wh)),
                                       cfg.fg_tau, cfg.fg_sigma, cfg.fg_min_valid,
                                       cfg.fg_line_factor)
     if not conf_px.any():
         return None, None
-    return region_means(labels, df_px, conf_px, int(labels.max()) + 1)
+    fg, conf = region_means(labels, df_px, conf_px, int(labels.max()) + 1)
+    if cfg.fg_trust:
+        conf = conf * depth_trust(df_px, conf_px)
+    return fg, conf
 
 
 def guided_filter(guide: np.ndarray, src: np.ndarray, radius: int, eps: float,

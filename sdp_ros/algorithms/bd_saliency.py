@@ -29,12 +29,16 @@ from sdp_ros.algorithms.bd_color import (
 )
 from sdp_ros.algorithms.bd_config import MODELS, PRE_TUNING_SEGMENTATION, VARIANTS, BdConfig
 from sdp_ros.algorithms.bd_depth import (
+    MAX_FOREGROUND_SHARE,
     depth_foreground,
+    depth_trust,
+    far_plateau,
     guided_filter,
     inverse_depth,
     refine_map,
     region_depth_foreground,
     region_means,
+    without_far_plateau,
 )
 from sdp_ros.algorithms.bd_regions import (
     RegionStats,
@@ -53,6 +57,7 @@ from sdp_ros.algorithms.bd_segmentation import (
 )
 
 __all__ = [
+    'MAX_FOREGROUND_SHARE',
     'MODELS',
     'PRE_TUNING_SEGMENTATION',
     'VARIANTS',
@@ -70,6 +75,8 @@ __all__ = [
     'combine_terms',
     'compute_saliency',
     'depth_foreground',
+    'depth_trust',
+    'far_plateau',
     'fill_depth_holes',
     'guided_filter',
     'inverse_depth',
@@ -84,6 +91,7 @@ __all__ = [
     'roundness',
     'saliency_map',
     'segment_rgbd',
+    'without_far_plateau',
     'work_size',
 ]
 
@@ -136,7 +144,8 @@ class BdResult:
         ablation).
     fg, fg_conf : (R,) float32 or None
         Depth foreground DF of each region in [0, 1] and its confidence (share of the region
-        with valid depth); None when the depth foreground is off or there is no valid depth.
+        with valid depth; all zeros when :func:`depth_trust` rejected the frame's depth); None
+        when the depth foreground is off or there is no valid depth.
     """
 
     saliency: np.ndarray

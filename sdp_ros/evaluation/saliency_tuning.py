@@ -45,6 +45,7 @@ from sdp_ros.algorithms.bd_saliency import (
     region_depth_foreground,
     region_terms,
     saliency_map,
+    without_far_plateau,
 )
 from sdp_ros.data.frames import FramesError, iter_frames_folder
 from sdp_ros.evaluation.common import progress, write_json
@@ -101,7 +102,8 @@ GRIDS: dict[str, tuple[dict[str, tuple[Any, ...]], dict[str, tuple[Any, ...]]]] 
 
 _SEG_FIELDS = ('work_width', 'seg_k', 'seg_sigma', 'seg_min_size', 'depth_weight',
                'depth_sigma', 'n_bins', 'phi', 'alpha', 'beta')
-_FG_FIELDS = ('fg_radius_frac', 'fg_tau', 'fg_sigma', 'fg_min_valid', 'fg_line_factor')
+_FG_FIELDS = ('fg_radius_frac', 'fg_tau', 'fg_sigma', 'fg_min_valid', 'fg_line_factor',
+              'fg_trust')
 #: Departures from the paper and their paper values (for the ablation table).
 DEPARTURES: dict[str, dict[str, Any]] = {
     'no depth foreground (fg_weight 0, fg_bd_gate 0)': {'fg_weight': 0.0, 'fg_bd_gate': 0.0},
@@ -181,10 +183,11 @@ class Tuner:
         key = (s, i) + tuple(getattr(cfg, f) for f in _SEG_FIELDS + _FG_FIELDS)
         fg = self._fg.get(key)
         if fg is None:
-            inv_key = (s, i, terms.labels.shape)
+            inv_key = (s, i, terms.labels.shape, cfg.fg_trust)
             inv = self._inv.get(inv_key)
             if inv is None:
-                inv = self._inv[inv_key] = inverse_depth(fr.depth, terms.labels.shape)
+                depth = without_far_plateau(fr.depth) if cfg.fg_trust else fr.depth
+                inv = self._inv[inv_key] = inverse_depth(depth, terms.labels.shape)
             fg = self._fg[key] = region_depth_foreground(fr.depth, terms.labels, cfg, inv)
         return replace(terms, fg=fg[0], fg_conf=fg[1]), area, pos
 
