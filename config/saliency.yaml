@@ -81,6 +81,11 @@
     # g: BD of a region becomes BD (1 - g c DF), so that an object cut by the image border is
     #   not suppressed as background when depth says it protrudes, [0, 1] (range [0, 1])
     fg_bd_gate: 0.5
+    # self-assessed depth trust (bd_depth.depth_trust): in a frame without invalid pixels a
+    #   farthest value that is also the most frequent one is a hole fill (invalid), and a frame
+    #   whose depth foreground covers more than half of the image has untrusted depth (DF and
+    #   the BD gate off: the colour-only map); False: depth always trusted
+    fg_trust: true
     # guided-filter (He et al. 2010) refinement radius, fraction of the image height (0 = off:
     #   the map is constant per region, as in the paper) (range [0, 0.5])
     refine_radius_frac: 0.0

@@ -1,27 +1,24 @@
-"""Choosing the BD saliency defaults on real dev sets, with leave-one-set-out checks.
+"""Choosing the BD saliency defaults by leave-one-dataset-out, with one row per dataset.
 
-Evaluation-side (tests never need it). Every parameter of the ``'rgbd'`` model of
-:mod:`sdp_ros.algorithms.bd_saliency` that is not the paper's is chosen here, on labelled
-frames folders (``sdp_ros.data.frames``), by one rule: maximise ``J`` = the mean over the sets
-of ``F_adaptive - MAE`` (each set counts once, whatever its size)::
+Evaluation-side (tests never need it). The ``'rgbd'`` model's values that are not the paper's
+are fixed by design except the few of :data:`GRID` (the weight of the depth foreground and of
+its BD gate; the depth-trust measure of :mod:`sdp_ros.algorithms.bd_depth` has no parameter).
+A value is only ever scored on a dataset it was not chosen on: for every selection set, the
+grid point with the highest ``J`` = mean over the *other* sets of ``F_adaptive - MAE`` (each
+set counts once) is scored on the held-out set; the shipped default is the choice on all of
+them. Report-only sets (``--report``: stereo-degraded copies, 8-bit re-quantised copies with
+``--requantise``) are never used to choose; each is scored with the choice that did not see
+its source set (the selection set whose name its own name starts with)::
 
     python -m sdp_ros.evaluation.saliency_tuning --frames ../shared/data/rgbd_sod_dev \\
-        ../shared/data/mosd_dev ../shared/data/mosd_clutter_dev --out out/saliency_tuning
+        ../shared/data/mosd_dev ../shared/data/mosd_clutter_dev \\
+        --report out/degraded/*_stereo --requantise --out out/saliency_tuning
 
-Stage 1 searches :data:`GRID` (every combination; ``--grid wide`` searches past its design
-limits, :data:`WIDE_GRID`) with exact region-level metrics
-(:func:`sdp_ros.evaluation.saliency_metrics.evaluate_regions`: the map is constant per region
-before refinement); stage 2 chooses the refinement (:data:`REFINE_GRID`) for the stage-1 choice
-with pixel metrics. The paper's own parameters (N, phi, alpha, beta, gamma) are not searched.
-
-Scene-disjoint check (*leave one set out*): for every set, both stages are rerun on the other
-sets only and the choice is scored on the held-out set; those are the numbers to quote as
-held out. The result also has the stage-1 profile of every parameter (best ``J`` with the
-parameter fixed to each value: a flat profile means the choice hardly matters) and a table of
-the departures from the paper, each switched back to its paper value alone.
-
-Output: JSON on stdout (``--json``: one line) and, with ``--out DIR``,
-``saliency_tuning.json`` there.
+Every row lists the held-out default, the paper's model (:meth:`BdConfig.paper`), the
+colour-only map, the baselines of :mod:`sdp_ros.evaluation.saliency_baselines` (FT, SR, RC,
+centre) in F and MAE, and whether the default is never worse than the paper and the centre
+prior on both. Region-level metrics are exact (the map is constant per region, no refinement).
+Output: JSON on stdout (``--json``: one line) and, with ``--out DIR``, ``saliency_tuning.json``.
 """
 from __future__ import annotations
 
@@ -48,6 +45,7 @@ from sdp_ros.algorithms.bd_saliency import (
     without_far_plateau,
 )
 from sdp_ros.data.frames import FramesError, iter_frames_folder
+from sdp_ros.evaluation import saliency_baselines as baselines
 from sdp_ros.evaluation.common import progress, write_json
 from sdp_ros.evaluation.saliency_metrics import (
     ImageScores,
@@ -56,48 +54,29 @@ from sdp_ros.evaluation.saliency_metrics import (
     evaluate_regions,
 )
 
-__all__ = ['GRID', 'GRIDS', 'REFINE_GRID', 'WIDE_GRID', 'TuneFrame', 'Tuner', 'load_sets',
-           'main', 'objective', 'tune']
+__all__ = ['BASELINES', 'GRID', 'GRIDS', 'MODEL_ROWS', 'TuneFrame', 'Tuner', 'choose',
+           'load_sets', 'lodo', 'main', 'objective', 'requantise_8bit', 'source_of', 'tune']
 
-#: Stage-1 grid: segmentation (working width, k, min size, depth in the graph) and the depth
-#: foreground (disc radius, saturation, smoothing, weight, BD gate). Its bounds are design
-#: limits, not searched: ``seg_min_size`` <= 40 working px (0.2 % of a 160x120 image; a cup
-#: on the desk bag is about 80), ``fg_tau`` >= 0.015 (above the relative depth noise of
-#: stereo and ToF cameras at working distances, ~1 %), ``fg_weight`` <= 0.9 (colour contrast
-#: keeps a tenth of the primary term where depth is valid). ``fg_line_factor`` (2) is fixed by
-#: design too: without it the near part of a table whose edge drops to the floor protrudes.
+#: The grid searched by leave-one-dataset-out: the two weights of the depth foreground (in the
+#: primary term and in the BD gate). Everything else is by design or the paper's.
 GRID: dict[str, tuple[Any, ...]] = {
-    'work_width': (120, 160),
-    'seg_k': (100.0, 150.0, 250.0),
-    'seg_min_size': (20, 40),
-    'depth_weight': (0.0, 1.0),
-    'fg_radius_frac': (0.1, 0.15, 0.2),
-    'fg_tau': (0.015, 0.03, 0.06),
-    'fg_sigma': (0.5, 1.0),
     'fg_weight': (0.5, 0.7, 0.9),
     'fg_bd_gate': (0.0, 0.25, 0.5),
 }
-#: Beyond the design limits (``--grid wide``): what the dev sets alone would pick.
-WIDE_GRID: dict[str, tuple[Any, ...]] = {
-    **{k: v for k, v in GRID.items() if k != 'fg_sigma'},
-    'seg_min_size': (20, 40, 80),
-    'fg_tau': (0.0075, 0.015, 0.03),
-    'fg_weight': (0.7, 0.9, 1.0),
+#: Tiny grid for smoke tests (``--grid quick``).
+QUICK_GRID: dict[str, tuple[Any, ...]] = {'fg_weight': (0.0, 0.9)}
+#: ``--grid`` choices.
+GRIDS: dict[str, dict[str, tuple[Any, ...]]] = {'default': GRID, 'quick': QUICK_GRID}
+#: Baseline maps scored on every row (name: function of the BGR image).
+BASELINES: dict[str, Callable[[np.ndarray], np.ndarray]] = {
+    'FT': baselines.frequency_tuned, 'SR': baselines.spectral_residual,
+    'RC': baselines.region_contrast, 'centre': baselines.centre_prior,
 }
-#: Stage-2 grid: the guided-filter refinement (radius 0 = off).
-REFINE_GRID: dict[str, tuple[Any, ...]] = {
-    'refine_radius_frac': (0.0, 0.005, 0.01, 0.02),
-    'refine_eps': (0.001, 0.01),
-}
-#: Tiny grids for smoke tests (``--grid quick``).
-QUICK_GRID: dict[str, tuple[Any, ...]] = {
-    'seg_k': (100.0, 150.0), 'fg_weight': (0.0, 0.7), 'fg_bd_gate': (0.0, 0.5),
-}
-QUICK_REFINE_GRID: dict[str, tuple[Any, ...]] = {'refine_radius_frac': (0.0, 0.02)}
-#: ``--grid`` choices: (stage-1 grid, stage-2 grid).
-GRIDS: dict[str, tuple[dict[str, tuple[Any, ...]], dict[str, tuple[Any, ...]]]] = {
-    'default': (GRID, REFINE_GRID), 'wide': (WIDE_GRID, REFINE_GRID),
-    'quick': (QUICK_GRID, QUICK_REFINE_GRID),
+#: Rows of the report besides the held-out default (params on top of the default).
+MODEL_ROWS: dict[str, dict[str, Any]] = {
+    'paper': {'model': 'paper', **PRE_TUNING_SEGMENTATION},
+    'colour_only': {'fg_weight': 0.0, 'fg_bd_gate': 0.0},
+    'no_trust': {'fg_trust': False},
 }
 
 _SEG_FIELDS = ('work_width', 'seg_k', 'seg_sigma', 'seg_min_size', 'depth_weight',
@@ -106,6 +85,7 @@ _FG_FIELDS = ('fg_radius_frac', 'fg_tau', 'fg_sigma', 'fg_min_valid', 'fg_line_f
               'fg_trust')
 #: Departures from the paper and their paper values (for the ablation table).
 DEPARTURES: dict[str, dict[str, Any]] = {
+    'depth always trusted (fg_trust false)': {'fg_trust': False},
     'no depth foreground (fg_weight 0, fg_bd_gate 0)': {'fg_weight': 0.0, 'fg_bd_gate': 0.0},
     'no BD gate (fg_bd_gate 0)': {'fg_bd_gate': 0.0},
     'disc opening only (fg_line_factor 0)': {'fg_line_factor': 0.0},
@@ -150,7 +130,7 @@ class Tuner:
     def __init__(self, sets: Mapping[str, Sequence[TuneFrame]], base: BdConfig | None = None
                  ) -> None:
         self.sets = dict(sets)
-        # Stage 1 without refinement (region-level metrics); stage 2 sets it.
+        # Without refinement: region-level metrics are exact.
         self.base = BdConfig(refine_radius_frac=0.0) if base is None else base
         self._terms: dict[tuple[Any, ...], tuple[RegionTerms, np.ndarray, np.ndarray]] = {}
         self._fg: dict[tuple[Any, ...], tuple[np.ndarray | None, np.ndarray | None]] = {}
@@ -248,57 +228,122 @@ def _round(obj: Any) -> Any:
     return obj
 
 
+def choose(rows: Sequence[tuple[dict[str, Any], dict[str, dict[str, float]]]],
+           on: Sequence[str]) -> dict[str, Any]:
+    """Parameters of the grid row with the highest J on the sets ``on`` (first of equals)."""
+    if not on:
+        raise ValueError('no sets to choose on')
+    return dict(_best(rows, on)[0])
+
+
+def source_of(name: str, selection: Sequence[str]) -> str | None:
+    """The selection set a report-only set was made from: the longest selection name that
+    ``name`` starts with (``rgbd_sod_dev_stereo`` -> ``rgbd_sod_dev``), or None."""
+    hits = [s for s in selection if name.startswith(s)]
+    return max(hits, key=len) if hits else None
+
+
+def lodo(rows: Sequence[tuple[dict[str, Any], dict[str, dict[str, float]]]],
+         selection: Sequence[str], report: Sequence[str] = ()) -> dict[str, dict[str, Any]]:
+    """Leave-one-dataset-out choices: for every row name, the params and the sets chosen on.
+
+    A selection set gets the choice on all the other selection sets; a report-only set the
+    choice without its :func:`source_of` set (all selection sets when it has none). With a
+    single selection set there is nothing to hold out: its row gets the choice on itself,
+    marked ``held_out: False``.
+    """
+    out: dict[str, dict[str, Any]] = {}
+    for name in list(selection) + list(report):
+        src = name if name in selection else source_of(name, selection)
+        on = [s for s in selection if s != src] or list(selection)
+        out[name] = {'params': choose(rows, on), 'chosen_on': on,
+                     'held_out': src is None or src not in on}
+    return out
+
+
+def _baseline_scores(frames: Sequence[TuneFrame]) -> dict[str, dict[str, float]]:
+    return {name: _summary([evaluate_image(fn(f.color_bgr), f.salient) for f in frames])
+            for name, fn in BASELINES.items()}
+
+
 def tune(sets: Mapping[str, Sequence[TuneFrame]], grid: Mapping[str, Sequence[Any]] = GRID,
-         refine_grid: Mapping[str, Sequence[Any]] = REFINE_GRID) -> dict[str, Any]:
-    """Both stages on all sets, the leave-one-set-out check and the departures table.
+         report: Mapping[str, Sequence[TuneFrame]] | None = None,
+         with_baselines: bool = True) -> dict[str, Any]:
+    """The leave-one-dataset-out selection and its per-dataset table.
+
+    Parameters
+    ----------
+    sets : mapping of name to frames
+        Selection sets (each counts once in J).
+    grid : mapping of parameter to values
+        Searched on top of :class:`BdConfig`'s other defaults.
+    report : mapping of name to frames, optional
+        Report-only sets (degraded, re-quantised): scored, never chosen on.
+    with_baselines : bool
+        Score the :data:`BASELINES` maps on every row.
 
     Returns
     -------
     dict
-        ``selected`` (params, per-set metrics, J), ``loso`` (per held-out set: the params
-        chosen on the others and the held-out metrics), ``paper`` (per-set metrics of
-        :meth:`BdConfig.paper`), ``departures`` (per-set metrics with each departure switched
-        back), ``profiles`` (stage-1 best J per parameter value), ``stage2`` (every refinement
-        of the all-sets stage-1 choice with its J), ``grid``, ``refine_grid``.
+        ``selected`` (params chosen on all selection sets, per-set metrics, J), ``rows`` (per
+        dataset: ``default`` = the held-out choice, ``chosen_on``, ``held_out``, ``params``,
+        the :data:`MODEL_ROWS` and baselines, and ``never_worse``: the default's F >= and MAE
+        <= the paper's and the centre prior's), ``departures`` (each departure switched back
+        alone, on the selection sets), ``profiles`` (best J on all selection sets per value),
+        ``grid``.
     """
     names = list(sets)
     if not names:
         raise ValueError('no sets to tune on')
-    tuner = Tuner(sets)
-    rows = tuner.search(grid, tag='stage 1')
-
-    stage2: list[dict[str, Any]] = []
-
-    def choose(on: Sequence[str]) -> tuple[dict[str, Any], dict[str, dict[str, float]]]:
-        params, _ = _best(rows, on)
-        refine_rows = tuner.search(refine_grid, fixed=params, tag=f'stage 2 on {"+".join(on)}')
-        if not stage2:  # the first call: on all sets
-            stage2.extend({'params': {k: p[k] for k in refine_grid}, 'J': objective(r, on),
-                           'per_set': r} for p, r in refine_rows)
-        return _best(refine_rows, on)
-
-    chosen, per_set = choose(names)
-    loso: dict[str, Any] = {}
-    if len(names) > 1:
-        for held in names:
-            others = [s for s in names if s != held]
-            p, r = choose(others)
-            loso[held] = {'params': p, 'chosen_on': others, 'held_out': r[held],
-                          'on_chosen_sets_J': objective(r, others)}
-    departures = {label: tuner.evaluate({**chosen, **change})
+    report = dict(report or {})
+    tuner = Tuner({**sets, **report})
+    rows = tuner.search(grid, tag='grid')
+    chosen = choose(rows, names)
+    table: dict[str, Any] = {}
+    for name, fold in lodo(rows, names, list(report)).items():
+        row: dict[str, Any] = dict(fold)
+        row['frames'] = len(tuner.sets[name])
+        row['default'] = tuner.evaluate(fold['params'], [name])[name]
+        for label, change in MODEL_ROWS.items():
+            row[label] = tuner.evaluate({**fold['params'], **change}, [name])[name]
+        if with_baselines:
+            row.update(_baseline_scores(tuner.sets[name]))
+        refs = [r for r in ('paper', 'centre') if r in row]
+        row['never_worse'] = all(
+            row['default']['f_adaptive'] >= row[r]['f_adaptive']
+            and row['default']['mae'] <= row[r]['mae'] for r in refs)
+        table[name] = row
+        progress('saliency-tuning', f'row {name} done')
+    per_set = tuner.evaluate(chosen, names)
+    departures = {label: tuner.evaluate({**chosen, **change}, names)
                   for label, change in DEPARTURES.items()}
     return _round({
         'sets': {s: len(frames) for s, frames in sets.items()},
-        'objective': 'J = mean over sets of (f_adaptive - mae)',
+        'report_sets': {s: len(frames) for s, frames in report.items()},
+        'objective': 'J = mean over the sets chosen on of (f_adaptive - mae)',
         'selected': {'params': chosen, 'per_set': per_set, 'J': objective(per_set, names)},
-        'loso': loso,
-        'paper': tuner.evaluate(dict(DEPARTURES['paper model (BdConfig.paper())'])),
+        'rows': table,
         'departures': departures,
         'profiles': _profiles(rows, grid, names),
-        'stage2': stage2,
         'grid': {k: list(v) for k, v in grid.items()},
-        'refine_grid': {k: list(v) for k, v in refine_grid.items()},
     })
+
+
+def requantise_8bit(depth: np.ndarray | None) -> np.ndarray | None:
+    """``depth`` as an RGB-D salient-object set stores it: 8-bit relative, no invalid value.
+
+    Valid depth is min-max normalised to 0..254, invalid pixels become 255 (the far end, as
+    stereo holes arrive in that format) and the result is the loader's ``(d8 + 1) / 256``.
+    """
+    if depth is None:
+        return None
+    d = np.asarray(depth, np.float32)
+    valid = np.isfinite(d) & (d > 0)
+    d8 = np.full(d.shape, 255.0, np.float32)
+    if valid.any():
+        lo, hi = float(d[valid].min()), float(d[valid].max())
+        d8[valid] = np.round(254.0 * (d[valid] - lo) / max(hi - lo, 1e-12))
+    return ((d8 + 1.0) / 256.0).astype(np.float32)
 
 
 def load_sets(folders: Sequence[str | Path], limit: int | None = None
@@ -315,24 +360,43 @@ def load_sets(folders: Sequence[str | Path], limit: int | None = None
     return out
 
 
+def _requantised(sets: Mapping[str, Sequence[TuneFrame]]) -> dict[str, list[TuneFrame]]:
+    """8-bit copies of the sets that are not 8-bit already (any pixel invalid or > 256 levels)."""
+    out = {}
+    for name, frames in sets.items():
+        if all(f.depth is None or (np.all(np.isfinite(f.depth) & (f.depth > 0))
+                                   and np.unique(f.depth).size <= 256) for f in frames):
+            continue
+        out[f'{name}_8bit'] = [replace(f, depth=requantise_8bit(f.depth)) for f in frames]
+    return out
+
+
 def main(argv: list[str] | None = None,
          loader: Callable[..., dict[str, list[TuneFrame]]] = load_sets) -> int:
     p = argparse.ArgumentParser(prog='python -m sdp_ros.evaluation.saliency_tuning',
                                 description=__doc__.split('\n')[0])
     p.add_argument('--frames', nargs='+', required=True, type=Path,
-                   help='labelled frames folders, one set each')
+                   help='labelled frames folders to choose on, one set each')
+    p.add_argument('--report', nargs='*', default=[], type=Path,
+                   help='frames folders only to report (degraded copies), never chosen on')
+    p.add_argument('--requantise', action='store_true',
+                   help='also report an 8-bit re-quantised copy of every set with metric depth')
     p.add_argument('--limit', type=int, default=None, help='at most N frames per set')
     p.add_argument('--grid', choices=list(GRIDS), default='default',
-                   help='default: within the design limits; wide: beyond them; quick: smoke test')
+                   help='default: the LODO grid; quick: smoke test')
+    p.add_argument('--no-baselines', action='store_true', help='skip FT, SR, RC, centre')
     p.add_argument('--json', action='store_true', help='print one JSON line on stdout')
     p.add_argument('--out', type=Path, default=None, help='write saliency_tuning.json here')
     args = p.parse_args(argv)
     try:
         sets = loader(args.frames, args.limit)
+        report = loader(args.report, args.limit) if args.report else {}
     except FramesError as exc:
         print(f'saliency_tuning: error: {exc}', file=sys.stderr)
         return 2
-    result = tune(sets, *GRIDS[args.grid])
+    if args.requantise:
+        report.update(_requantised({**sets, **report}))
+    result = tune(sets, GRIDS[args.grid], report, with_baselines=not args.no_baselines)
     result['grid_name'] = args.grid
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)

@@ -1,6 +1,8 @@
-"""Tests of sdp_ros.evaluation.saliency_tuning (grid search with leave-one-set-out checks)."""
+"""Tests of sdp_ros.evaluation.saliency_tuning (leave-one-dataset-out selection and its
+per-dataset table)."""
 from __future__ import annotations
 
+from dataclasses import replace
 import json
 from pathlib import Path
 from typing import Any
@@ -14,7 +16,6 @@ from sdp_ros.evaluation import saliency_tuning as st
 from sdp_ros.evaluation.saliency_metrics import aggregate_scores, evaluate_image
 
 GRID = {'seg_k': (100.0, 200.0), 'fg_weight': (0.0, 0.8)}
-REFINE = {'refine_radius_frac': (0.0, 0.03)}
 
 
 def make_set(seed: int, n: int = 3, h: int = 60, w: int = 80) -> list[st.TuneFrame]:
@@ -61,43 +62,119 @@ def test_region_level_evaluation_equals_the_model(sets: dict[str, list[st.TuneFr
     assert paper['a']['mae'] == pytest.approx(want['mae'], abs=1e-9)
 
 
-def test_tune_selection_and_leave_one_set_out(sets: dict[str, list[st.TuneFrame]]) -> None:
-    res = st.tune(sets, GRID, REFINE)
-    sel = res['selected']
-    assert set(sel['params']) == set(GRID) | set(REFINE)
-    assert sel['J'] == pytest.approx(st.objective(sel['per_set'], ['a', 'b']), abs=1e-3)
-    # the choice is the argmax of J over the grid (stage 1), then over the refinement
-    tuner = st.Tuner(sets)
+def fake_rows(prefs: dict[str, float], values: tuple[float, ...] = (1.0, 2.0, 3.0)
+              ) -> list[tuple[dict[str, Any], dict[str, dict[str, float]]]]:
+    """Grid rows of a fake objective: set ``s`` scores ``1 - |x - prefs[s]|`` (F), MAE 0."""
+    return [({'x': v}, {s: {'f_adaptive': 1.0 - abs(v - p), 'f_max': 0.0, 'mae': 0.0}
+                        for s, p in prefs.items()}) for v in values]
+
+
+def test_lodo_never_scores_a_value_on_the_set_it_was_chosen_on() -> None:
+    # each set prefers a different value; a and b agree against c
+    rows = fake_rows({'a': 1.0, 'b': 1.0, 'c': 3.0, 'c_stereo': 3.0, 'other': 2.0})
+    assert st.choose(rows, ['a', 'b', 'c']) == {'x': 1.0}
+    folds = st.lodo(rows, ['a', 'b', 'c'], ['c_stereo', 'other'])
+    assert folds['a'] == {'params': {'x': 1.0}, 'chosen_on': ['b', 'c'], 'held_out': True}
+    assert folds['b']['params'] == {'x': 1.0} and folds['b']['chosen_on'] == ['a', 'c']
+    # c alone prefers 3; held out it gets what a and b chose, never its own preference
+    assert folds['c']['params'] == {'x': 1.0} and folds['c']['chosen_on'] == ['a', 'b']
+    # a report-only copy of c is scored with the choice that did not see c
+    assert folds['c_stereo']['chosen_on'] == ['a', 'b'] and folds['c_stereo']['held_out']
+    # a report-only set without a source: the choice on all selection sets
+    assert folds['other']['chosen_on'] == ['a', 'b', 'c']
+    for name, fold in folds.items():
+        assert name not in fold['chosen_on']
+    # three sets, three preferences: each held-out choice is the others' compromise
+    rows3 = fake_rows({'a': 1.0, 'b': 2.0, 'c': 3.0}, (1.0, 1.5, 2.0, 2.5, 3.0))
+    f3 = st.lodo(rows3, ['a', 'b', 'c'])
+    assert [f3[s]['params']['x'] for s in 'abc'] == [2.0, 1.0, 1.0]  # first of equals
+    assert st.choose(rows3, ['b', 'c']) == {'x': 2.0}
+    # one selection set: nothing to hold out, and the row says so
+    one = st.lodo(rows, ['a'], ['a_8bit'])
+    assert one['a'] == {'params': {'x': 1.0}, 'chosen_on': ['a'], 'held_out': False}
+    assert one['a_8bit']['held_out'] is False
+    with pytest.raises(ValueError):
+        st.choose(rows, [])
+
+
+def test_source_of_is_the_longest_prefix() -> None:
+    sel = ['mosd_dev', 'mosd_clutter_dev', 'rgbd_sod_dev']
+    assert st.source_of('mosd_clutter_dev_stereo', sel) == 'mosd_clutter_dev'
+    assert st.source_of('mosd_dev_stereo_8bit', sel) == 'mosd_dev'
+    assert st.source_of('desk', sel) is None
+
+
+def test_tune_rows_are_held_out_and_report_sets_never_choose(
+        sets: dict[str, list[st.TuneFrame]]) -> None:
+    report = {'a_8bit': [replace(f, depth=st.requantise_8bit(f.depth)) for f in sets['a']]}
+    res = st.tune(sets, GRID, report, with_baselines=False)
+    tuner = st.Tuner({**sets, **report})
     rows = tuner.search(GRID)
     best = max(rows, key=lambda r: st.objective(r[1], ['a', 'b']))
-    assert {k: sel['params'][k] for k in GRID} == best[0]
-    # held out: chosen on the other set only, scored on this one
-    assert set(res['loso']) == {'a', 'b'}
-    for held, other in (('a', 'b'), ('b', 'a')):
-        fold = res['loso'][held]
-        assert fold['chosen_on'] == [other]
+    assert res['selected']['params'] == best[0]
+    assert res['selected']['J'] == pytest.approx(
+        st.objective(res['selected']['per_set'], ['a', 'b']), abs=1e-3)
+    assert set(res['rows']) == {'a', 'b', 'a_8bit'}
+    for held, other in (('a', 'b'), ('b', 'a'), ('a_8bit', 'b')):
+        row = res['rows'][held]
+        assert row['chosen_on'] == [other] and row['held_out']
         best_other = max(rows, key=lambda r: st.objective(r[1], [other]))
-        assert {k: fold['params'][k] for k in GRID} == best_other[0]
-        want = tuner.evaluate(fold['params'], [held])[held]
-        assert fold['held_out']['mae'] == pytest.approx(want['mae'], abs=1e-4)
+        assert row['params'] == best_other[0]
+        want = tuner.evaluate(row['params'], [held])[held]
+        assert row['default']['mae'] == pytest.approx(want['mae'], abs=1e-4)
+        paper = tuner.evaluate({**row['params'], **st.MODEL_ROWS['paper']}, [held])[held]
+        assert row['paper']['f_adaptive'] == pytest.approx(paper['f_adaptive'], abs=1e-4)
+        assert row['never_worse'] == (row['default']['f_adaptive'] >= row['paper']['f_adaptive']
+                                      and row['default']['mae'] <= row['paper']['mae'])
+    # the report set changes nothing chosen
+    assert st.tune(sets, GRID, with_baselines=False)['selected'] == res['selected']
     # the depth foreground helps on these frames (the flat patch fools colour contrast)
     assert res['profiles']['fg_weight']['0.8'] > res['profiles']['fg_weight']['0.0']
-    assert [r['params'] for r in res['stage2']] == [{'refine_radius_frac': v}
-                                                    for v in REFINE['refine_radius_frac']]
     assert set(res['departures']) == set(st.DEPARTURES)
-    assert set(res['paper']) == {'a', 'b'}
+    assert res['report_sets'] == {'a_8bit': 3}
+
+
+def test_tune_scores_the_baselines_and_flags_a_loss(sets: dict[str, list[st.TuneFrame]]
+                                                    ) -> None:
+    small = {'a': sets['a'][:1], 'b': sets['b'][:1]}
+    res = st.tune(small, {'fg_weight': (0.0,), 'fg_bd_gate': (0.0,)})
+    row = res['rows']['a']
+    assert set(st.BASELINES) <= set(row)
+    f = small['a'][0]
+    want = evaluate_image(st.BASELINES['centre'](f.color_bgr), f.salient)
+    assert row['centre']['mae'] == pytest.approx(want.mae, abs=1e-4)
+    assert row['never_worse'] == all(
+        row['default']['f_adaptive'] >= row[r]['f_adaptive']
+        and row['default']['mae'] <= row[r]['mae'] for r in ('paper', 'centre'))
+    # the grid's only point switches depth off: the default row is the colour-only row
+    assert row['params'] == {'fg_weight': 0.0, 'fg_bd_gate': 0.0}
+    assert row['colour_only']['mae'] == pytest.approx(row['default']['mae'], abs=1e-4)
+
+
+def test_requantise_8bit_is_the_salient_object_format() -> None:
+    d = np.array([[1.0, 2.0], [np.nan, 3.0]], np.float32)
+    q = st.requantise_8bit(d)
+    assert q is not None
+    np.testing.assert_allclose(q, np.array([[1, 128], [256, 255]]) / 256.0)
+    assert st.requantise_8bit(None) is None
 
 
 def test_main_writes_json_and_reports_bad_input(tmp_path: Path,
                                                 capsys: pytest.CaptureFixture[str],
                                                 sets: dict[str, list[st.TuneFrame]]) -> None:
     def loader(folders: Any, limit: Any) -> dict[str, list[st.TuneFrame]]:
-        return {'a': sets['a'][:2]}
+        return {str(folders[0]): sets['a'][:2]}
 
-    rc = st.main(['--frames', 'x', '--grid', 'quick', '--json', '--out', str(tmp_path)], loader)
+    rc = st.main(['--frames', 'a', '--report', 'a_stereo', '--requantise', '--grid', 'quick',
+                  '--no-baselines', '--json', '--out', str(tmp_path)], loader)
     assert rc == 0
     out = json.loads(capsys.readouterr().out)
-    assert out['grid_name'] == 'quick' and out['loso'] == {}
+    assert out['grid_name'] == 'quick' and out['grid'] == {'fg_weight': [0.0, 0.9]}
+    # the frames have NaN holes: both sets get an 8-bit copy, reported only
+    assert set(out['rows']) == {'a', 'a_stereo', 'a_8bit', 'a_stereo_8bit'}
+    assert out['sets'] == {'a': 2} and set(out['report_sets']) == {'a_stereo', 'a_8bit',
+                                                                   'a_stereo_8bit'}
+    assert 'centre' not in out['rows']['a']
     assert json.loads((tmp_path / 'saliency_tuning.json').read_text())['sets'] == {'a': 2}
 
     def bad(folders: Any, limit: Any) -> dict[str, list[st.TuneFrame]]:
@@ -106,4 +183,4 @@ def test_main_writes_json_and_reports_bad_input(tmp_path: Path,
     assert st.main(['--frames', 'x'], bad) == 2
     assert 'nothing here' in capsys.readouterr().err
     with pytest.raises(ValueError):
-        st.tune({}, GRID, REFINE)
+        st.tune({}, GRID)
