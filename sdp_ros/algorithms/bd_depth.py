@@ -27,6 +27,8 @@ __all__ = ['MAX_FOREGROUND_SHARE', 'depth_foreground', 'depth_trust', 'far_plate
 #: Largest share of the image the depth foreground may cover for the depth to be trusted
 #: (:func:`depth_trust`): the background is, by the opening's construction, the majority.
 MAX_FOREGROUND_SHARE = 0.5
+#: Distinct values of the 8-bit depth formats that have no invalid value (:func:`far_plateau`).
+_FORMAT_LEVELS = 256
 
 
 def inverse_depth(depth: np.ndarray, shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
@@ -166,9 +168,11 @@ def far_plateau(depth: np.ndarray) -> np.ndarray | None:
     data": stereo holes and a sensor's out-of-range pixels are written as the far end, a flat
     plateau at the farthest level. To the opening of :func:`depth_foreground` such a plateau is
     a far background next to everything, so that most of the image protrudes. The rule has no
-    free parameter: in a frame where every pixel is valid, the farthest value is a hole fill
-    when it is also the frame's most frequent value (a real scene's single farthest level is a
-    sliver of it; with real min-max normalised depth it is a few pixels).
+    free parameter: in a frame where every pixel is valid and that has at most
+    :data:`_FORMAT_LEVELS` (256) distinct values (an 8-bit format), the farthest value is a
+    hole fill when it is also the frame's most frequent value (a real scene's farthest level
+    is a sliver of it: with real min-max normalised depth a few pixels). Float depth with any
+    more levels (a simulator's exact depth of a frontal wall, say) is left alone.
 
     Parameters
     ----------
@@ -186,10 +190,13 @@ def far_plateau(depth: np.ndarray) -> np.ndarray | None:
         return None
     far = d == d.max()
     n_far = int(np.count_nonzero(far))
-    if n_far * 2 <= d.size:  # cheap exits before the full histogram
-        _, counts = np.unique(d, return_counts=True)
-        if n_far < int(counts.max()):
-            return None
+    # With at most 256 values the most frequent one has at least size / 256 pixels: cheap exit
+    # (real metric depth) before the histogram.
+    if n_far * _FORMAT_LEVELS < d.size:
+        return None
+    _, counts = np.unique(d, return_counts=True)
+    if counts.size > _FORMAT_LEVELS or n_far < int(counts.max()):
+        return None
     return far
 
 

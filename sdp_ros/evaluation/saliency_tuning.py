@@ -89,7 +89,6 @@ DEPARTURES: dict[str, dict[str, Any]] = {
     'no depth foreground (fg_weight 0, fg_bd_gate 0)': {'fg_weight': 0.0, 'fg_bd_gate': 0.0},
     'no BD gate (fg_bd_gate 0)': {'fg_bd_gate': 0.0},
     'disc opening only (fg_line_factor 0)': {'fg_line_factor': 0.0},
-    'no refinement (refine_radius_frac 0)': {'refine_radius_frac': 0.0},
     'depth in the segmentation (depth_weight 1)': {'depth_weight': 1.0},
     "the package's old segmentation (k 150, min size 20, 160 px)": {
         'seg_k': 150.0, 'seg_min_size': 20, 'work_width': 160},
@@ -187,6 +186,17 @@ class Tuner:
                 else:
                     scores.append(evaluate_regions(score, area, pos))
             out[s] = _summary(scores)
+        return out
+
+    def untrusted_frames(self, params: Mapping[str, Any], s: str) -> list[str]:
+        """Frames of set ``s`` whose depth :func:`~sdp_ros.algorithms.bd_depth.depth_trust`
+        rejects with ``params`` (their map is the colour-only one)."""
+        cfg = self.config(params)
+        out = []
+        for i, fr in enumerate(self.sets[s]):
+            terms = self.terms(s, i, cfg)[0]
+            if terms.fg_conf is not None and not terms.fg_conf.any():
+                out.append(fr.name)
         return out
 
     def search(self, grid: Mapping[str, Sequence[Any]], fixed: Mapping[str, Any] | None = None,
@@ -287,7 +297,8 @@ def tune(sets: Mapping[str, Sequence[TuneFrame]], grid: Mapping[str, Sequence[An
     dict
         ``selected`` (params chosen on all selection sets, per-set metrics, J), ``rows`` (per
         dataset: ``default`` = the held-out choice, ``chosen_on``, ``held_out``, ``params``,
-        the :data:`MODEL_ROWS` and baselines, and ``never_worse``: the default's F >= and MAE
+        ``untrusted_frames`` (where the depth-trust check switched DF off), the
+        :data:`MODEL_ROWS` and baselines, and ``never_worse``: the default's F >= and MAE
         <= the paper's and the centre prior's), ``departures`` (each departure switched back
         alone, on the selection sets), ``profiles`` (best J on all selection sets per value),
         ``grid``.
@@ -304,6 +315,7 @@ def tune(sets: Mapping[str, Sequence[TuneFrame]], grid: Mapping[str, Sequence[An
         row: dict[str, Any] = dict(fold)
         row['frames'] = len(tuner.sets[name])
         row['default'] = tuner.evaluate(fold['params'], [name])[name]
+        row['untrusted_frames'] = tuner.untrusted_frames(fold['params'], name)
         for label, change in MODEL_ROWS.items():
             row[label] = tuner.evaluate({**fold['params'], **change}, [name])[name]
         if with_baselines:

@@ -91,6 +91,20 @@ def test_no_far_plateau_in_clean_or_metric_depth() -> None:
     assert mask is not None and int(mask.sum()) == 60
 
 
+def test_no_far_plateau_in_float_depth_of_a_frontal_wall() -> None:
+    """A simulator's exact depth: a constant frontal wall (the farthest and most frequent
+    value) above a floor with many depth values is real, not a hole fill."""
+    yy, xx = np.mgrid[:H, :W]
+    depth = np.full((H, W), 3.0, np.float32)
+    floor = yy >= 60  # seen with a slight roll: its depth varies along the rows too
+    depth[floor] = 1.0 / (0.34 + 0.004 * (yy[floor] - 60) + 0.0002 * xx[floor])
+    depth[BOX] = 2.0
+    assert np.unique(depth).size > 256 and np.mean(depth == 3.0) > 0.3
+    assert bd.far_plateau(depth) is None
+    # its 8-bit copy is ambiguous and is treated as a hole plateau (documented limitation)
+    assert bd.far_plateau(to_8bit(depth)) is not None
+
+
 # --------------------------------------------------------------------------- frame trust
 
 

@@ -126,12 +126,35 @@ def test_tune_rows_are_held_out_and_report_sets_never_choose(
         assert row['paper']['f_adaptive'] == pytest.approx(paper['f_adaptive'], abs=1e-4)
         assert row['never_worse'] == (row['default']['f_adaptive'] >= row['paper']['f_adaptive']
                                       and row['default']['mae'] <= row['paper']['mae'])
+    assert all(r['untrusted_frames'] == [] for r in res['rows'].values())  # clean depth
     # the report set changes nothing chosen
     assert st.tune(sets, GRID, with_baselines=False)['selected'] == res['selected']
     # the depth foreground helps on these frames (the flat patch fools colour contrast)
     assert res['profiles']['fg_weight']['0.8'] > res['profiles']['fg_weight']['0.0']
     assert set(res['departures']) == set(st.DEPARTURES)
     assert res['report_sets'] == {'a_8bit': 3}
+
+
+def far_dotted(frame: st.TuneFrame, seed: int = 0) -> st.TuneFrame:
+    """The frame with its depth holes filled and far, noisy dots closer than the opening's
+    disc: depth the trust check must reject."""
+    rng = np.random.default_rng(seed)
+    assert frame.depth is not None
+    d = np.where(np.isfinite(frame.depth), frame.depth, 2.0).astype(np.float32)
+    d[1::6, 1::6] = 20.0 + rng.uniform(0, 1, d[1::6, 1::6].shape)
+    return replace(frame, depth=d)
+
+
+def test_rows_list_the_frames_whose_depth_is_untrusted(
+        sets: dict[str, list[st.TuneFrame]]) -> None:
+    report = {'b_bad': [far_dotted(f) for f in sets['b']]}
+    res = st.tune(sets, {'fg_weight': (0.8,)}, report, with_baselines=False)
+    row = res['rows']['b_bad']
+    assert row['untrusted_frames'] == [f.name for f in sets['b']]
+    # untrusted everywhere: the default row is the colour-only row
+    assert row['default']['mae'] == pytest.approx(row['colour_only']['mae'], abs=1e-9)
+    assert row['no_trust']['mae'] != pytest.approx(row['default']['mae'], abs=1e-3)
+    assert res['rows']['b']['untrusted_frames'] == []
 
 
 def test_tune_scores_the_baselines_and_flags_a_loss(sets: dict[str, list[st.TuneFrame]]
@@ -182,5 +205,13 @@ def test_main_writes_json_and_reports_bad_input(tmp_path: Path,
 
     assert st.main(['--frames', 'x'], bad) == 2
     assert 'nothing here' in capsys.readouterr().err
+
+    def bad_report(folders: Any, limit: Any) -> dict[str, list[st.TuneFrame]]:
+        if str(folders[0]) == 'x':
+            raise FramesError('no report frames')
+        return {'a': sets['a'][:1]}
+
+    assert st.main(['--frames', 'a', '--report', 'x'], bad_report) == 2
+    assert 'no report frames' in capsys.readouterr().err
     with pytest.raises(ValueError):
         st.tune({}, GRID)
