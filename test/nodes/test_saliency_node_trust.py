@@ -4,6 +4,7 @@ the trust check rejects (sdp_ros.algorithms.bd_depth.depth_trust)."""
 from __future__ import annotations
 
 from collections.abc import Iterator
+from contextlib import ExitStack
 from typing import Any
 
 import numpy as np
@@ -49,15 +50,14 @@ class _Sink:
 @pytest.fixture
 def node() -> Iterator[sn.SaliencyNode]:
     import rclpy
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    n = sn.SaliencyNode(context=context, cli_args=['--ros-args', '-r', '__ns:=/t',
-                                                   '-p', 'track_foci:=false'])
-    try:
+    with ExitStack() as cleanup:  # shut the context down even if the node fails to start
+        context = rclpy.Context()
+        rclpy.init(context=context)
+        cleanup.callback(rclpy.shutdown, context=context)
+        n = sn.SaliencyNode(context=context, cli_args=['--ros-args', '-r', '__ns:=/t',
+                                                       '-p', 'track_foci:=false'])
+        cleanup.callback(n.destroy_node)
         yield n
-    finally:
-        n.destroy_node()
-        rclpy.shutdown(context=context)
 
 
 def _published_map(node: sn.SaliencyNode, frame: RgbdFrame) -> np.ndarray:
