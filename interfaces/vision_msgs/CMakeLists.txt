@@ -21,6 +21,9 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   msg/ObjectHypothesisWithPose.msg
   msg/Detection2D.msg
   msg/Detection2DArray.msg
+  msg/BoundingBox3D.msg
+  msg/Detection3D.msg
+  msg/Detection3DArray.msg
   DEPENDENCIES std_msgs geometry_msgs
 )
 

@@ -4,7 +4,8 @@
   <name>vision_msgs</name>
   <version>4.1.1</version>
   <description>
-    The 2D detection messages of vision_msgs 4.1 (Detection2DArray and what it nests), rewritten
+    The detection messages of vision_msgs 4.1 (Detection2DArray, Detection3DArray and what they
+    nest), rewritten
     from the documented interface for machines without a vision_msgs package. Built by sdp_ros'
     tools/setup.sh only where `import vision_msgs.msg` fails; on a ROS 2 install use
     ros-$ROS_DISTRO-vision-msgs instead.

@@ -4,7 +4,10 @@ Where tools/setup.sh built interfaces/vision_msgs, this checks our rewrite; on a
 it checks the distribution's package. The RIHS01 type hashes below are those of the upstream
 package's generated code (``rosidl_generator_c`` ``*__get_type_hash``, vision_msgs 4.1.x): a
 hash covers the names, types and order of a type's fields and of every type it nests (not the
-comments), so equal hashes mean a subscriber on a real Jazzy machine sees the same type.
+comments), so equal hashes mean a subscriber on a real Jazzy machine sees the same type. The
+3-D hashes (Detection3D, Detection3DArray) are the ones published with independent ROS 2
+client bindings of Jazzy's vision_msgs; Detection3DArray's covers its nested BoundingBox3D, whose
+own hash is what rosidl derives from that same nested description.
 """
 from __future__ import annotations
 
@@ -23,6 +26,9 @@ UPSTREAM_RIHS01 = {
         '41c12344c0396c48b81df12467c192d99b2a0eb1463c5c37194e4223251c80bc',
     'Detection2D': '0d12b69df5c593b3455b7346fac8205437a7d4bcb09b9e0e0b2dde787ded38ea',
     'Detection2DArray': '214274120007f4a683866481336b70310268cfa107aebe9d594a6acf75bda968',
+    'BoundingBox3D': 'bbb73a65c163d7f9bb29009c7bde9f7faa576bd2d23299c4511d19230dab4698',
+    'Detection3D': 'ddd703be132ab0b69d33121f1bb034132bfbb3b0ac5f9fb1516005ba1c8a265b',
+    'Detection3DArray': '793f5eab9595ac1c0da07873cc859db42eae51f0ee76056db8562515d830e018',
 }
 
 #: std_msgs/Header as hashed into the upstream Detection2DArray (same Jazzy std_msgs).
@@ -40,6 +46,12 @@ FIELDS = {
                     'bbox': 'vision_msgs/BoundingBox2D', 'id': 'string'},
     'Detection2DArray': {'header': 'std_msgs/Header',
                          'detections': 'sequence<vision_msgs/Detection2D>'},
+    'BoundingBox3D': {'center': 'geometry_msgs/Pose', 'size': 'geometry_msgs/Vector3'},
+    'Detection3D': {'header': 'std_msgs/Header',
+                    'results': 'sequence<vision_msgs/ObjectHypothesisWithPose>',
+                    'bbox': 'vision_msgs/BoundingBox3D', 'id': 'string'},
+    'Detection3DArray': {'header': 'std_msgs/Header',
+                         'detections': 'sequence<vision_msgs/Detection3D>'},
 }
 
 
@@ -70,5 +82,7 @@ def test_python_class_has_the_documented_fields(name: str) -> None:
     msg = cls()
     if name == 'BoundingBox2D':
         assert (msg.center.position.x, msg.center.theta, msg.size_x) == (0.0, 0.0, 0.0)
+    if name == 'BoundingBox3D':
+        assert (msg.center.orientation.w, msg.size.z) == (1.0, 0.0)
     if name == 'ObjectHypothesisWithPose':
         assert msg.pose.pose.orientation.w == 1.0  # geometry_msgs defaults

@@ -1,0 +1,5 @@
+# All 3D detections of one observation.
+
+std_msgs/Header header
+
+Detection3D[] detections
