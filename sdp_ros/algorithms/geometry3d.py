@@ -9,9 +9,9 @@ does not belong to the region's surface: *mixed-depth* pixels within ``edge_px``
 discontinuity (a sensor blends foreground and background there, and a mask that is one pixel
 too wide picks up the background) and depth outliers by the median absolute deviation (MAD).
 :func:`region_geometry` summarises the points as an axis-aligned box from robust percentiles
-(centre and size, metres), a robust centre point (the per-axis median: inside the box, on or
-near the visible surface); the box's z extent is the region's depth range. Only the visible surface is measured: a box's
-depth extent is that of the surface the camera sees, not of the whole object. Pure: numpy and
+(centre and size, metres) and a robust centre point (the per-axis median: inside the box, on
+or near the visible surface). Only the visible surface is measured: the box's z extent is the
+depth range of the surface the camera sees, not the depth of the whole object. Pure: numpy and
 OpenCV.
 """
 from __future__ import annotations
