@@ -15,6 +15,12 @@ image's header** (never restamped):
     score of the candidate ranked before it), ``bbox`` = the mask's bounding box (integer
     pixels: top-left ``(x, y)``, size ``w x h``, ``center = (x + w/2, y + h/2)``). Published
     last of the frame's outputs; **the authority on the number of candidates N**.
+``~/candidates_3d`` (vision_msgs/Detection3DArray, conventions of
+:mod:`sdp_ros.messages.detections3d`, built only while subscribed)
+    The candidates with valid depth in metres, colour camera optical frame: same ``id``,
+    ``class_id`` and ``score`` as in ``~/candidates``, ``bbox`` = the axis-aligned box of the
+    mask's points (mixed-depth edge pixels and depth outliers removed), ``results[0].pose`` =
+    their robust centre. Published just before ``~/candidates``.
 ``~/labels`` (sensor_msgs/Image ``mono16``, full resolution)
     Label image (:mod:`sdp_ros.messages.label_images`): pixel = ``id`` (rank) of the
     best-ranked candidate whose mask covers it, 0 where none does; ``labels == rank`` is the
@@ -61,7 +67,7 @@ import cv2
 import numpy as np
 from sensor_msgs.msg import Image
 import threadpoolctl
-from vision_msgs.msg import Detection2DArray
+from vision_msgs.msg import Detection2DArray, Detection3DArray
 
 from sdp_ros.algorithms.camera import Intrinsics
 from sdp_ros.algorithms.discovery import DiscoveryConfig, discover_objects
@@ -71,7 +77,7 @@ from sdp_ros.algorithms.drawing import outlined_text
 from sdp_ros.algorithms.params import config_params, spec_of
 from sdp_ros.algorithms.segmentation3d import SurfaceClusterConfig
 from sdp_ros.algorithms.vocus2 import Vocus2Config
-from sdp_ros.messages import detections, image_io, label_images
+from sdp_ros.messages import detections, detections3d, image_io, label_images
 from sdp_ros.messages.unit_maps import unit_map_to_mono8
 from sdp_ros.nodes.rgbd_base import ParamSpec, RgbdFrame, RgbdNodeBase, run_node
 
@@ -262,6 +268,7 @@ class DiscoveryNode(RgbdNodeBase):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('discovery_node', **kwargs)
         self._pub_candidates = self.output_publisher(Detection2DArray, '~/candidates')
+        self._pub_candidates_3d = self.output_publisher(Detection3DArray, '~/candidates_3d')
         self._pub_labels = self.output_publisher(Image, '~/labels')
         self._pub_masks = self.output_publisher(Image, '~/candidate_masks')
         self._pub_saliency = self.output_publisher(Image, '~/saliency')
@@ -293,7 +300,8 @@ class DiscoveryNode(RgbdNodeBase):
     def process(self, frame: RgbdFrame) -> None:
         cfg: DiscoveryConfig = self.config
         header = frame.header
-        res = discover_objects(frame.color_bgr, frame.depth_m, self._intrinsics(frame), cfg)
+        intrinsics = self._intrinsics(frame)
+        res = discover_objects(frame.color_bgr, frame.depth_m, intrinsics, cfg)
         h, w = frame.color_bgr.shape[:2]
         cands = res.candidates
         self._pub_labels.publish(
@@ -307,6 +315,9 @@ class DiscoveryNode(RgbdNodeBase):
                 draw_overlay(frame.color_bgr, cands,
                              int(self.values['overlay_max_candidates'])), header))
             self.stats['overlay_published'] += 1
+        if self.wanted(self._pub_candidates_3d):
+            self._pub_candidates_3d.publish(detections3d.candidate_detections_3d(
+                header, cands, frame.depth_m, intrinsics))
         # the detections last: when they arrive, the frame's other outputs have been sent
         self._pub_candidates.publish(candidate_detections(header, cands))
         self.stats['candidates_total'] += len(cands)

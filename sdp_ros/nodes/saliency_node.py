@@ -20,6 +20,16 @@ Bumblebee-2) and publishes, all with the **colour image's header** (never restam
     ``id``: the same id in two messages = the same tracked object, still attended; a new id =
     a new object), otherwise the focus's rank. Ids are decimal integers in 1..65535 (tracker
     ids wrap there, so that they fit the label image).
+``~/foci_3d`` (vision_msgs/Detection3DArray, conventions of
+:mod:`sdp_ros.messages.detections3d`, built only while it or ``~/gaze`` is subscribed)
+    The foci with valid depth in attention order, metres, colour camera optical frame: same
+    ``id`` (stable focus id), class and score as in ``~/attention``, ``bbox`` = the box of the
+    region's points (mixed-depth edge pixels and depth outliers removed), ``results[0].pose``
+    = their robust centre. Needs the colour CameraInfo (or a DisparityImage's focal length).
+``~/gaze`` (geometry_msgs/PointStamped)
+    The point a head should look at now: the robust centre of the first focus (the one
+    ``~/foci_3d`` and ``~/attention`` list first); not published when there is no focus, the
+    first focus has no valid depth or there are no intrinsics.
 ``~/regions`` (sensor_msgs/Image ``mono16``)
     Focus label image: each pixel of a focus's region holds that focus's ``id``, every other
     pixel 0, so ``regions == int(detection.id)`` is the exact mask of a detection.
@@ -41,15 +51,16 @@ from dataclasses import replace
 from typing import Any, NamedTuple
 
 import cv2
+from geometry_msgs.msg import PointStamped
 import numpy as np
 from sensor_msgs.msg import Image
-from vision_msgs.msg import Detection2DArray
+from vision_msgs.msg import Detection2DArray, Detection3DArray
 
 from sdp_ros.algorithms.bd_saliency import VARIANTS, BdConfig, BdResult, Focus, compute_saliency
 from sdp_ros.algorithms.drawing import outlined_text
 from sdp_ros.algorithms.focus_tracking import FocusTracker, TrackedFocus, TrackerConfig
 from sdp_ros.algorithms.params import config_params, spec_of
-from sdp_ros.messages import detections, image_io
+from sdp_ros.messages import detections, detections3d, image_io
 from sdp_ros.messages.stamps import stamp_ns
 from sdp_ros.messages.unit_maps import unit_map_to_mono8
 from sdp_ros.nodes.rgbd_base import ParamSpec, RgbdFrame, RgbdNodeBase, run_node
@@ -200,6 +211,8 @@ class SaliencyNode(RgbdNodeBase):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('saliency_node', **kwargs)
         self._pub_attention = self.output_publisher(Detection2DArray, '~/attention')
+        self._pub_foci_3d = self.output_publisher(Detection3DArray, '~/foci_3d')
+        self._pub_gaze = self.output_publisher(PointStamped, '~/gaze')
         self._pub_regions = self.output_publisher(Image, '~/regions')
         self._pub_saliency = self.output_publisher(Image, '~/saliency')
         self._pub_raw = self.output_publisher(Image, '~/saliency_raw')
@@ -236,6 +249,8 @@ class SaliencyNode(RgbdNodeBase):
         header = frame.header
         msg_ids = message_ids(len(res.attention), ids)
         self._pub_attention.publish(attention_detections(header, res.attention, msg_ids))
+        if self.wanted(self._pub_foci_3d) or self.wanted(self._pub_gaze):
+            self.publish_3d(frame, res, msg_ids)
         regions = region_image(res.labels, res.attention, msg_ids)
         self._pub_regions.publish(image_io.mono16_to_image(regions, header))
         sal = np.clip(res.saliency, 0.0, 1.0)
@@ -246,6 +261,20 @@ class SaliencyNode(RgbdNodeBase):
                 image_io.bgr_to_image(draw_overlay(frame.color_bgr, res, ids), header))
             self.stats['overlay_published'] += 1
 
+
+    def publish_3d(self, frame: RgbdFrame, res: BdResult, msg_ids: list[int]) -> None:
+        """``~/foci_3d`` and ``~/gaze`` (none without intrinsics)."""
+        if frame.intrinsics is None:
+            self.warn_throttled('no_intrinsics_3d', 'no CameraInfo / disparity focal length: '
+                                'no ~/foci_3d or ~/gaze')
+            self.stats['frames_without_3d'] += 1
+            return
+        msg, first = detections3d.focus_detections_3d(
+            frame.header, res.labels, res.attention, msg_ids, FOCUS_CLASS_ID, frame.depth_m,
+            frame.intrinsics)
+        self._pub_foci_3d.publish(msg)
+        if first is not None:
+            self._pub_gaze.publish(detections3d.gaze_point(frame.header, first))
 
 
 def main(args: list[str] | None = None) -> None:

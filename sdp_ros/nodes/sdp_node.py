@@ -11,6 +11,12 @@ and in this order, every message with the **colour image's header** (never resta
    ``(x, y)`` and size ``w x h``: ``center = (x + w/2, y + h/2)``, ``size = (w, h)``).
    Published with no detections when SDP finds nothing, so a consumer knows the frame has no
    crops.
+   Then, while subscribed, ``~/rois_3d`` (vision_msgs/Detection3DArray, conventions of
+   :mod:`sdp_ros.messages.detections3d`): for each ROI with valid depth, same ``id``, class and
+   score, ``bbox`` = the box of the rectangle's points in metres (colour camera optical frame,
+   depth-edge pixels removed, no outlier removal: its z extent is the ROI's depth range, its
+   x / y extent the metric size), ``results[0].pose`` = the points' median. Needs the colour
+   CameraInfo (or a DisparityImage's focal length).
 2. For each ROI k = 0..N-1 in array order: ``~/crops/image`` (sensor_msgs/Image ``bgr8``, the
    colour pixels of the ROI), then ``~/crops/camera_info`` (sensor_msgs/CameraInfo of the
    full camera with ``roi`` = the crop, image_proc ``crop_decimate`` convention, see
@@ -43,14 +49,14 @@ from typing import Any
 import cv2
 import numpy as np
 from sensor_msgs.msg import CameraInfo, Image
-from vision_msgs.msg import Detection2DArray
+from vision_msgs.msg import Detection2DArray, Detection3DArray
 
 from sdp_ros.algorithms.camera import Intrinsics
 from sdp_ros.algorithms.drawing import outlined_text
 from sdp_ros.algorithms.params import config_params
 from sdp_ros.algorithms.sdp import Rect, SdpResult, rois_to_mask, run_sdp
 from sdp_ros.algorithms.sdp_config import SdpConfig
-from sdp_ros.messages import camera_info, detections, image_io
+from sdp_ros.messages import camera_info, detections, detections3d, image_io
 from sdp_ros.nodes.rgbd_base import ParamSpec, RgbdFrame, RgbdNodeBase, run_node
 
 #: Parameters of the node: every :class:`SdpConfig` field (declared there, with ``gamma: 0`` =
@@ -140,6 +146,7 @@ class SdpNode(RgbdNodeBase):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('sdp_node', **kwargs)
         self._pub_rois = self.output_publisher(Detection2DArray, '~/rois')
+        self._pub_rois_3d = self.output_publisher(Detection3DArray, '~/rois_3d')
         self._pub_crop = self.output_publisher(Image, '~/crops/image', depth=CROP_QUEUE_DEPTH)
         self._pub_crop_info = self.output_publisher(CameraInfo, '~/crops/camera_info',
                                                     depth=CROP_QUEUE_DEPTH)
@@ -173,6 +180,9 @@ class SdpNode(RgbdNodeBase):
         rois = dbg.rois
         self._pub_rois.publish(roi_detections(header, rois))
         self.stats['rois'] += len(rois)
+        if self.wanted(self._pub_rois_3d) and frame.intrinsics is not None:
+            self._pub_rois_3d.publish(detections3d.roi_detections_3d(
+                header, rois, ROI_CLASS_ID, ROI_SCORE, frame.depth_m, frame.intrinsics))
         if not rois:
             self.stats['frames_without_rois'] += 1
         else:
