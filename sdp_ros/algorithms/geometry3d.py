@@ -7,7 +7,8 @@ needs the region in metres, in the camera's optical frame (x right, y down, z fo
 pinhole model of :class:`~sdp_ros.algorithms.camera.Intrinsics`, and drops the pixels whose depth
 does not belong to the region's surface: *mixed-depth* pixels within ``edge_px`` of a depth
 discontinuity (a sensor blends foreground and background there, and a mask that is one pixel
-too wide picks up the background) and depth outliers by the median absolute deviation (MAD).
+too wide picks up the background) and, optionally, depth outliers by the median absolute
+deviation (MAD).
 :func:`region_geometry` summarises the points as an axis-aligned box from robust percentiles
 (centre and size, metres) and a robust centre point (the per-axis median: inside the box, on
 or near the visible surface). Only the visible surface is measured: the box's z extent is the
@@ -47,9 +48,12 @@ class Geometry3dConfig:
         to the table behind it). Also the floor of the MAD scale, so that a flat region
         (MAD 0) keeps the points within ``mad_k * jump_rel * median depth``.
     mad_k : float
-        Depth outliers: points with ``|z - median(z)| > mad_k * max(1.4826 * MAD,
-        jump_rel * median(z))`` are dropped (3: the usual robust 3-sigma rule); 0 keeps
-        them (for a rectangle that holds several surfaces on purpose, e.g. an SDP ROI).
+        Depth outliers: with ``mad_k > 0``, points with ``|z - median(z)| > mad_k *
+        max(1.4826 * MAD, jump_rel * median(z))`` are dropped (3 is the usual robust 3-sigma
+        rule). 0 (the default) keeps them: on the mOSD dev and clutter frames the MAD step cut
+        true object points (objects deep along the line of sight) more often than it removed
+        wrong ones, and made the median centre and size errors worse on both
+        (docs/results/geometry3d.md).
     trim_percent : float
         The box spans the ``[trim_percent, 100 - trim_percent]`` percentiles of the points
         on each axis (2: a stray point does not stretch the box).
@@ -59,7 +63,7 @@ class Geometry3dConfig:
 
     edge_px: int = 1
     jump_rel: float = 0.03
-    mad_k: float = 3.0
+    mad_k: float = 0.0
     trim_percent: float = 2.0
     min_points: int = 10
 

@@ -34,8 +34,13 @@ from typing import Any
 import numpy as np
 
 from sdp_ros.algorithms.camera import Intrinsics
-from sdp_ros.algorithms.geometry3d import Geometry3dConfig, RegionGeometry, region_geometry, \
-    region_points, robust_box
+from sdp_ros.algorithms.geometry3d import (
+    Geometry3dConfig,
+    RegionGeometry,
+    region_geometry,
+    region_points,
+    robust_box,
+)
 from sdp_ros.data.frames import EvalFrame, iter_bag_frames, iter_frames_folder
 
 __all__ = ['ESTIMATORS', 'centre_size_errors', 'evaluate_gaze', 'evaluate_objects',
@@ -44,11 +49,11 @@ __all__ = ['ESTIMATORS', 'centre_size_errors', 'evaluate_gaze', 'evaluate_object
 _D = Geometry3dConfig()
 #: The estimators compared on each candidate mask (name -> config).
 ESTIMATORS: dict[str, Geometry3dConfig] = {
-    'default': _D,
+    'default (trim + edges)': _D,
     'raw min/max': replace(_D, edge_px=0, mad_k=0.0, trim_percent=0.0),
     'trim only': replace(_D, edge_px=0, mad_k=0.0),
-    'trim + edges': replace(_D, mad_k=0.0),
-    'trim + MAD': replace(_D, edge_px=0),
+    'trim + MAD': replace(_D, edge_px=0, mad_k=3.0),
+    'trim + edges + MAD': replace(_D, mad_k=3.0),
 }
 #: Percentile trim of the reference box of the ground-truth points.
 REFERENCE_TRIM = 2.0

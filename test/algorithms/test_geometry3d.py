@@ -88,7 +88,8 @@ def test_mad_drops_flying_pixels_but_keeps_a_slanted_surface() -> None:
     depth[50:53, 60:63] = 3.0  # a 3x3 blob of flying pixels
     depth[70, 100] = 0.4
     # edges off: the MAD alone removes them
-    noisy = region_geometry(mask, depth, K, Geometry3dConfig(trim_percent=0.0, edge_px=0))
+    noisy = region_geometry(mask, depth, K, Geometry3dConfig(trim_percent=0.0, edge_px=0,
+                                                             mad_k=3.0))
     edges = region_geometry(mask, depth, K, Geometry3dConfig(trim_percent=0.0, mad_k=0.0))
     assert clean is not None and noisy is not None
     z_lo, z_hi = depth[0, 40], depth[0, 119]
@@ -109,7 +110,7 @@ def test_mad_floor_keeps_a_flat_region_with_noise_below_jump_rel() -> None:
     depth = (1.0 + rng.normal(0, 0.002, (H, W))).astype(np.float32)
     depth[0, 0] = 1.5
     mask = np.ones((H, W), bool)
-    pts = region_points(mask, depth, K, Geometry3dConfig(edge_px=0))
+    pts = region_points(mask, depth, K, Geometry3dConfig(edge_px=0, mad_k=3.0))
     assert len(pts) == H * W - 1
     assert pts[:, 2].max() < 1.1
 
