@@ -14,9 +14,12 @@ Three measures of issue 24, each on the frames the node would see, with the node
   ground-truth mask (the estimator's own error without segmentation error).
 * ``gaze`` (a desk bag with instance masks): ``saliency_node``'s first focus (tracked, node
   defaults) gives the gaze point (its robust centre); it should lie inside the 3-D box of the
-  ground-truth object the focus is on (min / max box of the object's cleaned points).
+  ground-truth object the focus is on (min / max box of the object's cleaned points). The
+  simple baseline: the pixel at the centre of the focus's 2-D box, back-projected with its
+  depth.
 * ``rois`` (a ZED bag with people and their distances): the ``~/rois_3d`` depth range of the
-  SDP ROI that covers most of a person's box should contain the person's distance.
+  SDP ROI that covers most of a person's box should contain the person's distance; the width
+  of those ranges tells how much the range narrows the search.
 
 ``python -m sdp_ros.evaluation.geometry3d {objects,gaze,rois} PATH [--limit N] [--json]``
 prints a table (or one JSON object). Pure: no rclpy.
@@ -156,7 +159,7 @@ def evaluate_gaze(frames: Iterable[EvalFrame]) -> dict[str, Any]:
     cfg = make_node_config({p.name: p.default for p in PARAMS})
     tracker = FocusTracker(cfg.tracker) if cfg.tracker is not None else None
     box_cfg = replace(_D, trim_percent=0.0)
-    n = on_object = with_gaze = inside = no_depth = 0
+    n = on_object = with_gaze = inside = no_depth = base_inside = 0
     for frame in frames:
         if frame.instance_mask is None:
             continue
@@ -186,9 +189,16 @@ def evaluate_gaze(frames: Iterable[EvalFrame]) -> dict[str, Any]:
         obj = region_geometry(frame.instance_mask == k, frame.depth_m, intr, box_cfg)
         if obj is not None and gaze_inside(focus.centroid, obj):
             inside += 1
+        u, v = min(x + w // 2, intr.width - 1), min(y + h // 2, intr.height - 1)
+        z = float(frame.depth_m[v, u])
+        if obj is not None and np.isfinite(z) and z > 0:
+            base = np.array([(u - intr.cx) * z / intr.fx, (v - intr.cy) * z / intr.fy, z])
+            base_inside += int(gaze_inside(base, obj))
     return {'frames': n, 'gaze_published': with_gaze, 'first_focus_without_depth': no_depth,
             'first_focus_on_object': on_object, 'gaze_inside_object_box': inside,
-            'inside_fraction': inside / on_object if on_object else None}
+            'inside_fraction': inside / on_object if on_object else None,
+            'baseline_box_centre_pixel_inside': base_inside,
+            'baseline_inside_fraction': base_inside / on_object if on_object else None}
 
 
 def roi_contains(geom: RegionGeometry, distance_m: float) -> bool:
@@ -199,38 +209,59 @@ def roi_contains(geom: RegionGeometry, distance_m: float) -> bool:
 
 
 def evaluate_rois(frames: Iterable[EvalFrame]) -> dict[str, Any]:
-    """The ``rois`` measure (module docstring) with ``sdp_node``'s defaults."""
+    """The ``rois`` measure (module docstring) with ``sdp_node``'s defaults.
+
+    Reported for ``~/rois_3d``'s estimator (:data:`~sdp_ros.messages.detections3d.ROI_GEOMETRY`)
+    and, as the alternative, the same with the ``[2, 98]`` percentile trim. People farther than
+    every valid depth of their frame (beyond the sensor's range: no pixel can hold their
+    distance) are counted apart.
+    """
     from sdp_ros.algorithms.sdp import run_sdp
     from sdp_ros.messages.detections3d import ROI_GEOMETRY
     from sdp_ros.nodes.sdp_node import PARAMS, make_sdp_config
 
     cfg = make_sdp_config({p.name: p.default for p in PARAMS})
-    people = covered = contains = 0
+    variants = {'rois_3d': ROI_GEOMETRY, 'trimmed 2-98 %': replace(ROI_GEOMETRY, trim_percent=2.0)}
+    people = covered = beyond = 0
+    contains = dict.fromkeys(variants, 0)
+    widths: dict[str, list[float]] = {k: [] for k in variants}
     misses: list[dict[str, Any]] = []
     for frame in frames:
         intr = _intrinsics(frame)
         rois = run_sdp(frame.depth_m, cfg).rois
-        geoms = [region_geometry(np.ones((h, w), bool), frame.depth_m, intr, ROI_GEOMETRY,
-                                 (x, y)) for x, y, w, h in rois]
+        valid = frame.depth_m[np.isfinite(frame.depth_m) & (frame.depth_m > 0)]
+        far = float(valid.max()) if valid.size else 0.0
+        geoms = {k: [region_geometry(np.ones((h, w), bool), frame.depth_m, intr, g, (x, y))
+                     for x, y, w, h in rois] for k, g in variants.items()}
         for (px, py, pw, ph), dist in zip(frame.boxes_xywh, frame.box_depths_m, strict=True):
             if not np.isfinite(dist) or pw <= 0 or ph <= 0:
                 continue
             people += 1
+            if dist > far:
+                beyond += 1
+                continue
             inter = [max(0, min(px + pw, x + w) - max(px, x)) *
                      max(0, min(py + ph, y + h) - max(py, y)) for x, y, w, h in rois]
             if not inter or max(inter) < 0.5 * pw * ph:
                 continue
             covered += 1
-            g = geoms[int(np.argmax(inter))]
-            if g is not None and roi_contains(g, dist):
-                contains += 1
-            else:
-                misses.append({'frame': frame.name, 'distance_m': dist,
-                               'z_range_m': None if g is None else
-                               [float(g.center[2] - g.size[2] / 2),
-                                float(g.center[2] + g.size[2] / 2)]})
-    return {'people': people, 'covered_by_a_roi': covered, 'range_contains_distance': contains,
-            'contains_fraction': contains / covered if covered else None, 'misses': misses[:10]}
+            for k in variants:
+                g = geoms[k][int(np.argmax(inter))]
+                if g is not None:
+                    widths[k].append(float(g.size[2]))
+                if g is not None and roi_contains(g, dist):
+                    contains[k] += 1
+                elif k == 'rois_3d':
+                    misses.append({'frame': frame.name, 'distance_m': dist, 'z_range_m': None
+                                   if g is None else [float(g.center[2] - g.size[2] / 2),
+                                                      float(g.center[2] + g.size[2] / 2)]})
+    return {'people': people, 'beyond_sensor_range': beyond, 'covered_by_a_roi': covered,
+            'estimators': {k: {'range_contains_distance': contains[k],
+                               'contains_fraction': contains[k] / covered if covered else None,
+                               'median_range_width_m':
+                                   float(np.median(widths[k])) if widths[k] else None}
+                           for k in variants},
+            'misses': misses[:10]}
 
 
 def _table(task: str, name: str, r: dict[str, Any]) -> str:

@@ -42,9 +42,10 @@ __all__ = ['ROI_GEOMETRY', 'Region', 'candidate_detections_3d', 'detection_3d',
            'detection_array_3d', 'focus_detections_3d', 'gaze_point', 'region_detections_3d',
            'roi_detections_3d']
 
-#: SDP ROIs are rectangles that hold a foreground surface and what lies around it: never MAD
-#: outlier removal (whatever the default), so the depth range spans every surface in it.
-ROI_GEOMETRY = Geometry3dConfig(mad_k=0.0)
+#: SDP ROIs are rectangles that hold a foreground surface and what lies around and behind it:
+#: no MAD outlier removal and no percentile trim, so the depth range spans every surface in the
+#: rectangle (a trimmed range missed a small far person behind a near one on the ZED bags).
+ROI_GEOMETRY = Geometry3dConfig(mad_k=0.0, trim_percent=0.0)
 
 
 @dataclass(frozen=True)

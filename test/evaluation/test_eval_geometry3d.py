@@ -72,12 +72,18 @@ def test_gaze_on_a_generated_frame_lies_in_the_first_focus_object_box() -> None:
     r = ev.evaluate_gaze([_frame('1'), _frame('2')])
     assert r['frames'] == 2 and r['gaze_published'] == 2
     assert r['first_focus_on_object'] == 2 and r['inside_fraction'] == 1.0
+    assert r['baseline_inside_fraction'] == 1.0  # the box's centre pixel is on the box too
 
 
 def test_rois_depth_range_holds_the_person_distance() -> None:
     r = ev.evaluate_rois([_frame()])
-    assert r['people'] == 1 and r['covered_by_a_roi'] == 1
-    assert r['contains_fraction'] == 1.0
-    far = _frame()
-    far.box_depths_m = [4.5]  # beyond every depth in the ROI
-    assert ev.evaluate_rois([far])['contains_fraction'] == 0.0
+    assert r['people'] == 1 and r['covered_by_a_roi'] == 1 and r['beyond_sensor_range'] == 0
+    e = r['estimators']['rois_3d']
+    assert e['contains_fraction'] == 1.0
+    assert e['median_range_width_m'] == pytest.approx(0.0, abs=1e-6)  # the ROI is the block
+    off = _frame()
+    off.box_depths_m = [3.0]  # not the block's depth
+    assert ev.evaluate_rois([off])['estimators']['rois_3d']['contains_fraction'] == 0.0
+    off.box_depths_m = [4.5]  # beyond every depth of the frame
+    r = ev.evaluate_rois([off])
+    assert r['beyond_sensor_range'] == 1 and r['covered_by_a_roi'] == 0

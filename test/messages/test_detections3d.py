@@ -85,4 +85,9 @@ def test_rois_3d_depth_range_spans_every_surface_in_the_rectangle() -> None:
     b = msg.detections[0].bbox
     lo, hi = b.center.position.z - b.size.z / 2, b.center.position.z + b.size.z / 2
     assert lo == pytest.approx(1.0) and hi == pytest.approx(3.0)
+    depth[49:53, 38:42] = 2.5  # 16 px at another depth (4 off its edges): in the range
+    msg = d3.roi_detections_3d(_header(), [(30, 45, 20, 10)], 'roi', 1.0, depth, K)
+    b = msg.detections[0].bbox
+    assert b.center.position.z + b.size.z / 2 == pytest.approx(3.0)
+    assert b.center.position.z - b.size.z / 2 == pytest.approx(2.5)
     assert msg.detections[0].results[0].hypothesis.class_id == 'roi'
