@@ -24,6 +24,7 @@ import cv2
 import numpy as np
 
 from sdp_ros.algorithms.camera import Intrinsics
+from sdp_ros.algorithms.params import param
 
 __all__ = ['Geometry3dConfig', 'RegionGeometry', 'depth_edges', 'region_geometry',
            'region_points', 'robust_box']
@@ -34,7 +35,8 @@ MAD_TO_SIGMA = 1.4826
 
 @dataclass(frozen=True)
 class Geometry3dConfig:
-    """How the points of a region are cleaned and summarised (not node parameters).
+    """How the points of a region are cleaned and summarised (fixed in the nodes: not exposed
+    as node parameters, declared with ``param`` for their descriptions and ranges).
 
     Attributes
     ----------
@@ -61,11 +63,15 @@ class Geometry3dConfig:
         Fewer valid points than this: no geometry (None).
     """
 
-    edge_px: int = 1
-    jump_rel: float = 0.03
-    mad_k: float = 0.0
-    trim_percent: float = 2.0
-    min_points: int = 10
+    edge_px: int = param(1, 'pixels within this distance of a depth discontinuity are dropped '
+                         '(mixed depth), px; 0 keeps them', min=0, max=10)
+    jump_rel: float = param(0.03, 'depth jump of a discontinuity, relative to the depth',
+                            min=1e-6, max=10.0)
+    mad_k: float = param(0.0, 'depth outliers beyond mad_k robust sigmas (1.4826 MAD, floor '
+                         'jump_rel * median depth) are dropped; 0 = off', min=0.0, max=100.0)
+    trim_percent: float = param(2.0, 'the box spans the [p, 100 - p] percentiles per axis, %',
+                                min=0.0, max=49.999)
+    min_points: int = param(10, 'fewer valid points: no geometry', min=1, max=1_000_000)
 
     def __post_init__(self) -> None:
         if not 0 <= self.edge_px <= 10:
