@@ -22,7 +22,9 @@ Three measures of issue 24, each on the frames the node would see, with the node
   of those ranges tells how much the range narrows the search.
 
 ``python -m sdp_ros.evaluation.geometry3d {objects,gaze,rois} PATH [--limit N] [--json]``
-prints a table (or one JSON object). Pure: no rclpy.
+prints a table (or one JSON object). Each also reports ``ms_3d``: the wall time per frame of
+the node's 3-D message builder (:mod:`sdp_ros.messages.detections3d`) on that frame's regions,
+median and 90th percentile (indicative: measured inside the evaluation). Pure: no rclpy.
 """
 from __future__ import annotations
 
@@ -32,6 +34,7 @@ from dataclasses import replace
 import json
 from pathlib import Path
 import sys
+import time
 from typing import Any
 
 import numpy as np
@@ -102,18 +105,23 @@ def _summary(values: Sequence[float]) -> dict[str, Any]:
 def evaluate_objects(frames: Iterable[EvalFrame], min_iou: float = 0.5) -> dict[str, Any]:
     """The ``objects`` measure (module docstring) with ``discovery_node``'s defaults."""
     from sdp_ros.algorithms.discovery import discover_objects
+    from sdp_ros.messages.detections3d import candidate_detections_3d
     from sdp_ros.nodes.discovery_node import PARAMS, make_discovery_config
 
     cfg = make_discovery_config({p.name: p.default for p in PARAMS})
     errors: dict[str, tuple[list[float], list[float]]] = {
         k: ([], []) for k in (*ESTIMATORS, 'default on GT mask')}
     n_obj = n_matched = n_frames = 0
+    ms: list[float] = []
     for frame in frames:
         if frame.instance_mask is None:
             continue
         n_frames += 1
         intr = _intrinsics(frame)
         cands = discover_objects(frame.color_bgr, frame.depth_m, intr, cfg).candidates
+        t0 = time.perf_counter()
+        candidate_detections_3d(None, cands, frame.depth_m, intr)
+        ms.append(1000.0 * (time.perf_counter() - t0))
         inst = frame.instance_mask
         for k in np.unique(inst[inst > 0]):
             gt = inst == k
@@ -138,6 +146,7 @@ def evaluate_objects(frames: Iterable[EvalFrame], min_iou: float = 0.5) -> dict[
                 errors['default on GT mask'][0].append(ce)
                 errors['default on GT mask'][1].append(se)
     return {'frames': n_frames, 'objects': n_obj, 'matched': n_matched, 'min_iou': min_iou,
+            'ms_3d': _summary(ms),
             'estimators': {k: {'centre_error_m': _summary(c), 'size_error_rel': _summary(s)}
                            for k, (c, s) in errors.items()}}
 
@@ -154,12 +163,14 @@ def evaluate_gaze(frames: Iterable[EvalFrame]) -> dict[str, Any]:
     from sdp_ros.algorithms.bd_saliency import compute_saliency
     from sdp_ros.algorithms.focus_tracking import FocusTracker
     from sdp_ros.evaluation.saliency_robot import focus_instances
+    from sdp_ros.messages.detections3d import focus_detections_3d
     from sdp_ros.nodes.saliency_node import PARAMS, make_node_config
 
     cfg = make_node_config({p.name: p.default for p in PARAMS})
     tracker = FocusTracker(cfg.tracker) if cfg.tracker is not None else None
     box_cfg = replace(_D, trim_percent=0.0)
     n = on_object = with_gaze = inside = no_depth = base_inside = 0
+    ms: list[float] = []
     for frame in frames:
         if frame.instance_mask is None:
             continue
@@ -170,6 +181,11 @@ def evaluate_gaze(frames: Iterable[EvalFrame]) -> dict[str, Any]:
             t_s = int(frame.name) * 1e-9 if frame.name.isdigit() else float(n)
             tracked = tracker.update(frame.color_bgr, res.labels, res.attention, t_s)
             res = replace(res, attention=[t.focus for t in tracked])
+        t0 = time.perf_counter()
+        ids = list(range(1, len(res.attention) + 1))
+        focus_detections_3d(None, res.labels, res.attention, ids, 'salient_region',
+                            frame.depth_m, intr)
+        ms.append(1000.0 * (time.perf_counter() - t0))
         if not res.attention:
             continue
         first = res.attention[0]
@@ -194,7 +210,8 @@ def evaluate_gaze(frames: Iterable[EvalFrame]) -> dict[str, Any]:
         if obj is not None and np.isfinite(z) and z > 0:
             base = np.array([(u - intr.cx) * z / intr.fx, (v - intr.cy) * z / intr.fy, z])
             base_inside += int(gaze_inside(base, obj))
-    return {'frames': n, 'gaze_published': with_gaze, 'first_focus_without_depth': no_depth,
+    return {'frames': n, 'ms_3d': _summary(ms), 'gaze_published': with_gaze,
+            'first_focus_without_depth': no_depth,
             'first_focus_on_object': on_object, 'gaze_inside_object_box': inside,
             'inside_fraction': inside / on_object if on_object else None,
             'baseline_box_centre_pixel_inside': base_inside,
@@ -217,7 +234,7 @@ def evaluate_rois(frames: Iterable[EvalFrame]) -> dict[str, Any]:
     distance) are counted apart.
     """
     from sdp_ros.algorithms.sdp import run_sdp
-    from sdp_ros.messages.detections3d import ROI_GEOMETRY
+    from sdp_ros.messages.detections3d import ROI_GEOMETRY, roi_detections_3d
     from sdp_ros.nodes.sdp_node import PARAMS, make_sdp_config
 
     cfg = make_sdp_config({p.name: p.default for p in PARAMS})
@@ -226,9 +243,13 @@ def evaluate_rois(frames: Iterable[EvalFrame]) -> dict[str, Any]:
     contains = dict.fromkeys(variants, 0)
     widths: dict[str, list[float]] = {k: [] for k in variants}
     misses: list[dict[str, Any]] = []
+    ms: list[float] = []
     for frame in frames:
         intr = _intrinsics(frame)
         rois = run_sdp(frame.depth_m, cfg).rois
+        t0 = time.perf_counter()
+        roi_detections_3d(None, rois, 'roi', 1.0, frame.depth_m, intr)
+        ms.append(1000.0 * (time.perf_counter() - t0))
         valid = frame.depth_m[np.isfinite(frame.depth_m) & (frame.depth_m > 0)]
         far = float(valid.max()) if valid.size else 0.0
         geoms = {k: [region_geometry(np.ones((h, w), bool), frame.depth_m, intr, g, (x, y))
@@ -255,7 +276,8 @@ def evaluate_rois(frames: Iterable[EvalFrame]) -> dict[str, Any]:
                     misses.append({'frame': frame.name, 'distance_m': dist, 'z_range_m': None
                                    if g is None else [float(g.center[2] - g.size[2] / 2),
                                                       float(g.center[2] + g.size[2] / 2)]})
-    return {'people': people, 'beyond_sensor_range': beyond, 'covered_by_a_roi': covered,
+    return {'people': people, 'ms_3d': _summary(ms), 'beyond_sensor_range': beyond,
+            'covered_by_a_roi': covered,
             'estimators': {k: {'range_contains_distance': contains[k],
                                'contains_fraction': contains[k] / covered if covered else None,
                                'median_range_width_m':
@@ -266,8 +288,11 @@ def evaluate_rois(frames: Iterable[EvalFrame]) -> dict[str, Any]:
 
 def _table(task: str, name: str, r: dict[str, Any]) -> str:
     if task == 'objects':
+        t = r['ms_3d']
         lines = [f'{name}: {r["frames"]} frames, {r["objects"]} objects, {r["matched"]} '
-                 f'matched (mask IoU >= {r["min_iou"]})',
+                 f'matched (mask IoU >= {r["min_iou"]}); ~/candidates_3d '
+                 f'{t.get("median", float("nan")):.1f} ms/frame median, '
+                 f'{t.get("p90", float("nan")):.1f} p90',
                  '| estimator | n | median centre error (mm) | p90 (mm) | median size error (%) '
                  '| p90 (%) |', '|---|---|---|---|---|---|']
         for k, v in r['estimators'].items():

@@ -59,7 +59,7 @@ def test_reference_box_is_the_trimmed_box_of_all_gt_points() -> None:
 
 def test_objects_on_a_generated_frame_match_both_objects_within_a_centimetre() -> None:
     r = ev.evaluate_objects([_frame()])
-    assert (r['frames'], r['objects']) == (1, 2)
+    assert (r['frames'], r['objects']) == (1, 2) and r['ms_3d']['n'] == 1
     assert r['matched'] >= 1
     d = r['estimators']['default (trim + edges)']
     assert d['centre_error_m']['n'] == r['matched']
