@@ -29,7 +29,7 @@ median and 90th percentile (indicative: measured inside the evaluation). Pure: n
 from __future__ import annotations
 
 import argparse
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import replace
 import json
 from pathlib import Path
@@ -89,6 +89,14 @@ def _intrinsics(frame: EvalFrame) -> Intrinsics:
     return Intrinsics(*frame.intrinsics, width=w, height=h)
 
 
+def _labelled(frames: Iterable[EvalFrame]
+              ) -> Iterator[tuple[EvalFrame, Intrinsics, np.ndarray]]:
+    """The frames with an instance mask, with their intrinsics and the mask."""
+    for frame in frames:
+        if frame.instance_mask is not None:
+            yield frame, _intrinsics(frame), frame.instance_mask
+
+
 def _mask_iou(a: np.ndarray, b: np.ndarray) -> float:
     union = np.count_nonzero(a | b)
     return np.count_nonzero(a & b) / union if union else 0.0
@@ -113,16 +121,12 @@ def evaluate_objects(frames: Iterable[EvalFrame], min_iou: float = 0.5) -> dict[
         k: ([], []) for k in (*ESTIMATORS, 'default on GT mask')}
     n_obj = n_matched = n_frames = 0
     ms: list[float] = []
-    for frame in frames:
-        if frame.instance_mask is None:
-            continue
+    for frame, intr, inst in _labelled(frames):
         n_frames += 1
-        intr = _intrinsics(frame)
         cands = discover_objects(frame.color_bgr, frame.depth_m, intr, cfg).candidates
         t0 = time.perf_counter()
         candidate_detections_3d(None, cands, frame.depth_m, intr)
         ms.append(1000.0 * (time.perf_counter() - t0))
-        inst = frame.instance_mask
         for k in np.unique(inst[inst > 0]):
             gt = inst == k
             ref = reference_box(gt, frame.depth_m, intr)
@@ -171,11 +175,8 @@ def evaluate_gaze(frames: Iterable[EvalFrame]) -> dict[str, Any]:
     box_cfg = replace(_D, trim_percent=0.0)
     n = on_object = with_gaze = inside = no_depth = base_inside = 0
     ms: list[float] = []
-    for frame in frames:
-        if frame.instance_mask is None:
-            continue
+    for frame, intr, inst in _labelled(frames):
         n += 1
-        intr = _intrinsics(frame)
         res = compute_saliency(frame.color_bgr, frame.depth_m, cfg.model)
         if tracker is not None:
             t_s = int(frame.name) * 1e-9 if frame.name.isdigit() else float(n)
@@ -189,9 +190,8 @@ def evaluate_gaze(frames: Iterable[EvalFrame]) -> dict[str, Any]:
         if not res.attention:
             continue
         first = res.attention[0]
-        salient = frame.salient_mask if frame.salient_mask is not None \
-            else frame.instance_mask > 0
-        k = focus_instances(replace(res, attention=[first]), frame.instance_mask, salient)[0]
+        salient = frame.salient_mask if frame.salient_mask is not None else inst > 0
+        k = focus_instances(replace(res, attention=[first]), inst, salient)[0]
         x, y, w, h = first.bbox_xywh
         focus = region_geometry(res.labels[y:y + h, x:x + w] == first.label, frame.depth_m,
                                 intr, origin=(x, y))
@@ -202,7 +202,7 @@ def evaluate_gaze(frames: Iterable[EvalFrame]) -> dict[str, Any]:
         if k <= 0:
             continue
         on_object += 1
-        obj = region_geometry(frame.instance_mask == k, frame.depth_m, intr, box_cfg)
+        obj = region_geometry(inst == k, frame.depth_m, intr, box_cfg)
         if obj is not None and gaze_inside(focus.centroid, obj):
             inside += 1
         u, v = min(x + w // 2, intr.width - 1), min(y + h // 2, intr.height - 1)

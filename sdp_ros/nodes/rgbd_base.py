@@ -155,6 +155,9 @@ class RgbdNodeBase(ParamNode):
 
     COMMON = COMMON_PARAMS
     DIAGNOSTIC_NAME = 'rgbd processing'
+    #: Managed (lifecycle) variant: inputs are subscribed on activation only
+    #: (:mod:`sdp_ros.nodes.lifecycle`).
+    MANAGED = False
 
     def __init__(self, node_name: str, **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
@@ -170,26 +173,40 @@ class RgbdNodeBase(ParamNode):
             min_period_s=float(values['sync_min_period_s']),
         )
         self._sync_lock = threading.Lock()
-        qos = qos_profile_sensor_data
         if values['depth_mode'] == 'disparity' and values['depth_transport'] != 'raw':
             raise ValueError("depth_transport must be 'raw' with depth_mode 'disparity' "
                              '(stereo_msgs/DisparityImage has no compressed transport)')
         color = image_input(self, 'color/image', values['color_transport'], 'color')
         self._decode_color = color.decode
-        self.create_subscription(color.msg_type, color.topic, self._on_color, qos)
+        inputs = [(color.msg_type, color.topic, self._on_color)]
         if values['depth_mode'] == 'disparity':
             self._decode_depth: Callable[[Any], np.ndarray] = image_io.disparity_to_depth_m
-            self.create_subscription(DisparityImage, 'disparity', self._on_depth, qos)
+            inputs.append((DisparityImage, 'disparity', self._on_depth))
         else:
             depth = image_input(self, 'depth/image', values['depth_transport'], 'depth')
             self._decode_depth = depth.decode
-            self.create_subscription(depth.msg_type, depth.topic, self._on_depth, qos)
-        self.create_subscription(CameraInfo, 'color/camera_info', self._camera_info.set, qos)
+            inputs.append((depth.msg_type, depth.topic, self._on_depth))
+        inputs.append((CameraInfo, 'color/camera_info', self._camera_info.set))
+        self._inputs, self._input_subs = inputs, []
+        if not self.MANAGED:
+            self.subscribe_inputs()
 
         self._running = True
         self._worker = threading.Thread(target=self._work, name=f'{node_name}_worker',
                                         daemon=True)
         self._worker.start()
+
+    def subscribe_inputs(self) -> None:
+        """Subscribe the colour, depth / disparity and CameraInfo inputs (sensor-data QoS)."""
+        if not self._input_subs:
+            self._input_subs = [self.create_subscription(t, topic, cb, qos_profile_sensor_data)
+                                for t, topic, cb in self._inputs]
+
+    def unsubscribe_inputs(self) -> None:
+        """Destroy the input subscriptions: no message is taken until :meth:`subscribe_inputs`."""
+        for sub in self._input_subs:
+            self.destroy_subscription(sub)
+        self._input_subs = []
 
     # ----------------------------------------------------------------- subclass API
     def process(self, frame: RgbdFrame) -> None:
@@ -357,7 +374,9 @@ def keep_image_buffers() -> bool:
 def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> None:
     """``main()`` body shared by all nodes: init, spin, clean shutdown on SIGINT/SIGTERM.
 
-    First :func:`keep_image_buffers` (the allocator reuses freed image buffers).
+    First :func:`keep_image_buffers` (the allocator reuses freed image buffers). With
+    ``--managed`` before ``--ros-args`` the node class runs as its lifecycle variant
+    (:mod:`sdp_ros.nodes.lifecycle`).
 
     SIGINT and SIGTERM only set a flag (rclpy's own handlers are off); the executor spins in
     0.1 s slices and stops at the flag, then the node is destroyed (its worker joined) and the
@@ -366,6 +385,10 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> None
     the process exit 1.
     """
     keep_image_buffers()
+    from sdp_ros.nodes.lifecycle import wants_managed
+    if wants_managed(list(sys.argv if args is None else args)):
+        from sdp_ros.nodes.lifecycle import managed
+        factory = managed(factory)  # type: ignore[arg-type]
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
 
