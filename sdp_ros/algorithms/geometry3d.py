@@ -232,6 +232,8 @@ def region_geometry(mask: np.ndarray, depth_m: np.ndarray, intrinsics: Intrinsic
     pts = region_points(mask, depth_m, intrinsics, cfg, origin)
     if len(pts) < cfg.min_points:
         return None
-    center, size = robust_box(pts, cfg.trim_percent)
-    return RegionGeometry(center=center, size=size, centroid=np.median(pts, axis=0),
+    # one selection pass for the three order statistics (most of the summary's cost)
+    q = [cfg.trim_percent, 50.0, 100.0 - cfg.trim_percent]
+    lo, med, hi = np.percentile(pts, q, axis=0)
+    return RegionGeometry(center=(lo + hi) / 2.0, size=hi - lo, centroid=med,
                           n_points=int(len(pts)))

@@ -22,9 +22,10 @@ Three measures of issue 24, each on the frames the node would see, with the node
   of those ranges tells how much the range narrows the search.
 
 ``python -m sdp_ros.evaluation.geometry3d {objects,gaze,rois} PATH [--limit N] [--json]``
-prints a table (or one JSON object). Each also reports ``ms_3d``: the wall time per frame of
+prints a table (or one JSON object). Each also reports ``ms_3d``: the CPU time per frame of
 the node's 3-D message builder (:mod:`sdp_ros.messages.detections3d`) on that frame's regions,
-median and 90th percentile (indicative: measured inside the evaluation). Pure: no rclpy.
+median and 90th percentile (indicative: measured inside the evaluation; CPU rather than wall
+time, so that other load on the machine counts less). Pure: no rclpy.
 """
 from __future__ import annotations
 
@@ -124,9 +125,9 @@ def evaluate_objects(frames: Iterable[EvalFrame], min_iou: float = 0.5) -> dict[
     for frame, intr, inst in _labelled(frames):
         n_frames += 1
         cands = discover_objects(frame.color_bgr, frame.depth_m, intr, cfg).candidates
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         candidate_detections_3d(None, cands, frame.depth_m, intr)
-        ms.append(1000.0 * (time.perf_counter() - t0))
+        ms.append(1000.0 * (time.process_time() - t0))
         for k in np.unique(inst[inst > 0]):
             gt = inst == k
             ref = reference_box(gt, frame.depth_m, intr)
@@ -182,11 +183,11 @@ def evaluate_gaze(frames: Iterable[EvalFrame]) -> dict[str, Any]:
             t_s = int(frame.name) * 1e-9 if frame.name.isdigit() else float(n)
             tracked = tracker.update(frame.color_bgr, res.labels, res.attention, t_s)
             res = replace(res, attention=[t.focus for t in tracked])
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         ids = list(range(1, len(res.attention) + 1))
         focus_detections_3d(None, res.labels, res.attention, ids, 'salient_region',
                             frame.depth_m, intr)
-        ms.append(1000.0 * (time.perf_counter() - t0))
+        ms.append(1000.0 * (time.process_time() - t0))
         if not res.attention:
             continue
         first = res.attention[0]
@@ -247,9 +248,9 @@ def evaluate_rois(frames: Iterable[EvalFrame]) -> dict[str, Any]:
     for frame in frames:
         intr = _intrinsics(frame)
         rois = run_sdp(frame.depth_m, cfg).rois
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         roi_detections_3d(None, rois, 'roi', 1.0, frame.depth_m, intr)
-        ms.append(1000.0 * (time.perf_counter() - t0))
+        ms.append(1000.0 * (time.process_time() - t0))
         valid = frame.depth_m[np.isfinite(frame.depth_m) & (frame.depth_m > 0)]
         far = float(valid.max()) if valid.size else 0.0
         geoms = {k: [region_geometry(np.ones((h, w), bool), frame.depth_m, intr, g, (x, y))

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 from geometry_msgs.msg import PointStamped
 import numpy as np
@@ -38,7 +39,7 @@ from sdp_ros.algorithms.camera import Intrinsics
 from sdp_ros.algorithms.geometry3d import Geometry3dConfig, RegionGeometry, region_geometry
 from sdp_ros.messages.image_io import copy_header
 
-__all__ = ['ROI_GEOMETRY', 'Region', 'candidate_detections_3d', 'detection_3d',
+__all__ = ['ROI_GEOMETRY', 'Region', 'candidate_crop', 'candidate_detections_3d', 'detection_3d',
            'detection_array_3d', 'focus_detections_3d', 'gaze_point', 'region_detections_3d',
            'roi_detections_3d']
 
@@ -96,9 +97,21 @@ def region_detections_3d(header: Header | None, regions: Sequence[Region], depth
     return msg, geoms
 
 
-def _crop(mask: np.ndarray, box: Sequence[int]) -> tuple[np.ndarray, tuple[int, int]]:
-    x, y, w, h = (int(v) for v in box)
-    return np.asarray(mask[y:y + h, x:x + w], dtype=bool), (x, y)
+def candidate_crop(cand: Any) -> tuple[np.ndarray, tuple[int, int]]:
+    """A candidate's mask cut to its box, and the box's top-left ``(x, y)``.
+
+    With a working-resolution mask (``work_mask`` and ``work_maps``: full-resolution pixels
+    per working row / column) only the box is up-sampled, which equals cutting the full
+    up-sampled ``mask`` without building it (20 full masks cost more than the geometry).
+    """
+    x, y, w, h = (int(v) for v in cand.bbox_xywh)
+    work, maps = getattr(cand, 'work_mask', None), getattr(cand, 'work_maps', None)
+    if work is None or maps is None:
+        return np.asarray(cand.mask[y:y + h, x:x + w], dtype=bool), (x, y)
+    rows, cols = maps
+    ri = np.repeat(np.arange(len(rows)), rows)[y:y + h]
+    ci = np.repeat(np.arange(len(cols)), cols)[x:x + w]
+    return np.asarray(work, dtype=bool)[np.ix_(ri, ci)], (x, y)
 
 
 def candidate_detections_3d(header: Header | None, cands: Sequence, depth_m: np.ndarray,
@@ -107,7 +120,7 @@ def candidate_detections_3d(header: Header | None, cands: Sequence, depth_m: np.
     ``score``, ``rank``): id = ``str(rank)``, class = source, as ``~/candidates``."""
     regions = []
     for c in cands:
-        mask, origin = _crop(c.mask, c.bbox_xywh)
+        mask, origin = candidate_crop(c)
         regions.append(Region(mask, origin, str(c.source), float(c.score), str(c.rank)))
     return region_detections_3d(header, regions, depth_m, intrinsics)[0]
 

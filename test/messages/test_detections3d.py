@@ -91,3 +91,24 @@ def test_rois_3d_depth_range_spans_every_surface_in_the_rectangle() -> None:
     assert b.center.position.z + b.size.z / 2 == pytest.approx(3.0)
     assert b.center.position.z - b.size.z / 2 == pytest.approx(2.5)
     assert msg.detections[0].results[0].hypothesis.class_id == 'roi'
+
+
+def test_candidate_crop_of_a_working_resolution_mask_is_the_full_mask_cut_to_its_box() -> None:
+    from sdp_ros.algorithms.discovery_candidates import Candidate
+
+    rng = np.random.default_rng(2)
+    work = np.zeros((12, 16), bool)
+    work[3:9, 4:11] = rng.random((6, 7)) > 0.3
+    rows = np.full(12, 4, np.int64)
+    rows[::3] = 5  # uneven up-sampling, as for sizes that are not multiples
+    cols = np.full(16, 4, np.int64)
+    cols[1::4] = 3
+    cand = Candidate(work_mask=work, maps=(rows, cols), rank=1, source='M1')
+    crop, (x, y) = d3.candidate_crop(cand)
+    _, _, w, h = cand.bbox_xywh
+    np.testing.assert_array_equal(crop, cand.mask[y:y + h, x:x + w])
+    assert crop.any(axis=0)[[0, -1]].all() and crop.any(axis=1)[[0, -1]].all()
+    full = Candidate(mask=cand.mask, rank=2, source='M2')
+    crop2, origin2 = d3.candidate_crop(full)
+    assert origin2 == (x, y)
+    np.testing.assert_array_equal(crop2, crop)
