@@ -19,7 +19,7 @@ image's header** (never restamped):
 :mod:`sdp_ros.messages.detections3d`, built only while subscribed)
     The candidates with valid depth in metres, colour camera optical frame: same ``id``,
     ``class_id`` and ``score`` as in ``~/candidates``, ``bbox`` = the axis-aligned box of the
-    mask's points (mixed-depth edge pixels and depth outliers removed), ``results[0].pose`` =
+    mask's points (mixed-depth pixels at depth edges removed), ``results[0].pose`` =
     their robust centre. Published just before ``~/candidates``.
 ``~/labels`` (sensor_msgs/Image ``mono16``, full resolution)
     Label image (:mod:`sdp_ros.messages.label_images`): pixel = ``id`` (rank) of the

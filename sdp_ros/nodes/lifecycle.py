@@ -2,7 +2,8 @@
 
 :func:`managed` turns an :class:`~sdp_ros.nodes.rgbd_base.RgbdNodeBase` subclass into an rclpy
 ``LifecycleNode`` with the standard lifecycle services (``~/change_state``, ``~/get_state``,
-...; drive it with ``ros2 lifecycle set <node> configure`` or a launch file's ``autostart``).
+...; drive it with ``ros2 lifecycle set <node> configure`` or a launch file's lifecycle
+events).
 The node starts *unconfigured* and takes no input: its parameters (declared, validated and
 settable as for the unmanaged node), publishers and ``/diagnostics`` exist from the start, so
 *configure* has nothing left to allocate; *activate* subscribes the inputs (the next
@@ -67,4 +68,3 @@ def managed(node_class: type) -> type:
     Managed.__name__ = Managed.__qualname__ = f'Managed{node_class.__name__}'
     _CACHE[node_class] = Managed
     return Managed
-

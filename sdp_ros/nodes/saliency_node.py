@@ -24,7 +24,7 @@ Bumblebee-2) and publishes, all with the **colour image's header** (never restam
 :mod:`sdp_ros.messages.detections3d`, built only while it or ``~/gaze`` is subscribed)
     The foci with valid depth in attention order, metres, colour camera optical frame: same
     ``id`` (stable focus id), class and score as in ``~/attention``, ``bbox`` = the box of the
-    region's points (mixed-depth edge pixels and depth outliers removed), ``results[0].pose``
+    region's points (mixed-depth pixels at depth edges removed), ``results[0].pose``
     = their robust centre. Needs the colour CameraInfo (or a DisparityImage's focal length).
 ``~/gaze`` (geometry_msgs/PointStamped)
     The point a head should look at now: the robust centre of the first focus (the one
