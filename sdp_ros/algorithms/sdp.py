@@ -23,7 +23,7 @@ import numpy as np
 import numpy.typing as npt
 
 from sdp_ros.algorithms.sdp_config import SdpConfig, is_int
-from sdp_ros.algorithms.sdp_invalid_depth import prepare_depth_inplace
+from sdp_ros.algorithms.sdp_invalid_depth import band_widths, prepare_depth_inplace
 from sdp_ros.algorithms.sdp_support import support_bottom_u8
 from sdp_ros.algorithms.sdp_workspace import Workspace, workspace
 
@@ -505,6 +505,7 @@ def run_sdp(depth_m: np.ndarray, cfg: SdpConfig | None = None) -> SdpResult:
         max_rows = int(round(cfg.support_search_px / g))
         h_small = z.shape[0]
     pad = g - 1 if support else 0  # the sampling step (docstring)
+    widths = band_widths(band) if band is not None else None
     rois: list[Rect] = []
     extra: list[int] = []
     for (r0, r1, c0, c1), (cy0, cy1, cx0, cx1) in parts:
@@ -514,6 +515,10 @@ def run_sdp(depth_m: np.ndarray, cfg: SdpConfig | None = None) -> SdpResult:
             r1s = support_bottom_u8(inv, f8, (r0, r1, c0, c1), cfg.edge_threshold_m, max_rows)
         y0, y1 = max(r0 * g - m - pad, cy0, 0), min(r1s * g + m, cy1, H)
         x0, x1 = max(c0 * g - m - pad, cx0, 0), min(c1 * g + m, cx1, W)
+        if widths is not None:  # an object reaching into the band reaches the border
+            left, right = _reaches_band(f8, (r0, r1, c0, c1), widths)
+            x0 = max(cx0, 0) if left else x0
+            x1 = min(cx1, W) if right else x1
         if y1 - y0 < cfg.min_height_px or x1 - x0 < cfg.min_width_px:
             dbg.dropped_small.append((r0, r1, c0, c1))
             continue
@@ -525,6 +530,26 @@ def run_sdp(depth_m: np.ndarray, cfg: SdpConfig | None = None) -> SdpResult:
     dbg.parts_small = [dbg.parts_small[i] for i in order]
     dbg.support_rows = [extra[i] for i in order]
     return dbg
+
+
+def _reaches_band(f8: np.ndarray, part: Bounds, widths: tuple[np.ndarray, np.ndarray]
+                  ) -> tuple[bool, bool]:
+    """Whether a partition's edges reach the border band on its left / right side.
+
+    The band's pixels are unknown and take the depth of the first valid pixel of their row,
+    and their edges are dropped (the band's rim is no object), so the outline of an object
+    standing in the band (a person cut by the Kinect's invalid strip) stops where the band
+    ends. A partition whose outermost column holds an edge pixel within one pixel of the
+    band's inner end, in a row where the band has pixels, has valid foreground depth next to
+    the band: its object continues into it, so its ROI must extend over the band to the image
+    border. A band next to the background (wall, table, far space) has no edge there.
+    """
+    r0, r1, c0, c1 = part
+    w = f8.shape[1]
+    left_w, right_w = widths[0][r0:r1], widths[1][r0:r1]
+    left = bool(np.any((left_w > 0) & (c0 <= left_w + 1) & (f8[r0:r1, c0] > 0)))
+    right = bool(np.any((right_w > 0) & (c1 >= w - right_w - 1) & (f8[r0:r1, c1 - 1] > 0)))
+    return left, right
 
 
 def salient_depth_partitioning(depth_m: np.ndarray, cfg: SdpConfig | None = None

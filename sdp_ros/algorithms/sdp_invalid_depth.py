@@ -18,7 +18,7 @@ import numpy as np
 from sdp_ros.algorithms.sdp_config import SdpConfig
 from sdp_ros.algorithms.sdp_workspace import Workspace, workspace
 
-__all__ = ['known_weights', 'prepare_depth', 'prepare_depth_inplace']
+__all__ = ['band_widths', 'known_weights', 'prepare_depth', 'prepare_depth_inplace']
 
 #: Border band: share of the rows with data that must fit ``w = F / Z`` (or be unknown, for
 #: the fixed-strip rule); the fit tolerance is ``1 px + 10 %`` of the width.
@@ -108,6 +108,26 @@ def prepare_depth_inplace(z: np.ndarray, cfg: SdpConfig
                 return z, band
             weights, w_levels = None, []  # the unknown mask changed
     return _push_pull_fill(z, unknown, ws, weights, w_levels), band
+
+
+def band_widths(band: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per row, the width of the border band on the left and on the right side.
+
+    Parameters
+    ----------
+    band : ndarray, shape (h, w), bool
+        The band mask of :func:`prepare_depth_inplace` (per row a run from each border).
+
+    Returns
+    -------
+    (left, right) : ndarrays, shape (h,), int
+        Number of band pixels from the left (right) border in each row, 0 where none.
+    """
+    h, w = band.shape
+    full = band.all(axis=1)
+    left = np.where(full, w, np.argmin(band, axis=1))
+    right = np.where(full, w, np.argmin(band[:, ::-1], axis=1))
+    return left, right
 
 
 def known_weights(unknown: np.ndarray, ws: Workspace) -> np.ndarray:
