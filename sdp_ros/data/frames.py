@@ -10,6 +10,13 @@ Frames-folder formats (one file per modality per frame, the frame's name as pref
     data), ``<name>_label_objects.png`` (uint8: 0 no data, 1 support surface, >= 2 one object
     instance each) and ``intrinsics.json`` (``fx, fy, cx, cy``, ``depth_scale_m_per_unit``).
     Objects are labels >= 2; the salient mask is their union.
+*box format* (e.g. ``uois_realsense_tabletop``, ``pcl_no_people``, people recordings)
+    ``<name>_rgb.png``, ``<name>_depth_mm.png`` and, instead of label images, ``boxes.json``
+    (``{frame name: [[x, y, w, h], ...]}``: the target boxes in pixels, an empty list for a
+    frame without targets; every frame must be listed) and optionally ``camera.json`` (``{frame
+    name: {fx, fy, cx, cy, width, height}}``: each frame's own camera, checked against its
+    image size). A box's distance is the median valid depth inside it (NaN if none).
+    A ``boxes.json`` in another layout (mOSD's per-frame statistics) is not read.
 *salient-object format* (e.g. NLPR-style RGB-D SOD)
     ``<name>_rgb.png``, ``<name>_depth.png`` (8-bit *relative* depth, smaller = nearer, not
     metric) and ``<name>_gt.png`` (255 = salient). ``depth_m`` is then a relative depth
@@ -113,6 +120,8 @@ def iter_frames_folder(root: str | Path, limit: int | None = None) -> Iterator[E
             raise FramesError(f'{root / "intrinsics.json"}: {exc}') from None
         intr = camera.fxfycxcy
         scale = float(d.get('depth_scale_m_per_unit', 0.001))
+    target_boxes = _read_target_boxes(root)
+    cameras = _read_cameras(root)
     for i, rgb_path in enumerate(rgbs):
         if limit is not None and i >= limit:
             return
@@ -123,6 +132,14 @@ def iter_frames_folder(root: str | Path, limit: int | None = None) -> Iterator[E
         if depth_mm.is_file():
             raw = _read(depth_mm, cv2.IMREAD_UNCHANGED).astype(np.float32)
             depth = np.where(raw > 0, raw * scale, np.nan).astype(np.float32)
+            frame_intr = _frame_camera(cameras, name, depth.shape, root) or intr
+            if target_boxes is not None and not labels.is_file():
+                if name not in target_boxes:
+                    raise FramesError(f'{root / "boxes.json"} has no entry for frame {name!r}')
+                tb = target_boxes[name]
+                yield EvalFrame(name, color, depth, frame_intr, None, None, tb,
+                                [_box_depth(depth, b) for b in tb], True, {'format': 'boxes'})
+                continue
             inst = None
             if labels.is_file():
                 lab = _read(labels, cv2.IMREAD_UNCHANGED).astype(np.int32)
@@ -133,7 +150,7 @@ def iter_frames_folder(root: str | Path, limit: int | None = None) -> Iterator[E
                 if inst is not None and (inst == k).any():
                     vals = depth[(inst == k) & np.isfinite(depth)]
                     dists.append(float(np.median(vals)) if vals.size else float('nan'))
-            yield EvalFrame(name, color, depth, intr, inst,
+            yield EvalFrame(name, color, depth, frame_intr, inst,
                             None if inst is None else inst > 0, boxes, dists, True,
                             {'format': 'objects'})
         else:
@@ -143,6 +160,70 @@ def iter_frames_folder(root: str | Path, limit: int | None = None) -> Iterator[E
             sal = _read(gt_path, cv2.IMREAD_GRAYSCALE) > 127 if gt_path.is_file() else None
             yield EvalFrame(name, color, depth, None, None, sal, [], [], False,
                             {'format': 'salient_objects'})
+
+
+def _read_target_boxes(root: Path) -> dict[str, list[tuple[int, int, int, int]]] | None:
+    """``boxes.json`` of the box format (None: no such file, or another layout)."""
+    path = root / 'boxes.json'
+    if not path.is_file():
+        return None
+    try:
+        data = json.loads(path.read_text())
+    except ValueError as exc:
+        raise FramesError(f'{path}: {exc}') from None
+    if not isinstance(data, dict) or not all(isinstance(v, list) for v in data.values()):
+        return None  # e.g. mOSD's per-frame statistics: its labels are the ground truth
+    out: dict[str, list[tuple[int, int, int, int]]] = {}
+    for name, boxes in data.items():
+        parsed = []
+        for b in boxes:
+            if (not isinstance(b, list) or len(b) != 4
+                    or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                               for v in b) or not (b[2] > 0 and b[3] > 0)):
+                raise FramesError(f'{path}: frame {name!r}: a box must be [x, y, w, h] with '
+                                  f'w, h > 0, got {b!r}')
+            parsed.append(tuple(int(round(v)) for v in b))
+        out[str(name)] = parsed  # type: ignore[assignment]
+    return out
+
+
+def _read_cameras(root: Path) -> dict[str, Any] | None:
+    """``camera.json``: per frame ``fx, fy, cx, cy, width, height`` (None: no file)."""
+    path = root / 'camera.json'
+    if not path.is_file():
+        return None
+    try:
+        data = json.loads(path.read_text())
+    except ValueError as exc:
+        raise FramesError(f'{path}: {exc}') from None
+    if not isinstance(data, dict):
+        raise FramesError(f'{path}: expected {{frame name: camera}}')
+    return data
+
+
+def _frame_camera(cameras: dict[str, Any] | None, name: str, shape: tuple[int, ...],
+                  root: Path) -> tuple[float, float, float, float] | None:
+    """The frame's camera from ``camera.json`` (None: no entry), checked against its size."""
+    if cameras is None or name not in cameras:
+        return None
+    c = cameras[name]
+    try:
+        camera = Intrinsics(float(c['fx']), float(c['fy']), float(c['cx']), float(c['cy']))
+        size = (int(c['height']), int(c['width']))
+    except (KeyError, TypeError, ValueError) as exc:
+        raise FramesError(f'{root / "camera.json"}: frame {name!r}: {exc}') from None
+    if size != tuple(shape[:2]):
+        raise FramesError(f'{root / "camera.json"}: frame {name!r} is {size[1]}x{size[0]}, '
+                          f'its depth image {shape[1]}x{shape[0]}')
+    return camera.fxfycxcy
+
+
+def _box_depth(depth: np.ndarray, box: tuple[int, int, int, int]) -> float:
+    """Median valid depth inside a box (clipped to the image), NaN if none."""
+    x, y, w, h = box
+    vals = depth[max(y, 0):max(y + h, 0), max(x, 0):max(x + w, 0)]
+    vals = vals[np.isfinite(vals)]
+    return float(np.median(vals)) if vals.size else float('nan')
 
 
 def iter_bag_frames(bag_path: str | Path, limit: int | None = None) -> Iterator[EvalFrame]:
