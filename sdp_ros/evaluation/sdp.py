@@ -26,6 +26,10 @@ Region statistics (every input)
         feet are cut off by a few pixels counts 0 in ``object_recall`` but ~0.95 here);
     ``pixels_kept``
         share of the image pixels inside the ROIs (mean over frames);
+    ``centre_crop_recall``
+        the simple baseline at the same budget: ``object_recall`` of one centred crop of the
+        image's aspect ratio holding, per frame, the share of pixels the ROIs keep (the other
+        baseline, the full frame, keeps every object and every pixel);
     ``frames``, ``gt_objects``, ``rois_per_frame``, ``sdp_ms_median``.
 
     The top-level values are those of the first ``--roi-modes`` value (the default
@@ -110,6 +114,7 @@ from sdp_ros.evaluation.sdp_regions import (
     ROI_MODES,
     box_coverage,
     boxes_inside,
+    centre_crop,
     frame_ground_truth,
     mode_config,
 )
@@ -195,6 +200,7 @@ class _RegionAcc:
     kept: list[float] = field(default_factory=list)
     n_rois: list[int] = field(default_factory=list)
     sdp_ms: list[float] = field(default_factory=list)
+    centre_inside: int = 0
 
 
 def _r(v: float, nd: int = 6) -> float | None:
@@ -319,6 +325,7 @@ def run(args: argparse.Namespace, frames: Iterable[EvalFrame]) -> dict[str, Any]
             acc.gt += gt.shape[0]
             acc.inside += int(boxes_inside(gt, out).sum())
             acc.coverage.extend(box_coverage(gt, mask).tolist())
+            acc.centre_inside += int(boxes_inside(gt, [centre_crop((H, W), acc.kept[-1])]).sum())
             if key == first and n_frames <= n_overlays and out_dir is not None:
                 path = Path(out_dir) / f'sdp_overlay_{_safe(frame.name)}.png'
                 path.parent.mkdir(parents=True, exist_ok=True)
@@ -345,6 +352,7 @@ def run(args: argparse.Namespace, frames: Iterable[EvalFrame]) -> dict[str, Any]
         return {'roi_mode': key[0], 'rho': key[1], 'margin_px': key[2],
                 'object_recall': _r(a.inside / a.gt) if a.gt else None,
                 'object_coverage': _r(float(np.mean(a.coverage))) if a.coverage else None,
+                'centre_crop_recall': _r(a.centre_inside / a.gt) if a.gt else None,
                 'pixels_kept': _r(float(np.mean(a.kept))),
                 'rois_per_frame': _r(float(np.mean(a.n_rois)), 3),
                 'sdp_ms_median': _r(_median(a.sdp_ms), 4)}

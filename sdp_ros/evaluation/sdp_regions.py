@@ -18,7 +18,7 @@ import numpy as np
 from sdp_ros.algorithms.sdp_config import SdpConfig
 from sdp_ros.data.frames import EvalFrame
 
-__all__ = ['ROI_MODES', 'box_coverage', 'boxes_inside', 'frame_ground_truth', 'mode_config']
+__all__ = ['ROI_MODES', 'box_coverage', 'boxes_inside', 'centre_crop', 'frame_ground_truth', 'mode_config']
 
 #: ROI modes of ``--roi-modes``: the default configuration and the paper's literal algorithm.
 ROI_MODES = ('support', 'paper')
@@ -44,6 +44,15 @@ def boxes_inside(boxes: np.ndarray, rois: Sequence[Sequence[int]]) -> np.ndarray
               & (b[:, None, 0] + b[:, None, 2] <= r[None, :, 0] + r[None, :, 2])
               & (b[:, None, 1] + b[:, None, 3] <= r[None, :, 1] + r[None, :, 3]))
     return np.asarray(inside.any(axis=1))
+
+
+def centre_crop(shape: tuple[int, int], share: float) -> tuple[int, int, int, int]:
+    """The centred ``(x, y, w, h)`` crop of the image's aspect ratio holding ``share`` of its
+    pixels (the same-budget baseline of SDP's ROIs; ``share`` clipped to [0, 1])."""
+    H, W = int(shape[0]), int(shape[1])
+    k = math.sqrt(min(max(float(share), 0.0), 1.0))
+    w, h = int(round(W * k)), int(round(H * k))
+    return (W - w) // 2, (H - h) // 2, w, h
 
 
 def box_coverage(boxes: np.ndarray, mask: np.ndarray) -> np.ndarray:

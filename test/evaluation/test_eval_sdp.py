@@ -47,6 +47,15 @@ def test_boxes_inside_and_coverage() -> None:
     np.testing.assert_allclose(cov, [1.0, 1.0, 0.5, 20 / 21])
 
 
+def test_centre_crop_baseline_holds_the_share() -> None:
+    assert sdp_regions.centre_crop((480, 640), 0.25) == (160, 120, 320, 240)
+    assert sdp_regions.centre_crop((480, 640), 1.0) == (0, 0, 640, 480)
+    assert sdp_regions.centre_crop((480, 640), 0.0)[2:] == (0, 0)
+    x, y, w, h = sdp_regions.centre_crop((720, 1280), 0.5)
+    assert abs(w * h / (720 * 1280) - 0.5) < 0.01
+    assert abs(x + w / 2 - 640) <= 1 and abs(y + h / 2 - 360) <= 1
+
+
 def test_to_person_boxes() -> None:
     win = np.array([[100, 200, 64, 128]])
     assert to_person_boxes(win, 'hog').tolist() == [[113, 216, 38, 96]]
@@ -130,6 +139,12 @@ def test_frames_folder_recall_pixels_and_acc(tmp_path, capsys, monkeypatch) -> N
             / 255 for f in load_frames(frames=root)]
     assert kept[1] == 0.0 and 0 < kept[0] < 0.5
     assert res['pixels_kept'] == pytest.approx(np.mean(kept), abs=1e-6)
+    # the same-budget centre crop of the frame with the box
+    f0 = next(iter(load_frames(frames=root)))
+    gt = sdp_regions.frame_ground_truth(f0, 13.0, 0.5)
+    crop = sdp_regions.centre_crop(f0.depth_m.shape, kept[0])
+    assert res['regions'][0]['centre_crop_recall'] == float(
+        sdp_regions.boxes_inside(gt, [crop]).sum())
     hog = res['detectors']['hog']
     # f0: 1 TP; f1: no GT, no prediction -> TN; f2: GT and prediction beyond 13 m -> TN.
     assert hog['baseline']['counts'] == {'tp': 1, 'fp': 0, 'fn': 0, 'tn': 2}
