@@ -60,6 +60,15 @@
     # widest invalid band along the left/right border recognised as the stereo / RGB-D blind
     #   band, share of the image width (0 = off; not in the paper) (range [0, 0.5])
     border_band_frac: 0.2
+    # 'support': context growing with the partition's depth Z (the median of its edges' near
+    #   side), added to margin_px: this x Z / 1 m x width / 320 full-resolution pixels (8 px at
+    #   1 m, 48 px at 6 m for 1280 wide; not in the paper): an outline too weak for the edge
+    #   test hides in a stretch that widens with range (range [0, 1000])
+    margin_px_per_m: 2.0
+    # 'support': how far beside a partition its object's outline is searched for with half the
+    #   edge threshold (steps of at least edge_threshold_m), full-resolution pixels (0 = off;
+    #   not in the paper) (range [0, 100000])
+    side_search_px: 32
     # 'support': how far below a partition its object's base is searched for, full-resolution
     #   pixels (range [0, 100000])
     support_search_px: 64

@@ -24,7 +24,12 @@ import numpy.typing as npt
 
 from sdp_ros.algorithms.sdp_config import SdpConfig, is_int
 from sdp_ros.algorithms.sdp_invalid_depth import band_widths, prepare_depth_inplace
-from sdp_ros.algorithms.sdp_support import support_bottom_u8
+from sdp_ros.algorithms.sdp_support import (
+    depth_margin,
+    reaches_band,
+    side_extent,
+    support_bottom_u8,
+)
 from sdp_ros.algorithms.sdp_workspace import Workspace, workspace
 
 __all__ = ['Bounds', 'Rect', 'SdpResult', 'bounding_roi', 'depth_edges', 'downscale_depth',
@@ -57,7 +62,7 @@ class SdpResult:
         Pixels recognised as the border blind band (None: no band).
     parts_small : list of tuple
         Partitions kept, downscaled bounds ``(r0, r1, c0, c1)``; with ``roi_mode='support'``
-        ``r1`` includes the support extension.
+        ``r1`` includes the support extension and ``c0``, ``c1`` the side extension.
     support_rows : list of int
         Rows added below each kept partition by the support extension (0 in 'paper' mode).
     dropped_small : list of tuple
@@ -455,9 +460,14 @@ def run_sdp(depth_m: np.ndarray, cfg: SdpConfig | None = None) -> SdpResult:
     ``margin_px`` grow a part only inside its cell, so the rectangles never overlap. The
     sampling pad (``roi_mode='support'``) adds ``gamma - 1`` pixels above and left of each
     part: downscaled pixel i samples row ``i * gamma`` only, so an object may begin up to
-    gamma - 1 rows higher (bottom and right bounds are exact). Parts whose final rectangle is
-    smaller than ``min_height_px`` x ``min_width_px`` are dropped (with a margin, people down
-    to ``min_height_px - 2 * margin_px`` high are kept: the margin is the detector's context).
+    gamma - 1 rows higher (bottom and right bounds are exact). With ``roi_mode='support'``
+    each part is also widened to the weak outline beside it
+    (:func:`~sdp_ros.algorithms.sdp_support.side_extent`, ``side_search_px``) and given a
+    context that grows with its depth (``margin_px_per_m``); a part whose edges reach the
+    border band extends over it to the image border (its object stands in the sensor's
+    invalid strip). Parts whose final rectangle is smaller than ``min_height_px`` x
+    ``min_width_px`` are dropped (with a margin, people down to ``min_height_px - 2 *
+    margin`` high are kept: the margin is the detector's context).
 
     Parameters
     ----------
@@ -488,15 +498,19 @@ def run_sdp(depth_m: np.ndarray, cfg: SdpConfig | None = None) -> SdpResult:
         return SdpResult(g, filled, empty, empty.copy(), None)
     ws = workspace(z.shape)
     edges = _edges_prepared(z, cfg, ws)
+    side = cfg.roi_mode == 'support' and cfg.side_search_px >= g
+    if side:  # steps of >= edge_threshold_m: a quarter of the squared Sobel threshold
+        weak = np.greater(ws.gx, np.float32((_SOBEL_GAIN * cfg.edge_threshold_m) ** 2 / 4))
     if band is not None:
         np.greater(edges, band, out=edges)  # no edge in the band
+        if side:
+            np.greater(weak, band, out=weak)
     filtered = _filter_patches(edges, cfg.patch_size, cfg.rho, cfg.eq1_shifted_grid)
     f8 = filtered.view(np.uint8)
     roi = _bounds(f8)
     dbg = SdpResult(g, z, edges, filtered, roi, band)
     if roi is None:
         return dbg
-    m = cfg.margin_px
     parts = _xy_cut(f8, roi, cfg.min_height_px / g, cfg.min_width_px / g, g, (H, W),
                     cfg.recursive_split, (cfg.min_height_px, cfg.min_width_px))
     support = cfg.roi_mode == 'support'
@@ -506,6 +520,10 @@ def run_sdp(depth_m: np.ndarray, cfg: SdpConfig | None = None) -> SdpResult:
         h_small = z.shape[0]
     pad = g - 1 if support else 0  # the sampling step (docstring)
     widths = band_widths(band) if band is not None else None
+    if side:
+        weak8 = _filter_patches(weak, cfg.patch_size, cfg.rho, cfg.eq1_shifted_grid).view(
+            np.uint8)
+        side_cols = cfg.side_search_px // g
     rois: list[Rect] = []
     extra: list[int] = []
     for (r0, r1, c0, c1), (cy0, cy1, cx0, cx1) in parts:
@@ -513,12 +531,20 @@ def run_sdp(depth_m: np.ndarray, cfg: SdpConfig | None = None) -> SdpResult:
         if (support and r1 < h_small and max_rows > 0 and cy1 - cy0 >= cfg.min_height_px
                 and cx1 - cx0 >= cfg.min_width_px):
             r1s = support_bottom_u8(inv, f8, (r0, r1, c0, c1), cfg.edge_threshold_m, max_rows)
-        y0, y1 = max(r0 * g - m - pad, cy0, 0), min(r1s * g + m, cy1, H)
-        x0, x1 = max(c0 * g - m - pad, cx0, 0), min(c1 * g + m, cx1, W)
+        m = cfg.margin_px
+        if support and cfg.margin_px_per_m > 0:
+            m += depth_margin(z, f8, (r0, r1, c0, c1), cfg.margin_px_per_m * W / 320.0)
+        reach = (False, False)
         if widths is not None:  # an object reaching into the band reaches the border
-            left, right = _reaches_band(f8, (r0, r1, c0, c1), widths)
-            x0 = max(cx0, 0) if left else x0
-            x1 = min(cx1, W) if right else x1
+            reach = reaches_band(f8, (r0, r1, c0, c1), widths)
+        if side:
+            c0, c1 = side_extent(weak8, (r0, r1, c0, c1), side_cols, cx0 // g, -(-cx1 // g))
+            if widths is not None:  # its weak outline may reach the band too
+                weak_reach = reaches_band(weak8, (r0, r1, c0, c1), widths)
+                reach = (reach[0] or weak_reach[0], reach[1] or weak_reach[1])
+        y0, y1 = max(r0 * g - m - pad, cy0, 0), min(r1s * g + m, cy1, H)
+        x0 = max(cx0, 0) if reach[0] else max(c0 * g - m - pad, cx0, 0)
+        x1 = min(cx1, W) if reach[1] else min(c1 * g + m, cx1, W)
         if y1 - y0 < cfg.min_height_px or x1 - x0 < cfg.min_width_px:
             dbg.dropped_small.append((r0, r1, c0, c1))
             continue
@@ -530,26 +556,6 @@ def run_sdp(depth_m: np.ndarray, cfg: SdpConfig | None = None) -> SdpResult:
     dbg.parts_small = [dbg.parts_small[i] for i in order]
     dbg.support_rows = [extra[i] for i in order]
     return dbg
-
-
-def _reaches_band(f8: np.ndarray, part: Bounds, widths: tuple[np.ndarray, np.ndarray]
-                  ) -> tuple[bool, bool]:
-    """Whether a partition's edges reach the border band on its left / right side.
-
-    The band's pixels are unknown and take the depth of the first valid pixel of their row,
-    and their edges are dropped (the band's rim is no object), so the outline of an object
-    standing in the band (a person cut by the Kinect's invalid strip) stops where the band
-    ends. A partition whose outermost column holds an edge pixel within one pixel of the
-    band's inner end, in a row where the band has pixels, has valid foreground depth next to
-    the band: its object continues into it, so its ROI must extend over the band to the image
-    border. A band next to the background (wall, table, far space) has no edge there.
-    """
-    r0, r1, c0, c1 = part
-    w = f8.shape[1]
-    left_w, right_w = widths[0][r0:r1], widths[1][r0:r1]
-    left = bool(np.any((left_w > 0) & (c0 <= left_w + 1) & (f8[r0:r1, c0] > 0)))
-    right = bool(np.any((right_w > 0) & (c1 >= w - right_w - 1) & (f8[r0:r1, c1 - 1] > 0)))
-    return left, right
 
 
 def salient_depth_partitioning(depth_m: np.ndarray, cfg: SdpConfig | None = None

@@ -102,6 +102,16 @@ class SdpConfig:
         0.2, 'widest invalid band along the left/right border recognised as the stereo / '
         'RGB-D blind band, share of the image width (0 = off; not in the paper)',
         min=0.0, max=0.5)
+    margin_px_per_m: float = param(
+        2.0, "'support': context growing with the partition's depth Z (the median of its "
+        "edges' near side), added to margin_px: this x Z / 1 m x width / 320 full-resolution "
+        'pixels (8 px at 1 m, 48 px at 6 m for 1280 wide; not in the paper): an outline too '
+        'weak for the edge test hides in a stretch that widens with range', min=0.0,
+        max=1000.0)
+    side_search_px: int = param(
+        32, "'support': how far beside a partition its object's outline is searched for with "
+        'half the edge threshold (steps of at least edge_threshold_m), full-resolution pixels '
+        '(0 = off; not in the paper)', min=0, max=100000)
     support_search_px: int = param(
         64, "'support': how far below a partition its object's base is searched for, "
         'full-resolution pixels', min=0, max=100000)
@@ -122,7 +132,7 @@ class SdpConfig:
             v = getattr(self, name)
             if not is_int(v) or v < 1:
                 raise ValueError(f'{name} must be an int >= 1, got {v!r}')
-        for name in ('margin_px', 'support_search_px'):
+        for name in ('margin_px', 'support_search_px', 'side_search_px'):
             v = getattr(self, name)
             if not is_int(v) or v < 0:
                 raise ValueError(f'{name} must be an int >= 0, got {v!r}')
@@ -139,6 +149,8 @@ class SdpConfig:
                 f'nan_policy must be one of {NAN_POLICIES}, got {self.nan_policy!r}')
         if self.roi_mode not in ROI_MODES:
             raise ValueError(f'roi_mode must be one of {ROI_MODES}, got {self.roi_mode!r}')
+        if not (np.isfinite(self.margin_px_per_m) and self.margin_px_per_m >= 0):
+            raise ValueError(f'margin_px_per_m must be >= 0, got {self.margin_px_per_m!r}')
         f = self.border_band_frac
         if isinstance(f, bool) or not isinstance(f, (int, float)) or not 0.0 <= f <= 0.5:
             raise ValueError(f'border_band_frac must be in [0, 0.5], got {f!r}')
@@ -155,7 +167,7 @@ class SdpConfig:
         specify); ``overrides`` replace any field (e.g. ``rho``, ``margin_px``).
         """
         base = cls(roi_mode='paper', eq1_shifted_grid=False, border_band_frac=0.0,
-                   far_hole_size=5)
+                   side_search_px=0, margin_px_per_m=0.0, far_hole_size=5)
         return replace(base, **overrides) if overrides else base
 
     def gamma_for(self, width: int) -> int:

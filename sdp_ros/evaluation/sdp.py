@@ -17,10 +17,11 @@ algorithm) x ``--rhos`` x ``--margins``; the other SDP parameters are the defaul
 Region statistics (every input)
     ``object_recall``
         share of the ground-truth boxes lying *fully* inside one SDP ROI. Targets
-        (``--targets auto``): people for ZED-style bags (the ``person`` objects within
-        ``--max-depth-m`` = 13 m that are at least ``--min-visible`` visible); the salient
-        objects at least ``--min-visible`` visible for other bags (Bumblebee desk); the object
-        boxes (labels >= 2) of frames folders;
+        (``--targets auto``): people for bags that show them (ZED, Kinect corridor: the
+        ``person`` objects within ``--max-depth-m`` = 13 m that are at least ``--min-visible``
+        visible); the salient objects at least ``--min-visible`` visible for other bags
+        (Bumblebee, RealSense desk); the object boxes (labels >= 2, or ``boxes.json``) of
+        frames folders;
     ``object_coverage``
         mean share of a ground-truth box's area inside the union of the ROIs (a person whose
         feet are cut off by a few pixels counts 0 in ``object_recall`` but ~0.95 here);
@@ -112,6 +113,7 @@ from sdp_ros.evaluation.det_metrics import (
 from sdp_ros.evaluation.sdp_figures import draw_evaluation_overlay, plot_regions, plot_results
 from sdp_ros.evaluation.sdp_regions import (
     ROI_MODES,
+    bag_targets,
     box_coverage,
     boxes_inside,
     centre_crop,
@@ -252,8 +254,7 @@ def _targets(args: argparse.Namespace) -> str:
     bag = getattr(args, 'bag', None)
     if bag is None:
         return 'person'  # frames folders: their object boxes whatever the name
-    from sdp_ros.data.ground_truth import read_ground_truth
-    return 'person' if read_ground_truth(bag).style == 'zed' else 'objects'
+    return bag_targets(bag)
 
 
 def _configs(args: argparse.Namespace) -> tuple[dict[Key, SdpConfig], list[Key], dict[str, Any]]:

@@ -18,7 +18,8 @@ import numpy as np
 from sdp_ros.algorithms.sdp_config import SdpConfig
 from sdp_ros.data.frames import EvalFrame
 
-__all__ = ['ROI_MODES', 'box_coverage', 'boxes_inside', 'centre_crop', 'frame_ground_truth', 'mode_config']
+__all__ = ['ROI_MODES', 'bag_targets', 'box_coverage', 'boxes_inside', 'centre_crop',
+           'frame_ground_truth', 'mode_config']
 
 #: ROI modes of ``--roi-modes``: the default configuration and the paper's literal algorithm.
 ROI_MODES = ('support', 'paper')
@@ -32,6 +33,16 @@ def mode_config(mode: str, **kwargs: Any) -> SdpConfig:
     if mode == 'paper':
         return SdpConfig.paper(**kwargs)
     raise ValueError(f'roi mode must be one of {ROI_MODES}, got {mode!r}')
+
+
+def bag_targets(bag: Any) -> str:
+    """``--targets auto`` of a generated bag: ``'person'`` when it shows people (the ZED bags,
+    the Kinect corridor), else its salient ``'objects'`` (the desk bags)."""
+    from sdp_ros.data.ground_truth import read_ground_truth
+
+    gt = read_ground_truth(bag)
+    people = any(o.category == 'person' for f in gt.frames.values() for o in f.objects)
+    return 'person' if gt.style == 'zed' or people else 'objects'
 
 
 def boxes_inside(boxes: np.ndarray, rois: Sequence[Sequence[int]]) -> np.ndarray:

@@ -417,8 +417,8 @@ def test_small_objects_are_removed():
     # dropped without margin and kept with 16 px (partition ~58 x 112 + 32 >= 64 x 128).
     p = (601, 301, 50, 106, 3.0)
     d2 = scene(6.0, (p,))
-    assert salient_depth_partitioning(d2) == []
-    grown = salient_depth_partitioning(d2, SdpConfig(margin_px=16))
+    assert salient_depth_partitioning(d2, SdpConfig(margin_px_per_m=0.0)) == []
+    grown = salient_depth_partitioning(d2, SdpConfig(margin_px=16, margin_px_per_m=0.0))
     assert len(grown) == 1 and contains(grown[0], p)
     assert grown[0][2] >= 64 and grown[0][3] >= 128
 
@@ -616,7 +616,7 @@ def test_object_on_a_plane_gets_its_base():
         paper = salient_depth_partitioning(d, SdpConfig.paper())
         assert len(paper) == 1 and not contains(paper[0], box), z  # the base is cut off
         assert paper[0][1] + paper[0][3] < box[1] + box[3]
-        dbg = run_sdp(d)
+        dbg = run_sdp(d, SdpConfig(margin_px_per_m=0.0))  # the support alone
         assert len(dbg.rois) == 1 and contains(dbg.rois[0], box), z
         assert dbg.support_rows[0] > 0
         # ... extended to just below the contact, not down to the image bottom

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from sdp_ros.algorithms.sdp import run_sdp
+from sdp_ros.algorithms.sdp_config import SdpConfig
 from sdp_ros.algorithms.sdp_invalid_depth import band_widths
 
 H, W = 480, 640  # Kinect-like VGA: gamma 2
@@ -56,7 +57,7 @@ def test_strip_next_to_background_stays_out_of_the_roi():
     # The same strip with the person 100 px from it: the band is background, so the ROI
     # does not stretch over it (the person's own left side bounds it).
     d, person = corridor(100, strip_over_person=True)
-    dbg = run_sdp(d)
+    dbg = run_sdp(d, SdpConfig(margin_px_per_m=0.0))
     assert len(dbg.rois) == 1 and inside(dbg.rois[0], person)
     assert dbg.rois[0][0] >= 100 - 2 * 2
     # and a right-border strip beside a person touching it extends to the right border

@@ -520,7 +520,7 @@ def test_margin_and_sampling_pad_exact_values():
         assert (x, y, w, h) == (c0 * 4 - m, r0 * 4 - m, (c1 - c0) * 4 + 2 * m,
                                 (r1 - r0) * 4 + 2 * m)
     # support mode pads gamma - 1 above and left (the sampling step); nothing nearer below
-    sup = run_sdp(d, SdpConfig(border_band_frac=0.0, **small))
+    sup = run_sdp(d, SdpConfig(border_band_frac=0.0, margin_px_per_m=0.0, **small))
     (sr0, sr1, sc0, sc1), = sup.parts_small
     assert sup.support_rows == [0]
     assert sup.rois == [(sc0 * 4 - 3, sr0 * 4 - 3, (sc1 - sc0) * 4 + 3, (sr1 - sr0) * 4 + 3)]

@@ -249,6 +249,20 @@ def _nested_frame() -> tuple[np.ndarray, np.ndarray]:
 _NESTED_BGR, _NESTED_DEPTH = _nested_frame()
 
 
+def _extent_frame() -> tuple[np.ndarray, np.ndarray]:
+    """640x480: a person at 3.8 m by a wall at 4 m (sides: weak edges only) holding a box
+    at 2 m 24 px inside their sides."""
+    depth = np.full((480, 640), 4.0, np.float32)
+    depth[40:460, 200:408] = 3.8
+    depth[120:360, 224:384] = 2.0
+    return np.full((480, 640, 3), 90, np.uint8), depth
+
+
+_EXTENT_BGR, _EXTENT_DEPTH = _extent_frame()
+#: (margin_px_per_m, side_search_px) set at runtime, each followed by the extent frame.
+_EXTENT_VALUES = ((0.0, 0), (0.0, 64), (3.0, 0))
+
+
 def _grouped(col: OutputCollector, topic: str) -> dict[int, list[Any]]:
     out: dict[int, list[Any]] = defaultdict(list)
     for m in col.messages(f'{NODE}/{topic}'):
@@ -378,6 +392,7 @@ class _ZedRun:
     shifted_off: list[Any]
     rois_resent: list[tuple[int, int, int, int]]
     nested: list[list[tuple[int, int, int, int]]]
+    extent: list[list[tuple[int, int, int, int]]]
     log_a: str
     log_b: str
 
@@ -465,7 +480,20 @@ def zed_run(ros_env, bag_dir, zed720) -> _ZedRun:
                 assert col_r.wait_for(lambda c, s=stamp: any(
                     stamp_of(m) == s for m in c.messages(f'{NODE}/rois')), timeout=20.0)
                 nested.append(sn.detection_rois(col_r.messages(f'{NODE}/rois')[-1]))
-            probe.accounting(n_a1 + n_a2 + 3)
+            # margin_px_per_m and side_search_px at runtime, on the extent frame (defaults else)
+            assert all(r.successful for r in probe.set_params(
+                min_height_px=128, min_width_px=64, recursive_split=True))
+            extent = []
+            for k, (per_m, side) in enumerate(_EXTENT_VALUES, start=4):
+                assert all(r.successful for r in probe.set_params(
+                    margin_px_per_m=per_m, side_search_px=side))
+                stamp = max(truth_o) + k * 1_000_000_000
+                probe.publish(_EXTENT_BGR, _EXTENT_DEPTH, stamp, truth_o[max(truth_o)]
+                              .intrinsics.frame_id)
+                assert col_r.wait_for(lambda c, s=stamp: any(
+                    stamp_of(m) == s for m in c.messages(f'{NODE}/rois')), timeout=20.0)
+                extent.append(sn.detection_rois(col_r.messages(f'{NODE}/rois')[-1]))
+            probe.accounting(n_a1 + n_a2 + 3 + len(_EXTENT_VALUES))
             col_r.destroy()
         log_a = proc_a.output()
         # B) paper defaults, outdoor, overlay subscribed
@@ -478,7 +506,8 @@ def zed_run(ros_env, bag_dir, zed720) -> _ZedRun:
         log_b = proc_b.output()
     return _ZedRun(truth_c, truth_o, n_a1, n_a2, n_b, col_a1, col_a2, col_b, depth_a1,
                    depth_a2, depth_b, bad_cfg, bad_rho_cfg, bad_rho_range, bad_choice,
-                   after_bad, good, after_good, shifted_off, rois_resent, nested, log_a, log_b)
+                   after_bad, good, after_good, shifted_off, rois_resent, nested, extent, log_a,
+                   log_b)
 
 
 #: The ``test_zed_*`` tests share :func:`zed_run` (about 150 s).
@@ -506,7 +535,7 @@ def test_zed_every_frame_sent_is_processed_or_counted(zed_run: _ZedRun) -> None:
     rois_a1, rois_a2, rois_b = r.rois_a1, r.rois_a2, r.rois_b
     assert r.n_a1 == len(r.truth_c) and r.n_a2 == r.n_b == len(r.truth_o)
     assert max(r.truth_c) in rois_a1 and max(r.truth_o) in rois_a2 and max(r.truth_o) in rois_b
-    assert stats_a['processed'] == len(rois_a1) + len(rois_a2) + 3
+    assert stats_a['processed'] == len(rois_a1) + len(rois_a2) + 3 + len(_EXTENT_VALUES)
     assert stats_b['processed'] == len(rois_b)
     assert sum(len(x) for x in rois_b.values()) >= len(rois_b)  # SDP found something
     for stats in (stats_a, stats_b):
@@ -563,11 +592,23 @@ def test_zed_recursive_split_switched_at_runtime(zed_run: _ZedRun) -> None:
 
 
 @_on_zed_run
+def test_zed_margin_px_per_m_and_side_search_px_switched_at_runtime(zed_run: _ZedRun) -> None:
+    want = [salient_depth_partitioning(_EXTENT_DEPTH, SdpConfig(margin_px_per_m=k,
+                                                                 side_search_px=s))
+            for k, s in _EXTENT_VALUES]
+    assert zed_run.extent == want
+    (off,), (side,), (grown,) = want
+    assert side[0] <= 200 < off[0] and side[0] + side[2] >= 408 > off[0] + off[2]
+    assert grown[0] < off[0] and grown[2] > off[2]
+
+
+@_on_zed_run
 def test_zed_overlay_built_only_while_subscribed(zed_run: _ZedRun) -> None:
     # A: only for the second bag; B: for every frame.
     r = zed_run
     rois_a2, rois_b = r.rois_a2, r.rois_b
-    assert len(rois_a2) <= r.stats_a['overlay_published'] <= len(rois_a2) + 3
+    assert (len(rois_a2) <= r.stats_a['overlay_published']
+            <= len(rois_a2) + 3 + len(_EXTENT_VALUES))
     assert len(rois_a2) == len(r.overlays_a2)
     assert r.stats_b['overlay_published'] == len(rois_b) == len(r.overlays_b)
 
