@@ -162,15 +162,20 @@ def iter_frames_folder(root: str | Path, limit: int | None = None) -> Iterator[E
                             {'format': 'salient_objects'})
 
 
-def _read_target_boxes(root: Path) -> dict[str, list[tuple[int, int, int, int]]] | None:
-    """``boxes.json`` of the box format (None: no such file, or another layout)."""
-    path = root / 'boxes.json'
+def _read_json(path: Path) -> Any:
+    """The JSON document at ``path``, None if there is no such file."""
     if not path.is_file():
         return None
     try:
-        data = json.loads(path.read_text())
+        return json.loads(path.read_text())
     except ValueError as exc:
         raise FramesError(f'{path}: {exc}') from None
+
+
+def _read_target_boxes(root: Path) -> dict[str, list[tuple[int, int, int, int]]] | None:
+    """``boxes.json`` of the box format (None: no such file, or another layout)."""
+    path = root / 'boxes.json'
+    data = _read_json(path)
     if not isinstance(data, dict) or not all(isinstance(v, list) for v in data.values()):
         return None  # e.g. mOSD's per-frame statistics: its labels are the ground truth
     out: dict[str, list[tuple[int, int, int, int]]] = {}
@@ -190,12 +195,9 @@ def _read_target_boxes(root: Path) -> dict[str, list[tuple[int, int, int, int]]]
 def _read_cameras(root: Path) -> dict[str, Any] | None:
     """``camera.json``: per frame ``fx, fy, cx, cy, width, height`` (None: no file)."""
     path = root / 'camera.json'
-    if not path.is_file():
+    data = _read_json(path)
+    if data is None:
         return None
-    try:
-        data = json.loads(path.read_text())
-    except ValueError as exc:
-        raise FramesError(f'{path}: {exc}') from None
     if not isinstance(data, dict):
         raise FramesError(f'{path}: expected {{frame name: camera}}')
     return data

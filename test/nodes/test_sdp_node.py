@@ -471,15 +471,19 @@ def zed_run(ros_env, bag_dir, zed720) -> _ZedRun:
             # minimum sizes, so that the 256x192 boxes count)
             assert all(r.successful for r in probe.set_params(
                 rho=5, min_height_px=16, min_width_px=16, eq1_shifted_grid=True))
+            def rois_of(bgr: np.ndarray, depth: np.ndarray, k: int
+                        ) -> list[tuple[int, int, int, int]]:
+                # publish a frame k s after the last outdoor one, wait for its ROIs
+                stamp = max(truth_o) + k * 1_000_000_000
+                probe.publish(bgr, depth, stamp, truth_o[max(truth_o)].intrinsics.frame_id)
+                assert col_r.wait_for(lambda c: any(
+                    stamp_of(m) == stamp for m in c.messages(f'{NODE}/rois')), timeout=20.0)
+                return sn.detection_rois(col_r.messages(f'{NODE}/rois')[-1])
+
             nested = []
             for k, recursive in enumerate((True, False), start=2):
                 assert probe.set_params(recursive_split=recursive)[0].successful
-                stamp = max(truth_o) + k * 1_000_000_000
-                probe.publish(_NESTED_BGR, _NESTED_DEPTH, stamp, truth_o[max(truth_o)]
-                              .intrinsics.frame_id)
-                assert col_r.wait_for(lambda c, s=stamp: any(
-                    stamp_of(m) == s for m in c.messages(f'{NODE}/rois')), timeout=20.0)
-                nested.append(sn.detection_rois(col_r.messages(f'{NODE}/rois')[-1]))
+                nested.append(rois_of(_NESTED_BGR, _NESTED_DEPTH, k))
             # margin_px_per_m and side_search_px at runtime, on the extent frame (defaults else)
             assert all(r.successful for r in probe.set_params(
                 min_height_px=128, min_width_px=64, recursive_split=True))
@@ -487,12 +491,7 @@ def zed_run(ros_env, bag_dir, zed720) -> _ZedRun:
             for k, (per_m, side) in enumerate(_EXTENT_VALUES, start=4):
                 assert all(r.successful for r in probe.set_params(
                     margin_px_per_m=per_m, side_search_px=side))
-                stamp = max(truth_o) + k * 1_000_000_000
-                probe.publish(_EXTENT_BGR, _EXTENT_DEPTH, stamp, truth_o[max(truth_o)]
-                              .intrinsics.frame_id)
-                assert col_r.wait_for(lambda c, s=stamp: any(
-                    stamp_of(m) == s for m in c.messages(f'{NODE}/rois')), timeout=20.0)
-                extent.append(sn.detection_rois(col_r.messages(f'{NODE}/rois')[-1]))
+                extent.append(rois_of(_EXTENT_BGR, _EXTENT_DEPTH, k))
             probe.accounting(n_a1 + n_a2 + 3 + len(_EXTENT_VALUES))
             col_r.destroy()
         log_a = proc_a.output()
