@@ -12,13 +12,13 @@ H, W = 720, 1280  # gamma 4
 BASE = SdpConfig(margin_px_per_m=0.0, side_search_px=0)
 
 
-def person_by_wall(gap_px: int) -> tuple[np.ndarray, tuple[int, int, int, int]]:
-    """A person at 3.8 m before a wall at 4 m (a step of 1.3x the edge threshold in 1/Z: no
-    edge, but a weak one) holding a box at 2 m ``gap_px`` inside each of their sides."""
+def person_by_wall(gap_px: int, z: float = 3.8) -> tuple[np.ndarray, tuple[int, int, int, int]]:
+    """A person at ``z`` before a wall at 4 m (3.8 m: a step of 1.3x the edge threshold in 1/Z,
+    no edge but a weak one) holding a box at 2 m ``gap_px`` inside each of their sides."""
     d = np.full((H, W), 4.0, np.float32)
     person = (400, 100, 160 + 2 * gap_px, 560)
     x, y, w, h = person
-    d[y:y + h, x:x + w] = 3.8
+    d[y:y + h, x:x + w] = z
     d[200:500, x + gap_px:x + w - gap_px] = 2.0
     return d, person
 
@@ -49,6 +49,10 @@ def test_weak_side_outline_is_reached_within_side_search_px():
     assert not inside(run_sdp(d, SdpConfig(margin_px_per_m=0.0, side_search_px=32)).rois[0],
                       person)
     assert inside(run_sdp(d, SdpConfig(margin_px_per_m=0.0, side_search_px=64)).rois[0], person)
+    # a step below the edge threshold itself (3.85 m: 0.97x in 1/Z) is no weak edge either
+    d_low, _ = person_by_wall(20, 3.85)
+    assert (run_sdp(d_low, SdpConfig(margin_px_per_m=0.0, side_search_px=32)).rois
+            == run_sdp(d_low, BASE).rois)
     # the paper's partitions never move
     paper = SdpConfig.paper()
     assert run_sdp(d, paper).rois == run_sdp(d, SdpConfig.paper(side_search_px=64)).rois
