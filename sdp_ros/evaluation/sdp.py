@@ -17,15 +17,20 @@ algorithm) x ``--rhos`` x ``--margins``; the other SDP parameters are the defaul
 Region statistics (every input)
     ``object_recall``
         share of the ground-truth boxes lying *fully* inside one SDP ROI. Targets
-        (``--targets auto``): people for ZED-style bags (the ``person`` objects within
-        ``--max-depth-m`` = 13 m that are at least ``--min-visible`` visible); the salient
-        objects at least ``--min-visible`` visible for other bags (Bumblebee desk); the object
-        boxes (labels >= 2) of frames folders;
+        (``--targets auto``): people for bags that show them (ZED, Kinect corridor: the
+        ``person`` objects within ``--max-depth-m`` = 13 m that are at least ``--min-visible``
+        visible); the salient objects at least ``--min-visible`` visible for other bags
+        (Bumblebee, RealSense desk); the object boxes (labels >= 2, or ``boxes.json``) of
+        frames folders;
     ``object_coverage``
         mean share of a ground-truth box's area inside the union of the ROIs (a person whose
         feet are cut off by a few pixels counts 0 in ``object_recall`` but ~0.95 here);
     ``pixels_kept``
         share of the image pixels inside the ROIs (mean over frames);
+    ``centre_crop_recall``
+        the simple baseline at the same budget: ``object_recall`` of one centred crop of the
+        image's aspect ratio holding, per frame, the share of pixels the ROIs keep (the other
+        baseline, the full frame, keeps every object and every pixel);
     ``frames``, ``gt_objects``, ``rois_per_frame``, ``sdp_ms_median``.
 
     The top-level values are those of the first ``--roi-modes`` value (the default
@@ -108,8 +113,10 @@ from sdp_ros.evaluation.det_metrics import (
 from sdp_ros.evaluation.sdp_figures import draw_evaluation_overlay, plot_regions, plot_results
 from sdp_ros.evaluation.sdp_regions import (
     ROI_MODES,
+    bag_targets,
     box_coverage,
     boxes_inside,
+    centre_crop,
     frame_ground_truth,
     mode_config,
 )
@@ -195,6 +202,7 @@ class _RegionAcc:
     kept: list[float] = field(default_factory=list)
     n_rois: list[int] = field(default_factory=list)
     sdp_ms: list[float] = field(default_factory=list)
+    centre_inside: int = 0
 
 
 def _r(v: float, nd: int = 6) -> float | None:
@@ -246,8 +254,7 @@ def _targets(args: argparse.Namespace) -> str:
     bag = getattr(args, 'bag', None)
     if bag is None:
         return 'person'  # frames folders: their object boxes whatever the name
-    from sdp_ros.data.ground_truth import read_ground_truth
-    return 'person' if read_ground_truth(bag).style == 'zed' else 'objects'
+    return bag_targets(bag)
 
 
 def _configs(args: argparse.Namespace) -> tuple[dict[Key, SdpConfig], list[Key], dict[str, Any]]:
@@ -319,6 +326,7 @@ def run(args: argparse.Namespace, frames: Iterable[EvalFrame]) -> dict[str, Any]
             acc.gt += gt.shape[0]
             acc.inside += int(boxes_inside(gt, out).sum())
             acc.coverage.extend(box_coverage(gt, mask).tolist())
+            acc.centre_inside += int(boxes_inside(gt, [centre_crop((H, W), acc.kept[-1])]).sum())
             if key == first and n_frames <= n_overlays and out_dir is not None:
                 path = Path(out_dir) / f'sdp_overlay_{_safe(frame.name)}.png'
                 path.parent.mkdir(parents=True, exist_ok=True)
@@ -345,6 +353,7 @@ def run(args: argparse.Namespace, frames: Iterable[EvalFrame]) -> dict[str, Any]
         return {'roi_mode': key[0], 'rho': key[1], 'margin_px': key[2],
                 'object_recall': _r(a.inside / a.gt) if a.gt else None,
                 'object_coverage': _r(float(np.mean(a.coverage))) if a.coverage else None,
+                'centre_crop_recall': _r(a.centre_inside / a.gt) if a.gt else None,
                 'pixels_kept': _r(float(np.mean(a.kept))),
                 'rois_per_frame': _r(float(np.mean(a.n_rois)), 3),
                 'sdp_ms_median': _r(_median(a.sdp_ms), 4)}

@@ -18,7 +18,8 @@ import numpy as np
 from sdp_ros.algorithms.sdp_config import SdpConfig
 from sdp_ros.data.frames import EvalFrame
 
-__all__ = ['ROI_MODES', 'box_coverage', 'boxes_inside', 'frame_ground_truth', 'mode_config']
+__all__ = ['ROI_MODES', 'bag_targets', 'box_coverage', 'boxes_inside', 'centre_crop',
+           'frame_ground_truth', 'mode_config']
 
 #: ROI modes of ``--roi-modes``: the default configuration and the paper's literal algorithm.
 ROI_MODES = ('support', 'paper')
@@ -34,6 +35,16 @@ def mode_config(mode: str, **kwargs: Any) -> SdpConfig:
     raise ValueError(f'roi mode must be one of {ROI_MODES}, got {mode!r}')
 
 
+def bag_targets(bag: Any) -> str:
+    """``--targets auto`` of a generated bag: ``'person'`` when it shows people (the ZED bags,
+    the Kinect corridor), else its salient ``'objects'`` (the desk bags)."""
+    from sdp_ros.data.ground_truth import read_ground_truth
+
+    gt = read_ground_truth(bag)
+    people = any(o.category == 'person' for f in gt.frames.values() for o in f.objects)
+    return 'person' if gt.style == 'zed' or people else 'objects'
+
+
 def boxes_inside(boxes: np.ndarray, rois: Sequence[Sequence[int]]) -> np.ndarray:
     """Bool per box: lies fully inside at least one ROI (all ``(x, y, w, h)``)."""
     b = np.asarray(boxes, dtype=np.int64).reshape(-1, 4)
@@ -44,6 +55,15 @@ def boxes_inside(boxes: np.ndarray, rois: Sequence[Sequence[int]]) -> np.ndarray
               & (b[:, None, 0] + b[:, None, 2] <= r[None, :, 0] + r[None, :, 2])
               & (b[:, None, 1] + b[:, None, 3] <= r[None, :, 1] + r[None, :, 3]))
     return np.asarray(inside.any(axis=1))
+
+
+def centre_crop(shape: tuple[int, int], share: float) -> tuple[int, int, int, int]:
+    """The centred ``(x, y, w, h)`` crop of the image's aspect ratio holding ``share`` of its
+    pixels (the same-budget baseline of SDP's ROIs; ``share`` clipped to [0, 1])."""
+    H, W = int(shape[0]), int(shape[1])
+    k = math.sqrt(min(max(float(share), 0.0), 1.0))
+    w, h = int(round(W * k)), int(round(H * k))
+    return (W - w) // 2, (H - h) // 2, w, h
 
 
 def box_coverage(boxes: np.ndarray, mask: np.ndarray) -> np.ndarray:
