@@ -41,15 +41,20 @@
     # frames wider than this many pixels are processed at this width (aspect kept) and the masks
     #   mapped back to the input size (range [16, 8192])
     work_width: 640
-    # ranking of the candidates: 'nms' = a candidate whose box IoU with a better-ranked kept one
-    #   exceeds nms_iou is a duplicate, ranked after all distinct ones (default), 'pool' = the
-    #   paper's merged pool sorted by score (one of nms, pool)
-    fusion: nms
-    # box IoU above which a candidate duplicates a better one (fusion 'nms'), (0, 1] (range [0,
-    #   1])
+    # ranking of the candidates: 'lead' = the fusion_lead source's own ranking, then the other
+    #   source's candidates that duplicate none of its candidates (default), 'nms' = by score, a
+    #   candidate whose box IoU with a better-ranked kept one exceeds nms_iou is a duplicate,
+    #   ranked after all distinct ones, 'pool' = the paper's merged pool sorted by score (one of
+    #   lead, nms, pool)
+    fusion: lead
+    # fusion 'lead': the source whose ranking M4 keeps whole, 'M2' depth or 'M1' colour (for
+    #   depth much worse than the colour, e.g. noisy stereo) (one of M2, M1)
+    fusion_lead: M2
+    # box IoU above which a candidate duplicates a better one (fusion 'lead' and 'nms'), (0, 1]
+    #   (range [0, 1])
     nms_iou: 0.5
-    # R3 with fusion 'nms': distinct candidates whose object probability is below this rank
-    #   among the duplicates, by score, [0, 1] (range [0, 1])
+    # R3 with fusion 'lead' or 'nms': distinct candidates whose object probability is below this
+    #   rank among the duplicates, by score, [0, 1] (range [0, 1])
     min_score: 0.1
     # fusion 'pool': a candidate whose mask IoU with a better one exceeds this is dropped, (0,
     #   1] (1 = keep all) (range [0, 1])

@@ -36,7 +36,7 @@ from sdp_ros.algorithms.discovery_candidates import (
     upsample_counts,
 )
 from sdp_ros.algorithms.discovery_features import FEATURE_NAMES, pool_features
-from sdp_ros.algorithms.discovery_fusion import fuse_ranking, nms_masks
+from sdp_ros.algorithms.discovery_fusion import fuse_ranking, lead_ranking, nms_masks
 from sdp_ros.algorithms.discovery_ranking import (
     SvmModel,
     default_svm_model_path,
@@ -52,6 +52,7 @@ from sdp_ros.algorithms.vocus2 import Vocus2Config, vocus2_saliency
 
 __all__ = [
     'FUSIONS',
+    'LEADS',
     'METHODS',
     'RANKINGS',
     'DiscoveryConfig',
@@ -63,7 +64,9 @@ __all__ = [
 
 METHODS = ('M1', 'M2', 'M3', 'M4')
 RANKINGS = ('R1', 'R2', 'R3')
-FUSIONS = ('nms', 'pool')
+FUSIONS = ('lead', 'nms', 'pool')
+#: Sources that can lead the ``fusion='lead'`` ranking of M4.
+LEADS = ('M2', 'M1')
 #: Segmentations whose candidates each method ranks.
 SOURCES = {'M1': ('M1',), 'M2': ('M2',), 'M3': ('M3',), 'M4': ('M1', 'M2')}
 
@@ -94,14 +97,22 @@ class DiscoveryConfig:
         Frames wider than this are processed at this width (aspect kept) and the masks are
         mapped back; narrower frames are processed as they are.
     fusion : str
-        'nms' (default): sorted by score, candidates whose box IoU with a better-ranked kept
-        one exceeds ``nms_iou`` are moved behind all kept ones; 'pool': the paper's merged
-        pool sorted by score (:mod:`~sdp_ros.algorithms.discovery_fusion`).
+        'lead' (default): the ``fusion_lead`` source's own ranking, then the other source's
+        candidates that duplicate none of its candidates (:func:`lead_ranking`); 'nms':
+        sorted by score (R3: with the model's source offsets), candidates whose box IoU with
+        a better-ranked kept one exceeds ``nms_iou`` are moved behind all kept ones; 'pool':
+        the paper's merged pool sorted by score (:mod:`~sdp_ros.algorithms.discovery_fusion`).
+        Chosen leave-one-dataset-out (docs/results/discovery.md).
+    fusion_lead : str
+        ``fusion='lead'``: the source whose ranking M4 keeps whole ('M2' depth: the better
+        source on Kinect depth; 'M1' colour for depth much worse than the colour, e.g. noisy
+        stereo).
     nms_iou : float
-        Box IoU above which a candidate is a duplicate of a better one (``fusion='nms'``).
+        Box IoU above which a candidate is a duplicate of a better one (``fusion='nms'`` and
+        ``'lead'``).
     min_score : float
-        R3 with ``fusion='nms'``: distinct candidates whose (fused) object probability is
-        below this are ranked among the duplicates, by score (:func:`fuse_ranking`).
+        R3 with ``fusion='nms'`` or ``'lead'``: distinct candidates whose object probability
+        is below this are ranked among the duplicates, by score (:func:`fuse_ranking`).
     dedup_iou : float
         Near-duplicate mask IoU above which the lower-ranked candidate is dropped
         (``fusion='pool'``; 1 = keep all).
@@ -158,15 +169,21 @@ class DiscoveryConfig:
     work_width: int = param(640, 'frames wider than this many pixels are processed at this '
                             'width (aspect kept) and the masks mapped back to the input size',
                             min=16, max=8192)
-    fusion: str = param('nms', "ranking of the candidates: 'nms' = a candidate whose box "
+    fusion: str = param('lead', "ranking of the candidates: 'lead' = the fusion_lead "
+                        "source's own ranking, then the other source's candidates that "
+                        'duplicate none of its candidates (default), '
+                        "'nms' = by score, a candidate whose box "
                         'IoU with a better-ranked kept one exceeds nms_iou is a duplicate, '
-                        "ranked after all distinct ones (default), 'pool' = the paper's merged "
+                        "ranked after all distinct ones, 'pool' = the paper's merged "
                         'pool sorted by score', choices=FUSIONS)
+    fusion_lead: str = param('M2', "fusion 'lead': the source whose ranking M4 keeps whole, "
+                             "'M2' depth or 'M1' colour (for depth much worse than the colour, "
+                             'e.g. noisy stereo)', choices=LEADS)
     nms_iou: float = param(0.5, "box IoU above which a candidate duplicates a better one "
-                           "(fusion 'nms'), (0, 1]", min=0.0, max=1.0)
-    min_score: float = param(0.1, "R3 with fusion 'nms': distinct candidates whose object "
-                             'probability is below this rank among the duplicates, by score, '
-                             '[0, 1]', min=0.0, max=1.0)
+                           "(fusion 'lead' and 'nms'), (0, 1]", min=0.0, max=1.0)
+    min_score: float = param(0.1, "R3 with fusion 'lead' or 'nms': distinct candidates whose "
+                             'object probability is below this rank among the duplicates, by '
+                             'score, [0, 1]', min=0.0, max=1.0)
     dedup_iou: float = param(0.9, "fusion 'pool': a candidate whose mask IoU with a better "
                              'one exceeds this is dropped, (0, 1] (1 = keep all)',
                              min=0.0, max=1.0)
@@ -196,6 +213,8 @@ class DiscoveryConfig:
             raise ValueError(f'ranking must be one of {RANKINGS}, got {self.ranking!r}')
         if self.fusion not in FUSIONS:
             raise ValueError(f'fusion must be one of {FUSIONS}, got {self.fusion!r}')
+        if self.fusion_lead not in LEADS:
+            raise ValueError(f'fusion_lead must be one of {LEADS}, got {self.fusion_lead!r}')
         if self.top_n < 1:
             raise ValueError(f'top_n must be >= 1, got {self.top_n}')
         if not self.thresholds or not all(0.0 < t < 1.0 for t in self.thresholds):
@@ -478,6 +497,7 @@ def _scores(pool: CandidatePool, cfg: DiscoveryConfig, model: SvmModel | None) -
     if pool.features is None or pool.feature_names != model.feature_names:
         raise ValueError(f"pool features {pool.feature_names} are not the R3 model's "
                          f'{model.feature_names}')
+    # The source offsets calibrate the score order across sources ('nms' only).
     return model.predict_proba(pool.features, pool.sources if cfg.fusion == 'nms' else None)
 
 
@@ -506,9 +526,13 @@ def rank_candidates(pool: CandidatePool, cfg: DiscoveryConfig | None = None,
     if sc.shape != (len(pool),):
         raise ValueError(f'{sc.shape[0]} scores for {len(pool)} candidates')
     order = sorted(range(len(pool)), key=lambda i: (-sc[i], i))
-    if cfg.fusion == 'nms':
+    floor = cfg.min_score if cfg.ranking == 'R3' else -math.inf
+    if cfg.fusion == 'lead':
         if order:
-            floor = cfg.min_score if cfg.ranking == 'R3' else -math.inf
+            order = lead_ranking(pool.boxes, sc, pool.sources, cfg.fusion_lead, cfg.nms_iou,
+                                 floor)
+    elif cfg.fusion == 'nms':
+        if order:
             first, rest = fuse_ranking(pool.boxes[order], sc[order], cfg.nms_iou, floor)
             order = [order[j] for j in first + rest]
     elif cfg.dedup_iou < 1.0:

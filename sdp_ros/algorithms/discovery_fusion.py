@@ -3,13 +3,15 @@
 The ICRA 2015 paper's late fusion M4 merges the M1 (colour) and M2 (depth) candidate pools and
 sorts them by score (``fusion='pool'``, with near-identical masks dropped by
 :func:`nms_masks`). On cluttered scenes the colour and the depth version of the same object
-then both rank high and their copies fill the first slots, so the default rule
-(``fusion='nms'``, :func:`fuse_ranking`) sorts by score and moves every candidate whose
-bounding box overlaps a better-ranked *kept* one by IoU > 0.5 behind all kept candidates:
-greedy non-maximum suppression across sources, duplicates demoted rather than dropped. 0.5 is
-the evaluation's own Pascal criterion, so a candidate that overlaps a better one that much
-cannot match a different object's box, and a duplicate never takes a slot from a distinct
-object; the demoted copies still fill the list when the distinct candidates run out. Pure:
+then both rank high and their copies fill the first slots. ``fusion='nms'``
+(:func:`fuse_ranking`) sorts by score and moves every candidate whose bounding box overlaps a
+better-ranked *kept* one by IoU > 0.5 behind all kept candidates (greedy non-maximum
+suppression across sources, duplicates demoted rather than dropped); 0.5 is the evaluation's
+own Pascal criterion. Score order across sources still lets one source's confident mistakes
+push the other's objects out on frames unlike the training ones, so the default rule
+(``fusion='lead'``, :func:`lead_ranking`) keeps the lead source's own ranking whole and
+appends only the other sources' candidates that duplicate none of its candidates: the fused
+list is never below the lead source at any cut-off and adds the objects the lead misses. Pure:
 numpy only.
 """
 from __future__ import annotations
@@ -19,7 +21,7 @@ import math
 
 import numpy as np
 
-__all__ = ['box_iou', 'fuse_ranking', 'nms_masks']
+__all__ = ['box_iou', 'fuse_ranking', 'lead_ranking', 'nms_masks']
 
 
 def nms_masks(masks: list[np.ndarray], iou_thr: float) -> list[int]:
@@ -119,3 +121,65 @@ def fuse_ranking(boxes: np.ndarray, scores: Sequence[float] | np.ndarray,
         (first if s[i] >= min_score else rest).append(i)
     rest.sort(key=lambda i: (-s[i], i))
     return first, rest
+
+
+def lead_ranking(boxes: np.ndarray, scores: Sequence[float] | np.ndarray,
+                 sources: Sequence[str], lead: str, iou_thr: float = 0.5,
+                 min_score: float = -math.inf) -> list[int]:
+    """Late-fusion ranking rule of ``fusion='lead'``: the lead source's ranking, then the
+    other sources' novel candidates.
+
+    The candidates of ``lead`` are ranked exactly as that source alone
+    (:func:`fuse_ranking`: distinct plausible ones, then the rest). The other sources'
+    candidates follow, ranked by :func:`fuse_ranking` among themselves, except that a
+    candidate whose box IoU with *any* lead candidate exceeds ``iou_thr`` is a duplicate from
+    the start (a second copy of an object the lead already proposes, the colour path
+    repeating the depth path): novel plausible candidates first, then the rest. So the top
+    ``k`` of the fused list equal the lead's top ``k`` while the lead has candidates, the
+    fused recall at every ``k`` is at least the lead's, and the other sources add only the
+    objects the lead misses. Without lead candidates this is :func:`fuse_ranking`.
+
+    Parameters
+    ----------
+    boxes : (n, 4) float
+        Inclusive ``(x0, y0, x1, y1)`` boxes.
+    scores : (n,) float
+        Higher = better (compared only within a source and with ``min_score``).
+    sources : (n,) str
+        Source of each candidate ('M1', 'M2', ...).
+    lead : str
+        The source whose ranking is kept whole.
+    iou_thr, min_score : float
+        As in :func:`fuse_ranking`.
+
+    Returns
+    -------
+    list of int
+        The ranking, indices into ``boxes``.
+    """
+    s = np.asarray(scores, np.float64)
+    b = np.asarray(boxes, np.float64).reshape(-1, 4)
+    src = np.asarray(sources)
+    if src.shape != s.shape or b.shape[0] != s.size:
+        raise ValueError(f'{b.shape[0]} boxes, {s.size} scores, {src.size} sources')
+    is_lead = src == lead
+    li, oi = np.flatnonzero(is_lead), np.flatnonzero(~is_lead)
+    first, rest = fuse_ranking(b[li], s[li], iou_thr, min_score)
+    ranking = [int(li[j]) for j in first + rest]
+    if not oi.size:
+        return ranking
+    dup = np.zeros(oi.size, bool)
+    if li.size:
+        dup = np.asarray((box_iou(b[oi], b[li]) > iou_thr).any(axis=1))
+    order = sorted(range(oi.size), key=lambda j: (-s[oi[j]], int(oi[j])))
+    iou = box_iou(b[oi], b[oi])
+    novel: list[int] = []
+    other: list[int] = []
+    for j in order:
+        if dup[j]:
+            other.append(j)
+            continue
+        dup |= iou[j] > iou_thr
+        (novel if s[oi[j]] >= min_score else other).append(j)
+    other.sort(key=lambda j: (-s[oi[j]], int(oi[j])))
+    return ranking + [int(oi[j]) for j in novel + other]

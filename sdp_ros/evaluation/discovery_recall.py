@@ -302,7 +302,8 @@ def evaluate_frames(frames: Iterable[tuple[Path | None, EvalFrame]],
         t0 = time.perf_counter()
         r3_scores, offsets = cross_validate_scores(frame_pools, groups, names,
                                                    fusion_offsets=not paper,
-                                                   progress=fold_tick)
+                                                   progress=fold_tick,
+                                                   apply_offsets=base.fusion == 'nms')
         if fbar is not None:
             fbar.close()
         r3_info = {'scoring': 'cross-validated, leave one scene group out',
@@ -313,7 +314,8 @@ def evaluate_frames(frames: Iterable[tuple[Path | None, EvalFrame]],
     elif need_r3:
         assert model is not None
         for fp in frame_pools:
-            r3_scores.append({m: model.predict_proba(p.features, p.sources) if len(p) and
+            r3_scores.append({m: model.predict_proba(
+                p.features, p.sources if base.fusion == 'nms' else None) if len(p) and
                               p.features is not None else np.zeros(0)
                               for m, p in fp.pools.items()})
 

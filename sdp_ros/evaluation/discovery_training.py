@@ -376,13 +376,15 @@ def cross_validate_scores(frame_pools: Sequence[FramePools], groups: Sequence[in
                           feature_names: Sequence[str] = DEFAULT_FEATURE_NAMES,
                           sources: Sequence[str] = TRAIN_SOURCES, c: float = 1.0,
                           max_neg_ratio: float | None = 1.0, seed: int = 0,
-                          fusion_offsets: bool = True, progress: Any = None
+                          fusion_offsets: bool = True, progress: Any = None,
+                          apply_offsets: bool = True
                           ) -> tuple[list[dict[str, np.ndarray]], dict[int, dict[str, float]]]:
     """Scene-disjoint R3 scores: every frame scored by the model trained (as :func:`fit_model`,
     inner folds, calibration and fusion offset included) without its scene group.
 
-    Returns, per frame and pool method, the fused object probabilities (with the fold model's
-    source offsets) of that pool's candidates, and the offsets chosen per held-out group.
+    Returns, per frame and pool method, the object probabilities of that pool's candidates
+    (with the fold model's source offsets when ``apply_offsets``: the score order of
+    ``fusion='nms'``), and the offsets chosen per held-out group.
     """
     g = np.asarray(groups)
     out: list[dict[str, np.ndarray]] = [{} for _ in frame_pools]
@@ -394,7 +396,8 @@ def cross_validate_scores(frame_pools: Sequence[FramePools], groups: Sequence[in
         chosen[int(grp)] = dict(model.source_offsets)
         for k in np.flatnonzero(g == grp).tolist():
             for m, pool in frame_pools[k].pools.items():
-                out[k][m] = (model.predict_proba(pool.features, pool.sources)
+                out[k][m] = (model.predict_proba(pool.features,
+                                                 pool.sources if apply_offsets else None)
                              if len(pool) and pool.features is not None else np.zeros(0))
         if progress is not None:
             progress(int(grp), len(tr), int(model.support_vectors.shape[0]))
