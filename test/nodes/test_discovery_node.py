@@ -306,6 +306,7 @@ UPDATES: list[tuple[dict[str, Any], dict[str, Any]]] = [
      {'ranking': 'R1', 'top_n': 7}),
     ({'fusion': 'pool', 'dedup_iou': 0.5}, {'fusion': 'pool', 'dedup_iou': 0.5}),
     ({'fusion': 'nms', 'nms_iou': 0.2}, {'fusion': 'nms', 'nms_iou': 0.2}),
+    ({'fusion': 'lead', 'fusion_lead': 'M1'}, {'fusion': 'lead', 'fusion_lead': 'M1'}),
 ]
 
 
@@ -436,7 +437,8 @@ def test_desk_valid_updates_take_effect_and_outputs_equal_the_core(desk_run: _De
     # content = the core on the same decoded input: the last replayed frame (defaults) and
     # each re-sent one (after its update). Valid updates accepted and observed: R1 + top_n 7
     # -> at most 7 candidates in another order than the defaults' R3; fusion 'pool' /
-    # nms_iou 0.2 -> other lists than the update before them
+    # nms_iou 0.2 -> other lists than the update before them; fusion 'lead' keeps the lead
+    # source's candidates before the other's (default M2, then fusion_lead M1)
     r = desk_run
     cfg = dn.make_discovery_config(_defaults())
     default_last = _check_against_core(r.col, r.tap, r.last, r.intr, cfg, r.out[r.last])
@@ -446,11 +448,18 @@ def test_desk_valid_updates_take_effect_and_outputs_equal_the_core(desk_run: _De
         assert all(x.successful for x in res), (values, [x.reason for x in res])
         assert got == list(values.values())
         per_update.append(_check_against_core(r.col, r.tap, stamp, r.intr, cfg, r.out[stamp]))
-    r1, pool, nms = per_update
+    r1, pool, nms, lead_m1 = per_update
     assert len(default_last) > 7 and len(r1) == 7
+
+    def lead_first(cands: list[Candidate], lead: str) -> bool:
+        src = [c.source for c in cands]
+        return src[0] == lead and src == sorted(src, key=lambda s: s != lead)
+
+    assert lead_first(default_last, 'M2') and lead_first(lead_m1, 'M1')
     assert [c.bbox_xywh for c in r1] != [c.bbox_xywh for c in default_last[:7]]
     assert [c.bbox_xywh for c in pool] != [c.bbox_xywh for c in r1]
     assert [c.bbox_xywh for c in nms] != [c.bbox_xywh for c in pool]
+    assert [c.bbox_xywh for c in lead_m1] != [c.bbox_xywh for c in nms]
 
 
 @pytest.mark.ros
