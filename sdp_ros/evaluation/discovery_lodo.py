@@ -9,11 +9,12 @@ exactly as the shipped one (``discovery_training.fit_model``: scene-disjoint inn
 scaling, the M1 offset of ``fusion='nms'``) on the other datasets, the ``fusion='lead'`` source is
 the one of M1 / M2 with the higher mean recall (n = 1..50) on the training frames, and the held-out
 frames are ranked by M1, M2, M3 alone and by the M4 fusions ``lead`` (default), ``nms`` and
-``pool`` (the paper's). Extra rows (e.g. the stereo-degraded copy of a dataset) are scored with the
-model of the dataset they were made from and never choose anything. With ``--paper`` the paper's
-whole pipeline (:func:`~sdp_ros.evaluation.discovery_recall.paper_config`, its 12 features) is
-trained and scored the same way, as one more M4 column. Box IoU > 0.5, recall pooled over frames,
-per object-count bucket as well.
+``pool`` (the paper's), and ``lead`` with the other lead source. Extra rows (e.g. the stereo-
+degraded copy of a dataset) are scored with the model of the dataset they were made from and never
+choose anything. With ``--paper`` the paper's whole pipeline
+(:func:`~sdp_ros.evaluation.discovery_recall.paper_config`, its 12 features) is trained and scored
+the same way, as one more M4 column. Box IoU > 0.5, recall pooled over frames, per object-count
+bucket as well.
 """
 from __future__ import annotations
 
@@ -166,6 +167,9 @@ def run_lodo(pools: dict[str, list[FramePools]], extra: dict[str, tuple[str, lis
             for col, (method, fusion) in COLUMNS.items():
                 cfg = replace(base, method=method, fusion=fusion, fusion_lead=lead)
                 cols[col] = score_frames(fps, model, cfg, max_n)
+            other = next(s for s in LEADS if s != lead)  # what the choice of the lead gave up
+            cols[f'M4 lead {other}'] = score_frames(
+                fps, model, replace(base, method='M4', fusion_lead=other), max_n)
             if paper_pools is not None:
                 pfps = paper_pools[key]
                 cols['paper'] = score_frames(pfps, paper_model,

@@ -681,8 +681,8 @@ def test_fusion_duplicate_never_takes_a_slot_from_a_distinct_object() -> None:
                                                   dedup_iou=1.0), scores=scores)
     assert paper.candidates[4].bbox_xywh == (50, 30, 20, 20)  # B only last
     # a distinct candidate below the plausibility floor competes with the duplicates
-    low = rank_candidates(pool, DiscoveryConfig(ranking='R3', min_score=0.7, top_n=5),
-                          scores=scores)
+    low = rank_candidates(pool, DiscoveryConfig(ranking='R3', fusion='nms', min_score=0.7,
+                                                top_n=5), scores=scores)
     assert [c.raw_score for c in low.candidates] == [0.95, 0.9, 0.85, 0.8, 0.6]
 
 

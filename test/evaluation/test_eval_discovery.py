@@ -107,11 +107,11 @@ def test_command_on_generated_bag_returns_contract(desk_result) -> None:
 
 
 def test_late_fusion_recalls_at_least_m1_and_m2_on_desk(desk_result) -> None:
-    """Measured on this 6-frame 256x192 bag (box IoU): recall@50 M1 0.57, M2 0.00, M4 0.57;
-    mask IoU the same. Below 50 candidates M4 is behind M1 here (recall@10 0.35 vs 0.49): the
-    shipped model's fusion offset, learned on Kinect frames, ranks the (useless) stereo-depth
-    candidates of this tiny bag first. On the committed 24-frame 1024x768 desk bag M4 >= M1
-    and M2 at every n (docs/results/discovery.md)."""
+    """On this 6-frame 256x192 bag M2 finds no object (recall@50 M1 0.57, M2 0.00 measured
+    before the lead rule). Below 50 candidates M4 is behind M1 here: the default
+    ``fusion_lead`` M2, chosen on Kinect frames, keeps the (useless) stereo-depth candidates
+    of this tiny bag first; at 50 the colour candidates follow them. The committed 24-frame
+    1024x768 desk bag: docs/results/discovery.md."""
     _, res, _ = desk_result
     m = res['methods']
     for crit in ('box', 'mask'):
