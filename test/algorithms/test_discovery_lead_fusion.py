@@ -53,19 +53,20 @@ def ref_lead(boxes: list[tuple[int, int, int, int]], scores: list[float], source
 
 def random_candidates(rng: np.random.Generator, n: int
                       ) -> tuple[list[tuple[int, int, int, int]], list[float], list[str]]:
-    boxes: list[tuple[int, int, int, int]] = []
-    for _ in range(n):
-        if boxes and rng.random() < 0.5:  # a near-copy of an earlier box (other source, often)
-            x0, y0, x1, y1 = boxes[int(rng.integers(len(boxes)))]
-            d = rng.integers(-2, 3, 4)
-            x0, y0 = max(0, x0 + int(d[0])), max(0, y0 + int(d[1]))
-            boxes.append((x0, y0, max(x0, x1 + int(d[2])), max(y0, y1 + int(d[3]))))
-        else:
-            x0, y0 = int(rng.integers(0, W - 2)), int(rng.integers(0, H - 2))
-            boxes.append((x0, y0, x0 + int(rng.integers(0, 14)), y0 + int(rng.integers(0, 12))))
+    """``n`` boxes of which about half are near-copies of an earlier one (often of the other
+    source), scores with ties and some below the floor, random sources."""
+    xy = np.column_stack([rng.integers(0, W - 2, n), rng.integers(0, H - 2, n)])
+    wh = np.column_stack([rng.integers(0, 14, n), rng.integers(0, 12, n)])
+    boxes = np.column_stack([xy, xy + wh])
+    for i in np.flatnonzero(rng.random(n) < 0.5):
+        if i > 0:
+            jitter = rng.integers(-2, 3, 4)
+            b = boxes[int(rng.integers(i))] + jitter
+            b[:2] = np.maximum(b[:2], 0)
+            boxes[i] = (b[0], b[1], max(b[0], b[2]), max(b[1], b[3]))
     scores = [float(s) for s in rng.choice([0.05, 0.3, 0.6, 0.9], n)]  # ties, some implausible
     sources = [str(s) for s in rng.choice(['M1', 'M2'], n)]
-    return boxes, scores, sources
+    return [tuple(int(v) for v in b) for b in boxes], scores, sources  # type: ignore[misc]
 
 
 @pytest.mark.parametrize('seed', range(8))
