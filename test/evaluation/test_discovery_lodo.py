@@ -85,13 +85,16 @@ def test_no_row_is_scored_by_a_model_trained_on_its_dataset(monkeypatch: pytest.
     for r in rows.values():
         assert r['lead'] == 'M2'  # the strong source of the training frames
         cols = r['columns']
-        assert set(cols) == set(lodo.COLUMNS)
+        assert set(cols) == set(lodo.COLUMNS) | {'M4 lead M1'}  # the lead not chosen
         rec = {c: cols[c]['recall_at'] for c in cols}
         # M2 proposes every object; M1 one of three; M3 two of three
         assert rec['M2']['5'] == 1.0 and rec['M1']['50'] == pytest.approx(1 / 3)
         assert rec['M3']['50'] == pytest.approx(2 / 3)
         for k in ('1', '5', '10', '20', '50'):
             assert rec['M4'][k] >= max(rec['M1'][k], rec['M2'][k], rec['M3'][k])
+            assert rec['M4 lead M1'][k] >= rec['M1'][k]  # M1's own list first
+        # M2's novel objects follow M1's list (M1 has 3 candidates here)
+        assert rec['M4 lead M1']['5'] == 1.0 and rec['M4 lead M1']['1'] <= 1 / 3
         assert cols['M4']['buckets']['2-3']['objects'] == cols['M4']['objects']
     assert rows['a_stereo']['columns']['M4']['frames'] == 3
     table = lodo.markdown_tables(res)
