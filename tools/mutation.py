@@ -104,7 +104,8 @@ MODULES: dict[str, Module] = {
     'discovery': Module('sdp_ros/algorithms/discovery.py',
                         ('test/algorithms/test_discovery.py',
                          'test/algorithms/test_discovery_overlap_reference.py',
-                         'test/algorithms/test_discovery_fusion_reference.py')),
+                         'test/algorithms/test_discovery_fusion_reference.py',
+                         'test/algorithms/test_discovery_lead_fusion.py')),
     # Eqs. 1-8 of the BD model and the attention order built on them: region geometry and BD
     # (Eqs. 4-7), colour delegation and RS (Eqs. 1-3), the combination (Eq. 8) and the order.
     'bd_regions': Module('sdp_ros/algorithms/bd_regions.py',
@@ -117,17 +118,19 @@ MODULES: dict[str, Module] = {
                            ('test/algorithms/test_bd_saliency.py',
                             'test/algorithms/test_bd_saliency_reference.py'),
                            ('_minmax', 'combine_terms', '_attention')),
-    # Sec. III-C overlap rule (30 %) and the late-fusion ranking (NMS fusion, dedup).
+    # Sec. III-C overlap rule (30 %) and the late-fusion ranking (lead and NMS fusion, dedup).
     'discovery_overlap': Module('sdp_ros/algorithms/segment_selection.py',
                                 ('test/algorithms/test_discovery.py',
                                  'test/algorithms/test_discovery_overlap_reference.py')),
     'discovery_fusion': Module('sdp_ros/algorithms/discovery_fusion.py',
                                ('test/algorithms/test_discovery.py',
-                                'test/algorithms/test_discovery_fusion_reference.py')),
+                                'test/algorithms/test_discovery_fusion_reference.py',
+                                'test/algorithms/test_discovery_lead_fusion.py')),
     'discovery_rules': Module('sdp_ros/algorithms/discovery.py',
                               ('test/algorithms/test_discovery.py',
                                'test/algorithms/test_discovery_overlap_reference.py',
-                               'test/algorithms/test_discovery_fusion_reference.py'),
+                               'test/algorithms/test_discovery_fusion_reference.py',
+                               'test/algorithms/test_discovery_lead_fusion.py'),
                               ('rank_candidates',)),
     # The calibrated interleaving of the sources in the NMS fusion (decision offsets).
     'discovery_offsets': Module('sdp_ros/algorithms/discovery_ranking.py',
