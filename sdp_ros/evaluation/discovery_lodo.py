@@ -19,7 +19,7 @@ bucket as well.
 from __future__ import annotations
 
 import argparse
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import replace
 import json
 from pathlib import Path
@@ -32,6 +32,7 @@ import numpy as np
 
 from sdp_ros.algorithms.discovery import LEADS, SOURCES, DiscoveryConfig, rank_candidates
 from sdp_ros.algorithms.discovery_ranking import SvmModel
+from sdp_ros.data.frames import EvalFrame, iter_bag_frames
 from sdp_ros.evaluation.discovery_metrics import box_iou_matrix
 from sdp_ros.evaluation.discovery_pools import FramePools, collect_pools, scene_groups
 from sdp_ros.evaluation.discovery_recall import (
@@ -211,11 +212,20 @@ def markdown_tables(result: dict[str, Any]) -> str:
 
 def _load_pools(folder: Path, cfg: DiscoveryConfig, names: Sequence[str],
                 cache: Path | None, tag: str) -> list[FramePools]:
+    """Pools of a frames folder or of a generated bag (a directory with ``metadata.yaml``),
+    named by the folder (bags: one scene group each)."""
     path = None if cache is None else cache / f'{folder.name}.{tag}.pkl'
     if path is not None and path.is_file():
         return list(pickle.loads(path.read_bytes()))
-    fps = collect_pools(iter_folders([folder]), replace(cfg, ranking='R1'), ('M4', 'M3'),
-                        names, None, pack=True)
+    if (folder / 'metadata.yaml').is_file():
+        frames: Iterable[tuple[Path | None, EvalFrame]] = (
+            (None, f) for f in iter_bag_frames(folder))
+    else:
+        frames = iter_folders([folder])
+    fps = collect_pools(frames, replace(cfg, ranking='R1'), ('M4', 'M3'), names, None,
+                        pack=True)
+    for fp in fps:
+        fp.folder = folder.name
     if path is not None:
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_bytes(pickle.dumps(fps))
@@ -227,7 +237,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     NAME=DIR ...] [--paper] [--cache DIR] [--json PATH]``: prints the markdown tables."""
     ap = argparse.ArgumentParser(prog='python -m sdp_ros.evaluation.discovery_lodo')
     ap.add_argument('--frames', nargs='+', type=Path, required=True,
-                    help='labelled frames folders, one dataset each (>= 2)')
+                    help='labelled frames folders or generated bags with instance masks, '
+                         'one dataset each (>= 2)')
     ap.add_argument('--extra', nargs='*', default=[],
                     help='DATASET=DIR: an extra row made from DATASET (e.g. its stereo-'
                          'degraded copy), scored with the model trained without DATASET')

@@ -109,3 +109,20 @@ def test_the_lead_is_the_better_source_of_the_training_frames() -> None:
         lead, auc = lodo.choose_lead(fps, model, lodo.DiscoveryConfig(), 20)
         assert lead == strong, auc
         assert auc[strong] > auc['M1' if strong == 'M2' else 'M2']
+
+
+def test_a_generated_bag_is_one_dataset(tmp_path) -> None:
+    """A bag directory (``metadata.yaml``) is read as a dataset named by the bag: its frames'
+    pools are cached and read back."""
+    from sdp_ros.data import bag_gen
+
+    bag = bag_gen.make_desk_bag(tmp_path / 'desk_small', n_frames=1, width=160, height=120,
+                                progress=False)
+    cache = tmp_path / 'cache'
+    fps = lodo._load_pools(bag, lodo.DiscoveryConfig(), DEFAULT_FEATURE_NAMES, cache, 'default')
+    assert len(fps) == 3 and {fp.folder for fp in fps} == {bag.name}
+    assert all(set(fp.pools) == {'M4', 'M3'} and len(fp.gt_boxes) for fp in fps)
+    assert (cache / f'{bag.name}.default.pkl').is_file()
+    again = lodo._load_pools(bag, lodo.DiscoveryConfig(), DEFAULT_FEATURE_NAMES, cache,
+                             'default')
+    assert [fp.key for fp in again] == [fp.key for fp in fps]
