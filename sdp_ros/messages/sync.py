@@ -19,7 +19,8 @@ import threading
 import time
 from typing import Any
 
-__all__ = ['ApproximateTimeSynchronizer', 'LatestSlot', 'LatestValue', 'ThrottledWarner']
+__all__ = ['ApproximateTimeSynchronizer', 'LatestSlot', 'LatestValue', 'ThrottledWarner',
+           'is_time_reset']
 
 _STAT_KEYS = ('received', 'emitted', 'dropped_queue_full', 'dropped_unmatched',
               'dropped_out_of_order', 'dropped_reset', 'time_resets')
@@ -45,17 +46,23 @@ class ApproximateTimeSynchronizer:
       messages are newer than it and the heads are already too far apart), so it is dropped
       (``dropped_unmatched``) and the search repeats.
 
-    An emitted set is never farther apart than the slop. A message whose stamp is not newer than
-    the last emitted message of its stream arrives too late to be used
-    (``dropped_out_of_order``). Each queue holds at most ``queue_size`` messages; the oldest is
+    An emitted set is never farther apart than the slop. A message whose stamp equals the last
+    emitted message of its stream is a duplicate (``dropped_out_of_order``); an older one starts
+    a new timeline (below). Each queue holds at most ``queue_size`` messages; the oldest is
     dropped beyond that (``dropped_queue_full``).
 
-    Time jumps: a stamp more than ``reset_backwards_s`` (1 s) older than the newest stamp seen on
-    *its own* stream (clock jump, bag replayed in a loop) clears all queues and the time history
-    (queued messages counted as ``dropped_reset``, the event as ``time_resets``) and the message
-    starts the new timeline. Detection is per stream so that a stream lagging the others never
-    triggers it; when all streams jump (bag loop) each stream's first backwards message resets,
-    so a loop costs one reset per stream and the few messages queued in between.
+    Time jumps (one rule for every node): a stamp **older than the last emitted message of its
+    own stream** means that time went back (bag loop, ``ros2 bag play --loop``, simulator
+    restart, clock jump), whatever the size of the jump, since a stream's messages arrive in
+    stamp order; so does a stamp more than ``reset_backwards_s`` older than the newest stamp
+    seen on its own stream (time went back before anything was paired). Either clears all
+    queues and the time history (queued messages counted as ``dropped_reset``, the event as
+    ``time_resets``) and the message starts the new timeline. Detection is per stream so that
+    a stream lagging the others never triggers it; when all streams jump (bag loop) the first
+    backwards message resets and the other streams' backwards messages join the new timeline,
+    so a loop loses only the messages queued at that moment. A message stamped exactly like the
+    last emitted one of its stream (a re-published duplicate) is dropped
+    (``dropped_out_of_order``), never a reset.
 
     Parameters
     ----------
@@ -72,7 +79,9 @@ class ApproximateTimeSynchronizer:
         set, outside the internal lock. Without a callback, sets are kept (newest
         ``queue_size``) for :meth:`drain`.
     reset_backwards_s : float
-        Backwards jump that resets the synchronizer, seconds (> 0).
+        Backwards jump below the newest stamp of a stream that resets the synchronizer even
+        when nothing of that stream was emitted yet, seconds (> 0). A stamp older than the
+        stream's last *emitted* one resets whatever the jump.
     min_period_s : float or sequence of float
         Lower bound on the stamp difference of consecutive messages of a stream (one value for
         all or one per stream), seconds, >= 0. 0 (default) assumes nothing. With e.g. 0.025 for
@@ -175,7 +184,7 @@ class ApproximateTimeSynchronizer:
     def _add_locked(self, stream: int, stamp: int, item: Any) -> list[tuple[Any, ...]]:
         self.stats['received'] += 1
         newest = self._newest[stream]
-        if newest is not None and stamp < newest - self.reset_backwards_ns:
+        if is_time_reset(stamp, self._last_emitted[stream], newest, self.reset_backwards_ns):
             self.stats['time_resets'] += 1
             self._reset_locked()
             newest = None
@@ -256,6 +265,21 @@ class ApproximateTimeSynchronizer:
 
 
 _DROPPED = object()
+
+
+def is_time_reset(stamp_ns: int, last_used_ns: int | None, newest_ns: int | None,
+                  reset_backwards_ns: int = 1_000_000_000) -> bool:
+    """The time-reset rule shared by the synchronizer and the nodes' per-frame state.
+
+    True when ``stamp_ns`` is older than ``last_used_ns`` (the stream's last used -- paired or
+    processed -- stamp; any size of jump: a bag loop, ``ros2 bag play --loop``, a simulator
+    restart), or more than ``reset_backwards_ns`` older than ``newest_ns`` (the newest stamp seen
+    on the stream, for time going back before anything was used). ``None`` means no such
+    stamp yet. An equal stamp (a duplicate) is not a reset.
+    """
+    if last_used_ns is not None and stamp_ns < last_used_ns:
+        return True
+    return newest_ns is not None and stamp_ns < newest_ns - reset_backwards_ns
 
 
 def _insort(queue: list[tuple[int, int, Any]], entry: tuple[int, int, Any]) -> None:

@@ -233,13 +233,13 @@ class RgbdNodeBase(ParamNode):
             late, resets = stats['dropped_out_of_order'] - late, stats['time_resets'] - resets
         name = 'colour' if stream == 0 else 'depth'
         if resets:
-            self.warn_throttled('time_reset', f'time jumped back by more than 1 s ({name} '
-                                f'stamp {stamp / 1e9:.3f} s): synchronizer reset (clock jump '
-                                'or bag loop)')
+            self.warn_throttled('time_reset', f'time jumped back ({name} stamp '
+                                f'{stamp / 1e9:.3f} s is older than the last paired one): '
+                                'synchronizer reset (bag loop, simulator restart, clock jump)')
         if late:
             self.warn_throttled(f'out_of_order_{name}', f'dropping {name} message stamped '
-                                f'{stamp / 1e9:.3f} s: out of order (not newer than the last '
-                                f'paired {name} message; timestamps going backwards?)')
+                                f'{stamp / 1e9:.3f} s: out of order (same stamp as the last '
+                                f'paired {name} message: a duplicate?)')
 
     def _on_pair(self, items: tuple[Any, ...]) -> None:
         self.stats['pairs'] += 1

@@ -135,14 +135,45 @@ def test_reordering_within_queue() -> None:
     assert conserved(sync)
 
 
-def test_late_message_older_than_emitted_is_dropped_out_of_order() -> None:
+def test_duplicate_of_emitted_is_dropped_older_one_starts_a_new_timeline() -> None:
     sync, rec = make_sync(slop_s=0.01)
     feed(sync, [(0, 100 * MS, 'c1'), (1, 100 * MS, 'd1')])
     assert len(rec.sets) == 1
-    sync.add(1, 90 * MS, 'd0-late')
-    sync.add(1, 100 * MS, 'd1-dup')
-    assert sync.stats['dropped_out_of_order'] == 2
+    sync.add(1, 100 * MS, 'd1-dup')  # re-published duplicate: dropped, no reset
+    assert sync.stats['dropped_out_of_order'] == 1 and sync.stats['time_resets'] == 0
     assert sync.queue_lengths() == [0, 0]
+    sync.add(1, 90 * MS, 'd0')  # 10 ms before the last pair: time went back
+    assert sync.stats['time_resets'] == 1 and sync.queue_lengths() == [0, 1]
+    sync.add(0, 90 * MS, 'c0')
+    assert rec.sets[-1] == ('c0', 'd0')
+    assert sync.stats['dropped_out_of_order'] == 1
+    assert conserved(sync)
+
+
+@pytest.mark.parametrize('bag_s', [0.3, 0.9, 1.7])
+def test_loop_of_a_short_bag_resets_whatever_the_jump(bag_s: float) -> None:
+    # A bag looped by the player: the stamps go back by the bag's length (0.9 s for the
+    # saliency_node report, under the old 1 s threshold) and the second pass pairs again.
+    sync, rec = make_sync(slop_s=0.01)
+    n = int(bag_s * 1e9) // PERIOD
+    one = [(s, 10**12 + k * PERIOD, (s, k)) for k in range(n) for s in (0, 1)]
+    feed(sync, one + one)
+    assert sync.stats['time_resets'] == 1
+    assert len(rec.sets) == 2 * n
+    assert rec.sets[n:] == rec.sets[:n]
+    assert sync.stats['dropped_out_of_order'] == 0
+    assert conserved(sync)
+
+
+def test_depth_lagging_the_colour_does_not_reset() -> None:
+    # Per-stream rule: depth arriving later than colour (older stamps than the newest colour)
+    # is normal and never resets.
+    sync, rec = make_sync(slop_s=0.01)
+    events = [(0, 10**12 + k * PERIOD, k) for k in range(10)]
+    events += [(1, 10**12 + k * PERIOD, -k) for k in range(10)]
+    feed(sync, events)
+    assert sync.stats['time_resets'] == 0
+    assert len(rec.sets) == 10
 
 
 def test_exact_sync_requires_equal_stamps() -> None:
@@ -192,10 +223,10 @@ def test_backwards_time_resets_and_pairing_resumes() -> None:
     assert conserved(sync)
 
 
-def test_small_backwards_steps_do_not_reset() -> None:
+def test_small_backwards_steps_before_any_pair_do_not_reset() -> None:
     sync, _ = make_sync(slop_s=0.01)
     sync.add(0, 2 * 10**9, 'a')
-    sync.add(0, 2 * 10**9 - 900 * MS, 'b')  # 0.9 s back: kept, no reset
+    sync.add(0, 2 * 10**9 - 900 * MS, 'b')  # 0.9 s back, nothing paired yet: kept, no reset
     assert sync.stats['time_resets'] == 0 and sync.queue_lengths() == [2, 0]
 
 

@@ -256,9 +256,9 @@ def _depth_cases() -> list[Case]:
              'intrinsics: fx must be finite and > 0, got 0.0',
              before=lambda ln: ln.send_info(camera_info(ln.stamp, fx=0.0, fy=0.0)),
              after=lambda ln: ln.send_info(camera_info(ln.stamp))),
-        Case('timestamps going backwards (0.5 s)',
-             lambda s: (col(s), dep(s), None), 'sync_dropped_out_of_order', 'out of order',
-             count=2, stamp_offset=-5 * PERIOD + 50_000_000),  # between used stamps
+        Case('timestamps going backwards (0.5 s: any backward jump is a new timeline)',
+             lambda s: (col(s), dep(s), None), 'sync_time_resets', 'time jumped back',
+             stamp_offset=-5 * PERIOD + 50_000_000, processed=True),  # between used stamps
         Case('clock jump back by 20 s (synchronizer reset, new timeline processed)',
              lambda s: (col(s), dep(s), None), 'sync_time_resets', 'time jumped back',
              stamp_offset=-20 * SEC, processed=True),
