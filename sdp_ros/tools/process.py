@@ -1,16 +1,19 @@
-"""``sdp-process``: run a node over a bag offline, losing nothing, and record what it publishes.
+"""``sdp-process``: run a node, or a chain of nodes, over a bag offline, losing nothing.
 
-The node runs as its own process (resolved like ``ros2 run``) on a private DDS domain (a free
-``ROS_DOMAIN_ID``, localhost discovery), so nothing reaches a live robot graph. For each colour
-frame of the bag (in log-time order) :func:`process_bag` publishes the frame's camera info,
-depth (or disparity) and colour message -- the bag's CDR bytes, stamps untouched -- then waits
-until the node has answered: a message stamped with the colour stamp on any of its output topics,
-a drop counted in its ``/diagnostics`` (bad input: the frame cannot give outputs), or
-``timeout_s``. Only then is the next frame fed, so a node slower than the camera drops nothing
-(its one-frame mailbox never holds two frames). After the last frame it waits until the outputs
-have been quiet for ``settle_s``.
+Each node runs as its own process (resolved like ``ros2 run``, its log next to the output MCAP)
+on a private DDS domain (a free ``ROS_DOMAIN_ID``, localhost discovery), so nothing reaches a
+live robot graph. :func:`~sdp_ros.tools.process_inputs.plan_frames` first pairs colour and depth
+like the nodes' live synchronizer (each depth used once; a colour frame without a partner is
+reported as unpaired and never fed). For each pair, in stamp order, :func:`process_bag`
+publishes the frame's camera info, depth (or disparity) and colour message -- the bag's CDR
+bytes, stamps untouched -- then waits until **every node of the chain** has answered (a message
+stamped with the colour stamp on one of its output topics), a node counted a drop in its
+``/diagnostics`` (bad input: the frame cannot give outputs), or ``timeout_s``. Only then is the
+next frame fed, so a node slower than the camera drops nothing. The first node reads the bag;
+a later one (``people_detector`` in ``rois`` or ``crops`` mode behind ``sdp_node``) reads the
+earlier nodes' outputs (:data:`CHAIN_INPUTS`) and the bag's colour.
 
-Every message the node publishes (every output topic it advertises, any message type; not
+Every message the nodes publish (every output topic they advertise, any message type; not
 ``/rosout``, ``/parameter_events``, ``/diagnostics``) is written, as received, into one MCAP
 file (:mod:`sdp_ros.tools.mcap_recorder`); log and publish time = the message's header stamp (the
 input stamp the node copied), or the stamp of the frame being processed for header-less types.
@@ -19,11 +22,13 @@ The input topics and transports come from :mod:`sdp_ros.tools.process_inputs`.
 Example::
 
     sdp-process --bag bags/realsense_desk --node sdp_node --out out/sdp_realsense.mcap
+    sdp-process --bag B --node sdp_node --node 'people_detector -p input_mode:=rois' --out o.mcap
 """
 from __future__ import annotations
 
 import argparse
-from collections.abc import Callable
+from collections import Counter
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 import json
 import os
@@ -38,13 +43,17 @@ from sdp_ros.data.bag_messages import BagError
 from sdp_ros.tools.mcap_recorder import McapRecorder, qos_yaml
 from sdp_ros.tools.process_inputs import (
     CAMERAS,
+    CHAIN_INPUTS,
     COLOR_ONLY_NODES,
     FeedFrame,
     Inputs,
+    NodeSpec,
     header_stamp,
     min_period_s,
+    node_name,
     plan_frames,
     plan_inputs,
+    plan_lines,
     stream_frames,
 )
 
@@ -57,14 +66,14 @@ IGNORED_TOPICS = frozenset({'/rosout', '/parameter_events', '/diagnostics'})
 
 @dataclass
 class FrameResult:
-    """What happened to one input frame."""
+    """What happened to one input frame (``outputs``: per node of the chain)."""
 
     stamp: int
     fed_s: float
-    answered_s: float | None = None   # first output stamped with the frame
+    answered_s: float | None = None   # every node's first output stamped with the frame
     last_output_s: float | None = None
-    outputs: int = 0
-    dropped: bool = False             # the node reported a drop instead of outputs
+    outputs: Counter[str] = field(default_factory=Counter)
+    dropped: bool = False             # a node reported a drop instead of outputs
 
 
 @dataclass
@@ -79,6 +88,14 @@ class ProcessResult:
     wall_s: float = 0.0      # node start to end
     process_s: float = 0.0   # first frame fed to the last output
     node_log: str = ''
+    nodes: list[str] = field(default_factory=list)       # node names, chain order
+    node_logs: dict[str, str] = field(default_factory=dict)  # node name -> log file
+    unpaired: int = 0        # colour frames without a depth partner (not fed)
+    unused_depth: int = 0    # depth messages without a colour partner
+
+    def _complete(self, f: FrameResult) -> bool:
+        return all(f.outputs[n] > 0 for n in self.nodes) if self.nodes else sum(
+            f.outputs.values()) > 0
 
     @property
     def frames_in(self) -> int:
@@ -86,16 +103,16 @@ class ProcessResult:
 
     @property
     def frames_out(self) -> int:
-        """Frames with at least one output."""
-        return sum(1 for f in self.frames if f.outputs > 0)
+        """Frames with outputs of every node of the chain."""
+        return sum(1 for f in self.frames if self._complete(f))
 
     @property
     def frames_dropped(self) -> int:
-        return sum(1 for f in self.frames if f.dropped and f.outputs == 0)
+        return sum(1 for f in self.frames if f.dropped and not self._complete(f))
 
     @property
     def frames_timed_out(self) -> int:
-        return sum(1 for f in self.frames if f.outputs == 0 and not f.dropped)
+        return sum(1 for f in self.frames if not f.dropped and not self._complete(f))
 
     def frame_times_s(self) -> list[float]:
         """Per answered frame: feed -> last output with its stamp, seconds."""
@@ -107,13 +124,34 @@ class ProcessResult:
         return {
             'bag': self.bag, 'node': self.node, 'out': self.out,
             'frames_in': self.frames_in, 'frames_out': self.frames_out,
+            'frames_unpaired': self.unpaired, 'depth_unused': self.unused_depth,
             'frames_dropped_by_node': self.frames_dropped,
             'frames_timed_out': self.frames_timed_out,
             'messages_out': sum(self.counts.values()), 'topics': dict(sorted(self.counts.items())),
             'time_per_frame_median_s': round(med, 4),
             'wall_per_frame_s': round(self.process_s / max(1, self.frames_in), 4),
             'process_s': round(self.process_s, 2), 'wall_s': round(self.wall_s, 2),
+            'node_logs': dict(self.node_logs),
         }
+
+
+def sync_settings(node_args: list[str]) -> dict[str, Any]:
+    """The synchronizer parameters among ``-p name:=value`` node arguments (for pairing the bag
+    like the node): ``slop_s``, ``queue_size``, ``exact_sync``; the nodes' defaults otherwise."""
+    from sdp_ros.nodes.rgbd_base import COMMON_PARAMS
+    out: dict[str, Any] = {spec.name: spec.default for spec in COMMON_PARAMS
+                           if spec.name in ('slop_s', 'queue_size', 'exact_sync')}
+    for i, a in enumerate(node_args[:-1]):
+        if a not in ('-p', '--param'):
+            continue
+        name, sep, value = node_args[i + 1].partition(':=')
+        if not sep or name not in out:
+            continue
+        if name == 'exact_sync':
+            out[name] = value.strip().lower() in ('true', '1', 'yes')
+        else:
+            out[name] = int(value) if name == 'queue_size' else float(value)
+    return out
 
 
 def _free_domain_id() -> int:
@@ -128,31 +166,41 @@ def _node_target(node: str) -> str:
     return node if '/' in node or os.sep in node else f'sdp_ros/{node}'
 
 
-def process_bag(bag: str | Path, node: str, out: str | Path, *, inputs: Inputs | None = None,
-                camera: str | None = None, node_args: list[str] | None = None,
-                timeout_s: float = 30.0, settle_s: float = 0.5, ready_timeout_s: float = 30.0,
+def process_bag(bag: str | Path, node: str | Sequence[str], out: str | Path, *,
+                inputs: Inputs | None = None, camera: str | None = None,
+                node_args: list[str] | None = None, timeout_s: float = 30.0,
+                settle_s: float = 0.5, ready_timeout_s: float = 30.0,
                 domain_id: int | None = None, progress: bool = True,
-                on_frame: Callable[[FrameResult], None] | None = None) -> ProcessResult:
-    """Run ``node`` over every colour frame of ``bag`` and record its outputs to ``out``.
+                on_frame: Callable[[FrameResult], None] | None = None,
+                report: Callable[[str], None] | None = None,
+                preset: str = '') -> ProcessResult:
+    """Run ``node`` (or a chain of nodes) over every paired frame of ``bag``; record to ``out``.
 
     Parameters
     ----------
     bag : path
         rosbag2 directory (MCAP or sqlite3 storage) or a single ``.mcap`` / ``.db3`` file.
-    node : str
-        sdp_ros executable (``sdp_node``), ``package/executable`` or a script path.
+    node : str or sequence of str
+        sdp_ros executable (``sdp_node``), ``package/executable`` or a script path, optionally
+        followed by that node's own ``--ros-args`` (``'people_detector -p input_mode:=rois'``).
+        A sequence is a chain: the first node reads the bag, each later one also the earlier
+        node's outputs (:data:`CHAIN_INPUTS`).
     out : path
-        MCAP file to write (replaced).
+        MCAP file to write (replaced); the node logs go next to it (``<out stem>.<node>.log``).
     inputs : Inputs, optional
         Input topics (default: :func:`plan_inputs` with ``camera``).
     node_args : list of str, optional
-        Extra ``--ros-args`` for the node (``['-p', 'max_depth_m:=8.0']``).
+        Extra ``--ros-args`` for every node (``['-p', 'max_depth_m:=8.0']``).
     timeout_s : float
         Longest wait for a frame's answer before going on (the frame counts as timed out).
     settle_s : float
         After the last frame: wait until no output arrived for this long.
     domain_id : int, optional
         ROS_DOMAIN_ID of the private graph (default: a random one in 101..232).
+    report : callable, optional
+        Called with each line of the plan (topics, preset, pairing counts, node logs).
+    preset : str
+        How the topics were chosen, for the plan (``'realsense (detected)'``).
     """
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
@@ -163,35 +211,58 @@ def process_bag(bag: str | Path, node: str, out: str | Path, *, inputs: Inputs |
     from sdp_ros.tools.ros_env import FASTDDS_PROFILE
 
     bag, out = Path(bag), Path(out)
+    specs = [NodeSpec.parse(n) for n in ([node] if isinstance(node, str) else node)]
+    if not specs:
+        raise ValueError('no node to run')
     info = bags.bag_info(bag)
     inputs = inputs or plan_inputs(info.topics, camera)
-    exe = Path(node).name if os.sep in node else node.split('/')[-1]
-    if exe in COLOR_ONLY_NODES:  # feed (and wait for) what the node subscribes: colour only
+    color_only = all(sp.exe in COLOR_ONLY_NODES for sp in specs)
+    if color_only:  # feed (and wait for) what the nodes subscribe: colour only
         inputs = replace(inputs, depth=None, info=None)
-    ros_args = inputs.ros_args(exe) + list(node_args or []) + ['-p', 'diagnostics_period_s:=0.2']
-    frames = plan_frames(bag, inputs)
-    if not frames:
+    common = list(node_args or [])
+    rgbd = next((sp for sp in specs if sp.exe not in COLOR_ONLY_NODES), specs[0])
+    plan = plan_frames(bag, inputs, **sync_settings(common + list(rgbd.args)))
+    frames = plan.frames
+    if not plan.color_count:
         raise BagError(f'{bag}: no messages on the colour topic {inputs.color}')
-    if exe not in COLOR_ONLY_NODES and any(f.depth_stamp not in (None, f.stamp) for f in frames):
-        # colour and depth stamps differ: tell the synchronizer the streams' smallest step, so
-        # it pairs each frame at once instead of waiting for the next one (which we only feed
-        # after the answer); the last frame would otherwise never be paired
-        step = min_period_s(frames)
-        if step != float('inf'):
-            ros_args += ['-p', f'sync_min_period_s:={0.99 * step:.6f}']
+    names = [node_name(sp) for sp in specs]
+    all_args = []
+    for k, sp in enumerate(specs):
+        args = inputs.ros_args(sp.exe)
+        if k > 0:  # inputs from the node before it in the chain
+            for rel, up in CHAIN_INPUTS.get(sp.exe, {}).items():
+                args += ['-r', f'{rel}:=/{names[k - 1]}/{up}']
+        args += common + list(sp.args) + ['-p', 'diagnostics_period_s:=0.2']
+        if sp.exe not in COLOR_ONLY_NODES and any(f.depth_stamp not in (None, f.stamp)
+                                                  for f in frames):
+            # colour and depth stamps differ: tell the synchronizer the fed streams' smallest
+            # step, so it pairs each frame at once instead of waiting for the next one (which we
+            # only feed after the answer); the last frame would otherwise never be paired
+            step = min_period_s(frames)
+            if step != float('inf'):
+                args += ['-p', f'sync_min_period_s:={0.99 * step:.6f}']
+        all_args.append(args)
+    logs = {n: str(out.with_name(f'{out.stem}.{n}.log')) for n in names}
+    result = ProcessResult(str(bag), ' -> '.join(names), str(out), nodes=names, node_logs=logs,
+                           unpaired=len(plan.unpaired_color), unused_depth=plan.unused_depth)
+    if report is not None:
+        for line in plan_lines(inputs, plan, specs, logs, preset):
+            report(line)
+    if not frames:
+        raise BagError(f'{bag}: no colour frame has a depth partner within the slop')
     domain = _free_domain_id() if domain_id is None else int(domain_id)
     env = {'ROS_DOMAIN_ID': str(domain), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
     if FASTDDS_PROFILE.is_file() and 'FASTRTPS_DEFAULT_PROFILES_FILE' not in os.environ:
         env['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(FASTDDS_PROFILE)
-    result = ProcessResult(str(bag), node, str(out))
     if out.exists():
         out.unlink()
+    out.parent.mkdir(parents=True, exist_ok=True)
     recorder = McapRecorder(out)
     context = rclpy.Context()
     saved = {k: os.environ.get(k) for k in env}
     os.environ.update(env)  # our own participant joins the same private graph
     t_start = time.monotonic()
-    proc: Any = None
+    procs: list[Any] = []
     try:
         rclpy.init(context=context, domain_id=domain)
         rnode = rclpy.create_node('sdp_process', context=context)
@@ -199,30 +270,41 @@ def process_bag(bag: str | Path, node: str, out: str | Path, *, inputs: Inputs |
         executor.add_node(rnode)
         pubs = {t: rnode.create_publisher(message_class(info.topics[t]), t, REPLAY_QOS)
                 for t in inputs.topics}
-        proc = NodeProcess(_node_target(node), args=ros_args, env=env, graph_node=rnode,
-                           ready_timeout=ready_timeout_s)
-        proc.start()
-        node_name = proc.node_name
-        out_topics = _wait_for_outputs(rnode, node_name, executor, ready_timeout_s)
-        state = _Collector(recorder, frames)
+        for sp, args, name in zip(specs, all_args, names, strict=True):
+            proc = NodeProcess(_node_target(sp.target), args=args, env=env, graph_node=rnode,
+                               ready_timeout=ready_timeout_s, log_path=logs[name],
+                               node_name=name)
+            procs.append(proc)
+            proc.start()
+        owner: dict[str, str] = {}
+        node_subs: dict[str, set[str]] = {}
+        for name in names:
+            pub_topics, sub_topics = _wait_for_graph(rnode, name, executor, ready_timeout_s)
+            node_subs[name] = sub_topics
+            for topic, msgtype in pub_topics.items():
+                owner[topic] = name
+                owner.setdefault(f'type:{topic}', msgtype)
+        _check_chain(names, node_subs, owner, inputs, specs)
+        state = _Collector(recorder, frames, names)
         rec_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                              reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.VOLATILE)
         subs = []
-        for topic, msgtype in sorted(out_topics.items()):
+        for topic in sorted(t for t in owner if not t.startswith('type:')):
+            msgtype = owner[f'type:{topic}']
             offered = rnode.get_publishers_info_by_topic(topic)
             recorder.add_channel(topic, msgtype, qos_yaml(offered[0].qos_profile)
                                  if offered else '')
             cls = message_class(msgtype)
             has_header = next(iter(cls.get_fields_and_field_types().values()), '') == \
                 'std_msgs/Header'
-            subs.append(rnode.create_subscription(cls, topic, state.callback(topic, has_header),
-                                                  rec_qos, raw=True))
+            subs.append(rnode.create_subscription(
+                cls, topic, state.callback(topic, owner[topic], has_header), rec_qos, raw=True))
         from diagnostic_msgs.msg import DiagnosticArray
         subs.append(rnode.create_subscription(DiagnosticArray, '/diagnostics',
-                                              state.diagnostics(node_name), 10))
-        _wait_matched(rnode, executor, pubs, inputs, subs[:-1], ready_timeout_s)
-        bar = _progress(len(frames), f'{exe} {bag.name}', progress)
+                                              state.diagnostics(), 10))
+        _wait_matched(rnode, executor, pubs, node_subs, subs[:-1], ready_timeout_s)
+        bar = _progress(len(frames), f'{specs[-1].exe} {bag.name}', progress)
         for k, (fr, parts) in enumerate(stream_frames(bag, inputs, frames)):
             res = FrameResult(fr.stamp, time.monotonic())
             state.begin(k, res)
@@ -232,9 +314,10 @@ def process_bag(bag: str | Path, node: str, out: str | Path, *, inputs: Inputs |
             deadline = res.fed_s + timeout_s
             while not state.resolved() and time.monotonic() < deadline:
                 executor.spin_once(timeout_sec=0.01)
-                if not proc.running():
-                    raise BagError(f'{node} exited (code {proc.proc.poll()}); log:\n'
-                                   f'{proc.output()[-3000:]}')
+                for sp, proc in zip(specs, procs, strict=True):
+                    if not proc.running():
+                        raise BagError(f'{sp.exe} exited (code {proc.proc.poll()}); log '
+                                       f'{proc.log_path}:\n{proc.output()[-3000:]}')
             if bar is not None:
                 bar.update(1)
             if on_frame is not None:
@@ -247,9 +330,11 @@ def process_bag(bag: str | Path, node: str, out: str | Path, *, inputs: Inputs |
         result.process_s = state.last_rx - result.frames[0].fed_s
     finally:
         result.wall_s = time.monotonic() - t_start
-        if proc is not None:
+        outputs = []
+        for proc in procs:
             proc.stop()
-            result.node_log = proc.output()
+            outputs.append(proc.output())
+        result.node_log = '\n'.join(outputs)
         recorder.close()
         if context.ok():
             context.shutdown()
@@ -262,35 +347,37 @@ def process_bag(bag: str | Path, node: str, out: str | Path, *, inputs: Inputs |
 
 
 class _Collector:
-    """Subscription callbacks: write outputs, attribute them to frames, watch drops."""
+    """Subscription callbacks: write outputs, attribute them to frames and nodes, watch drops."""
 
-    def __init__(self, recorder: McapRecorder, frames: list[FeedFrame]) -> None:
+    def __init__(self, recorder: McapRecorder, frames: list[FeedFrame], nodes: list[str]
+                 ) -> None:
         self.recorder = recorder
+        self.nodes = nodes
         self.by_stamp: dict[int, FrameResult] = {}
         self.current: FrameResult | None = None
         self.current_stamp = frames[0].stamp
         self.last_rx = time.monotonic()
-        self._drops = 0
-        self._drops_at_begin = 0
+        self._drops: Counter[str] = Counter()
+        self._drops_at_begin: Counter[str] = Counter()
 
     def begin(self, k: int, res: FrameResult) -> None:
         self.current = res
         self.current_stamp = res.stamp
         self.by_stamp.setdefault(res.stamp, res)
-        self._drops_at_begin = self._drops
+        self._drops_at_begin = Counter(self._drops)
 
     def resolved(self) -> bool:
         cur = self.current
         if cur is None:
             return True
-        if cur.outputs > 0:
+        if all(cur.outputs[n] > 0 for n in self.nodes):
             return True
-        if self._drops > self._drops_at_begin:
+        if any(self._drops[n] > self._drops_at_begin[n] for n in self.nodes):
             cur.dropped = True
             return True
         return False
 
-    def callback(self, topic: str, has_header: bool) -> Callable[[bytes], None]:
+    def callback(self, topic: str, node: str, has_header: bool) -> Callable[[bytes], None]:
         def cb(data: bytes) -> None:
             now = time.monotonic()
             self.last_rx = now
@@ -300,57 +387,79 @@ class _Collector:
             self.recorder.write(topic, stamp, data)
             res = self.by_stamp.get(stamp)
             if res is not None:
-                res.outputs += 1
-                if res.answered_s is None:
+                res.outputs[node] += 1
+                if res.answered_s is None and all(res.outputs[n] > 0 for n in self.nodes):
                     res.answered_s = now
                 res.last_output_s = now
         return cb
 
-    def diagnostics(self, node_name: str) -> Callable[[Any], None]:
+    def diagnostics(self) -> Callable[[Any], None]:
         def cb(msg: Any) -> None:
             for status in msg.status:
-                if not status.name.startswith(f'{node_name}:'):
+                name = status.name.split(':', 1)[0]
+                if name not in self.nodes:
                     continue
                 total = 0
                 for kv in status.values:
                     key = kv.key
                     if key.startswith('dropped_') and key != 'dropped_stale':
                         total += int(kv.value)
-                self._drops = max(self._drops, total)
+                self._drops[name] = max(self._drops[name], total)
         return cb
 
 
-def _wait_for_outputs(rnode: Any, node_name: str, executor: Any, timeout_s: float
-                      ) -> dict[str, str]:
-    """The node's advertised topics (topic -> type), once the list is stable for 0.5 s."""
+_GRAPH_TOPICS = IGNORED_TOPICS | {'/clock'}
+
+
+def _wait_for_graph(rnode: Any, node_name: str, executor: Any, timeout_s: float
+                    ) -> tuple[dict[str, str], set[str]]:
+    """The node's advertised topics (topic -> type) and subscribed topics, once both lists are
+    stable for 0.5 s."""
     deadline = time.monotonic() + timeout_s
-    last: dict[str, str] = {}
+    last: tuple[dict[str, str], set[str]] = ({}, set())
     stable_since = time.monotonic()
     while time.monotonic() < deadline:
         executor.spin_once(timeout_sec=0.05)
-        found: dict[str, str] = {}
-        for ns in ('/', ''):
-            try:
-                pairs = rnode.get_publisher_names_and_types_by_node(node_name, ns or '/')
-            except Exception:  # noqa: BLE001 - node not discovered yet
-                continue
-            for topic, types in pairs:
-                if topic not in IGNORED_TOPICS and types:
-                    found[topic] = types[0]
-            break
+        try:
+            pairs = rnode.get_publisher_names_and_types_by_node(node_name, '/')
+            sub_pairs = rnode.get_subscriber_names_and_types_by_node(node_name, '/')
+        except Exception:  # noqa: BLE001 - node not discovered yet
+            continue
+        found = ({t: types[0] for t, types in pairs if t not in _GRAPH_TOPICS and types},
+                 {t for t, _ in sub_pairs if t not in _GRAPH_TOPICS})
         if found != last:
             last, stable_since = found, time.monotonic()
-        elif found and time.monotonic() - stable_since > 0.5:
+        elif found[0] and time.monotonic() - stable_since > 0.5:
             return found
-    if last:
+    if last[0]:
         return last
     raise BagError(f'{node_name} advertised no output topics within {timeout_s:.0f} s')
 
 
-def _wait_matched(rnode: Any, executor: Any, pubs: dict[str, Any], inputs: Inputs,
-                  subs: list[Any], timeout_s: float) -> None:
-    """Until the node subscribes our colour (and depth) and our recorders see its publishers."""
-    wanted = [t for t in (inputs.color, inputs.depth) if t]
+def _check_chain(names: list[str], node_subs: dict[str, set[str]], owner: dict[str, str],
+                 inputs: Inputs, specs: list[NodeSpec]) -> None:
+    """Refuse a chain in which a node reads an earlier node's output nobody publishes (e.g.
+    ``people_detector -p input_mode:=rois`` without ``sdp_node`` before it)."""
+    for k, (name, sp) in enumerate(zip(names, specs, strict=True)):
+        for rel in CHAIN_INPUTS.get(sp.exe, {}):
+            wanted = f'/{names[k - 1]}/{CHAIN_INPUTS[sp.exe][rel]}' if k > 0 else f'/{rel}'
+            if wanted in node_subs[name] and owner.get(wanted) is None \
+                    and wanted not in inputs.topics:
+                raise BagError(
+                    f'{name} reads {wanted}, which no earlier node publishes and the bag does '
+                    f'not feed: put the node producing it first (--node sdp_node --node '
+                    f"'{' '.join([sp.exe, *sp.args])}')")
+
+
+def _wait_matched(rnode: Any, executor: Any, pubs: dict[str, Any],
+                  node_subs: dict[str, set[str]], subs: list[Any], timeout_s: float) -> None:
+    """Until every node's bag inputs match our publishers and our recorders see the nodes'
+    publishers."""
+    wanted = sorted({t for topics in node_subs.values() for t in topics if t in pubs
+                     and not t.endswith('camera_info')})
+    if not wanted:
+        raise BagError(f'no node subscribes the bag topics {sorted(pubs)} (wrong '
+                       '--color-topic / --depth-topic?)')
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         executor.spin_once(timeout_sec=0.02)
@@ -359,9 +468,10 @@ def _wait_matched(rnode: Any, executor: Any, pubs: dict[str, Any], inputs: Input
             break
     else:
         missing = [t for t in wanted if pubs[t].get_subscription_count() == 0]
-        raise BagError(f'the node did not subscribe {missing} within {timeout_s:.0f} s '
-                       '(wrong --color-topic / --depth-topic?)')
-    end = time.monotonic() + 0.3  # let the node's side finish matching (see replay.settle_s)
+        raise BagError(f'the nodes did not subscribe {missing} within {timeout_s:.0f} s')
+    # let the nodes' side finish matching (see replay.settle_s); a node reading an earlier
+    # node's reliable outputs must match that node's publishers too, which we cannot observe
+    end = time.monotonic() + (0.3 if len(node_subs) == 1 else 1.5)
     while time.monotonic() < end:
         executor.spin_once(timeout_sec=0.02)
 
@@ -377,29 +487,47 @@ def _progress(total: int, desc: str, enabled: bool) -> Any:
 
 
 def format_summary(s: dict[str, Any]) -> str:
+    med = s['time_per_frame_median_s']
     lines = [f"sdp-process: {s['node']} on {s['bag']} -> {s['out']}",
-             f"  frames in {s['frames_in']}, frames out {s['frames_out']} "
-             f"(dropped by the node {s['frames_dropped_by_node']}, timed out "
-             f"{s['frames_timed_out']}), {s['messages_out']} messages",
-             f"  time per frame: median {s['time_per_frame_median_s'] * 1e3:.0f} ms feed -> "
-             f"last output; {s['wall_per_frame_s'] * 1e3:.0f} ms per frame over the run "
-             f"({s['process_s']:.1f} s; {s['wall_s']:.1f} s with the node's start)"]
+             f"  frames fed {s['frames_in']}, with every node's outputs {s['frames_out']} "
+             f"(dropped by a node {s['frames_dropped_by_node']}, timed out "
+             f"{s['frames_timed_out']}; not fed: {s['frames_unpaired']} colour frame(s) without "
+             f"a depth partner), {s['messages_out']} messages",
+             '  latency: median ' + (f'{med * 1e3:.0f} ms' if med == med else '- (no output)')
+             + ' from feeding a frame to its last output',
+             f"  throughput: {s['wall_per_frame_s'] * 1e3:.0f} ms per frame over the run "
+             f"({s['process_s']:.1f} s; {s['wall_s']:.1f} s with the nodes' start); can be less "
+             "than the latency: the next frame is fed at every node's first output, so a frame's "
+             'remaining outputs overlap the next frame']
     for topic, n in s['topics'].items():
         lines.append(f'  {topic}: {n}')
+    for name, path in s.get('node_logs', {}).items():
+        lines.append(f'  {name} log: {path}')
     return '\n'.join(lines)
 
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog='sdp-process',
-        description='Run an sdp_ros node over a bag offline (every frame, waiting for the '
-                    "node's outputs) and record its outputs, with the input stamps, to MCAP.")
+        usage='%(prog)s --bag BAG --node NODE [--node NODE ...] --out OUT [options] '
+              '[--ros-args ARGS]',
+        description='Run an sdp_ros node, or a chain of nodes, over a bag offline (every '
+                    "paired frame, waiting for the nodes' outputs) and record their outputs, "
+                    'with the input stamps, to one MCAP.',
+        epilog='Anything after --ros-args goes to every node (e.g. --ros-args -p '
+               'max_depth_m:=8.0 -p slop_s:=0.02); the pairing of the bag uses the same '
+               "slop_s / queue_size / exact_sync. One node's own arguments go with it: --node "
+               "'people_detector -p input_mode:=rois'. Chain: --node sdp_node --node "
+               "'people_detector -p input_mode:=crops' (the detector reads sdp_node's rois / "
+               'crops).')
     p.add_argument('--bag', required=True,
                    help='rosbag2 directory (MCAP or sqlite3 storage) or a single .mcap / .db3 '
                         'file (e.g. recorded by Foxglove, without metadata.yaml)')
-    p.add_argument('--node', required=True,
+    p.add_argument('--node', required=True, action='append',
                    help='sdp_ros executable (sdp_node, discovery_node, saliency_node, '
-                        'passthrough_node, people_detector) or package/executable')
+                        'passthrough_node, people_detector) or package/executable, optionally '
+                        "with its own arguments ('people_detector -p input_mode:=rois'); "
+                        "repeat for a chain (later nodes read the earlier one's outputs)")
     p.add_argument('--out', required=True, type=Path, help='MCAP file to write')
     p.add_argument('--camera', choices=CAMERAS, default=None,
                    help='input topics of this camera (default: detected from the bag)')
@@ -416,6 +544,17 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _preset(bag_topics: dict[str, str], camera: str | None, explicit: bool) -> str:
+    if explicit:
+        return 'the given topics'
+    if camera is not None:
+        return f'camera preset {camera}'
+    try:
+        return f'camera preset {bags.detect_layout(bag_topics)[0]} (detected)'
+    except BagError:
+        return ''
+
+
 def main(argv: list[str] | None = None) -> int:
     from sdp_ros.tools.replay import split_ros_args
     argv, ros_args = split_ros_args(argv)
@@ -427,7 +566,8 @@ def main(argv: list[str] | None = None) -> int:
         inputs = plan_inputs(info.topics, None if explicit else args.camera, args.color_topic,
                              args.depth_topic, args.info_topic)
         res = process_bag(args.bag, args.node, args.out, inputs=inputs, node_args=node_args,
-                          timeout_s=args.timeout, progress=not args.no_progress)
+                          timeout_s=args.timeout, progress=not args.no_progress,
+                          report=print, preset=_preset(info.topics, args.camera, explicit))
     except (BagError, FileNotFoundError, RuntimeError, ValueError) as exc:
         print(f'sdp-process: error: {exc}', file=sys.stderr)
         return 2
@@ -439,7 +579,8 @@ def main(argv: list[str] | None = None) -> int:
         args.summary_json.write_text(json.dumps(summary, indent=2, sort_keys=True) + '\n')
     if res.frames_timed_out:
         print(f'sdp-process: {res.frames_timed_out} frame(s) got no output within '
-              f'{args.timeout:.0f} s', file=sys.stderr)
+              f'{args.timeout:.0f} s (node logs: {", ".join(res.node_logs.values())})',
+              file=sys.stderr)
         return 1
     return 0
 

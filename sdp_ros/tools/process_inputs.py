@@ -3,30 +3,75 @@
 A node is wired to a bag by its colour, depth (or disparity) and camera-info topics and their
 transports; :func:`plan_inputs` chooses them from explicit topic names, a camera preset or the
 bag's own layout (:mod:`sdp_ros.data.bag_layouts`), and :meth:`Inputs.ros_args` turns them into
-the node's remaps and parameters. :func:`plan_frames` pairs every colour message with the depth
-and camera info nearest in stamp (reading headers only), and :func:`stream_frames` then yields
+the node's remaps and parameters. :func:`plan_frames` pairs colour and depth like the nodes' live
+synchronizer (each depth used once; colour frames without a partner are reported, not fed) and
+adds the camera info nearest in stamp (reading headers only), and :func:`stream_frames` then yields
 each frame's CDR bytes in order while holding only messages a later frame still needs, so a long
-bag is fed without loading it. Pure module (no rclpy).
+bag is fed without loading it. :class:`NodeSpec` and :data:`CHAIN_INPUTS` describe a chain
+of nodes (a detector behind ``sdp_node``) and :func:`plan_lines` says what was decided. Pure
+module (no rclpy).
 """
 from __future__ import annotations
 
 from collections import Counter, defaultdict
 from collections.abc import Iterator
 from dataclasses import dataclass
+import os
 from pathlib import Path
+import shlex
 import struct
 
 from sdp_ros.data import bag_layouts, bag_messages, bags
 from sdp_ros.data.bag_messages import BagError
 from sdp_ros.messages import topics as topic_names
+from sdp_ros.messages.sync import ApproximateTimeSynchronizer
 
-__all__ = ['CAMERAS', 'COLOR_ONLY_NODES', 'FeedFrame', 'Inputs', 'header_stamp',
-           'min_period_s', 'plan_frames', 'plan_inputs', 'stream_frames']
+__all__ = ['CAMERAS', 'CHAIN_INPUTS', 'COLOR_ONLY_NODES', 'FeedFrame', 'FramePlan', 'Inputs',
+           'NodeSpec', 'header_stamp', 'min_period_s', 'node_name', 'plan_frames', 'plan_inputs',
+           'plan_lines', 'stream_frames']
 
 #: Camera presets (``--camera``): the bag layouts of :mod:`sdp_ros.data.bag_layouts`.
 CAMERAS = tuple(bag_layouts.STYLE_TOPICS)
 #: Nodes that take colour only: executable -> their image input (relative topic).
 COLOR_ONLY_NODES = {'people_detector': 'image'}
+#: Inputs a node takes from an earlier node of the chain: executable -> its relative input ->
+#: the earlier node's output (relative to that node's private namespace ``~/``).
+CHAIN_INPUTS = {'people_detector': {'rois': 'rois', 'crops/image': 'crops/image',
+                                    'crops/camera_info': 'crops/camera_info'}}
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """One node of the chain: ``'people_detector -p input_mode:=rois'`` -> exe + its args."""
+
+    target: str
+    args: tuple[str, ...] = ()
+
+    @classmethod
+    def parse(cls, text: str) -> NodeSpec:
+        words = shlex.split(text)
+        if not words:
+            raise ValueError('empty --node')
+        args = words[1:]
+        if args[:1] == ['--ros-args']:
+            args = args[1:]
+        return cls(words[0], tuple(args))
+
+    @property
+    def exe(self) -> str:
+        return Path(self.target).name if os.sep in self.target else self.target.split('/')[-1]
+
+
+def node_name(spec: NodeSpec) -> str:
+    """The node's name: ``__node:=`` among its args, else its executable."""
+    for i, a in enumerate(spec.args):
+        for word in (a, spec.args[i + 1] if a in ('-r', '--remap') and i + 1 < len(spec.args)
+                     else ''):
+            if word.startswith('__node:='):
+                return word.split(':=', 1)[1]
+    return spec.exe
+
+
 _IMAGE = 'sensor_msgs/msg/Image'
 _DISPARITY = 'stereo_msgs/msg/DisparityImage'
 _INFO = 'sensor_msgs/msg/CameraInfo'
@@ -155,29 +200,84 @@ def min_period_s(frames: list[FeedFrame]) -> float:
     return min(steps) / 1e9 if steps else float('inf')
 
 
-def plan_frames(bag: Path, inputs: Inputs) -> list[FeedFrame]:
-    """One frame per colour message: with the depth message nearest in stamp and the camera
-    info nearest in stamp (first pass over the bag; headers only)."""
+@dataclass
+class FramePlan:
+    """The frames :func:`plan_frames` chose and what it left out.
+
+    ``frames``: one per colour frame with a depth partner (every colour frame for colour-only
+    nodes), in stamp order; ``unpaired_color``: stamps of colour frames without one (never fed,
+    never waited for); ``color_count`` / ``depth_count``: messages on those topics.
+    """
+
+    frames: list[FeedFrame]
+    color_count: int
+    depth_count: int
+    unpaired_color: list[int]
+
+    @property
+    def unused_depth(self) -> int:
+        """Depth messages not paired with any colour frame."""
+        return self.depth_count - sum(1 for f in self.frames if f.depth_stamp is not None)
+
+
+#: A stamp beyond any bag: flushes the synchronizer's last, still undecided, pair.
+_END_NS = 2**62
+
+
+def plan_frames(bag: Path, inputs: Inputs, slop_s: float = 0.05, queue_size: int = 10,
+                exact_sync: bool = False) -> FramePlan:
+    """Pair colour and depth exactly as the node's live synchronizer would (first pass over the
+    bag; headers only) and give each pair the camera info nearest in stamp.
+
+    The colour and depth stamps go, in log-time order, through the nodes'
+    :class:`~sdp_ros.messages.sync.ApproximateTimeSynchronizer` with the node's ``slop_s``,
+    ``queue_size`` and ``exact_sync``, so each depth message is used at most once and a colour
+    frame without a partner (depth at half the colour rate) is reported in
+    :attr:`FramePlan.unpaired_color` instead of being fed (the node would drop it and nothing
+    would answer). With ``inputs.depth`` None every colour frame is a frame.
+    """
     stamps: dict[str, list[int]] = defaultdict(list)
+    order: list[tuple[str, int]] = []  # (topic, index) in log order
     for topic, _t, _log, data in bags.read_messages(bag, inputs.topics):
         stamp = header_stamp(data)
         if stamp is None:
             raise BagError(f'{bag}: message on {topic} has no readable header')
+        order.append((topic, len(stamps[topic])))
         stamps[topic].append(stamp)
+    colors = stamps[inputs.color]
 
-    def nearest(topic: str | None, stamp: int) -> list[tuple[str, int]]:
-        if topic is None or not stamps[topic]:
+    def nearest_info(stamp: int) -> list[tuple[str, int]]:
+        if inputs.info is None or not stamps[inputs.info]:
             return []
-        values = stamps[topic]
+        values = stamps[inputs.info]
         i = min(range(len(values)), key=lambda j: (abs(values[j] - stamp), j))
-        return [(topic, i)]
+        return [(inputs.info, i)]
 
+    if inputs.depth is None:
+        frames = [FeedFrame(s, nearest_info(s) + [(inputs.color, i)])
+                  for i, s in enumerate(colors)]
+        return FramePlan(frames, len(colors), 0, [])
+    pairs: list[tuple[int, int]] = []
+    sync = ApproximateTimeSynchronizer(2, queue_size=queue_size, slop_s=slop_s,
+                                       exact_sync=exact_sync,
+                                       callback=lambda items: pairs.append(items))
+    streams = {inputs.color: 0, inputs.depth: 1}
+    for topic, i in order:
+        if topic in streams:
+            sync.add(streams[topic], stamps[topic][i], i)
+    sync.add(0, _END_NS, -1)
+    sync.add(1, _END_NS, -1)
+    depths = stamps[inputs.depth]
     frames = []
-    for i, s in enumerate(stamps[inputs.color]):
-        depth = nearest(inputs.depth, s)
-        frames.append(FeedFrame(s, nearest(inputs.info, s) + depth + [(inputs.color, i)],
-                                stamps[depth[0][0]][depth[0][1]] if depth else None))
-    return frames
+    for ci, di in pairs:
+        if ci < 0:
+            continue
+        s = colors[ci]
+        frames.append(FeedFrame(s, nearest_info(s) + [(inputs.depth, di), (inputs.color, ci)],
+                                depths[di]))
+    frames.sort(key=lambda f: f.stamp)
+    used = {f.stamp for f in frames}
+    return FramePlan(frames, len(colors), len(depths), [s for s in colors if s not in used])
 
 
 def stream_frames(bag: Path, inputs: Inputs, frames: list[FeedFrame]
@@ -209,3 +309,27 @@ def stream_frames(bag: Path, inputs: Inputs, frames: list[FeedFrame]
             if needed[part] == 0:
                 loaded.pop(part, None)
         k += 1
+
+
+def plan_lines(inputs: Inputs, plan: FramePlan, specs: list[NodeSpec], logs: dict[str, str],
+               preset: str = '') -> list[str]:
+    """What ``sdp-process`` decided: topics, preset, pairing counts, nodes, node logs."""
+    depth = inputs.depth or '-'
+    if inputs.depth:
+        depth += f' ({inputs.depth_kind}, {inputs.depth_transport})'
+    lines = [f'sdp-process: topics{" from " + preset if preset else ""}: colour '
+             f'{inputs.color} ({inputs.color_transport}), depth {depth}, camera info '
+             f'{inputs.info or "-"}']
+    if inputs.depth:
+        lines.append(f'sdp-process: pairing like the nodes: {plan.color_count} colour, '
+                     f'{plan.depth_count} depth -> {len(plan.frames)} frame(s); '
+                     f'{len(plan.unpaired_color)} colour frame(s) without a depth partner and '
+                     f'{plan.unused_depth} depth message(s) without a colour partner are not '
+                     'fed')
+    else:
+        lines.append(f'sdp-process: {plan.color_count} colour frame(s), colour only')
+    chain = ' -> '.join(' '.join([sp.exe, *sp.args]) for sp in specs)
+    lines.append(f'sdp-process: nodes: {chain}')
+    for name, path in logs.items():
+        lines.append(f'sdp-process: {name} log (its warnings): {path}')
+    return lines
