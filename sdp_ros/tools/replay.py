@@ -10,11 +10,20 @@ QoS
 Replay publishers are **RELIABLE, KEEP_LAST(depth=:data:`REPLAY_DEPTH`), VOLATILE**
 (:data:`REPLAY_QOS`) so that a reliable subscriber loses nothing and a best-effort
 (sensor-data) subscriber still matches. Before publishing, replay waits (up to
-``wait_for_subscribers_s``, logging the topics it waits for) until the image-type topics that
-have subscribers are known: it starts once at least one of them has a subscriber and no further
-topic got one for ``settle_s`` -- a node that takes colour only (people_detector) does not hold
-the replay up for the depth topic it never subscribes. With ``wait_topics`` it waits until every
-one of those topics has a subscriber. Before returning it calls ``Publisher.wait_for_all_acked``
+``wait_for_subscribers_s``, logging the topics it waits for) until **every node that subscribes a
+replayed topic has all its replayed inputs matched** (a node seen in the graph on colour but not
+yet matched on depth holds the replay up), at least one image-type topic has a subscriber and
+that picture has not changed for ``settle_s`` -- a node that takes colour only (people_detector)
+does not hold the replay up for the depth topic it never subscribes; ``wait_nodes`` also waits
+for that many subscribing nodes (several launched nodes start at different times). With
+``wait_topics`` it waits until every one of those topics has a subscriber.
+
+Topics whose message types are not installed here (``/tf_static`` tf2_msgs/msg/TFMessage in a
+driver's bag, say) are skipped with one log line each, unless named in ``topics``. With
+``loop`` > 1 the bag's stamps go back at each loop; every node's synchronizer (and
+saliency_node's tracker) treats a backward stamp as a new timeline
+(:func:`sdp_ros.messages.sync.is_time_reset`), so every pass is processed.
+Before returning it calls ``Publisher.wait_for_all_acked``
 so the tail of the bag is not lost when the process exits. With ``rate=None`` it additionally
 waits for acknowledgement after every ``ack_window`` frames (a frame = all messages sharing a
 log time; default ``depth // 2``), which gives back-pressure instead of overwriting
@@ -74,6 +83,8 @@ class ReplayStats:
     loops: int = 0
     waited_for: list[str] = field(default_factory=list)  # topics watched for subscribers
     subscribed: list[str] = field(default_factory=list)  # those that had one at the start
+    skipped: dict[str, str] = field(default_factory=dict)  # topic -> type not installed
+    nodes: list[str] = field(default_factory=list)       # subscribing nodes at the start
 
     @property
     def total(self) -> int:
@@ -122,6 +133,7 @@ def replay_bag(
     stop: threading.Event | None = None,
     ack_window: int | None = None,
     settle_s: float = 0.3,
+    wait_nodes: int = 0,
 ) -> ReplayStats:
     """Publish the messages of ``bag_path`` through ``node``.
 
@@ -135,8 +147,9 @@ def replay_bag(
         Playback speed factor (2.0 = twice as fast); ``None`` = as fast as the subscribers
         acknowledge (per-frame ``wait_for_all_acked``).
     topics : iterable of str, optional
-        Bag topics to replay (default all; ``/clock`` from the bag is skipped when
-        ``publish_clock``).
+        Bag topics to replay (default all whose message types are installed -- the others are
+        skipped with a log line, see ``stats.skipped`` -- and ``/clock`` from the bag is
+        skipped when ``publish_clock``). A named topic of an unknown type raises.
     remap : mapping, optional
         Bag topic -> published topic.
     wait_for_subscribers_s : float
@@ -145,9 +158,12 @@ def replay_bag(
     wait_topics : iterable of str, optional
         Bag topics that must *all* have a subscriber before the replay starts. Default: wait
         on the replayed image-type topics (Image, CompressedImage, DisparityImage) except
-        ``/ground_truth/*`` until at least one has a subscriber and the set of subscribed ones
-        has not changed for ``settle_s`` (``stats.waited_for`` / ``stats.subscribed`` say
-        which).
+        ``/ground_truth/*`` until at least one has a subscriber, every node subscribing any
+        replayed topic is matched on all of them, and that has not changed for ``settle_s``
+        (``stats.waited_for`` / ``stats.subscribed`` / ``stats.nodes`` say which).
+    wait_nodes : int
+        Default wait only: also wait for at least this many nodes subscribing replayed
+        topics (each matched on all its inputs).
     publish_clock : bool
         Publish ``rosgraph_msgs/Clock`` on ``/clock`` with each new log time.
     qos : QoSProfile
@@ -193,15 +209,26 @@ def replay_bag(
     log = node.get_logger()
 
     pubs = {}
+    skipped: dict[str, str] = {}
     for t in selected:
-        cls = message_class(info.topics[t])
+        try:
+            cls = message_class(info.topics[t])
+        except BagError:
+            if topics is not None:
+                raise
+            skipped[t] = info.topics[t]
+            log.info(f'skipping {t}: {info.topics[t]} is not installed here')
+            continue
         pubs[t] = node.create_publisher(cls, remap.get(t, t), qos)
+    selected = [t for t in selected if t in pubs]
+    if not selected:
+        raise BagError(f'{bag_path}: none of the topics has an installed message type')
     clock_pub = None
     if publish_clock:
         clock_cls = message_class('rosgraph_msgs/msg/Clock')
         clock_pub = node.create_publisher(clock_cls, remap.get('/clock', '/clock'), CLOCK_QOS)
 
-    stats = ReplayStats(published={remap.get(t, t): 0 for t in selected})
+    stats = ReplayStats(published={remap.get(t, t): 0 for t in selected}, skipped=skipped)
     require_all = wait_topics is not None
     if wait_topics is None:
         wait_list = [t for t in selected if info.topics[t] in IMAGE_TYPES
@@ -217,8 +244,9 @@ def replay_bag(
     if wait_for_subscribers_s > 0:
         log.info(f'waiting up to {wait_for_subscribers_s:.1f} s for subscribers on '
                  + ('each of ' if require_all else 'any of ') + f'{stats.waited_for}')
-    matched = _wait_for_subscribers(pubs, wait_list, require_all, wait_for_subscribers_s,
-                                    settle_s, stop)
+    matched, stats.nodes = _wait_for_subscribers(node, pubs, remap, wait_list, require_all,
+                                                 wait_for_subscribers_s, settle_s, stop,
+                                                 wait_nodes)
     stats.subscribed = [remap.get(t, t) for t in wait_list if t in matched]
     unmatched = [remap.get(t, t) for t in wait_list if t not in matched]
     if (require_all and unmatched) or not matched:
@@ -227,7 +255,7 @@ def replay_bag(
                     'replaying anyway')
     elif wait_for_subscribers_s > 0:
         log.info(f'replaying: subscribers on {stats.subscribed}'
-                 + (f', none on {unmatched}' if unmatched else ''))
+                 + (f', none on {unmatched}' if unmatched else '') + f' (nodes {stats.nodes})')
         if settle_s > 0:
             _sleep_until(time.monotonic() + settle_s, stop)
 
@@ -277,30 +305,54 @@ def replay_bag(
     return stats
 
 
-def _wait_for_subscribers(pubs: dict[str, Any], wait_list: list[str], require_all: bool,
-                          timeout_s: float, settle_s: float,
-                          stop: threading.Event | None) -> set[str]:
-    """Topics of ``wait_list`` with a subscriber once the wait is over (see :func:`replay_bag`).
+def _subscribing_nodes(node: Node, pubs: dict[str, Any], remap: Mapping[str, str]
+                       ) -> dict[str, set[str]]:
+    """Graph view: subscribing node (``/ns/name``) -> the replayed bag topics it subscribes."""
+    out: dict[str, set[str]] = {}
+    for t in pubs:
+        for ep in node.get_subscriptions_info_by_topic(remap.get(t, t)):
+            name = f"{ep.node_namespace.rstrip('/')}/{ep.node_name}"
+            out.setdefault(name, set()).add(t)
+    return out
 
-    ``require_all``: until all have one. Otherwise: until at least one has one and the set
-    has been unchanged for ``settle_s`` (other subscriptions of the same node match within
-    milliseconds of the first). Gives up after ``timeout_s`` or when ``stop`` is set.
+
+def _wait_for_subscribers(node: Node, pubs: dict[str, Any], remap: Mapping[str, str],
+                          wait_list: list[str], require_all: bool, timeout_s: float,
+                          settle_s: float, stop: threading.Event | None, wait_nodes: int = 0
+                          ) -> tuple[set[str], list[str]]:
+    """Topics of ``wait_list`` with a subscriber once the wait is over, and the subscribing
+    nodes (see :func:`replay_bag`).
+
+    ``require_all``: until all have one. Otherwise: until at least one has one, every node seen
+    subscribing a replayed topic is matched on all the replayed topics it subscribes (our
+    publisher's match count reaches the number of subscriptions in the graph), there are at
+    least ``wait_nodes`` such nodes, and all that has been unchanged for ``settle_s``. Gives up
+    after ``timeout_s`` or when ``stop`` is set.
     """
     deadline = time.monotonic() + timeout_s
     matched: set[str] = set()
+    picture: Any = None
     changed = time.monotonic()
     while True:
         now = time.monotonic()
         current = {t for t in wait_list if pubs[t].get_subscription_count() > 0}
-        if current != matched:
-            matched, changed = current, now
+        nodes = _subscribing_nodes(node, pubs, remap)
+        wanted: dict[str, int] = {}
+        for topics in nodes.values():
+            for t in topics:
+                wanted[t] = wanted.get(t, 0) + 1
+        complete = all(pubs[t].get_subscription_count() >= n for t, n in wanted.items())
+        now_picture = (current, sorted(nodes), complete)
+        if now_picture != picture:
+            picture, changed = now_picture, now
+        matched = current
         if require_all and len(matched) == len(set(wait_list)):
-            return matched
-        if not require_all and matched and (now - changed >= settle_s
-                                            or len(matched) == len(set(wait_list))):
-            return matched
+            return matched, sorted(nodes)
+        if not require_all and matched and complete and len(nodes) >= wait_nodes \
+                and now - changed >= settle_s:
+            return matched, sorted(nodes)
         if now > deadline or (stop is not None and stop.is_set()):
-            return matched
+            return matched, sorted(nodes)
         time.sleep(0.02)
 
 
@@ -340,7 +392,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--wait-topics', nargs='+', default=None, metavar='TOPIC',
                    help='bag topics that must all have a subscriber before the replay starts '
                         '(default: start once the image topics (not /ground_truth/*) that '
-                        'have subscribers are known)')
+                        'have subscribers are known and every subscribing node is matched on all '
+                        'its inputs)')
+    p.add_argument('--wait-nodes', type=int, default=0, metavar='N',
+                   help='also wait until N nodes subscribe replayed topics (e.g. the 4 nodes '
+                        'of camera_all.launch.py, which start at different times)')
     return p
 
 
@@ -374,10 +430,12 @@ def main(argv: list[str] | None = None) -> int:
         stats = replay_bag(node, args.bag, rate=None if args.fast else args.rate,
                            topics=args.topics, remap=remap, wait_for_subscribers_s=args.wait,
                            publish_clock=args.clock, loop=args.loop,
-                           wait_topics=args.wait_topics)
+                           wait_topics=args.wait_topics, wait_nodes=args.wait_nodes)
+        for topic, msgtype in stats.skipped.items():
+            print(f'sdp-replay: skipped {topic} ({msgtype}: not installed here)')
         if args.wait > 0:
             print(f'sdp-replay: waited for subscribers on {stats.waited_for}; subscribed: '
-                  f'{stats.subscribed}')
+                  f'{stats.subscribed}; nodes: {stats.nodes}')
         print(f'sdp-replay: {stats.total} messages on {len(stats.published)} topics '
               f'({info.duration_s:.2f} s of bag) in {stats.duration_s:.2f} s'
               + ('' if stats.all_acked else '; some not acknowledged'))
