@@ -311,9 +311,15 @@ def _subscribing_nodes(node: Node, pubs: dict[str, Any], remap: Mapping[str, str
     out: dict[str, set[str]] = {}
     for t in pubs:
         for ep in node.get_subscriptions_info_by_topic(remap.get(t, t)):
+            # an endpoint discovered before its node's name is '_NODE_NAME_UNKNOWN_': kept
+            # under that name, which keeps the wait going (see _wait_for_subscribers)
             name = f"{ep.node_namespace.rstrip('/')}/{ep.node_name}"
             out.setdefault(name, set()).add(t)
     return out
+
+
+_UNKNOWN = '_NODE_NAME_UNKNOWN_'
+
 
 
 def _wait_for_subscribers(node: Node, pubs: dict[str, Any], remap: Mapping[str, str],
@@ -341,7 +347,8 @@ def _wait_for_subscribers(node: Node, pubs: dict[str, Any], remap: Mapping[str, 
         for topics in nodes.values():
             for t in topics:
                 wanted[t] = wanted.get(t, 0) + 1
-        complete = all(pubs[t].get_subscription_count() >= n for t, n in wanted.items())
+        complete = all(pubs[t].get_subscription_count() >= n for t, n in wanted.items()) \
+            and not any(name.endswith(_UNKNOWN) for name in nodes)
         now_picture = (current, sorted(nodes), complete)
         if now_picture != picture:
             picture, changed = now_picture, now

@@ -12,6 +12,7 @@ import time
 
 import pytest
 from support.driver_bags import DRIVER_TOPICS, IMU_HZ, write_driver_bag
+from support.harness import stamp_of, stats_from_log
 
 from sdp_ros.data import bags
 from sdp_ros.tools.process_inputs import (
@@ -97,7 +98,7 @@ def test_sync_settings_from_node_args() -> None:
 
 
 def test_node_spec_and_plan_lines(half_rate_zed: Path) -> None:
-    spec = NodeSpec.parse("people_detector -p input_mode:=rois -r __node:=det")
+    spec = NodeSpec.parse('people_detector -p input_mode:=rois -r __node:=det')
     assert spec.exe == 'people_detector' and spec.args[:2] == ('-p', 'input_mode:=rois')
     assert node_name(spec) == 'det' and node_name(NodeSpec.parse('sdp_node')) == 'sdp_node'
     assert NodeSpec.parse('sdp_ros/sdp_node --ros-args -p a:=1').args == ('-p', 'a:=1')
@@ -134,7 +135,7 @@ def test_half_rate_depth_bag_through_sdp_process(ros_env, half_rate_zed: Path,
     assert r.returncode == 0, r.stdout + r.stderr
     assert 'camera preset zed (detected)' in r.stdout
     assert '20 colour, 10 depth -> 10 frame(s)' in r.stdout
-    assert 'frames fed 10, with every node\'s outputs 10' in r.stdout
+    assert "frames fed 10, with every node's outputs 10" in r.stdout
     assert 'not fed: 10 colour frame(s) without a depth partner' in r.stdout
     log = tmp_path / 'o.sdp_node.log'
     assert f'sdp_node log: {log}' in r.stdout and log.is_file()
@@ -170,3 +171,62 @@ def test_detector_reading_rois_without_sdp_is_refused(ros_env, half_rate_zed: Pa
     assert r.returncode == 2, r.stdout + r.stderr
     assert 'people_detector reads /rois, which no earlier node publishes' in r.stderr
     assert time.monotonic() - t0 < 60  # refused up front, not 30 s per frame
+
+
+# ------------------------------------------------------------------ live: sdp-replay
+
+
+@pytest.mark.ros
+@pytest.mark.timeout(240)
+def test_replay_driver_bag_looped_into_four_nodes(ros_context, realsense_bag: Path,
+                                                  tmp_path: Path) -> None:
+    """The RealSense-layout bag (with /tf_static, whose type is not installed here, and the
+    IMU) replayed twice (--loop 2: the stamps go back 0.6 s, less than the old 1 s reset
+    threshold) into four nodes started together, as a launch file does: every node processes
+    every frame of both passes."""
+    from vision_msgs.msg import Detection2DArray
+
+    from sdp_ros.messages.topics import camera_ros_args
+    from sdp_ros.tools.frame_outputs import RGBD_NODES, output_topic
+    from sdp_ros.tools.node_process import NodeProcess
+    from sdp_ros.tools.ros_context import OutputCollector
+    rt = ros_context
+    nodes = [n for n in RGBD_NODES if n != 'passthrough_node'] + ['people_detector']
+    outputs = {output_topic(n): Detection2DArray for n in nodes}
+    col = OutputCollector(rt.node, outputs)
+    procs = []
+    for n in nodes:
+        args = ['-r', f'image:={RS[0]}'] if n == 'people_detector' else \
+            camera_ros_args('realsense')
+        procs.append(NodeProcess(f'sdp_ros/{n}', args=args, wait=False,
+                                 log_path=tmp_path / f'{n}.log'))
+    try:
+        for p in procs:
+            p.start()
+        r = subprocess.run([sys.executable, '-m', 'sdp_ros.tools.replay', str(realsense_bag),
+                            '--loop', '2', '--rate', '0.5', '--wait', '60', '--wait-nodes',
+                            str(len(nodes))], capture_output=True, text=True, timeout=150)
+        assert r.returncode == 0, r.stdout + r.stderr
+        assert 'skipped /tf_static (tf2_msgs/msg/TFMessage: not installed here)' in r.stdout
+        assert r.stdout.count('sdp-replay: skipped') == 1  # the IMU is replayed
+        want = _stamps(realsense_bag, RS[0]) * 2
+        col.wait_for({output_topic('sdp_node'): len(want)}, timeout=30, executor=rt.executor)
+        time.sleep(1.0)
+        got = {t: [stamp_of(m) for m in col.messages(t)] for t in outputs}
+    finally:
+        for p in procs:
+            p.stop()
+        col.destroy()
+    assert got[output_topic('sdp_node')][-1] == want[-1], r.stdout  # the second pass ran
+    for n in nodes:
+        stats = stats_from_log((tmp_path / f'{n}.log').read_text(), n)
+        # every frame of both passes reached and was paired by every node; on a loaded machine
+        # a node may skip to the newest pair (its one-frame mailbox), never drop one for its
+        # stamp
+        assert stats['processed'] + stats.get('dropped_stale', 0) == len(want), (n, stats)
+        assert len(got[output_topic(n)]) == stats['processed'], (n, stats)
+        assert set(got[output_topic(n)]) <= set(want)
+        if n != 'people_detector':
+            assert stats['pairs'] == len(want), (n, stats)
+            assert stats['sync_time_resets'] == 1 and stats['sync_dropped_out_of_order'] == 0
+            assert 'synchronizer reset' in (tmp_path / f'{n}.log').read_text(), n
