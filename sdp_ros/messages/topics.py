@@ -55,6 +55,13 @@ CAMERA_PRESETS: dict[str, CameraPreset] = {
          'depth/image': 'depth/depth_registered'},
         'depth', 'Stereolabs zed_wrapper: ros2 launch zed_wrapper zed_camera.launch.py '
         'camera_model:=<model> (32FC1 depth registered to the left colour image)'),
+    'zed_legacy': CameraPreset(
+        'zed_legacy', '/zed/zed_node',
+        {'color/image': 'rgb/image_rect_color', 'color/camera_info': 'rgb/camera_info',
+         'depth/image': 'depth/depth_registered'},
+        'depth', 'Stereolabs zed_wrapper, older releases (colour on rgb/image_rect_color; the '
+        "newer ones publish rgb/color/rect/image, preset 'zed'): ros2 launch zed_wrapper "
+        'zed_camera.launch.py camera_model:=<model>'),
     'realsense': CameraPreset(
         'realsense', '/camera/camera',
         {'color/image': 'color/image_raw', 'color/camera_info': 'color/camera_info',
@@ -78,12 +85,14 @@ CAMERA_PRESETS: dict[str, CameraPreset] = {
 }
 
 ZED_TOPICS = CAMERA_PRESETS['zed'].absolute()
+ZED_LEGACY_TOPICS = CAMERA_PRESETS['zed_legacy'].absolute()
 BUMBLEBEE_TOPICS = CAMERA_PRESETS['bumblebee'].absolute()
 REALSENSE_TOPICS = CAMERA_PRESETS['realsense'].absolute()
 KINECT_TOPICS = CAMERA_PRESETS['kinect'].absolute()
 
 #: Camera style -> node input -> absolute topic, with each driver's default prefix.
-STYLE_TOPICS = {'zed': ZED_TOPICS, 'realsense': REALSENSE_TOPICS, 'kinect': KINECT_TOPICS,
+STYLE_TOPICS = {'zed': ZED_TOPICS, 'zed_legacy': ZED_LEGACY_TOPICS,
+                'realsense': REALSENSE_TOPICS, 'kinect': KINECT_TOPICS,
                 'bumblebee': BUMBLEBEE_TOPICS}
 
 
@@ -117,7 +126,7 @@ def camera_ros_args(style: str, color_transport: str = 'raw',
 
     Parameters
     ----------
-    style : {'zed', 'realsense', 'kinect', 'bumblebee'}
+    style : {'zed', 'zed_legacy', 'realsense', 'kinect', 'bumblebee'}
         ``'bumblebee'`` also sets ``depth_mode:=disparity``.
     color_transport, depth_transport : str
         Non-raw transports add ``-p color_transport:=...`` / ``-p depth_transport:=...``.

@@ -48,6 +48,7 @@ from sdp_ros.tools.process_inputs import (
     FeedFrame,
     Inputs,
     NodeSpec,
+    detect_camera,
     header_stamp,
     min_period_s,
     node_name,
@@ -550,7 +551,7 @@ def _preset(bag_topics: dict[str, str], camera: str | None, explicit: bool) -> s
     if camera is not None:
         return f'camera preset {camera}'
     try:
-        return f'camera preset {bags.detect_layout(bag_topics)[0]} (detected)'
+        return f'camera preset {detect_camera(bag_topics)} (detected)'
     except BagError:
         return ''
 

@@ -27,11 +27,37 @@ from sdp_ros.messages import topics as topic_names
 from sdp_ros.messages.sync import ApproximateTimeSynchronizer
 
 __all__ = ['CAMERAS', 'CHAIN_INPUTS', 'COLOR_ONLY_NODES', 'FeedFrame', 'FramePlan', 'Inputs',
-           'NodeSpec', 'header_stamp', 'min_period_s', 'node_name', 'plan_frames', 'plan_inputs',
-           'plan_lines', 'stream_frames']
+           'NodeSpec', 'camera_layout', 'detect_camera', 'header_stamp', 'min_period_s',
+           'node_name', 'plan_frames', 'plan_inputs', 'plan_lines', 'stream_frames']
 
-#: Camera presets (``--camera``): the bag layouts of :mod:`sdp_ros.data.bag_layouts`.
-CAMERAS = tuple(bag_layouts.STYLE_TOPICS)
+#: Camera presets (``--camera``): the bag layouts of :mod:`sdp_ros.data.bag_layouts` and the
+#: drivers' topics of :data:`sdp_ros.messages.topics.CAMERA_PRESETS` (both ZED generations).
+CAMERAS = tuple(dict.fromkeys([*bag_layouts.STYLE_TOPICS, *topic_names.CAMERA_PRESETS]))
+#: Preset node input -> bag layout key.
+_LAYOUT_KEYS = {'color/image': 'color', 'color/camera_info': 'color_info',
+                'depth/image': 'depth', 'disparity': 'disparity'}
+
+
+def camera_layout(camera: str) -> dict[str, str]:
+    """Bag layout (``color``, ``color_info``, ``depth`` or ``disparity``) of a camera preset."""
+    if camera in bag_layouts.STYLE_TOPICS:
+        return bag_layouts.STYLE_TOPICS[camera]
+    if camera not in topic_names.CAMERA_PRESETS:
+        raise BagError(f'unknown camera {camera!r}; expected one of {CAMERAS}')
+    return {_LAYOUT_KEYS[k]: t for k, t in topic_names.CAMERA_PRESETS[camera].absolute().items()}
+
+
+def detect_camera(bag_topics: dict[str, str]) -> str:
+    """The camera preset whose colour topic (raw or ``/compressed``) the bag has."""
+    try:
+        return bag_layouts.detect_layout(bag_topics)[0]
+    except BagError:
+        for name in CAMERAS:
+            color = camera_layout(name)['color']
+            if color in bag_topics or topic_names.transport_topic(color, 'compressed') in \
+                    bag_topics:
+                return name
+        raise
 #: Nodes that take colour only: executable -> their image input (relative topic).
 COLOR_ONLY_NODES = {'people_detector': 'image'}
 #: Inputs a node takes from an earlier node of the chain: executable -> its relative input ->
@@ -125,18 +151,16 @@ def plan_inputs(bag_topics: dict[str, str], camera: str | None = None,
     ``<colour base topic's namespace>/camera_info`` when the bag has it.
     """
     layout: dict[str, str] = {}
+    if camera is None and color_topic is None:
+        camera = detect_camera(bag_topics)
     if camera is not None:
-        if camera not in bag_layouts.STYLE_TOPICS:
-            raise BagError(f'unknown camera {camera!r}; expected one of {CAMERAS}')
-        raw = bag_layouts.STYLE_TOPICS[camera]
+        raw = camera_layout(camera)
         for key, topic in raw.items():  # the raw topic when the bag has both (no codec loss)
             for cand in (topic, bag_layouts.compressed_topics(raw).get(key, topic)):
                 if cand in bag_topics and key not in layout:
                     layout[key] = cand
         if 'color' not in layout:
             raise BagError(f'the bag has no {camera} colour topic ({raw["color"]}[/compressed])')
-    elif color_topic is None:
-        _, layout = bag_layouts.detect_layout(bag_topics)
     color = color_topic or layout['color']
     depth = depth_topic or layout.get('depth') or layout.get('disparity')
     info = info_topic or layout.get('color_info')

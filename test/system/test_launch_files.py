@@ -143,7 +143,7 @@ def test_every_launch_file_declares_the_camera_arguments(launch_api: None) -> No
         assert [a.name for a in args] == [a.name for a in launch_support.ARGUMENTS]
         camera = next(a for a in args if a.name == 'camera')
         assert camera.choices == list(CAMERA_PRESETS)
-        assert {'zed', 'realsense', 'kinect', 'bumblebee'} <= set(camera.choices)
+        assert {'zed', 'zed_legacy', 'realsense', 'kinect', 'bumblebee'} <= set(camera.choices)
         assert all(a.description for a in args)
         assert [n.executable for n in nodes] == list(_load(path).NODES)
         assert all(n.namespace == '/zed' for n in nodes)  # the default preset's namespace

@@ -230,3 +230,24 @@ def test_replay_driver_bag_looped_into_four_nodes(ros_context, realsense_bag: Pa
             assert stats['pairs'] == len(want), (n, stats)
             assert stats['sync_time_resets'] == 1 and stats['sync_dropped_out_of_order'] == 0
             assert 'synchronizer reset' in (tmp_path / f'{n}.log').read_text(), n
+
+
+# ------------------------------------------------------------------ both ZED generations
+
+
+def test_both_zed_wrapper_generations_are_detected(tmp_path: Path) -> None:
+    from sdp_ros.messages.topics import CAMERA_PRESETS, camera_ros_args
+    from sdp_ros.tools.process_inputs import CAMERAS, detect_camera
+    assert {'zed', 'zed_legacy'} <= set(CAMERAS)
+    for camera in ('zed', 'zed_legacy'):
+        bag = write_driver_bag(tmp_path / camera, camera, n_frames=2)
+        topics = bags.bag_info(bag).topics
+        assert detect_camera(topics) == camera
+        color, info, depth = DRIVER_TOPICS[camera][:3]
+        for plan in (plan_inputs(topics), plan_inputs(topics, camera=camera)):
+            assert (plan.color, plan.info, plan.depth) == (color, info, depth)
+        args = camera_ros_args(camera)
+        assert f'color/image:={color}' in args and f'depth/image:={depth}' in args
+        assert CAMERA_PRESETS[camera].absolute()['color/camera_info'] == info
+    with pytest.raises(bags.BagError, match='no zed_legacy colour topic'):
+        plan_inputs(bags.bag_info(tmp_path / 'zed').topics, camera='zed_legacy')
