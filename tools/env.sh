@@ -24,8 +24,24 @@ for _SDP_PREFIX in "$_SDP_ROOT"/install/vision_msgs "$_SDP_ROOT"/install/sdp_ros
     esac
   fi
 done
-# Keep DDS discovery on this machine; 720p over shared memory (see config/).
-export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
-export FASTRTPS_DEFAULT_PROFILES_FILE="$_SDP_ROOT/config/fastdds_localhost_shm.xml"
+# DDS: by default discovery stays on this machine and 720p goes over shared memory
+# (config/fastdds_localhost_shm.xml). SDP_NETWORK=1: discovery on the subnet (plus any
+# ROS_STATIC_PEERS you set) and UDP only (config/fastdds_network.xml), for a camera on another
+# machine (docs/two_machines.md). SDP_FASTDDS_PROFILE=<file>: that Fast DDS profile instead.
+if [ "${SDP_NETWORK:-0}" = "1" ]; then
+  export ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET
+  _SDP_PROFILE="$_SDP_ROOT/config/fastdds_network.xml"
+else
+  export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+  _SDP_PROFILE="$_SDP_ROOT/config/fastdds_localhost_shm.xml"
+fi
+if [ -n "${SDP_FASTDDS_PROFILE:-}" ]; then
+  if [ -f "$SDP_FASTDDS_PROFILE" ]; then
+    _SDP_PROFILE="$SDP_FASTDDS_PROFILE"
+  else
+    echo "tools/env.sh: SDP_FASTDDS_PROFILE=$SDP_FASTDDS_PROFILE is not a file; using $_SDP_PROFILE" >&2
+  fi
+fi
+export FASTRTPS_DEFAULT_PROFILES_FILE="$_SDP_PROFILE"
 export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"
-unset _SDP_ROOT _SDP_PY _SDP_PREFIX
+unset _SDP_ROOT _SDP_PY _SDP_PREFIX _SDP_PROFILE
