@@ -302,7 +302,7 @@ class LatestValue:
     """
 
     def __init__(self) -> None:
-        self._lock = threading.Lock()
+        self._lock = threading.Condition()
         self._value: Any = None
         self._count = 0
 
@@ -311,6 +311,13 @@ class LatestValue:
         with self._lock:
             self._value = value
             self._count += 1
+            self._lock.notify_all()
+
+    def wait(self, timeout_s: float) -> Any:
+        """The value, waiting up to ``timeout_s`` seconds for a first one (None if none came)."""
+        with self._lock:
+            self._lock.wait_for(lambda: self._count > 0, timeout_s)
+            return self._value
 
     def get(self) -> Any:
         """The newest value, or None if none was set."""

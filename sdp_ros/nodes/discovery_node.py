@@ -281,6 +281,7 @@ class DiscoveryNode(RgbdNodeBase):
         set_blas_threads(n)
 
     def _intrinsics(self, frame: RgbdFrame) -> Intrinsics:
+        frame = self.wait_camera_info(frame)  # first frame before the first CameraInfo
         if frame.intrinsics is not None:
             return frame.intrinsics
         h, w = frame.depth_m.shape

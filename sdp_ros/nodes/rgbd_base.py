@@ -30,7 +30,7 @@ from __future__ import annotations
 
 from collections import Counter
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import signal
 import sys
 import threading
@@ -184,7 +184,8 @@ class RgbdNodeBase(ParamNode):
             depth = image_input(self, 'depth/image', values['depth_transport'], 'depth')
             self._decode_depth = depth.decode
             self.create_subscription(depth.msg_type, depth.topic, self._on_depth, qos)
-        self.create_subscription(CameraInfo, 'color/camera_info', self._camera_info.set, qos)
+        self._camera_info_topic = self.create_subscription(
+            CameraInfo, 'color/camera_info', self._camera_info.set, qos).topic_name
 
         self._running = True
         self._worker = threading.Thread(target=self._work, name=f'{node_name}_worker',
@@ -271,11 +272,27 @@ class RgbdNodeBase(ParamNode):
             self.drop('size_mismatch', f'colour {color.shape[1]}x{color.shape[0]} vs depth '
                       f'{depth.shape[1]}x{depth.shape[0]}')
             return None
-        if intrinsics is not None and (intrinsics.width, intrinsics.height) not in (
-                (0, 0), (color.shape[1], color.shape[0])):
-            intrinsics = intrinsics.scaled(color.shape[1] / intrinsics.width,
-                                           color.shape[0] / intrinsics.height)
-        return RgbdFrame(color_msg.header, color, depth, intrinsics, info, color_msg, received_ns)
+        return RgbdFrame(color_msg.header, color, depth, _fit(intrinsics, color.shape), info,
+                         color_msg, received_ns)
+
+    def wait_camera_info(self, frame: RgbdFrame) -> RgbdFrame:
+        """``frame`` with the intrinsics of the first CameraInfo when the frame came before it.
+
+        A driver or bag that publishes ``color/camera_info`` may deliver the first image first;
+        when a CameraInfo publisher exists and none has arrived, wait up to
+        :data:`CAMERA_INFO_WAIT_S` (worker thread) instead of using fallback intrinsics.
+        """
+        if frame.intrinsics is not None or self._camera_info.count or not \
+                self.count_publishers(self._camera_info_topic):
+            return frame
+        info = self._camera_info.wait(CAMERA_INFO_WAIT_S)
+        if info is None:
+            return frame
+        try:
+            intrinsics = _fit(camera_info.camera_info_to_intrinsics(info), frame.color_bgr.shape)
+        except ValueError:
+            return frame
+        return replace(frame, intrinsics=intrinsics, camera_info=info)
 
     # ----------------------------------------------------------------- diagnostics
     def diagnostic_values(self) -> dict[str, str]:
@@ -321,6 +338,19 @@ class RgbdNodeBase(ParamNode):
         if self._worker.is_alive() and threading.current_thread() is not self._worker:
             self._worker.join(timeout=2.0)
         super().destroy_node()
+
+
+#: Longest wait for a first CameraInfo that is being published (:meth:`RgbdNodeBase.
+#: wait_camera_info`), s.
+CAMERA_INFO_WAIT_S = 1.0
+
+
+def _fit(intrinsics: Intrinsics | None, shape: tuple[int, ...]) -> Intrinsics | None:
+    """``intrinsics`` scaled to an image of ``shape`` (H, W, ...) when their size differs."""
+    if intrinsics is not None and (intrinsics.width, intrinsics.height) not in (
+            (0, 0), (shape[1], shape[0])):
+        intrinsics = intrinsics.scaled(shape[1] / intrinsics.width, shape[0] / intrinsics.height)
+    return intrinsics
 
 
 #: glibc ``mallopt`` settings of :func:`keep_image_buffers` (option -> value in bytes).

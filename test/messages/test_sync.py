@@ -679,3 +679,13 @@ def test_latest_slot_close_twice_counts_once() -> None:
     slot.close()
     slot.close()
     assert slot.stats['dropped_closed'] == 1 and slot.get(timeout=0) is None
+
+
+def test_latest_value_wait_for_the_first_value() -> None:
+    v = LatestValue()
+    t0 = time.monotonic()
+    assert v.wait(0.05) is None and time.monotonic() - t0 >= 0.04  # bounded
+    threading.Timer(0.05, v.set, args=('info',)).start()
+    assert v.wait(5.0) == 'info'
+    v.set('newer')
+    assert v.wait(0.0) == 'newer'  # a value is there: no wait
