@@ -33,19 +33,12 @@ IMU_HZ = 200.0
 
 
 def _qos(reliable: bool, transient: bool, depth: int) -> Any:
-    from rosbags.interfaces import (
-        Qos,
-        QosDurability,
-        QosHistory,
-        QosLiveliness,
-        QosReliability,
-        QosTime,
-    )
-    zero = QosTime(0, 0)
-    return Qos(QosHistory.KEEP_LAST, depth,
-               QosReliability.RELIABLE if reliable else QosReliability.BEST_EFFORT,
-               QosDurability.TRANSIENT_LOCAL if transient else QosDurability.VOLATILE,
-               zero, zero, QosLiveliness.AUTOMATIC, zero, False)
+    from rosbags import interfaces as ri
+    zero = ri.QosTime(0, 0)
+    return ri.Qos(ri.QosHistory.KEEP_LAST, depth,
+                  ri.QosReliability.RELIABLE if reliable else ri.QosReliability.BEST_EFFORT,
+                  ri.QosDurability.TRANSIENT_LOCAL if transient else ri.QosDurability.VOLATILE,
+                  zero, zero, ri.QosLiveliness.AUTOMATIC, zero, False)
 
 
 def write_driver_bag(path: Path, camera: str = 'realsense', n_frames: int = 10,
