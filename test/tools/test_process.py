@@ -163,7 +163,8 @@ def test_cli_processes_every_frame_of_a_bundled_bag(ros_env, tmp_path: Path, bag
     assert proc.returncode == 0, proc.stdout + proc.stderr
     _, layout = bag_layouts.detect_layout(bags.bag_info(bag).topics)
     stamps = _color_stamps(bag, layout['color'])
-    assert f'frames in {len(stamps)}, frames out {len(stamps)}' in proc.stdout, proc.stdout
+    assert f"frames fed {len(stamps)}, with every node's outputs {len(stamps)}" in proc.stdout, \
+        proc.stdout
     decoded = read_both(out)
     per_frame = decoded[every_frame_topic]
     assert sorted(_stamp(m) for _, m in per_frame) == stamps  # one per frame, input stamps
@@ -238,7 +239,7 @@ def test_compressed_db3_gives_the_raw_results(ros_env, tmp_path: Path, realsense
     for name, proc in procs.items():
         out, _ = proc.communicate(timeout=200)
         assert proc.returncode == 0, out
-        assert 'frames in 3, frames out 3' in out, out
+        assert "frames fed 3, with every node's outputs 3" in out, out
         results[name] = read_both(tmp_path / f'{name}.mcap')
     raw, comp = results['raw'], results['comp']
     assert sorted(raw) == sorted(comp)
