@@ -1,7 +1,8 @@
-"""Every sdp_ros node on one RGB-D camera, in the camera's namespace (ROS 2 Jazzy):
-sdp_node + people_detector, discovery_node and saliency_node.
+"""Four sdp_ros nodes on one RGB-D camera, in the camera's namespace (ROS 2 Jazzy):
+sdp_node + people_detector, discovery_node and saliency_node (not passthrough_node).
 
     ros2 launch sdp_ros camera_all.launch.py camera:=zed
+    ros2 launch sdp_ros camera_all.launch.py camera:=zed_legacy     # older zed_wrapper topics
     ros2 launch sdp_ros camera_all.launch.py camera:=realsense namespace:=/front
     ros2 launch sdp_ros camera_all.launch.py camera:=bumblebee
 

@@ -46,7 +46,8 @@ class LaunchArgument:
 
 ARGUMENTS: tuple[LaunchArgument, ...] = (
     LaunchArgument('camera', 'zed', 'camera preset: where the driver publishes colour, depth '
-                   '(or disparity) and camera info', tuple(CAMERA_PRESETS)),
+                   '(or disparity) and camera info (zed: zed_wrapper rgb/color/rect/image; '
+                   'zed_legacy: older releases, rgb/image_rect_color)', tuple(CAMERA_PRESETS)),
     LaunchArgument('camera_prefix', '', "the driver's topic prefix; empty = the preset's "
                    "default (zed: /zed/zed_node, realsense: /camera/camera, bumblebee: /camera)"),
     LaunchArgument('namespace', '', 'namespace of the sdp_ros nodes; empty = the preset name'),
