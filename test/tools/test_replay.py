@@ -348,3 +348,65 @@ def test_replay_into_passthrough_node(ros_context: RosTestContext, tiny_zed: Pat
     assert got == sorted(got) and set(got) <= set(expected)
     assert [_stamp(m) for m in col.messages('/pt/depth')] == got
     assert col.messages('/pt/color')[0].encoding == 'bgr8'
+
+
+class _FakePub:
+    def __init__(self) -> None:
+        self.count = 0
+
+    def get_subscription_count(self) -> int:
+        return self.count
+
+
+class _FakeGraph:
+    """``get_subscriptions_info_by_topic`` of a graph: topic -> [(namespace, node name)]."""
+
+    def __init__(self) -> None:
+        self.subs: dict[str, list[tuple[str, str]]] = {}
+
+    def get_subscriptions_info_by_topic(self, topic: str) -> list:
+        from types import SimpleNamespace
+        return [SimpleNamespace(node_namespace=ns, node_name=n)
+                for ns, n in self.subs.get(topic, [])]
+
+
+def test_wait_holds_until_every_subscribing_node_has_all_its_inputs() -> None:
+    """A node seen on colour and depth but matched only on colour holds the replay; a node whose
+    name is not discovered yet too; a colour-only node does not wait for depth."""
+    from sdp_ros.tools.replay import _wait_for_subscribers
+    graph, pubs = _FakeGraph(), {'/c': _FakePub(), '/d': _FakePub()}
+    graph.subs = {'/c': [('/', 'sdp_node')], '/d': [('/', 'sdp_node')]}
+    pubs['/c'].count = 1  # depth not matched yet
+    t0 = time.monotonic()
+    matched, nodes = _wait_for_subscribers(graph, pubs, {}, ['/c', '/d'], False, 0.3, 0.05, None)
+    assert time.monotonic() - t0 >= 0.3  # waited the whole timeout
+    pubs['/d'].count = 1
+    matched, nodes = _wait_for_subscribers(graph, pubs, {}, ['/c', '/d'], False, 5.0, 0.05, None)
+    assert matched == {'/c', '/d'} and nodes == ['/sdp_node']
+    graph.subs['/c'].append(('/', '_NODE_NAME_UNKNOWN_'))  # its match count is still 1
+    t0 = time.monotonic()
+    _wait_for_subscribers(graph, pubs, {}, ['/c', '/d'], False, 0.3, 0.05, None)
+    assert time.monotonic() - t0 >= 0.3
+    graph.subs = {'/c': [('/', 'people_detector')]}
+    pubs['/d'].count = 0
+    t0 = time.monotonic()
+    matched, nodes = _wait_for_subscribers(graph, pubs, {}, ['/c', '/d'], False, 5.0, 0.05, None)
+    assert matched == {'/c'} and nodes == ['/people_detector'] and time.monotonic() - t0 < 2.0
+    t0 = time.monotonic()  # two nodes asked for, one there: waits
+    _wait_for_subscribers(graph, pubs, {}, ['/c', '/d'], False, 0.3, 0.05, None, wait_nodes=2)
+    assert time.monotonic() - t0 >= 0.3
+
+
+@pytest.mark.timeout(60)
+def test_replay_refuses_a_named_topic_of_an_unknown_type(ros_context: RosTestContext,
+                                                         tmp_path: Path) -> None:
+    from support.driver_bags import write_driver_bag
+    bag = write_driver_bag(tmp_path / 'rs', 'realsense', n_frames=2)
+    with pytest.raises(bag_messages.BagError, match='tf2_msgs/msg/TFMessage is not installed'):
+        with _Replayer(ros_context, bag, topics=['/tf_static'], wait_for_subscribers_s=0):
+            pass
+    with _Replayer(ros_context, bag, wait_for_subscribers_s=0, rate=None) as rp:
+        pass
+    stats = rp.join()
+    assert stats.skipped == {'/tf_static': 'tf2_msgs/msg/TFMessage'}
+    assert '/tf_static' not in stats.published and stats.published['/camera/camera/imu'] > 0
