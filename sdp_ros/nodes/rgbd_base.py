@@ -272,8 +272,11 @@ class RgbdNodeBase(ParamNode):
             self.drop('size_mismatch', f'colour {color.shape[1]}x{color.shape[0]} vs depth '
                       f'{depth.shape[1]}x{depth.shape[0]}')
             return None
-        return RgbdFrame(color_msg.header, color, depth, _fit(intrinsics, color.shape), info,
-                         color_msg, received_ns)
+        if intrinsics is not None and (intrinsics.width, intrinsics.height) not in (
+                (0, 0), (color.shape[1], color.shape[0])):
+            intrinsics = intrinsics.scaled(color.shape[1] / intrinsics.width,
+                                           color.shape[0] / intrinsics.height)
+        return RgbdFrame(color_msg.header, color, depth, intrinsics, info, color_msg, received_ns)
 
     def wait_camera_info(self, frame: RgbdFrame) -> RgbdFrame:
         """``frame`` with the intrinsics of the first CameraInfo when the frame came before it.
