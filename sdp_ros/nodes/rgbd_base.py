@@ -30,7 +30,7 @@ from __future__ import annotations
 
 from collections import Counter
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import signal
 import sys
 import threading
@@ -187,6 +187,8 @@ class RgbdNodeBase(ParamNode):
             self._decode_depth = depth.decode
             inputs.append((depth.msg_type, depth.topic, self._on_depth))
         inputs.append((CameraInfo, 'color/camera_info', self._camera_info.set))
+        # count_publishers expands the relative name like the subscription does
+        self._camera_info_topic = 'color/camera_info'
         self._inputs, self._input_subs = inputs, []
         if not self.MANAGED:
             self.subscribe_inputs()
@@ -250,13 +252,13 @@ class RgbdNodeBase(ParamNode):
             late, resets = stats['dropped_out_of_order'] - late, stats['time_resets'] - resets
         name = 'colour' if stream == 0 else 'depth'
         if resets:
-            self.warn_throttled('time_reset', f'time jumped back by more than 1 s ({name} '
-                                f'stamp {stamp / 1e9:.3f} s): synchronizer reset (clock jump '
-                                'or bag loop)')
+            self.warn_throttled('time_reset', f'time jumped back ({name} stamp '
+                                f'{stamp / 1e9:.3f} s is older than the last paired one): '
+                                'synchronizer reset (bag loop, simulator restart, clock jump)')
         if late:
             self.warn_throttled(f'out_of_order_{name}', f'dropping {name} message stamped '
-                                f'{stamp / 1e9:.3f} s: out of order (not newer than the last '
-                                f'paired {name} message; timestamps going backwards?)')
+                                f'{stamp / 1e9:.3f} s: out of order (same stamp as the last '
+                                f'paired {name} message: a duplicate?)')
 
     def _on_pair(self, items: tuple[Any, ...]) -> None:
         self.stats['pairs'] += 1
@@ -293,6 +295,25 @@ class RgbdNodeBase(ParamNode):
             intrinsics = intrinsics.scaled(color.shape[1] / intrinsics.width,
                                            color.shape[0] / intrinsics.height)
         return RgbdFrame(color_msg.header, color, depth, intrinsics, info, color_msg, received_ns)
+
+    def wait_camera_info(self, frame: RgbdFrame) -> RgbdFrame:
+        """``frame`` with the intrinsics of the first CameraInfo when the frame came before it.
+
+        A driver or bag that publishes ``color/camera_info`` may deliver the first image first;
+        when a CameraInfo publisher exists and none has arrived, wait up to
+        :data:`CAMERA_INFO_WAIT_S` (worker thread) instead of using fallback intrinsics.
+        """
+        if frame.intrinsics is not None or self._camera_info.count or not \
+                self.count_publishers(self._camera_info_topic):
+            return frame
+        info = self._camera_info.wait(CAMERA_INFO_WAIT_S)
+        if info is None:
+            return frame
+        try:
+            intrinsics = _fit(camera_info.camera_info_to_intrinsics(info), frame.color_bgr.shape)
+        except ValueError:
+            return frame
+        return replace(frame, intrinsics=intrinsics, camera_info=info)
 
     # ----------------------------------------------------------------- diagnostics
     def diagnostic_values(self) -> dict[str, str]:
@@ -338,6 +359,19 @@ class RgbdNodeBase(ParamNode):
         if self._worker.is_alive() and threading.current_thread() is not self._worker:
             self._worker.join(timeout=2.0)
         super().destroy_node()
+
+
+#: Longest wait for a first CameraInfo that is being published (:meth:`RgbdNodeBase.
+#: wait_camera_info`), s.
+CAMERA_INFO_WAIT_S = 1.0
+
+
+def _fit(intrinsics: Intrinsics | None, shape: tuple[int, ...]) -> Intrinsics | None:
+    """``intrinsics`` scaled to an image of ``shape`` (H, W, ...) when their size differs."""
+    if intrinsics is not None and (intrinsics.width, intrinsics.height) not in (
+            (0, 0), (shape[1], shape[0])):
+        intrinsics = intrinsics.scaled(shape[1] / intrinsics.width, shape[0] / intrinsics.height)
+    return intrinsics
 
 
 #: glibc ``mallopt`` settings of :func:`keep_image_buffers` (option -> value in bytes).
