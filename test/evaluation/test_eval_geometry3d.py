@@ -80,9 +80,11 @@ def test_rois_depth_range_holds_the_person_distance() -> None:
     assert r['people'] == 1 and r['covered_by_a_roi'] == 1 and r['beyond_sensor_range'] == 0
     e = r['estimators']['rois_3d']
     assert e['contains_fraction'] == 1.0
-    assert e['median_range_width_m'] == pytest.approx(0.0, abs=1e-6)  # the ROI is the block
+    # sdp_node's defaults keep context around the person (side search, depth-scaled margin):
+    # the ROI holds the block (2 m) and the wall beside it (4 m), no nearer or farther depth
+    assert e['median_range_width_m'] == pytest.approx(2.0, abs=1e-6)
     off = _frame()
-    off.box_depths_m = [3.0]  # not the block's depth
+    off.box_depths_m = [1.5]  # nearer than anything the ROI holds
     assert ev.evaluate_rois([off])['estimators']['rois_3d']['contains_fraction'] == 0.0
     off.box_depths_m = [4.5]  # beyond every depth of the frame
     r = ev.evaluate_rois([off])

@@ -211,7 +211,13 @@ def test_replay_driver_bag_looped_into_four_nodes(ros_context, realsense_bag: Pa
         assert r.stdout.count('sdp-replay: skipped') == 1  # the IMU is replayed
         want = _stamps(realsense_bag, RS[0]) * 2
         col.wait_for({output_topic('sdp_node'): len(want)}, timeout=30, executor=rt.executor)
-        time.sleep(1.0)
+        # the slower nodes may still be finishing their last frames: wait until no output
+        # arrives for 2 s (at most 30 s), so that every published output is counted
+        last, quiet_since, deadline = -1, time.monotonic(), time.monotonic() + 30.0
+        while time.monotonic() < deadline and time.monotonic() - quiet_since < 2.0:
+            rt.spin_once(0.1)
+            if col.count() != last:
+                last, quiet_since = col.count(), time.monotonic()
         got = {t: [stamp_of(m) for m in col.messages(t)] for t in outputs}
     finally:
         for p in procs:
