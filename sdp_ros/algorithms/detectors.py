@@ -40,6 +40,10 @@ import numpy as np
 import numpy.typing as npt
 
 from sdp_ros.algorithms.params import config_params, param
+from sdp_ros.algorithms.person_height import (
+    DEFAULT_MAX_PERSON_HEIGHT_M,
+    DEFAULT_MIN_PERSON_HEIGHT_M,
+)
 
 
 class Detector(Protocol):
@@ -484,6 +488,15 @@ class DetectorConfig:
     box_mode: str = param('person', "'person' (the person box inside the detector window, "
                           'PERSON_IN_WINDOW of sdp_ros.algorithms.region_detection) or '
                           "'window' (raw detector window)", choices=BOX_MODES)
+    min_person_height_m: float = param(
+        DEFAULT_MIN_PERSON_HEIGHT_M, 'reject a detection whose person box is shorter than this '
+        'at its torso depth (h_px * Z / fy; needs registered depth and camera_info, '
+        'sdp_ros.algorithms.person_height; boxes touching the top / bottom border and boxes '
+        'without valid depth are kept), m; 0 = off', min=0.0, max=10.0)
+    max_person_height_m: float = param(
+        DEFAULT_MAX_PERSON_HEIGHT_M, 'reject a detection whose person box is taller than this '
+        'at its torso depth (boxes without valid depth are kept), m; 0 = off',
+        min=0.0, max=10.0)
 
     def __post_init__(self) -> None:
         for spec in config_params(DetectorConfig):
@@ -493,6 +506,10 @@ class DetectorConfig:
         if self.detector == 'hog' and self.hog_win_stride_px % 8:
             raise ValueError('hog_win_stride_px must be a multiple of 8, '
                              f'got {self.hog_win_stride_px}')
+        lo, hi = self.min_person_height_m, self.max_person_height_m
+        if lo and hi and lo >= hi:
+            raise ValueError(f'min_person_height_m ({lo}) must be below max_person_height_m '
+                             f'({hi}) unless one is 0 (off)')
 
     @classmethod
     def from_values(cls, values: Mapping[str, Any]) -> DetectorConfig:

@@ -67,7 +67,14 @@ Detector experiment (paper Sec. V-A/B; inputs with metric depth; skipped with
       ACC_baseline) at 0.5;
     * false positives: ``fp_per_frame`` (within range, the FP count of ``acc`` per frame) and
       ``detections_per_frame`` (every detection above ``--min-score``, no range filter: on
-      people-free input such as ``pcl_no_people`` each is a false positive of people_detector).
+      people-free input such as ``pcl_no_people`` each is a false positive of people_detector);
+    * metric height check (people_detector's ``min_person_height_m`` /
+      ``max_person_height_m``, :mod:`sdp_ros.algorithms.person_height`): with metric depth and
+      intrinsics, person boxes whose height at their torso depth is outside
+      ``--min-person-height-m`` .. ``--max-person-height-m`` are dropped before scoring (0 =
+      off); every row also gives ``without_height_check`` (``acc``, ``counts``,
+      ``fp_per_frame``, ``detections_per_frame`` of the same detections unchecked), so one run
+      shows both.
 
     ``paper_check`` answers, for each detector, ROI mode and margin at ``rho = --sdp-rho``: is
     the SDP time <= 0.6 x the full-frame time, and is ACC within 1 point of the full frame
@@ -95,7 +102,8 @@ from typing import Any
 import cv2
 import numpy as np
 
-from sdp_ros.algorithms.detectors import Detector, make_detector
+from sdp_ros.algorithms.detectors import Detector, DetectorConfig, make_detector
+from sdp_ros.algorithms.person_height import plausible_person_mask
 from sdp_ros.algorithms.region_detection import (
     DETECTOR_IDS,
     detect_in_rois,
@@ -180,6 +188,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='timing runs per frame and configuration (median)')
     parser.add_argument('--overlays', type=int, default=0,
                         help='with --out: write overlays of the first N frames')
+    parser.add_argument('--min-person-height-m', type=float,
+                        default=DetectorConfig().min_person_height_m,
+                        help='reject detections shorter than this at their torso depth, m '
+                             '(sdp_ros.algorithms.person_height; 0 = off; default: '
+                             "people_detector's)")
+    parser.add_argument('--max-person-height-m', type=float,
+                        default=DetectorConfig().max_person_height_m,
+                        help='reject detections taller than this at their torso depth, m '
+                             '(0 = off)')
     parser.add_argument('--no-detectors', action='store_true',
                         help='region statistics only (quick)')
 
@@ -192,6 +209,8 @@ class _RunAcc:
     det_times_s: list[float] = field(default_factory=list)
     preds: list[np.ndarray] = field(default_factory=list)
     n_raw: int = 0
+    preds_unchecked: list[np.ndarray] = field(default_factory=list)  # no height check
+    n_raw_unchecked: int = 0
 
 
 @dataclass
@@ -222,16 +241,28 @@ def _timed(fn: Any, *a: Any, **k: Any) -> tuple[Any, float]:
 
 
 def _predictions(boxes: np.ndarray, scores: np.ndarray, min_score: float, name: str, mode: str,
-                 depth_m: np.ndarray | None, max_depth_m: float | None
-                 ) -> tuple[np.ndarray, int]:
-    """Person boxes within range, and the number of detections before the range filter."""
+                 frame: EvalFrame, max_depth_m: float | None, heights_m: tuple[float, float]
+                 ) -> tuple[np.ndarray, int, np.ndarray, int]:
+    """Person boxes within range after / before the metric height check, with the number of
+    detections before the range filter (each)."""
     person = to_person_boxes(np.asarray(boxes).reshape(-1, 4)[scores >= min_score], name, mode)
-    n_all = int(person.shape[0])
-    if depth_m is None or max_depth_m is None or person.shape[0] == 0:
-        return person.astype(np.int64), n_all
+    keep = np.ones(person.shape[0], dtype=bool)
+    if frame.metric_depth and frame.intrinsics is not None and person.shape[0]:
+        # the check judges the person inside the window whatever box_mode reports
+        keep = plausible_person_mask(to_person_boxes(person, name, 'person')
+                                     if mode == 'window' else person,
+                                     frame.depth_m, float(frame.intrinsics[1]), *heights_m)
+    checked = _in_range(person[keep], frame.depth_m, max_depth_m)
+    unchecked = _in_range(person, frame.depth_m, max_depth_m)
+    return checked, int(keep.sum()), unchecked, int(person.shape[0])
+
+
+def _in_range(person: np.ndarray, depth_m: np.ndarray, max_depth_m: float | None) -> np.ndarray:
+    if max_depth_m is None or person.shape[0] == 0:
+        return person.astype(np.int64).reshape(-1, 4)
     z = np.array([box_median_depth(depth_m, b) for b in person], dtype=np.float64)
     kept, _ = filter_by_depth(person, z, max_depth_m)
-    return np.asarray(kept, dtype=np.int64).reshape(-1, 4), n_all
+    return np.asarray(kept, dtype=np.int64).reshape(-1, 4)
 
 
 def _validate(args: argparse.Namespace) -> None:
@@ -396,6 +427,8 @@ def run(args: argparse.Namespace, frames: Iterable[EvalFrame]) -> dict[str, Any]
                    'context_px': context, 'context_frac': context_frac, 'aligned': aligned,
                    'repeats': int(args.repeats),
                    'min_score': float(args.min_score),
+                   'min_person_height_m': float(args.min_person_height_m),
+                   'max_person_height_m': float(args.max_person_height_m),
                    'cv2_threads': int(cv2.getNumThreads())})
     dets: dict[str, Any] = {}
     for name in detectors:
@@ -452,18 +485,22 @@ def _run_detector(name: str, det: Detector, frame: EvalFrame,
             results.setdefault(key, res)
     base.times_s.append(_median(runs['base']))
     base.det_times_s.append(_median(runs['base']))
-    preds, n_all = _predictions(*results['base'], args.min_score, name, args.box_mode,
-                                frame.depth_m, max_d)
-    base.preds.append(preds)
-    base.n_raw += n_all
+    heights = (float(args.min_person_height_m), float(args.max_person_height_m))
+    _add_predictions(base, _predictions(*results['base'], args.min_score, name, args.box_mode,
+                                        frame, max_d, heights))
     for k in run_keys:
         a = accs[k]
         a.det_times_s.append(_median(runs[k]))
         a.times_s.append(_median(runs[k]) + sdp_s[k])
-        preds, n_all = _predictions(*results[k], args.min_score, name, args.box_mode,
-                                    frame.depth_m, max_d)
-        a.preds.append(preds)
-        a.n_raw += n_all
+        _add_predictions(a, _predictions(*results[k], args.min_score, name, args.box_mode,
+                                         frame, max_d, heights))
+
+
+def _add_predictions(acc: _RunAcc, preds: tuple[np.ndarray, int, np.ndarray, int]) -> None:
+    acc.preds.append(preds[0])
+    acc.n_raw += preds[1]
+    acc.preds_unchecked.append(preds[2])
+    acc.n_raw_unchecked += preds[3]
 
 
 def _acc_row(a: _RunAcc, gts: list[np.ndarray], deltas: list[float]) -> dict[str, Any]:
@@ -479,7 +516,18 @@ def _acc_row(a: _RunAcc, gts: list[np.ndarray], deltas: list[float]) -> dict[str
         'fp_per_frame': _r(c05.fp / n, 4),
         'detections_per_frame': _r(a.n_raw / n, 4),
         'acc_vs_iou': [_r(v) for v in curve],
+        'without_height_check': _unchecked_row(a, gts),
     }
+
+
+def _unchecked_row(a: _RunAcc, gts: list[np.ndarray]) -> dict[str, Any]:
+    """ACC, FP and detections per frame without the metric height check."""
+    c05 = counts_vs_iou(a.preds_unchecked, gts, [0.5])[0]
+    n = max(1, len(a.preds_unchecked))
+    return {'acc': _r(accuracy(c05)),
+            'counts': {'tp': c05.tp, 'fp': c05.fp, 'fn': c05.fn, 'tn': c05.tn},
+            'fp_per_frame': _r(c05.fp / n, 4),
+            'detections_per_frame': _r(a.n_raw_unchecked / n, 4)}
 
 
 def _paper_check(dets: dict[str, Any], rho: int) -> list[dict[str, Any]]:
