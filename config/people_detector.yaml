@@ -61,6 +61,14 @@
     #   sdp_ros.algorithms.region_detection) or 'window' (raw detector window) (one of person,
     #   window)
     box_mode: person
+    # reject a detection whose person box is shorter than this at its torso depth (h_px * Z /
+    #   fy; needs registered depth and camera_info, sdp_ros.algorithms.person_height; boxes
+    #   touching the top / bottom border and boxes without valid depth are kept), m; 0 = off
+    #   (range [0, 10])
+    min_person_height_m: 0.8
+    # reject a detection whose person box is taller than this at its torso depth (boxes without
+    #   valid depth are kept), m; 0 = off (range [0, 10])
+    max_person_height_m: 2.5
     # frames waiting for the detector (FIFO; 1 = always the newest frame, older unprocessed ones
     #   are dropped as dropped_stale; raise it to process every frame of a replayed bag) (range
     #   [1, 1000]; read-only)

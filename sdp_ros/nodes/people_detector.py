@@ -42,6 +42,19 @@ converted to person boxes (``box_mode = 'person'``: the person inside the detect
 :data:`sdp_ros.algorithms.region_detection.PERSON_IN_WINDOW`; ``'window'``: raw detector
 windows).
 
+Metric height check (every mode, issue 25 point 5): when a depth image with the frame's exact
+stamp has arrived on ``depth/image`` (sensor_msgs/Image 16UC1 mm or 32FC1 m, **registered to
+the colour image at its resolution**, sensor-data QoS; the topic sdp_node reads) and the
+focal length is known (newest ``color/camera_info``, or in ``crops`` mode the crops' own
+CameraInfo), each person whose height at its torso depth (``h_px * Z / fy``) lies outside
+``min_person_height_m`` .. ``max_person_height_m`` is dropped
+(:func:`sdp_ros.algorithms.person_height.plausible_person_mask`: boxes without valid depth and,
+for the lower limit, boxes touching the top / bottom image border are kept). Without depth the
+frame's detections are published unchecked (``height_check_no_depth`` in ``/diagnostics``): a
+plain ``ros2 run sdp_ros people_detector`` on a colour stream works as before, and remapping
+``depth/image`` and ``color/camera_info`` to the camera's turns the check on. Depth images are
+only decoded for frames with detections; ``height_rejected`` counts the dropped boxes.
+
 Published topics:
 
 ``~/detections`` (vision_msgs/Detection2DArray, conventions of :mod:`sdp_ros.messages.detections`;
@@ -79,11 +92,12 @@ from vision_msgs.msg import Detection2DArray
 
 from sdp_ros.algorithms.detectors import Detector, DetectorConfig, build_detector
 from sdp_ros.algorithms.params import ParamSpec, config_params, spec_of
+from sdp_ros.algorithms.person_height import plausible_person_mask
 from sdp_ros.algorithms.region_detection import detect_in_rois, to_person_boxes
-from sdp_ros.messages import compressed, detections, image_io
+from sdp_ros.messages import camera_info, compressed, detections, image_io
 from sdp_ros.messages.crops import CropAssembler, CropFrame, paste_crops
 from sdp_ros.messages.stamps import stamp_ns
-from sdp_ros.messages.sync import ApproximateTimeSynchronizer
+from sdp_ros.messages.sync import ApproximateTimeSynchronizer, LatestValue
 from sdp_ros.nodes.param_node import DIAGNOSTICS_PARAMS, ParamNode, SlidingWindow, window_stats
 from sdp_ros.nodes.rgbd_base import image_input, run_node
 
@@ -170,6 +184,45 @@ def detect_frame(cfg: NodeConfig, bgr: np.ndarray,
     keep = scores >= p.min_score
     boxes, scores = boxes[keep], scores[keep]
     return to_person_boxes(boxes, cfg.name, p.box_mode), scores
+
+
+def check_heights(cfg: NodeConfig, boxes: np.ndarray, scores: np.ndarray,
+                  depth_m: np.ndarray, fy: float) -> tuple[np.ndarray, np.ndarray]:
+    """The detections of :func:`detect_frame` that can be a person at their depth.
+
+    ``depth_m`` is the registered depth of the frame (metres, NaN invalid, the colour image's
+    size) and ``fy`` the colour camera's focal length in pixels; the limits are the config's
+    ``min_person_height_m`` / ``max_person_height_m``
+    (:func:`sdp_ros.algorithms.person_height.plausible_person_mask`; in ``box_mode 'window'``
+    the person inside each window is judged, the window is returned).
+    """
+    p = cfg.params
+    b = np.asarray(boxes).reshape(-1, 4)
+    if b.shape[0] == 0 or (not p.min_person_height_m and not p.max_person_height_m):
+        return boxes, scores
+    person = to_person_boxes(b, cfg.name, 'person') if p.box_mode == 'window' else b
+    keep = plausible_person_mask(person, depth_m, fy, p.min_person_height_m,
+                                 p.max_person_height_m)
+    return boxes[keep], scores[keep]
+
+
+class _StampCache:
+    """The last ``size`` messages of a stream by header stamp (thread-safe)."""
+
+    def __init__(self, size: int) -> None:
+        self._items: dict[int, Any] = {}
+        self._size = size
+        self._lock = threading.Lock()
+
+    def put(self, msg: Any) -> None:
+        with self._lock:
+            self._items[stamp_ns(msg.header)] = msg
+            while len(self._items) > self._size:
+                del self._items[next(iter(self._items))]
+
+    def get(self, stamp: int) -> Any:
+        with self._lock:
+            return self._items.get(stamp)
 
 
 def person_detections(header: Header, boxes: np.ndarray,
@@ -288,6 +341,14 @@ class PeopleDetectorNode(ParamNode):
             self.create_subscription(CameraInfo, 'crops/camera_info', self._on_crop_info,
                                      QoSProfile(depth=100))
             self.create_timer(0.1, self._expire)
+        # Metric height check: registered depth + the colour camera's focal length (docstring).
+        self._depth = _StampCache(ROIS_SYNC_QUEUE)
+        self._camera_info = LatestValue()
+        self._depth_input = image_input(self, 'depth/image', 'raw', 'depth')
+        self.create_subscription(Image, self._depth_input.topic, self._depth.put,
+                                 qos_profile_sensor_data)
+        self.create_subscription(CameraInfo, 'color/camera_info', self._camera_info.set,
+                                 qos_profile_sensor_data)
         self._running = True
         self._worker = threading.Thread(target=self._work, name='people_detector_worker',
                                         daemon=True)
@@ -359,7 +420,8 @@ class PeopleDetectorNode(ParamNode):
     def process_full(self, msg: Image) -> None:
         cfg: NodeConfig = self.config
         bgr = self._decode_image(msg)
-        boxes, scores = detect_frame(cfg, bgr)
+        boxes, scores = self._check_heights(msg.header, cfg, *detect_frame(cfg, bgr),
+                                            bgr.shape[:2])
         self._publish(msg.header, cfg, boxes, scores, lambda: draw_overlay(bgr, boxes, scores))
 
     def process_rois(self, image: Image, rois_msg: Detection2DArray) -> None:
@@ -367,7 +429,8 @@ class PeopleDetectorNode(ParamNode):
         bgr = self._decode_image(image)
         rois = roi_boxes(rois_msg, bgr.shape[1], bgr.shape[0])
         if rois:
-            boxes, scores = detect_frame(cfg, bgr, rois)
+            boxes, scores = self._check_heights(image.header, cfg,
+                                                *detect_frame(cfg, bgr, rois), bgr.shape[:2])
         else:
             boxes, scores = np.zeros((0, 4), np.int32), np.zeros((0,), np.float64)
         self._publish(image.header, cfg, boxes, scores,
@@ -380,13 +443,44 @@ class PeopleDetectorNode(ParamNode):
             canvas = None
         else:
             canvas = paste_crops(frame)
-            boxes, scores = detect_frame(cfg, canvas, frame.rois)
+            boxes, scores = self._check_heights(frame.header, cfg,
+                                                *detect_frame(cfg, canvas, frame.rois),
+                                                canvas.shape[:2], frame.camera_info)
 
         def overlay() -> np.ndarray | None:
             if canvas is None:
                 return None
             return draw_overlay(canvas, boxes, scores, frame.rois)
         self._publish(frame.header, cfg, boxes, scores, overlay)
+
+    def _check_heights(self, header: Header, cfg: NodeConfig, boxes: np.ndarray,
+                       scores: np.ndarray, shape: tuple[int, int],
+                       crop_info: CameraInfo | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """:func:`check_heights` with the frame's depth and focal length, if both exist."""
+        p = cfg.params
+        if boxes.shape[0] == 0 or (not p.min_person_height_m and not p.max_person_height_m):
+            return boxes, scores
+        depth_msg = self._depth.get(stamp_ns(header))
+        info = self._camera_info.get() or crop_info
+        if depth_msg is None or info is None:
+            self.stats['height_check_no_depth'] += 1
+            return boxes, scores
+        try:
+            depth_m = self._depth_input.decode(depth_msg)
+            fy = camera_info.camera_info_to_intrinsics(info).fy
+        except (image_io.ImageConversionError, ValueError) as exc:  # detections stay
+            self.stats['height_check_no_depth'] += 1
+            self.warn_throttled('depth_bad', f'no height check: {exc}')
+            return boxes, scores
+        if depth_m.shape != tuple(shape):
+            self.stats['height_check_no_depth'] += 1
+            self.warn_throttled('depth_size', f'depth/image is {depth_m.shape[::-1]}, the colour '
+                                f'image {tuple(shape)[::-1]}: no height check (register the '
+                                'depth to the colour image)')
+            return boxes, scores
+        kept, kept_scores = check_heights(cfg, boxes, scores, depth_m, fy)
+        self.stats['height_rejected'] += int(boxes.shape[0] - kept.shape[0])
+        return kept, kept_scores
 
     def _publish(self, header: Header, cfg: NodeConfig, boxes: np.ndarray,
                  scores: np.ndarray, overlay: Any) -> None:

@@ -177,7 +177,7 @@ def test_hog_detect_regions_equals_full_frame_detection():
 def test_detector_config_declares_every_field_as_a_parameter():
     specs = config_params(DetectorConfig)
     assert [sp.name for sp in specs][:2] == ['detector', 'hog_win_stride_px']
-    assert len(specs) == 15 and all(sp.description for sp in specs)
+    assert len(specs) == 17 and all(sp.description for sp in specs)
     assert {sp.name: sp.default for sp in specs} == DetectorConfig().__dict__
     by = {sp.name: sp for sp in specs}
     assert by['detector'].choices == ('hog', 'haar')
