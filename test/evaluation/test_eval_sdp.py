@@ -129,7 +129,8 @@ def test_frames_folder_recall_pixels_and_acc(tmp_path, capsys, monkeypatch) -> N
     res = _run(['sdp', '--frames', str(root), '--json', '--detectors', 'hog', '--rhos', '5',
                 '--margins', '8', '--min-size', '16', '16', '--box-mode', 'window',
                 '--roi-modes', 'support', '--repeats', '1', '--out', str(tmp_path / 'out'),
-                '--overlays', '1'], capsys)
+                '--overlays', '1', '--min-person-height-m', '0', '--max-person-height-m', '0'],
+               capsys)
     assert res['frames'] == 3 and res['roi_mode'] == 'support' and 'paper_mode' not in res
     assert res['gt_objects'] == 1  # the 15 m box is beyond the 13 m range
     assert res['object_recall'] == 1.0
@@ -164,6 +165,32 @@ def test_frames_folder_recall_pixels_and_acc(tmp_path, capsys, monkeypatch) -> N
         assert (tmp_path / 'out' / name).stat().st_size > 1000, name
     assert res['overlays'] == [str(tmp_path / 'out' / 'sdp_overlay_f0.png')]
     assert json.loads((tmp_path / 'out' / 'sdp.json').read_text())['frames'] == 3
+
+
+def test_metric_height_check_and_the_unchecked_row(tmp_path, capsys, monkeypatch) -> None:
+    """The red boxes are 120 px windows (90 px person boxes, fy 250): 0.72 m at 2 m (f0),
+    5.4 m at 15 m (f2); each limit rejects its box, the unchecked row keeps both."""
+    root = tmp_path / 'frames'
+    _write_folder(root)
+    monkeypatch.setattr(eval_sdp, 'make_detector', lambda name: RedBoxDetector())
+    base = ['sdp', '--frames', str(root), '--json', '--detectors', 'hog', '--rhos', '5',
+            '--margins', '8', '--min-size', '16', '16', '--box-mode', 'window',
+            '--roi-modes', 'support', '--repeats', '1']
+    res = _run(base, capsys)  # defaults: 0.8 .. 2.5 m
+    assert (res['min_person_height_m'], res['max_person_height_m']) == (0.8, 2.5)
+    hog = res['detectors']['hog']['baseline']
+    assert hog['counts'] == {'tp': 0, 'fp': 0, 'fn': 1, 'tn': 2}  # f0's box is too short
+    assert hog['detections_per_frame'] == 0.0
+    unchecked = hog['without_height_check']
+    assert unchecked['counts'] == {'tp': 1, 'fp': 0, 'fn': 0, 'tn': 2}
+    assert unchecked['detections_per_frame'] == pytest.approx(2 / 3, abs=1e-4)
+    res = _run([*base, '--min-person-height-m', '0.7'], capsys)
+    hog = res['detectors']['hog']['baseline']
+    assert hog['counts'] == {'tp': 1, 'fp': 0, 'fn': 0, 'tn': 2}
+    assert hog['detections_per_frame'] == pytest.approx(1 / 3, abs=1e-4)  # f2's: too tall
+    res = _run([*base, '--min-person-height-m', '0.7', '--max-person-height-m', '6'], capsys)
+    assert res['detectors']['hog']['baseline']['detections_per_frame'] == pytest.approx(
+        2 / 3, abs=1e-4)
 
 
 def test_frames_folder_flat_depth_keeps_nothing(tmp_path, capsys) -> None:
