@@ -24,6 +24,14 @@
     #   (sensor_msgs/CompressedImage, JPEG/PNG, on <image>/compressed) (one of raw, compressed;
     #   read-only)
     color_transport: raw
+    # metric height check's depth input: 'depth' (sensor_msgs/Image on depth/image) or
+    #   'disparity' (stereo_msgs/DisparityImage on disparity);
+    #   docs/nodes/people_detector.md#metric-height-check (one of depth, disparity; read-only)
+    depth_mode: depth
+    # depth_mode 'depth': 'raw' (sensor_msgs/Image on depth/image) or 'compressedDepth'
+    #   (sensor_msgs/CompressedImage, PNG or RVL, on <depth/image>/compressedDepth) (one of raw,
+    #   compressedDepth; read-only)
+    depth_transport: raw
     # HOG sliding-window step, px (a multiple of 8, the HOG block stride) (range [8, 64])
     hog_win_stride_px: 8
     # HOG detectMultiScale padding around the image, px (range [0, 64])

@@ -44,7 +44,10 @@ windows).
 
 Metric height check (every mode, issue 25 point 5): when a depth image with the frame's exact
 stamp has arrived on ``depth/image`` (sensor_msgs/Image 16UC1 mm or 32FC1 m, **registered to
-the colour image at its resolution**, sensor-data QoS; the topic sdp_node reads) and the
+the colour image at its resolution**, sensor-data QoS; the topic sdp_node reads; with
+``depth_transport:=compressedDepth`` ``<depth/image>/compressedDepth``) -- or with
+``depth_mode:=disparity`` on ``disparity`` (stereo_msgs/DisparityImage of the left colour
+camera, converted with its ``f`` and ``t``) -- and the
 focal length is known (newest ``color/camera_info``, or in ``crops`` mode the crops' own
 CameraInfo), each person whose height at its torso depth (``h_px * Z / fy``) lies outside
 ``min_person_height_m`` .. ``max_person_height_m`` is dropped
@@ -88,6 +91,7 @@ import numpy as np
 from rclpy.qos import QoSProfile, qos_profile_sensor_data
 from sensor_msgs.msg import CameraInfo, Image
 from std_msgs.msg import Header
+from stereo_msgs.msg import DisparityImage
 from vision_msgs.msg import Detection2DArray
 
 from sdp_ros.algorithms.detectors import Detector, DetectorConfig, build_detector
@@ -112,6 +116,14 @@ PARAMS: tuple[ParamSpec, ...] = (
               "(sensor_msgs/Image on image) or 'compressed' (sensor_msgs/CompressedImage, "
               'JPEG/PNG, on <image>/compressed)',
               choices=tuple(compressed.COLOR_TRANSPORTS), read_only=True),
+    ParamSpec('depth_mode', 'depth', "metric height check's depth input: 'depth' "
+              "(sensor_msgs/Image on depth/image) or 'disparity' (stereo_msgs/DisparityImage on "
+              'disparity); docs/nodes/people_detector.md#metric-height-check',
+              choices=('depth', 'disparity'), read_only=True),
+    ParamSpec('depth_transport', 'raw', "depth_mode 'depth': 'raw' (sensor_msgs/Image on "
+              "depth/image) or 'compressedDepth' (sensor_msgs/CompressedImage, PNG or RVL, on "
+              '<depth/image>/compressedDepth)', choices=tuple(compressed.DEPTH_TRANSPORTS),
+              read_only=True),
     *config_params(DetectorConfig, exclude=('detector',)),
     ParamSpec('queue_size', 1, 'frames waiting for the detector (FIFO; 1 = always the newest '
               'frame, older unprocessed ones are dropped as dropped_stale; raise it to process '
@@ -344,9 +356,15 @@ class PeopleDetectorNode(ParamNode):
         # Metric height check: registered depth + the colour camera's focal length (docstring).
         self._depth = _StampCache(ROIS_SYNC_QUEUE)
         self._camera_info = LatestValue()
-        self._depth_input = image_input(self, 'depth/image', 'raw', 'depth')
-        self.create_subscription(Image, self._depth_input.topic, self._depth.put,
-                                 qos_profile_sensor_data)
+        if v['depth_mode'] == 'disparity':
+            self._decode_depth: Any = image_io.disparity_to_depth_m
+            self.create_subscription(DisparityImage, 'disparity', self._depth.put,
+                                     qos_profile_sensor_data)
+        else:
+            depth = image_input(self, 'depth/image', v['depth_transport'], 'depth')
+            self._decode_depth = depth.decode
+            self.create_subscription(depth.msg_type, depth.topic, self._depth.put,
+                                     qos_profile_sensor_data)
         self.create_subscription(CameraInfo, 'color/camera_info', self._camera_info.set,
                                  qos_profile_sensor_data)
         self._running = True
@@ -466,7 +484,7 @@ class PeopleDetectorNode(ParamNode):
             self.stats['height_check_no_depth'] += 1
             return boxes, scores
         try:
-            depth_m = self._depth_input.decode(depth_msg)
+            depth_m = self._decode_depth(depth_msg)
             fy = camera_info.camera_info_to_intrinsics(info).fy
         except (image_io.ImageConversionError, ValueError) as exc:  # detections stay
             self.stats['height_check_no_depth'] += 1

@@ -4,12 +4,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from rclpy.qos import QoSProfile
-from sensor_msgs.msg import CameraInfo, Image
+from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 from support.harness import set_parameters, stamp_of
 from vision_msgs.msg import Detection2DArray
 
 from sdp_ros.data import bags
-from sdp_ros.messages import camera_info, detections, image_io
+from sdp_ros.messages import camera_info, compressed, detections, image_io
 from sdp_ros.nodes.people_detector import DEFAULTS, check_heights, detect_frame, make_config
 from sdp_ros.tools.node_process import NodeProcess
 from sdp_ros.tools.ros_context import OutputCollector, RosTestContext
@@ -38,9 +38,40 @@ def test_check_heights_judges_the_person_inside_a_window() -> None:
     assert kept.shape == (0, 4)
 
 
+def _depth_message(kind: str, depth: np.ndarray, header, fx: float):
+    """The depth of one frame as the ``kind`` input carries it, and the topic suffix."""
+    if kind == 'disparity':  # Z = f T / d with f = fx (rectified: fx = fy on the bag)
+        from stereo_msgs.msg import DisparityImage
+        t = 0.12
+        disp = (fx * t / depth).astype(np.float32)
+        return DisparityImage(header=header, image=image_io.float32_to_image(disp, header),
+                              f=float(fx), t=t, min_disparity=0.0,
+                              max_disparity=float(disp.max()) + 1.0, delta_d=1.0 / 16), ''
+    if kind == 'compressedDepth':
+        mm = np.round(depth * 1000.0).astype(np.uint16)  # 16UC1: no 32FC1 range limit
+        return compressed.depth_to_compressed_depth(mm, header, '16UC1'), '/compressedDepth'
+    return image_io.float32_to_image(depth, header), ''
+
+
+def _decoded(kind: str, depth: np.ndarray, header, fx: float) -> np.ndarray:
+    msg = _depth_message(kind, depth, header, fx)[0]
+    if kind == 'disparity':
+        return image_io.disparity_to_depth_m(msg)
+    return compressed.compressed_depth_to_depth_m(msg)
+
+
+#: depth input -> (people_detector arguments, message type)
+DEPTH_INPUTS = {
+    'depth': ([], Image),
+    'disparity': (['-p', 'depth_mode:=disparity'], None),
+    'compressedDepth': (['-p', 'depth_transport:=compressedDepth'], CompressedImage),
+}
+
+
 @pytest.mark.ros
 @pytest.mark.timeout(150)
-def test_full_mode_rejects_implausible_heights_with_depth(ros_env, bag_dir) -> None:
+@pytest.mark.parametrize('kind', sorted(DEPTH_INPUTS))
+def test_full_mode_rejects_implausible_heights_with_depth(ros_env, bag_dir, kind) -> None:
     frame = next(iter(bags.iter_frames(bag_dir('zed_corridor'))))
     cam = frame.intrinsics
     det_cfg = make_config(DEFAULTS)
@@ -55,8 +86,14 @@ def test_full_mode_rejects_implausible_heights_with_depth(ros_env, bag_dir) -> N
         return np.full(frame.depth_m.shape, height_m * cam.fy / h_px, np.float32)
 
     ns = '/pd_height'
+    extra, depth_type = DEPTH_INPUTS[kind]
+    if depth_type is None:
+        from stereo_msgs.msg import DisparityImage as depth_type
+    depth_topic = 'disparity' if kind == 'disparity' else 'depth/image'
     args = ['-r', f'__ns:={ns}', '-p', 'queue_size:=100', '-r', f'image:={ns}/in/image',
-            '-r', f'depth/image:={ns}/in/depth', '-r', f'color/camera_info:={ns}/in/info']
+            '-r', f'{depth_topic}:={ns}/in/depth', '-r', f'color/camera_info:={ns}/in/info',
+            *extra]
+    suffix = '/compressedDepth' if kind == 'compressedDepth' else ''
     out = f'{ns}/people_detector/detections'
     node_path = f'{ns}/people_detector'
     info = camera_info.crop_camera_info(cam, _header(0, cam.frame_id), 0, 0, cam.width,
@@ -69,7 +106,8 @@ def test_full_mode_rejects_implausible_heights_with_depth(ros_env, bag_dir) -> N
     with RosTestContext('pd_height_probe') as rt:
         col = OutputCollector(rt.node, {out: Detection2DArray}, spin=rt.spin_once)
         pub_i = rt.node.create_publisher(Image, f'{ns}/in/image', QoSProfile(depth=10))
-        pub_d = rt.node.create_publisher(Image, f'{ns}/in/depth', QoSProfile(depth=10))
+        pub_d = rt.node.create_publisher(depth_type, f'{ns}/in/depth{suffix}',
+                                         QoSProfile(depth=10))
         pub_c = rt.node.create_publisher(CameraInfo, f'{ns}/in/info', QoSProfile(depth=10))
         with NodeProcess('sdp_ros/people_detector', args=args, namespace=ns,
                          graph_node=rt.node) as proc:
@@ -87,7 +125,9 @@ def test_full_mode_rejects_implausible_heights_with_depth(ros_env, bag_dir) -> N
                 boxes, scores = detect_frame(det_cfg, frame.color_bgr)
                 if height is not None:
                     depth = depth_for(height)
-                    pub_d.publish(image_io.float32_to_image(depth, header))
+                    pub_d.publish(_depth_message(kind, depth, header, cam.fx)[0])
+                    if kind != 'depth':  # as the node decodes it (disparity, PNG rounding)
+                        depth = _decoded(kind, depth, header, cam.fx)
                     rt.spin_once(0.2)
                     boxes, _ = check_heights(make_config(values), boxes, scores, depth, cam.fy)
                 expected[stamp] = boxes
