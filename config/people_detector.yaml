@@ -32,6 +32,10 @@
     #   (sensor_msgs/CompressedImage, PNG or RVL, on <depth/image>/compressedDepth) (one of raw,
     #   compressedDepth; read-only)
     depth_transport: raw
+    # metric height check: largest stamp difference between a frame and the depth it is checked
+    #   with (the nearest is used; drivers that stamp registered depth apart from colour), s
+    #   (range [0, 1])
+    depth_slop_s: 0.05
     # HOG sliding-window step, px (a multiple of 8, the HOG block stride) (range [8, 64])
     hog_win_stride_px: 8
     # HOG detectMultiScale padding around the image, px (range [0, 64])

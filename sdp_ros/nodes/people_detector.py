@@ -42,14 +42,14 @@ converted to person boxes (``box_mode = 'person'``: the person inside the detect
 :data:`sdp_ros.algorithms.region_detection.PERSON_IN_WINDOW`; ``'window'``: raw detector
 windows).
 
-Metric height check (every mode, issue 25 point 5): when a depth image with the frame's exact
-stamp has arrived on ``depth/image`` (sensor_msgs/Image 16UC1 mm or 32FC1 m, **registered to
-the colour image at its resolution**, sensor-data QoS; the topic sdp_node reads; with
-``depth_transport:=compressedDepth`` ``<depth/image>/compressedDepth``) -- or with
-``depth_mode:=disparity`` on ``disparity`` (stereo_msgs/DisparityImage of the left colour
-camera, converted with its ``f`` and ``t``) -- and the
-focal length is known (newest ``color/camera_info``, or in ``crops`` mode the crops' own
-CameraInfo), each person whose height at its torso depth (``h_px * Z / fy``) lies outside
+Metric height check (every mode, issue 25 point 5): when a depth image within ``depth_slop_s``
+of the frame's stamp (the nearest of the last 30) has arrived on ``depth/image``
+(sensor_msgs/Image 16UC1 mm or 32FC1 m, **registered to the colour image at its resolution**,
+sensor-data QoS; the topic sdp_node reads; with ``depth_transport:=compressedDepth``
+``<depth/image>/compressedDepth``) -- or with ``depth_mode:=disparity`` on ``disparity``
+(stereo_msgs/DisparityImage of the left colour camera, converted with its ``f`` and ``t``) --
+and the focal length is known (newest ``color/camera_info``, or in ``crops`` mode the crops'
+own CameraInfo), each person whose height at its torso depth (``h_px * Z / fy``) lies outside
 ``min_person_height_m`` .. ``max_person_height_m`` is dropped
 (:func:`sdp_ros.algorithms.person_height.plausible_person_mask`: boxes without valid depth and,
 for the lower limit, boxes touching the top / bottom image border are kept). Without depth the
@@ -124,6 +124,9 @@ PARAMS: tuple[ParamSpec, ...] = (
               "depth/image) or 'compressedDepth' (sensor_msgs/CompressedImage, PNG or RVL, on "
               '<depth/image>/compressedDepth)', choices=tuple(compressed.DEPTH_TRANSPORTS),
               read_only=True),
+    ParamSpec('depth_slop_s', 0.05, 'metric height check: largest stamp difference between a '
+              'frame and the depth it is checked with (the nearest is used; drivers that '
+              'stamp registered depth apart from colour), s', 0.0, 1.0),
     *config_params(DetectorConfig, exclude=('detector',)),
     ParamSpec('queue_size', 1, 'frames waiting for the detector (FIFO; 1 = always the newest '
               'frame, older unprocessed ones are dropped as dropped_stale; raise it to process '
@@ -232,9 +235,13 @@ class _StampCache:
             while len(self._items) > self._size:
                 del self._items[next(iter(self._items))]
 
-    def get(self, stamp: int) -> Any:
+    def nearest(self, stamp: int, slop_ns: int) -> Any:
+        """The message whose stamp is nearest ``stamp``, if within ``slop_ns`` (else None)."""
         with self._lock:
-            return self._items.get(stamp)
+            if not self._items:
+                return None
+            best = min(self._items, key=lambda s: abs(s - stamp))
+            return self._items[best] if abs(best - stamp) <= slop_ns else None
 
 
 def person_detections(header: Header, boxes: np.ndarray,
@@ -355,6 +362,7 @@ class PeopleDetectorNode(ParamNode):
             self.create_timer(0.1, self._expire)
         # Metric height check: registered depth + the colour camera's focal length (docstring).
         self._depth = _StampCache(ROIS_SYNC_QUEUE)
+        self._depth_slop_ns = int(round(1e9 * float(v['depth_slop_s'])))
         self._camera_info = LatestValue()
         if v['depth_mode'] == 'disparity':
             self._decode_depth: Any = image_io.disparity_to_depth_m
@@ -377,6 +385,7 @@ class PeopleDetectorNode(ParamNode):
 
     def on_config_changed(self, values: dict[str, Any]) -> None:
         self.processing.window_s = float(values['diagnostics_window_s'])
+        self._depth_slop_ns = int(round(1e9 * float(values['depth_slop_s'])))
         if self.assembler is not None:
             self.assembler.timeout_s = float(values['crops_timeout_s'])
 
@@ -478,7 +487,7 @@ class PeopleDetectorNode(ParamNode):
         p = cfg.params
         if boxes.shape[0] == 0 or (not p.min_person_height_m and not p.max_person_height_m):
             return boxes, scores
-        depth_msg = self._depth.get(stamp_ns(header))
+        depth_msg = self._depth.nearest(stamp_ns(header), self._depth_slop_ns)
         info = self._camera_info.get() or crop_info
         if depth_msg is None or info is None:
             self.stats['height_check_no_depth'] += 1

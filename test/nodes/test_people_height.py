@@ -98,9 +98,12 @@ def test_full_mode_rejects_implausible_heights_with_depth(ros_env, bag_dir, kind
     node_path = f'{ns}/people_detector'
     info = camera_info.crop_camera_info(cam, _header(0, cam.frame_id), 0, 0, cam.width,
                                         cam.height, cam.width, cam.height)
-    # (stamp, depth height of the tallest box or None = no depth, parameter set first)
-    steps = [(1, 1.6, None), (2, 0.3, None), (3, None, None), (4, 4.0, None),
-             (5, 0.3, ('min_person_height_m', 0.0)), (6, 4.0, ('max_person_height_m', 0.0))]
+    # (stamp s, depth height of the tallest box or None = no depth, parameter set first,
+    # depth stamp offset ns)
+    off = 20_000_000  # 20 ms: within the default depth_slop_s (0.05 s)
+    steps = [(1, 1.6, None, 0), (2, 0.3, None, 0), (3, None, None, 0), (4, 4.0, None, 0),
+             (5, 0.3, ('min_person_height_m', 0.0), 0), (6, 4.0, ('max_person_height_m', 0.0), 0),
+             (7, 0.3, ('min_person_height_m', 0.8), off), (8, 0.3, ('depth_slop_s', 0.01), off)]
     expected = {}
     values = dict(DEFAULTS)
     with RosTestContext('pd_height_probe') as rt:
@@ -115,7 +118,7 @@ def test_full_mode_rejects_implausible_heights_with_depth(ros_env, bag_dir, kind
                                              for p in (pub_i, pub_d, pub_c)), 20.0)
             pub_c.publish(info)
             rt.spin_once(0.2)
-            for k, height, update in steps:
+            for k, height, update, offset in steps:
                 if update is not None:
                     res = set_parameters(rt, node_path, {update[0]: update[1]})[0]
                     assert res.successful, res.reason
@@ -123,9 +126,16 @@ def test_full_mode_rejects_implausible_heights_with_depth(ros_env, bag_dir, kind
                 stamp = 10**9 * k
                 header = _header(stamp, cam.frame_id)
                 boxes, scores = detect_frame(det_cfg, frame.color_bgr)
-                if height is not None:
+                if height is not None and offset and values['depth_slop_s'] < offset / 1e9:
+                    # too far from the frame's stamp: unchecked
+                    pub_d.publish(_depth_message(kind, depth_for(height),
+                                                 _header(stamp + offset, cam.frame_id),
+                                                 cam.fx)[0])
+                    rt.spin_once(0.2)
+                elif height is not None:
                     depth = depth_for(height)
-                    pub_d.publish(_depth_message(kind, depth, header, cam.fx)[0])
+                    pub_d.publish(_depth_message(kind, depth, _header(stamp + offset,
+                                                                      cam.frame_id), cam.fx)[0])
                     if kind != 'depth':  # as the node decodes it (disparity, PNG rounding)
                         depth = _decoded(kind, depth, header, cam.fx)
                     rt.spin_once(0.2)
@@ -146,3 +156,5 @@ def test_full_mode_rejects_implausible_heights_with_depth(ros_env, bag_dir, kind
     assert got[2 * 10**9].shape[0] < n and got[4 * 10**9].shape[0] < n
     assert got[3 * 10**9].shape[0] == n
     assert got[5 * 10**9].shape[0] == n and got[6 * 10**9].shape[0] == n
+    # depth 20 ms off: used within depth_slop_s 0.05 (rejects), not within 0.01 (kept)
+    assert got[7 * 10**9].shape[0] < n and got[8 * 10**9].shape[0] == n
