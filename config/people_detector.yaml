@@ -24,6 +24,18 @@
     #   (sensor_msgs/CompressedImage, JPEG/PNG, on <image>/compressed) (one of raw, compressed;
     #   read-only)
     color_transport: raw
+    # metric height check's depth input: 'depth' (sensor_msgs/Image on depth/image) or
+    #   'disparity' (stereo_msgs/DisparityImage on disparity);
+    #   docs/nodes/people_detector.md#metric-height-check (one of depth, disparity; read-only)
+    depth_mode: depth
+    # depth_mode 'depth': 'raw' (sensor_msgs/Image on depth/image) or 'compressedDepth'
+    #   (sensor_msgs/CompressedImage, PNG or RVL, on <depth/image>/compressedDepth) (one of raw,
+    #   compressedDepth; read-only)
+    depth_transport: raw
+    # metric height check: largest stamp difference between a frame and the depth it is checked
+    #   with (the nearest is used; drivers that stamp registered depth apart from colour), s
+    #   (range [0, 1])
+    depth_slop_s: 0.05
     # HOG sliding-window step, px (a multiple of 8, the HOG block stride) (range [8, 64])
     hog_win_stride_px: 8
     # HOG detectMultiScale padding around the image, px (range [0, 64])
@@ -61,6 +73,14 @@
     #   sdp_ros.algorithms.region_detection) or 'window' (raw detector window) (one of person,
     #   window)
     box_mode: person
+    # reject a detection whose person box is shorter than this at its torso depth (h_px * Z /
+    #   fy; needs registered depth and camera_info, sdp_ros.algorithms.person_height; boxes
+    #   touching the top / bottom border and boxes without valid depth are kept), m; 0 = off
+    #   (range [0, 10])
+    min_person_height_m: 0.8
+    # reject a detection whose person box is taller than this at its torso depth (boxes without
+    #   valid depth are kept), m; 0 = off (range [0, 10])
+    max_person_height_m: 2.5
     # frames waiting for the detector (FIFO; 1 = always the newest frame, older unprocessed ones
     #   are dropped as dropped_stale; raise it to process every frame of a replayed bag) (range
     #   [1, 1000]; read-only)

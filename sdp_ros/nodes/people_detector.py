@@ -42,6 +42,22 @@ converted to person boxes (``box_mode = 'person'``: the person inside the detect
 :data:`sdp_ros.algorithms.region_detection.PERSON_IN_WINDOW`; ``'window'``: raw detector
 windows).
 
+Metric height check (every mode, issue 25 point 5): when a depth image within ``depth_slop_s``
+of the frame's stamp (the nearest of the last 30) has arrived on ``depth/image``
+(sensor_msgs/Image 16UC1 mm or 32FC1 m, **registered to the colour image at its resolution**,
+sensor-data QoS; the topic sdp_node reads; with ``depth_transport:=compressedDepth``
+``<depth/image>/compressedDepth``) -- or with ``depth_mode:=disparity`` on ``disparity``
+(stereo_msgs/DisparityImage of the left colour camera, converted with its ``f`` and ``t``) --
+and the focal length is known (newest ``color/camera_info``, or in ``crops`` mode the crops'
+own CameraInfo), each person whose height at its torso depth (``h_px * Z / fy``) lies outside
+``min_person_height_m`` .. ``max_person_height_m`` is dropped
+(:func:`sdp_ros.algorithms.person_height.plausible_person_mask`: boxes without valid depth and,
+for the lower limit, boxes touching the top / bottom image border are kept). Without depth the
+frame's detections are published unchecked (``height_check_no_depth`` in ``/diagnostics``): a
+plain ``ros2 run sdp_ros people_detector`` on a colour stream works as before, and remapping
+``depth/image`` and ``color/camera_info`` to the camera's turns the check on. Depth images are
+only decoded for frames with detections; ``height_rejected`` counts the dropped boxes.
+
 Published topics:
 
 ``~/detections`` (vision_msgs/Detection2DArray, conventions of :mod:`sdp_ros.messages.detections`;
@@ -75,15 +91,17 @@ import numpy as np
 from rclpy.qos import QoSProfile, qos_profile_sensor_data
 from sensor_msgs.msg import CameraInfo, Image
 from std_msgs.msg import Header
+from stereo_msgs.msg import DisparityImage
 from vision_msgs.msg import Detection2DArray
 
 from sdp_ros.algorithms.detectors import Detector, DetectorConfig, build_detector
 from sdp_ros.algorithms.params import ParamSpec, config_params, spec_of
+from sdp_ros.algorithms.person_height import plausible_person_mask
 from sdp_ros.algorithms.region_detection import detect_in_rois, to_person_boxes
-from sdp_ros.messages import compressed, detections, image_io
+from sdp_ros.messages import camera_info, compressed, detections, image_io
 from sdp_ros.messages.crops import CropAssembler, CropFrame, paste_crops
 from sdp_ros.messages.stamps import stamp_ns
-from sdp_ros.messages.sync import ApproximateTimeSynchronizer
+from sdp_ros.messages.sync import ApproximateTimeSynchronizer, LatestValue
 from sdp_ros.nodes.param_node import DIAGNOSTICS_PARAMS, ParamNode, SlidingWindow, window_stats
 from sdp_ros.nodes.rgbd_base import image_input, run_node
 
@@ -98,6 +116,17 @@ PARAMS: tuple[ParamSpec, ...] = (
               "(sensor_msgs/Image on image) or 'compressed' (sensor_msgs/CompressedImage, "
               'JPEG/PNG, on <image>/compressed)',
               choices=tuple(compressed.COLOR_TRANSPORTS), read_only=True),
+    ParamSpec('depth_mode', 'depth', "metric height check's depth input: 'depth' "
+              "(sensor_msgs/Image on depth/image) or 'disparity' (stereo_msgs/DisparityImage on "
+              'disparity); docs/nodes/people_detector.md#metric-height-check',
+              choices=('depth', 'disparity'), read_only=True),
+    ParamSpec('depth_transport', 'raw', "depth_mode 'depth': 'raw' (sensor_msgs/Image on "
+              "depth/image) or 'compressedDepth' (sensor_msgs/CompressedImage, PNG or RVL, on "
+              '<depth/image>/compressedDepth)', choices=tuple(compressed.DEPTH_TRANSPORTS),
+              read_only=True),
+    ParamSpec('depth_slop_s', 0.05, 'metric height check: largest stamp difference between a '
+              'frame and the depth it is checked with (the nearest is used; drivers that '
+              'stamp registered depth apart from colour), s', 0.0, 1.0),
     *config_params(DetectorConfig, exclude=('detector',)),
     ParamSpec('queue_size', 1, 'frames waiting for the detector (FIFO; 1 = always the newest '
               'frame, older unprocessed ones are dropped as dropped_stale; raise it to process '
@@ -170,6 +199,49 @@ def detect_frame(cfg: NodeConfig, bgr: np.ndarray,
     keep = scores >= p.min_score
     boxes, scores = boxes[keep], scores[keep]
     return to_person_boxes(boxes, cfg.name, p.box_mode), scores
+
+
+def check_heights(cfg: NodeConfig, boxes: np.ndarray, scores: np.ndarray,
+                  depth_m: np.ndarray, fy: float) -> tuple[np.ndarray, np.ndarray]:
+    """The detections of :func:`detect_frame` that can be a person at their depth.
+
+    ``depth_m`` is the registered depth of the frame (metres, NaN invalid, the colour image's
+    size) and ``fy`` the colour camera's focal length in pixels; the limits are the config's
+    ``min_person_height_m`` / ``max_person_height_m``
+    (:func:`sdp_ros.algorithms.person_height.plausible_person_mask`; in ``box_mode 'window'``
+    the person inside each window is judged, the window is returned).
+    """
+    p = cfg.params
+    b = np.asarray(boxes).reshape(-1, 4)
+    if b.shape[0] == 0 or (not p.min_person_height_m and not p.max_person_height_m):
+        return boxes, scores
+    person = to_person_boxes(b, cfg.name, 'person') if p.box_mode == 'window' else b
+    keep = plausible_person_mask(person, depth_m, fy, p.min_person_height_m,
+                                 p.max_person_height_m)
+    return boxes[keep], scores[keep]
+
+
+class _StampCache:
+    """The last ``size`` messages of a stream by header stamp (thread-safe)."""
+
+    def __init__(self, size: int) -> None:
+        self._items: dict[int, Any] = {}
+        self._size = size
+        self._lock = threading.Lock()
+
+    def put(self, msg: Any) -> None:
+        with self._lock:
+            self._items[stamp_ns(msg.header)] = msg
+            while len(self._items) > self._size:
+                del self._items[next(iter(self._items))]
+
+    def nearest(self, stamp: int, slop_ns: int) -> Any:
+        """The message whose stamp is nearest ``stamp``, if within ``slop_ns`` (else None)."""
+        with self._lock:
+            if not self._items:
+                return None
+            best = min(self._items, key=lambda s: abs(s - stamp))
+            return self._items[best] if abs(best - stamp) <= slop_ns else None
 
 
 def person_detections(header: Header, boxes: np.ndarray,
@@ -288,6 +360,21 @@ class PeopleDetectorNode(ParamNode):
             self.create_subscription(CameraInfo, 'crops/camera_info', self._on_crop_info,
                                      QoSProfile(depth=100))
             self.create_timer(0.1, self._expire)
+        # Metric height check: registered depth + the colour camera's focal length (docstring).
+        self._depth = _StampCache(ROIS_SYNC_QUEUE)
+        self._depth_slop_ns = int(round(1e9 * float(v['depth_slop_s'])))
+        self._camera_info = LatestValue()
+        if v['depth_mode'] == 'disparity':
+            self._decode_depth: Any = image_io.disparity_to_depth_m
+            self.create_subscription(DisparityImage, 'disparity', self._depth.put,
+                                     qos_profile_sensor_data)
+        else:
+            depth = image_input(self, 'depth/image', v['depth_transport'], 'depth')
+            self._decode_depth = depth.decode
+            self.create_subscription(depth.msg_type, depth.topic, self._depth.put,
+                                     qos_profile_sensor_data)
+        self.create_subscription(CameraInfo, 'color/camera_info', self._camera_info.set,
+                                 qos_profile_sensor_data)
         self._running = True
         self._worker = threading.Thread(target=self._work, name='people_detector_worker',
                                         daemon=True)
@@ -298,6 +385,7 @@ class PeopleDetectorNode(ParamNode):
 
     def on_config_changed(self, values: dict[str, Any]) -> None:
         self.processing.window_s = float(values['diagnostics_window_s'])
+        self._depth_slop_ns = int(round(1e9 * float(values['depth_slop_s'])))
         if self.assembler is not None:
             self.assembler.timeout_s = float(values['crops_timeout_s'])
 
@@ -359,7 +447,8 @@ class PeopleDetectorNode(ParamNode):
     def process_full(self, msg: Image) -> None:
         cfg: NodeConfig = self.config
         bgr = self._decode_image(msg)
-        boxes, scores = detect_frame(cfg, bgr)
+        boxes, scores = self._check_heights(msg.header, cfg, *detect_frame(cfg, bgr),
+                                            bgr.shape[:2])
         self._publish(msg.header, cfg, boxes, scores, lambda: draw_overlay(bgr, boxes, scores))
 
     def process_rois(self, image: Image, rois_msg: Detection2DArray) -> None:
@@ -367,7 +456,8 @@ class PeopleDetectorNode(ParamNode):
         bgr = self._decode_image(image)
         rois = roi_boxes(rois_msg, bgr.shape[1], bgr.shape[0])
         if rois:
-            boxes, scores = detect_frame(cfg, bgr, rois)
+            boxes, scores = self._check_heights(image.header, cfg,
+                                                *detect_frame(cfg, bgr, rois), bgr.shape[:2])
         else:
             boxes, scores = np.zeros((0, 4), np.int32), np.zeros((0,), np.float64)
         self._publish(image.header, cfg, boxes, scores,
@@ -380,13 +470,44 @@ class PeopleDetectorNode(ParamNode):
             canvas = None
         else:
             canvas = paste_crops(frame)
-            boxes, scores = detect_frame(cfg, canvas, frame.rois)
+            boxes, scores = self._check_heights(frame.header, cfg,
+                                                *detect_frame(cfg, canvas, frame.rois),
+                                                canvas.shape[:2], frame.camera_info)
 
         def overlay() -> np.ndarray | None:
             if canvas is None:
                 return None
             return draw_overlay(canvas, boxes, scores, frame.rois)
         self._publish(frame.header, cfg, boxes, scores, overlay)
+
+    def _check_heights(self, header: Header, cfg: NodeConfig, boxes: np.ndarray,
+                       scores: np.ndarray, shape: tuple[int, int],
+                       crop_info: CameraInfo | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """:func:`check_heights` with the frame's depth and focal length, if both exist."""
+        p = cfg.params
+        if boxes.shape[0] == 0 or (not p.min_person_height_m and not p.max_person_height_m):
+            return boxes, scores
+        depth_msg = self._depth.nearest(stamp_ns(header), self._depth_slop_ns)
+        info = self._camera_info.get() or crop_info
+        if depth_msg is None or info is None:
+            self.stats['height_check_no_depth'] += 1
+            return boxes, scores
+        try:
+            depth_m = self._decode_depth(depth_msg)
+            fy = camera_info.camera_info_to_intrinsics(info).fy
+        except (image_io.ImageConversionError, ValueError) as exc:  # detections stay
+            self.stats['height_check_no_depth'] += 1
+            self.warn_throttled('depth_bad', f'no height check: {exc}')
+            return boxes, scores
+        if depth_m.shape != tuple(shape):
+            self.stats['height_check_no_depth'] += 1
+            self.warn_throttled('depth_size', f'depth/image is {depth_m.shape[::-1]}, the colour '
+                                f'image {tuple(shape)[::-1]}: no height check (register the '
+                                'depth to the colour image)')
+            return boxes, scores
+        kept, kept_scores = check_heights(cfg, boxes, scores, depth_m, fy)
+        self.stats['height_rejected'] += int(boxes.shape[0] - kept.shape[0])
+        return kept, kept_scores
 
     def _publish(self, header: Header, cfg: NodeConfig, boxes: np.ndarray,
                  scores: np.ndarray, overlay: Any) -> None:
