@@ -15,7 +15,8 @@ Wiring, per camera preset (:data:`sdp_ros.messages.topics.CAMERA_PRESETS`):
 * the RGB-D nodes' inputs are remapped to the driver's topics under ``camera_prefix``;
 * ``people_detector`` reads sdp_node's ``~/rois`` and either the camera's colour image
   (``detector_input:=rois``: image + Detection2DArray paired by stamp, the default) or
-  sdp_node's crops (``detector_input:=crops``).
+  sdp_node's crops (``detector_input:=crops``), and the camera's depth (or disparity) and
+  colour CameraInfo for its metric person-height check.
 """
 from __future__ import annotations
 
@@ -117,12 +118,17 @@ def node_specs(executables: tuple[str, ...], values: dict[str, str],
             if exe == 'sdp_node' and 'people_detector' in executables:
                 params.append({'margin_px': DETECTOR_MARGIN_PX})
             remaps = sorted(camera.items())
-        elif v['detector_input'] == 'rois':
-            params.append({'input_mode': 'rois'})
-            remaps = [('image', camera['color/image']), ('rois', f'{sdp}/rois')]
         else:
-            params.append({'input_mode': 'crops'})
-            remaps = [(t, f'{sdp}/{t}') for t in ('rois', 'crops/image', 'crops/camera_info')]
+            # the detector's metric height check reads the camera's registered depth (or
+            # disparity) and colour CameraInfo: wired so that it is on behind SDP
+            params.append({'input_mode': v['detector_input'], 'depth_mode': preset.depth_mode})
+            remaps = [(k, camera[k]) for k in ('color/camera_info', 'depth/image', 'disparity')
+                      if k in camera]
+            if v['detector_input'] == 'rois':
+                remaps += [('image', camera['color/image']), ('rois', f'{sdp}/rois')]
+            else:
+                remaps += [(t, f'{sdp}/{t}') for t in ('rois', 'crops/image',
+                                                       'crops/camera_info')]
         specs.append(NodeSpec(exe, exe, ns, params, remaps))
     return specs
 
