@@ -10,6 +10,8 @@ be refused.
 """
 from __future__ import annotations
 
+import copy
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -17,18 +19,23 @@ import pytest
 from sensor_msgs.msg import Image
 from support.param_rounds import (
     COMMON_RGBD_CHECKS,
+    SEC,
     LiveRounds,
     Row,
     common_rgbd_problems,
     coverage_problems,
     read_only_problems,
     run_rows,
+    same,
 )
-from support.param_scenes import sdp_scene
+from support.param_scenes import rich_scene, sdp_scene, shifted
 from vision_msgs.msg import Detection2DArray
 
+from sdp_ros.algorithms.bd_saliency import compute_saliency
+from sdp_ros.algorithms.focus_tracking import FocusTracker
 from sdp_ros.algorithms.sdp import run_sdp
-from sdp_ros.messages import image_io
+from sdp_ros.messages import detections, image_io
+from sdp_ros.nodes import saliency_node as sal
 from sdp_ros.nodes import sdp_node as sn
 from sdp_ros.nodes.rgbd_base import COMMON_PARAMS
 from sdp_ros.tools.ros_context import RosTestContext
@@ -116,4 +123,180 @@ def test_passthrough_node_every_parameter_at_runtime(ros_env) -> None:
         np.testing.assert_array_equal(got, depth)
         problems = common_rgbd_problems(node, bgr, depth, 'depth')
         problems += read_only_problems(node, COMMON_PARAMS)
+    assert not problems, problems
+
+
+# ------------------------------------------------------------------------- saliency_node
+SAL_SPECS = (*COMMON_PARAMS, *sal.PARAMS)
+#: Phase 1 (the model) runs untracked: ids are ranks, each frame stands alone.
+SAL_START = {'track_foci': False}
+SAL_BASELINE = {**_defaults(SAL_SPECS), **SAL_START}
+SAL_MODEL_ROWS = [
+    Row('model', 'paper'), Row('variant', 'rs_only'), Row('n_bins', 16), Row('phi', 0.375),
+    Row('alpha', 6.0), Row('beta', 3.0), Row('gamma', 5.0), Row('seg_k', 200.0),
+    Row('seg_sigma', 1.0), Row('seg_min_size', 80), Row('depth_weight', 100.0),
+    Row('depth_sigma', 1.0, {'depth_weight': 1.0}), Row('work_width', 320),
+    Row('fg_weight', 0.45), Row('fg_radius_frac', 0.4), Row('fg_tau', 0.03),
+    Row('fg_sigma', 2.0), Row('fg_min_valid', 0.5), Row('fg_line_factor', 4.0),
+    Row('fg_bd_gate', 1.0), Row('refine_radius_frac', 0.5),
+    Row('refine_eps', 0.01, {'refine_radius_frac': 0.1}), Row('min_region_area_frac', 0.006),
+    Row('min_saliency', 0.6), Row('max_foci', 20),
+]
+#: Phase 2 (the tracker): tracked from the first row on, two frames per row.
+SAL_TRACKED = {**SAL_BASELINE, 'track_foci': True}
+#: ``(row, variant indices of its three frames)`` (:data:`SAL_VARIANTS`, :func:`_track_round`).
+SAL_TRACK_ROWS: list[tuple[Row, tuple[int, int, int]]] = [
+    (Row('track_foci', False), (0, 0, 1)), (Row('track_width', 159), (0, 0, 0)),
+    (Row('track_iou_min', 0.4), (0, 0, 3)), (Row('track_center_dist_max', 0.25), (0, 0, 3)),
+    (Row('track_max_misses', 0), (0, 1, 0)), (Row('track_score_smoothing', 0.125), (0, 1, 0)),
+    (Row('track_switch_margin', 0.05), (0, 0, 5)),
+    (Row('track_switch_frames', 3, {'track_switch_margin': 0.0}), (0, 2, 1)),
+    (Row('track_motion', False), (0, 0, 4)), (Row('track_min_response', 1.0), (0, 0, 1)),
+    (Row('track_min_matched', 1.0), (0, 0, 1)),
+    (Row('track_max_brightness_ratio', 2.5), (0, 0, 3)),
+    (Row('track_settle_frames', 1), (0, 3, 4)), (Row('track_max_gap_s', 0.002), (0, 0, 0)),
+]
+SAL_OUTPUTS = {'attention': Detection2DArray, 'saliency_raw': Image, 'regions': Image}
+
+
+def _sal_message(res: Any, focus_ids: list[int] | None) -> dict[str, Any]:
+    ids = sal.message_ids(len(res.attention), focus_ids)
+    return {'attention': [(tuple(f.bbox_xywh), float(f.score), str(i))
+                          for f, i in zip(res.attention, ids, strict=True)],
+            'saliency': np.clip(res.saliency, 0.0, 1.0),
+            'regions': sal.region_image(res.labels, res.attention, ids)}
+
+
+def _sal_observed(node: LiveRounds, s: int) -> dict[str, Any]:
+    assert node.wait(s, {'attention': 1, 'saliency_raw': 1, 'regions': 1}), node.log()[-3000:]
+    att = node.outputs('attention', s)[0]
+    return {'attention': [(detections.int_box(it.box), it.score, it.id)
+                          for it in detections.items_of(att)],
+            'saliency': image_io.image_to_array(node.outputs('saliency_raw', s)[0]),
+            'regions': image_io.image_to_array(node.outputs('regions', s)[0])}
+
+
+#: Phase 2's frames, cycled: ``(shift px, brightness factor)`` of the rich scene (motion,
+#: a jump, a lighting change).
+SAL_VARIANTS = [(0, 1.0), (4, 1.0), (8, 1.0), (8, 1.3), (40, 1.3), (40, 1.0), (2, 1.0)]
+
+
+def _sal_variant(k: int) -> tuple[np.ndarray, np.ndarray]:
+    bgr, depth = rich_scene()
+    dx, gain = SAL_VARIANTS[k % len(SAL_VARIANTS)]
+    bgr, depth = shifted(bgr, depth, dx)
+    return np.clip(bgr.astype(np.float32) * gain, 0, 255).astype(np.uint8), depth
+
+
+class _TrackMirror:
+    """saliency_node's documented tracking, for the expected outputs: one FocusTracker from
+    the first tracked frame on, its config replaced by the newest parameters before each
+    frame; none while ``track_foci`` is off (the model stays fixed in phase 2)."""
+
+    def __init__(self) -> None:
+        self.tracker: FocusTracker | None = None
+
+    def step(self, bgr: np.ndarray, res: Any, stamp: int, values: dict[str, Any]
+             ) -> dict[str, Any]:
+        cfg = sal.make_tracker_config(values)
+        if cfg is None:
+            self.tracker = None
+            return _sal_message(res, None)
+        if self.tracker is None:
+            self.tracker = FocusTracker(cfg)
+        self.tracker.cfg = cfg
+        tracked = self.tracker.update(bgr, res.labels, res.attention, stamp * 1e-9)
+        return _sal_message(replace(res, attention=[t.focus for t in tracked]),
+                            [t.focus_id for t in tracked])
+
+
+def _sal_track_expect(mirror: _TrackMirror, frames: list[tuple[np.ndarray, Any, int]],
+                      values: dict[str, Any]) -> list[dict[str, Any]]:
+    return [mirror.step(bgr, res, stamp, values) for bgr, res, stamp in frames]
+
+
+def _track_round(row: Row, frames: tuple[int, int, int], prev: set[str]
+                 ) -> list[tuple[dict[str, Any], list[int]]]:
+    """Phase 2's protocol for one row: ``(update, variant indices of the frames sent after
+    it)``. Untracked frame (the tracker is dropped), one tracked frame with the baseline (a
+    new tracker), then the row's value on two more frames: the value must reach the running
+    tracker."""
+    reset = {k: SAL_TRACKED[k] for k in prev}
+    return [({**reset, 'track_foci': False}, [frames[0]]), ({'track_foci': True}, [frames[0]]),
+            ({**row.context, row.name: row.value}, list(frames[1:]))]
+
+
+def _track_expected(row: Row, frames: tuple[int, int, int], prev: set[str],
+                    results: Any, stamp: int, apply_row: bool = True
+                    ) -> tuple[list[tuple[dict[str, Any], list[tuple[int, int]]]],
+                               list[dict[str, Any]]]:
+    """The rounds of :func:`_track_round` with stamps, and the expected messages (with the
+    row's value, or, ``apply_row=False``, as if it were never applied)."""
+    mirror, values = _TrackMirror(), dict(SAL_TRACKED)
+    plan, want = [], []
+    for k, (update, idx) in enumerate(_track_round(row, frames, prev)):
+        values.update(update if apply_row or k < 2 else
+                      {n: v for n, v in update.items() if n != row.name})
+        sent = []
+        for i in idx:
+            stamp += SEC // 10
+            bgr, res = results(i)
+            want.append(mirror.step(bgr, res, stamp, values))
+            sent.append((i, stamp))
+        plan.append((update, sent))
+    return plan, want
+
+
+def test_saliency_table_covers_every_writable_parameter() -> None:
+    rows = SAL_MODEL_ROWS + [r for r, _ in SAL_TRACK_ROWS]
+    assert not coverage_problems(SAL_SPECS, rows, COMMON_RGBD_CHECKS)
+
+
+@pytest.mark.ros
+@pytest.mark.timeout(300)
+def test_saliency_node_every_parameter_at_runtime(ros_env) -> None:
+    bgr, depth = rich_scene()
+
+    def expect(values: dict[str, Any]) -> dict[str, Any]:
+        return _sal_message(compute_saliency(bgr, depth, sal.make_bd_config(values)), None)
+
+    model = sal.make_bd_config(SAL_TRACKED)
+    cache: dict[int, tuple[np.ndarray, Any]] = {}
+
+    def results(i: int) -> tuple[np.ndarray, Any]:
+        if i not in cache:
+            b, d = _sal_variant(i)
+            cache[i] = (b, compute_saliency(b, d, model))
+        return cache[i]
+
+    with RosTestContext('rt_params_sal') as rt, \
+            LiveRounds(rt, 'saliency_node', '/rp_sal', SAL_OUTPUTS, SAL_START) as node:
+        node.warm_up(bgr, depth, 'attention')
+
+        def observe(values: dict[str, Any]) -> dict[str, Any]:
+            return _sal_observed(node, node.send(bgr, depth))
+
+        # phase 1: the model, untracked
+        problems = run_rows(node, SAL_MODEL_ROWS, SAL_BASELINE, expect, observe)
+        problems += common_rgbd_problems(node, bgr, depth, 'attention')
+        # phase 2: the tracker, frames from the mirror's plan
+        prev: set[str] = set()
+        for row, frames in SAL_TRACK_ROWS:
+            start = node.stamp
+            plan, want = _track_expected(row, frames, prev, results, start)
+            _, unapplied = _track_expected(row, frames, prev, results, start, apply_row=False)
+            if same(want, unapplied):
+                problems.append(f'{row.name}={row.value!r} on frames {frames} does not change '
+                                'the tracked output: pick another value or frames')
+            got = []
+            for update, sent in plan:
+                node.set_ok(update)
+                for i, stamp in sent:
+                    b, d = _sal_variant(i)
+                    got.append(_sal_observed(node, node.send(b, d, stamp=stamp)))
+            if not same(got, want):
+                problems.append(f'{row.name}={row.value!r}: the node output is not the '
+                                'tracker run with the new value')
+            prev = set(row.context) | {row.name}
+        problems += read_only_problems(node, SAL_SPECS)
     assert not problems, problems
