@@ -273,6 +273,7 @@ class DiscoveryNode(RgbdNodeBase):
         return make_discovery_config(values)
 
     def on_config_changed(self, values: dict[str, Any]) -> None:
+        super().on_config_changed(values)  # slop_s reaches the synchronizer
         self._apply_blas_threads(int(values['blas_threads']))
 
     def _apply_blas_threads(self, n: int) -> None:

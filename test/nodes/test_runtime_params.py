@@ -10,8 +10,9 @@ be refused.
 """
 from __future__ import annotations
 
-import copy
 from dataclasses import replace
+import json
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -28,13 +29,15 @@ from support.param_rounds import (
     run_rows,
     same,
 )
-from support.param_scenes import rich_scene, sdp_scene, shifted
+from support.param_scenes import discovery_scene, rich_scene, sdp_scene, shifted
 from vision_msgs.msg import Detection2DArray
 
 from sdp_ros.algorithms.bd_saliency import compute_saliency
+from sdp_ros.algorithms.discovery import discover_objects
 from sdp_ros.algorithms.focus_tracking import FocusTracker
 from sdp_ros.algorithms.sdp import run_sdp
 from sdp_ros.messages import detections, image_io
+from sdp_ros.nodes import discovery_node as dn
 from sdp_ros.nodes import saliency_node as sal
 from sdp_ros.nodes import sdp_node as sn
 from sdp_ros.nodes.rgbd_base import COMMON_PARAMS
@@ -300,3 +303,108 @@ def test_saliency_node_every_parameter_at_runtime(ros_env) -> None:
             prev = set(row.context) | {row.name}
         problems += read_only_problems(node, SAL_SPECS)
     assert not problems, problems
+
+
+# ------------------------------------------------------------------------ discovery_node
+DISC_SPECS = (*COMMON_PARAMS, *dn.PARAMS)
+DISC_BASELINE = _defaults(DISC_SPECS)
+_M2 = {'method': 'M2'}
+#: The node never gets a CameraInfo here: its intrinsics are the fallback ones, so
+#: ``fallback_focal_factor`` shapes the 3-D segmentation.
+DISC_ROWS = [
+    Row('method', 'M1'), Row('ranking', 'R1'), Row('top_n', 1), Row('thresholds', '0.5'),
+    Row('overlap', 0.6), Row('felz_k', 1e6), Row('felz_sigma', 1.0), Row('felz_min_size', 1),
+    Row('felz_scale', 0.5), Row('work_scale', 0.5), Row('work_width', 16),
+    Row('fusion', 'pool'), Row('nms_iou', 0.1, {'ranking': 'R1'}),
+    Row('min_score', 0.0, {'top_n': 5}), Row('dedup_iou', 0.5, {'fusion': 'pool'}),
+    Row('segment_candidates', False, {'method': 'M3'}), Row('min_seed_saliency', 0.6),
+    Row('max_seeds', 1),
+    Row('min_candidate_frac', 0.1002), Row('vocus2_center_sigma', 4.0),
+    Row('vocus2_surround_sigma', 12.0), Row('surface_max_angle_deg', 5.0, _M2),
+    Row('surface_dist_a_m', 0.05, _M2), Row('surface_dist_b_per_m', 0.05, _M2),
+    Row('fallback_focal_factor', 2.0, _M2), Row('overlay_max_candidates', 1),
+]
+#: ``svm_model_path``: a row made in the test (a model file in tmp); ``blas_threads``: checked
+#: on a node in this process (the thread pools of another process are not observable).
+DISC_NODE_CHECKS = (*COMMON_RGBD_CHECKS, 'svm_model_path', 'blas_threads')
+DISC_OUTPUTS = {'candidates': Detection2DArray, 'debug/overlay': Image}
+
+
+def test_discovery_table_covers_every_writable_parameter() -> None:
+    assert not coverage_problems(DISC_SPECS, DISC_ROWS, DISC_NODE_CHECKS)
+
+
+def _other_svm_model(tmp: Path) -> str:
+    """A valid R3 model other than the shipped one (decision function negated)."""
+    src = dn.resolve_svm_model_path('')
+    model = json.loads(Path(src).read_text())
+    model['dual_coef'] = [-v for v in model['dual_coef']]
+    model['intercept'] = -model['intercept']
+    out = tmp / 'other_svm.json'
+    out.write_text(json.dumps(model))
+    return str(out)
+
+
+def _disc_expect(bgr: np.ndarray, depth: np.ndarray) -> Any:
+    h, w = depth.shape
+
+    def expect(values: dict[str, Any]) -> dict[str, Any]:
+        intr = dn.fallback_intrinsics(w, h, float(values['fallback_focal_factor']))
+        cands = discover_objects(bgr, depth, intr, dn.make_discovery_config(values)).candidates
+        return {'candidates': [(tuple(c.bbox_xywh), c.source, float(c.score), str(c.rank))
+                               for c in cands],
+                'overlay': dn.draw_overlay(bgr, cands, int(values['overlay_max_candidates']))}
+    return expect
+
+
+@pytest.mark.ros
+@pytest.mark.timeout(300)
+def test_discovery_node_every_parameter_at_runtime(ros_env, tmp_path: Path) -> None:
+    bgr, depth = discovery_scene()
+    expect = _disc_expect(bgr, depth)
+    rows = DISC_ROWS + [Row('svm_model_path', _other_svm_model(tmp_path))]
+    with RosTestContext('rt_params_disc') as rt, \
+            LiveRounds(rt, 'discovery_node', '/rp_disc', DISC_OUTPUTS) as node:
+        node.warm_up(bgr, depth, 'candidates')
+
+        def observe(values: dict[str, Any]) -> dict[str, Any]:
+            s = node.send(bgr, depth)
+            assert node.wait(s, {'candidates': 1, 'debug/overlay': 1}), node.log()[-3000:]
+            msg = node.outputs('candidates', s)[0]
+            return {'candidates': [(detections.int_box(it.box), it.class_id, it.score, it.id)
+                                   for it in detections.items_of(msg)],
+                    'overlay': image_io.image_to_bgr(node.outputs('debug/overlay', s)[0])}
+
+        problems = run_rows(node, rows, DISC_BASELINE, expect, observe)
+        problems += common_rgbd_problems(node, bgr, depth, 'candidates')
+        problems += read_only_problems(node, DISC_SPECS)
+    assert not problems, problems
+
+
+@pytest.mark.ros
+@pytest.mark.timeout(60)
+def test_discovery_node_blas_threads_reach_the_blas_pools(ros_env) -> None:
+    import rclpy
+    from rclpy.parameter import Parameter
+    import threadpoolctl
+
+    def blas_threads() -> set[int]:
+        return {int(p['num_threads']) for p in threadpoolctl.threadpool_info()
+                if p['user_api'] == 'blas'}
+
+    if not blas_threads():
+        pytest.skip('numpy without a BLAS thread pool')
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    try:
+        node = dn.DiscoveryNode(context=ctx)
+        try:
+            assert blas_threads() == {1}  # the default, applied at start
+            for n in (2, 1):
+                assert node.set_parameters([Parameter('blas_threads', value=n)])[0].successful
+                assert blas_threads() == {n}
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.shutdown(context=ctx)
+        dn.set_blas_threads(0)
