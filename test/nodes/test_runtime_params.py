@@ -25,6 +25,7 @@ from support.param_rounds import (
     Row,
     common_rgbd_problems,
     coverage_problems,
+    header,
     read_only_problems,
     run_rows,
     same,
@@ -38,8 +39,10 @@ from sdp_ros.algorithms.focus_tracking import FocusTracker
 from sdp_ros.algorithms.sdp import run_sdp
 from sdp_ros.messages import detections, image_io
 from sdp_ros.nodes import discovery_node as dn
+from sdp_ros.nodes import people_detector as pd
 from sdp_ros.nodes import saliency_node as sal
 from sdp_ros.nodes import sdp_node as sn
+from sdp_ros.nodes.param_node import DIAGNOSTICS_PARAMS
 from sdp_ros.nodes.rgbd_base import COMMON_PARAMS
 from sdp_ros.tools.ros_context import RosTestContext
 
@@ -408,3 +411,113 @@ def test_discovery_node_blas_threads_reach_the_blas_pools(ros_env) -> None:
     finally:
         rclpy.shutdown(context=ctx)
         dn.set_blas_threads(0)
+
+
+# ----------------------------------------------------------------------- people_detector
+PD_SPECS = (*DIAGNOSTICS_PARAMS, *pd.PARAMS)
+PD_BASELINE = dict(pd.DEFAULTS)
+_HAAR = {'detector': 'haar', 'haar_min_neighbors': 0}  # the cascade finds something then
+PD_ROWS = [
+    Row('detector', 'haar'), Row('hog_win_stride_px', 16),
+    Row('hog_padding_px', 64, {'hog_aligned_crops': True, 'hog_group_threshold': 0}),
+    Row('hog_scale', 1.155), Row('hog_hit_threshold', 0.5), Row('hog_aligned_crops', True),
+    Row('hog_group_threshold', 10), Row('haar_scale_factor', 1.2, _HAAR),
+    Row('haar_min_neighbors', 0, {'detector': 'haar'}), Row('haar_min_width_px', 64, _HAAR),
+    Row('haar_min_height_px', 128, _HAAR), Row('haar_equalize_hist', True, _HAAR),
+    Row('nms_iou', 1.0, {'hog_group_threshold': 0}), Row('min_score', 2.5),
+    Row('box_mode', 'window'),
+]
+#: ``crops_timeout_s`` acts in crops mode only: a second process
+#: (:func:`test_people_detector_crops_timeout_at_runtime`).
+PD_NODE_CHECKS = ('diagnostics_window_s', 'crops_timeout_s')
+PD_ROIS_INPUTS = {'image': (Image, True), 'rois': (Detection2DArray, True)}
+
+
+def test_people_detector_table_covers_every_writable_parameter() -> None:
+    assert not coverage_problems(PD_SPECS, PD_ROWS, PD_NODE_CHECKS)
+
+
+@pytest.fixture(scope='module')
+def zed_frame(bag_dir, tmp_path_factory: pytest.TempPathFactory) -> Any:
+    """The first frame of the 1280 x 720 ZED corridor bag (people >= HOG's 128 px)."""
+    from sdp_ros.data import bag_gen, bags
+    bag = bag_dir('zed_corridor')
+    if bags.read_ground_truth(bag).camera.width < 1280:
+        bag = bag_gen.make_zed_bag(tmp_path_factory.mktemp('zed') / 'zed_corridor',
+                                   'corridor', n_frames=1, progress=False)
+    return next(bags.iter_frames(bag))
+
+
+def roi_list(stamp: int, rois: list[tuple[float, float, float, float]]) -> Detection2DArray:
+    """A ROI list as a producer writes it (any box floats: top-left x, y, size w, h)."""
+    return detections.detection_array(header(stamp), [
+        detections.Item(tuple(float(v) for v in r), 'roi', 1.0, str(k))
+        for k, r in enumerate(rois)])
+
+
+def _pd_send(node: LiveRounds, bgr: np.ndarray, rois: list[Any]) -> list[tuple[Any, float]]:
+    node.stamp += SEC // 10
+    s = node.stamp
+    node.pubs['rois'].publish(roi_list(s, rois))
+    node.pubs['image'].publish(image_io.bgr_to_image(bgr, header(s)))
+    assert node.wait(s, {'detections': 1}, timeout=30.0), node.log()[-3000:]
+    return [(detections.int_box(it.box), it.score)
+            for it in detections.items_of(node.outputs('detections', s)[0])]
+
+
+def _pd_expected(values: dict[str, Any], bgr: np.ndarray, rois: list[Any]
+                 ) -> list[tuple[Any, float]]:
+    boxes, scores = pd.detect_frame(pd.make_config(values), bgr, rois)
+    return [(tuple(int(v) for v in b), float(sc)) for b, sc in zip(boxes, scores, strict=True)]
+
+
+@pytest.mark.ros
+@pytest.mark.timeout(300)
+def test_people_detector_every_parameter_at_runtime(ros_env, zed_frame) -> None:
+    from sdp_ros.algorithms.sdp import salient_depth_partitioning
+    from sdp_ros.algorithms.sdp_config import SdpConfig
+    bgr = zed_frame.color_bgr
+    rois = salient_depth_partitioning(zed_frame.depth_m, SdpConfig(margin_px=64))
+    assert rois
+    with RosTestContext('rt_params_pd') as rt, \
+            LiveRounds(rt, 'people_detector', '/rp_pd', {'detections': Detection2DArray},
+                       {'input_mode': 'rois'}, inputs=PD_ROIS_INPUTS) as node:
+        _pd_send(node, bgr, rois)  # warm-up
+        problems = run_rows(node, PD_ROWS, PD_BASELINE,
+                            lambda v: _pd_expected(v, bgr, rois),
+                            lambda v: _pd_send(node, bgr, rois))
+        for window in (2.5, 10.0):
+            node.set_ok({'diagnostics_window_s': window})
+            st = node.wait_status(lambda v, w=window: v.get('window_s') == f'{w:g}')
+            if st.get('window_s') != f'{window:g}':
+                problems.append(f'diagnostics_window_s={window}: window_s {st.get("window_s")}')
+        problems += read_only_problems(node, PD_SPECS)
+    assert not problems, problems
+
+
+@pytest.mark.ros
+@pytest.mark.timeout(90)
+def test_people_detector_crops_timeout_at_runtime(ros_env) -> None:
+    # A ROI list whose crop never comes: pending for the (new) timeout, then dropped as
+    # dropped_incomplete_timeout; seen on both sides (a long timeout keeps it pending past the
+    # default 1 s, then a short one drops it within 1.5 s).
+    inputs = {'rois': (Detection2DArray, True), 'crops/image': (Image, True)}
+    with RosTestContext('rt_params_pd_crops') as rt, \
+            LiveRounds(rt, 'people_detector', '/rp_pdc', {'detections': Detection2DArray},
+                       {'input_mode': 'crops'}, inputs=inputs) as node:
+        def incomplete(timeout_s: float) -> None:
+            node.set_ok({'crops_timeout_s': timeout_s})
+            node.stamp += SEC // 10
+            node.pubs['rois'].publish(roi_list(node.stamp, [(0, 0, 64, 128)]))
+
+        incomplete(30.0)
+        st = node.wait_status(lambda v: v.get('pending_frames') == '1')
+        assert st.get('pending_frames') == '1', st
+        rt.spin_until(lambda: False, timeout=2.0)  # twice the default timeout
+        st = node.wait_status(lambda v: 'dropped_incomplete_timeout' in v)
+        assert st.get('dropped_incomplete_timeout', '0') == '0', st
+        assert st.get('pending_frames') == '1', st
+        node.set_ok({'crops_timeout_s': 0.3})  # now 2 s old: dropped at once
+        st = node.wait_status(lambda v: v.get('dropped_incomplete_timeout') == '1', 1.5)
+        assert st.get('dropped_incomplete_timeout') == '1', st
+        assert st.get('pending_frames') == '0', st

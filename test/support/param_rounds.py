@@ -111,13 +111,21 @@ def header(stamp: int, frame_id: str = 'cam_optical') -> Header:
     return h
 
 
+#: An RGB-D node's inputs (relative to the namespace): type, and whether the node must
+#: subscribe before frames are sent.
+RGBD_INPUTS = {'color/image': (Image, True), 'depth/image': (Image, True),
+               'color/camera_info': (CameraInfo, False)}
+
+
 class LiveRounds:
-    """One RGB-D node process in namespace ``ns`` fed by this test's colour / depth
-    publishers (profile ``qos``), collecting ``outputs`` (relative names under the node)."""
+    """One node process in namespace ``ns`` fed by this test's publishers of ``inputs``
+    (:data:`RGBD_INPUTS` by default; profile ``qos``, or per input ``input_qos``), collecting
+    ``outputs`` (relative names under the node)."""
 
     def __init__(self, rt: RosTestContext, node: str, ns: str, outputs: Mapping[str, Any],
                  params: Mapping[str, Any] | None = None, qos: str = 'reliable',
-                 args: Sequence[str] = ()) -> None:
+                 args: Sequence[str] = (), inputs: Mapping[str, tuple[Any, bool]] | None = None,
+                 input_qos: Mapping[str, str] | None = None) -> None:
         self.rt, self.node, self.ns = rt, node, ns
         self.fqn = f'{ns}/{node}'
         self.topics = {rel: f'{self.fqn}/{rel}' for rel in outputs}
@@ -127,11 +135,10 @@ class LiveRounds:
         from diagnostic_msgs.msg import DiagnosticArray
         self.diag = OutputCollector(rt.node, {'/diagnostics': DiagnosticArray},
                                     spin=rt.spin_once)
-        profile = INPUT_QOS[qos]
-        n = rt.node
-        self.pub_color = n.create_publisher(Image, f'{ns}/color/image', profile)
-        self.pub_depth = n.create_publisher(Image, f'{ns}/depth/image', profile)
-        self.pub_info = n.create_publisher(CameraInfo, f'{ns}/color/camera_info', profile)
+        self.inputs = dict(RGBD_INPUTS if inputs is None else inputs)
+        self.pubs = {rel: rt.node.create_publisher(
+            cls, f'{ns}/{rel}', INPUT_QOS[(input_qos or {}).get(rel, qos)])
+            for rel, (cls, _) in self.inputs.items()}
         pargs = ['-r', f'__ns:={ns}', '-p', 'diagnostics_period_s:=0.1', *args]
         for k, v in (params or {}).items():
             pargs += ['-p', f'{k}:={v}']
@@ -139,11 +146,19 @@ class LiveRounds:
                                 graph_node=rt.node, ready_timeout=60.0)
         self.stamp = 1000 * SEC
 
+    @property
+    def pub_color(self) -> Any:
+        return self.pubs['color/image']
+
+    @property
+    def pub_depth(self) -> Any:
+        return self.pubs['depth/image']
+
     def __enter__(self) -> LiveRounds:
         self.proc.start()
-        assert self.rt.spin_until(
-            lambda: self.pub_color.get_subscription_count() >= 1
-            and self.pub_depth.get_subscription_count() >= 1, 20.0), 'node never subscribed'
+        wanted = [self.pubs[rel] for rel, (_, must) in self.inputs.items() if must]
+        assert self.rt.spin_until(lambda: all(p.get_subscription_count() >= 1 for p in wanted),
+                                  20.0), f'node never subscribed:\n{self.log()}'
         self.rt.spin_until(lambda: False, timeout=0.3)  # the node's side of the match
         return self
 
