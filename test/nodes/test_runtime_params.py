@@ -437,17 +437,6 @@ def test_people_detector_table_covers_every_writable_parameter() -> None:
     assert not coverage_problems(PD_SPECS, PD_ROWS, PD_NODE_CHECKS)
 
 
-@pytest.fixture(scope='module')
-def zed_frame(bag_dir, tmp_path_factory: pytest.TempPathFactory) -> Any:
-    """The first frame of the 1280 x 720 ZED corridor bag (people >= HOG's 128 px)."""
-    from sdp_ros.data import bag_gen, bags
-    bag = bag_dir('zed_corridor')
-    if bags.read_ground_truth(bag).camera.width < 1280:
-        bag = bag_gen.make_zed_bag(tmp_path_factory.mktemp('zed') / 'zed_corridor',
-                                   'corridor', n_frames=1, progress=False)
-    return next(bags.iter_frames(bag))
-
-
 def roi_list(stamp: int, rois: list[tuple[float, float, float, float]]) -> Detection2DArray:
     """A ROI list as a producer writes it (any box floats: top-left x, y, size w, h)."""
     return detections.detection_array(header(stamp), [
