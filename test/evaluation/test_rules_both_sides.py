@@ -88,19 +88,26 @@ def test_containment_equals_the_pixel_reference_on_random_boxes() -> None:
     want = [any((paint(b) <= paint(r)).all() for r in rois) for b in boxes]
     assert got.tolist() == want
     assert 0 < sum(want) < len(want)
+    for empty in (boxes_inside(np.zeros((0, 4)), rois), boxes_inside(np.array(boxes[:3]), [])):
+        assert empty.dtype == bool
     assert boxes_inside(np.zeros((0, 4)), rois).shape == (0,)
     assert boxes_inside(np.array(boxes[:3]), []).tolist() == [False] * 3
 
 
 def test_coverage_equals_the_pixel_reference_with_clipping_at_every_image_edge() -> None:
-    mask = paint((12, 5, 20, 25)) | paint((35, 30, 10, 8))
-    boxes = random_boxes(40, 3) + [(-4, 10, 10, 6), (10, -3, 6, 10), (45, 20, 10, 6),
-                                   (20, 36, 6, 10), (60, 10, 5, 5), (11, 4, 1, 1)]
-    got = box_coverage(np.array(boxes), mask.astype(np.uint8) * 255)
-    for box, g in zip(boxes, got, strict=True):
-        px = paint(box)
-        want = np.count_nonzero(px & mask) / np.count_nonzero(px) if px.any() else 0.0
-        assert g == pytest.approx(want, abs=1e-12), box
+    mask = paint((12, 5, 20, 25)) | paint((35, 30, 10, 8)) | paint((0, 0, 3, 40))
+    # boxes off the image (empty after clipping: first, so that the rest still count), then
+    # boxes across each image edge, then random ones
+    boxes = [(50, 10, 5, 5), (10, 40, 5, 5), (60, 10, 5, 5), (-4, 10, 10, 6), (-3, 6, 20, 5),
+             (10, -3, 6, 10), (45, 20, 10, 6), (20, 36, 6, 10), (11, 4, 1, 1)]
+    boxes += random_boxes(40, 3)
+    for values, dtype in ((255, np.int64), (1, np.float64)):  # any non-zero; float boxes
+        got = box_coverage(np.array(boxes, dtype), mask.astype(np.uint8) * values)
+        assert got.dtype == np.float64
+        for box, g in zip(boxes, got, strict=True):
+            px = paint(box)
+            want = np.count_nonzero(px & mask) / np.count_nonzero(px) if px.any() else 0.0
+            assert g == pytest.approx(want, abs=1e-12), box
 
 
 # ----------------------------------------------------------------------------- IoU

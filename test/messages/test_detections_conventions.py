@@ -7,7 +7,9 @@ and round-tripped through messages; rotated or negative boxes are refused.
 """
 from __future__ import annotations
 
+import numpy as np
 import pytest
+from std_msgs.msg import Header
 from vision_msgs.msg import BoundingBox2D, Detection2D, Detection2DArray
 
 from sdp_ros.messages import detections
@@ -62,3 +64,20 @@ def test_rotated_negative_and_empty_boxes() -> None:
     assert detections.box_xywh(det(5, 5, 0, 0)) == (5, 5, 0, 0)
     with pytest.raises(detections.DetectionError, match='no results'):
         detections.items_of(Detection2DArray(detections=[det(1, 1, 1, 1)]))
+
+
+def test_items_round_trip_with_header_class_score_and_empty_sides() -> None:
+    head = Header(frame_id='cam')
+    head.stamp.sec, head.stamp.nanosec = 3, 7
+    items = [detections.Item((1.5, 2.0, 0.0, 4.0), 'person', 0.25, '7'),
+             detections.Item((0.0, 0.0, 3.0, 0.0), 'roi', -1.5, 'a')]
+    msg = detections.detection_array(head, items)
+    assert msg.header == head and msg.header is not head
+    assert all(d.header == head and d.header is not head for d in msg.detections)
+    assert detections.items_of(msg) == items  # zero width / height are boxes too
+    assert [d.results[0].hypothesis.class_id for d in msg.detections] == ['person', 'roi']
+    boxes = detections.boxes_xywh(msg)
+    assert boxes.dtype == np.float64 and boxes.tolist() == [[1.5, 2, 0, 4], [0, 0, 3, 0]]
+    assert detections.boxes_xywh(Detection2DArray()).shape == (0, 4)
+    with pytest.raises(detections.DetectionError, match='>= 0'):
+        detections.detection(None, (0, 0, 1, -0.5), 'x', 1.0, '0')

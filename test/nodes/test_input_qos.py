@@ -135,13 +135,13 @@ def test_people_detector_full_mode_takes_a_best_effort_camera(ros_env) -> None:
             LiveRounds(rt, 'people_detector', '/qos_pdf', {'detections': Detection2DArray},
                        inputs=inputs, qos='sensor_data') as n:
         problems = qos_problems(n, ('image',), ReliabilityPolicy.BEST_EFFORT)
-        for _ in range(5):
+        for _ in range(10):  # best effort may lose an image (the node keeps the newest)
             n.stamp += SEC // 10
             n.pubs['image'].publish(image_io.bgr_to_image(bgr, header(n.stamp)))
             if n.wait(n.stamp, {'detections': 1}, timeout=5.0):
                 break
         else:
-            problems.append('no detections from a best-effort image')
+            problems.append(f'no detections from a best-effort image:\n{n.log()[-2000:]}')
     assert not problems, problems
 
 

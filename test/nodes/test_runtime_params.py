@@ -23,6 +23,7 @@ from support.param_rounds import (
     SEC,
     LiveRounds,
     Row,
+    check_rgbd_node,
     common_rgbd_problems,
     coverage_problems,
     header,
@@ -95,21 +96,17 @@ def test_sdp_node_every_parameter_at_runtime(ros_env) -> None:
         node.warm_up(bgr, depth, 'debug/overlay')
 
         def observe(values: dict[str, Any]) -> dict[str, Any]:
-            s = node.send(bgr, depth)
-            assert node.wait(s, {'rois': 1, 'debug/overlay': 1}), node.log()[-3000:]
+            s = node.send_wait(bgr, depth, ('rois', 'debug/overlay'))
             rois = sn.detection_rois(node.outputs('rois', s)[0])
+            # the depth crops of the frame (none expected: a short look for strays)
             n_crops = len(rois) if values['publish_depth_crops'] else 0
             node.wait(s, {'crops/depth': n_crops}, timeout=5.0)
             node.rt.spin_until(lambda: False, timeout=0.05)
-            return {'rois': rois,
-                    'depth_crops': [image_io.image_to_depth_m(m)
-                                    for m in node.outputs('crops/depth', s)],
-                    'overlay': image_io.image_to_bgr(node.outputs('debug/overlay', s)[0])}
+            crops = [image_io.image_to_depth_m(m) for m in node.outputs('crops/depth', s)]
+            return {'rois': rois, 'depth_crops': crops, 'overlay': node.bgr('debug/overlay', s)}
 
-        problems = run_rows(node, SDP_ROWS, SDP_BASELINE, expect, observe)
-        problems += common_rgbd_problems(node, bgr, depth, 'rois')
-        problems += read_only_problems(node, SDP_SPECS)
-    assert not problems, problems
+        check_rgbd_node(node, SDP_ROWS, SDP_BASELINE, expect, observe, SDP_SPECS, bgr, depth,
+                        'rois')
 
 
 # ----------------------------------------------------------------------- passthrough_node
@@ -371,17 +368,13 @@ def test_discovery_node_every_parameter_at_runtime(ros_env, tmp_path: Path) -> N
         node.warm_up(bgr, depth, 'candidates')
 
         def observe(values: dict[str, Any]) -> dict[str, Any]:
-            s = node.send(bgr, depth)
-            assert node.wait(s, {'candidates': 1, 'debug/overlay': 1}), node.log()[-3000:]
-            msg = node.outputs('candidates', s)[0]
-            return {'candidates': [(detections.int_box(it.box), it.class_id, it.score, it.id)
-                                   for it in detections.items_of(msg)],
-                    'overlay': image_io.image_to_bgr(node.outputs('debug/overlay', s)[0])}
+            s = node.send_wait(bgr, depth, ('candidates', 'debug/overlay'))
+            items = detections.items_of(node.outputs('candidates', s)[0])
+            cands = [(detections.int_box(it.box), it.class_id, it.score, it.id) for it in items]
+            return {'candidates': cands, 'overlay': node.bgr('debug/overlay', s)}
 
-        problems = run_rows(node, rows, DISC_BASELINE, expect, observe)
-        problems += common_rgbd_problems(node, bgr, depth, 'candidates')
-        problems += read_only_problems(node, DISC_SPECS)
-    assert not problems, problems
+        check_rgbd_node(node, rows, DISC_BASELINE, expect, observe, DISC_SPECS, bgr, depth,
+                        'candidates')
 
 
 @pytest.mark.ros

@@ -208,6 +208,16 @@ class LiveRounds:
             lambda c: all(len(self.outputs(r, stamp)) >= n for r, n in want.items()),
             timeout=timeout)
 
+    def send_wait(self, bgr: np.ndarray, depth: Any, rels: Sequence[str]) -> int:
+        """Send a pair and wait for one message of it on each output of ``rels``."""
+        s = self.send(bgr, depth)
+        assert self.wait(s, {r: 1 for r in rels}), self.log()[-3000:]
+        return s
+
+    def bgr(self, rel: str, stamp: int) -> np.ndarray:
+        """The colour image output ``rel`` of ``stamp``."""
+        return image_io.image_to_bgr(self.outputs(rel, stamp)[0])
+
     def warm_up(self, bgr: np.ndarray, depth: np.ndarray, rel: str,
                 timeout: float = 60.0) -> None:
         """Send the frame until an output comes (DDS matching, first-frame costs)."""
@@ -330,3 +340,15 @@ def common_rgbd_problems(rounds: LiveRounds, bgr: np.ndarray, depth: np.ndarray,
             problems.append(f'diagnostics_window_s={window}: status window_s is '
                             f'{st.get("window_s")}')
     return problems
+
+
+def check_rgbd_node(rounds: LiveRounds, rows: Sequence[Row], baseline: Mapping[str, Any],
+                    expect: Callable[[dict[str, Any]], Any],
+                    observe: Callable[[dict[str, Any]], Any], specs: Sequence[ParamSpec],
+                    bgr: np.ndarray, depth: np.ndarray, rel: str) -> None:
+    """An RGB-D node's whole table (:func:`run_rows`, :func:`common_rgbd_problems`,
+    :func:`read_only_problems`); asserts that it found no problem (listing all of them)."""
+    problems = (run_rows(rounds, rows, baseline, expect, observe)
+                + common_rgbd_problems(rounds, bgr, depth, rel)
+                + read_only_problems(rounds, specs))
+    assert not problems, problems
