@@ -20,7 +20,11 @@ from sdp_ros.evaluation.det_metrics import (
     iou_matrix,
     match_frame,
 )
-from sdp_ros.evaluation.discovery_metrics import box_iou_matrix, precision_recall_at
+from sdp_ros.evaluation.discovery_metrics import (
+    box_iou_matrix,
+    mask_iou_matrix,
+    precision_recall_at,
+)
 from sdp_ros.evaluation.discovery_pools import gt_boxes_of, label_boxes
 from sdp_ros.evaluation.discovery_recall import box_xyxy
 from sdp_ros.evaluation.sdp_regions import box_coverage, boxes_inside
@@ -195,3 +199,57 @@ def test_box_median_depth_reads_the_central_half_and_counts_inf_as_far() -> None
     assert box_median_depth(d, (5, 5, 20, 20)) == np.inf
     d[10:20, 10:20] = 0.0  # no data
     assert math.isnan(box_median_depth(d, (5, 5, 20, 20)))
+
+
+def _ref_pr(cands: list[list[np.ndarray]], gts: list[list[np.ndarray]], k: int,
+            use_boxes: bool) -> tuple[float, float]:
+    """Pooled top-k precision / recall by loops: a candidate is correct if its IoU with some
+    ground truth exceeds 0.5 (masks, or their bounding rectangles); a ground truth is found
+    if some top-k candidate overlaps it so."""
+    def region(m: np.ndarray) -> np.ndarray:
+        if not use_boxes or not m.any():
+            return m
+        ys, xs = np.nonzero(m)
+        return paint((xs.min(), ys.min(), xs.max(), ys.max()), m.shape, inclusive=True)
+    correct = considered = found = 0
+    for cs, gs in zip(cands, gts, strict=True):
+        top = [region(c) for c in cs[:k]]
+        hit = [[ref_iou(c, region(g)) > 0.5 for g in gs] for c in top]
+        considered += len(top)
+        correct += sum(any(row) for row in hit)
+        found += sum(any(hit[i][j] for i in range(len(top))) for j in range(len(gs)))
+    n_gt = sum(len(g) for g in gts)
+    return (correct / considered if considered else 0.0, found / n_gt if n_gt else 0.0)
+
+
+def test_pooled_precision_recall_equals_the_loop_reference() -> None:
+    rng = np.random.default_rng(9)
+
+    def blob() -> np.ndarray:
+        m = paint(random_boxes(1, int(rng.integers(1 << 30)))[0])
+        m[rng.random(m.shape) < 0.2] = False  # masks are not their boxes
+        return m
+    gts = [[paint((2, 2, 10, 8)), paint((30, 20, 12, 12))], [paint((5, 5, 20, 20))], []]
+    cands = [[paint((2, 2, 10, 9)), blob(), paint((30, 20, 12, 11)), np.zeros((H, W), bool)],
+             [blob(), paint((5, 5, 19, 20)), paint((5, 5, 20, 19)), blob()],
+             [blob(), blob()]]
+    for use_boxes in (True, False):
+        got = precision_recall_at(cands, gts, ks=(1, 2, 3, 4, 10), use_boxes=use_boxes)
+        for k, (p, r) in got.items():
+            assert (p, r) == pytest.approx(_ref_pr(cands, gts, k, use_boxes)), (use_boxes, k)
+    default = precision_recall_at(cands, gts, ks=(3,))
+    assert default == precision_recall_at(cands, gts, ks=(3,), use_boxes=True)
+    assert precision_recall_at([[], []], [[], []], ks=(1,)) == {1: (0.0, 0.0)}
+    with pytest.raises(ValueError, match='same number of frames'):
+        precision_recall_at(cands, gts[:2])
+
+
+def test_mask_iou_equals_the_pixel_reference_and_empty_shapes() -> None:
+    masks = [paint(b) for b in random_boxes(6, 11)] + [np.zeros((H, W), bool)]
+    got = mask_iou_matrix(masks, masks[::-1])
+    want = np.array([[ref_iou(a, b) for b in masks[::-1]] for a in masks])
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-6)
+    for a, b in (([], masks), (masks, []), ([], [])):
+        assert mask_iou_matrix(a, b).shape == (len(a), len(b))
+        assert box_iou_matrix([(0, 0, 1, 1)] * len(a), [(0, 0, 1, 1)] * len(b)).shape == \
+            (len(a), len(b))
