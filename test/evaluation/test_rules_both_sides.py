@@ -253,3 +253,25 @@ def test_mask_iou_equals_the_pixel_reference_and_empty_shapes() -> None:
         assert mask_iou_matrix(a, b).shape == (len(a), len(b))
         assert box_iou_matrix([(0, 0, 1, 1)] * len(a), [(0, 0, 1, 1)] * len(b)).shape == \
             (len(a), len(b))
+
+
+def test_discovery_boxes_are_the_masks_bounding_rectangles() -> None:
+    # A hollow candidate: its bounding rectangle (9 x 6 px, inclusive) overlaps the 10 x 10
+    # ground truth by IoU 0.54, one pixel less of it by 0.48; its mask only by 0.26.
+    gt = [paint((0, 0, 10, 10))]
+    ring = paint((0, 0, 9, 6)) & ~paint((1, 1, 7, 4))
+    assert precision_recall_at([[ring]], [gt], ks=(1,))[1] == (1.0, 1.0)
+    assert precision_recall_at([[ring]], [gt], ks=(1,), use_boxes=True)[1] == (1.0, 1.0)
+    assert precision_recall_at([[ring]], [gt], ks=(1,), use_boxes=False)[1] == (0.0, 0.0)
+    for shrunk in (paint((1, 0, 8, 6)) & ring, paint((0, 0, 8, 6)) & ring,
+                   paint((0, 1, 9, 5)) & ring, paint((0, 0, 9, 5)) & ring):
+        assert precision_recall_at([[shrunk]], [gt], ks=(1,))[1] == (0.0, 0.0)
+
+
+def test_one_pixel_and_empty_ious() -> None:
+    px = paint((3, 3, 1, 1))
+    assert mask_iou_matrix([px], [px])[0, 0] == 1.0
+    assert box_iou_matrix([(3, 3, 3, 3)], [(3, 3, 3, 3)])[0, 0] == 1.0
+    assert box_iou_matrix([(0, 0, -1, -1)], [(0, 0, -1, -1)])[0, 0] == 0.0
+    empty = np.zeros((H, W), bool)
+    assert mask_iou_matrix([empty], [empty])[0, 0] == 0.0
