@@ -266,6 +266,12 @@ def test_discovery_boxes_are_the_masks_bounding_rectangles() -> None:
     for shrunk in (paint((1, 0, 8, 6)) & ring, paint((0, 0, 8, 6)) & ring,
                    paint((0, 1, 9, 5)) & ring, paint((0, 0, 9, 5)) & ring):
         assert precision_recall_at([[shrunk]], [gt], ks=(1,))[1] == (0.0, 0.0)
+    # the rectangle spans the first to the last pixel, whatever lies between: a ground truth
+    # with an empty second column, a candidate with an empty second-to-last one
+    gapped_gt = [gt[0] & ~paint((1, 0, 1, 10))]
+    assert precision_recall_at([[ring]], [gapped_gt], ks=(1,))[1] == (1.0, 1.0)
+    gapped = ring & ~paint((7, 0, 1, 6))
+    assert precision_recall_at([[gapped]], [gt], ks=(1,))[1] == (1.0, 1.0)
 
 
 def test_one_pixel_and_empty_ious() -> None:
