@@ -11,7 +11,8 @@ TEST_WORKERS ?= 2
 # `make mutation MODULES=sync`: mutation check of pure modules (tools/mutation.py --list);
 # FUNCTIONS='fuse_ranking box_iou' restricts one module to those functions.
 MODULES ?= sync image_io det_metrics saliency_metrics bd_regions bd_color bd_equations \
-  discovery_overlap discovery_fusion discovery_rules discovery_offsets focus_tracking
+  discovery_overlap discovery_fusion discovery_rules discovery_offsets focus_tracking \
+  detections sdp_regions discovery_metrics
 FUNCTIONS ?=
 
 .PHONY: setup test lint demo bags benchmark mutation clean
