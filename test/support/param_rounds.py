@@ -157,8 +157,13 @@ class LiveRounds:
     def __enter__(self) -> LiveRounds:
         self.proc.start()
         wanted = [self.pubs[rel] for rel, (_, must) in self.inputs.items() if must]
-        assert self.rt.spin_until(lambda: all(p.get_subscription_count() >= 1 for p in wanted),
-                                  20.0), f'node never subscribed:\n{self.log()}'
+        try:
+            assert self.rt.spin_until(
+                lambda: all(p.get_subscription_count() >= 1 for p in wanted), 20.0), \
+                f'node never subscribed:\n{self.log()}'
+        except BaseException:
+            self.proc.stop()  # __exit__ is not called when __enter__ fails
+            raise
         self.rt.spin_until(lambda: False, timeout=0.3)  # the node's side of the match
         return self
 
