@@ -67,7 +67,7 @@ SDP_ROWS = [
     Row('far_hole_size', 64), Row('recursive_split', False, _SMALL),
     Row('eq1_shifted_grid', False), Row('roi_mode', 'paper'), Row('border_band_frac', 0.0),
     Row('support_search_px', 32), Row('publish_depth_crops', True),
-    Row('debug_overlay_edges', False),
+    Row('debug_overlay_edges', False), Row('side_search_px', 0), Row('margin_px_per_m', 0.0),
 ]
 SDP_OUTPUTS = {'rois': Detection2DArray, 'crops/depth': Image, 'debug/overlay': Image}
 
@@ -252,7 +252,9 @@ def _track_expected(row: Row, frames: tuple[int, int, int], prev: set[str],
 
 def test_saliency_table_covers_every_writable_parameter() -> None:
     rows = SAL_MODEL_ROWS + [r for r, _ in SAL_TRACK_ROWS]
-    assert not coverage_problems(SAL_SPECS, rows, COMMON_RGBD_CHECKS)
+    # fg_trust only changes frames whose depth it distrusts (8-bit hole plateaus): observed at
+    # runtime on such a frame by test/nodes/test_saliency_node_trust.py
+    assert not coverage_problems(SAL_SPECS, rows, (*COMMON_RGBD_CHECKS, 'fg_trust'))
 
 
 @pytest.mark.ros
@@ -323,6 +325,7 @@ DISC_ROWS = [
     Row('vocus2_surround_sigma', 12.0), Row('surface_max_angle_deg', 5.0, _M2),
     Row('surface_dist_a_m', 0.05, _M2), Row('surface_dist_b_per_m', 0.05, _M2),
     Row('fallback_focal_factor', 2.0, _M2), Row('overlay_max_candidates', 1),
+    Row('fusion_lead', 'M1'),
 ]
 #: ``svm_model_path``: a row made in the test (a model file in tmp); ``blas_threads``: checked
 #: on a node in this process (the thread pools of another process are not observable).
@@ -422,7 +425,10 @@ PD_ROWS = [
 ]
 #: ``crops_timeout_s`` acts in crops mode only: a second process
 #: (:func:`test_people_detector_crops_timeout_at_runtime`).
-PD_NODE_CHECKS = ('diagnostics_window_s', 'crops_timeout_s')
+# the metric height check needs registered depth: its parameters are observed at runtime with
+# depth, disparity and compressedDepth inputs by test/nodes/test_people_height.py
+PD_NODE_CHECKS = ('diagnostics_window_s', 'crops_timeout_s', 'min_person_height_m',
+                  'max_person_height_m', 'depth_slop_s')
 PD_ROIS_INPUTS = {'image': (Image, True), 'rois': (Detection2DArray, True)}
 
 
@@ -459,7 +465,9 @@ def test_people_detector_every_parameter_at_runtime(ros_env, zed_frame) -> None:
     from sdp_ros.algorithms.sdp import salient_depth_partitioning
     from sdp_ros.algorithms.sdp_config import SdpConfig
     bgr = zed_frame.color_bgr
-    rois = salient_depth_partitioning(zed_frame.depth_m, SdpConfig(margin_px=64))
+    # fixed ROI geometry (the row values below were chosen to change the detections in it)
+    rois = salient_depth_partitioning(zed_frame.depth_m, SdpConfig(
+        margin_px=64, side_search_px=0, margin_px_per_m=0.0))
     assert rois
     with RosTestContext('rt_params_pd') as rt, \
             LiveRounds(rt, 'people_detector', '/rp_pd', {'detections': Detection2DArray},
