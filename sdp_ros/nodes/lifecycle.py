@@ -15,10 +15,13 @@ from __future__ import annotations
 
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 
-__all__ = ['MANAGED_FLAG', 'managed', 'wants_managed']
+__all__ = ['AUTOSTART_FLAG', 'MANAGED_FLAG', 'managed', 'wants_autostart', 'wants_managed']
 
 #: Command-line flag (before ``--ros-args``) that selects the managed variant.
 MANAGED_FLAG = '--managed'
+#: With :data:`MANAGED_FLAG`: configure and activate at start-up (what a launch file's
+#: ``autostart`` does), so the node runs at once but can still be deactivated later.
+AUTOSTART_FLAG = '--autostart'
 
 _CACHE: dict[type, type] = {}
 
@@ -28,6 +31,13 @@ def wants_managed(argv: list[str]) -> bool:
     ``--ros-args``)."""
     head = argv[:argv.index('--ros-args')] if '--ros-args' in argv else argv
     return MANAGED_FLAG in head
+
+
+def wants_autostart(argv: list[str]) -> bool:
+    """Whether ``argv`` asks a managed node to configure and activate itself at start-up
+    (:data:`AUTOSTART_FLAG` before ``--ros-args``, together with :data:`MANAGED_FLAG`)."""
+    head = argv[:argv.index('--ros-args')] if '--ros-args' in argv else argv
+    return wants_managed(argv) and AUTOSTART_FLAG in head
 
 
 def managed(node_class: type) -> type:

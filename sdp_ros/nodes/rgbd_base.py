@@ -419,8 +419,10 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> None
     the process exit 1.
     """
     keep_image_buffers()
-    from sdp_ros.nodes.lifecycle import wants_managed
-    if wants_managed(list(sys.argv if args is None else args)):
+    from sdp_ros.nodes.lifecycle import wants_autostart, wants_managed
+    argv = list(sys.argv if args is None else args)
+    autostart = wants_autostart(argv)
+    if wants_managed(argv):
         from sdp_ros.nodes.lifecycle import managed
         factory = managed(factory)  # type: ignore[arg-type]
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
@@ -435,6 +437,9 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> None
     node = None
     try:
         node = factory()
+        if autostart:  # configure, then activate, through the node's own state machine
+            node.trigger_configure()  # type: ignore[attr-defined]
+            node.trigger_activate()  # type: ignore[attr-defined]
         log_topics = getattr(node, 'log_topics', None)
         if log_topics is not None:
             log_topics()

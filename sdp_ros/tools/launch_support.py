@@ -55,6 +55,12 @@ ARGUMENTS: tuple[LaunchArgument, ...] = (
     LaunchArgument('detector_input', 'rois', "people_detector input: 'rois' (colour image + "
                    "sdp_node's Detection2DArray, paired by stamp) or 'crops' (sdp_node's "
                    'crops)', ('rois', 'crops')),
+    LaunchArgument('managed', 'false', "'true': the RGB-D nodes run as lifecycle nodes "
+                   '(--managed; configure / activate / deactivate through the lifecycle '
+                   'services)', ('true', 'false')),
+    LaunchArgument('autostart', 'true', "with managed:=true, 'true' configures and activates "
+                   "the nodes at start-up (--autostart); 'false' leaves them unconfigured for a "
+                   'lifecycle manager', ('true', 'false')),
 )
 
 #: Parameter file (in ``share/sdp_ros/config``) of each node.
@@ -78,6 +84,7 @@ class NodeSpec:
     parameters: list[Any] = field(default_factory=list)
     remappings: list[tuple[str, str]] = field(default_factory=list)
     package: str = 'sdp_ros'
+    arguments: list[str] = field(default_factory=list)  # before --ros-args (e.g. --managed)
 
 
 def node_specs(executables: tuple[str, ...], values: dict[str, str],
@@ -103,6 +110,9 @@ def node_specs(executables: tuple[str, ...], values: dict[str, str],
     preset = CAMERA_PRESETS.get(v['camera'])
     if preset is None:
         raise ValueError(f'camera:={v["camera"]!r}: one of {sorted(CAMERA_PRESETS)}')
+    for name in ('managed', 'autostart'):
+        if v[name] not in ('true', 'false'):
+            raise ValueError(f'{name}:={v[name]!r}: true or false')
     if v['detector_input'] not in ('rois', 'crops'):
         raise ValueError(f'detector_input:={v["detector_input"]!r}: rois or crops')
     ns = v['namespace'] or f'/{preset.name}'
@@ -129,7 +139,10 @@ def node_specs(executables: tuple[str, ...], values: dict[str, str],
             else:
                 remaps += [(t, f'{sdp}/{t}') for t in ('rois', 'crops/image',
                                                        'crops/camera_info')]
-        specs.append(NodeSpec(exe, exe, ns, params, remaps))
+        args = []
+        if exe in _RGBD_NODES and v['managed'] == 'true':  # people_detector is not managed
+            args = ['--managed'] + (['--autostart'] if v['autostart'] == 'true' else [])
+        specs.append(NodeSpec(exe, exe, ns, params, remaps, arguments=args))
     return specs
 
 
@@ -149,7 +162,8 @@ def launch_description(executables: tuple[str, ...]) -> Any:
                            get_package_share_directory('sdp_ros'))
         return [Node(package=s.package, executable=s.executable, name=s.name,
                      namespace=s.namespace, parameters=s.parameters,
-                     remappings=s.remappings, output='screen') for s in specs]
+                     remappings=s.remappings, arguments=s.arguments, output='screen')
+                for s in specs]
 
     declared = []
     for a in ARGUMENTS:

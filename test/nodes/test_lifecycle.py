@@ -13,7 +13,13 @@ from support import harness
 from support.harness import stamp_of
 from support.live_node import LiveNode, camera_info
 
-from sdp_ros.nodes.lifecycle import MANAGED_FLAG, managed, wants_managed
+from sdp_ros.nodes.lifecycle import (
+    AUTOSTART_FLAG,
+    MANAGED_FLAG,
+    managed,
+    wants_autostart,
+    wants_managed,
+)
 from sdp_ros.nodes.people_detector import PeopleDetectorNode
 from sdp_ros.nodes.sdp_node import SdpNode
 from sdp_ros.tools.node_process import NodeProcess
@@ -25,6 +31,9 @@ def test_flag_is_read_before_ros_args_only() -> None:
     assert wants_managed([MANAGED_FLAG, '--ros-args', '-p', 'x:=1'])
     assert not wants_managed(['sdp_node', '--ros-args', '-r', f'{MANAGED_FLAG}:=x'])
     assert not wants_managed([])
+    assert wants_autostart([MANAGED_FLAG, AUTOSTART_FLAG, '--ros-args'])
+    assert not wants_autostart([AUTOSTART_FLAG])  # only with --managed
+    assert not wants_autostart([MANAGED_FLAG, '--ros-args', '-r', f'{AUTOSTART_FLAG}:=x'])
     assert managed(SdpNode) is managed(SdpNode) and managed(SdpNode).MANAGED
     assert not SdpNode.MANAGED
     with pytest.raises(TypeError, match='not an RGB-D node'):
@@ -110,3 +119,27 @@ def test_unmanaged_node_has_no_lifecycle_services(ros_env) -> None:
             names = [n for n, _ in rt.node.get_service_names_and_types()]
             assert '/um/sdp_node/set_parameters' in names
             assert '/um/sdp_node/change_state' not in names
+
+
+@pytest.mark.ros
+@pytest.mark.timeout(120)
+def test_managed_node_with_autostart_is_active_at_once_and_can_be_deactivated(ros_env) -> None:
+    with RosTestContext('lifecycle_autostart') as rt:
+        live = LiveNode(rt, 'sdp_node', '/lca')
+        fqn = '/lca/sdp_node'
+        live.proc = NodeProcess('sdp_ros/sdp_node', cli_args=[MANAGED_FLAG, AUTOSTART_FLAG],
+                                args=['-r', '__ns:=/lca', '-p', 'diagnostics_period_s:=0.1'],
+                                namespace='/lca', node_name='sdp_node', graph_node=rt.node,
+                                ready_timeout=60.0)
+        with live.proc:
+            assert _state(rt, fqn) == State.PRIMARY_STATE_ACTIVE  # no service call needed
+            assert rt.spin_until(lambda: live.pub_color.get_subscription_count() == 1,
+                                 timeout=10.0)
+            live.send_info(camera_info(live.stamp))
+            first = live.good_pair()
+            assert stamp_of(live.wait_output(first, timeout=30.0)) == first
+            assert _change(rt, fqn, Transition.TRANSITION_DEACTIVATE)
+            assert rt.spin_until(lambda: live.pub_color.get_subscription_count() == 0,
+                                 timeout=10.0)
+        live.destroy_publishers()
+        live.collector.destroy()

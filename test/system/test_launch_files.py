@@ -74,6 +74,7 @@ class Node:
             executable, package, name, namespace)
         self.parameters = list(parameters or [])
         self.remappings = list(remappings or [])
+        self.arguments = list(arguments or [])
         self.output = output
 
 
@@ -149,6 +150,24 @@ def test_every_launch_file_declares_the_camera_arguments(launch_api: None) -> No
         assert all(n.namespace == '/zed' for n in nodes)  # the default preset's namespace
     with pytest.raises(ValueError, match='camera'):
         _launch(LAUNCH_FILES[0], {'camera': 'no_such_camera'})
+
+
+def test_managed_and_autostart_arguments(launch_api: None) -> None:
+    path = LAUNCH_FILES[0]  # camera_all: the three RGB-D nodes and the detector
+    _, nodes = _launch(path, {})
+    assert all(n.arguments == [] for n in nodes)  # unmanaged by default: ros2 run unchanged
+    _, nodes = _launch(path, {'managed': 'true'})
+    args = {n.executable: n.arguments for n in nodes}
+    assert args.pop('people_detector') == []  # not a lifecycle node
+    assert sorted(args) == ['discovery_node', 'saliency_node', 'sdp_node']
+    assert all(a == ['--managed', '--autostart'] for a in args.values())
+    _, nodes = _launch(path, {'managed': 'true', 'autostart': 'false'})
+    assert all(n.arguments == ['--managed'] for n in nodes if n.executable != 'people_detector')
+    _, nodes = _launch(path, {'managed': 'false', 'autostart': 'false'})
+    assert all(n.arguments == [] for n in nodes)
+    for bad in ({'managed': 'yes'}, {'autostart': '1'}):
+        with pytest.raises(ValueError, match='true or false'):
+            _launch(path, bad)
 
 
 @pytest.mark.ros
