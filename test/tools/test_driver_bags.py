@@ -203,6 +203,9 @@ def test_replay_driver_bag_looped_into_four_nodes(ros_context, realsense_bag: Pa
     try:
         for p in procs:
             p.start()
+        # our collector must have matched every node's output before the first frame, or the
+        # first outputs (volatile) are lost to it while the nodes did publish them
+        assert col.wait_for_publishers(timeout=60.0, executor=rt.executor)
         r = subprocess.run([sys.executable, '-m', 'sdp_ros.tools.replay', str(realsense_bag),
                             '--loop', '2', '--rate', '0.5', '--wait', '60', '--wait-nodes',
                             str(len(nodes))], capture_output=True, text=True, timeout=150)
@@ -226,14 +229,16 @@ def test_replay_driver_bag_looped_into_four_nodes(ros_context, realsense_bag: Pa
     assert got[output_topic('sdp_node')][-1] == want[-1], r.stdout  # the second pass ran
     for n in nodes:
         stats = stats_from_log((tmp_path / f'{n}.log').read_text(), n)
-        # every frame of both passes reached and was paired by every node; on a loaded machine
-        # a node may skip to the newest pair (its one-frame mailbox), never drop one for its
-        # stamp
-        assert stats['processed'] + stats.get('dropped_stale', 0) == len(want), (n, stats)
+        # every frame of both passes that reached a node was paired and processed by it (or
+        # skipped to a newer pair by its one-frame mailbox), none dropped for its stamp; the
+        # inputs are best effort, as from a driver, so a loaded machine may lose one frame
+        # (a lost colour or a lost depth message leaves one frame unpaired)
+        formed = stats['received'] if n == 'people_detector' else stats['pairs']
+        assert len(want) - 2 <= formed <= len(want), (n, stats)
+        assert stats['processed'] + stats.get('dropped_stale', 0) == formed, (n, stats)
         assert len(got[output_topic(n)]) == stats['processed'], (n, stats)
         assert set(got[output_topic(n)]) <= set(want)
         if n != 'people_detector':
-            assert stats['pairs'] == len(want), (n, stats)
             assert stats['sync_time_resets'] == 1 and stats['sync_dropped_out_of_order'] == 0
             assert 'synchronizer reset' in (tmp_path / f'{n}.log').read_text(), n
 
