@@ -85,8 +85,8 @@ class StereoDegradation:
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f'{name} must be in [0, 1]')
         for name in ('smooth_frac', 'fatten_frac', 'edge_hole_decay_frac', 'band_frac',
-                     'hole_blob_frac', 'edge_jump', 'flat_texture'):
-            if not 0.0 <= getattr(self, name) < 1.0 and name != 'flat_texture':
+                     'hole_blob_frac', 'edge_jump'):
+            if not 0.0 <= getattr(self, name) < 1.0:
                 raise ValueError(f'{name} must be in [0, 1)')
         if self.flat_texture <= 0:
             raise ValueError('flat_texture must be > 0')
